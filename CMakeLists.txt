@@ -1,0 +1,36 @@
+cmake_minimum_required(VERSION 3.18)
+project(DurableVS VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(DVS_WITH_MUJOCO "Build the MuJoCo/OSMesa simulated world plugin" ON)
+option(DVS_WITH_APRILTAG "Build the AprilTag detector plugin" ON)
+option(DVS_WITH_VISP "Build the ViSP servo plugin" ON)
+option(DVS_BUILD_TESTS "Build the test suite" ON)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(NLopt REQUIRED)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(yaml-cpp REQUIRED)
+find_package(CLI11 QUIET)
+if(NOT CLI11_FOUND)
+  find_path(CLI11_INCLUDE_DIR CLI/CLI.hpp REQUIRED)
+endif()
+find_package(Threads REQUIRED)
+
+add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+
+add_subdirectory(src)
+add_subdirectory(plugins)
+add_subdirectory(src/app)
+
+if(DVS_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,178 @@
+#include "dvs/model.hpp"
+
+#include <cmath>
+#include <stdexcept>
+
+namespace dvs {
+
+Eigen::VectorXd Model::toParams() const {
+  Eigen::VectorXd x(numParams());
+  x.segment<6>(0) = base;
+  for (int i = 0; i < dof(); ++i) x.segment<4>(offsetDh(i)) = dh.row(i).transpose();
+  for (int j = 0; j < numFeatures(); ++j) x.segment<3>(offsetFeature(j)) = features.col(j);
+  for (int c = 0; c < numCameras(); ++c) {
+    const Camera& cam = cameras[c];
+    const int o = offsetCamera(c);
+    x[o] = cam.fx;
+    x[o + 1] = cam.fy;
+    x[o + 2] = cam.cx;
+    x[o + 3] = cam.cy;
+    x.segment<6>(o + 4) = cam.extrinsics;
+  }
+  return x;
+}
+
+void Model::fromParams(const Eigen::VectorXd& x) {
+  if (x.size() != numParams()) throw std::invalid_argument("Model::fromParams: wrong parameter count");
+  base = x.segment<6>(0);
+  for (int i = 0; i < dof(); ++i) dh.row(i) = x.segment<4>(offsetDh(i)).transpose();
+  for (int j = 0; j < numFeatures(); ++j) features.col(j) = x.segment<3>(offsetFeature(j));
+  for (int c = 0; c < numCameras(); ++c) {
+    Camera& cam = cameras[c];
+    const int o = offsetCamera(c);
+    cam.fx = x[o];
+    cam.fy = x[o + 1];
+    cam.cx = x[o + 2];
+    cam.cy = x[o + 3];
+    cam.extrinsics = x.segment<6>(o + 4);
+  }
+}
+
+void Model::validate() const {
+  if (dof() < 1) throw std::invalid_argument("model has no joints");
+  if (numFeatures() < 1) throw std::invalid_argument("model has no features");
+  if (numCameras() < 1) throw std::invalid_argument("model has no cameras");
+  if (!base.allFinite()) throw std::invalid_argument("base pose is not finite");
+  for (int i = 0; i < dof(); ++i)
+    if (!dh.row(i).allFinite()) throw std::invalid_argument("dh row " + std::to_string(i) + " is not finite");
+  for (int j = 0; j < numFeatures(); ++j)
+    if (!features.col(j).allFinite())
+      throw std::invalid_argument("feature " + std::to_string(j) + " is not finite");
+  for (int c = 0; c < numCameras(); ++c) {
+    const Camera& k = cameras[c];
+    const std::string who = "camera " + std::to_string(c) + " (" + k.name + ")";
+    if (k.width <= 0 || k.height <= 0) throw std::invalid_argument(who + ": width and height must be positive");
+    if (!(std::isfinite(k.fx) && std::isfinite(k.fy) && std::isfinite(k.cx) && std::isfinite(k.cy)) ||
+        !k.extrinsics.allFinite())
+      throw std::invalid_argument(who + ": parameters are not finite");
+    if (k.fx == 0 || k.fy == 0) throw std::invalid_argument(who + ": focal length is zero");
+  }
+}
+
+void Workspace::resize(const Model& m) {
+  frames.assign(m.dof() + 1, Iso3::Identity());
+  cTw.assign(m.numCameras(), Iso3::Identity());
+  baseJl.assign(1, Mat3::Identity());
+  camJl.assign(m.numCameras(), Mat3::Identity());
+  p_w.resize(3, m.numFeatures());
+  J.resize(m.dof());
+}
+
+void updateCameras(const Model& m, Workspace& ws) {
+  for (int c = 0; c < m.numCameras(); ++c) {
+    ws.cTw[c] = poseToIso(m.cameras[c].extrinsics);
+    ws.camJl[c] = leftJacobianSO3(m.cameras[c].extrinsics.tail<3>());
+  }
+}
+
+void forward(const Model& m, const Eigen::Ref<const Eigen::VectorXd>& q, Workspace& ws) {
+  const int n = m.dof();
+  if (static_cast<int>(ws.frames.size()) != n + 1 || static_cast<int>(ws.cTw.size()) != m.numCameras() ||
+      ws.p_w.cols() != m.numFeatures())
+    ws.resize(m);
+  ws.frames[0] = poseToIso(m.base);
+  ws.baseJl[0] = leftJacobianSO3(m.base.tail<3>());
+  for (int i = 0; i < n; ++i) {
+    const auto r = m.dh.row(i);
+    ws.frames[i + 1] = ws.frames[i] * dhTransform(q[i] + r[0], r[1], r[2], r[3]);
+  }
+  const Iso3& wTe = ws.frames[n];
+  for (int j = 0; j < m.numFeatures(); ++j) ws.p_w.col(j) = wTe * m.features.col(j);
+  updateCameras(m, ws);
+}
+
+bool projectPoint(const Camera& c, const Iso3& cTw, const Vec3& p_w, Vec2& uv, Mat23* duv_dpw,
+                  Eigen::Matrix<double, 2, 4>* duv_dintr, Vec3* X_c) {
+  const Vec3 X = cTw * p_w;
+  if (!(X.z() > 1e-9)) return false;
+  const double iz = 1.0 / X.z();
+  const double xn = X.x() * iz, yn = X.y() * iz;
+  uv << c.fx * xn + c.cx, c.fy * yn + c.cy;
+  if (duv_dpw) {
+    Mat23 dX;
+    dX << c.fx * iz, 0, -c.fx * xn * iz, 0, c.fy * iz, -c.fy * yn * iz;
+    *duv_dpw = dX * cTw.linear();
+  }
+  if (duv_dintr) *duv_dintr << xn, 0, 1, 0, 0, yn, 0, 1;
+  if (X_c) *X_c = X;
+  return true;
+}
+
+bool project(const Model& m, const Workspace& ws, int c, int j, Vec2& uv) {
+  return projectPoint(m.cameras[c], ws.cTw[c], ws.p_w.col(j), uv);
+}
+
+bool projectWithJointJacobian(const Model& m, const Workspace& ws, int c, int j, Vec2& uv,
+                              Eigen::Ref<Eigen::Matrix<double, 2, Eigen::Dynamic>> dq) {
+  Mat23 G;
+  const Vec3 p = ws.p_w.col(j);
+  if (!projectPoint(m.cameras[c], ws.cTw[c], p, uv, &G)) return false;
+  for (int i = 0; i < m.dof(); ++i) {
+    const Iso3& F = ws.frames[i];  // joint i rotates about the z axis of frame i-1 (= frames[i])
+    const Vec3 z = F.linear().col(2);
+    dq.col(i) = G * z.cross(p - F.translation());
+  }
+  return true;
+}
+
+bool projectWithJacobians(const Model& m, const Workspace& ws, int c, int j, Vec2& uv, PixelJacobians& J) {
+  const int n = m.dof();
+  Mat23 G;
+  Vec3 X;
+  const Vec3 p = ws.p_w.col(j);
+  if (!projectPoint(m.cameras[c], ws.cTw[c], p, uv, &G, &J.dintrinsics, &X)) return false;
+  if (J.dq.cols() != n) J.resize(n);
+  for (int i = 0; i < n; ++i) {
+    const Iso3& Fp = ws.frames[i];      // frame i-1: joint axis z, origin o
+    const Iso3& Fi = ws.frames[i + 1];  // frame i: x axis after Rz Tz
+    const Vec3 z = Fp.linear().col(2);
+    const Vec3 x = Fi.linear().col(0);
+    const Vec2 gq = G * z.cross(p - Fp.translation());
+    J.dq.col(i) = gq;
+    J.ddh.col(4 * i + 0) = gq;                                   // theta_offset
+    J.ddh.col(4 * i + 1) = G * z;                                // d
+    J.ddh.col(4 * i + 2) = G * x;                                // a
+    J.ddh.col(4 * i + 3) = G * x.cross(p - Fi.translation());    // alpha
+  }
+  const Iso3& B = ws.frames[0];
+  J.dbase.leftCols<3>() = G;
+  J.dbase.rightCols<3>() = -G * skew(p - B.translation()) * ws.baseJl[0];
+  J.dfeature = G * ws.frames[n].linear();
+  // d(uv)/dX_c = G_c; G = G_c R_c  =>  G_c = G R_c^T.
+  const Mat23 Gc = G * ws.cTw[c].linear().transpose();
+  J.dextrinsics.leftCols<3>() = Gc;
+  J.dextrinsics.rightCols<3>() = -Gc * skew(X - ws.cTw[c].translation()) * ws.camJl[c];
+  return true;
+}
+
+void spatialJacobian(const Model& m, const Workspace& ws, Eigen::Ref<Eigen::Matrix<double, 6, Eigen::Dynamic>> J) {
+  for (int i = 0; i < m.dof(); ++i) {
+    const Iso3& F = ws.frames[i];
+    const Vec3 z = F.linear().col(2);
+    // velocity of the body point at the world origin: w x (0 - o) = -z x o
+    J.block<3, 1>(0, i) = -z.cross(F.translation());
+    J.block<3, 1>(3, i) = z;
+  }
+}
+
+void flangeJacobian(const Model& m, const Workspace& ws, Eigen::Ref<Eigen::Matrix<double, 6, Eigen::Dynamic>> J) {
+  const Vec3 pe = ws.frames.back().translation();
+  for (int i = 0; i < m.dof(); ++i) {
+    const Iso3& F = ws.frames[i];
+    const Vec3 z = F.linear().col(2);
+    J.block<3, 1>(0, i) = z.cross(pe - F.translation());
+    J.block<3, 1>(3, i) = z;
+  }
+}
+
+}  // namespace dvs
