@@ -1,0 +1,100 @@
+// A simulated robot seen by fixed cameras: MuJoCo 2.2 kinematics and collisions, OSMesa
+// off-screen rendering, AprilTag detection. Built from a WorldSpec (dvs/scenario.hpp).
+//
+// The MJCF is generated from the robot's TRUE DH table (nominal + deviation): one body per
+// joint with a hinge about its z axis (body i's frame is DH frame i-1 turned by q_i), capsules
+// along d and a, a flange body whose frame is the DH flange frame e, and the marker cube on it
+// with tag36h11 textures written straight into the cube texture. Collisions are checked
+// between links more than two bodies apart and between links and the floor (z = 0).
+//
+// Frames: w world (z up, floor z = 0), b robot mount (wTb = robot.base), e flange, c camera in
+// ViSP's convention (x right, y down, z forward; MuJoCo's camera is this turned 180 deg
+// about x). Pixels follow the dataset convention (FORMATS.md: centre of the top-left pixel is
+// (0, 0)).
+//
+// No MuJoCo or OSMesa type appears here: the implementation lives behind a pimpl, so the
+// scenario runner can include this header with the core alone.
+#pragma once
+
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "dvs/model.hpp"
+#include "dvs/scenario.hpp"
+#include "dvs/world.hpp"
+
+namespace dvs::sim {
+
+struct MujocoWorldOptions {
+  bool shadows = false;  ///< shadows cost 2-6x render time and blur nothing useful
+};
+
+class MujocoWorld : public World {
+ public:
+  /// Builds the world. `detector` finds the features in each rendered image; when null, an
+  /// AprilTag tag36h11 detector (plugins/apriltag) configured from spec.marker is used and
+  /// kept in step with setMarker(). Throws std::runtime_error with one clear message when
+  /// OSMesa or the GL context cannot be created, std::invalid_argument for a bad spec.
+  explicit MujocoWorld(const WorldSpec& spec, std::unique_ptr<Detector> detector = nullptr,
+                       const MujocoWorldOptions& options = {});
+  ~MujocoWorld() override;
+  MujocoWorld(const MujocoWorld&) = delete;
+  MujocoWorld& operator=(const MujocoWorld&) = delete;
+
+  // dvs::World
+  int dof() const override;
+  int numFeatures() const override;
+  std::vector<CameraInfo> cameras() const override;
+  JointLimits limits() const override;
+  Eigen::VectorXd home() const override;
+  Eigen::VectorXd joints() const override;
+  /// Clamps q to the limits, moves the robot; false when it is in collision.
+  bool setJoints(const Eigen::VectorXd& q) override;
+  /// Renders every camera and runs the detector on each image.
+  std::vector<Observation> observe() override;
+  /// Image of camera `camera` at the current joints (rendered when stale).
+  bool image(int camera, Image& out) override;
+
+  /// The true generative model (FORMATS.md): true DH, base = mount pose, features = the tag
+  /// corners in the flange frame (feature 4k + corner, detector corner order), intrinsics
+  /// from fovy and size, extrinsics cTw (ViSP convention). Follows every change below.
+  Model truth() const;
+  /// The datasheet model: nominal DH, nominal marker corners and the same cameras as truth()
+  /// (what a calibrated baseline would use).
+  Model nominal() const;
+  /// The spec the world currently implements (after changes).
+  const WorldSpec& spec() const;
+  /// The MJCF text currently loaded (for debugging).
+  std::string mjcf() const;
+
+  // Changes while running (each rebuilds what it must; joints are kept).
+  /// Puts camera `index` at `position` looking at `look_at` (world frame, metres).
+  void moveCamera(int index, const Vec3& position, const Vec3& look_at);
+  /// Moves camera `index` by a pose expressed in its own (ViSP) frame: wTc <- wTc * cTc_new.
+  void moveCameraBy(int index, const Iso3& cTc_new);
+  /// Sets camera `index`'s pose wTc (ViSP camera convention) directly.
+  void setCameraPose(int index, const Iso3& wTc);
+  /// Current pose wTc of camera `index` (ViSP convention).
+  Iso3 cameraPose(int index) const;
+  /// Adds a camera; returns its index.
+  int addCamera(const CameraSpec& camera);
+  /// Puts a different marker on the flange (features change accordingly).
+  void setMarker(const MarkerSpec& marker);
+  /// Sets the true robot's deviation of link `link` ([theta_offset, d, a, alpha], radians
+  /// and metres) from the nominal table.
+  void setLinkDeviation(int link, const Eigen::Vector4d& deviation);
+  /// Sets the true DH row of link `link`, keeping the nominal table (deviation = dh - nominal).
+  void setLinkTrueDh(int link, const Eigen::Vector4d& dh);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+/// Tag corners of a marker in the flange frame (3 x 4k), feature 4k + c, corner order of
+/// the detector (tag bitmap bottom-left, bottom-right, top-right, top-left, as seen looking
+/// at the face from outside the cube).
+Eigen::Matrix3Xd markerCorners(const MarkerSpec& marker);
+
+}  // namespace dvs::sim

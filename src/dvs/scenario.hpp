@@ -1,0 +1,104 @@
+// Scenarios (scenarios/*.yaml): a simulated world (robot, marker, cameras), data collection
+// settings, and raw sections that belong to the scenario runner.
+//
+//   name: ur5                      # optional
+//   description: "..."             # optional
+//   seed: 7
+//   world:
+//     robot: ur5                   # scenarios/robots/ur5.yaml, or a path relative to the scenarios folder
+//     marker: {cube_size: 0.06, tag_size: 0.05, ids: [0, 1, 2], faces: [front, right, up], offset: [0, 0, 0.03]}
+//     cameras:
+//       - {name: left, position: [x, y, z], look_at: [x, y, z], up: [0, 0, 1], fovy: 30, width: 640, height: 480}
+//   collect: {samples: 50, babble_rad: 0.3}
+//   learn: ...  servo: ...  events: ...  variants: ...   # kept raw, not validated here
+//
+// Unknown keys, wrong types, missing values and unknown robots are FormatErrors naming the
+// file, the line and the key path ("FILE:LINE: unknown key 'k' in 'world.cameras[1]'").
+// No MuJoCo types here: the simulated world (plugins/mujoco) is built from a WorldSpec.
+#pragma once
+
+#include <yaml-cpp/yaml.h>
+
+#include <string>
+#include <vector>
+
+#include "dvs/robot.hpp"
+
+namespace dvs {
+
+/// Marker: a cube on the flange with AprilTag tag36h11 tags on some of its faces.
+/// Faces are named in the flange frame e: front +x, back -x, left +y, right -y, up +z
+/// (away from the flange), down -z. Tag k (id ids[k]) is on faces[k]; its corners are
+/// features 4k .. 4k+3 in the detector's corner order.
+struct MarkerSpec {
+  double cube_size = 0.06;  ///< edge length (metres)
+  double tag_size = 0.05;   ///< edge of the tag's black border square (metres); <= cube_size
+  std::vector<int> ids{0, 1, 2};
+  std::vector<std::string> faces{"front", "right", "up"};
+  Vec3 offset{0, 0, 0.03};  ///< cube centre in the flange frame (default: sitting on the flange)
+
+  int numTags() const { return static_cast<int>(ids.size()); }
+  int numFeatures() const { return 4 * numTags(); }
+};
+
+/// A fixed pinhole camera looking from `position` at `look_at` (world frame, metres), with
+/// `up` giving the image's up direction, vertical field of view `fovy` in degrees.
+struct CameraSpec {
+  std::string name;
+  Vec3 position{1, 0, 1};
+  Vec3 look_at{0, 0, 0.5};
+  Vec3 up{0, 0, 1};
+  double fovy = 30;
+  int width = 640, height = 480;
+};
+
+struct WorldSpec {
+  RobotDescription robot;
+  MarkerSpec marker;
+  std::vector<CameraSpec> cameras;
+};
+
+struct CollectSpec {
+  int samples = 50;
+  double babble_rad = 0.3;  ///< standard deviation of the Gaussian babble per joint (radians)
+};
+
+struct Scenario {
+  std::string path;        ///< the file it was loaded from
+  std::string name;        ///< defaults to the file's stem
+  std::string description;
+  unsigned seed = 0;
+  WorldSpec world;
+  CollectSpec collect;
+  YAML::Node learn, servo, events, variants;  ///< raw sections for the runner (may be undefined)
+};
+
+/// Loads and validates a scenario file. Throws FormatError.
+Scenario loadScenario(const std::string& path);
+
+/// Parses a `world:` map. `ctx_path` is the node's key path for messages (e.g. "world" or
+/// "variants[2].world"); `scenarios_dir` resolves the robot reference. Throws FormatError.
+WorldSpec parseWorldSpec(const YAML::Node& node, const std::string& file, const std::string& scenarios_dir,
+                         const std::string& ctx_path = "world");
+
+/// Parses one camera map (the runner uses it for events that add a camera).
+CameraSpec parseCameraSpec(const YAML::Node& node, const std::string& file, const std::string& ctx_path);
+
+/// Parses one marker map (events that put a different marker on the flange).
+MarkerSpec parseMarkerSpec(const YAML::Node& node, const std::string& file, const std::string& ctx_path);
+
+/// The folder holding the scenario files, for resolving robot names: the scenario's own
+/// folder if it has robots/, else DVS_SOURCE_DIR/scenarios.
+std::string scenariosDirFor(const std::string& scenario_path);
+
+/// Camera pose in the world (ViSP convention: x right, y down, z forward) from a spec:
+/// wTc with z along look_at - position and y along -up projected. Throws
+/// std::invalid_argument if look_at == position or up is parallel to the view direction.
+Iso3 cameraPoseFromSpec(const CameraSpec& c);
+
+/// Pinhole intrinsics from the field of view and size: fy = fx = (H/2)/tan(fovy/2),
+/// principal point in the dataset pixel convention (centre of the top-left pixel = 0):
+/// cx = W/2 - 0.5, cy = H/2 - 0.5.
+void intrinsicsFromSpec(const CameraSpec& c, double& fx, double& fy, double& cx, double& cy);
+
+}  // namespace dvs
