@@ -1,0 +1,13 @@
+# dvs_visp: servo controllers built on ViSP's vpServo (learned-jacobian, calibrated-visp).
+if(NOT DVS_WITH_VISP)
+  return()
+endif()
+find_package(VISP QUIET COMPONENTS core vs visual_features)
+if(NOT VISP_FOUND)
+  message(STATUS "ViSP not found: the visp plugin (learned-jacobian, calibrated-visp) is not built")
+  return()
+endif()
+add_library(dvs_visp STATIC src/visp_controllers.cpp)
+target_include_directories(dvs_visp PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_include_directories(dvs_visp SYSTEM PRIVATE ${VISP_INCLUDE_DIRS})
+target_link_libraries(dvs_visp PUBLIC dvs_core PRIVATE ${VISP_LIBRARIES})

@@ -1,0 +1,264 @@
+#include "dvs/servo.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <limits>
+
+#include <Eigen/SVD>
+
+
+namespace dvs {
+
+void FeatureTable::resize(int c, int m) {
+  cameras = c;
+  features = m;
+  seen.assign(static_cast<std::size_t>(c * m), 0);
+  uv.assign(static_cast<std::size_t>(c * m), Vec2::Zero());
+}
+
+void FeatureTable::fill(const std::vector<Observation>& obs) {
+  std::fill(seen.begin(), seen.end(), 0);
+  for (const Observation& o : obs) {
+    if (o.camera < 0 || o.camera >= cameras || o.feature < 0 || o.feature >= features) continue;
+    if (!std::isfinite(o.u) || !std::isfinite(o.v)) continue;
+    const std::size_t k = static_cast<std::size_t>(o.camera * features + o.feature);
+    seen[k] = 1;
+    uv[k] = Vec2(o.u, o.v);
+  }
+}
+
+int FeatureTable::count() const {
+  int n = 0;
+  for (char s : seen) n += s != 0;
+  return n;
+}
+
+double meanFeatureError(const FeatureTable& current, const FeatureTable& target, int* matched) {
+  double sum = 0;
+  int n = 0;
+  const std::size_t N = std::min(current.seen.size(), target.seen.size());
+  for (std::size_t k = 0; k < N; ++k) {
+    if (!current.seen[k] || !target.seen[k]) continue;
+    sum += (current.uv[k] - target.uv[k]).norm();
+    ++n;
+  }
+  if (matched) *matched = n;
+  return n ? sum / n : std::numeric_limits<double>::quiet_NaN();
+}
+
+std::string ServoOptions::validate() const {
+  if (!(dt > 0) || !std::isfinite(dt)) return "dt must be > 0";
+  if (max_steps < 1) return "max_steps must be >= 1";
+  if (!(tolerance_px > 0)) return "tolerance_px must be > 0";
+  if (settle_steps < 1) return "settle_steps must be >= 1";
+  if (min_features < 1) return "min_features must be >= 1";
+  if (!(velocity_scale > 0) || velocity_scale > 1) return "velocity_scale must be in (0, 1]";
+  return {};
+}
+
+void scaleToVelocityLimits(Eigen::VectorXd& qdot, const Eigen::VectorXd& vmax) {
+  if (vmax.size() != qdot.size()) return;
+  double s = 1.0;
+  for (int i = 0; i < qdot.size(); ++i) {
+    const double a = std::abs(qdot[i]);
+    if (a > vmax[i] && a > 0) s = std::min(s, vmax[i] / a);
+  }
+  qdot *= s;
+}
+
+namespace {
+using Clock = std::chrono::steady_clock;
+double secondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+}  // namespace
+
+TrialResult runServoTrial(World& world, Controller& controller, const Eigen::VectorXd& q_start,
+                          const Eigen::VectorXd& q_target, const std::vector<Observation>& target,
+                          const ServoOptions& o) {
+  if (const std::string e = o.validate(); !e.empty()) throw std::invalid_argument("servo options: " + e);
+  const auto t0 = Clock::now();
+  TrialResult r;
+  r.controller = controller.name();
+  r.q_start = q_start;
+  r.q_target = q_target;
+
+  const int n = world.dof();
+  const int C = static_cast<int>(world.cameras().size());
+  const int M = world.numFeatures();
+  const JointLimits lim = world.limits();
+  Eigen::VectorXd vmax;
+  if (lim.max_velocity.size() == n) vmax = o.velocity_scale * lim.max_velocity;
+
+  FeatureTable cur, tgt;
+  cur.resize(C, M);
+  tgt.resize(C, M);
+  tgt.fill(target);
+
+  Eigen::VectorXd q = q_start;
+  world.setJoints(q);
+  std::vector<Observation> obs = world.observe();
+  cur.fill(obs);
+  int matched = 0;
+  double err = meanFeatureError(cur, tgt, &matched);
+  auto record = [&] {
+    r.error_px.push_back(err);
+    r.matched.push_back(matched);
+    if (o.record_joints) r.q_path.push_back(q);
+  };
+  record();
+
+  auto finish = [&](bool converged, std::string reason) {
+    r.converged = converged;
+    r.stop_reason = std::move(reason);
+    r.q_final = q;
+    r.final_px = err;
+    r.seconds = secondsSince(t0);
+    return r;
+  };
+  if (tgt.count() < o.min_features) return finish(false, "target_not_visible");
+  if (matched < o.min_features) return finish(false, "start_not_visible");
+
+  ControlInput in;
+  in.q = &q;
+  in.current = &cur;
+  in.target = &tgt;
+  in.current_obs = &obs;
+  in.target_obs = &target;
+  in.dt = o.dt;
+  controller.reset(in);
+
+  Eigen::VectorXd qdot = Eigen::VectorXd::Zero(n);
+  int under = err < o.tolerance_px ? 1 : 0;
+  double control_seconds = 0;
+  for (int step = 0; step < o.max_steps; ++step) {
+    if (under >= o.settle_steps) return finish(true, "converged");
+    qdot.setZero();
+    const auto tc = Clock::now();
+    const std::string why = controller.step(in, qdot);
+    control_seconds += secondsSince(tc);
+    r.steps = step + 1;
+    r.control_us_mean = 1e6 * control_seconds / r.steps;
+    if (!why.empty()) return finish(false, "controller:" + why);
+    if (qdot.size() != n || !qdot.allFinite()) return finish(false, "nan_command");
+    if (vmax.size() == n) scaleToVelocityLimits(qdot, vmax);
+    q += o.dt * qdot;
+    if (lim.lower.size() == n && lim.upper.size() == n) q = q.cwiseMax(lim.lower).cwiseMin(lim.upper);
+    world.setJoints(q);
+    obs = world.observe();
+    cur.fill(obs);
+    err = meanFeatureError(cur, tgt, &matched);
+    record();
+    if (matched < o.min_features) return finish(false, "features_lost");
+    under = err < o.tolerance_px ? under + 1 : 0;
+  }
+  if (under >= o.settle_steps) return finish(true, "converged");
+  return finish(false, "step_limit");
+}
+
+bool sampleVisibleConfiguration(World& world, const Eigen::VectorXd& center, double sigma_rad, int min_visible,
+                                std::mt19937_64& rng, Eigen::VectorXd& q, std::vector<Observation>& obs,
+                                int attempts) {
+  const JointLimits lim = world.limits();
+  const int n = world.dof();
+  const int C = static_cast<int>(world.cameras().size());
+  std::normal_distribution<double> N(0.0, sigma_rad);
+  std::vector<int> per_camera(static_cast<std::size_t>(C));
+  for (int a = 0; a < attempts; ++a) {
+    q = center;
+    for (int i = 0; i < n; ++i) q[i] += N(rng);
+    if (lim.lower.size() == n && lim.upper.size() == n) {
+      const Eigen::VectorXd margin = 0.05 * (lim.upper - lim.lower);
+      q = q.cwiseMax(lim.lower + margin).cwiseMin(lim.upper - margin);
+    }
+    const bool free = world.setJoints(q);
+    if (!free) continue;
+    obs = world.observe();
+    std::fill(per_camera.begin(), per_camera.end(), 0);
+    for (const Observation& o : obs)
+      if (o.camera >= 0 && o.camera < C) ++per_camera[static_cast<std::size_t>(o.camera)];
+    bool ok = true;
+    for (int c : per_camera) ok = ok && c >= min_visible;
+    if (ok) return true;
+  }
+  return false;
+}
+
+// ---------------------------------------------------------------------------------------
+namespace {
+
+class BroydenController final : public Controller {
+ public:
+  BroydenController(int dof, double gain, double probe) : n_(dof), gain_(gain), probe_(probe) {}
+  std::string name() const override { return "broyden"; }
+  void reset(const ControlInput& in) override {
+    const FeatureTable& t = *in.target;
+    rows_.clear();
+    for (int c = 0; c < t.cameras; ++c)
+      for (int j = 0; j < t.features; ++j)
+        if (t.valid(c, j)) rows_.push_back(c * t.features + j);
+    const int k = 2 * static_cast<int>(rows_.size());
+    J_.setZero(k, n_);
+    s_.resize(k);
+    s_prev_.resize(k);
+    sstar_.resize(k);
+    mask_.resize(k);
+    mask_prev_.resize(k);
+    for (std::size_t r = 0; r < rows_.size(); ++r) sstar_.segment<2>(2 * r) = t.uv[static_cast<std::size_t>(rows_[r])];
+    probe_index_ = 0;
+  }
+  std::string step(const ControlInput& in, Eigen::VectorXd& qdot) override {
+    const FeatureTable& cur = *in.current;
+    for (std::size_t r = 0; r < rows_.size(); ++r) {
+      const std::size_t k = static_cast<std::size_t>(rows_[r]);
+      const bool v = cur.seen[k] != 0;
+      mask_.segment<2>(2 * r).setConstant(v ? 1.0 : 0.0);
+      s_.segment<2>(2 * r) = v ? cur.uv[k] : Vec2::Zero();
+    }
+    const Eigen::VectorXd& q = *in.q;
+    qdot.setZero(n_);
+    if (probe_index_ > 0) {
+      const Eigen::VectorXd dq = q - q_prev_;
+      const Eigen::VectorXd both = mask_.cwiseProduct(mask_prev_);
+      const Eigen::VectorXd ds = (s_ - s_prev_).cwiseProduct(both);
+      if (probe_index_ <= n_) {
+        const int i = probe_index_ - 1;
+        if (std::abs(dq[i]) < 1e-9) return "probe_blocked";
+        J_.col(i) = ds / dq[i];
+      } else if (dq.squaredNorm() > 1e-12) {
+        const Eigen::VectorXd resid = (ds - J_ * dq).cwiseProduct(both);
+        J_ += resid * dq.transpose() / dq.squaredNorm();
+      }
+    }
+    s_prev_ = s_;
+    mask_prev_ = mask_;
+    q_prev_ = q;
+    if (probe_index_ < n_) {
+      qdot[probe_index_] = (probe_index_ % 2 ? -probe_ : probe_) / in.dt;
+      ++probe_index_;
+      return {};
+    }
+    probe_index_ = n_ + 1;
+    const Eigen::MatrixXd Jm = mask_.asDiagonal() * J_;
+    const Eigen::VectorXd e = (s_ - sstar_).cwiseProduct(mask_);
+    Eigen::JacobiSVD<Eigen::MatrixXd> svd(Jm, Eigen::ComputeThinU | Eigen::ComputeThinV);
+    if (svd.singularValues().size() == 0 || svd.singularValues()[0] < 1e-9) return "singular_jacobian";
+    svd.setThreshold(1e-6);
+    qdot = -gain_ * svd.solve(e);
+    return {};
+  }
+
+ private:
+  int n_;
+  double gain_, probe_;
+  std::vector<int> rows_;
+  Eigen::MatrixXd J_;
+  Eigen::VectorXd s_, s_prev_, sstar_, mask_, mask_prev_, q_prev_;
+  int probe_index_ = 0;
+};
+
+}  // namespace
+
+std::unique_ptr<Controller> makeBroydenController(int dof, double gain, double probe_rad) {
+  return std::make_unique<BroydenController>(dof, gain, probe_rad);
+}
+
+}  // namespace dvs

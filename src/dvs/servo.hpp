@@ -1,0 +1,121 @@
+// Image-based visual servoing: the Controller interface, the two controllers that need no
+// ViSP (learned-inference, broyden) and the servo loop that runs one trial in a World.
+//
+// A controller maps (current joints q, current detections s, target detections s*) to a joint
+// velocity qdot (rad/s); the loop moves the joints by qdot * dt (scaled to the velocity
+// limits, clamped to the joint limits), observes again, and stops when the mean feature error
+// has stayed under the tolerance, at the step limit, or when too few features are visible.
+//
+// Feature error: mean over the features detected both now and in the target of the Euclidean
+// pixel distance |s_cj - s*_cj| (c camera, j feature). The ViSP controllers live in
+// plugins/visp (visp_controllers.hpp).
+#pragma once
+
+#include <memory>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "dvs/world.hpp"
+
+namespace dvs {
+
+/// Dense table of detections: for camera c and feature j, valid(c, j) says whether it was
+/// seen and uv(c, j) is the pixel. Filled from a list of Observations without allocating
+/// once sized.
+struct FeatureTable {
+  int cameras = 0, features = 0;
+  std::vector<char> seen;        ///< cameras * features
+  std::vector<Vec2> uv;          ///< cameras * features
+  void resize(int c, int m);
+  void fill(const std::vector<Observation>& obs);
+  bool valid(int c, int j) const { return seen[static_cast<std::size_t>(c * features + j)] != 0; }
+  const Vec2& at(int c, int j) const { return uv[static_cast<std::size_t>(c * features + j)]; }
+  int count() const;
+};
+
+/// Mean pixel distance over the features seen in both tables; `matched` receives their number.
+/// Returns NaN when none match.
+double meanFeatureError(const FeatureTable& current, const FeatureTable& target, int* matched = nullptr);
+
+/// What a controller is given at each step.
+struct ControlInput {
+  const Eigen::VectorXd* q = nullptr;       ///< current joints (rad)
+  const FeatureTable* current = nullptr;    ///< current detections
+  const FeatureTable* target = nullptr;     ///< target detections
+  const std::vector<Observation>* current_obs = nullptr;  ///< the same, as lists
+  const std::vector<Observation>* target_obs = nullptr;
+  double dt = 0.1;                          ///< control period (s)
+};
+
+/// A servo controller. step() writes the commanded joint velocity (rad/s) into qdot (size
+/// dof) and returns an empty string, or returns a short named reason why it cannot command
+/// (e.g. "inference_failed", "singular_jacobian"); the loop then ends the trial safely.
+class Controller {
+ public:
+  virtual ~Controller() = default;
+  virtual std::string name() const = 0;
+  /// Called at the start of every trial (clears any state kept between steps).
+  virtual void reset(const ControlInput& in) {}
+  virtual std::string step(const ControlInput& in, Eigen::VectorXd& qdot) = 0;
+};
+
+/// Options of the servo loop.
+struct ServoOptions {
+  double dt = 0.1;               ///< control period (s)
+  int max_steps = 150;           ///< step limit
+  double tolerance_px = 1.0;     ///< converged when the mean feature error stays below this...
+  int settle_steps = 3;          ///< ...for this many consecutive steps
+  int min_features = 4;          ///< fewer matched features than this stops the trial
+  double velocity_scale = 1.0;   ///< fraction of the world's joint velocity limits allowed
+  bool record_joints = false;    ///< keep q at every step (for animations)
+  std::string validate() const;  ///< empty when valid, else what is wrong
+};
+
+/// Outcome of one trial. stop_reason is one of: "converged", "step_limit",
+/// "features_lost" (fewer than min_features matched), "target_not_visible",
+/// "start_not_visible", "nan_command", "controller:<reason>".
+struct TrialResult {
+  std::string controller;
+  int trial = 0;
+  bool converged = false;
+  std::string stop_reason;
+  std::vector<double> error_px;   ///< mean feature error after 0, 1, 2, ... steps (index 0 = start)
+  std::vector<int> matched;       ///< matched features at each recorded step
+  std::vector<Eigen::VectorXd> q_path;  ///< joints at each recorded step (if record_joints)
+  Eigen::VectorXd q_start, q_target, q_final;
+  double final_px = 0;            ///< last recorded error (NaN if nothing matched)
+  int steps = 0;                  ///< control steps taken
+  double control_us_mean = 0;     ///< mean wall time of Controller::step (microseconds)
+  double seconds = 0;             ///< wall time of the whole trial
+};
+
+/// Runs one trial: moves the world to q_start, servos toward `target` (detections of the goal).
+/// Never throws for a trial that cannot work: the reason is in the result. Throws
+/// std::invalid_argument for invalid options.
+TrialResult runServoTrial(World& world, Controller& controller, const Eigen::VectorXd& q_start,
+                          const Eigen::VectorXd& q_target, const std::vector<Observation>& target,
+                          const ServoOptions& o);
+
+/// Draws a random configuration around `center` (Gaussian, std `sigma_rad` per joint, clamped
+/// inside the limits with a 5% margin) at which at least `min_visible` features are detected
+/// in every camera (and no collision); up to `attempts` draws. Leaves the world at the
+/// returned configuration. Returns false (and q at the last draw) when none qualifies.
+bool sampleVisibleConfiguration(World& world, const Eigen::VectorXd& center, double sigma_rad, int min_visible,
+                                std::mt19937_64& rng, Eigen::VectorXd& q, std::vector<Observation>& obs,
+                                int attempts = 200);
+
+/// The paper's servo (section IV): infers the joints for the target pixels (and, to cancel the
+/// model's bias, for the current pixels) with dvs::jointsFromImage, and commands
+/// qdot = gain * (q*_target - q*_current) each step.
+std::unique_ptr<Controller> makeLearnedInferenceController(const Model& learned, double gain);
+
+/// Uncalibrated IBVS with a Jacobian estimated online by Broyden's rank-one updates
+/// (Jagersand 1997): J is initialised by one small exploratory move per joint (probe_rad), then
+/// qdot = -gain * pinv(J) (s - s*) and after each move J += ((ds - J dq) dq^T) / (dq^T dq).
+std::unique_ptr<Controller> makeBroydenController(int dof, double gain, double probe_rad = 0.02);
+
+/// Clamps qdot so that |qdot_i| <= vmax_i by scaling the whole vector (keeps its direction).
+void scaleToVelocityLimits(Eigen::VectorXd& qdot, const Eigen::VectorXd& vmax);
+
+}  // namespace dvs

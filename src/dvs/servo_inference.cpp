@@ -1,0 +1,50 @@
+// learned-inference (the paper's servo), kept apart from servo.cpp so that users of the loop
+// alone do not pull in the inference code.
+#include "dvs/infer.hpp"
+#include "dvs/servo.hpp"
+
+namespace dvs {
+namespace {
+
+class LearnedInferenceController final : public Controller {
+ public:
+  LearnedInferenceController(const Model& m, double gain) : model_(m), gain_(gain) {}
+  std::string name() const override { return "learned-inference"; }
+  void reset(const ControlInput& in) override {
+    q_target_ = *in.q;
+    q_current_ = *in.q;
+    first_ = true;
+  }
+  std::string step(const ControlInput& in, Eigen::VectorXd& qdot) override {
+    InferOptions io;
+    io.max_iterations = first_ ? 60 : 20;
+    // The target is fixed: infer it well once, then refine from the last estimate.
+    if (first_) {
+      InferResult t = jointsFromImage(model_, *in.target_obs, *in.q, io);
+      if (!t.ok || !t.q.allFinite()) return "inference_failed_target";
+      q_target_ = t.q;
+      first_ = false;
+    }
+    InferResult c = jointsFromImage(model_, *in.current_obs, *in.q, io);
+    if (!c.ok || !c.q.allFinite()) return "inference_failed_current";
+    q_current_ = c.q;
+    Eigen::VectorXd d = q_target_ - q_current_;
+    for (int i = 0; i < d.size(); ++i) d[i] = wrapAngle(d[i]);
+    qdot = gain_ * d;
+    return {};
+  }
+
+ private:
+  Model model_;
+  double gain_;
+  Eigen::VectorXd q_target_, q_current_;
+  bool first_ = true;
+};
+
+}  // namespace
+
+std::unique_ptr<Controller> makeLearnedInferenceController(const Model& learned, double gain) {
+  return std::make_unique<LearnedInferenceController>(learned, gain);
+}
+
+}  // namespace dvs

@@ -1,0 +1,161 @@
+// The servo loop's stop reasons and limits, and the core controllers (broyden,
+// learned-inference) converging in a ModelWorld driven by the true model.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <limits>
+
+#include "dvs/model_world.hpp"
+#include "dvs/servo.hpp"
+#include "dvs/synth.hpp"
+
+namespace dvs {
+namespace {
+
+struct Rig {
+  Model truth;
+  Eigen::VectorXd home;
+  std::unique_ptr<ModelWorld> world;
+  explicit Rig(const std::string& robot = "ur5", double noise = 0.1) {
+    SynthOptions o;
+    o.robot = robot;
+    o.cameras = 2;
+    o.features = 12;
+    o.seed = 21;
+    std::mt19937_64 rng(o.seed);
+    truth = synthModel(o, rng);
+    home = synthHome(truth, o);
+    JointLimits lim;
+    lim.lower = home.array() - M_PI;
+    lim.upper = home.array() + M_PI;
+    lim.max_velocity = Eigen::VectorXd::Constant(truth.dof(), 1.0);
+    ModelWorldOptions wo;
+    wo.noise_px = noise;
+    wo.seed = 5;
+    world = std::make_unique<ModelWorld>(truth, lim, home, wo);
+  }
+};
+
+class ConstantController : public Controller {
+ public:
+  explicit ConstantController(Eigen::VectorXd v, std::string fail = {}) : v_(std::move(v)), fail_(std::move(fail)) {}
+  std::string name() const override { return "constant"; }
+  std::string step(const ControlInput&, Eigen::VectorXd& qdot) override {
+    qdot = v_;
+    return fail_;
+  }
+
+ private:
+  Eigen::VectorXd v_;
+  std::string fail_;
+};
+
+TEST(FeatureTable, MeanErrorOverMatchedFeaturesOnly) {
+  FeatureTable a, b;
+  a.resize(2, 3);
+  b.resize(2, 3);
+  a.fill({{0, 0, 10, 10}, {0, 1, 0, 0}, {1, 2, 5, 5}});
+  b.fill({{0, 0, 13, 14}, {1, 2, 5, 6}, {1, 0, 1, 1}});
+  int n = 0;
+  EXPECT_NEAR(meanFeatureError(a, b, &n), (5.0 + 1.0) / 2, 1e-12);
+  EXPECT_EQ(n, 2);
+  b.fill({});
+  EXPECT_TRUE(std::isnan(meanFeatureError(a, b, &n)));
+  EXPECT_EQ(n, 0);
+}
+
+TEST(Servo, VelocityScalingKeepsDirection) {
+  Eigen::VectorXd v(3), vmax(3);
+  v << 2, -1, 0.5;
+  vmax << 1, 1, 1;
+  scaleToVelocityLimits(v, vmax);
+  EXPECT_NEAR(v[0], 1, 1e-12);
+  EXPECT_NEAR(v[1], -0.5, 1e-12);
+  EXPECT_NEAR(v[2], 0.25, 1e-12);
+}
+
+TEST(Servo, StopReasons) {
+  Rig s;
+  std::mt19937_64 rng(1);
+  Eigen::VectorXd qt;
+  std::vector<Observation> target;
+  ASSERT_TRUE(sampleVisibleConfiguration(*s.world, s.home, 0.2, 8, rng, qt, target));
+  ServoOptions o;
+  o.max_steps = 20;
+  const int n = s.truth.dof();
+
+  ConstantController nan(Eigen::VectorXd::Constant(n, std::numeric_limits<double>::quiet_NaN()));
+  EXPECT_EQ(runServoTrial(*s.world, nan, s.home, qt, target, o).stop_reason, "nan_command");
+
+  ConstantController refuses(Eigen::VectorXd::Zero(n), "no_idea");
+  EXPECT_EQ(runServoTrial(*s.world, refuses, s.home, qt, target, o).stop_reason, "controller:no_idea");
+
+  ConstantController still(Eigen::VectorXd::Zero(n));
+  TrialResult r = runServoTrial(*s.world, still, s.home, qt, target, o);
+  EXPECT_EQ(r.stop_reason, "step_limit");
+  EXPECT_FALSE(r.converged);
+  EXPECT_EQ(r.error_px.size(), 21u);
+
+  EXPECT_EQ(runServoTrial(*s.world, still, s.home, qt, {}, o).stop_reason, "target_not_visible");
+
+  // Standing at the target converges after settle_steps (noise 0.1 px << tolerance).
+  r = runServoTrial(*s.world, still, qt, qt, target, o);
+  EXPECT_TRUE(r.converged);
+  EXPECT_EQ(r.steps, o.settle_steps - 1);
+
+  // Spinning the base at full speed takes the marker out of view: stopped, and said so.
+  Eigen::VectorXd spin = Eigen::VectorXd::Zero(n);
+  spin[0] = 100;
+  ConstantController away(spin);
+  o.max_steps = 100;
+  r = runServoTrial(*s.world, away, s.home, qt, target, o);
+  EXPECT_EQ(r.stop_reason, "features_lost");
+  // The velocity limit (1 rad/s) held at every step: dt = 0.1 -> at most 0.1 rad per step.
+  o.record_joints = true;
+  o.max_steps = 3;
+  r = runServoTrial(*s.world, away, s.home, qt, target, o);
+  ASSERT_GE(r.q_path.size(), 2u);
+  EXPECT_NEAR(r.q_path[1][0] - r.q_path[0][0], 0.1, 1e-12);
+}
+
+TEST(Servo, BroydenConvergesWithTheTrueWorld) {
+  Rig s;
+  std::mt19937_64 rng(2);
+  auto ctl = makeBroydenController(s.truth.dof(), 3.0);
+  ServoOptions o;
+  o.max_steps = 150;
+  int converged = 0;
+  const int trials = 6;
+  for (int t = 0; t < trials; ++t) {
+    Eigen::VectorXd q0, qt;
+    std::vector<Observation> start, target;
+    ASSERT_TRUE(sampleVisibleConfiguration(*s.world, s.home, 0.15, 12, rng, qt, target));
+    ASSERT_TRUE(sampleVisibleConfiguration(*s.world, qt, 0.1, 12, rng, q0, start));
+    const TrialResult r = runServoTrial(*s.world, *ctl, q0, qt, target, o);
+    converged += r.converged;
+    if (r.converged) EXPECT_LT(r.final_px, 1.0);
+  }
+  EXPECT_GE(converged, trials - 1);
+}
+
+TEST(Servo, LearnedInferenceWithTheTrueModelConverges) {
+  Rig s;
+  std::mt19937_64 rng(4);
+  auto ctl = makeLearnedInferenceController(s.truth, 5.0);
+  ServoOptions o;
+  o.max_steps = 100;
+  for (int t = 0; t < 4; ++t) {
+    Eigen::VectorXd q0, qt;
+    std::vector<Observation> start, target;
+    ASSERT_TRUE(sampleVisibleConfiguration(*s.world, s.home, 0.2, 12, rng, qt, target));
+    ASSERT_TRUE(sampleVisibleConfiguration(*s.world, s.home, 0.2, 12, rng, q0, start));
+    const TrialResult r = runServoTrial(*s.world, *ctl, q0, qt, target, o);
+    EXPECT_TRUE(r.converged) << "trial " << t << ": " << r.stop_reason << " final " << r.final_px;
+    EXPECT_LT(r.final_px, 1.0);
+    // With the true model, the joints end where the target was taken (noise 0.1 px).
+    EXPECT_LT((r.q_final - qt).cwiseAbs().maxCoeff(), 0.01);
+  }
+}
+
+}  // namespace
+}  // namespace dvs
