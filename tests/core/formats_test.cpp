@@ -1,0 +1,384 @@
+// Dataset and model files (FORMATS.md): round trips, every kind of bad input, atomic writes.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <thread>
+
+#include "dvs/formats.hpp"
+#include "test_models.hpp"
+
+namespace fs = std::filesystem;
+
+namespace dvs::test {
+namespace {
+
+class Formats : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
+    dir_ = fs::path(DVS_BINARY_DIR) / "test_scratch" / "formats" / info->name();
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  std::string path(const std::string& name) const { return (dir_ / name).string(); }
+  std::string write(const std::string& name, const std::string& text) const {
+    std::ofstream(path(name), std::ios::binary) << text;
+    return path(name);
+  }
+  std::vector<std::string> files() const {
+    std::vector<std::string> names;
+    for (const auto& e : fs::directory_iterator(dir_)) names.push_back(e.path().filename().string());
+    std::sort(names.begin(), names.end());
+    return names;
+  }
+  fs::path dir_;
+};
+
+const char* kHeader =
+    R"({"format":"durablevs-dataset/1","dof":2,"features":3,"cameras":[{"name":"left","width":640,"height":480},{"name":"right","width":320,"height":240}]})";
+
+// Reading `text` as a dataset throws a FormatError whose message starts with "FILE:LINE:" and
+// contains `needle`.
+::testing::AssertionResult datasetFails(const std::string& file, int line, const std::string& needle) {
+  try {
+    readDataset(file);
+  } catch (const FormatError& e) {
+    const std::string msg = e.what();
+    const std::string where = file + ":" + std::to_string(line) + ":";
+    if (msg.rfind(where, 0) != 0)
+      return ::testing::AssertionFailure() << "message does not start with " << where << ": " << msg;
+    if (msg.find(needle) == std::string::npos)
+      return ::testing::AssertionFailure() << "message lacks \"" << needle << "\": " << msg;
+    return ::testing::AssertionSuccess() << msg;
+  } catch (const std::exception& e) {
+    return ::testing::AssertionFailure() << "threw a non-FormatError: " << e.what();
+  }
+  return ::testing::AssertionFailure() << "no error for " << file;
+}
+
+::testing::AssertionResult modelFails(const std::string& file, const std::string& needle) {
+  try {
+    readModel(file);
+  } catch (const FormatError& e) {
+    const std::string msg = e.what();
+    if (msg.rfind(file + ":", 0) != 0)
+      return ::testing::AssertionFailure() << "message does not start with " << file << ": " << msg;
+    if (msg.find(needle) == std::string::npos)
+      return ::testing::AssertionFailure() << "message lacks \"" << needle << "\": " << msg;
+    return ::testing::AssertionSuccess() << msg;
+  } catch (const std::exception& e) {
+    return ::testing::AssertionFailure() << "threw a non-FormatError: " << e.what();
+  }
+  return ::testing::AssertionFailure() << "no error for " << file;
+}
+
+// ---------------------------------------------------------------------------------------------
+// Round trips
+
+TEST_F(Formats, DatasetRoundTrip) {
+  Dataset d;
+  d.dof = 7;
+  d.features = 5;
+  d.cameras = {{"a", 640, 480}, {"b", 1280, 720}, {"c with \"quotes\"", 100, 50}};
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> u(-3, 3);
+  for (int s = 0; s < 20; ++s) {
+    Sample smp;
+    smp.q = randomJoints(7, 3.0, rng);
+    smp.t = s == 0 ? 0.0 : 0.1 * s;
+    if (s % 7 != 3)  // some samples see nothing
+      for (int k = 0; k < 6; ++k) smp.obs.push_back({k % 3, (k + s) % 5, 300 + 100 * u(rng), 200 + 50 * u(rng)});
+    d.samples.push_back(smp);
+  }
+  writeDataset(path("d.jsonl"), d);
+  const Dataset r = readDataset(path("d.jsonl"));
+  ASSERT_EQ(r.dof, 7);
+  ASSERT_EQ(r.features, 5);
+  ASSERT_EQ(r.numCameras(), 3);
+  for (int c = 0; c < 3; ++c) {
+    EXPECT_EQ(r.cameras[c].name, d.cameras[c].name);
+    EXPECT_EQ(r.cameras[c].width, d.cameras[c].width);
+    EXPECT_EQ(r.cameras[c].height, d.cameras[c].height);
+  }
+  ASSERT_EQ(r.samples.size(), d.samples.size());
+  EXPECT_EQ(r.numObservations(), d.numObservations());
+  for (std::size_t s = 0; s < d.samples.size(); ++s) {
+    EXPECT_EQ(r.samples[s].q, d.samples[s].q) << "joints are written with 17 digits: exact";
+    EXPECT_NEAR(r.samples[s].t, d.samples[s].t, 1e-9);
+    ASSERT_EQ(r.samples[s].obs.size(), d.samples[s].obs.size());
+    for (std::size_t k = 0; k < d.samples[s].obs.size(); ++k) {
+      const Observation &a = r.samples[s].obs[k], &b = d.samples[s].obs[k];
+      EXPECT_EQ(a.camera, b.camera);
+      EXPECT_EQ(a.feature, b.feature);
+      // Pixels are written with 10 significant digits: < 1e-6 px for images below 10^4 px.
+      EXPECT_NEAR(a.u, b.u, 1e-6);
+      EXPECT_NEAR(a.v, b.v, 1e-6);
+    }
+  }
+  EXPECT_EQ(files(), std::vector<std::string>{"d.jsonl"});
+}
+
+TEST_F(Formats, DatasetReaderAcceptsFormatsExtras) {
+  // Unknown keys ignored, blank lines skipped, a sample with nothing detected, "t" read.
+  const std::string f = write("d.jsonl", std::string(kHeader) +
+                                             "\n\n{\"q\":[0.5,-1],\"obs\":[[1,2,10.5,20.25]],\"t\":3.5,\"extra\":{}}\n"
+                                             "{\"q\":[0,0],\"obs\":[]}\n");
+  const Dataset d = readDataset(f);
+  ASSERT_EQ(d.samples.size(), 2u);
+  EXPECT_EQ(d.samples[0].q, Eigen::Vector2d(0.5, -1));
+  EXPECT_EQ(d.samples[0].t, 3.5);
+  ASSERT_EQ(d.samples[0].obs.size(), 1u);
+  EXPECT_EQ(d.samples[0].obs[0].camera, 1);
+  EXPECT_EQ(d.samples[0].obs[0].feature, 2);
+  EXPECT_EQ(d.samples[0].obs[0].u, 10.5);
+  EXPECT_EQ(d.samples[0].obs[0].v, 20.25);
+  EXPECT_TRUE(d.samples[1].obs.empty());
+}
+
+TEST_F(Formats, ModelRoundTrip) {
+  const Model m = makeModel(baxterDh(), 3, 6, 9);
+  writeModel(path("m.json"), m, R"({"gauge":"test","format":"overwritten"})");
+  const Model r = readModel(path("m.json"));
+  ASSERT_EQ(r.dof(), m.dof());
+  ASSERT_EQ(r.numFeatures(), m.numFeatures());
+  ASSERT_EQ(r.numCameras(), m.numCameras());
+  // nlohmann writes doubles that read back exactly.
+  EXPECT_EQ(r.toParams(), m.toParams());
+  for (int c = 0; c < m.numCameras(); ++c) {
+    EXPECT_EQ(r.cameras[c].name, m.cameras[c].name);
+    EXPECT_EQ(r.cameras[c].width, m.cameras[c].width);
+    EXPECT_EQ(r.cameras[c].height, m.cameras[c].height);
+  }
+  std::ifstream in(path("m.json"));
+  std::stringstream text;
+  text << in.rdbuf();
+  EXPECT_NE(text.str().find("\"gauge\""), std::string::npos) << "extra keys are merged in";
+  EXPECT_NE(text.str().find("\"durablevs-model/1\""), std::string::npos);
+  EXPECT_EQ(files(), std::vector<std::string>{"m.json"});
+}
+
+// ---------------------------------------------------------------------------------------------
+// Bad datasets: each names the file and the line.
+
+TEST_F(Formats, DatasetMalformedJson) {
+  const std::string f = write("d.jsonl", std::string(kHeader) + "\n{\"q\":[0,0],\"obs\":[]}\n{\"q\":[0,0],\"obs\":[}\n");
+  EXPECT_TRUE(datasetFails(f, 3, "malformed JSON"));
+  const std::string g = write("g.jsonl", "{\"format\":\"durablevs-dataset/1\",\"dof\":2,\n");
+  EXPECT_TRUE(datasetFails(g, 1, "malformed JSON"));
+}
+
+TEST_F(Formats, DatasetWrongFormatTag) {
+  EXPECT_TRUE(datasetFails(write("d.jsonl", R"({"format":"durablevs-model/1","dof":2,"features":3,"cameras":[]})"), 1,
+                           "durablevs-dataset/1"));
+  EXPECT_TRUE(datasetFails(write("e.jsonl", R"({"dof":2,"features":3,"cameras":[]})"), 1, "format"));
+  EXPECT_TRUE(datasetFails(write("f.jsonl", "[1,2,3]\n"), 1, "object"));
+}
+
+TEST_F(Formats, DatasetNonFiniteNumbers) {
+  // JSON has no NaN literal: a bare NaN token is malformed JSON; 1e999 overflows to infinity.
+  EXPECT_TRUE(datasetFails(write("nan.jsonl", std::string(kHeader) + "\n{\"q\":[0,NaN],\"obs\":[]}\n"), 2, ""));
+  EXPECT_TRUE(datasetFails(write("inf.jsonl", std::string(kHeader) + "\n{\"q\":[0,0],\"obs\":[]}\n{\"q\":[1e999,0],\"obs\":[]}\n"),
+                           3, "1e999"));
+  EXPECT_TRUE(datasetFails(write("ninf.jsonl", std::string(kHeader) + "\n{\"q\":[0,0],\"obs\":[[0,1,-1e999,3]]}\n"), 2,
+                           "1e999"));
+  EXPECT_TRUE(datasetFails(write("inf_u.jsonl", std::string(kHeader) + "\n{\"q\":[0,0],\"obs\":[[0,1,Infinity,3]]}\n"), 2,
+                           ""));
+}
+
+TEST_F(Formats, DatasetWrongJointCount) {
+  EXPECT_TRUE(datasetFails(write("d.jsonl", std::string(kHeader) + "\n{\"q\":[0,0],\"obs\":[]}\n{\"q\":[0,0,0],\"obs\":[]}\n"),
+                           3, "3 joints"));
+  EXPECT_TRUE(datasetFails(write("e.jsonl", std::string(kHeader) + "\n{\"q\":[],\"obs\":[]}\n"), 2, "dof 2"));
+  EXPECT_TRUE(datasetFails(write("f.jsonl", std::string(kHeader) + "\n{\"obs\":[]}\n"), 2, "\"q\""));
+  EXPECT_TRUE(datasetFails(write("g.jsonl", std::string(kHeader) + "\n{\"q\":[0,\"a\"],\"obs\":[]}\n"), 2, "q[1]"));
+}
+
+TEST_F(Formats, DatasetIndexOutOfRange) {
+  const std::string s = std::string(kHeader) + "\n{\"q\":[0,0],\"obs\":[[0,0,1,1]]}\n";
+  EXPECT_TRUE(datasetFails(write("cam.jsonl", s + "{\"q\":[0,0],\"obs\":[[0,0,1,1],[2,0,1,1]]}\n"), 3, "camera index 2"));
+  EXPECT_TRUE(datasetFails(write("camneg.jsonl", s + "{\"q\":[0,0],\"obs\":[[-1,0,1,1]]}\n"), 3, "camera index -1"));
+  EXPECT_TRUE(datasetFails(write("feat.jsonl", s + "{\"q\":[0,0],\"obs\":[[1,3,1,1]]}\n"), 3, "feature index 3"));
+  EXPECT_TRUE(datasetFails(write("featneg.jsonl", s + "{\"q\":[0,0],\"obs\":[[1,-2,1,1]]}\n"), 3, "feature index -2"));
+  EXPECT_TRUE(datasetFails(write("short.jsonl", s + "{\"q\":[0,0],\"obs\":[[1,1,1]]}\n"), 3, "obs[0]"));
+  EXPECT_TRUE(datasetFails(write("float.jsonl", s + "{\"q\":[0,0],\"obs\":[[0.5,1,1,1]]}\n"), 3, "camera"));
+}
+
+TEST_F(Formats, DatasetBadHeader) {
+  EXPECT_TRUE(datasetFails(write("a.jsonl", R"({"format":"durablevs-dataset/1","dof":0,"features":3,"cameras":[{"width":1,"height":1}]})"),
+                           1, "dof"));
+  EXPECT_TRUE(datasetFails(write("b.jsonl", R"({"format":"durablevs-dataset/1","dof":2,"features":3,"cameras":[]})"), 1,
+                           "cameras"));
+  EXPECT_TRUE(datasetFails(write("c.jsonl", R"({"format":"durablevs-dataset/1","dof":2,"features":3,"cameras":[{"width":0,"height":1}]})"),
+                           1, "width"));
+  EXPECT_TRUE(datasetFails(write("d.jsonl", R"({"format":"durablevs-dataset/1","dof":2,"features":0,"cameras":[{"width":1,"height":1}]})"),
+                           1, "features"));
+}
+
+TEST_F(Formats, DatasetEmptyOrMissingFile) {
+  for (const std::string text : {"", "\n\n  \n"}) {
+    const std::string f = write("empty.jsonl", text);
+    try {
+      readDataset(f);
+      ADD_FAILURE() << "no error for an empty dataset";
+    } catch (const FormatError& e) {
+      EXPECT_EQ(std::string(e.what()).rfind(f + ":", 0), 0u) << e.what();
+      EXPECT_NE(std::string(e.what()).find("empty"), std::string::npos) << e.what();
+    }
+  }
+  try {
+    readDataset(path("missing.jsonl"));
+    ADD_FAILURE() << "no error for a missing dataset";
+  } catch (const FormatError& e) {
+    EXPECT_NE(std::string(e.what()).find(path("missing.jsonl")), std::string::npos) << e.what();
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Bad models: each names the file (and the line for a syntax error).
+
+class FormatsModel : public Formats {
+ protected:
+  void SetUp() override {
+    Formats::SetUp();
+    writeModel(path("good.json"), makeModel(ur5Dh(), 2, 3, 1));
+    std::ifstream in(path("good.json"));
+    std::stringstream s;
+    s << in.rdbuf();
+    good_ = s.str();
+  }
+  // The good model text with the first occurrence of `from` replaced by `to`.
+  std::string edited(const std::string& from, const std::string& to) const {
+    std::string t = good_;
+    const auto at = t.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    if (at != std::string::npos) t.replace(at, from.size(), to);
+    return t;
+  }
+  std::string good_;
+};
+
+TEST_F(FormatsModel, TruncatedOrCorruptModel) {
+  // Cut at a third of the file, in the middle of a number or key.
+  const std::string f = write("cut.json", good_.substr(0, good_.size() / 3));
+  EXPECT_TRUE(modelFails(f, "malformed JSON"));
+  std::string bytes = good_;
+  bytes[bytes.size() / 2] = '\x01';
+  bytes[bytes.size() / 2 + 1] = '\xff';
+  EXPECT_TRUE(modelFails(write("garbage.json", bytes), "malformed JSON"));
+  // A syntax error names its line: the text has one number per line after dump(1).
+  std::string lines = edited("\"dh\"", "\"dh\" x");
+  const std::size_t line = 1 + std::count(lines.begin(), lines.begin() + lines.find("\"dh\" x"), '\n');
+  EXPECT_TRUE(modelFails(write("syntax.json", lines), ":" + std::to_string(line) + ":"));
+}
+
+TEST_F(FormatsModel, EmptyModelFile) {
+  EXPECT_TRUE(modelFails(write("empty.json", ""), "empty"));
+  EXPECT_TRUE(modelFails(write("blank.json", " \n\t\n"), "empty"));
+  EXPECT_TRUE(modelFails(path("missing.json"), "cannot open"));
+}
+
+TEST_F(FormatsModel, WrongTagAndShape) {
+  EXPECT_TRUE(modelFails(write("tag.json", edited("durablevs-model/1", "durablevs-dataset/1")), "durablevs-model/1"));
+  EXPECT_TRUE(modelFails(write("dof.json", edited("\"dof\": 6", "\"dof\": 7")), "dh"));
+  EXPECT_TRUE(modelFails(write("array.json", "[1, 2]"), "object"));
+  EXPECT_TRUE(modelFails(write("nokey.json", edited("\"base\"", "\"bass\"")), "base"));
+  EXPECT_TRUE(modelFails(write("nocam.json", R"({"format":"durablevs-model/1","dof":1,"base":[0,0,0,0,0,0],
+    "dh":[[0,0,0,0]],"features":[[0,0,0]],"cameras":[]})"),
+                         "cameras"));
+  EXPECT_TRUE(modelFails(write("focal.json", R"({"format":"durablevs-model/1","dof":1,"base":[0,0,0,0,0,0],
+    "dh":[[0,0,0,0]],"features":[[0,0,0]],"cameras":[{"width":10,"height":10,"fx":0,"fy":1,"cx":0,"cy":0,
+    "extrinsics":[0,0,1,0,0,0]}]})"),
+                         "focal"));
+}
+
+TEST_F(FormatsModel, NonFiniteNumbers) {
+  // The good file's first number in "base" is on its own line after dump(1).
+  EXPECT_TRUE(modelFails(write("nan.json", edited("\"base\": [", "\"base\": [NaN, ")), "malformed JSON"));
+  EXPECT_TRUE(modelFails(write("inf.json", edited("\"fx\": ", "\"fx\": 1e999, \"fx_was\": ")), "1e999"));
+}
+
+TEST(FormatsCompatible, ShapesMustAgree) {
+  const Model m = makeModel(ur5Dh(), 2, 3, 1);
+  Dataset d;
+  d.dof = 6;
+  d.features = 3;
+  d.cameras = {{"a", 640, 480}, {"b", 640, 480}};
+  EXPECT_NO_THROW(checkCompatible(m, d, "m.json", "d.jsonl"));
+  d.dof = 7;
+  EXPECT_THROW(checkCompatible(m, d, "m.json", "d.jsonl"), FormatError);
+  d.dof = 6;
+  d.features = 4;
+  EXPECT_THROW(checkCompatible(m, d, "m.json", "d.jsonl"), FormatError);
+  d.features = 3;
+  d.cameras.pop_back();
+  try {
+    checkCompatible(m, d, "m.json", "d.jsonl");
+    ADD_FAILURE() << "camera count mismatch accepted";
+  } catch (const FormatError& e) {
+    EXPECT_NE(std::string(e.what()).find("d.jsonl"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("m.json"), std::string::npos) << e.what();
+  }
+}
+
+// ---------------------------------------------------------------------------------------------
+// Atomic writes
+
+TEST_F(Formats, AtomicWriteLeavesNoTemporaryFile) {
+  writeFileAtomic(path("a.txt"), "first");
+  writeFileAtomic(path("a.txt"), "second, longer");
+  std::ifstream in(path("a.txt"));
+  std::string s;
+  std::getline(in, s);
+  EXPECT_EQ(s, "second, longer");
+  EXPECT_EQ(files(), std::vector<std::string>{"a.txt"});
+}
+
+TEST_F(Formats, FailedAtomicWriteKeepsTheOldTarget) {
+  // Into a folder that does not exist: throws naming the path, creates nothing.
+  const std::string nowhere = path("no/such/folder/m.json");
+  try {
+    writeFileAtomic(nowhere, "x");
+    ADD_FAILURE() << "no error writing into a missing folder";
+  } catch (const std::runtime_error& e) {
+    EXPECT_NE(std::string(e.what()).find(nowhere), std::string::npos) << e.what();
+  }
+  // The target is a (non-empty) folder: the rename fails; the folder is untouched and no
+  // temporary file is left.
+  fs::create_directories(path("target"));
+  write("target/inside", "keep");
+  EXPECT_THROW(writeFileAtomic(path("target"), "new content"), std::runtime_error);
+  EXPECT_TRUE(fs::is_directory(path("target")));
+  EXPECT_EQ(files(), std::vector<std::string>{"target"});
+}
+
+// A reader never sees a half-written target: while one thread rewrites the file with two
+// large, self-checking contents, another reads it and always finds one of them, whole.
+TEST_F(Formats, ReaderNeverSeesAHalfWrittenFile) {
+  const std::string target = path("big.txt");
+  const std::string a = std::string(1 << 20, 'a') + "END-A", b = std::string(1 << 19, 'b') + "END-B";
+  writeFileAtomic(target, a);
+  std::atomic<bool> done{false};
+  std::atomic<int> reads{0}, torn{0};
+  std::thread reader([&] {
+    while (!done.load() || reads.load() < 20) {
+      std::ifstream in(target, std::ios::binary);
+      std::stringstream s;
+      s << in.rdbuf();
+      const std::string t = s.str();
+      if (t != a && t != b) ++torn;
+      ++reads;
+    }
+  });
+  for (int i = 0; i < 60; ++i) writeFileAtomic(target, i % 2 ? a : b);
+  done = true;
+  reader.join();
+  EXPECT_EQ(torn.load(), 0) << "of " << reads.load() << " reads";
+  EXPECT_GE(reads.load(), 20);
+  EXPECT_EQ(files(), std::vector<std::string>{"big.txt"});
+}
+
+}  // namespace
+}  // namespace dvs::test
