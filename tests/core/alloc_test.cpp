@@ -1,0 +1,201 @@
+// The hot paths of the model allocate nothing once the Workspace is sized.
+//
+// Counting: this translation unit replaces the global operator new (all forms) and, because
+// Eigen allocates its dynamic matrices with std::malloc rather than new, also interposes
+// glibc's malloc/calloc/realloc/free (forwarding to __libc_*). All tests/core/*_test.cpp link
+// into one executable, so the replacements are active for every test there; they only
+// increment a relaxed atomic counter, read by the tests below alone.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cerrno>
+#include <cmath>
+#include <cstdlib>
+#include <new>
+#include <vector>
+
+#include "dvs/model.hpp"
+#include "test_models.hpp"
+
+namespace {
+std::atomic<long> g_new_calls{0};
+std::atomic<long> g_malloc_calls{0};
+}  // namespace
+
+#if defined(__GLIBC__)
+extern "C" {
+void* __libc_malloc(std::size_t);
+void* __libc_calloc(std::size_t, std::size_t);
+void* __libc_realloc(void*, std::size_t);
+void* __libc_memalign(std::size_t, std::size_t);
+void __libc_free(void*);
+
+void* malloc(std::size_t n) {
+  g_malloc_calls.fetch_add(1, std::memory_order_relaxed);
+  return __libc_malloc(n);
+}
+void* calloc(std::size_t n, std::size_t s) {
+  g_malloc_calls.fetch_add(1, std::memory_order_relaxed);
+  return __libc_calloc(n, s);
+}
+void* realloc(void* p, std::size_t n) {
+  g_malloc_calls.fetch_add(1, std::memory_order_relaxed);
+  return __libc_realloc(p, n);
+}
+void* memalign(std::size_t a, std::size_t n) {
+  g_malloc_calls.fetch_add(1, std::memory_order_relaxed);
+  return __libc_memalign(a, n);
+}
+void* aligned_alloc(std::size_t a, std::size_t n) {
+  g_malloc_calls.fetch_add(1, std::memory_order_relaxed);
+  return __libc_memalign(a, n);
+}
+int posix_memalign(void** out, std::size_t a, std::size_t n) {
+  g_malloc_calls.fetch_add(1, std::memory_order_relaxed);
+  void* p = __libc_memalign(a, n);
+  if (!p) return ENOMEM;
+  *out = p;
+  return 0;
+}
+void free(void* p) { __libc_free(p); }
+}
+#define DVS_ALLOC_TEST_COUNTS_MALLOC 1
+#endif
+
+namespace {
+void* countedNew(std::size_t n) {
+  g_new_calls.fetch_add(1, std::memory_order_relaxed);
+  if (n == 0) n = 1;
+  if (void* p = std::malloc(n)) return p;
+  throw std::bad_alloc();
+}
+void* countedAlignedNew(std::size_t n, std::align_val_t a) {
+  g_new_calls.fetch_add(1, std::memory_order_relaxed);
+  std::size_t al = static_cast<std::size_t>(a);
+  if (al < sizeof(void*)) al = sizeof(void*);
+  void* p = nullptr;
+  if (posix_memalign(&p, al, n ? n : 1) != 0) throw std::bad_alloc();
+  return p;
+}
+}  // namespace
+
+void* operator new(std::size_t n) { return countedNew(n); }
+void* operator new[](std::size_t n) { return countedNew(n); }
+void* operator new(std::size_t n, const std::nothrow_t&) noexcept {
+  try {
+    return countedNew(n);
+  } catch (...) {
+    return nullptr;
+  }
+}
+void* operator new[](std::size_t n, const std::nothrow_t&) noexcept {
+  try {
+    return countedNew(n);
+  } catch (...) {
+    return nullptr;
+  }
+}
+void* operator new(std::size_t n, std::align_val_t a) { return countedAlignedNew(n, a); }
+void* operator new[](std::size_t n, std::align_val_t a) { return countedAlignedNew(n, a); }
+void operator delete(void* p) noexcept { std::free(p); }
+void operator delete[](void* p) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t) noexcept { std::free(p); }
+void operator delete(void* p, std::align_val_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::align_val_t) noexcept { std::free(p); }
+void operator delete(void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+void operator delete[](void* p, std::size_t, std::align_val_t) noexcept { std::free(p); }
+
+namespace dvs::test {
+namespace {
+
+struct Counts {
+  long news, mallocs;
+};
+Counts counts() { return {g_new_calls.load(), g_malloc_calls.load()}; }
+
+// The counter sees what it must see: otherwise a zero below would prove nothing.
+TEST(Allocation, CounterSeesNewAndEigenAllocations) {
+  const Counts a = counts();
+  auto* v = new std::vector<int>(10);
+  const Counts b = counts();
+  EXPECT_GE(b.news - a.news, 2) << "new of a vector and of its buffer";
+  delete v;
+#ifdef DVS_ALLOC_TEST_COUNTS_MALLOC
+  Eigen::VectorXd x = Eigen::VectorXd::Random(100);
+  const Counts c = counts();
+  EXPECT_GE(c.mallocs - b.mallocs, 1) << "an Eigen dynamic vector";
+  EXPECT_NE(x.sum(), 12345.0);
+#endif
+}
+
+void runHotPaths(const Model& m, const Eigen::MatrixXd& Q, Workspace& ws,
+                 Eigen::Matrix<double, 2, Eigen::Dynamic>& dq, Eigen::Matrix<double, 6, Eigen::Dynamic>& Js,
+                 Eigen::Matrix<double, 6, Eigen::Dynamic>& Jf, Eigen::Matrix<double, 3, 6>& pb,
+                 Eigen::Matrix<double, 3, Eigen::Dynamic>& pdh, double& sink) {
+  Vec2 uv;
+  for (int k = 0; k < Q.cols(); ++k) {
+    forward(m, Q.col(k), ws);
+    for (int c = 0; c < m.numCameras(); ++c) {
+      for (int j = 0; j < m.numFeatures(); ++j) {
+        if (project(m, ws, c, j, uv)) sink += uv[0];
+        if (projectWithJacobians(m, ws, c, j, uv, ws.J)) sink += ws.J.ddh(0, 1) + ws.J.dextrinsics(1, 5);
+        if (projectWithJointJacobian(m, ws, c, j, uv, dq)) sink += dq(1, 0);
+      }
+    }
+    spatialJacobian(m, ws, Js);
+    flangeJacobian(m, ws, Jf);
+    endEffectorPointJacobians(m, ws, ws.p_w.col(0), pb, pdh);
+    updateCameras(m, ws);
+    sink += Js(0, 0) + Jf(2, 1) + pb(0, 4) + pdh(2, 3);
+  }
+}
+
+TEST(Allocation, HotPathsAllocateNothing) {
+  std::mt19937_64 rng(77);
+  for (const auto& dh : {ur5Dh(), baxterDh()}) {
+    for (int cams : {1, 2, 4}) {
+      const Model m = makeModel(dh, cams, 12, 3 + cams);
+      const int n = m.dof();
+      Eigen::MatrixXd Q(n, 50);
+      for (int k = 0; k < Q.cols(); ++k) Q.col(k) = randomJoints(n, 2.5, rng);
+      Workspace ws(m);
+      Eigen::Matrix<double, 2, Eigen::Dynamic> dq(2, n);
+      Eigen::Matrix<double, 6, Eigen::Dynamic> Js(6, n), Jf(6, n);
+      Eigen::Matrix<double, 3, 6> pb;
+      Eigen::Matrix<double, 3, Eigen::Dynamic> pdh(3, 4 * n);
+      double sink = 0;
+      const Counts before = counts();
+      runHotPaths(m, Q, ws, dq, Js, Jf, pb, pdh, sink);
+      const Counts after = counts();
+      EXPECT_EQ(after.news - before.news, 0) << n << " DoF, " << cams << " cameras: operator new calls";
+      EXPECT_EQ(after.mallocs - before.mallocs, 0) << n << " DoF, " << cams << " cameras: malloc calls";
+      EXPECT_TRUE(std::isfinite(sink));
+      // forward() with a plain VectorXd argument (no copy through Eigen::Ref).
+      const Eigen::VectorXd q = Q.col(0);
+      const Counts b2 = counts();
+      forward(m, q, ws);
+      const Counts a2 = counts();
+      EXPECT_EQ(a2.mallocs - b2.mallocs + a2.news - b2.news, 0);
+    }
+  }
+}
+
+// A Workspace sized for another model is resized by forward() (allocating once), then reused.
+TEST(Allocation, ResizedWorkspaceIsThenReused) {
+  const Model m6 = makeModel(ur5Dh(), 2, 12, 1), m7 = makeModel(baxterDh(), 3, 5, 2);
+  Workspace ws(m6);
+  const Eigen::VectorXd q7 = Eigen::VectorXd::Constant(7, 0.3);
+  const Counts a = counts();
+  forward(m7, q7, ws);
+  const Counts b = counts();
+#ifdef DVS_ALLOC_TEST_COUNTS_MALLOC
+  EXPECT_GT(b.mallocs + b.news - a.mallocs - a.news, 0) << "resizing must be seen by the counter";
+#endif
+  forward(m7, q7, ws);
+  const Counts c = counts();
+  EXPECT_EQ(c.mallocs + c.news - b.mallocs - b.news, 0);
+}
+
+}  // namespace
+}  // namespace dvs::test
