@@ -4,9 +4,10 @@
 //   B: kinematics (base + DH) fitted to the poses of A
 //   C: everything together, joints -> pixels
 // Methods: "dvs" (A, B, C), "nofull" (A, B), "onlyfull" (C alone from a generic start).
-// Gauge: the world frame is the first camera's frame (extrinsics of camera 0 = identity) and
-// the feature cloud has unit RMS radius... see learn.cpp for the exact choice, stated in the
-// model file's "gauge" key.
+// Gauge (the pixels do not change under a similarity of the world): the world frame is the
+// frame of the reference camera (the one with most detections; its extrinsics are identity),
+// the features have unit RMS radius about their centroid (lengths are in that unit), and
+// theta_offset, d of joint 1 and the last DH link are zero (absorbed by base and structure).
 #pragma once
 
 #include <functional>
@@ -22,7 +23,8 @@ struct LearnOptions {
   std::string method = "dvs";       ///< dvs | nofull | onlyfull
   std::uint64_t seed = 1;
   double huber_px = 2.0;            ///< robust loss threshold (pixels)
-  double outlier_px = 6.0;          ///< residual above which an observation is rejected
+  double outlier_px = 1.5;          ///< never reject an observation closer than this (px);
+                                    ///< beyond 4.5 median residuals it is rejected
   std::optional<double> focal_hint; ///< optional focal length hint (pixels), all cameras
   int max_iterations = 400;         ///< per stage
   bool verbose = true;              ///< progress and stage summaries on stderr

@@ -175,4 +175,22 @@ void flangeJacobian(const Model& m, const Workspace& ws, Eigen::Ref<Eigen::Matri
   }
 }
 
+void endEffectorPointJacobians(const Model& m, const Workspace& ws, const Vec3& p,
+                               Eigen::Ref<Eigen::Matrix<double, 3, 6>> dbase,
+                               Eigen::Ref<Eigen::Matrix<double, 3, Eigen::Dynamic>> ddh) {
+  for (int i = 0; i < m.dof(); ++i) {
+    const Iso3& Fp = ws.frames[i];
+    const Iso3& Fi = ws.frames[i + 1];
+    const Vec3 z = Fp.linear().col(2);
+    const Vec3 x = Fi.linear().col(0);
+    ddh.col(4 * i + 0) = z.cross(p - Fp.translation());
+    ddh.col(4 * i + 1) = z;
+    ddh.col(4 * i + 2) = x;
+    ddh.col(4 * i + 3) = x.cross(p - Fi.translation());
+  }
+  const Iso3& B = ws.frames[0];
+  dbase.leftCols<3>().setIdentity();
+  dbase.rightCols<3>() = -skew(p - B.translation()) * ws.baseJl[0];
+}
+
 }  // namespace dvs

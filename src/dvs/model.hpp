@@ -116,4 +116,10 @@ void spatialJacobian(const Model& m, const Workspace& ws, Eigen::Ref<Eigen::Matr
 /// angular velocity, both in world coordinates. Requires forward().
 void flangeJacobian(const Model& m, const Workspace& ws, Eigen::Ref<Eigen::Matrix<double, 6, Eigen::Dynamic>> J);
 
+/// Derivatives of a world point p_w = wTe(q) * F rigidly attached to the end effector, after
+/// forward(): w.r.t. the base pose [t, r] (3 x 6) and the DH table (3 x 4n, row-major).
+void endEffectorPointJacobians(const Model& m, const Workspace& ws, const Vec3& p_w,
+                               Eigen::Ref<Eigen::Matrix<double, 3, 6>> dbase,
+                               Eigen::Ref<Eigen::Matrix<double, 3, Eigen::Dynamic>> ddh);
+
 }  // namespace dvs

@@ -1,0 +1,64 @@
+// dvs learn: the staged learning of section III from a dataset file.
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "commands.hpp"
+#include "dvs/learn.hpp"
+
+namespace {
+
+struct LearnArgs {
+  std::string data, out;
+  dvs::LearnOptions o;
+  double focal = 0;
+  bool quiet = false;
+};
+
+dvs::app::CommandRegistrar reg("learn", "Learn a model (kinematics, structure, cameras) from a dataset, no calibration needed",
+                               [](CLI::App& app) {
+  auto a = std::make_shared<LearnArgs>();
+  app.add_option("--data", a->data, "dataset (durablevs-dataset/1, JSON Lines)")->required();
+  app.add_option("--out", a->out, "model file to write (durablevs-model/1)")->required();
+  app.add_option("--method", a->o.method, "dvs (stages A, B, C) | nofull (A, B) | onlyfull (C alone)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"dvs", "nofull", "onlyfull"}));
+  app.add_option("--seed", a->o.seed, "random seed")->capture_default_str();
+  app.add_option("--focal-hint", a->focal, "optional focal length hint in pixels (all cameras)")->check(CLI::PositiveNumber);
+  app.add_option("--huber", a->o.huber_px, "robust loss threshold (px)")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--max-iterations", a->o.max_iterations, "iteration budget per stage (x5 evaluations)")->capture_default_str();
+  app.add_flag("--quiet", a->quiet, "no progress or summaries");
+  return [a]() {
+    const dvs::Dataset d = dvs::readDataset(a->data);
+    if (a->focal > 0) a->o.focal_hint = a->focal;
+    a->o.verbose = !a->quiet;
+    a->o.progress_bar = !a->quiet && dvs::app::stderrIsTerminal();
+    dvs::LearnSummary s;
+    const dvs::Model m = dvs::learn(d, a->o, &s);
+    nlohmann::json extra;
+    extra["learned"] = {{"method", a->o.method},
+                        {"seed", a->o.seed},
+                        {"dataset", a->data},
+                        {"samples", d.samples.size()},
+                        {"observations", s.observations},
+                        {"rejected", s.rejected},
+                        {"train_mean_px", s.train_mean_px},
+                        {"seconds", s.seconds},
+                        {"warnings", s.warnings}};
+    extra["gauge"] = "world = frame of the reference camera; features have unit RMS radius; joint 1 theta/d and the "
+                     "last DH link are zero";
+    for (const auto& st : s.stages)
+      extra["learned"]["stages"].push_back({{"name", st.name},
+                                            {"cost_before", st.cost_before},
+                                            {"cost_after", st.cost_after},
+                                            {"iterations", st.iterations},
+                                            {"seconds", st.seconds}});
+    dvs::writeModel(a->out, m, extra.dump());
+    if (!a->quiet)
+      std::cerr << "learned " << a->out << " from " << d.samples.size() << " samples in " << s.seconds << " s: "
+                << "training error " << s.train_mean_px << " px (mean), " << s.rejected << " of " << s.observations
+                << " observations rejected as outliers (in " << s.rejected_samples.size() << " samples)\n";
+    return 0;
+  };
+});
+
+}  // namespace

@@ -1,0 +1,64 @@
+// dvs synth: a synthetic dataset with its true model (for tests and experiments).
+#include <iostream>
+#include <random>
+
+#include "commands.hpp"
+#include "dvs/evaluate.hpp"
+#include "dvs/synth.hpp"
+
+namespace {
+
+struct SynthArgs {
+  dvs::SynthOptions o;
+  std::string out, truth_out, test_out;
+  int test_samples = 0;
+  bool quiet = false;
+};
+
+dvs::app::CommandRegistrar reg("synth", "Write a synthetic dataset (and its true model) from a known robot, cameras and features",
+                               [](CLI::App& app) {
+  auto a = std::make_shared<SynthArgs>();
+  app.add_option("--out", a->out, "dataset to write (JSON Lines)")->required();
+  app.add_option("--truth-out", a->truth_out, "write the true model here");
+  app.add_option("--test-out", a->test_out, "also write an independent test set here");
+  app.add_option("--test-samples", a->test_samples, "samples in the test set (default 100 when --test-out)");
+  app.add_option("--robot", a->o.robot, "ur5 | xarm6 | baxter | random | random7")->capture_default_str();
+  app.add_option("--cameras", a->o.cameras, "number of cameras (1-4)")->capture_default_str()->check(CLI::Range(1, 4));
+  app.add_option("--features", a->o.features, "number of features")->capture_default_str()->check(CLI::Range(1, 64));
+  app.add_option("--samples", a->o.samples, "samples in the dataset")->capture_default_str()->check(CLI::Range(1, 1000000));
+  app.add_option("--noise", a->o.noise_px, "pixel noise (std per axis)")->capture_default_str()->check(CLI::NonNegativeNumber);
+  app.add_option("--drop", a->o.drop_rate, "fraction of detections dropped")->capture_default_str()->check(CLI::Range(0.0, 1.0));
+  app.add_option("--outliers", a->o.outlier_rate, "fraction of wrong detections")->capture_default_str()->check(CLI::Range(0.0, 1.0));
+  app.add_option("--empty", a->o.empty_rate, "fraction of samples with nothing detected")->capture_default_str()->check(CLI::Range(0.0, 1.0));
+  app.add_option("--focal", a->o.focal_scale, "focal length as a multiple of the image width")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_flag("--random-focal", a->o.random_focal, "draw the focal length in [0.8, 3] x width");
+  app.add_option("--width", a->o.width, "image width")->capture_default_str()->check(CLI::Range(16, 20000));
+  app.add_option("--height", a->o.height, "image height")->capture_default_str()->check(CLI::Range(16, 20000));
+  app.add_option("--babble", a->o.babble_rad, "joint babbling std (rad)")->capture_default_str();
+  app.add_flag("--marker-cube", a->o.marker_cube, "features are 12 corners of tags on three faces of a cube");
+  app.add_option("--round", a->o.round_px, "round pixels to this step (1 = whole pixels)")->capture_default_str();
+  app.add_option("--seed", a->o.seed, "random seed")->capture_default_str();
+  app.add_flag("--quiet", a->quiet, "print nothing");
+  return [a]() {
+    std::mt19937_64 rng(a->o.seed);
+    const dvs::Model truth = dvs::synthModel(a->o, rng);
+    const Eigen::VectorXd home = dvs::synthHome(truth, a->o);
+    const dvs::Dataset d = dvs::synthDataset(truth, home, a->o, a->o.samples, rng);
+    dvs::writeDataset(a->out, d);
+    if (!a->truth_out.empty()) dvs::writeModel(a->truth_out, truth, R"({"source":"dvs synth"})");
+    if (!a->test_out.empty()) {
+      dvs::SynthOptions t = a->o;
+      t.outlier_rate = 0;
+      const dvs::Dataset test = dvs::synthDataset(truth, home, t, a->test_samples > 0 ? a->test_samples : 100, rng);
+      dvs::writeDataset(a->test_out, test);
+    }
+    if (!a->quiet) {
+      const auto ev = dvs::evaluate(truth, d);
+      std::cerr << "wrote " << a->out << ": " << d.samples.size() << " samples, " << d.numObservations()
+                << " detections; noise floor of the true model " << ev.overall.mean << " px (mean)\n";
+    }
+    return 0;
+  };
+});
+
+}  // namespace

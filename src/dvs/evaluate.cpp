@@ -1,0 +1,58 @@
+#include "dvs/evaluate.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+#include "dvs/model.hpp"
+
+namespace dvs {
+
+ErrorStats summarize(std::vector<double> e) {
+  ErrorStats s;
+  s.count = e.size();
+  if (e.empty()) return s;
+  double sum = 0, sq = 0;
+  for (double x : e) {
+    sum += x;
+    sq += x * x;
+    s.max = std::max(s.max, x);
+  }
+  s.mean = sum / e.size();
+  s.rms = std::sqrt(sq / e.size());
+  const std::size_t mid = e.size() / 2;
+  std::nth_element(e.begin(), e.begin() + mid, e.end());
+  s.median = e[mid];
+  if (e.size() % 2 == 0) s.median = 0.5 * (s.median + *std::max_element(e.begin(), e.begin() + mid));
+  return s;
+}
+
+Evaluation evaluate(const Model& m, const Dataset& d) {
+  Workspace ws(m);
+  std::vector<double> all;
+  std::vector<std::vector<double>> per(m.numCameras());
+  std::vector<std::size_t> behind(m.numCameras(), 0);
+  for (const Sample& s : d.samples) {
+    if (s.obs.empty()) continue;
+    forward(m, s.q, ws);
+    for (const Observation& o : s.obs) {
+      Vec2 uv;
+      if (!project(m, ws, o.camera, o.feature, uv)) {
+        ++behind[o.camera];
+        continue;
+      }
+      const double e = std::hypot(uv.x() - o.u, uv.y() - o.v);
+      all.push_back(e);
+      per[o.camera].push_back(e);
+    }
+  }
+  Evaluation ev;
+  ev.overall = summarize(all);
+  for (int c = 0; c < m.numCameras(); ++c) {
+    ev.per_camera.push_back(summarize(per[c]));
+    ev.per_camera.back().behind = behind[c];
+    ev.overall.behind += behind[c];
+  }
+  return ev;
+}
+
+}  // namespace dvs

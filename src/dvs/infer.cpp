@@ -1,0 +1,177 @@
+#include "dvs/infer.hpp"
+
+#include <Eigen/Cholesky>
+#include <cmath>
+
+namespace dvs {
+namespace {
+
+// Damped Gauss-Newton with a Huber weight per observation; `jac` fills r (2) and J (2 x p)
+// for one observation and returns false if it is not usable.
+template <typename Eval>
+InferResult robustLm(int p, Eigen::VectorXd x, int nobs, const InferOptions& o, Eval&& eval) {
+  InferResult res;
+  Eigen::MatrixXd H(p, p);
+  Eigen::VectorXd g(p), step(p);
+  Eigen::Matrix<double, 2, Eigen::Dynamic> J(2, p);
+  Vec2 r;
+  double lambda = 1e-3;
+  auto costAt = [&](const Eigen::VectorXd& xx, bool build, int& used) {
+    double c = 0;
+    used = 0;
+    if (build) {
+      H.setZero();
+      g.setZero();
+    }
+    for (int i = 0; i < nobs; ++i) {
+      if (!eval(xx, i, r, J, build)) continue;
+      ++used;
+      const double e2 = r.squaredNorm();
+      const double d = o.huber_px;
+      double w = 1;
+      if (e2 > d * d) {
+        const double e = std::sqrt(e2);
+        c += 2 * d * e - d * d;
+        w = d / e;
+      } else {
+        c += e2;
+      }
+      if (build) {
+        H.noalias() += w * J.transpose() * J;
+        g.noalias() += w * J.transpose() * r;
+      }
+    }
+    return c;
+  };
+  int used = 0;
+  double cost = costAt(x, true, used);
+  int it = 0;
+  for (; it < o.max_iterations; ++it) {
+    bool improved = false;
+    for (int t = 0; t < 10; ++t) {
+      Eigen::MatrixXd A = H;
+      A.diagonal().array() += lambda * (H.diagonal().array() + 1e-9);
+      step = -A.ldlt().solve(g);
+      if (!step.allFinite()) {
+        lambda *= 10;
+        continue;
+      }
+      int u2;
+      const Eigen::VectorXd xn = x + step;
+      const double cn = costAt(xn, false, u2);
+      if (cn < cost && u2 >= used) {
+        x = xn;
+        cost = cn;
+        lambda = std::max(lambda * 0.3, 1e-12);
+        improved = true;
+        break;
+      }
+      lambda *= 10;
+    }
+    if (!improved || step.norm() < o.tolerance) break;
+    cost = costAt(x, true, used);
+  }
+  // mean pixel error at the result
+  double se = 0;
+  used = 0;
+  for (int i = 0; i < nobs; ++i)
+    if (eval(x, i, r, J, false)) {
+      se += r.norm();
+      ++used;
+    }
+  res.q = x;
+  res.used = used;
+  res.mean_px = used ? se / used : HUGE_VAL;
+  res.iterations = it;
+  res.ok = used * 2 >= p && std::isfinite(res.mean_px);
+  return res;
+}
+
+}  // namespace
+
+InferResult jointsFromImage(const Model& m, const std::vector<Observation>& obs, const Eigen::VectorXd& q0,
+                            const InferOptions& o) {
+  Workspace ws(m);
+  Eigen::VectorXd last;
+  auto eval = [&](const Eigen::VectorXd& q, int i, Vec2& r, Eigen::Matrix<double, 2, Eigen::Dynamic>& J, bool jac) {
+    if (last.size() != q.size() || last != q) {
+      forward(m, q, ws);
+      last = q;
+    }
+    const Observation& ob = obs[i];
+    Vec2 uv;
+    if (jac) {
+      if (!projectWithJointJacobian(m, ws, ob.camera, ob.feature, uv, J)) return false;
+    } else if (!project(m, ws, ob.camera, ob.feature, uv)) {
+      return false;
+    }
+    r << uv.x() - ob.u, uv.y() - ob.v;
+    return true;
+  };
+  return robustLm(m.dof(), q0, static_cast<int>(obs.size()), o, eval);
+}
+
+InferResult poseFromImage(const Model& m, const std::vector<Observation>& obs, const Vec6& wTe0,
+                          const InferOptions& o) {
+  std::vector<Iso3> cTw(m.numCameras());
+  for (int c = 0; c < m.numCameras(); ++c) cTw[c] = poseToIso(m.cameras[c].extrinsics);
+  auto eval = [&](const Eigen::VectorXd& x, int i, Vec2& r, Eigen::Matrix<double, 2, Eigen::Dynamic>& J, bool jac) {
+    const Observation& ob = obs[i];
+    const Vec6 pz = x;
+    const Mat3 R = rotationFromVector(pz.tail<3>());
+    const Vec3 RF = R * m.features.col(ob.feature);
+    Vec2 uv;
+    Mat23 G;
+    if (!projectPoint(m.cameras[ob.camera], cTw[ob.camera], RF + pz.head<3>(), uv, &G)) return false;
+    if (jac) {
+      J.leftCols<3>() = G;
+      J.rightCols<3>() = -G * skew(RF) * leftJacobianSO3(pz.tail<3>());
+    }
+    r << uv.x() - ob.u, uv.y() - ob.v;
+    return true;
+  };
+  return robustLm(6, Eigen::VectorXd(wTe0), static_cast<int>(obs.size()), o, eval);
+}
+
+InferResult jointsFromPose(const Model& m, const Vec6& wTe, const Eigen::VectorXd& q0, const InferOptions& o) {
+  // the pose error is measured on the model's features (metric, no units to balance)
+  const Iso3 target = poseToIso(wTe);
+  Workspace ws(m);
+  Eigen::VectorXd last;
+  Eigen::Matrix<double, 6, Eigen::Dynamic> Jf(6, m.dof());
+  const int nf = m.numFeatures();
+  InferOptions oo = o;
+  oo.huber_px = 1e9;  // plain least squares
+  auto eval = [&](const Eigen::VectorXd& q, int i, Vec2& r, Eigen::Matrix<double, 2, Eigen::Dynamic>& J, bool jac) {
+    if (last.size() != q.size() || last != q) {
+      forward(m, q, ws);
+      last = q;
+    }
+    // residual rows: feature i/3's coordinates, two at a time (x,y) and (z, 0)
+    const int j = i / 2, half = i % 2;
+    const Vec3 p = ws.p_w.col(j), t = target * m.features.col(j);
+    const Vec3 e = p - t;
+    if (half == 0) r << e.x(), e.y();
+    else r << e.z(), 0.0;
+    if (jac) {
+      for (int k = 0; k < m.dof(); ++k) {
+        const Iso3& F = ws.frames[k];
+        const Vec3 z = F.linear().col(2);
+        const Vec3 d = z.cross(p - F.translation());
+        if (half == 0) J.col(k) << d.x(), d.y();
+        else J.col(k) << d.z(), 0.0;
+      }
+    }
+    return true;
+  };
+  InferResult r = robustLm(m.dof(), q0, 2 * nf, oo, eval);
+  r.mean_px = 0;  // a pose fit: report the RMS feature distance instead (model length units)
+  forward(m, r.q, ws);
+  double se = 0;
+  for (int j = 0; j < nf; ++j) se += (ws.p_w.col(j) - target * m.features.col(j)).squaredNorm();
+  r.mean_px = std::sqrt(se / nf);
+  r.ok = std::isfinite(r.mean_px);
+  return r;
+}
+
+}  // namespace dvs

@@ -1,0 +1,597 @@
+#include "dvs/init.hpp"
+
+#include <Eigen/Dense>
+#include <Eigen/SVD>
+#include <algorithm>
+#include <cmath>
+#include <numeric>
+
+#include "dvs/lsq.hpp"
+
+namespace dvs::init {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+// Pixels of one camera as a dense table: uv[k][j], seen[k][j].
+struct CameraTable {
+  int N = 0, m = 0;
+  std::vector<Vec2> uv;
+  std::vector<char> seen;
+  Vec2& at(int k, int j) { return uv[k * m + j]; }
+  bool vis(int k, int j) const { return seen[k * m + j] != 0; }
+};
+
+CameraTable tableOf(const Dataset& d, int cam) {
+  CameraTable t;
+  t.N = static_cast<int>(d.samples.size());
+  t.m = d.features;
+  t.uv.assign(t.N * t.m, Vec2::Zero());
+  t.seen.assign(t.N * t.m, 0);
+  for (int k = 0; k < t.N; ++k)
+    for (const Observation& o : d.samples[k].obs)
+      if (o.camera == cam) {
+        t.at(k, o.feature) = Vec2(o.u, o.v);
+        t.seen[k * t.m + o.feature] = 1;
+      }
+  return t;
+}
+
+// Affine camera of one sample: uv = A F + b, from known visible features; false if the
+// features it sees do not span 3D well enough.
+bool solveAffineCamera(const CameraTable& t, int k, const Eigen::Matrix3Xd& F, const std::vector<char>& known,
+                       Eigen::Matrix<double, 2, 3>& A, Vec2& b) {
+  std::vector<int> js;
+  for (int j = 0; j < t.m; ++j)
+    if (t.vis(k, j) && known[j]) js.push_back(j);
+  if (js.size() < 4) return false;
+  Vec3 c = Vec3::Zero();
+  for (int j : js) c += F.col(j);
+  c /= js.size();
+  Eigen::MatrixXd P(js.size(), 3);
+  Eigen::MatrixXd Y(js.size(), 2);
+  Vec2 ybar = Vec2::Zero();
+  for (std::size_t i = 0; i < js.size(); ++i) ybar += t.uv[k * t.m + js[i]];
+  ybar /= js.size();
+  for (std::size_t i = 0; i < js.size(); ++i) {
+    P.row(i) = (F.col(js[i]) - c).transpose();
+    Y.row(i) = (t.uv[k * t.m + js[i]] - ybar).transpose();
+  }
+  Eigen::JacobiSVD<Eigen::MatrixXd> svd(P, Eigen::ComputeThinU | Eigen::ComputeThinV);
+  const auto sv = svd.singularValues();
+  if (sv[2] < 0.08 * sv[0]) return false;  // (nearly) coplanar: the normal column is unknown
+  A = svd.solve(Y).transpose();
+  b = ybar - A * c;
+  return A.allFinite();
+}
+
+bool solveFeature(const CameraTable& t, int j, const std::vector<char>& solved,
+                  const std::vector<Eigen::Matrix<double, 2, 3>>& A, const std::vector<Vec2>& b, Vec3& F) {
+  std::vector<int> ks;
+  for (int k = 0; k < t.N; ++k)
+    if (solved[k] && t.vis(k, j)) ks.push_back(k);
+  if (ks.size() < 2) return false;
+  Eigen::MatrixXd M(2 * ks.size(), 3);
+  Eigen::VectorXd y(2 * ks.size());
+  for (std::size_t i = 0; i < ks.size(); ++i) {
+    M.block<2, 3>(2 * i, 0) = A[ks[i]];
+    y.segment<2>(2 * i) = t.uv[ks[i] * t.m + j] - b[ks[i]];
+  }
+  Eigen::JacobiSVD<Eigen::MatrixXd> svd(M, Eigen::ComputeThinU | Eigen::ComputeThinV);
+  const auto sv = svd.singularValues();
+  if (sv[2] < 0.05 * sv[0]) return false;
+  F = svd.solve(y);
+  return F.allFinite();
+}
+
+}  // namespace
+
+bool factorizeCamera(const Dataset& d, int cam, Factorization out[2], std::string* why) {
+  CameraTable t = tableOf(d, cam);
+  const int N = t.N, m = t.m;
+  auto failWith = [&](const std::string& s) {
+    if (why) *why = s;
+    return false;
+  };
+  // 1. A complete block: greedily drop features to maximise |samples seeing all| * |features|.
+  std::vector<char> inS(m, 0);
+  for (int j = 0; j < m; ++j)
+    for (int k = 0; k < N; ++k)
+      if (t.vis(k, j)) inS[j] = 1;
+  auto samplesSeeing = [&](const std::vector<char>& S) {
+    std::vector<int> ks;
+    for (int k = 0; k < N; ++k) {
+      bool all = true;
+      for (int j = 0; j < m && all; ++j)
+        if (S[j] && !t.vis(k, j)) all = false;
+      if (all) ks.push_back(k);
+    }
+    return ks;
+  };
+  std::vector<char> bestS;
+  double bestScore = -1;
+  for (;;) {
+    const int size = std::accumulate(inS.begin(), inS.end(), 0);
+    if (size < 5) break;
+    const auto ks = samplesSeeing(inS);
+    if (ks.size() >= 4) {
+      const double score = static_cast<double>(ks.size()) * std::min(size, 10);
+      if (score > bestScore) {
+        bestScore = score;
+        bestS = inS;
+      }
+    }
+    int bestDrop = -1;
+    std::size_t bestCount = 0;
+    for (int j = 0; j < m; ++j) {
+      if (!inS[j]) continue;
+      inS[j] = 0;
+      const std::size_t c = samplesSeeing(inS).size();
+      inS[j] = 1;
+      if (bestDrop < 0 || c > bestCount) {
+        bestDrop = j;
+        bestCount = c;
+      }
+    }
+    inS[bestDrop] = 0;
+  }
+  if (bestScore < 0) return failWith("no 4 samples see 5 common features");
+  std::vector<int> S, K = samplesSeeing(bestS);
+  for (int j = 0; j < m; ++j)
+    if (bestS[j]) S.push_back(j);
+  // 2. Tomasi-Kanade on the block.
+  Eigen::MatrixXd W(2 * K.size(), S.size());
+  for (std::size_t a = 0; a < K.size(); ++a)
+    for (std::size_t i = 0; i < S.size(); ++i) W.block<2, 1>(2 * a, i) = t.uv[K[a] * m + S[i]];
+  const Eigen::VectorXd rowMean = W.rowwise().mean();
+  W.colwise() -= rowMean;
+  Eigen::JacobiSVD<Eigen::MatrixXd> svd(W, Eigen::ComputeThinU | Eigen::ComputeThinV);
+  const auto sv = svd.singularValues();
+  if (sv.size() < 3 || sv[2] < 1e-3 * sv[0]) return failWith("the features look planar or degenerate");
+  const Eigen::Vector3d sq = sv.head<3>().cwiseSqrt();
+  const Eigen::MatrixXd Ablock = svd.matrixU().leftCols<3>() * sq.asDiagonal();
+  const Eigen::MatrixXd Fblock = sq.asDiagonal() * svd.matrixV().leftCols<3>().transpose();
+  Eigen::Matrix3Xd F = Eigen::Matrix3Xd::Constant(3, m, kNaN);
+  std::vector<char> known(m, 0), solved(N, 0);
+  std::vector<Eigen::Matrix<double, 2, 3>> A(N, Eigen::Matrix<double, 2, 3>::Zero());
+  std::vector<Vec2> b(N, Vec2::Zero());
+  for (std::size_t i = 0; i < S.size(); ++i) {
+    F.col(S[i]) = Fblock.col(i);
+    known[S[i]] = 1;
+  }
+  for (std::size_t a = 0; a < K.size(); ++a) {
+    A[K[a]] = Ablock.block<2, 3>(2 * a, 0);
+    b[K[a]] = rowMean.segment<2>(2 * a);
+    solved[K[a]] = 1;
+  }
+  // 3. Grow: resect samples, intersect features, then alternate over everything.
+  for (int pass = 0; pass < 25; ++pass) {
+    bool grew = false;
+    for (int k = 0; k < N; ++k)
+      if (!solved[k] && solveAffineCamera(t, k, F, known, A[k], b[k])) solved[k] = grew = 1;
+    for (int j = 0; j < m; ++j) {
+      Vec3 Fj;
+      if (!known[j] && solveFeature(t, j, solved, A, b, Fj)) {
+        F.col(j) = Fj;
+        known[j] = grew = 1;
+      }
+    }
+    if (!grew && pass > 0) {
+      // alternation sweep to settle the estimates
+      for (int k = 0; k < N; ++k)
+        if (solved[k]) solveAffineCamera(t, k, F, known, A[k], b[k]);
+      for (int j = 0; j < m; ++j) {
+        Vec3 Fj;
+        if (known[j] && solveFeature(t, j, solved, A, b, Fj)) F.col(j) = Fj;
+      }
+      if (pass > 12) break;
+    }
+  }
+  int nsolved = std::accumulate(solved.begin(), solved.end(), 0);
+  if (nsolved < 4) return failWith("fewer than 4 samples could be placed");
+  // 4. Metric upgrade: find M = Q Q^T with a1 M a1 = a2 M a2, a1 M a2 = 0 for every sample.
+  auto quad = [](const Vec3& x, const Vec3& y) {
+    Eigen::Matrix<double, 1, 6> r;
+    r << x[0] * y[0], x[0] * y[1] + x[1] * y[0], x[0] * y[2] + x[2] * y[0], x[1] * y[1], x[1] * y[2] + x[2] * y[1],
+        x[2] * y[2];
+    return r;
+  };
+  Eigen::MatrixXd C(2 * nsolved, 6);
+  int row = 0;
+  for (int k = 0; k < N; ++k) {
+    if (!solved[k]) continue;
+    const Vec3 a1 = A[k].row(0).transpose(), a2 = A[k].row(1).transpose();
+    const double nrm = a1.squaredNorm() + a2.squaredNorm();
+    C.row(row++) = (quad(a1, a1) - quad(a2, a2)) / nrm;
+    C.row(row++) = quad(a1, a2) / nrm;
+  }
+  Eigen::JacobiSVD<Eigen::MatrixXd> csvd(C, Eigen::ComputeFullV);
+  Eigen::Matrix<double, 6, 1> mv = csvd.matrixV().col(5);
+  Mat3 M;
+  M << mv[0], mv[1], mv[2], mv[1], mv[3], mv[4], mv[2], mv[4], mv[5];
+  if (M.trace() < 0) M = -M;
+  Eigen::SelfAdjointEigenSolver<Mat3> es(M);
+  Eigen::Vector3d ev = es.eigenvalues();
+  if (ev.maxCoeff() <= 0) return failWith("metric upgrade failed");
+  for (int i = 0; i < 3; ++i) ev[i] = std::max(ev[i], 1e-6 * ev.maxCoeff());
+  const Mat3 Q = es.eigenvectors() * ev.cwiseSqrt().asDiagonal();
+  const Mat3 Qinv = Q.inverse();
+  // structure: centre and scale to unit RMS radius
+  Eigen::Matrix3Xd Fm = Eigen::Matrix3Xd::Constant(3, m, kNaN);
+  Vec3 centre = Vec3::Zero();
+  int nk = 0;
+  for (int j = 0; j < m; ++j)
+    if (known[j]) {
+      Fm.col(j) = Qinv * F.col(j);
+      centre += Fm.col(j);
+      ++nk;
+    }
+  centre /= nk;
+  double ms = 0;
+  for (int j = 0; j < m; ++j)
+    if (known[j]) ms += (Fm.col(j) - centre).squaredNorm();
+  const double rms = std::sqrt(ms / nk);
+  if (!(rms > 0)) return failWith("degenerate structure");
+  for (int j = 0; j < m; ++j)
+    if (known[j]) Fm.col(j) = (Fm.col(j) - centre) / rms;
+  const Mat3 Dm = Eigen::Vector3d(1, 1, -1).asDiagonal();
+  for (int br = 0; br < 2; ++br) {
+    Factorization& f = out[br];
+    f = Factorization{};
+    f.known = known;
+    f.F = br == 0 ? Fm : Eigen::Matrix3Xd(Dm * Fm);
+    double err = 0;
+    int nerr = 0;
+    for (int k = 0; k < N; ++k) {
+      if (!solved[k]) continue;
+      // A Q maps metric structure (before centring/scaling) to pixels
+      const Eigen::Matrix<double, 2, 3> AQ = A[k] * Q * rms;
+      Vec3 r1 = AQ.row(0).transpose(), r2 = AQ.row(1).transpose();
+      const double s = 0.5 * (r1.norm() + r2.norm());
+      if (!(s > 0)) continue;
+      r1.normalize();
+      r2 = (r2 - r1.dot(r2) * r1).normalized();
+      if (br == 1) {
+        r1 = Dm * r1;
+        r2 = Dm * r2;
+      }
+      Mat3 R;
+      R.row(0) = r1.transpose();
+      R.row(1) = r2.transpose();
+      R.row(2) = r1.cross(r2).transpose();
+      const Vec2 bk = b[k] + A[k] * Q * centre;
+      f.samples.push_back(k);
+      f.R.push_back(R);
+      f.s.push_back(s);
+      f.b.push_back(bk);
+      for (int j = 0; j < m; ++j)
+        if (known[j] && t.vis(k, j)) {
+          const Vec2 pred = s * (R * f.F.col(j)).head<2>() + bk;
+          err += (pred - t.uv[k * m + j]).norm();
+          ++nerr;
+        }
+    }
+    f.residual_px = nerr ? err / nerr : 0;
+  }
+  return true;
+}
+
+namespace {
+
+Mat3 expSO3(const Vec3& w) { return rotationFromVector(w); }
+
+// Rotation of the PoE model at joints q: prod_i exp(omega_i (q_i - q_ref_i)) R_ref.
+Mat3 poeRotation(const Eigen::Matrix3Xd& omega, const Eigen::VectorXd& dq, const Mat3& R_ref) {
+  Mat3 P = Mat3::Identity();
+  for (int i = 0; i < dq.size(); ++i) P = P * expSO3(omega.col(i) * dq[i]);
+  return P * R_ref;
+}
+
+// Gauss-Newton on the rotation-only PoE with numeric derivatives (small problem).
+class PoeRotationProblem : public LsqProblem {
+ public:
+  PoeRotationProblem(const std::vector<Eigen::VectorXd>& dq, const std::vector<Mat3>& R, int n)
+      : dq_(dq), R_(R), n_(n) {}
+  int numParams() const override { return 3 * n_ + 3; }
+  void unpack(const Eigen::VectorXd& x, Eigen::Matrix3Xd& om, Mat3& Rref) const {
+    om.resize(3, n_);
+    for (int i = 0; i < n_; ++i) om.col(i) = x.segment<3>(3 * i).normalized();
+    Rref = expSO3(x.segment<3>(3 * n_)) * base_;
+  }
+  Eigen::Matrix<double, 9, 1> residual(const Eigen::VectorXd& x, int k) const {
+    Eigen::Matrix3Xd om;
+    Mat3 Rref;
+    unpack(x, om, Rref);
+    const Mat3 E = poeRotation(om, dq_[k], Rref) - R_[k];
+    return Eigen::Map<const Eigen::Matrix<double, 9, 1>>(E.data());
+  }
+  void evaluate(const Eigen::VectorXd& x, Accumulator& acc) const override {
+    const int P = numParams();
+    std::vector<int> idx(P);
+    std::iota(idx.begin(), idx.end(), 0);
+    Eigen::Matrix<double, 9, Eigen::Dynamic> J(9, P);
+    for (std::size_t k = 0; k < dq_.size(); ++k) {
+      const Eigen::Matrix<double, 9, 1> r = residual(x, static_cast<int>(k));
+      if (acc.want_normal || true) {
+        Eigen::VectorXd xp = x;
+        for (int a = 0; a < P; ++a) {
+          const double h = 1e-6;
+          xp[a] = x[a] + h;
+          const auto rp = residual(xp, static_cast<int>(k));
+          xp[a] = x[a] - h;
+          const auto rm = residual(xp, static_cast<int>(k));
+          xp[a] = x[a];
+          J.col(a) = (rp - rm) / (2 * h);
+        }
+      }
+      acc.add(r.data(), 9, J.data(), idx.data(), P, 1.0, false);
+    }
+  }
+  Mat3 base_ = Mat3::Identity();
+
+ private:
+  const std::vector<Eigen::VectorXd>& dq_;
+  const std::vector<Mat3>& R_;
+  int n_;
+};
+
+}  // namespace
+
+bool fitPoe(const Dataset& d, const Factorization& f, double cx, double cy, PoeFit& out, std::string* why) {
+  auto failWith = [&](const std::string& s) {
+    if (why) *why = s;
+    return false;
+  };
+  const int n = d.dof;
+  const int K = static_cast<int>(f.samples.size());
+  if (K < n + 2) return failWith("too few samples placed for the kinematics");
+  // reference sample: closest to the median joints
+  Eigen::VectorXd med(n);
+  for (int i = 0; i < n; ++i) {
+    std::vector<double> v;
+    for (int k : f.samples) v.push_back(d.samples[k].q[i]);
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    med[i] = v[v.size() / 2];
+  }
+  int r = 0;
+  double best = HUGE_VAL;
+  for (int a = 0; a < K; ++a) {
+    const double dist = (d.samples[f.samples[a]].q - med).norm();
+    if (dist < best) {
+      best = dist;
+      r = a;
+    }
+  }
+  out.q_ref = d.samples[f.samples[r]].q;
+  std::vector<Eigen::VectorXd> dq(K);
+  for (int a = 0; a < K; ++a) dq[a] = d.samples[f.samples[a]].q - out.q_ref;
+  out.moving.assign(n, 0);
+  std::vector<int> mov;
+  for (int i = 0; i < n; ++i) {
+    double ss = 0;
+    for (int a = 0; a < K; ++a) ss += dq[a][i] * dq[a][i];
+    if (std::sqrt(ss / K) > 1e-3) {
+      out.moving[i] = 1;
+      mov.push_back(i);
+    }
+  }
+  // linear initial axes: log(R_k R_ref^T) ~ Omega dq_k
+  const Mat3& Rr = f.R[r];
+  Eigen::MatrixXd Dq(mov.size(), K), Wl(3, K);
+  for (int a = 0; a < K; ++a) {
+    for (std::size_t c = 0; c < mov.size(); ++c) Dq(c, a) = dq[a][mov[c]];
+    Wl.col(a) = vectorFromRotation(f.R[a] * Rr.transpose());
+  }
+  const Eigen::MatrixXd Om = Wl * Dq.transpose() * (Dq * Dq.transpose()).inverse();
+  Eigen::VectorXd x = Eigen::VectorXd::Zero(3 * n + 3);
+  for (int i = 0; i < n; ++i) x.segment<3>(3 * i) = Vec3(0, 0, 1);
+  for (std::size_t c = 0; c < mov.size(); ++c) {
+    Vec3 w = Om.col(c);
+    if (w.norm() < 1e-9) w = Vec3(0, 0, 1);
+    x.segment<3>(3 * mov[c]) = w.normalized();
+  }
+  // a joint that never moves: its axis is arbitrary; any unit vector predicts the same
+  PoeRotationProblem prob(dq, f.R, n);
+  prob.base_ = Rr;
+  MinimizeOptions mo;
+  mo.max_iterations = 40;
+  mo.ftol_rel = 1e-12;
+  minimizeLm(prob, x, mo);
+  prob.unpack(x, out.omega, out.R_ref);
+  // translations: sum_i (P_{i-1} - P_i) p_i + P_n t_ref - e3 f / s_k = [(b_k - c)/s_k; 0]
+  const int U = 3 * n + 3 + 1;
+  Eigen::MatrixXd A = Eigen::MatrixXd::Zero(3 * K + n, U);
+  Eigen::VectorXd y = Eigen::VectorXd::Zero(3 * K + n);
+  const Vec2 c(cx, cy);
+  for (int a = 0; a < K; ++a) {
+    Mat3 P = Mat3::Identity();
+    for (int i = 0; i < n; ++i) {
+      const Mat3 Pn = P * expSO3(out.omega.col(i) * dq[a][i]);
+      A.block<3, 3>(3 * a, 3 * i) = P - Pn;
+      P = Pn;
+    }
+    A.block<3, 3>(3 * a, 3 * n) = P;
+    A(3 * a + 2, 3 * n + 3) = -1.0 / f.s[a];
+    y.segment<2>(3 * a) = (f.b[a] - c) / f.s[a];
+  }
+  // pin each axis point along its axis (the point on a line is free along it)
+  const double reg = 1e-3 * std::sqrt(static_cast<double>(K));
+  for (int i = 0; i < n; ++i) A.block<1, 3>(3 * K + i, 3 * i) = reg * out.omega.col(i).transpose();
+  // joints that never move have no data: also pin their points to the origin softly
+  const Eigen::VectorXd sol = A.colPivHouseholderQr().solve(y);
+  out.point.resize(3, n);
+  for (int i = 0; i < n; ++i) out.point.col(i) = sol.segment<3>(3 * i);
+  out.t_ref = sol.segment<3>(3 * n);
+  out.focal = sol[3 * n + 3];
+  const Eigen::VectorXd res = (A * sol - y).head(3 * K);
+  // spread of the observed positions, for a relative misfit
+  Eigen::Matrix3Xd T(3, K);
+  for (int a = 0; a < K; ++a) T.col(a) << (f.b[a] - c) / f.s[a], out.focal / f.s[a];
+  const double spread = std::sqrt((T.colwise() - T.rowwise().mean()).squaredNorm() / K);
+  out.residual = std::sqrt(res.squaredNorm() / K) / std::max(spread, 1e-12);
+  if (!(out.focal > 0) || !std::isfinite(out.focal)) return failWith("focal length from the kinematics is not positive");
+  return true;
+}
+
+Model dhFromPoe(const PoeFit& p, const Eigen::Matrix3Xd& F_object) {
+  const int n = static_cast<int>(p.omega.cols());
+  Model m;
+  m.dh = Eigen::Matrix<double, Eigen::Dynamic, 4>::Zero(n, 4);
+  // Axis lines in the reference configuration.
+  auto commonNormal = [](const Vec3& o1, const Vec3& z1, const Vec3& o2, const Vec3& z2, const Vec3& x_hint,
+                         double& s, double& a, Vec3& x, Vec3& o) {
+    const Vec3 cr = z1.cross(z2);
+    if (cr.norm() > 1e-6) {
+      x = cr.normalized();
+      // o1 + s z1 + a x = o2 + t z2
+      Mat3 M;
+      M.col(0) = z1;
+      M.col(1) = x;
+      M.col(2) = -z2;
+      const Vec3 sol = M.colPivHouseholderQr().solve(o2 - o1);
+      s = sol[0];
+      a = sol[1];
+      o = o2 + sol[2] * z2;
+    } else {
+      s = 0;
+      const Vec3 w = (o2 - o1) - (o2 - o1).dot(z1) * z1;
+      a = w.norm();
+      x = a > 1e-9 ? Vec3(w / a) : Vec3(x_hint - x_hint.dot(z1) * z1).normalized();
+      o = o1 + w;
+    }
+  };
+  // frame 0: on axis 1; we choose it after link 1's common normal so theta_1 = d_1 = 0.
+  std::vector<Vec3> z(n), org(n), xs(n);
+  for (int i = 0; i < n; ++i) z[i] = p.omega.col(i);
+  // link i (1-based) joins axis i and axis i+1: frames 1..n-1
+  Vec3 o_prev = p.point.col(0), x_prev = Vec3::Zero();
+  Vec3 any = std::abs(z[0].x()) < 0.9 ? Vec3::UnitX() : Vec3::UnitY();
+  x_prev = (any - any.dot(z[0]) * z[0]).normalized();
+  Iso3 wT0 = Iso3::Identity();
+  for (int i = 0; i + 1 < n; ++i) {
+    double s, a;
+    Vec3 x, o;
+    commonNormal(o_prev, z[i], p.point.col(i + 1), z[i + 1], x_prev, s, a, x, o);
+    const Vec3 foot = o_prev + s * z[i];
+    if (i == 0) {
+      // base frame 0 at the foot with x_0 rotated so that theta_1 (at q_ref) is q_ref_1
+      const double q1 = p.q_ref[0];
+      const Mat3 Rz = Eigen::AngleAxisd(-q1, z[0]).toRotationMatrix();
+      const Vec3 x0 = Rz * x;
+      wT0.linear().col(0) = x0;
+      wT0.linear().col(1) = z[0].cross(x0);
+      wT0.linear().col(2) = z[0];
+      wT0.translation() = foot;
+      m.dh(0, 0) = 0;
+      m.dh(0, 1) = 0;
+    } else {
+      const double th = std::atan2(x_prev.cross(x).dot(z[i]), x_prev.dot(x));
+      m.dh(i, 0) = wrapAngle(th - p.q_ref[i]);
+      m.dh(i, 1) = s;
+    }
+    m.dh(i, 2) = a;
+    m.dh(i, 3) = std::atan2(z[i].cross(z[i + 1]).dot(x), z[i].dot(z[i + 1]));
+    x_prev = x;
+    o_prev = o;
+  }
+  if (n == 1) {
+    wT0.linear().col(0) = x_prev;
+    wT0.linear().col(1) = z[0].cross(x_prev);
+    wT0.linear().col(2) = z[0];
+    wT0.translation() = o_prev;
+  }
+  m.base = isoToPose(wT0);
+  // structure in the flange frame (last link zero): F = (wTn(q_ref))^-1 wTobj(q_ref) F_obj
+  Workspace ws;
+  m.features = Eigen::Matrix3Xd::Zero(3, F_object.cols());
+  Camera dummy;
+  dummy.width = dummy.height = 1;
+  dummy.fx = dummy.fy = 1;
+  m.cameras.push_back(dummy);
+  ws.resize(m);
+  forward(m, p.q_ref, ws);
+  Iso3 wTo = Iso3::Identity();
+  wTo.linear() = p.R_ref;
+  wTo.translation() = p.t_ref;
+  const Iso3 eTo = endEffector(ws).inverse() * wTo;
+  for (int j = 0; j < F_object.cols(); ++j)
+    m.features.col(j) = F_object.col(j).allFinite() ? Vec3(eTo * F_object.col(j)) : Vec3(eTo.translation());
+  m.cameras.clear();
+  return m;
+}
+
+bool resectCamera(const std::vector<Vec3>& X, const std::vector<Vec2>& uv, Camera& cam) {
+  const int N = static_cast<int>(X.size());
+  if (N < 6) return false;
+  // Hartley normalisation
+  Vec3 cX = Vec3::Zero();
+  Vec2 cu = Vec2::Zero();
+  for (int i = 0; i < N; ++i) {
+    cX += X[i];
+    cu += uv[i];
+  }
+  cX /= N;
+  cu /= N;
+  double sX = 0, su = 0;
+  for (int i = 0; i < N; ++i) {
+    sX += (X[i] - cX).norm();
+    su += (uv[i] - cu).norm();
+  }
+  sX = std::sqrt(3.0) * N / sX;
+  su = std::sqrt(2.0) * N / su;
+  Eigen::MatrixXd A(2 * N, 12);
+  for (int i = 0; i < N; ++i) {
+    const Eigen::Vector4d P((X[i] - cX).x() * sX, (X[i] - cX).y() * sX, (X[i] - cX).z() * sX, 1);
+    const Vec2 p = (uv[i] - cu) * su;
+    A.row(2 * i) << P.transpose(), Eigen::RowVector4d::Zero(), -p.x() * P.transpose();
+    A.row(2 * i + 1) << Eigen::RowVector4d::Zero(), P.transpose(), -p.y() * P.transpose();
+  }
+  Eigen::JacobiSVD<Eigen::MatrixXd> svd(A, Eigen::ComputeFullV);
+  const auto sv = svd.singularValues();
+  if (sv[10] < 1e-8 * sv[0]) return false;
+  Eigen::Matrix<double, 12, 1> v = svd.matrixV().col(11);
+  Eigen::Matrix<double, 3, 4> Pn;
+  Pn.row(0) = v.segment<4>(0).transpose();
+  Pn.row(1) = v.segment<4>(4).transpose();
+  Pn.row(2) = v.segment<4>(8).transpose();
+  // undo normalisation: P = Tu^-1 Pn TX
+  Mat3 Tu_inv = Mat3::Identity();
+  Tu_inv(0, 0) = Tu_inv(1, 1) = 1.0 / su;
+  Tu_inv(0, 2) = cu.x();
+  Tu_inv(1, 2) = cu.y();
+  Eigen::Matrix4d TX = Eigen::Matrix4d::Identity();
+  TX.block<3, 3>(0, 0) *= sX;
+  TX.block<3, 1>(0, 3) = -sX * cX;
+  Eigen::Matrix<double, 3, 4> P = Tu_inv * Pn * TX;
+  // a proper rotation needs det(M) > 0 (P is defined up to sign)
+  if (P.leftCols<3>().determinant() < 0) P = -P;
+  // RQ decomposition of M = K R, K with positive diagonal
+  const Mat3 M = P.leftCols<3>();
+  Mat3 Pflip;
+  Pflip << 0, 0, 1, 0, 1, 0, 1, 0, 0;
+  Eigen::HouseholderQR<Mat3> qr((Pflip * M).transpose());
+  const Mat3 Qm = qr.householderQ();
+  const Mat3 Rm = qr.matrixQR().triangularView<Eigen::Upper>();
+  Mat3 Kq = Pflip * Rm.transpose() * Pflip;
+  Mat3 Rq = Pflip * Qm.transpose();
+  for (int i = 0; i < 3; ++i)
+    if (Kq(i, i) < 0) {
+      Kq.col(i) *= -1;
+      Rq.row(i) *= -1;
+    }
+  if (Rq.determinant() < 0) return false;
+  const Eigen::Vector3d t = Kq.inverse() * P.col(3);
+  Kq /= Kq(2, 2);
+  if ((Rq * cX + t).z() <= 0) return false;  // the points would be behind the camera
+  cam.fx = Kq(0, 0);
+  cam.fy = Kq(1, 1);
+  cam.cx = Kq(0, 2);
+  cam.cy = Kq(1, 2);
+  Iso3 cTw = Iso3::Identity();
+  cTw.linear() = Rq;
+  cTw.translation() = t;
+  cam.extrinsics = isoToPose(cTw);
+  return std::isfinite(cam.fx) && std::isfinite(cam.fy) && cam.extrinsics.allFinite();
+}
+
+}  // namespace dvs::init

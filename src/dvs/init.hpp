@@ -1,0 +1,62 @@
+// Initialisation of the learner from nothing but joints and pixels (internal to learn.cpp;
+// exposed for tests).
+//
+// 1. factorizeCamera: the rigid feature set moving in front of one fixed camera is a
+//    structure-from-motion problem. Under weak perspective (the marker is small next to its
+//    distance) the image of feature j in sample k is  s_k [r1_k; r2_k] F_j + b_k;  affine
+//    factorisation with missing data (a complete block, then resection / intersection, then
+//    alternation) and the metric upgrade give the structure F, rotations R_k and scales s_k,
+//    up to the global Necker reflection: both branches are returned.
+// 2. fitPoe: the rotations R_k(q_k) are a product of exponentials of the joint axes; a linear
+//    fit of log(R_k R_r^T) against q_k - q_r then a Gauss-Newton refinement gives the axes.
+//    Given the axes, the object's positions t_k = [(b_k - c)/s_k, f/s_k] are linear in the
+//    points on the axes AND in the unknown focal length f: one linear solve gives both.
+// 3. dhFromPoe: the joint axes as lines become a standard DH table (common normals).
+// 4. resectCamera: a further camera from 3D points predicted by a model (DLT, RQ).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "dvs/formats.hpp"
+
+namespace dvs::init {
+
+struct Factorization {
+  std::vector<int> samples;     ///< dataset sample indices that were solved
+  std::vector<Mat3> R;          ///< object-to-camera rotation per solved sample
+  std::vector<double> s;        ///< weak-perspective scale per solved sample (px per unit)
+  std::vector<Vec2> b;          ///< image of the object origin per solved sample
+  Eigen::Matrix3Xd F;           ///< structure, unit RMS radius, centroid at origin
+  std::vector<char> known;      ///< per feature: F column is valid
+  double residual_px = 0;       ///< mean affine reprojection error
+};
+
+/// Both reflection branches for camera `cam`; false (with *why) when the camera's data cannot
+/// be factorised (too few samples/features, planar or degenerate structure).
+bool factorizeCamera(const Dataset& d, int cam, Factorization out[2], std::string* why);
+
+struct PoeFit {
+  Eigen::VectorXd q_ref;        ///< reference joints
+  Eigen::Matrix3Xd omega;       ///< unit joint axes at q_ref, camera frame
+  Eigen::Matrix3Xd point;       ///< a point on each axis, camera frame
+  Mat3 R_ref;                   ///< object rotation at q_ref
+  Vec3 t_ref;                   ///< object origin at q_ref
+  double focal = 0;             ///< focal length from the linear solve (px)
+  double residual = 0;          ///< RMS translation misfit relative to the motion's spread
+  std::vector<char> moving;     ///< per joint: the joint moved enough to be identified
+};
+
+/// Fits the product-of-exponentials kinematics to a factorisation; false if it fails.
+bool fitPoe(const Dataset& d, const Factorization& f, double cx, double cy, PoeFit& out, std::string* why);
+
+/// Standard DH model (dh, base, features in the flange frame) equivalent to a PoE fit, in the
+/// camera's frame; theta_offset and d of the first joint and the whole last link are zero
+/// (they are absorbed by the base and the structure).
+Model dhFromPoe(const PoeFit& p, const Eigen::Matrix3Xd& F_object);
+
+/// Camera (intrinsics and cTw) from world points and their pixels, by normalised DLT and RQ
+/// decomposition; false when degenerate (fewer than 6 points or rank deficient).
+bool resectCamera(const std::vector<Vec3>& X, const std::vector<Vec2>& uv, Camera& cam);
+
+}  // namespace dvs::init

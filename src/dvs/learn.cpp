@@ -1,0 +1,669 @@
+#include "dvs/learn.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <numeric>
+#include <sstream>
+#include <stdexcept>
+
+#include "dvs/init.hpp"
+#include "dvs/lsq.hpp"
+
+namespace dvs {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double secondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// Gauge of the learned model (the pixels do not change under a similarity of the world):
+//  - the world frame is the frame of the reference camera (its extrinsics stay identity);
+//  - the scale: mean squared radius of the features about their centroid is fixed;
+//  - theta_offset and d of joint 1 are absorbed by the base, the last DH link by the structure.
+struct Gauge {
+  int ref_camera = 0;
+  double feature_ms = 1.0;  // mean squared radius of F about its centroid
+  double weight = 1.0;      // of the scale residual
+};
+
+double featureMs(const Eigen::Matrix3Xd& F) {
+  const Vec3 c = F.rowwise().mean();
+  return (F.colwise() - c).squaredNorm() / F.cols();
+}
+
+// Adds the scale gauge residual w (ms(F) - ms0), F at x[off + 3j].
+void addScaleGauge(const Eigen::Matrix3Xd& F, int off, const Gauge& g, Accumulator& acc, std::vector<double>& Jbuf,
+                   std::vector<int>& idx) {
+  const int m = static_cast<int>(F.cols());
+  const Vec3 c = F.rowwise().mean();
+  const double r = g.weight * (featureMs(F) - g.feature_ms);
+  Jbuf.resize(3 * m);
+  idx.resize(3 * m);
+  for (int j = 0; j < m; ++j)
+    for (int a = 0; a < 3; ++a) {
+      Jbuf[3 * j + a] = g.weight * 2.0 * (F(a, j) - c[a]) / m;
+      idx[3 * j + a] = off < 0 ? -1 : off + 3 * j + a;
+    }
+  acc.add(&r, 1, Jbuf.data(), idx.data(), 3 * m, 1.0, false);
+}
+
+// ---------------------------------------------------------------------------------------
+// Stage A: cameras + structure + a free end-effector pose per sample.
+class StageA : public LsqProblem {
+ public:
+  StageA(const Dataset& d, const std::vector<char>& active, const std::vector<std::size_t>& obs_offset,
+         const std::vector<int>& samples, const Gauge& g, const Model& shape)
+      : d_(d), active_(active), off_(obs_offset), samples_(samples), g_(g), shape_(shape) {
+    nc_ = shape.numCameras();
+    m_ = shape.numFeatures();
+    offF_ = 10 * nc_;
+    offP_ = offF_ + 3 * m_;
+  }
+  int numParams() const override { return offP_ + 6 * static_cast<int>(samples_.size()); }
+  Eigen::VectorXd pack(const Model& m, const std::vector<Vec6>& poses) const {
+    Eigen::VectorXd x(numParams());
+    for (int c = 0; c < nc_; ++c) {
+      const Camera& k = m.cameras[c];
+      x.segment<4>(10 * c) << k.fx, k.fy, k.cx, k.cy;
+      x.segment<6>(10 * c + 4) = k.extrinsics;
+    }
+    for (int j = 0; j < m_; ++j) x.segment<3>(offF_ + 3 * j) = m.features.col(j);
+    for (std::size_t s = 0; s < samples_.size(); ++s) x.segment<6>(offP_ + 6 * s) = poses[s];
+    return x;
+  }
+  void unpack(const Eigen::VectorXd& x, Model& m, std::vector<Vec6>& poses) const {
+    for (int c = 0; c < nc_; ++c) {
+      Camera& k = m.cameras[c];
+      k.fx = x[10 * c];
+      k.fy = x[10 * c + 1];
+      k.cx = x[10 * c + 2];
+      k.cy = x[10 * c + 3];
+      if (c != g_.ref_camera) k.extrinsics = x.segment<6>(10 * c + 4);
+    }
+    for (int j = 0; j < m_; ++j) m.features.col(j) = x.segment<3>(offF_ + 3 * j);
+    poses.resize(samples_.size());
+    for (std::size_t s = 0; s < samples_.size(); ++s) poses[s] = x.segment<6>(offP_ + 6 * s);
+  }
+  void evaluate(const Eigen::VectorXd& x, Accumulator& acc) const override {
+    std::vector<Iso3> cTw(nc_);
+    std::vector<Mat3> cJl(nc_);
+    std::vector<Camera> cams(nc_);
+    for (int c = 0; c < nc_; ++c) {
+      cams[c].fx = x[10 * c];
+      cams[c].fy = x[10 * c + 1];
+      cams[c].cx = x[10 * c + 2];
+      cams[c].cy = x[10 * c + 3];
+      const Vec6 e = c == g_.ref_camera ? Vec6(shape_.cameras[c].extrinsics) : Vec6(x.segment<6>(10 * c + 4));
+      cTw[c] = poseToIso(e);
+      cJl[c] = leftJacobianSO3(e.tail<3>());
+    }
+    double J[2 * 19];
+    int idx[19];
+    for (std::size_t s = 0; s < samples_.size(); ++s) {
+      const int k = samples_[s];
+      const Vec6 pz = x.segment<6>(offP_ + 6 * s);
+      const Iso3 T = poseToIso(pz);
+      const Mat3 Jl = leftJacobianSO3(pz.tail<3>());
+      const auto& obs = d_.samples[k].obs;
+      for (std::size_t o = 0; o < obs.size(); ++o) {
+        if (!active_[off_[k] + o]) continue;
+        const Observation& ob = obs[o];
+        const Vec3 F = x.segment<3>(offF_ + 3 * ob.feature);
+        const Vec3 RF = T.linear() * F;
+        const Vec3 p = RF + T.translation();
+        Vec2 uv;
+        Mat23 G;
+        Eigen::Matrix<double, 2, 4> Di;
+        Vec3 X;
+        if (!projectPoint(cams[ob.camera], cTw[ob.camera], p, uv, &G, &Di, &X)) {
+          // behind the camera: a large constant cost (no gradient) keeps the optimiser away
+          const double r[2] = {1e3, 1e3};
+          acc.add(r, 2, J, idx, 0);
+          continue;
+        }
+        const double r[2] = {uv.x() - ob.u, uv.y() - ob.v};
+        Eigen::Map<Eigen::Matrix<double, 2, 19>> Jm(J);
+        int c = ob.camera;
+        Jm.block<2, 4>(0, 0) = Di;
+        const Mat23 Gc = G * cTw[c].linear().transpose();
+        Jm.block<2, 3>(0, 4) = Gc;
+        Jm.block<2, 3>(0, 7) = -Gc * skew(X - cTw[c].translation()) * cJl[c];
+        Jm.block<2, 3>(0, 10) = G * T.linear();
+        Jm.block<2, 3>(0, 13) = G;
+        Jm.block<2, 3>(0, 16) = -G * skew(RF) * Jl;
+        for (int a = 0; a < 4; ++a) idx[a] = 10 * c + a;
+        for (int a = 0; a < 6; ++a) idx[4 + a] = c == g_.ref_camera ? -1 : 10 * c + 4 + a;
+        for (int a = 0; a < 3; ++a) idx[10 + a] = offF_ + 3 * ob.feature + a;
+        for (int a = 0; a < 6; ++a) idx[13 + a] = offP_ + 6 * static_cast<int>(s) + a;
+        acc.add(r, 2, J, idx, 19);
+      }
+    }
+    Eigen::Matrix3Xd F(3, m_);
+    for (int j = 0; j < m_; ++j) F.col(j) = x.segment<3>(offF_ + 3 * j);
+    addScaleGauge(F, offF_, g_, acc, jbuf_, ibuf_);
+  }
+
+ private:
+  const Dataset& d_;
+  const std::vector<char>& active_;
+  const std::vector<std::size_t>& off_;
+  std::vector<int> samples_;
+  Gauge g_;
+  const Model& shape_;
+  int nc_, m_, offF_, offP_;
+  mutable std::vector<double> jbuf_;
+  mutable std::vector<int> ibuf_;
+};
+
+// ---------------------------------------------------------------------------------------
+// Which entries of the full model parameter vector are free (index into x) or fixed (-1).
+struct ParamMap {
+  std::vector<int> index;  // size Model::numParams()
+  int free = 0;
+  static ParamMap make(const Model& m, const Gauge& g, bool kin, bool feat, bool cams) {
+    ParamMap p;
+    p.index.assign(m.numParams(), -1);
+    auto use = [&](int i) { p.index[i] = p.free++; };
+    const int n = m.dof();
+    if (kin) {
+      for (int a = 0; a < 6; ++a) use(a);
+      for (int i = 0; i < n; ++i)
+        for (int a = 0; a < 4; ++a) {
+          const bool fixed = (i == 0 && a < 2) || (i == n - 1);
+          if (!fixed) use(m.offsetDh(i) + a);
+        }
+    }
+    if (feat)
+      for (int j = 0; j < m.numFeatures(); ++j)
+        for (int a = 0; a < 3; ++a) use(m.offsetFeature(j) + a);
+    if (cams)
+      for (int c = 0; c < m.numCameras(); ++c)
+        for (int a = 0; a < 10; ++a)
+          if (!(c == g.ref_camera && a >= 4)) use(m.offsetCamera(c) + a);
+    return p;
+  }
+  Eigen::VectorXd gather(const Eigen::VectorXd& full) const {
+    Eigen::VectorXd x(free);
+    for (std::size_t i = 0; i < index.size(); ++i)
+      if (index[i] >= 0) x[index[i]] = full[i];
+    return x;
+  }
+  void scatter(const Eigen::VectorXd& x, Eigen::VectorXd& full) const {
+    for (std::size_t i = 0; i < index.size(); ++i)
+      if (index[i] >= 0) full[i] = x[index[i]];
+  }
+};
+
+// Stage C (and camera-only refinements): joints -> pixels over a subset of the parameters.
+class StageC : public LsqProblem {
+ public:
+  StageC(const Dataset& d, const std::vector<char>& active, const std::vector<std::size_t>& obs_offset,
+         const Model& start, const ParamMap& map, const Gauge& g, bool gauge_scale)
+      : d_(d), active_(active), off_(obs_offset), model_(start), map_(map), g_(g), gauge_scale_(gauge_scale) {
+    full_ = start.toParams();
+    ws_.resize(start);
+    J_.resize(start.dof());
+  }
+  int numParams() const override { return map_.free; }
+  Model modelAt(const Eigen::VectorXd& x) const {
+    Eigen::VectorXd full = full_;
+    map_.scatter(x, full);
+    Model m = model_;
+    m.fromParams(full);
+    return m;
+  }
+  void evaluate(const Eigen::VectorXd& x, Accumulator& acc) const override {
+    Eigen::VectorXd full = full_;
+    map_.scatter(x, full);
+    Model& m = work_;
+    if (m.numParams() != model_.numParams()) m = model_;
+    m.fromParams(full);
+    const int n = m.dof();
+    const int K = 6 + 4 * n + 3 + 10;
+    std::vector<double>& J = jb_;
+    std::vector<int>& idx = ib_;
+    J.resize(2 * K);
+    idx.resize(K);
+    for (std::size_t k = 0; k < d_.samples.size(); ++k) {
+      const auto& obs = d_.samples[k].obs;
+      if (obs.empty()) continue;
+      forward(m, d_.samples[k].q, ws_);
+      for (std::size_t o = 0; o < obs.size(); ++o) {
+        if (!active_[off_[k] + o]) continue;
+        const Observation& ob = obs[o];
+        Vec2 uv;
+        if (!projectWithJacobians(m, ws_, ob.camera, ob.feature, uv, J_)) {
+          const double r[2] = {1e3, 1e3};
+          acc.add(r, 2, J.data(), idx.data(), 0);
+          continue;
+        }
+        const double r[2] = {uv.x() - ob.u, uv.y() - ob.v};
+        Eigen::Map<Eigen::Matrix<double, 2, Eigen::Dynamic>> Jm(J.data(), 2, K);
+        int col = 0;
+        for (int a = 0; a < 6; ++a, ++col) {
+          Jm.col(col) = J_.dbase.col(a);
+          idx[col] = map_.index[a];
+        }
+        for (int a = 0; a < 4 * n; ++a, ++col) {
+          Jm.col(col) = J_.ddh.col(a);
+          idx[col] = map_.index[6 + a];
+        }
+        for (int a = 0; a < 3; ++a, ++col) {
+          Jm.col(col) = J_.dfeature.col(a);
+          idx[col] = map_.index[m.offsetFeature(ob.feature) + a];
+        }
+        const int oc = m.offsetCamera(ob.camera);
+        for (int a = 0; a < 4; ++a, ++col) {
+          Jm.col(col) = J_.dintrinsics.col(a);
+          idx[col] = map_.index[oc + a];
+        }
+        for (int a = 0; a < 6; ++a, ++col) {
+          Jm.col(col) = J_.dextrinsics.col(a);
+          idx[col] = map_.index[oc + 4 + a];
+        }
+        acc.add(r, 2, J.data(), idx.data(), K);
+      }
+    }
+    if (gauge_scale_) {
+      const int off0 = map_.index[m.offsetFeature(0)];
+      // features are contiguous in the free vector when free
+      addScaleGauge(m.features, off0, g_, acc, gj_, gi_);
+    }
+  }
+
+ private:
+  const Dataset& d_;
+  const std::vector<char>& active_;
+  const std::vector<std::size_t>& off_;
+  Model model_;
+  ParamMap map_;
+  Gauge g_;
+  bool gauge_scale_;
+  Eigen::VectorXd full_;
+  mutable Model work_;
+  mutable Workspace ws_;
+  mutable PixelJacobians J_;
+  mutable std::vector<double> jb_, gj_;
+  mutable std::vector<int> ib_, gi_;
+};
+
+// Stage B: kinematics (base, DH) and structure fitted to the stage-A feature positions.
+class StageB : public LsqProblem {
+ public:
+  StageB(const Dataset& d, const std::vector<int>& samples, const std::vector<Eigen::Matrix3Xd>& targets,
+         const Model& start, const ParamMap& map)
+      : d_(d), samples_(samples), targets_(targets), model_(start), map_(map) {
+    full_ = start.toParams();
+  }
+  int numParams() const override { return map_.free; }
+  Model modelAt(const Eigen::VectorXd& x) const {
+    Eigen::VectorXd full = full_;
+    map_.scatter(x, full);
+    Model m = model_;
+    m.fromParams(full);
+    return m;
+  }
+  void evaluate(const Eigen::VectorXd& x, Accumulator& acc) const override {
+    Model m = modelAt(x);
+    Workspace ws(m);
+    const int n = m.dof();
+    const int K = 6 + 4 * n + 3;
+    Eigen::Matrix<double, 3, Eigen::Dynamic> J(3, K);
+    Eigen::Matrix<double, 3, 6> db;
+    Eigen::Matrix<double, 3, Eigen::Dynamic> dd(3, 4 * n);
+    std::vector<int> idx(K);
+    for (std::size_t s = 0; s < samples_.size(); ++s) {
+      forward(m, d_.samples[samples_[s]].q, ws);
+      const Mat3 R = endEffector(ws).linear();
+      for (int j = 0; j < m.numFeatures(); ++j) {
+        const Vec3 p = ws.p_w.col(j);
+        const Vec3 r = p - targets_[s].col(j);
+        endEffectorPointJacobians(m, ws, p, db, dd);
+        J.leftCols<6>() = db;
+        J.middleCols(6, 4 * n) = dd;
+        J.rightCols<3>() = R;
+        for (int a = 0; a < 6 + 4 * n; ++a) idx[a] = map_.index[a];
+        for (int a = 0; a < 3; ++a) idx[6 + 4 * n + a] = map_.index[m.offsetFeature(j) + a];
+        acc.add(r.data(), 3, J.data(), idx.data(), K, 1.0, false);
+      }
+    }
+  }
+
+ private:
+  const Dataset& d_;
+  std::vector<int> samples_;
+  const std::vector<Eigen::Matrix3Xd>& targets_;
+  Model model_;
+  ParamMap map_;
+  Eigen::VectorXd full_;
+};
+
+// Terminal progress and stage summaries.
+class Reporter {
+ public:
+  explicit Reporter(const LearnOptions& o) : o_(o) {}
+  void progress(const std::string& stage, int it, double cost) const {
+    if (!o_.verbose || !o_.progress_bar) return;
+    std::fprintf(stderr, "\r  %-10s iteration %5d  cost %.6g   ", stage.c_str(), it, cost);
+    std::fflush(stderr);
+  }
+  void line(const std::string& s) const {
+    if (!o_.verbose) return;
+    if (o_.progress_bar) std::fprintf(stderr, "\r%-60s\r", "");
+    std::fprintf(stderr, "%s\n", s.c_str());
+  }
+
+ private:
+  const LearnOptions& o_;
+};
+
+StageSummary runStage(const std::string& name, const LsqProblem& p, Eigen::VectorXd& x, const LearnOptions& o,
+                      double delta, std::size_t nobs, const Reporter& rep, bool polish = true) {
+  const auto t0 = Clock::now();
+  MinimizeOptions mo;
+  mo.max_iterations = o.max_iterations * 5;
+  mo.huber_delta = delta;
+  mo.progress = [&](int it, double c) { rep.progress(name, it, c); };
+  StageSummary s;
+  s.name = name;
+  const MinimizeResult r1 = minimizeLbfgs(p, x, mo);
+  s.cost_before = r1.cost_before;
+  s.iterations = r1.iterations;
+  double after = r1.cost_after;
+  if (polish) {
+    MinimizeOptions lm = mo;
+    lm.max_iterations = 60;
+    const MinimizeResult r2 = minimizeLm(p, x, lm);
+    s.iterations += r2.iterations;
+    after = r2.cost_after;
+  }
+  const double per = nobs ? 1.0 / nobs : 1.0;
+  s.cost_before *= per;
+  s.cost_after = after * per;
+  s.seconds = secondsSince(t0);
+  rep.line(s.brief());
+  return s;
+}
+
+}  // namespace
+
+std::string LearnOptions::validate() const {
+  if (method != "dvs" && method != "nofull" && method != "onlyfull")
+    return "unknown method '" + method + "' (choose dvs, nofull or onlyfull)";
+  if (!(huber_px > 0)) return "huber_px must be positive";
+  if (!(outlier_px > 0)) return "outlier_px must be positive";
+  if (focal_hint && !(*focal_hint > 0)) return "the focal length hint must be positive";
+  if (max_iterations < 1) return "max_iterations must be at least 1";
+  return "";
+}
+
+std::string StageSummary::brief() const {
+  char buf[256];
+  std::snprintf(buf, sizeof buf, "stage %-8s cost %.4g -> %.4g px^2/obs, %d iterations, %.2f s", name.c_str(),
+                cost_before, cost_after, iterations, seconds);
+  return buf;
+}
+
+int minimumSamples(const Dataset& d) {
+  // enough samples for the factorisation and the kinematic fit: the joint axes need more
+  // samples than joints, with margin for noise
+  return std::max(10, d.dof + 4);
+}
+
+Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
+  const auto t0 = Clock::now();
+  if (const std::string e = o.validate(); !e.empty()) throw std::invalid_argument(e);
+  LearnSummary sum;
+  Reporter rep(o);
+  const int n = d.dof, m = d.features, nc = d.numCameras();
+  // ---- what the data can identify
+  std::vector<std::size_t> off(d.samples.size() + 1, 0);
+  for (std::size_t k = 0; k < d.samples.size(); ++k) off[k + 1] = off[k] + d.samples[k].obs.size();
+  std::vector<char> active(off.back(), 1);
+  int usable = 0;
+  for (const Sample& s : d.samples) usable += s.obs.size() >= 3;
+  const int need = minimumSamples(d);
+  if (usable < need)
+    throw std::invalid_argument("too few samples to determine the model: " + std::to_string(usable) +
+                                " samples with at least 3 detections, at least " + std::to_string(need) +
+                                " are needed (50 recommended)");
+  if (m < 4) throw std::invalid_argument("at least 4 features are needed, the dataset has " + std::to_string(m));
+  std::vector<int> featCount(m, 0);
+  std::vector<std::size_t> camCount(nc, 0);
+  for (const Sample& s : d.samples)
+    for (const Observation& ob : s.obs) {
+      ++featCount[ob.feature];
+      ++camCount[ob.camera];
+    }
+  for (int j = 0; j < m; ++j)
+    if (featCount[j] < 2) {
+      sum.warnings.push_back("feature " + std::to_string(j) + " is seen " + std::to_string(featCount[j]) +
+                             " time(s): its position cannot be identified");
+      for (std::size_t k = 0; k < d.samples.size(); ++k)
+        for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a)
+          if (d.samples[k].obs[a].feature == j) active[off[k] + a] = 0;
+    }
+  for (int i = 0; i < n; ++i) {
+    double lo = HUGE_VAL, hi = -HUGE_VAL;
+    for (const Sample& s : d.samples) {
+      lo = std::min(lo, s.q[i]);
+      hi = std::max(hi, s.q[i]);
+    }
+    if (hi - lo < 1e-3)
+      sum.warnings.push_back("joint " + std::to_string(i) + " never moves: its axis cannot be identified "
+                             "(predictions hold only at q" + std::to_string(i) + " = " + std::to_string(lo) + ")");
+  }
+  for (int c = 0; c < nc; ++c)
+    if (camCount[c] < 12)
+      sum.warnings.push_back("camera " + std::to_string(c) + " (" + d.cameras[c].name + ") has only " +
+                             std::to_string(camCount[c]) + " detections: it cannot be calibrated");
+  // ---- initialisation from the reference camera: factorisation and product of exponentials
+  std::vector<int> order(nc);
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return camCount[a] > camCount[b]; });
+  Gauge g;
+  Model model;
+  bool ok = false;
+  std::string why;
+  double delta = o.huber_px;
+  for (int c : order) {
+    if (camCount[c] < 12) break;
+    init::Factorization fz[2];
+    std::string w;
+    if (!init::factorizeCamera(d, c, fz, &w)) {
+      why += "camera " + d.cameras[c].name + ": " + w + "; ";
+      continue;
+    }
+    const double cx = 0.5 * d.cameras[c].width - 0.5, cy = 0.5 * d.cameras[c].height - 0.5;
+    init::PoeFit poe[2];
+    bool good[2];
+    for (int b = 0; b < 2; ++b) good[b] = init::fitPoe(d, fz[b], cx, cy, poe[b], &w);
+    if (!good[0] && !good[1]) {
+      why += "camera " + d.cameras[c].name + ": " + w + "; ";
+      continue;
+    }
+    const int b = (good[0] && (!good[1] || poe[0].residual <= poe[1].residual)) ? 0 : 1;
+    rep.line("init: camera " + d.cameras[c].name + ": " + std::to_string(fz[b].samples.size()) +
+             " samples factorised (affine error " + std::to_string(fz[b].residual_px) + " px), focal length " +
+             std::to_string(poe[b].focal) + " px, kinematic misfit " + std::to_string(poe[b].residual) +
+             " (other branch " + std::to_string(poe[1 - b].residual) + ")");
+    model = init::dhFromPoe(poe[b], fz[b].F);
+    g.ref_camera = c;
+    for (int k = 0; k < nc; ++k) {
+      Camera cam;
+      cam.name = d.cameras[k].name;
+      cam.width = d.cameras[k].width;
+      cam.height = d.cameras[k].height;
+      const double f0 = o.focal_hint ? *o.focal_hint : 1.2 * cam.width;
+      cam.fx = cam.fy = (k == c) ? (o.focal_hint ? *o.focal_hint : poe[b].focal) : f0;
+      cam.cx = 0.5 * cam.width - 0.5;
+      cam.cy = 0.5 * cam.height - 0.5;
+      model.cameras.push_back(cam);
+    }
+    ok = true;
+    break;
+  }
+  if (!ok) throw std::invalid_argument("could not initialise the model from the data: " + why);
+  g.feature_ms = featureMs(model.features);
+  g.weight = 10.0 * std::sqrt(static_cast<double>(off.back()));
+  // ---- the other cameras: resection on the features predicted by the initial model
+  {
+    Workspace ws(model);
+    for (int c = 0; c < nc; ++c) {
+      if (c == g.ref_camera) continue;
+      std::vector<Vec3> X;
+      std::vector<Vec2> uv;
+      for (std::size_t k = 0; k < d.samples.size(); ++k) {
+        if (d.samples[k].obs.empty()) continue;
+        forward(model, d.samples[k].q, ws);
+        for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
+          const Observation& ob = d.samples[k].obs[a];
+          if (ob.camera == c && active[off[k] + a]) {
+            X.push_back(ws.p_w.col(ob.feature));
+            uv.emplace_back(ob.u, ob.v);
+          }
+        }
+      }
+      Camera cam = model.cameras[c];
+      if (init::resectCamera(X, uv, cam)) {
+        cam.fy = cam.fx = 0.5 * (cam.fx + cam.fy);
+        model.cameras[c] = cam;
+      } else {
+        sum.warnings.push_back("camera " + d.cameras[c].name + " could not be placed from its detections");
+      }
+      // refine this camera alone against the initial model
+      ParamMap pm;
+      pm.index.assign(model.numParams(), -1);
+      for (int a = 0; a < 10; ++a) pm.index[model.offsetCamera(c) + a] = pm.free++;
+      StageC cam_only(d, active, off, model, pm, g, false);
+      Eigen::VectorXd x = pm.gather(model.toParams());
+      MinimizeOptions mo;
+      mo.huber_delta = 5.0 * delta;
+      mo.max_iterations = 50;
+      minimizeLm(cam_only, x, mo);
+      model = cam_only.modelAt(x);
+    }
+  }
+  const std::size_t nobs = std::count(active.begin(), active.end(), 1);
+  if (o.method != "onlyfull") {
+    // ---- stage A
+    std::vector<int> samples;
+    std::vector<Vec6> poses;
+    Workspace ws(model);
+    for (std::size_t k = 0; k < d.samples.size(); ++k) {
+      int cnt = 0;
+      for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) cnt += active[off[k] + a];
+      if (cnt < 3) continue;
+      samples.push_back(static_cast<int>(k));
+      forward(model, d.samples[k].q, ws);
+      poses.push_back(isoToPose(endEffector(ws)));
+    }
+    StageA A(d, active, off, samples, g, model);
+    Eigen::VectorXd xa = A.pack(model, poses);
+    sum.stages.push_back(runStage("A", A, xa, o, delta, nobs, rep));
+    A.unpack(xa, model, poses);
+    // ---- stage B: kinematics to the stage-A poses (targets: the features they place)
+    std::vector<Eigen::Matrix3Xd> targets(samples.size());
+    for (std::size_t s = 0; s < samples.size(); ++s) targets[s] = poseToIso(poses[s]) * model.features;
+    const ParamMap pb = ParamMap::make(model, g, true, true, false);
+    StageB B(d, samples, targets, model, pb);
+    Eigen::VectorXd xb = pb.gather(model.toParams());
+    StageSummary sb = runStage("B", B, xb, o, 1e9, samples.size() * m, rep);
+    sum.stages.push_back(sb);
+    model = B.modelAt(xb);
+  }
+  if (o.method != "nofull") {
+    // ---- stage C: everything, joints -> pixels; then reject outliers and refit
+    const ParamMap pc = ParamMap::make(model, g, true, true, true);
+    {
+      StageC C(d, active, off, model, pc, g, true);
+      Eigen::VectorXd xc = pc.gather(model.toParams());
+      sum.stages.push_back(runStage("C", C, xc, o, delta, nobs, rep));
+      model = C.modelAt(xc);
+    }
+    for (int round = 0; round < 2; ++round) {
+      // residuals of the active observations -> robust scale -> reject beyond 4.5 medians
+      // (for Gaussian pixel noise, a radius beyond 4.5 medians has probability ~1e-6)
+      Workspace ws(model);
+      std::vector<double> err(off.back(), HUGE_VAL), res;
+      for (std::size_t k = 0; k < d.samples.size(); ++k) {
+        if (d.samples[k].obs.empty()) continue;
+        forward(model, d.samples[k].q, ws);
+        for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
+          const Observation& ob = d.samples[k].obs[a];
+          Vec2 uv;
+          if (project(model, ws, ob.camera, ob.feature, uv)) err[off[k] + a] = std::hypot(uv.x() - ob.u, uv.y() - ob.v);
+          if (active[off[k] + a]) res.push_back(err[off[k] + a]);
+        }
+      }
+      std::nth_element(res.begin(), res.begin() + res.size() / 2, res.end());
+      const double med = res[res.size() / 2];
+      const double sigma = med / 1.1774;  // median radius of a 2D Gaussian is 1.1774 sigma
+      const double thr = std::max(o.outlier_px, 4.5 * med);
+      std::size_t changed = 0;
+      for (std::size_t k = 0; k < d.samples.size(); ++k)
+        for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
+          const std::size_t i = off[k] + a;
+          if (featCount[d.samples[k].obs[a].feature] < 2) continue;  // unidentifiable: stays out
+          const char in = err[i] <= thr;
+          if (active[i] != in) {
+            active[i] = in;
+            ++changed;
+          }
+        }
+      delta = std::max(0.3, 3.0 * sigma);
+      if (changed == 0 && round > 0) break;
+      const ParamMap pc2 = ParamMap::make(model, g, true, true, true);
+      StageC C(d, active, off, model, pc2, g, true);
+      Eigen::VectorXd xc = pc2.gather(model.toParams());
+      MinimizeOptions mo;
+      mo.huber_delta = delta;
+      mo.max_iterations = 40;
+      const auto t1 = Clock::now();
+      const MinimizeResult r = minimizeLm(C, xc, mo);
+      model = C.modelAt(xc);
+      char buf[200];
+      std::snprintf(buf, sizeof buf, "refit    %zu observations beyond %.2f px set aside, cost %.4g -> %.4g, %.2f s",
+                    static_cast<std::size_t>(std::count(active.begin(), active.end(), 0)), thr,
+                    r.cost_before / std::max<std::size_t>(1, nobs), r.cost_after / std::max<std::size_t>(1, nobs),
+                    secondsSince(t1));
+      rep.line(buf);
+    }
+  }
+  // ---- summary
+  {
+    Workspace ws(model);
+    double se = 0;
+    std::size_t cnt = 0;
+    std::vector<char> rej(d.samples.size(), 0);
+    for (std::size_t k = 0; k < d.samples.size(); ++k) {
+      if (d.samples[k].obs.empty()) continue;
+      forward(model, d.samples[k].q, ws);
+      for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
+        if (!active[off[k] + a]) {
+          rej[k] = 1;
+          continue;
+        }
+        const Observation& ob = d.samples[k].obs[a];
+        Vec2 uv;
+        if (project(model, ws, ob.camera, ob.feature, uv)) {
+          se += std::hypot(uv.x() - ob.u, uv.y() - ob.v);
+          ++cnt;
+        }
+      }
+    }
+    sum.observations = off.back();
+    sum.rejected = std::count(active.begin(), active.end(), 0);
+    for (std::size_t k = 0; k < rej.size(); ++k)
+      if (rej[k]) sum.rejected_samples.push_back(static_cast<int>(k));
+    sum.train_mean_px = cnt ? se / cnt : 0;
+  }
+  sum.seconds = secondsSince(t0);
+  for (const std::string& w : sum.warnings) rep.line("warning: " + w);
+  if (summary) *summary = sum;
+  return model;
+}
+
+}  // namespace dvs
