@@ -19,3 +19,7 @@ if(benchmark_FOUND)
   target_link_libraries(dvs PRIVATE benchmark::benchmark)
   target_compile_definitions(dvs PRIVATE DVS_HAVE_BENCHMARK=1)
 endif()
+# report.cpp (dvs run's HTML report) draws camera views with OpenCV.
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
+target_link_libraries(dvs PRIVATE ${OpenCV_LIBS})
+target_include_directories(dvs SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})

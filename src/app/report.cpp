@@ -1,0 +1,297 @@
+#include "report.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <iomanip>
+#include <sstream>
+
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+namespace dvs::app {
+namespace {
+
+double median(std::vector<double> v) {
+  if (v.empty()) return std::nan("");
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+}
+
+double quantile(std::vector<double> v, double p) {
+  if (v.empty()) return std::nan("");
+  std::sort(v.begin(), v.end());
+  const double x = p * (v.size() - 1);
+  const std::size_t i = static_cast<std::size_t>(std::floor(x));
+  const std::size_t j = std::min(i + 1, v.size() - 1);
+  return v[i] + (x - i) * (v[j] - v[i]);
+}
+
+std::string readFile(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  std::ostringstream os;
+  os << f.rdbuf();
+  return os.str();
+}
+
+std::string esc(const std::string& s) {
+  std::string o;
+  for (char c : s) {
+    if (c == '<') o += "&lt;";
+    else if (c == '>') o += "&gt;";
+    else if (c == '&') o += "&amp;";
+    else o += c;
+  }
+  return o;
+}
+
+std::string fmt(double x, int p = 2) {
+  if (!std::isfinite(x)) return "n/a";
+  std::ostringstream os;
+  os << std::fixed << std::setprecision(p) << x;
+  return os.str();
+}
+
+std::string shellQuote(const std::string& s) {
+  std::string o = "'";
+  for (char c : s) o += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return o + "'";
+}
+
+/// Error-vs-step curves of one variant: per controller median and quartile band (trials
+/// padded with their last finite error). Returns PNG bytes or "".
+std::string plotCurves(const VariantReport& v, const std::string& dir, const std::string& tag) {
+  std::ostringstream plot;
+  plot << "set terminal pngcairo size 900,480 font 'sans,10'\nset output '" << dir << "/curves_" << tag << ".png'\n"
+       << "set logscale y\nset xlabel 'control step'\nset ylabel 'mean feature error (px)'\nset grid\n"
+       << "set key top right\nset title 'Feature error vs step: median and quartile band (" << v.name << ")'\n";
+  std::vector<std::string> parts;
+  const char* colors[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e"};
+  int ci = 0;
+  for (const ControllerStats& st : v.stats) {
+    std::vector<const TrialResult*> ts;
+    std::size_t len = 0;
+    for (const TrialResult& t : v.trials)
+      if (t.controller == st.name && !t.error_px.empty()) {
+        ts.push_back(&t);
+        len = std::max(len, t.error_px.size());
+      }
+    if (ts.empty()) continue;
+    const std::string data = dir + "/curve_" + tag + "_" + std::to_string(ci) + ".dat";
+    std::ofstream f(data);
+    for (std::size_t k = 0; k < len; ++k) {
+      std::vector<double> e;
+      for (const TrialResult* t : ts) {
+        double last = std::nan("");
+        for (std::size_t i = 0; i < t->error_px.size() && i <= k; ++i)
+          if (std::isfinite(t->error_px[i])) last = t->error_px[i];
+        if (std::isfinite(last)) e.push_back(std::max(last, 1e-3));
+      }
+      if (e.empty()) continue;
+      f << k << " " << median(e) << " " << quantile(e, 0.25) << " " << quantile(e, 0.75) << "\n";
+    }
+    const char* col = colors[ci % 5];
+    parts.push_back("'" + data + "' using 1:3:4 with filledcurves fc rgb '" + col +
+                    "' fs transparent solid 0.2 notitle");
+    parts.push_back("'" + data + "' using 1:2 with lines lw 2 lc rgb '" + col + "' title '" + st.name + "'");
+    ++ci;
+  }
+  if (parts.empty()) return {};
+  plot << "set arrow from graph 0, first 1 to graph 1, first 1 nohead dt 2 lc rgb '#555555'\nplot ";
+  for (std::size_t i = 0; i < parts.size(); ++i) plot << (i ? ", \\\n  " : "") << parts[i];
+  plot << "\n";
+  const std::string gp = dir + "/curves_" + tag + ".gp";
+  std::ofstream(gp) << plot.str();
+  const std::string cmd = "gnuplot " + shellQuote(gp) + " > " + shellQuote(dir + "/gnuplot.log") + " 2>&1";
+  if (std::system(cmd.c_str()) != 0) return {};
+  return readFile(dir + "/curves_" + tag + ".png");
+}
+
+/// Final-error distribution per controller (box of quartiles drawn as candlesticks).
+std::string plotFinals(const VariantReport& v, const std::string& dir, const std::string& tag) {
+  const std::string data = dir + "/finals_" + tag + ".dat";
+  std::ofstream f(data);
+  int i = 0;
+  for (const ControllerStats& st : v.stats) {
+    std::vector<double> e;
+    for (const TrialResult& t : v.trials)
+      if (t.controller == st.name && std::isfinite(t.final_px)) e.push_back(std::max(t.final_px, 1e-3));
+    if (e.empty()) {
+      ++i;
+      continue;
+    }
+    f << i << " " << quantile(e, 0) << " " << quantile(e, 0.25) << " " << median(e) << " " << quantile(e, 0.75) << " "
+      << quantile(e, 1) << " \"" << st.name << "\"\n";
+    ++i;
+  }
+  f.close();
+  std::ostringstream plot;
+  plot << "set terminal pngcairo size 900,360 font 'sans,10'\nset output '" << dir << "/finals_" << tag << ".png'\n"
+       << "set logscale y\nset ylabel 'final error (px)'\nset grid ytics\nset boxwidth 0.4\nset xrange [-0.6:"
+       << (static_cast<int>(v.stats.size()) - 0.4) << "]\nset title 'Final feature error per trial: min, quartiles, max ("
+       << v.name << ")'\nplot '" << data
+       << "' using 1:3:2:6:5:xticlabels(7) with candlesticks whiskerbars lw 1.5 notitle, '' using 1:4:4:4:4 with "
+          "candlesticks lt -1 lw 2 notitle\n";
+  const std::string gp = dir + "/finals_" + tag + ".gp";
+  std::ofstream(gp) << plot.str();
+  const std::string cmd = "gnuplot " + shellQuote(gp) + " >> " + shellQuote(dir + "/gnuplot.log") + " 2>&1";
+  if (std::system(cmd.c_str()) != 0) return {};
+  return readFile(dir + "/finals_" + tag + ".png");
+}
+
+std::string imgTag(const std::string& bytes, const std::string& mime, const std::string& alt, int width = 0) {
+  if (bytes.empty()) return "<p><em>(" + esc(alt) + ": not available)</em></p>";
+  return "<img alt='" + esc(alt) + "' " + (width ? "width='" + std::to_string(width) + "' " : std::string()) +
+         "src='data:" + mime + ";base64," + base64(bytes) + "'>";
+}
+
+}  // namespace
+
+std::string base64(const std::string& in) {
+  static const char* t = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  out.reserve((in.size() + 2) / 3 * 4);
+  std::size_t i = 0;
+  for (; i + 2 < in.size(); i += 3) {
+    const unsigned v = (static_cast<unsigned char>(in[i]) << 16) | (static_cast<unsigned char>(in[i + 1]) << 8) |
+                       static_cast<unsigned char>(in[i + 2]);
+    out += t[(v >> 18) & 63];
+    out += t[(v >> 12) & 63];
+    out += t[(v >> 6) & 63];
+    out += t[v & 63];
+  }
+  if (i < in.size()) {
+    unsigned v = static_cast<unsigned char>(in[i]) << 16;
+    if (i + 1 < in.size()) v |= static_cast<unsigned char>(in[i + 1]) << 8;
+    out += t[(v >> 18) & 63];
+    out += t[(v >> 12) & 63];
+    out += i + 1 < in.size() ? t[(v >> 6) & 63] : '=';
+    out += '=';
+  }
+  return out;
+}
+
+ControllerStats summarizeTrials(const std::string& name, const std::vector<TrialResult>& trials) {
+  ControllerStats s;
+  s.name = name;
+  std::vector<double> finals, steps;
+  double us = 0;
+  int us_n = 0;
+  for (const TrialResult& t : trials) {
+    if (t.controller != name) continue;
+    ++s.trials;
+    s.converged += t.converged;
+    ++s.reasons[t.stop_reason];
+    if (std::isfinite(t.final_px)) finals.push_back(t.final_px);
+    steps.push_back(t.steps);
+    if (t.steps > 0) {
+      us += t.control_us_mean;
+      ++us_n;
+    }
+  }
+  s.success_rate = s.trials ? static_cast<double>(s.converged) / s.trials : 0;
+  s.median_final_px = median(finals);
+  double sum = 0;
+  for (double f : finals) sum += f;
+  s.mean_final_px = finals.empty() ? std::nan("") : sum / finals.size();
+  s.median_steps = median(steps);
+  s.control_us_mean = us_n ? us / us_n : std::nan("");
+  return s;
+}
+
+std::string drawViewPng(const Image& img, const std::vector<Observation>& current, const std::vector<Observation>& target,
+                        int camera, const std::string& caption) {
+  if (img.width <= 0 || img.height <= 0 || img.rgb.size() != static_cast<std::size_t>(img.width * img.height * 3))
+    return {};
+  cv::Mat rgb(img.height, img.width, CV_8UC3, const_cast<std::uint8_t*>(img.rgb.data()));
+  cv::Mat bgr;
+  cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
+  for (const Observation& o : target)
+    if (o.camera == camera) cv::drawMarker(bgr, cv::Point2d(o.u, o.v), cv::Scalar(40, 40, 230), cv::MARKER_CROSS, 14, 2);
+  for (const Observation& o : current)
+    if (o.camera == camera) cv::circle(bgr, cv::Point2d(o.u, o.v), 4, cv::Scalar(60, 200, 60), 2);
+  cv::rectangle(bgr, cv::Point(0, 0), cv::Point(img.width, 22), cv::Scalar(0, 0, 0), cv::FILLED);
+  cv::putText(bgr, caption, cv::Point(6, 16), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
+  std::vector<unsigned char> buf;
+  cv::imencode(".png", bgr, buf);
+  return std::string(buf.begin(), buf.end());
+}
+
+std::string makeGif(const std::vector<std::string>& frames, const std::string& dir, int fps) {
+  if (frames.empty()) return {};
+  for (std::size_t i = 0; i < frames.size(); ++i) {
+    std::ostringstream name;
+    name << dir << "/frame_" << std::setw(4) << std::setfill('0') << i << ".png";
+    std::ofstream(name.str(), std::ios::binary) << frames[i];
+  }
+  const std::string out = dir + "/trial.gif";
+  const std::string cmd = "ffmpeg -y -loglevel error -framerate " + std::to_string(fps) + " -i " +
+                          shellQuote(dir + "/frame_%04d.png") +
+                          " -vf 'scale=480:-1:flags=lanczos,split[a][b];[a]palettegen=max_colors=64[p];[b][p]paletteuse' "
+                          "-loop 0 " + shellQuote(out) + " > " + shellQuote(dir + "/ffmpeg.log") + " 2>&1";
+  if (std::system(cmd.c_str()) != 0) return {};
+  return readFile(out);
+}
+
+std::string renderReportHtml(const RunReport& r, const std::string& dir) {
+  const bool have_gnuplot = std::system("command -v gnuplot > /dev/null 2>&1") == 0;
+  std::ostringstream h;
+  h << "<!DOCTYPE html>\n<html><head><meta charset='utf-8'><title>DurableVS run: " << esc(r.scenario)
+    << "</title>\n<style>body{font-family:sans-serif;max-width:1000px;margin:2em auto;color:#222}"
+       "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:4px 8px;text-align:right}"
+       "th{background:#eee}td:first-child{text-align:left}.ok{color:#1a7f1a}.bad{color:#b22}"
+       "img{max-width:100%;border:1px solid #ccc}.views img{width:32%}code{background:#f4f4f4}</style></head><body>\n";
+  h << "<h1>DurableVS run: " << esc(r.scenario) << "</h1>\n";
+  if (!r.description.empty()) h << "<p>" << esc(r.description) << "</p>\n";
+  h << "<p>Seed <code>" << r.seed << "</code>, world <code>" << esc(r.backend) << "</code>, total time "
+    << fmt(r.seconds, 1) << " s. Converged = mean feature error below the tolerance for the settle steps.</p>\n";
+  int vi = 0;
+  for (const VariantReport& v : r.variants) {
+    const std::string tag = std::to_string(vi++);
+    h << "<h2>" << esc(v.name) << " (robot " << esc(v.robot) << ")</h2>\n";
+    if (!v.events.empty()) {
+      h << "<p>World changes:</p><ul>";
+      for (const auto& e : v.events) h << "<li>" << esc(e) << "</li>";
+      h << "</ul>\n";
+    }
+    h << "<h3>Servo results</h3>\n<table><tr><th>controller</th><th>trials</th><th>converged</th><th>success rate</th>"
+         "<th>median final px</th><th>mean final px</th><th>median steps</th><th>control step (us)</th><th>stop reasons</th></tr>\n";
+    for (const ControllerStats& s : v.stats) {
+      std::string reasons;
+      for (const auto& kv : s.reasons) reasons += (reasons.empty() ? "" : ", ") + kv.first + " " + std::to_string(kv.second);
+      h << "<tr><td>" << esc(s.name) << "</td><td>" << s.trials << "</td><td>" << s.converged << "</td><td class='"
+        << (s.success_rate >= 0.96 ? "ok" : "bad") << "'>" << fmt(100 * s.success_rate, 0) << "%</td><td>"
+        << fmt(s.median_final_px, 3) << "</td><td>" << fmt(s.mean_final_px, 3) << "</td><td>" << fmt(s.median_steps, 0)
+        << "</td><td>" << fmt(s.control_us_mean, 0) << "</td><td>" << esc(reasons) << "</td></tr>\n";
+    }
+    h << "</table>\n";
+    if (have_gnuplot) {
+      h << imgTag(plotCurves(v, dir, tag), "image/png", "error curves") << "\n";
+      h << imgTag(plotFinals(v, dir, tag), "image/png", "final errors") << "\n";
+    } else {
+      h << "<p><em>gnuplot is not installed: no plots (install gnuplot-nox).</em></p>\n";
+    }
+    h << "<h3>Learning</h3>\n<p>" << v.samples << " samples collected in " << fmt(v.collect_seconds, 1)
+      << " s; learned in " << fmt(v.learn_seconds, 1) << " s; " << v.rejected
+      << " observations rejected as outliers. Training mean error " << fmt(v.train_mean_px, 3)
+      << " px; held-out reconstruction error mean " << fmt(v.test_mean_px, 3) << " px, median "
+      << fmt(v.test_median_px, 3) << " px. Servo trials took " << fmt(v.servo_seconds, 1) << " s.</p>\n<pre>";
+    for (const auto& l : v.learning_lines) h << esc(l) << "\n";
+    h << "</pre>\n";
+    if (!v.png_start.empty() || !v.gif.empty()) {
+      h << "<h3>One trial, seen by one camera</h3>\n<p>" << esc(v.view_caption)
+        << " Green circles: detections; red crosses: the target.</p>\n<div class='views'>"
+        << imgTag(v.png_start, "image/png", "start") << " " << imgTag(v.png_target, "image/png", "target") << " "
+        << imgTag(v.png_end, "image/png", "end") << "</div>\n";
+      if (!v.gif.empty()) h << "<p>Animation of the trial:</p>" << imgTag(v.gif, "image/gif", "animation") << "\n";
+    }
+  }
+  h << "<p style='color:#777'>Written by <code>dvs run</code>. Every number above is in summary.json; every step of every "
+       "trial in trials.csv.</p></body></html>\n";
+  return h.str();
+}
+
+}  // namespace dvs::app

@@ -1,0 +1,201 @@
+#include "dvs/experiment.hpp"
+
+#include <sstream>
+#include <stdexcept>
+
+#include "dvs/yaml_util.hpp"
+
+namespace dvs {
+
+using yaml::Ctx;
+
+const std::vector<std::string>& knownControllers() {
+  static const std::vector<std::string> k{"learned-jacobian", "calibrated-visp", "learned-inference", "broyden"};
+  return k;
+}
+
+LearnSpec parseLearnSpec(const YAML::Node& n, const std::string& file) {
+  LearnSpec s;
+  s.options.verbose = false;
+  if (!n.IsDefined() || n.IsNull()) return s;
+  const Ctx c{file, "learn"};
+  yaml::requireMap(c, n, {"method", "max_iterations", "huber_px", "outlier_px", "test_samples", "focal_hint"});
+  s.options.method = yaml::optString(c, n, "method", s.options.method);
+  s.options.max_iterations = yaml::optInt(c, n, "max_iterations", s.options.max_iterations);
+  s.options.huber_px = yaml::optDouble(c, n, "huber_px", s.options.huber_px);
+  s.options.outlier_px = yaml::optDouble(c, n, "outlier_px", s.options.outlier_px);
+  if (n["focal_hint"].IsDefined()) s.options.focal_hint = yaml::asDouble(c.key("focal_hint"), n["focal_hint"]);
+  s.test_samples = yaml::optInt(c, n, "test_samples", s.test_samples);
+  if (const std::string e = s.options.validate(); !e.empty()) yaml::fail(c, n, "learn: " + e);
+  if (s.test_samples < 0) yaml::fail(c.key("test_samples"), n["test_samples"], "'learn.test_samples' must be >= 0");
+  return s;
+}
+
+namespace {
+
+CalibrationSpec parseCalibration(const Ctx& c, const YAML::Node& n) {
+  CalibrationSpec s;
+  yaml::requireMap(c, n, {"kind", "focal_pct", "principal_px", "extrinsic_mm", "extrinsic_deg", "kinematics", "marker"});
+  s.kind = yaml::optString(c, n, "kind", s.kind);
+  if (s.kind != "exact" && s.kind != "errors")
+    yaml::fail(c.key("kind"), n["kind"], "'" + c.key("kind").path + "' must be exact or errors, got '" + s.kind + "'");
+  const std::string def = s.kind == "exact" ? "true" : "nominal";
+  s.kinematics = yaml::optString(c, n, "kinematics", def);
+  s.marker = yaml::optString(c, n, "marker", def);
+  for (const char* k : {"kinematics", "marker"}) {
+    const std::string v = k == std::string("kinematics") ? s.kinematics : s.marker;
+    if (v != "nominal" && v != "true")
+      yaml::fail(c.key(k), n[k], "'" + c.key(k).path + "' must be nominal or true, got '" + v + "'");
+  }
+  s.focal_pct = yaml::optDouble(c, n, "focal_pct", 0);
+  s.principal_px = yaml::optDouble(c, n, "principal_px", 0);
+  s.extrinsic_mm = yaml::optDouble(c, n, "extrinsic_mm", 0);
+  s.extrinsic_deg = yaml::optDouble(c, n, "extrinsic_deg", 0);
+  if (s.kind == "exact" && (s.focal_pct || s.principal_px || s.extrinsic_mm || s.extrinsic_deg))
+    yaml::fail(c, n, "'" + c.path + "': kind exact takes no errors (use kind: errors)");
+  return s;
+}
+
+}  // namespace
+
+ServoSpec parseServoSpec(const YAML::Node& n, const std::string& file) {
+  ServoSpec s;
+  if (!n.IsDefined() || n.IsNull()) return s;
+  const Ctx c{file, "servo"};
+  yaml::requireMap(c, n, {"trials", "controllers", "tolerance_px", "settle_steps", "max_steps", "dt", "gain",
+                          "min_features", "velocity_scale", "targets", "calibration"});
+  s.trials = yaml::optInt(c, n, "trials", s.trials);
+  if (s.trials < 1) yaml::fail(c.key("trials"), n["trials"], "'servo.trials' must be >= 1");
+  if (const YAML::Node cs = n["controllers"]; cs.IsDefined()) {
+    if (!cs.IsSequence() || cs.size() == 0) yaml::fail(c.key("controllers"), cs, "'servo.controllers' must be a non-empty list");
+    s.controllers.clear();
+    for (std::size_t i = 0; i < cs.size(); ++i) {
+      const std::string name = yaml::asString(c.key("controllers").index(i), cs[i]);
+      bool ok = false;
+      for (const auto& k : knownControllers()) ok = ok || k == name;
+      if (!ok)
+        yaml::fail(c.key("controllers").index(i), cs[i],
+                   "unknown controller '" + name + "' (known: learned-jacobian, calibrated-visp, learned-inference, broyden)");
+      s.controllers.push_back(name);
+    }
+  }
+  ServoOptions& o = s.options;
+  o.tolerance_px = yaml::optDouble(c, n, "tolerance_px", o.tolerance_px);
+  o.settle_steps = yaml::optInt(c, n, "settle_steps", o.settle_steps);
+  o.max_steps = yaml::optInt(c, n, "max_steps", o.max_steps);
+  o.dt = yaml::optDouble(c, n, "dt", o.dt);
+  o.min_features = yaml::optInt(c, n, "min_features", o.min_features);
+  o.velocity_scale = yaml::optDouble(c, n, "velocity_scale", o.velocity_scale);
+  s.gain = yaml::optDouble(c, n, "gain", s.gain);
+  if (const std::string e = o.validate(); !e.empty()) yaml::fail(c, n, "servo: " + e);
+  if (!(s.gain > 0)) yaml::fail(c.key("gain"), n["gain"], "'servo.gain' must be > 0");
+  if (const YAML::Node t = n["targets"]; t.IsDefined()) {
+    const Ctx ct = c.key("targets");
+    yaml::requireMap(ct, t, {"sigma_rad", "min_visible"});
+    s.targets.sigma_rad = yaml::optDouble(ct, t, "sigma_rad", s.targets.sigma_rad);
+    s.targets.min_visible = yaml::optInt(ct, t, "min_visible", s.targets.min_visible);
+    if (!(s.targets.sigma_rad > 0)) yaml::fail(ct.key("sigma_rad"), t["sigma_rad"], "'servo.targets.sigma_rad' must be > 0");
+  }
+  if (const YAML::Node k = n["calibration"]; k.IsDefined()) s.calibration = parseCalibration(c.key("calibration"), k);
+  return s;
+}
+
+std::string EventSpec::describe() const {
+  std::ostringstream os;
+  os.precision(3);
+  os << "bump camera '" << camera << "' by " << 1000 * translation_m.norm() << " mm, "
+     << rotation_rad.norm() * 180 / M_PI << " deg (" << at << ")";
+  return os.str();
+}
+
+std::vector<EventSpec> parseEvents(const YAML::Node& n, const std::string& file) {
+  std::vector<EventSpec> out;
+  if (!n.IsDefined() || n.IsNull()) return out;
+  const Ctx c{file, "events"};
+  if (!n.IsSequence()) yaml::fail(c, n, "'events' must be a list");
+  for (std::size_t i = 0; i < n.size(); ++i) {
+    const Ctx ci = c.index(i);
+    const YAML::Node e = n[i];
+    yaml::requireMap(ci, e, {"at", "bump_camera"});
+    EventSpec ev;
+    ev.at = yaml::optString(ci, e, "at", ev.at);
+    if (ev.at != "after_calibration" && ev.at != "before_servo")
+      yaml::fail(ci.key("at"), e["at"], "'" + ci.key("at").path + "' must be after_calibration or before_servo");
+    const YAML::Node b = yaml::required(ci, e, "bump_camera");
+    const Ctx cb = ci.key("bump_camera");
+    yaml::requireMap(cb, b, {"camera", "translation_mm", "rotation_deg"});
+    ev.camera = yaml::asString(cb.key("camera"), yaml::required(cb, b, "camera"));
+    if (b["translation_mm"].IsDefined()) ev.translation_m = 1e-3 * yaml::asVec3(cb.key("translation_mm"), b["translation_mm"]);
+    if (b["rotation_deg"].IsDefined()) ev.rotation_rad = M_PI / 180 * yaml::asVec3(cb.key("rotation_deg"), b["rotation_deg"]);
+    out.push_back(ev);
+  }
+  return out;
+}
+
+std::vector<VariantSpec> parseVariants(const YAML::Node& n, const std::string& file) {
+  std::vector<VariantSpec> out;
+  if (!n.IsDefined() || n.IsNull()) return out;
+  const Ctx c{file, "variants"};
+  if (!n.IsSequence() || n.size() == 0) yaml::fail(c, n, "'variants' must be a non-empty list");
+  for (std::size_t i = 0; i < n.size(); ++i) {
+    const Ctx ci = c.index(i);
+    yaml::requireMap(ci, n[i], {"name", "world"});
+    VariantSpec v;
+    v.name = yaml::asString(ci.key("name"), yaml::required(ci, n[i], "name"));
+    v.world = n[i]["world"];
+    if (v.world.IsDefined() && !v.world.IsMap()) yaml::fail(ci.key("world"), v.world, "'" + ci.key("world").path + "' must be a map");
+    for (const VariantSpec& o : out)
+      if (o.name == v.name) yaml::fail(ci.key("name"), n[i]["name"], "duplicate variant name '" + v.name + "'");
+    out.push_back(v);
+  }
+  return out;
+}
+
+int cameraIndex(const Model& m, const std::string& ref) {
+  for (int c = 0; c < m.numCameras(); ++c)
+    if (m.cameras[static_cast<std::size_t>(c)].name == ref) return c;
+  try {
+    std::size_t used = 0;
+    const int k = std::stoi(ref, &used);
+    if (used == ref.size() && k >= 0 && k < m.numCameras()) return k;
+  } catch (const std::exception&) {
+  }
+  std::string names;
+  for (const Camera& c : m.cameras) names += (names.empty() ? "" : ", ") + c.name;
+  throw std::invalid_argument("no camera '" + ref + "' (cameras: " + names + ")");
+}
+
+Model calibratedModel(const Model& truth, const Model& nominal, const CalibrationSpec& c, std::mt19937_64& rng) {
+  if (truth.dof() != nominal.dof() || truth.numFeatures() != nominal.numFeatures() ||
+      truth.numCameras() != nominal.numCameras())
+    throw std::invalid_argument("calibratedModel: the true and nominal models differ in shape");
+  Model m = truth;
+  if (c.kinematics == "nominal") {
+    m.dh = nominal.dh;
+    m.base = nominal.base;
+  }
+  if (c.marker == "nominal") m.features = nominal.features;
+  if (c.kind == "exact") return m;
+  std::normal_distribution<double> N(0.0, 1.0);
+  std::uniform_int_distribution<int> sign(0, 1);
+  auto unit = [&] {
+    Vec3 v(N(rng), N(rng), N(rng));
+    return Vec3(v.normalized());
+  };
+  for (Camera& cam : m.cameras) {
+    cam.fx *= 1 + (sign(rng) ? 1 : -1) * c.focal_pct / 100;
+    cam.fy *= 1 + (sign(rng) ? 1 : -1) * c.focal_pct / 100;
+    const double a = 2 * M_PI * std::uniform_real_distribution<double>(0, 1)(rng);
+    cam.cx += c.principal_px * std::cos(a);
+    cam.cy += c.principal_px * std::sin(a);
+    const Vec3 t = 1e-3 * c.extrinsic_mm * unit(), r = c.extrinsic_deg * M_PI / 180 * unit();
+    // The error is a wrong camera pose: expressed in the camera's frame, as a bump.
+    Iso3 d = Iso3::Identity();
+    d.linear() = rotationFromVector(r);
+    d.translation() = t;
+    cam.extrinsics = isoToPose(d.inverse() * poseToIso(cam.extrinsics));
+  }
+  return m;
+}
+
+}  // namespace dvs

@@ -1,0 +1,98 @@
+// The scenario runner's own sections (dvs run): learn, servo, events, variants. Parsed
+// strictly with dvs/yaml_util.hpp: errors are FormatErrors "FILE:LINE: ..." naming the key.
+//
+//   learn:  {method: dvs, max_iterations: 400, huber_px: 2, outlier_px: 6, test_samples: 20}
+//   servo:
+//     trials: 10
+//     controllers: [learned-jacobian, calibrated-visp, learned-inference, broyden]
+//     tolerance_px: 1.0      # converged when the mean feature error stays below this...
+//     settle_steps: 3        # ...for this many steps
+//     max_steps: 150
+//     dt: 0.1                # control period (s)
+//     gain: 3.0              # lambda (1/s), every controller
+//     min_features: 4        # fewer matched features stop a trial ("features_lost")
+//     targets: {sigma_rad: 0.25, min_visible: 8}   # random reachable start/target around home
+//     calibration: {kind: errors, focal_pct: 1, principal_px: 3, extrinsic_mm: 5,
+//                   extrinsic_deg: 0.5, kinematics: nominal, marker: nominal}
+//                  # kind: exact (the true model) | errors (true model perturbed as given);
+//                  # kinematics/marker: nominal (datasheet) | true
+//   events:       # world changes; `at`: after_calibration (default) | before_servo
+//     - {at: after_calibration, bump_camera: {camera: left, translation_mm: [12, 8, 0], rotation_deg: [0, 1.5, 0]}}
+//   variants:     # run everything again per entry, each overriding keys of `world`
+//     - {name: ur5, world: {robot: ur5}}
+//     - {name: xarm6, world: {robot: xarm6, cameras: [...]}}
+// A camera bump's translation and rotation are in the camera's own frame (ViSP convention).
+#pragma once
+
+#include <yaml-cpp/yaml.h>
+
+#include <random>
+#include <string>
+#include <vector>
+
+#include "dvs/learn.hpp"
+#include "dvs/model.hpp"
+#include "dvs/servo.hpp"
+
+namespace dvs {
+
+struct CalibrationSpec {
+  std::string kind = "exact";      ///< exact | errors
+  double focal_pct = 0;            ///< relative focal error (percent, random sign per axis)
+  double principal_px = 0;         ///< principal point error (pixels, random direction)
+  double extrinsic_mm = 0;         ///< camera position error (mm, random direction)
+  double extrinsic_deg = 0;        ///< camera orientation error (degrees, random axis)
+  std::string kinematics = "true"; ///< nominal | true
+  std::string marker = "true";     ///< nominal | true
+};
+
+struct TargetSpec {
+  double sigma_rad = 0.25;  ///< std of start and target joints around home
+  int min_visible = 8;      ///< features each camera must see at start and target
+};
+
+struct ServoSpec {
+  int trials = 10;
+  std::vector<std::string> controllers{"learned-jacobian", "calibrated-visp", "learned-inference", "broyden"};
+  ServoOptions options;
+  double gain = 3.0;
+  TargetSpec targets;
+  CalibrationSpec calibration;
+};
+
+struct LearnSpec {
+  LearnOptions options;
+  int test_samples = 20;  ///< extra samples for the held-out reconstruction error
+};
+
+struct EventSpec {
+  std::string at = "after_calibration";  ///< after_calibration | before_servo
+  std::string kind = "bump_camera";
+  std::string camera;                    ///< camera name (or index as text)
+  Vec3 translation_m = Vec3::Zero();     ///< in the camera frame
+  Vec3 rotation_rad = Vec3::Zero();      ///< rotation vector in the camera frame
+  std::string describe() const;
+};
+
+struct VariantSpec {
+  std::string name;
+  YAML::Node world;  ///< keys overriding the scenario's world (may be undefined)
+};
+
+/// Known controller names.
+const std::vector<std::string>& knownControllers();
+
+LearnSpec parseLearnSpec(const YAML::Node& n, const std::string& file);
+ServoSpec parseServoSpec(const YAML::Node& n, const std::string& file);
+std::vector<EventSpec> parseEvents(const YAML::Node& n, const std::string& file);
+std::vector<VariantSpec> parseVariants(const YAML::Node& n, const std::string& file);
+
+/// The model a calibrated baseline works with: cameras from `truth` (perturbed as `c` says,
+/// with `rng`), kinematics and features from `truth` or `nominal`. Throws
+/// std::invalid_argument if the shapes of truth and nominal differ.
+Model calibratedModel(const Model& truth, const Model& nominal, const CalibrationSpec& c, std::mt19937_64& rng);
+
+/// Index of camera `ref` (a name, or a number) in `m`; throws std::invalid_argument.
+int cameraIndex(const Model& m, const std::string& ref);
+
+}  // namespace dvs
