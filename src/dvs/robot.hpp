@@ -53,7 +53,7 @@ RobotDescription parseRobot(const YAML::Node& node, const std::string& file);
 RobotDescription loadRobot(const std::string& path);
 
 /// Resolves a robot reference from a scenario: a path (absolute, or relative to
-/// `scenarios_dir`, with or without ".yaml"), or a bare name looked up as
+/// `scenarios_dir` when it contains a "/", with or without ".yaml"), or a bare name looked up as
 /// scenarios_dir/robots/NAME.yaml. Returns "" when nothing matches.
 std::string resolveRobotPath(const std::string& ref, const std::string& scenarios_dir);
 

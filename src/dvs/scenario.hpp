@@ -70,7 +70,10 @@ struct Scenario {
   unsigned seed = 0;
   WorldSpec world;
   CollectSpec collect;
-  YAML::Node learn, servo, events, variants;  ///< raw sections for the runner (may be undefined)
+  /// Raw sections for the runner, not validated here; an absent section has IsDefined() false.
+  /// Marks (line numbers) of the file are kept, so the runner can report "FILE:LINE:" too.
+  YAML::Node learn{YAML::NodeType::Undefined}, servo{YAML::NodeType::Undefined}, events{YAML::NodeType::Undefined},
+      variants{YAML::NodeType::Undefined};
 };
 
 /// Loads and validates a scenario file. Throws FormatError.

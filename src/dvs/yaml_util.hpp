@@ -27,6 +27,7 @@ struct Ctx {
 
 /// "FILE:LINE: " for a node (LINE omitted when the node has no mark, e.g. it is missing).
 inline std::string where(const Ctx& c, const YAML::Node& n) {
+  if (!n.IsDefined()) return c.file + ": ";  // a missing (zombie) node has no mark
   const YAML::Mark m = n.Mark();
   if (m.line >= 0) return c.file + ":" + std::to_string(m.line + 1) + ": ";
   return c.file + ": ";

@@ -63,6 +63,8 @@ class MujocoWorld : public World {
   /// The datasheet model: nominal DH, nominal marker corners and the same cameras as truth()
   /// (what a calibrated baseline would use).
   Model nominal() const;
+  /// Pairs of bodies ("link3", "flange", "world", ...) in contact at the current joints.
+  std::vector<std::pair<std::string, std::string>> contacts() const;
   /// The spec the world currently implements (after changes).
   const WorldSpec& spec() const;
   /// The MJCF text currently loaded (for debugging).

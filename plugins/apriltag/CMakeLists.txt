@@ -1,0 +1,12 @@
+# dvs_apriltag: AprilTag tag36h11 detector (libapriltag) behind dvs::Detector.
+if(NOT DVS_WITH_APRILTAG)
+  return()
+endif()
+find_package(apriltag QUIET PATHS /usr/share/apriltag/cmake)
+if(NOT apriltag_FOUND)
+  message(STATUS "apriltag not found: the apriltag plugin (marker detection) is not built")
+  return()
+endif()
+add_library(dvs_apriltag STATIC src/apriltag_detector.cpp)
+target_include_directories(dvs_apriltag PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(dvs_apriltag PUBLIC dvs_core PRIVATE apriltag::apriltag apriltag::apriltag-utils)

@@ -1,0 +1,110 @@
+#include "dvs_apriltag/apriltag_detector.hpp"
+
+#include <apriltag/apriltag.h>
+#include <apriltag/tag36h11.h>
+
+#include <map>
+#include <stdexcept>
+#include <string>
+
+namespace dvs::apriltag {
+namespace {
+
+void checkIds(const std::vector<int>& ids, uint32_t ncodes) {
+  for (std::size_t i = 0; i < ids.size(); ++i) {
+    if (ids[i] < 0 || static_cast<uint32_t>(ids[i]) >= ncodes)
+      throw std::invalid_argument("tag36h11 id " + std::to_string(ids[i]) + " is outside 0.." + std::to_string(ncodes - 1));
+    for (std::size_t j = 0; j < i; ++j)
+      if (ids[j] == ids[i]) throw std::invalid_argument("tag id " + std::to_string(ids[i]) + " is used twice");
+  }
+}
+
+}  // namespace
+
+struct AprilTagDetector::Impl {
+  apriltag_family_t* family = nullptr;
+  apriltag_detector_t* detector = nullptr;
+  std::map<int, int> index_of_id;
+  std::vector<std::uint8_t> grey;  // reused between calls
+  std::map<int, int> seen;         // id -> count in the current image
+
+  ~Impl() {
+    if (detector) apriltag_detector_destroy(detector);
+    if (family) tag36h11_destroy(family);
+  }
+};
+
+AprilTagDetector::AprilTagDetector(std::vector<int> ids, const DetectorOptions& options) : impl_(new Impl) {
+  impl_->family = tag36h11_create();
+  impl_->detector = apriltag_detector_create();
+  if (!impl_->family || !impl_->detector) throw std::runtime_error("apriltag: cannot create the tag36h11 detector");
+  apriltag_detector_add_family_bits(impl_->detector, impl_->family, 2);
+  impl_->detector->quad_decimate = options.quad_decimate;
+  impl_->detector->refine_edges = options.refine_edges;
+  impl_->detector->nthreads = options.threads;
+  impl_->detector->quad_sigma = 0.0f;
+  impl_->detector->decode_sharpening = 0.25;
+  setIds(std::move(ids));
+}
+
+AprilTagDetector::~AprilTagDetector() = default;
+
+void AprilTagDetector::setIds(std::vector<int> ids) {
+  checkIds(ids, impl_->family->ncodes);
+  ids_ = std::move(ids);
+  impl_->index_of_id.clear();
+  for (std::size_t k = 0; k < ids_.size(); ++k) impl_->index_of_id[ids_[k]] = static_cast<int>(k);
+}
+
+std::vector<Observation> AprilTagDetector::detect(const Image& img, int camera_index) {
+  std::vector<Observation> out;
+  if (img.width <= 0 || img.height <= 0) return out;
+  if (img.rgb.size() != static_cast<std::size_t>(img.width) * img.height * 3)
+    throw std::invalid_argument("apriltag: image buffer size does not match width x height x 3");
+  const int stride = img.width;
+  Impl& I = *impl_;
+  I.grey.resize(static_cast<std::size_t>(img.width) * img.height);
+  const std::uint8_t* p = img.rgb.data();
+  for (std::size_t i = 0; i < I.grey.size(); ++i, p += 3)
+    I.grey[i] = static_cast<std::uint8_t>((299 * p[0] + 587 * p[1] + 114 * p[2] + 500) / 1000);
+  image_u8_t im{img.width, img.height, stride, I.grey.data()};
+  zarray_t* dets = apriltag_detector_detect(I.detector, &im);
+  I.seen.clear();
+  for (int i = 0; i < zarray_size(dets); ++i) {
+    apriltag_detection_t* d;
+    zarray_get(dets, i, &d);
+    if (d->hamming > 2) continue;
+    ++I.seen[d->id];
+  }
+  for (int i = 0; i < zarray_size(dets); ++i) {
+    apriltag_detection_t* d;
+    zarray_get(dets, i, &d);
+    const auto it = I.index_of_id.find(d->id);
+    if (it == I.index_of_id.end() || I.seen[d->id] != 1) continue;  // unknown, or ambiguous
+    for (int c = 0; c < 4; ++c) {
+      // libapriltag: pixel k spans [k, k+1]; dataset: pixel k is centred on k
+      out.push_back({camera_index, 4 * it->second + c, d->p[c][0] - 0.5, d->p[c][1] - 0.5});
+    }
+  }
+  apriltag_detections_destroy(dets);
+  return out;
+}
+
+std::vector<std::uint8_t> tag36h11Bitmap(int id, int& total_width, int& width_at_border) {
+  apriltag_family_t* f = tag36h11_create();
+  if (id < 0 || static_cast<uint32_t>(id) >= f->ncodes) {
+    tag36h11_destroy(f);
+    throw std::invalid_argument("tag36h11 id " + std::to_string(id) + " is outside 0..586");
+  }
+  image_u8_t* im = apriltag_to_image(f, id);
+  total_width = f->total_width;
+  width_at_border = f->width_at_border;
+  std::vector<std::uint8_t> out(static_cast<std::size_t>(im->width) * im->height);
+  for (int y = 0; y < im->height; ++y)
+    for (int x = 0; x < im->width; ++x) out[y * im->width + x] = im->buf[y * im->stride + x];
+  image_u8_destroy(im);
+  tag36h11_destroy(f);
+  return out;
+}
+
+}  // namespace dvs::apriltag

@@ -1,0 +1,479 @@
+#include "dvs_mujoco/mujoco_world.hpp"
+
+#include <GL/osmesa.h>
+#include <mujoco/mujoco.h>
+
+#include <algorithm>
+#include <cstring>
+#include <iomanip>
+#include <sstream>
+#include <stdexcept>
+
+#include "dvs_apriltag/apriltag_detector.hpp"
+#include "tag_texture.hpp"
+
+namespace dvs::sim {
+namespace {
+
+constexpr int kTextureSize = 256;  // texels per cube face
+
+// MuJoCo reports fatal errors through mju_user_error; turn them into exceptions instead of
+// letting the library call exit().
+void throwingError(const char* msg) { throw std::runtime_error(std::string("MuJoCo: ") + msg); }
+void quietWarning(const char*) {}
+
+// MuJoCo's camera frame is ViSP's turned 180 degrees about x.
+Mat3 mujocoCameraRotation(const Iso3& wTc) {
+  Mat3 R = wTc.rotation();
+  R.col(1) = -R.col(1);
+  R.col(2) = -R.col(2);
+  return R;
+}
+
+std::string num(double x) {
+  std::ostringstream s;
+  s << std::setprecision(17) << x;
+  return s.str();
+}
+std::string vec(const Vec3& v) { return num(v.x()) + " " + num(v.y()) + " " + num(v.z()); }
+std::string quat(const Mat3& R) {
+  const Eigen::Quaterniond q(R);
+  return num(q.w()) + " " + num(q.x()) + " " + num(q.y()) + " " + num(q.z());
+}
+
+}  // namespace
+
+Eigen::Matrix3Xd markerCorners(const MarkerSpec& marker) {
+  Eigen::Matrix3Xd F(3, marker.numFeatures());
+  const double h = marker.tag_size / 2;
+  for (int k = 0; k < marker.numTags(); ++k) {
+    Vec3 n, right, up;
+    faceAxes(marker.faces[k], n, right, up);
+    const Vec3 c = marker.offset + n * (marker.cube_size / 2);
+    F.col(4 * k + 0) = c - h * right - h * up;  // bottom-left
+    F.col(4 * k + 1) = c + h * right - h * up;  // bottom-right
+    F.col(4 * k + 2) = c + h * right + h * up;  // top-right
+    F.col(4 * k + 3) = c - h * right + h * up;  // top-left
+  }
+  return F;
+}
+
+struct MujocoWorld::Impl {
+  WorldSpec spec;
+  MujocoWorldOptions options;
+  std::unique_ptr<Detector> detector;
+  apriltag::AprilTagDetector* own_detector = nullptr;  // set when `detector` is ours
+  std::vector<Iso3> wTc;                                // per camera, ViSP convention
+  std::string xml;
+
+  mjModel* m = nullptr;
+  mjData* d = nullptr;
+  mjvScene scn;
+  mjvOption opt;
+  mjrContext con;
+  bool scene_made = false, context_made = false;
+  OSMesaContext gl = nullptr;
+  std::vector<unsigned char> glbuf;
+  int buf_w = 0, buf_h = 0;
+
+  Eigen::VectorXd q;
+  std::vector<Image> images;
+  std::vector<bool> image_fresh;
+  std::vector<unsigned char> flip;
+
+  ~Impl() { release(); }
+
+  void release() {
+    if (context_made) mjr_freeContext(&con);
+    if (scene_made) mjv_freeScene(&scn);
+    context_made = scene_made = false;
+    if (d) mj_deleteData(d);
+    if (m) mj_deleteModel(m);
+    d = nullptr;
+    m = nullptr;
+  }
+
+  std::string generateXml() const;
+  void build();
+  void ensureGl(int w, int h);
+  void forward();
+  void render(int cam);
+  void markStale() { std::fill(image_fresh.begin(), image_fresh.end(), false); }
+  void syncCameraSpec(int i) {
+    spec.cameras[i].position = wTc[i].translation();
+    spec.cameras[i].look_at = wTc[i].translation() + wTc[i].rotation().col(2);
+    spec.cameras[i].up = -wTc[i].rotation().col(1);
+  }
+};
+
+std::string MujocoWorld::Impl::generateXml() const {
+  const RobotDescription& r = spec.robot;
+  const DhTable dh = r.dhTrue();
+  const int n = r.dof();
+  int offw = 640, offh = 480;
+  for (const auto& c : spec.cameras) {
+    offw = std::max(offw, c.width);
+    offh = std::max(offh, c.height);
+  }
+  std::ostringstream x;
+  x << "<mujoco model=\"" << r.name << "\">\n"
+    << "  <compiler angle=\"radian\"/>\n"
+    << "  <option gravity=\"0 0 0\"/>\n"
+    << "  <visual><global offwidth=\"" << offw << "\" offheight=\"" << offh << "\"/>"
+    << "<quality shadowsize=\"0\" offsamples=\"4\"/>"
+    << "<headlight ambient=\"0.35 0.35 0.35\" diffuse=\"0.4 0.4 0.4\" specular=\"0 0 0\"/></visual>\n"
+    << "  <asset>\n"
+    << "    <texture name=\"marker\" type=\"cube\" builtin=\"flat\" width=\"" << kTextureSize << "\" height=\""
+    << kTextureSize << "\" rgb1=\"1 1 1\" rgb2=\"1 1 1\"/>\n"
+    << "    <material name=\"marker\" texture=\"marker\" emission=\"0.6\" specular=\"0\" shininess=\"0\" rgba=\"1 1 1 1\"/>\n"
+    << "    <material name=\"link\" rgba=\"0.55 0.6 0.68 1\" specular=\"0.2\"/>\n"
+    << "    <material name=\"joint\" rgba=\"0.25 0.3 0.4 1\" specular=\"0.2\"/>\n"
+    << "    <material name=\"floor\" rgba=\"0.45 0.45 0.42 1\" specular=\"0\"/>\n"
+    << "  </asset>\n"
+    << "  <default><geom contype=\"1\" conaffinity=\"1\" margin=\"0\"/></default>\n"
+    << "  <worldbody>\n"
+    << "    <light directional=\"true\" pos=\"0 0 3\" dir=\"0 0.3 -1\" diffuse=\"0.5 0.5 0.5\" castshadow=\"false\"/>\n"
+    << "    <geom name=\"floor\" type=\"plane\" size=\"4 4 0.1\" material=\"floor\"/>\n";
+  const Iso3 wTb = poseToIso(r.base);
+  if (wTb.translation().z() > 0.05) {
+    const double h = wTb.translation().z();
+    x << "    <geom name=\"pedestal\" type=\"cylinder\" contype=\"0\" conaffinity=\"0\" size=\"" << num(r.link_radius[0] * 1.6)
+      << " " << num(h / 2) << "\" pos=\"" << num(wTb.translation().x()) << " " << num(wTb.translation().y()) << " "
+      << num(h / 2) << "\" material=\"joint\"/>\n";
+  }
+  for (std::size_t i = 0; i < spec.cameras.size(); ++i) {
+    const auto& c = spec.cameras[i];
+    x << "    <camera name=\"" << c.name << "\" pos=\"" << vec(wTc[i].translation()) << "\" quat=\""
+      << quat(mujocoCameraRotation(wTc[i])) << "\" fovy=\"" << num(c.fovy) << "\"/>\n";
+  }
+  // body i (1..n): DH frame i-1 turned by q_i about its z; placed by the constant part of
+  // link i-1 (the base pose for i = 1). The flange body is DH frame n.
+  std::string indent = "    ";
+  for (int i = 0; i <= n; ++i) {
+    const Iso3 P = i == 0 ? wTb : dhTransform(dh(i - 1, 0), dh(i - 1, 1), dh(i - 1, 2), dh(i - 1, 3));
+    const std::string name = i < n ? "link" + std::to_string(i + 1) : "flange";
+    x << indent << "<body name=\"" << name << "\" pos=\"" << vec(P.translation()) << "\" quat=\"" << quat(P.rotation())
+      << "\">\n";
+    indent += "  ";
+    if (i < n) {
+      x << indent << "<joint name=\"q" << i + 1 << "\" type=\"hinge\" axis=\"0 0 1\" limited=\"true\" range=\""
+        << num(r.lower[i]) << " " << num(r.upper[i]) << "\"/>\n";
+      const double th = dh(i, 0), dd = dh(i, 1), a = dh(i, 2), rad = r.link_radius[i];
+      const Vec3 p1(0, 0, dd), p2(a * std::cos(th), a * std::sin(th), dd);
+      x << indent << "<geom type=\"cylinder\" size=\"" << num(rad * 1.1) << " " << num(rad * 0.9)
+        << "\" contype=\"0\" conaffinity=\"0\" material=\"joint\"/>\n";
+      if (std::abs(dd) > 1e-4)
+        x << indent << "<geom type=\"capsule\" fromto=\"0 0 0 " << vec(p1) << "\" size=\"" << num(rad * 0.9)
+          << "\" material=\"link\"/>\n";
+      if (std::abs(a) > 1e-4)
+        x << indent << "<geom type=\"capsule\" fromto=\"" << vec(p1) << " " << vec(p2) << "\" size=\"" << num(rad * 0.9)
+          << "\" material=\"link\"/>\n";
+    } else {
+      const auto& mk = spec.marker;
+      x << indent << "<geom type=\"cylinder\" size=\"" << num(r.flange_radius) << " 0.004\" pos=\"0 0 -0.004\" material=\"joint\"/>\n";
+      // a short stem from the flange to the cube when the cube floats above it
+      const double gap = mk.offset.z() - mk.cube_size / 2;
+      if (gap > 1e-3)
+        x << indent << "<geom type=\"cylinder\" size=\"" << num(std::min(r.flange_radius, mk.cube_size / 3)) << " "
+          << num(gap / 2) << "\" pos=\"" << num(mk.offset.x()) << " " << num(mk.offset.y()) << " " << num(gap / 2)
+          << "\" material=\"joint\"/>\n";
+      x << indent << "<geom name=\"marker\" type=\"box\" size=\"" << num(mk.cube_size / 2) << " " << num(mk.cube_size / 2) << " "
+        << num(mk.cube_size / 2) << "\" pos=\"" << vec(mk.offset) << "\" material=\"marker\"/>\n";
+    }
+  }
+  for (int i = n; i >= 0; --i) {
+    indent.resize(indent.size() - 2);
+    x << indent << "</body>\n";
+  }
+  x << "  </worldbody>\n  <contact>\n";
+  // bodies: 0 world, 1..n links, n+1 flange. Parent-child pairs are filtered by MuJoCo; also
+  // skip bodies two apart (joints whose capsules meet) and the shoulder with the world.
+  auto body = [&](int b) { return b == 0 ? std::string("world") : b <= n ? "link" + std::to_string(b) : std::string("flange"); };
+  x << "    <exclude body1=\"world\" body2=\"link1\"/>\n";  // MuJoCo does not filter the world's children
+  for (int b = 0; b + 2 <= n + 1; ++b)
+    x << "    <exclude body1=\"" << body(b) << "\" body2=\"" << body(b + 2) << "\"/>\n";
+  x << "  </contact>\n</mujoco>\n";
+  return x.str();
+}
+
+void MujocoWorld::Impl::ensureGl(int w, int h) {
+  if (gl && w <= buf_w && h <= buf_h) return;
+  if (context_made) {
+    mjr_freeContext(&con);
+    context_made = false;
+  }
+  if (gl) OSMesaDestroyContext(gl);
+  gl = OSMesaCreateContextExt(OSMESA_RGBA, 24, 8, 0, nullptr);
+  if (!gl)
+    throw std::runtime_error(
+        "OSMesa: cannot create an off-screen GL context (is libosmesa6 installed and working?); the simulated world "
+        "needs it to render camera images");
+  buf_w = w;
+  buf_h = h;
+  glbuf.assign(static_cast<std::size_t>(w) * h * 4, 0);
+  if (!OSMesaMakeCurrent(gl, glbuf.data(), GL_UNSIGNED_BYTE, w, h))
+    throw std::runtime_error("OSMesa: cannot make the off-screen GL context current (" + std::to_string(w) + "x" +
+                             std::to_string(h) + ")");
+  using GetString = const unsigned char* (*)(unsigned);
+  auto get_string = reinterpret_cast<GetString>(OSMesaGetProcAddress("glGetString"));
+  if (!get_string || !get_string(0x1F02 /* GL_VERSION */))
+    throw std::runtime_error("OSMesa: the off-screen GL context does not answer (no GL version)");
+}
+
+void MujocoWorld::Impl::build() {
+  mju_user_error = throwingError;
+  mju_user_warning = quietWarning;
+  release();
+  xml = generateXml();
+  std::unique_ptr<mjVFS> vfs(new mjVFS);
+  mj_defaultVFS(vfs.get());
+  const char* fname = "dvs_world.xml";
+  if (mj_makeEmptyFileVFS(vfs.get(), fname, static_cast<int>(xml.size())) != 0)
+    throw std::runtime_error("MuJoCo: cannot make the in-memory MJCF file");
+  const int fi = mj_findFileVFS(vfs.get(), fname);
+  std::memcpy(vfs->filedata[fi], xml.data(), xml.size());
+  char err[1000] = "";
+  m = mj_loadXML(fname, vfs.get(), err, sizeof err);
+  mj_deleteVFS(vfs.get());
+  if (!m) throw std::runtime_error(std::string("MuJoCo: cannot load the generated MJCF: ") + err);
+  d = mj_makeData(m);
+  // the marker texture: tags drawn straight into the cube map
+  const int tex = mj_name2id(m, mjOBJ_TEXTURE, "marker");
+  if (tex < 0 || m->tex_width[tex] != kTextureSize || m->tex_height[tex] != 6 * kTextureSize)
+    throw std::runtime_error("MuJoCo: unexpected marker texture layout");
+  drawMarkerTexture(spec.marker, kTextureSize, m->tex_rgb + m->tex_adr[tex]);
+
+  int w = 0, h = 0;
+  for (const auto& c : spec.cameras) {
+    w = std::max(w, c.width);
+    h = std::max(h, c.height);
+  }
+  ensureGl(std::max(w, 640), std::max(h, 480));
+  mjv_defaultOption(&opt);
+  mjv_defaultScene(&scn);
+  mjv_makeScene(m, &scn, 2000);
+  scene_made = true;
+  scn.flags[mjRND_SHADOW] = options.shadows ? 1 : 0;
+  scn.flags[mjRND_REFLECTION] = 0;
+  scn.flags[mjRND_SKYBOX] = 0;
+  mjr_defaultContext(&con);
+  mjr_makeContext(m, &con, mjFONTSCALE_100);
+  context_made = true;
+  mjr_setBuffer(mjFB_OFFSCREEN, &con);
+  if (con.currentBuffer != mjFB_OFFSCREEN) throw std::runtime_error("MuJoCo: the off-screen framebuffer is not available");
+  if (con.offWidth < w || con.offHeight < h) throw std::runtime_error("MuJoCo: the off-screen framebuffer is too small");
+  images.assign(spec.cameras.size(), Image{});
+  image_fresh.assign(spec.cameras.size(), false);
+  forward();
+}
+
+void MujocoWorld::Impl::forward() {
+  for (int i = 0; i < m->nq; ++i) d->qpos[i] = q[i];
+  mj_fwdPosition(m, d);
+  markStale();
+}
+
+void MujocoWorld::Impl::render(int cam) {
+  const CameraSpec& c = spec.cameras[cam];
+  mjvCamera vc;
+  mjv_defaultCamera(&vc);
+  vc.type = mjCAMERA_FIXED;
+  vc.fixedcamid = cam;
+  mjv_updateScene(m, d, &opt, nullptr, &vc, mjCAT_ALL, &scn);
+  const mjrRect viewport{0, 0, c.width, c.height};
+  mjr_render(viewport, &scn, &con);
+  Image& img = images[cam];
+  img.width = c.width;
+  img.height = c.height;
+  img.rgb.resize(static_cast<std::size_t>(c.width) * c.height * 3);
+  flip.resize(img.rgb.size());
+  mjr_readPixels(flip.data(), nullptr, viewport, &con);
+  const std::size_t row = static_cast<std::size_t>(c.width) * 3;
+  for (int y = 0; y < c.height; ++y)  // MuJoCo's rows are bottom-up
+    std::memcpy(img.rgb.data() + y * row, flip.data() + (c.height - 1 - y) * row, row);
+  image_fresh[cam] = true;
+}
+
+MujocoWorld::MujocoWorld(const WorldSpec& spec, std::unique_ptr<Detector> detector, const MujocoWorldOptions& options)
+    : impl_(new Impl) {
+  Impl& I = *impl_;
+  I.spec = spec;
+  I.options = options;
+  if (spec.cameras.empty()) throw std::invalid_argument("MujocoWorld: no camera in the world spec");
+  if (spec.robot.dof() < 1) throw std::invalid_argument("MujocoWorld: the robot has no joints");
+  if (spec.marker.ids.size() != spec.marker.faces.size())
+    throw std::invalid_argument("MujocoWorld: the marker needs one face per tag id");
+  for (const auto& c : spec.cameras) I.wTc.push_back(cameraPoseFromSpec(c));
+  if (detector) {
+    I.detector = std::move(detector);
+  } else {
+    auto det = std::make_unique<apriltag::AprilTagDetector>(spec.marker.ids);
+    I.own_detector = det.get();
+    I.detector = std::move(det);
+  }
+  I.q = spec.robot.home;
+  I.build();
+}
+
+MujocoWorld::~MujocoWorld() {
+  if (impl_) {
+    impl_->release();
+    if (impl_->gl) OSMesaDestroyContext(impl_->gl);
+    impl_->gl = nullptr;
+  }
+}
+
+int MujocoWorld::dof() const { return impl_->spec.robot.dof(); }
+int MujocoWorld::numFeatures() const { return impl_->spec.marker.numFeatures(); }
+
+std::vector<CameraInfo> MujocoWorld::cameras() const {
+  std::vector<CameraInfo> out;
+  for (const auto& c : impl_->spec.cameras) out.push_back({c.name, c.width, c.height});
+  return out;
+}
+
+JointLimits MujocoWorld::limits() const {
+  const auto& r = impl_->spec.robot;
+  return {r.lower, r.upper, r.max_velocity};
+}
+
+Eigen::VectorXd MujocoWorld::home() const { return impl_->spec.robot.home; }
+Eigen::VectorXd MujocoWorld::joints() const { return impl_->q; }
+
+bool MujocoWorld::setJoints(const Eigen::VectorXd& q) {
+  Impl& I = *impl_;
+  if (q.size() != dof())
+    throw std::invalid_argument("setJoints: expected " + std::to_string(dof()) + " joints, got " + std::to_string(q.size()));
+  if (!q.allFinite()) throw std::invalid_argument("setJoints: non-finite joint angle");
+  I.q = q.cwiseMax(I.spec.robot.lower).cwiseMin(I.spec.robot.upper);
+  I.forward();
+  for (int i = 0; i < I.d->ncon; ++i)
+    if (I.d->contact[i].dist < 0) return false;
+  return true;
+}
+
+std::vector<Observation> MujocoWorld::observe() {
+  Impl& I = *impl_;
+  std::vector<Observation> out;
+  for (int c = 0; c < static_cast<int>(I.spec.cameras.size()); ++c) {
+    if (!I.image_fresh[c]) I.render(c);
+    std::vector<Observation> o = I.detector->detect(I.images[c], c);
+    out.insert(out.end(), o.begin(), o.end());
+  }
+  return out;
+}
+
+bool MujocoWorld::image(int camera, Image& out) {
+  Impl& I = *impl_;
+  if (camera < 0 || camera >= static_cast<int>(I.spec.cameras.size())) return false;
+  if (!I.image_fresh[camera]) I.render(camera);
+  out = I.images[camera];
+  return true;
+}
+
+Model MujocoWorld::truth() const {
+  const Impl& I = *impl_;
+  Model mdl;
+  mdl.base = I.spec.robot.base;
+  mdl.dh = I.spec.robot.dhTrue();
+  mdl.features = markerCorners(I.spec.marker);
+  for (std::size_t i = 0; i < I.spec.cameras.size(); ++i) {
+    const CameraSpec& s = I.spec.cameras[i];
+    Camera c;
+    c.name = s.name;
+    c.width = s.width;
+    c.height = s.height;
+    intrinsicsFromSpec(s, c.fx, c.fy, c.cx, c.cy);
+    c.extrinsics = isoToPose(I.wTc[i].inverse());
+    mdl.cameras.push_back(c);
+  }
+  return mdl;
+}
+
+Model MujocoWorld::nominal() const {
+  Model mdl = truth();
+  mdl.dh = impl_->spec.robot.dh_nominal;
+  return mdl;
+}
+
+std::vector<std::pair<std::string, std::string>> MujocoWorld::contacts() const {
+  const Impl& I = *impl_;
+  std::vector<std::pair<std::string, std::string>> out;
+  for (int i = 0; i < I.d->ncon; ++i) {
+    const mjContact& c = I.d->contact[i];
+    if (c.dist >= 0) continue;
+    auto name = [&](int geom) {
+      const char* n = mj_id2name(I.m, mjOBJ_BODY, I.m->geom_bodyid[geom]);
+      return std::string(n ? n : "world");
+    };
+    out.emplace_back(name(c.geom1), name(c.geom2));
+  }
+  return out;
+}
+
+const WorldSpec& MujocoWorld::spec() const { return impl_->spec; }
+std::string MujocoWorld::mjcf() const { return impl_->xml; }
+
+void MujocoWorld::setCameraPose(int index, const Iso3& wTc) {
+  Impl& I = *impl_;
+  if (index < 0 || index >= static_cast<int>(I.wTc.size()))
+    throw std::out_of_range("camera index " + std::to_string(index) + " out of range");
+  I.wTc[index] = wTc;
+  I.syncCameraSpec(index);
+  const Eigen::Quaterniond qm(mujocoCameraRotation(wTc));
+  for (int k = 0; k < 3; ++k) I.m->cam_pos[3 * index + k] = wTc.translation()[k];
+  I.m->cam_quat[4 * index + 0] = qm.w();
+  I.m->cam_quat[4 * index + 1] = qm.x();
+  I.m->cam_quat[4 * index + 2] = qm.y();
+  I.m->cam_quat[4 * index + 3] = qm.z();
+  I.forward();
+}
+
+void MujocoWorld::moveCamera(int index, const Vec3& position, const Vec3& look_at) {
+  if (index < 0 || index >= static_cast<int>(impl_->wTc.size()))
+    throw std::out_of_range("camera index " + std::to_string(index) + " out of range");
+  CameraSpec s = impl_->spec.cameras[index];
+  s.position = position;
+  s.look_at = look_at;
+  setCameraPose(index, cameraPoseFromSpec(s));
+}
+
+void MujocoWorld::moveCameraBy(int index, const Iso3& cTc_new) { setCameraPose(index, cameraPose(index) * cTc_new); }
+
+Iso3 MujocoWorld::cameraPose(int index) const {
+  if (index < 0 || index >= static_cast<int>(impl_->wTc.size()))
+    throw std::out_of_range("camera index " + std::to_string(index) + " out of range");
+  return impl_->wTc[index];
+}
+
+int MujocoWorld::addCamera(const CameraSpec& camera) {
+  Impl& I = *impl_;
+  for (const auto& c : I.spec.cameras)
+    if (c.name == camera.name) throw std::invalid_argument("addCamera: a camera named '" + camera.name + "' exists");
+  I.wTc.push_back(cameraPoseFromSpec(camera));
+  I.spec.cameras.push_back(camera);
+  I.build();
+  return static_cast<int>(I.spec.cameras.size()) - 1;
+}
+
+void MujocoWorld::setMarker(const MarkerSpec& marker) {
+  Impl& I = *impl_;
+  if (marker.ids.size() != marker.faces.size()) throw std::invalid_argument("setMarker: one face per tag id");
+  if (I.own_detector) I.own_detector->setIds(marker.ids);
+  I.spec.marker = marker;
+  I.build();
+}
+
+void MujocoWorld::setLinkDeviation(int link, const Eigen::Vector4d& deviation) {
+  Impl& I = *impl_;
+  if (link < 0 || link >= dof()) throw std::out_of_range("link index " + std::to_string(link) + " out of range");
+  I.spec.robot.dh_deviation.row(link) = deviation.transpose();
+  I.build();
+}
+
+void MujocoWorld::setLinkTrueDh(int link, const Eigen::Vector4d& dh) {
+  if (link < 0 || link >= dof()) throw std::out_of_range("link index " + std::to_string(link) + " out of range");
+  setLinkDeviation(link, dh - impl_->spec.robot.dh_nominal.row(link).transpose());
+}
+
+}  // namespace dvs::sim

@@ -1,0 +1,159 @@
+// dvs collect: random joint babbling around home in a simulated world, recording joint
+// angles and detected marker corners as a dataset (FORMATS.md).
+#include <sys/stat.h>
+
+#include <chrono>
+#include <cstdio>
+#include <iostream>
+#include <random>
+#include <set>
+
+#include "commands.hpp"
+#include "dvs/formats.hpp"
+#include "dvs/scenario.hpp"
+
+#ifdef DVS_MUJOCO_ENABLED
+#include "dvs_mujoco/draw.hpp"
+#include "dvs_mujoco/mujoco_world.hpp"
+#endif
+
+namespace dvs::app {
+namespace {
+
+struct CollectArgs {
+  std::string scenario, out, images, truth_out;
+  int samples = -1;
+  long long seed = -1;
+  double babble = -1;
+  bool quiet = false;
+};
+
+void progress(int done, int total, int attempts) {
+  const int width = 30;
+  const int filled = total > 0 ? done * width / total : width;
+  std::fprintf(stderr, "\r[%.*s%*s] %d/%d samples (%d babbles)", filled, "##############################", width - filled, "",
+               done, total, attempts);
+  std::fflush(stderr);
+}
+
+void makeDirs(const std::string& dir) {
+  std::string cur;
+  for (std::size_t i = 0; i <= dir.size(); ++i) {
+    if (i == dir.size() || dir[i] == '/') {
+      if (!cur.empty() && ::mkdir(cur.c_str(), 0755) != 0 && errno != EEXIST)
+        throw std::runtime_error(dir + ": cannot create folder");
+    }
+    if (i < dir.size()) cur += dir[i];
+  }
+}
+
+int runCollect(const CollectArgs& a) {
+#ifndef DVS_MUJOCO_ENABLED
+  (void)a;
+  throw std::runtime_error("dvs was built without the MuJoCo plugin (MuJoCo, OSMesa, OpenCV or apriltag missing): collect is unavailable");
+#else
+  const Scenario sc = loadScenario(a.scenario);
+  const int n_samples = a.samples > 0 ? a.samples : sc.collect.samples;
+  const unsigned seed = a.seed >= 0 ? static_cast<unsigned>(a.seed) : sc.seed;
+  const double sigma = a.babble >= 0 ? a.babble : sc.collect.babble_rad;
+  if (!a.images.empty()) makeDirs(a.images);
+
+  const auto t0 = std::chrono::steady_clock::now();
+  sim::MujocoWorld world(sc.world);
+  const int dof = world.dof(), nf = world.numFeatures(), nc = static_cast<int>(world.cameras().size());
+  const JointLimits lim = world.limits();
+  const Eigen::VectorXd home = world.home();
+
+  Dataset data;
+  data.dof = dof;
+  data.features = nf;
+  data.cameras = world.cameras();
+  std::mt19937 rng(seed);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  const bool bar = !a.quiet && stderrIsTerminal();
+  const int max_attempts = std::max(200, 40 * n_samples);
+  int attempts = 0, collisions = 0, too_few = 0;
+  std::vector<long> per_camera(nc, 0);
+  std::vector<Image> imgs(nc);
+  Eigen::VectorXd q(dof);
+  while (static_cast<int>(data.samples.size()) < n_samples) {
+    if (attempts >= max_attempts)
+      throw std::runtime_error("collect: only " + std::to_string(data.samples.size()) + " of " + std::to_string(n_samples) +
+                               " samples after " + std::to_string(attempts) + " babbles (" + std::to_string(collisions) +
+                               " in collision, " + std::to_string(too_few) +
+                               " with fewer than half of the features seen): are the cameras looking at the marker?");
+    ++attempts;
+    for (int i = 0; i < dof; ++i) {
+      // Gaussian around home, redrawn (a few times, then clamped) to stay inside the limits
+      double x = home[i] + sigma * gauss(rng);
+      for (int k = 0; k < 10 && (x < lim.lower[i] || x > lim.upper[i]); ++k) x = home[i] + sigma * gauss(rng);
+      q[i] = std::min(std::max(x, lim.lower[i]), lim.upper[i]);
+    }
+    if (!world.setJoints(q)) {
+      ++collisions;
+      continue;
+    }
+    Sample s;
+    s.q = q;
+    s.obs = world.observe();
+    std::set<int> seen;
+    for (const auto& o : s.obs) seen.insert(o.feature);
+    if (2 * static_cast<int>(seen.size()) < nf) {
+      ++too_few;
+      continue;
+    }
+    for (const auto& o : s.obs) ++per_camera[o.camera];
+    s.t = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    if (!a.images.empty()) {
+      char name[64];
+      for (int c = 0; c < nc; ++c) {
+        world.image(c, imgs[c]);
+        std::snprintf(name, sizeof name, "/sample_%04zu_", data.samples.size());
+        sim::writeAnnotatedPng(a.images + name + data.cameras[c].name + ".png", imgs[c], s.obs, c);
+      }
+    }
+    data.samples.push_back(std::move(s));
+    if (bar) progress(static_cast<int>(data.samples.size()), n_samples, attempts);
+  }
+  if (bar) std::fprintf(stderr, "\n");
+  writeDataset(a.out, data);
+  if (!a.truth_out.empty())
+    writeModel(a.truth_out, world.truth(),
+               "{\"source\":\"dvs collect: true model of the simulated world\",\"scenario\":\"" + sc.name + "\"}");
+  const double secs = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  int missing = 0;
+  for (int c = 0; c < nc; ++c) {
+    if (per_camera[c] == 0) {
+      std::cerr << "dvs collect: warning: camera '" << data.cameras[c].name << "' never saw the marker\n";
+      ++missing;
+    }
+  }
+  if (!a.quiet) {
+    std::fprintf(stderr, "dvs collect: %zu samples from %d babbles (%.0f%% kept; %d in collision, %d saw too little) in %.2f s, seed %u\n",
+                 data.samples.size(), attempts, 100.0 * data.samples.size() / attempts, collisions, too_few, secs, seed);
+    for (int c = 0; c < nc; ++c)
+      std::fprintf(stderr, "  camera '%s': %ld corner detections (%.1f per sample)\n", data.cameras[c].name.c_str(),
+                   per_camera[c], static_cast<double>(per_camera[c]) / data.samples.size());
+    std::fprintf(stderr, "  wrote %s%s%s\n", a.out.c_str(), a.truth_out.empty() ? "" : (", " + a.truth_out).c_str(),
+                 a.images.empty() ? "" : (", images in " + a.images).c_str());
+  }
+  return missing > 0 ? 3 : 0;
+#endif
+}
+
+CommandRegistrar reg("collect", "Collect a dataset by random joint babbling in a simulated world (MuJoCo + AprilTag)",
+                     [](CLI::App& sub) -> std::function<int()> {
+                       auto a = std::make_shared<CollectArgs>();
+                       sub.add_option("scenario", a->scenario, "Scenario file (scenarios/*.yaml)")->required();
+                       sub.add_option("--samples,-n", a->samples, "Number of samples to keep (default: the scenario's collect.samples)");
+                       sub.add_option("--out,-o", a->out, "Dataset to write (JSON Lines)")->required();
+                       sub.add_option("--seed", a->seed, "Random seed (default: the scenario's seed)");
+                       sub.add_option("--babble", a->babble, "Babble standard deviation per joint, radians (default: the scenario's, 0.3)");
+                       sub.add_option("--images", a->images, "Folder for PNGs of every camera with the detected corners drawn");
+                       sub.add_option("--truth-out", a->truth_out, "Write the true model of the world (model format) here");
+                       sub.add_flag("--quiet,-q", a->quiet, "No progress bar or summary");
+                       return [a] { return runCollect(*a); };
+                     });
+
+}  // namespace
+}  // namespace dvs::app

@@ -1,0 +1,191 @@
+#include "dvs/scenario.hpp"
+
+#include <sys/stat.h>
+
+#include <set>
+
+#include "dvs/yaml_util.hpp"
+
+namespace dvs {
+namespace {
+
+bool isDir(const std::string& p) {
+  struct stat st {};
+  return ::stat(p.c_str(), &st) == 0 && S_ISDIR(st.st_mode);
+}
+
+std::string dirName(const std::string& p) {
+  const auto s = p.find_last_of('/');
+  if (s == std::string::npos) return ".";
+  if (s == 0) return "/";
+  return p.substr(0, s);
+}
+
+std::string stem(const std::string& p) {
+  std::string b = p.substr(p.find_last_of('/') + 1);
+  const auto dot = b.find_last_of('.');
+  return dot == std::string::npos ? b : b.substr(0, dot);
+}
+
+const std::set<std::string> kFaces{"front", "back", "left", "right", "up", "down"};
+
+}  // namespace
+
+std::string scenariosDirFor(const std::string& scenario_path) {
+  const std::string d = dirName(scenario_path);
+  if (isDir(d + "/robots")) return d;
+  return std::string(DVS_SOURCE_DIR) + "/scenarios";
+}
+
+CameraSpec parseCameraSpec(const YAML::Node& node, const std::string& file, const std::string& ctx_path) {
+  using namespace yaml;
+  const Ctx c{file, ctx_path};
+  requireMap(c, node, {"name", "position", "look_at", "up", "fovy", "width", "height"});
+  CameraSpec s;
+  s.name = asString(c.key("name"), required(c, node, "name"));
+  s.position = asVec3(c.key("position"), required(c, node, "position"));
+  s.look_at = asVec3(c.key("look_at"), required(c, node, "look_at"));
+  if (node["up"]) s.up = asVec3(c.key("up"), node["up"]);
+  s.fovy = optDouble(c, node, "fovy", s.fovy);
+  if (!(s.fovy > 1 && s.fovy < 170)) fail(c, node["fovy"], "'" + c.key("fovy").path + "' must be in (1, 170) degrees");
+  s.width = optInt(c, node, "width", s.width);
+  s.height = optInt(c, node, "height", s.height);
+  if (s.width < 16 || s.height < 16 || s.width > 4096 || s.height > 4096)
+    fail(c, node, "'" + c.path + "': width and height must be in [16, 4096]");
+  try {
+    (void)cameraPoseFromSpec(s);
+  } catch (const std::invalid_argument& e) {
+    fail(c, node, "'" + c.path + "': " + e.what());
+  }
+  return s;
+}
+
+MarkerSpec parseMarkerSpec(const YAML::Node& node, const std::string& file, const std::string& ctx_path) {
+  using namespace yaml;
+  const Ctx c{file, ctx_path};
+  requireMap(c, node, {"cube_size", "tag_size", "ids", "faces", "offset"});
+  MarkerSpec m;
+  m.cube_size = optDouble(c, node, "cube_size", m.cube_size);
+  m.tag_size = optDouble(c, node, "tag_size", m.cube_size * 5.0 / 6.0);
+  if (!(m.cube_size > 0.005 && m.cube_size < 1.0)) fail(c, node["cube_size"], "'" + c.key("cube_size").path + "' must be in (0.005, 1) m");
+  if (!(m.tag_size > 0 && m.tag_size <= m.cube_size))
+    fail(c, node["tag_size"] ? node["tag_size"] : node, "'" + c.key("tag_size").path + "' must be in (0, cube_size]");
+  m.offset = Vec3(0, 0, m.cube_size / 2);
+  if (node["offset"]) m.offset = asVec3(c.key("offset"), node["offset"]);
+  if (node["ids"]) {
+    const Ctx ic = c.key("ids");
+    const YAML::Node ids = node["ids"];
+    if (!ids.IsSequence() || ids.size() == 0) fail(ic, ids, "expected a non-empty list of tag ids for '" + ic.path + "'");
+    m.ids.clear();
+    for (std::size_t i = 0; i < ids.size(); ++i) {
+      const int id = asInt(ic.index(i), ids[i]);
+      if (id < 0 || id >= 587) fail(ic.index(i), ids[i], "'" + ic.index(i).path + "': tag36h11 ids are 0..586");
+      for (int o : m.ids)
+        if (o == id) fail(ic.index(i), ids[i], "'" + ic.index(i).path + "': tag id " + std::to_string(id) + " is used twice");
+      m.ids.push_back(id);
+    }
+  }
+  if (node["faces"]) {
+    const Ctx fc = c.key("faces");
+    const YAML::Node faces = node["faces"];
+    if (!faces.IsSequence()) fail(fc, faces, "expected a list of faces for '" + fc.path + "'");
+    m.faces.clear();
+    for (std::size_t i = 0; i < faces.size(); ++i) {
+      const std::string f = asString(fc.index(i), faces[i]);
+      if (!kFaces.count(f))
+        fail(fc.index(i), faces[i], "'" + fc.index(i).path + "': unknown face '" + f + "' (front, back, left, right, up, down)");
+      for (const auto& o : m.faces)
+        if (o == f) fail(fc.index(i), faces[i], "'" + fc.index(i).path + "': face '" + f + "' is used twice");
+      m.faces.push_back(f);
+    }
+  }
+  if (m.faces.size() != m.ids.size())
+    fail(c, node, "'" + c.path + "': " + std::to_string(m.ids.size()) + " tag ids but " + std::to_string(m.faces.size()) +
+                      " faces (one face per tag)");
+  return m;
+}
+
+WorldSpec parseWorldSpec(const YAML::Node& node, const std::string& file, const std::string& scenarios_dir,
+                         const std::string& ctx_path) {
+  using namespace yaml;
+  const Ctx c{file, ctx_path};
+  requireMap(c, node, {"robot", "marker", "cameras"});
+  WorldSpec w;
+  const YAML::Node rn = required(c, node, "robot");
+  const std::string ref = asString(c.key("robot"), rn);
+  const std::string rpath = resolveRobotPath(ref, scenarios_dir);
+  if (rpath.empty())
+    fail(c.key("robot"), rn, "unknown robot '" + ref + "' for '" + c.key("robot").path + "' (no " + scenarios_dir + "/robots/" + ref +
+                                 ".yaml)");
+  w.robot = loadRobot(rpath);
+  if (node["marker"]) w.marker = parseMarkerSpec(node["marker"], file, c.key("marker").path);
+  const Ctx cc = c.key("cameras");
+  const YAML::Node cams = required(c, node, "cameras");
+  if (!cams.IsSequence() || cams.size() == 0 || cams.size() > 8)
+    fail(cc, cams, "expected a list of 1 to 8 cameras for '" + cc.path + "'");
+  for (std::size_t i = 0; i < cams.size(); ++i) {
+    w.cameras.push_back(parseCameraSpec(cams[i], file, cc.index(i).path));
+    for (std::size_t k = 0; k + 1 < w.cameras.size(); ++k)
+      if (w.cameras[k].name == w.cameras.back().name)
+        fail(cc.index(i), cams[i], "'" + cc.index(i).path + "': camera name '" + w.cameras.back().name + "' is used twice");
+  }
+  return w;
+}
+
+Scenario loadScenario(const std::string& path) {
+  using namespace yaml;
+  const YAML::Node root = loadFile(path);
+  const Ctx top{path, ""};
+  requireMap(top, root, {"name", "description", "seed", "world", "collect", "learn", "servo", "events", "variants"});
+  Scenario s;
+  s.path = path;
+  s.name = optString(top, root, "name", stem(path));
+  s.description = optString(top, root, "description", "");
+  const YAML::Node seed = required(top, root, "seed");
+  const long long sv = as<long long>(top.key("seed"), seed, "an integer");
+  if (sv < 0 || sv > 0xffffffffLL) fail(top.key("seed"), seed, "'seed' must be in [0, 2^32)");
+  s.seed = static_cast<unsigned>(sv);
+  s.world = parseWorldSpec(required(top, root, "world"), path, scenariosDirFor(path), "world");
+  if (root["collect"]) {
+    const Ctx cc = top.key("collect");
+    const YAML::Node cn = root["collect"];
+    requireMap(cc, cn, {"samples", "babble_rad"});
+    s.collect.samples = optInt(cc, cn, "samples", s.collect.samples);
+    if (s.collect.samples < 1) fail(cc, cn["samples"], "'collect.samples' must be at least 1");
+    s.collect.babble_rad = optDouble(cc, cn, "babble_rad", s.collect.babble_rad);
+    if (!(s.collect.babble_rad >= 0 && s.collect.babble_rad < 3.2))
+      fail(cc, cn["babble_rad"], "'collect.babble_rad' must be in [0, 3.2) radians");
+  }
+  // absent sections stay undefined (IsDefined() false); assigning a missing key would throw
+  for (auto [key, dst] : {std::pair<const char*, YAML::Node*>{"learn", &s.learn}, {"servo", &s.servo},
+                          {"events", &s.events}, {"variants", &s.variants}}) {
+    const YAML::Node v = root[key];
+    if (v.IsDefined()) dst->reset(v);
+  }
+  return s;
+}
+
+Iso3 cameraPoseFromSpec(const CameraSpec& c) {
+  const Vec3 z = c.look_at - c.position;
+  if (z.norm() < 1e-9) throw std::invalid_argument("look_at equals position");
+  const Vec3 zc = z.normalized();
+  Vec3 yc = -(c.up - c.up.dot(zc) * zc);  // image down = -up, made orthogonal to the view
+  if (yc.norm() < 1e-6) throw std::invalid_argument("'up' is parallel to the viewing direction");
+  yc.normalize();
+  const Vec3 xc = yc.cross(zc);
+  Iso3 wTc = Iso3::Identity();
+  wTc.linear().col(0) = xc;
+  wTc.linear().col(1) = yc;
+  wTc.linear().col(2) = zc;
+  wTc.translation() = c.position;
+  return wTc;
+}
+
+void intrinsicsFromSpec(const CameraSpec& c, double& fx, double& fy, double& cx, double& cy) {
+  fy = (c.height / 2.0) / std::tan(c.fovy * M_PI / 360.0);
+  fx = fy;
+  cx = c.width / 2.0 - 0.5;
+  cy = c.height / 2.0 - 0.5;
+}
+
+}  // namespace dvs
