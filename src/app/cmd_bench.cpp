@@ -1,0 +1,385 @@
+// dvs bench: the paper's Table III (speed of each module) on a 6-DoF, 12-feature, 2-camera
+// model from dvs::synthModel.
+//
+// Each query is timed in batches (a batch runs long enough to be measured well, cycling
+// through 64 synthesized samples), after a warm-up; the figure is the median over batches of
+// the batch time divided by its size. Results feed a sink the compiler must keep.
+//
+// Queries (seconds per query):
+//   forward_kinematics       wTe(q) = wTb A_1(q_1) ... A_n(q_n)
+//   forward_camera_feature   all 12 x 2 pixels from a given wTe (structure + cameras)
+//   forward_full             joints -> all 24 pixels (dvs::forward + dvs::project)
+//   gradient_full            gradient of one sample's squared pixel loss w.r.t. all 86
+//                            parameters and the joints (forward + projectWithJacobians)
+//   gradient_kinematics      gradient w.r.t. base + DH of the kinematic stage's loss
+//                            sum_j |wTe(q) F_j - p*_j|^2 (endEffectorPointJacobians)
+//   gradient_camera_feature  gradient w.r.t. features, intrinsics and extrinsics of the pixel
+//                            loss for a given wTe
+//   infer_pose_from_image    dvs::poseFromImage from a start 2 cm / 0.05 rad off
+//   infer_joints_from_pose   dvs::jointsFromPose from a start 0.05 rad per joint off
+//   infer_joints_from_image  dvs::jointsFromImage from a start 0.05 rad per joint off
+//   learn_50                 dvs::learn (method dvs) on 50 synthesized samples
+//   servo_control_step       (with the ViSP plugin) one learned-jacobian vpServo step
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <vector>
+
+#include "commands.hpp"
+#include "dvs/evaluate.hpp"
+#include "dvs/infer.hpp"
+#include "dvs/learn.hpp"
+#include "dvs/model.hpp"
+#include "dvs/synth.hpp"
+#ifdef DVS_VISP_ENABLED
+#include "dvs_visp/visp_controllers.hpp"
+#endif
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+/// Makes the compiler believe `v` is read, so the work producing it cannot be removed.
+template <typename T>
+inline void keep(const T& v) {
+  asm volatile("" : : "r,m"(v) : "memory");
+}
+
+struct TimingPlan {
+  double batch_seconds = 0.02;  ///< target duration of one batch
+  int batches = 25;             ///< measured batches (median over them)
+  int warmup_batches = 3;
+};
+
+/// Median seconds per call of f(i) (i counts calls, for cycling inputs).
+template <typename F>
+double medianSecondsPerCall(F&& f, const TimingPlan& p) {
+  long i = 0;
+  // Calibrate the batch size on single calls (which also warms up).
+  const auto t0 = Clock::now();
+  int calls = 0;
+  while (calls < 3 || std::chrono::duration<double>(Clock::now() - t0).count() < 0.2 * p.batch_seconds) {
+    f(i++);
+    ++calls;
+  }
+  const double per_call = std::chrono::duration<double>(Clock::now() - t0).count() / calls;
+  const long batch = std::max<long>(1, static_cast<long>(p.batch_seconds / std::max(per_call, 1e-9)));
+  std::vector<double> per;
+  per.reserve(p.batches);
+  for (int b = 0; b < p.warmup_batches + p.batches; ++b) {
+    const auto s = Clock::now();
+    for (long k = 0; k < batch; ++k) f(i++);
+    const double t = std::chrono::duration<double>(Clock::now() - s).count() / batch;
+    if (b >= p.warmup_batches) per.push_back(t);
+  }
+  std::nth_element(per.begin(), per.begin() + per.size() / 2, per.end());
+  return per[per.size() / 2];
+}
+
+struct BenchArgs {
+  bool json = false;
+  bool quick = false;
+  std::uint64_t seed = 1;
+};
+
+struct Row {
+  const char* key;
+  const char* label;
+  double paper_seconds;  ///< the paper's PyTorch figure (Table III), < 0 when not given
+  double target_seconds; ///< issue 2's target, < 0 when none
+};
+
+const Row kRows[] = {
+    {"forward_kinematics", "forward kinematics", -1, -1},
+    {"forward_camera_feature", "forward camera/feature", -1, -1},
+    {"forward_full", "forward full model", 2.5e-3, 10e-6},
+    {"gradient_full", "gradient full model", 16.1e-3, 50e-6},
+    {"gradient_kinematics", "gradient kinematics", -1, -1},
+    {"gradient_camera_feature", "gradient camera/feature", -1, -1},
+    {"infer_pose_from_image", "infer pose from image", -1, -1},
+    {"infer_joints_from_pose", "infer joints from pose", -1, -1},
+    {"infer_joints_from_image", "infer joints from image", 102e-3, 2e-3},
+    {"learn_50", "learn from 50 samples", -1, 3.0},
+    {"servo_control_step", "servo control step (ViSP)", -1, -1},
+};
+
+std::string human(double s) {
+  char b[64];
+  if (s < 1e-6)
+    std::snprintf(b, sizeof b, "%.1f ns", s * 1e9);
+  else if (s < 1e-3)
+    std::snprintf(b, sizeof b, "%.2f us", s * 1e6);
+  else if (s < 1)
+    std::snprintf(b, sizeof b, "%.2f ms", s * 1e3);
+  else
+    std::snprintf(b, sizeof b, "%.2f s", s);
+  return b;
+}
+
+int runBench(const BenchArgs& a) {
+  using namespace dvs;
+  TimingPlan plan;
+  if (a.quick) {
+    plan.batch_seconds = 0.002;
+    plan.batches = 7;
+    plan.warmup_batches = 1;
+  }
+  const bool talk = !a.json;
+
+  // The model and the inputs: 64 samples with their detections.
+  SynthOptions o;
+  o.robot = "ur5";
+  o.cameras = 2;
+  o.features = 12;
+  o.noise_px = 0.3;
+  o.drop_rate = 0;
+  o.seed = a.seed;
+  std::mt19937_64 rng(a.seed);
+  const Model m = synthModel(o, rng);
+  const Eigen::VectorXd home = synthHome(m, o);
+  const Dataset data = synthDataset(m, home, o, 64, rng);
+  const int S = static_cast<int>(data.samples.size());
+  if (S == 0) throw std::runtime_error("bench: the synthesized dataset is empty");
+  const int n = m.dof(), P = m.numParams(), C = m.numCameras(), M = m.numFeatures();
+
+  std::vector<Workspace> ws_at(S, Workspace(m));  // forward() done for each sample
+  std::vector<Iso3> wTe_at(S);
+  Eigen::Matrix3Xd target_points(3, M * S);        // kinematic-stage targets
+  for (int s = 0; s < S; ++s) {
+    forward(m, data.samples[s].q, ws_at[s]);
+    wTe_at[s] = endEffector(ws_at[s]);
+    Workspace w(m);
+    forward(m, data.samples[s].q.array() + 0.01, w);
+    target_points.middleCols(M * s, M) = w.p_w;
+  }
+  // Starts for inference, seeded.
+  std::normal_distribution<double> g(0, 1);
+  std::vector<Eigen::VectorXd> q0_at(S);
+  std::vector<Vec6> pose_at(S), pose0_at(S);
+  for (int s = 0; s < S; ++s) {
+    q0_at[s] = data.samples[s].q;
+    for (int i = 0; i < n; ++i) q0_at[s][i] += 0.05 * g(rng);
+    pose_at[s] = isoToPose(wTe_at[s]);
+    pose0_at[s] = pose_at[s];
+    for (int i = 0; i < 3; ++i) pose0_at[s][i] += 0.02 / std::sqrt(3.0) * g(rng);
+    for (int i = 3; i < 6; ++i) pose0_at[s][i] += 0.05 / std::sqrt(3.0) * g(rng);
+  }
+
+  Workspace ws(m);
+  Eigen::VectorXd grad = Eigen::VectorXd::Zero(P + n);
+  Eigen::Matrix<double, 3, 6> pb;
+  Eigen::Matrix<double, 3, Eigen::Dynamic> pdh(3, 4 * n);
+  Eigen::Matrix3Xd p_w(3, M);
+  double sink = 0;
+  nlohmann::json out = nlohmann::json::object();
+  auto record = [&](const char* key, double seconds) {
+    out[key] = seconds;
+    if (talk) std::cerr << "  " << key << ": " << human(seconds) << "\n";
+  };
+  if (talk) std::cerr << "dvs bench: " << n << "-DoF " << o.robot << ", " << M << " features, " << C
+                      << " cameras, " << P << " parameters; seed " << a.seed << (a.quick ? " (quick)" : "") << "\n";
+
+  // The camera/feature gradient below re-derives the pixel Jacobian blocks from projectPoint;
+  // check it once against projectWithJacobians so the benchmark cannot time wrong work.
+  auto cameraFeatureGradient = [&](int s, bool check) {
+    const Iso3& wTe = wTe_at[s];
+    for (int j = 0; j < M; ++j) p_w.col(j) = wTe * m.features.col(j);
+    for (const Observation& ob : data.samples[s].obs) {
+      const Camera& cam = m.cameras[ob.camera];
+      const Iso3& cTw = ws_at[s].cTw[ob.camera];
+      Vec2 uv;
+      Mat23 G;
+      Eigen::Matrix<double, 2, 4> Gi;
+      Vec3 X;
+      if (!projectPoint(cam, cTw, p_w.col(ob.feature), uv, &G, &Gi, &X)) continue;
+      const Vec2 r(uv[0] - ob.u, uv[1] - ob.v);
+      const Mat23 dF = G * wTe.linear();
+      const Mat23 Gc = G * cTw.linear().transpose();
+      Eigen::Matrix<double, 2, 6> dE;
+      dE.leftCols<3>() = Gc;
+      dE.rightCols<3>() = -Gc * skew(X - cTw.translation()) * ws_at[s].camJl[ob.camera];
+      if (check) {
+        PixelJacobians J;
+        Vec2 uv2;
+        projectWithJacobians(m, ws_at[s], ob.camera, ob.feature, uv2, J);
+        const double err = (J.dfeature - dF).norm() + (J.dintrinsics - Gi).norm() + (J.dextrinsics - dE).norm();
+        if (!(err <= 1e-9 * (1 + J.dextrinsics.norm())))
+          throw std::logic_error("bench: camera/feature gradient disagrees with projectWithJacobians");
+      }
+      grad.segment<3>(m.offsetFeature(ob.feature)) += dF.transpose() * r;
+      grad.segment<4>(m.offsetCamera(ob.camera)) += Gi.transpose() * r;
+      grad.segment<6>(m.offsetCamera(ob.camera) + 4) += dE.transpose() * r;
+    }
+  };
+  for (int s = 0; s < std::min(S, 4); ++s) cameraFeatureGradient(s, true);
+
+  record("forward_kinematics", medianSecondsPerCall(
+                                   [&](long i) {
+                                     const Eigen::VectorXd& q = data.samples[i % S].q;
+                                     Iso3 T = poseToIso(m.base);
+                                     for (int k = 0; k < n; ++k) {
+                                       const auto r = m.dh.row(k);
+                                       T = T * dhTransform(q[k] + r[0], r[1], r[2], r[3]);
+                                     }
+                                     keep(T);
+                                     sink += T.translation().x();
+                                   },
+                                   plan));
+  updateCameras(m, ws);
+  record("forward_camera_feature", medianSecondsPerCall(
+                                       [&](long i) {
+                                         const Iso3& wTe = wTe_at[i % S];
+                                         Vec2 uv;
+                                         for (int j = 0; j < M; ++j) {
+                                           const Vec3 p = wTe * m.features.col(j);
+                                           for (int c = 0; c < C; ++c)
+                                             if (projectPoint(m.cameras[c], ws.cTw[c], p, uv)) sink += uv[0] + uv[1];
+                                         }
+                                         keep(sink);
+                                       },
+                                       plan));
+  record("forward_full", medianSecondsPerCall(
+                             [&](long i) {
+                               forward(m, data.samples[i % S].q, ws);
+                               Vec2 uv;
+                               for (int c = 0; c < C; ++c)
+                                 for (int j = 0; j < M; ++j)
+                                   if (project(m, ws, c, j, uv)) sink += uv[0] + uv[1];
+                               keep(sink);
+                             },
+                             plan));
+  record("gradient_full", medianSecondsPerCall(
+                              [&](long i) {
+                                const Sample& smp = data.samples[i % S];
+                                forward(m, smp.q, ws);
+                                grad.setZero();
+                                Vec2 uv;
+                                PixelJacobians& J = ws.J;
+                                for (const Observation& ob : smp.obs) {
+                                  if (!projectWithJacobians(m, ws, ob.camera, ob.feature, uv, J)) continue;
+                                  const Vec2 r(uv[0] - ob.u, uv[1] - ob.v);
+                                  grad.segment<6>(Model::offsetBase()) += J.dbase.transpose() * r;
+                                  grad.segment(m.offsetDh(0), 4 * n) += J.ddh.transpose() * r;
+                                  grad.segment<3>(m.offsetFeature(ob.feature)) += J.dfeature.transpose() * r;
+                                  grad.segment<4>(m.offsetCamera(ob.camera)) += J.dintrinsics.transpose() * r;
+                                  grad.segment<6>(m.offsetCamera(ob.camera) + 4) += J.dextrinsics.transpose() * r;
+                                  grad.tail(n) += J.dq.transpose() * r;
+                                }
+                                keep(grad.data()[0]);
+                                sink += grad[0];
+                              },
+                              plan));
+  record("gradient_kinematics", medianSecondsPerCall(
+                                    [&](long i) {
+                                      const int s = static_cast<int>(i % S);
+                                      forward(m, data.samples[s].q, ws);
+                                      grad.head(6 + 4 * n).setZero();
+                                      for (int j = 0; j < M; ++j) {
+                                        const Vec3 r = ws.p_w.col(j) - target_points.col(M * s + j);
+                                        endEffectorPointJacobians(m, ws, ws.p_w.col(j), pb, pdh);
+                                        grad.head<6>() += pb.transpose() * r;
+                                        grad.segment(6, 4 * n) += pdh.transpose() * r;
+                                      }
+                                      keep(grad.data()[0]);
+                                      sink += grad[6];
+                                    },
+                                    plan));
+  record("gradient_camera_feature", medianSecondsPerCall(
+                                        [&](long i) {
+                                          grad.setZero();
+                                          cameraFeatureGradient(static_cast<int>(i % S), false);
+                                          keep(grad.data()[0]);
+                                          sink += grad[P - 1];
+                                        },
+                                        plan));
+  int infer_ok = 0, infer_calls = 0;
+  record("infer_pose_from_image", medianSecondsPerCall(
+                                      [&](long i) {
+                                        const int s = static_cast<int>(i % S);
+                                        const InferResult r = poseFromImage(m, data.samples[s].obs, pose0_at[s]);
+                                        sink += r.q[0];
+                                      },
+                                      plan));
+  record("infer_joints_from_pose", medianSecondsPerCall(
+                                       [&](long i) {
+                                         const int s = static_cast<int>(i % S);
+                                         const InferResult r = jointsFromPose(m, pose_at[s], q0_at[s]);
+                                         sink += r.q[0];
+                                       },
+                                       plan));
+  double joint_err_sum = 0;
+  record("infer_joints_from_image", medianSecondsPerCall(
+                                        [&](long i) {
+                                          const int s = static_cast<int>(i % S);
+                                          const InferResult r = jointsFromImage(m, data.samples[s].obs, q0_at[s]);
+                                          sink += r.q[0];
+                                          infer_ok += r.ok;
+                                          ++infer_calls;
+                                          joint_err_sum += (r.q - data.samples[s].q).cwiseAbs().maxCoeff();
+                                        },
+                                        plan));
+
+  // learn_50: the whole staged learning, on a dataset drawn with its own seed.
+  {
+    SynthOptions lo = o;
+    lo.drop_rate = 0.05;
+    std::mt19937_64 lrng(a.seed + 1000);
+    const Dataset d50 = synthDataset(m, home, lo, 50, lrng);
+    const Dataset test = synthDataset(m, home, lo, 100, lrng);
+    LearnOptions opts;
+    opts.verbose = false;
+    opts.seed = a.seed;
+    const int reps = a.quick ? 1 : 3;
+    std::vector<double> t;
+    double learned_px = 0;
+    for (int r = 0; r < reps; ++r) {
+      const auto s = Clock::now();
+      const Model learned = learn(d50, opts);
+      t.push_back(std::chrono::duration<double>(Clock::now() - s).count());
+      learned_px = evaluate(learned, test).overall.mean;
+    }
+    std::nth_element(t.begin(), t.begin() + t.size() / 2, t.end());
+    record("learn_50", t[t.size() / 2]);
+    if (talk)
+      std::cerr << "  (learned model: " << learned_px << " px mean test error, true model "
+                << evaluate(m, test).overall.mean << " px)\n";
+  }
+#ifdef DVS_VISP_ENABLED
+  record("servo_control_step", dvs::visp::benchControlStepSeconds(m, home, a.quick ? 200 : 2000));
+#endif
+  keep(sink);
+  if (!std::isfinite(sink)) std::cerr << "dvs bench: warning: non-finite results\n";
+
+  if (a.json) {
+    std::cout << out.dump() << "\n";
+    return 0;
+  }
+  std::printf("%-28s %14s %14s %14s\n", "query (Table III)", "dvs (median)", "paper PyTorch", "target");
+  for (const Row& r : kRows) {
+    if (!out.contains(r.key)) continue;
+    const double s = out[r.key].get<double>();
+    std::printf("%-28s %14s %14s %14s%s\n", r.label, human(s).c_str(), r.paper_seconds > 0 ? human(r.paper_seconds).c_str() : "",
+                r.target_seconds > 0 ? ("< " + human(r.target_seconds)).c_str() : "",
+                r.target_seconds > 0 && s >= r.target_seconds ? "  MISSED" : "");
+  }
+  if (infer_calls > 0)
+    std::printf("joints from image: %d of %d converged, mean max-joint error %.2g rad (start 0.05 rad off)\n", infer_ok,
+                infer_calls, joint_err_sum / infer_calls);
+  return 0;
+}
+
+dvs::app::CommandRegistrar reg("bench", "Speed of each module (the paper's Table III) on a 6-DoF, 12-feature, 2-camera model",
+                               [](CLI::App& app) {
+                                 auto a = std::make_shared<BenchArgs>();
+                                 app.add_flag("--json", a->json, "print one JSON object (seconds per query)");
+                                 app.add_flag("--quick", a->quick, "fewer, shorter repetitions (for tests)");
+                                 app.add_option("--seed", a->seed, "random seed of the synthesized model and data")
+                                     ->capture_default_str();
+                                 return [a]() { return runBench(*a); };
+                               });
+
+}  // namespace
