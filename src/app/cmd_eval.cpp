@@ -16,6 +16,7 @@ nlohmann::json statsJson(const dvs::ErrorStats& s) {
 struct EvalArgs {
   std::string model, data;
   bool json = false;
+  bool per_feature = false;
 };
 
 dvs::app::CommandRegistrar reg("eval", "Pixel error (mean, median, RMS) of a model on a dataset, overall and per camera",
@@ -24,6 +25,7 @@ dvs::app::CommandRegistrar reg("eval", "Pixel error (mean, median, RMS) of a mod
   app.add_option("--model", a->model, "model file")->required();
   app.add_option("--data", a->data, "dataset")->required();
   app.add_flag("--json", a->json, "print one JSON object");
+  app.add_flag("--per-feature", a->per_feature, "also break the error down per feature");
   return [a]() {
     const dvs::Model m = dvs::readModel(a->model);
     const dvs::Dataset d = dvs::readDataset(a->data);
@@ -37,6 +39,8 @@ dvs::app::CommandRegistrar reg("eval", "Pixel error (mean, median, RMS) of a mod
         s["name"] = m.cameras[c].name;
         j["cameras"].push_back(s);
       }
+      if (a->per_feature)
+        for (const auto& s : ev.per_feature) j["features"].push_back(statsJson(s));
       std::cout << j.dump(1) << "\n";
     } else {
       std::printf("%-12s %8s %10s %10s %10s\n", "camera", "obs", "mean px", "median px", "rms px");
@@ -46,6 +50,11 @@ dvs::app::CommandRegistrar reg("eval", "Pixel error (mean, median, RMS) of a mod
       }
       std::printf("%-12s %8zu %10.4f %10.4f %10.4f\n", "all", ev.overall.count, ev.overall.mean, ev.overall.median,
                   ev.overall.rms);
+      if (a->per_feature)
+        for (std::size_t j = 0; j < ev.per_feature.size(); ++j) {
+          const auto& s = ev.per_feature[j];
+          std::printf("feature %-4zu %8zu %10.4f %10.4f %10.4f\n", j, s.count, s.mean, s.median, s.rms);
+        }
     }
     return 0;
   };

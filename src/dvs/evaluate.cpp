@@ -30,6 +30,7 @@ Evaluation evaluate(const Model& m, const Dataset& d) {
   Workspace ws(m);
   std::vector<double> all;
   std::vector<std::vector<double>> per(m.numCameras());
+  std::vector<std::vector<double>> perf(m.numFeatures());
   std::vector<std::size_t> behind(m.numCameras(), 0);
   for (const Sample& s : d.samples) {
     if (s.obs.empty()) continue;
@@ -43,6 +44,7 @@ Evaluation evaluate(const Model& m, const Dataset& d) {
       const double e = std::hypot(uv.x() - o.u, uv.y() - o.v);
       all.push_back(e);
       per[o.camera].push_back(e);
+      perf[o.feature].push_back(e);
     }
   }
   Evaluation ev;
@@ -52,6 +54,7 @@ Evaluation evaluate(const Model& m, const Dataset& d) {
     ev.per_camera.back().behind = behind[c];
     ev.overall.behind += behind[c];
   }
+  for (auto& f : perf) ev.per_feature.push_back(summarize(std::move(f)));
   return ev;
 }
 

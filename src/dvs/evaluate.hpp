@@ -16,6 +16,7 @@ struct ErrorStats {
 struct Evaluation {
   ErrorStats overall;
   std::vector<ErrorStats> per_camera;
+  std::vector<ErrorStats> per_feature;
 };
 
 /// Per-observation pixel errors of `m` on `d` (joints -> pixels).

@@ -53,6 +53,8 @@ json parseJson(const std::string& text, const std::string& path, std::size_t lin
     return json::parse(text);
   } catch (const json::parse_error& e) {
     fail(path, line, std::string("malformed JSON: ") + e.what());
+  } catch (const json::exception& e) {  // e.g. a number too large for a double (1e999)
+    fail(path, line, std::string("bad JSON value (not a finite number?): ") + e.what());
   }
 }
 
@@ -197,6 +199,8 @@ Model readModel(const std::string& path) {
     std::size_t line = 1;
     for (std::size_t i = 0; i < std::min<std::size_t>(e.byte, text.size()); ++i) line += text[i] == '\n';
     fail(path, line, std::string("malformed JSON: ") + e.what());
+  } catch (const json::exception& e) {
+    fail(path, 0, std::string("bad JSON value (not a finite number?): ") + e.what());
   }
   if (!j.is_object()) fail(path, 0, "expected a JSON object");
   const json& f = member(j, "format", path, 0);

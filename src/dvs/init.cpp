@@ -95,9 +95,13 @@ bool factorizeCamera(const Dataset& d, int cam, Factorization out[2], std::strin
   };
   // 1. A complete block: greedily drop features to maximise |samples seeing all| * |features|.
   std::vector<char> inS(m, 0);
+  std::vector<int> seenCount(m, 0);
   for (int j = 0; j < m; ++j)
     for (int k = 0; k < N; ++k)
-      if (t.vis(k, j)) inS[j] = 1;
+      if (t.vis(k, j)) {
+        inS[j] = 1;
+        ++seenCount[j];
+      }
   auto samplesSeeing = [&](const std::vector<char>& S) {
     std::vector<int> ks;
     for (int k = 0; k < N; ++k) {
@@ -108,19 +112,15 @@ bool factorizeCamera(const Dataset& d, int cam, Factorization out[2], std::strin
     }
     return ks;
   };
-  std::vector<char> bestS;
-  double bestScore = -1;
+  // candidate blocks met on the way, best first; the first that is not planar is used
+  std::vector<std::pair<double, std::vector<char>>> candidates;
   for (;;) {
     const int size = std::accumulate(inS.begin(), inS.end(), 0);
-    if (size < 5) break;
+    if (size < 4) break;
     const auto ks = samplesSeeing(inS);
-    if (ks.size() >= 4) {
-      const double score = static_cast<double>(ks.size()) * std::min(size, 10);
-      if (score > bestScore) {
-        bestScore = score;
-        bestS = inS;
-      }
-    }
+    if (ks.size() >= 4) candidates.emplace_back(static_cast<double>(ks.size()) * std::min(size, 10), inS);
+    // drop the feature whose removal leaves most complete samples; on a tie (often zero
+    // early on) the one seen least
     int bestDrop = -1;
     std::size_t bestCount = 0;
     for (int j = 0; j < m; ++j) {
@@ -128,29 +128,42 @@ bool factorizeCamera(const Dataset& d, int cam, Factorization out[2], std::strin
       inS[j] = 0;
       const std::size_t c = samplesSeeing(inS).size();
       inS[j] = 1;
-      if (bestDrop < 0 || c > bestCount) {
+      if (bestDrop < 0 || c > bestCount || (c == bestCount && seenCount[j] < seenCount[bestDrop])) {
         bestDrop = j;
         bestCount = c;
       }
     }
     inS[bestDrop] = 0;
   }
-  if (bestScore < 0) return failWith("no 4 samples see 5 common features");
-  std::vector<int> S, K = samplesSeeing(bestS);
-  for (int j = 0; j < m; ++j)
-    if (bestS[j]) S.push_back(j);
-  // 2. Tomasi-Kanade on the block.
-  Eigen::MatrixXd W(2 * K.size(), S.size());
-  for (std::size_t a = 0; a < K.size(); ++a)
-    for (std::size_t i = 0; i < S.size(); ++i) W.block<2, 1>(2 * a, i) = t.uv[K[a] * m + S[i]];
-  const Eigen::VectorXd rowMean = W.rowwise().mean();
-  W.colwise() -= rowMean;
-  Eigen::JacobiSVD<Eigen::MatrixXd> svd(W, Eigen::ComputeThinU | Eigen::ComputeThinV);
-  const auto sv = svd.singularValues();
-  if (sv.size() < 3 || sv[2] < 1e-3 * sv[0]) return failWith("the features look planar or degenerate");
-  const Eigen::Vector3d sq = sv.head<3>().cwiseSqrt();
-  const Eigen::MatrixXd Ablock = svd.matrixU().leftCols<3>() * sq.asDiagonal();
-  const Eigen::MatrixXd Fblock = sq.asDiagonal() * svd.matrixV().leftCols<3>().transpose();
+  if (candidates.empty()) return failWith("no 4 samples see 4 common features");
+  std::stable_sort(candidates.begin(), candidates.end(),
+                   [](const auto& a, const auto& b) { return a.first > b.first; });
+  std::vector<int> S, K;
+  Eigen::MatrixXd Ablock, Fblock;
+  Eigen::VectorXd rowMean;
+  bool found = false;
+  for (const auto& cand : candidates) {
+    S.clear();
+    K = samplesSeeing(cand.second);
+    for (int j = 0; j < m; ++j)
+      if (cand.second[j]) S.push_back(j);
+    // Tomasi-Kanade on the block
+    Eigen::MatrixXd W(2 * K.size(), S.size());
+    for (std::size_t a = 0; a < K.size(); ++a)
+      for (std::size_t i = 0; i < S.size(); ++i) W.block<2, 1>(2 * a, i) = t.uv[K[a] * m + S[i]];
+    rowMean = W.rowwise().mean();
+    W.colwise() -= rowMean;
+    Eigen::JacobiSVD<Eigen::MatrixXd> svd(W, Eigen::ComputeThinU | Eigen::ComputeThinV);
+    const auto sv = svd.singularValues();
+    // planar features leave the third singular value at the noise level
+    if (sv.size() < 3 || sv[2] < 0.03 * sv[1]) continue;
+    const Eigen::Vector3d sq = sv.head<3>().cwiseSqrt();
+    Ablock = svd.matrixU().leftCols<3>() * sq.asDiagonal();
+    Fblock = sq.asDiagonal() * svd.matrixV().leftCols<3>().transpose();
+    found = true;
+    break;
+  }
+  if (!found) return failWith("the features it sees together look planar (no 3D block of features)");
   Eigen::Matrix3Xd F = Eigen::Matrix3Xd::Constant(3, m, kNaN);
   std::vector<char> known(m, 0), solved(N, 0);
   std::vector<Eigen::Matrix<double, 2, 3>> A(N, Eigen::Matrix<double, 2, 3>::Zero());

@@ -155,7 +155,7 @@ Dataset synthDataset(const Model& truth, const Eigen::VectorXd& home, const Synt
   std::mt19937_64 nrng(o.seed * 7919 + 17);
   for (int j = 0; j < truth.numFeatures(); ++j)
     normals[j] = o.marker_cube ? Vec3::Unit(j / 4) : randomUnit(nrng);
-  const double visible_cos = o.marker_cube ? 0.15 : -0.3;
+  const double visible_cos = o.marker_cube ? 0.15 : -0.5;
   Workspace ws(truth);
   int attempts = 0;
   while (static_cast<int>(d.samples.size()) < samples) {
