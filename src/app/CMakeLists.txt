@@ -23,3 +23,5 @@ endif()
 find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 target_link_libraries(dvs PRIVATE ${OpenCV_LIBS})
 target_include_directories(dvs SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
+# the tool lands at build/dvs
+set_target_properties(dvs PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
