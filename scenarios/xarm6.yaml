@@ -5,8 +5,8 @@ description: "UFactory xArm 6 (manual DH with per-link deviations), two 640x480 
 seed: 11
 world:
   robot: xarm6
-  marker: {cube_size: 0.07, tag_size: 0.058, ids: [3, 4, 5], faces: [front, right, up]}
+  marker: {cube_size: 0.09, tag_size: 0.075, ids: [3, 4, 5], faces: [front, right, up]}
   cameras:
-    - {name: left, position: [1.338, -0.707, 1.168], look_at: [0.426, 0.011, 0.582], fovy: 30, width: 640, height: 480}
-    - {name: right, position: [1.586, 0.047, 1.168], look_at: [0.426, 0.011, 0.582], fovy: 30, width: 640, height: 480}
+    - {name: left, position: [1.548, -0.872, 1.304], look_at: [0.426, 0.011, 0.582], fovy: 30, width: 640, height: 480}
+    - {name: right, position: [1.853, 0.055, 1.304], look_at: [0.426, 0.011, 0.582], fovy: 30, width: 640, height: 480}
 collect: {samples: 50, babble_rad: 0.3}

@@ -120,7 +120,7 @@ std::string MujocoWorld::Impl::generateXml() const {
     << "  <compiler angle=\"radian\"/>\n"
     << "  <option gravity=\"0 0 0\"/>\n"
     << "  <visual><global offwidth=\"" << offw << "\" offheight=\"" << offh << "\"/>"
-    << "<quality shadowsize=\"0\" offsamples=\"4\"/>"
+    << "<quality shadowsize=\"0\" offsamples=\"" << options.multisamples << "\"/>"
     << "<headlight ambient=\"0.35 0.35 0.35\" diffuse=\"0.4 0.4 0.4\" specular=\"0 0 0\"/></visual>\n"
     << "  <asset>\n"
     << "    <texture name=\"marker\" type=\"cube\" builtin=\"flat\" width=\"" << kTextureSize << "\" height=\""
@@ -133,7 +133,7 @@ std::string MujocoWorld::Impl::generateXml() const {
     << "  <default><geom contype=\"1\" conaffinity=\"1\" margin=\"0\"/></default>\n"
     << "  <worldbody>\n"
     << "    <light directional=\"true\" pos=\"0 0 3\" dir=\"0 0.3 -1\" diffuse=\"0.5 0.5 0.5\" castshadow=\"false\"/>\n"
-    << "    <geom name=\"floor\" type=\"plane\" size=\"4 4 0.1\" material=\"floor\"/>\n";
+    << "    <geom name=\"floor\" type=\"plane\" size=\"4 4 1\" material=\"floor\"/>\n";
   const Iso3 wTb = poseToIso(r.base);
   if (wTb.translation().z() > 0.05) {
     const double h = wTb.translation().z();

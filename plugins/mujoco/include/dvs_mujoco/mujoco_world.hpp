@@ -27,7 +27,10 @@
 namespace dvs::sim {
 
 struct MujocoWorldOptions {
-  bool shadows = false;  ///< shadows cost 2-6x render time and blur nothing useful
+  bool shadows = false;  ///< shadows cost 2-6x render time and help nothing here
+  /// Off-screen multisampling (MJCF quality/offsamples). 4 costs ~3x render time with
+  /// llvmpipe and did not change the corner accuracy measured on UR5 data (0.18 px mean).
+  int multisamples = 0;
 };
 
 class MujocoWorld : public World {
