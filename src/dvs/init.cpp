@@ -86,8 +86,44 @@ bool solveFeature(const CameraTable& t, int j, const std::vector<char>& solved,
 
 }  // namespace
 
+namespace {
+bool factorizeTable(const CameraTable& t, Factorization out[2], std::string* why);
+}
+
 bool factorizeCamera(const Dataset& d, int cam, Factorization out[2], std::string* why) {
+  // Wrong detections spoil the linear algebra: factorise, set aside observations far beyond
+  // the median affine residual, and factorise again.
   CameraTable t = tableOf(d, cam);
+  for (int round = 0;; ++round) {
+    if (!factorizeTable(t, out, why)) return false;
+    if (round == 3) return true;
+    const Factorization& f = out[0];
+    std::vector<double> res;
+    std::vector<std::pair<int, double>> err;  // (table index, residual)
+    for (std::size_t a = 0; a < f.samples.size(); ++a) {
+      const int k = f.samples[a];
+      for (int j = 0; j < t.m; ++j)
+        if (t.vis(k, j) && f.known[j]) {
+          const double e = (f.s[a] * (f.R[a] * f.F.col(j)).head<2>() + f.b[a] - t.uv[k * t.m + j]).norm();
+          res.push_back(e);
+          err.emplace_back(k * t.m + j, e);
+        }
+    }
+    if (res.empty()) return true;
+    std::nth_element(res.begin(), res.begin() + res.size() / 2, res.end());
+    const double thr = std::max(2.0, 6.0 * res[res.size() / 2]);
+    int removed = 0;
+    for (const auto& [i, e] : err)
+      if (e > thr) {
+        t.seen[i] = 0;
+        ++removed;
+      }
+    if (removed == 0) return true;
+  }
+}
+
+namespace {
+bool factorizeTable(const CameraTable& t, Factorization out[2], std::string* why) {
   const int N = t.N, m = t.m;
   auto failWith = [&](const std::string& s) {
     if (why) *why = s;
@@ -288,6 +324,7 @@ bool factorizeCamera(const Dataset& d, int cam, Factorization out[2], std::strin
   }
   return true;
 }
+}  // namespace
 
 namespace {
 
@@ -350,7 +387,8 @@ class PoeRotationProblem : public LsqProblem {
 
 }  // namespace
 
-bool fitPoe(const Dataset& d, const Factorization& f, double cx, double cy, PoeFit& out, std::string* why) {
+bool fitPoe(const Dataset& d, const Factorization& f, double cx, double cy, PoeFit& out, std::string* why,
+            double fixed_focal) {
   auto failWith = [&](const std::string& s) {
     if (why) *why = s;
     return false;
@@ -426,6 +464,10 @@ bool fitPoe(const Dataset& d, const Factorization& f, double cx, double cy, PoeF
     A.block<3, 3>(3 * a, 3 * n) = P;
     A(3 * a + 2, 3 * n + 3) = -1.0 / f.s[a];
     y.segment<2>(3 * a) = (f.b[a] - c) / f.s[a];
+    if (fixed_focal > 0) {
+      y[3 * a + 2] = fixed_focal / f.s[a];
+      A(3 * a + 2, 3 * n + 3) = 0;
+    }
   }
   // pin each axis point along its axis (the point on a line is free along it)
   const double reg = 1e-3 * std::sqrt(static_cast<double>(K));
@@ -435,7 +477,7 @@ bool fitPoe(const Dataset& d, const Factorization& f, double cx, double cy, PoeF
   out.point.resize(3, n);
   for (int i = 0; i < n; ++i) out.point.col(i) = sol.segment<3>(3 * i);
   out.t_ref = sol.segment<3>(3 * n);
-  out.focal = sol[3 * n + 3];
+  out.focal = fixed_focal > 0 ? fixed_focal : sol[3 * n + 3];
   const Eigen::VectorXd res = (A * sol - y).head(3 * K);
   // spread of the observed positions, for a relative misfit
   Eigen::Matrix3Xd T(3, K);

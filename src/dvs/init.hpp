@@ -48,7 +48,9 @@ struct PoeFit {
 };
 
 /// Fits the product-of-exponentials kinematics to a factorisation; false if it fails.
-bool fitPoe(const Dataset& d, const Factorization& f, double cx, double cy, PoeFit& out, std::string* why);
+/// fixed_focal > 0 imposes the focal length instead of solving for it.
+bool fitPoe(const Dataset& d, const Factorization& f, double cx, double cy, PoeFit& out, std::string* why,
+            double fixed_focal = 0);
 
 /// Standard DH model (dh, base, features in the flange frame) equivalent to a PoE fit, in the
 /// camera's frame; theta_offset and d of the first joint and the whole last link are zero

@@ -477,37 +477,72 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
       continue;
     }
     const double cx = 0.5 * d.cameras[c].width - 0.5, cy = 0.5 * d.cameras[c].height - 0.5;
-    init::PoeFit poe[2];
-    bool good[2];
-    for (int b = 0; b < 2; ++b) good[b] = init::fitPoe(d, fz[b], cx, cy, poe[b], &w);
-    if (!good[0] && !good[1]) {
+    // Candidates: both reflection branches x {the focal length the kinematics give, the hint,
+    // a grid over 0.6..4 image widths}; each is refined briefly on this camera's pixels alone
+    // and the cheapest wins.
+    std::vector<char> mine(off.back(), 0);
+    for (std::size_t k = 0; k < d.samples.size(); ++k)
+      for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a)
+        mine[off[k] + a] = active[off[k] + a] && d.samples[k].obs[a].camera == c;
+    const double W = d.cameras[c].width;
+    double best_cost = HUGE_VAL;
+    std::string best_line;
+    for (int b = 0; b < 2; ++b) {
+      init::PoeFit free_fit;
+      std::vector<double> focals;
+      if (o.focal_hint) focals.push_back(*o.focal_hint);
+      if (init::fitPoe(d, fz[b], cx, cy, free_fit, &w) && free_fit.focal > 0.2 * W && free_fit.focal < 10 * W)
+        focals.push_back(free_fit.focal);
+      for (double s : {0.6, 1.0, 1.6, 2.5, 4.0}) focals.push_back(s * W);
+      for (double f0 : focals) {
+        init::PoeFit poe;
+        if (!init::fitPoe(d, fz[b], cx, cy, poe, &w, f0)) continue;
+        Model cand = init::dhFromPoe(poe, fz[b].F);
+        for (int k = 0; k < nc; ++k) {
+          Camera cam;
+          cam.name = d.cameras[k].name;
+          cam.width = d.cameras[k].width;
+          cam.height = d.cameras[k].height;
+          cam.fx = cam.fy = k == c ? f0 : (o.focal_hint ? *o.focal_hint : 1.2 * cam.width);
+          cam.cx = 0.5 * cam.width - 0.5;
+          cam.cy = 0.5 * cam.height - 0.5;
+          cand.cameras.push_back(cam);
+        }
+        Gauge gc;
+        gc.ref_camera = c;
+        gc.feature_ms = featureMs(cand.features);
+        gc.weight = 10.0 * std::sqrt(static_cast<double>(off.back()));
+        ParamMap pm = ParamMap::make(cand, gc, true, true, false);
+        for (int a = 0; a < 4; ++a) pm.index[cand.offsetCamera(c) + a] = pm.free++;
+        StageC quick(d, mine, off, cand, pm, gc, true);
+        Eigen::VectorXd x = pm.gather(cand.toParams());
+        MinimizeOptions mo;
+        mo.huber_delta = 3.0 * delta;
+        mo.max_iterations = 12;
+        const MinimizeResult r = minimizeLm(quick, x, mo);
+        if (!(r.cost_after < best_cost)) continue;
+        best_cost = r.cost_after;
+        model = quick.modelAt(x);
+        g = gc;
+        char buf[256];
+        std::snprintf(buf, sizeof buf,
+                      "init: camera %s: %zu samples factorised (affine error %.3f px); start f = %.1f px, branch %d "
+                      "-> cost %.4g px^2/obs, f = %.1f px",
+                      d.cameras[c].name.c_str(), fz[b].samples.size(), fz[b].residual_px, f0, b,
+                      r.cost_after / std::max<std::size_t>(1, std::count(mine.begin(), mine.end(), 1)),
+                      model.cameras[c].fx);
+        best_line = buf;
+      }
+    }
+    if (!std::isfinite(best_cost)) {
       why += "camera " + d.cameras[c].name + ": " + w + "; ";
       continue;
     }
-    const int b = (good[0] && (!good[1] || poe[0].residual <= poe[1].residual)) ? 0 : 1;
-    rep.line("init: camera " + d.cameras[c].name + ": " + std::to_string(fz[b].samples.size()) +
-             " samples factorised (affine error " + std::to_string(fz[b].residual_px) + " px), focal length " +
-             std::to_string(poe[b].focal) + " px, kinematic misfit " + std::to_string(poe[b].residual) +
-             " (other branch " + std::to_string(poe[1 - b].residual) + ")");
-    model = init::dhFromPoe(poe[b], fz[b].F);
-    g.ref_camera = c;
-    for (int k = 0; k < nc; ++k) {
-      Camera cam;
-      cam.name = d.cameras[k].name;
-      cam.width = d.cameras[k].width;
-      cam.height = d.cameras[k].height;
-      const double f0 = o.focal_hint ? *o.focal_hint : 1.2 * cam.width;
-      cam.fx = cam.fy = (k == c) ? (o.focal_hint ? *o.focal_hint : poe[b].focal) : f0;
-      cam.cx = 0.5 * cam.width - 0.5;
-      cam.cy = 0.5 * cam.height - 0.5;
-      model.cameras.push_back(cam);
-    }
+    rep.line(best_line);
     ok = true;
     break;
   }
   if (!ok) throw std::invalid_argument("could not initialise the model from the data: " + why);
-  g.feature_ms = featureMs(model.features);
-  g.weight = 10.0 * std::sqrt(static_cast<double>(off.back()));
   // ---- the other cameras: resection on the features predicted by the initial model
   {
     Workspace ws(model);
