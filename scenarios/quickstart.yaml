@@ -16,7 +16,7 @@ servo:
   trials: 10
   controllers: [learned-jacobian, calibrated-visp, learned-inference, broyden]
   tolerance_px: 1.0
-  settle_steps: 3
+  settle_steps: 5
   max_steps: 150
   dt: 0.1
   gain: 3.0

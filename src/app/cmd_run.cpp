@@ -193,10 +193,8 @@ json num(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
 
 /// A world map with the variant's keys replacing the scenario's.
 YAML::Node mergedWorld(const std::string& path, const YAML::Node& over) {
-  YAML::Node root = yaml::loadFile(path);
-  YAML::Node w = YAML::Clone(root["world"]);
-  for (const auto& kv : over) w[kv.first.Scalar()] = kv.second;
-  return w;
+  const YAML::Node root = yaml::loadFile(path);
+  return overrideKeys(root["world"], over);
 }
 
 struct Trial {
@@ -209,12 +207,12 @@ int runScenario(const std::string& path, const std::string& out_dir, const std::
   const auto t_run = Clock::now();
   const Scenario sc = loadScenario(path);
   const LearnSpec learn_spec = parseLearnSpec(sc.learn, path);
-  const ServoSpec servo = parseServoSpec(sc.servo, path);
+  const ServoSpec base_servo = parseServoSpec(sc.servo, path);
   const std::vector<EventSpec> events = parseEvents(sc.events, path);
   std::vector<VariantSpec> variants = parseVariants(sc.variants, path);
   if (variants.empty()) variants.push_back({sc.world.robot.name, YAML::Node()});
 #if !DVS_VISP_ENABLED
-  for (const std::string& c : servo.controllers)
+  for (const std::string& c : base_servo.controllers)
     if (c == "learned-jacobian" || c == "calibrated-visp")
       throw std::runtime_error(path + ": controller '" + c + "' needs the ViSP plugin, which this dvs was built without");
 #endif
@@ -233,10 +231,11 @@ int runScenario(const std::string& path, const std::string& out_dir, const std::
 
   for (std::size_t vi = 0; vi < variants.size(); ++vi) {
     const VariantSpec& var = variants[vi];
-    const WorldSpec spec = var.world.IsDefined()
+    const WorldSpec spec = var.world.IsMap()
                                ? parseWorldSpec(mergedWorld(path, var.world), path, scenariosDirFor(path),
                                                 "variants[" + std::to_string(vi) + "].world")
                                : sc.world;
+    const ServoSpec servo = var.servo.IsMap() ? parseServoSpec(overrideKeys(sc.servo, var.servo), path) : base_servo;
     const unsigned seed = sc.seed + 1000u * static_cast<unsigned>(vi);
     std::mt19937_64 rng(seed);
     if (!quiet) std::cerr << "dvs run: " << sc.name << " / " << var.name << " (robot " << spec.robot.name << ")\n";
@@ -250,6 +249,16 @@ int runScenario(const std::string& path, const std::string& out_dir, const std::
     // The calibrated baseline is calibrated now, before any change to the world.
     const Model truth0 = rw.truth();
     const Model calibrated = calibratedModel(truth0, rw.nominal(), servo.calibration, rng);
+    {
+      const CalibrationSpec& k = servo.calibration;
+      std::ostringstream os;
+      os << k.kind;
+      if (k.kind == "errors")
+        os << " (focal " << k.focal_pct << "%, principal point " << k.principal_px << " px, camera pose " << k.extrinsic_mm
+           << " mm / " << k.extrinsic_deg << " deg)";
+      os << ", kinematics " << k.kinematics << ", marker " << k.marker << "; calibrated before any world change";
+      vr.calibration = os.str();
+    }
     auto apply = [&](const std::string& when) {
       for (const EventSpec& e : events) {
         if (e.at != when) continue;
@@ -386,6 +395,7 @@ int runScenario(const std::string& path, const std::string& out_dir, const std::
                          {"world", rw.backend},
                          {"seed", seed},
                          {"events", vr.events},
+                         {"calibration", vr.calibration},
                          {"controllers", jc},
                          {"learning",
                           {{"method", lo.method},

@@ -257,6 +257,7 @@ std::string renderReportHtml(const RunReport& r, const std::string& dir) {
       for (const auto& e : v.events) h << "<li>" << esc(e) << "</li>";
       h << "</ul>\n";
     }
+    if (!v.calibration.empty()) h << "<p>Calibrated baseline: " << esc(v.calibration) << "</p>\n";
     h << "<h3>Servo results</h3>\n<table><tr><th>controller</th><th>trials</th><th>converged</th><th>success rate</th>"
          "<th>median final px</th><th>mean final px</th><th>median steps</th><th>control step (us)</th><th>stop reasons</th></tr>\n";
     for (const ControllerStats& s : v.stats) {

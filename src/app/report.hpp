@@ -30,6 +30,7 @@ struct VariantReport {
   double learn_seconds = 0, train_mean_px = 0, test_mean_px = 0, test_median_px = 0;
   double collect_seconds = 0, servo_seconds = 0;
   std::vector<std::string> events;
+  std::string calibration;  ///< how the calibrated baseline was calibrated
   std::vector<ControllerStats> stats;
   std::vector<TrialResult> trials;           ///< every controller's trials
   std::string view_caption;

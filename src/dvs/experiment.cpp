@@ -139,15 +139,25 @@ std::vector<VariantSpec> parseVariants(const YAML::Node& n, const std::string& f
   if (!n.IsSequence() || n.size() == 0) yaml::fail(c, n, "'variants' must be a non-empty list");
   for (std::size_t i = 0; i < n.size(); ++i) {
     const Ctx ci = c.index(i);
-    yaml::requireMap(ci, n[i], {"name", "world"});
+    yaml::requireMap(ci, n[i], {"name", "world", "servo"});
     VariantSpec v;
     v.name = yaml::asString(ci.key("name"), yaml::required(ci, n[i], "name"));
-    v.world = n[i]["world"];
-    if (v.world.IsDefined() && !v.world.IsMap()) yaml::fail(ci.key("world"), v.world, "'" + ci.key("world").path + "' must be a map");
+    // (assigning a missing key's node would throw: reset only from defined nodes)
+    if (const YAML::Node w = n[i]["world"]; w.IsDefined()) v.world.reset(w);
+    if (const YAML::Node s = n[i]["servo"]; s.IsDefined()) v.servo.reset(s);
+    if (!v.servo.IsNull() && !v.servo.IsMap()) yaml::fail(ci.key("servo"), v.servo, "'" + ci.key("servo").path + "' must be a map");
+    if (!v.world.IsNull() && !v.world.IsMap()) yaml::fail(ci.key("world"), v.world, "'" + ci.key("world").path + "' must be a map");
     for (const VariantSpec& o : out)
       if (o.name == v.name) yaml::fail(ci.key("name"), n[i]["name"], "duplicate variant name '" + v.name + "'");
     out.push_back(v);
   }
+  return out;
+}
+
+YAML::Node overrideKeys(const YAML::Node& base, const YAML::Node& over) {
+  YAML::Node out = base.IsDefined() && base.IsMap() ? YAML::Clone(base) : YAML::Node(YAML::NodeType::Map);
+  if (over.IsDefined() && over.IsMap())
+    for (const auto& kv : over) out[kv.first.Scalar()] = YAML::Clone(kv.second);
   return out;
 }
 

@@ -18,9 +18,9 @@
 //                  # kinematics/marker: nominal (datasheet) | true
 //   events:       # world changes; `at`: after_calibration (default) | before_servo
 //     - {at: after_calibration, bump_camera: {camera: left, translation_mm: [12, 8, 0], rotation_deg: [0, 1.5, 0]}}
-//   variants:     # run everything again per entry, each overriding keys of `world`
+//   variants:     # run everything again per entry, each overriding keys of `world` and `servo`
 //     - {name: ur5, world: {robot: ur5}}
-//     - {name: xarm6, world: {robot: xarm6, cameras: [...]}}
+//     - {name: xarm6, world: {robot: xarm6, cameras: [...]}, servo: {calibration: {kind: exact}}}
 // A camera bump's translation and rotation are in the camera's own frame (ViSP convention).
 #pragma once
 
@@ -76,8 +76,12 @@ struct EventSpec {
 
 struct VariantSpec {
   std::string name;
-  YAML::Node world;  ///< keys overriding the scenario's world (may be undefined)
+  YAML::Node world;  ///< keys overriding the scenario's world (a map, or null)
+  YAML::Node servo;  ///< keys overriding the scenario's servo section (a map, or null)
 };
+
+/// `base` (a map or undefined) with the keys of `over` replacing its own (a deep copy).
+YAML::Node overrideKeys(const YAML::Node& base, const YAML::Node& over);
 
 /// Known controller names.
 const std::vector<std::string>& knownControllers();

@@ -50,6 +50,27 @@ class ConstantController : public Controller {
   std::string fail_;
 };
 
+/// Delegates to a world but detects nothing after `good` observations.
+class BlindingWorld : public World {
+ public:
+  BlindingWorld(World& w, int good) : w_(w), good_(good) {}
+  int dof() const override { return w_.dof(); }
+  int numFeatures() const override { return w_.numFeatures(); }
+  std::vector<CameraInfo> cameras() const override { return w_.cameras(); }
+  JointLimits limits() const override { return w_.limits(); }
+  Eigen::VectorXd home() const override { return w_.home(); }
+  Eigen::VectorXd joints() const override { return w_.joints(); }
+  bool setJoints(const Eigen::VectorXd& q) override { return w_.setJoints(q); }
+  std::vector<Observation> observe() override {
+    if (count_++ >= good_) return {};
+    return w_.observe();
+  }
+
+ private:
+  World& w_;
+  int good_, count_ = 0;
+};
+
 TEST(FeatureTable, MeanErrorOverMatchedFeaturesOnly) {
   FeatureTable a, b;
   a.resize(2, 3);
@@ -103,13 +124,15 @@ TEST(Servo, StopReasons) {
   EXPECT_TRUE(r.converged);
   EXPECT_EQ(r.steps, o.settle_steps - 1);
 
-  // Spinning the base at full speed takes the marker out of view: stopped, and said so.
+  // Features lost mid-trial (the camera goes blind after 4 observations): stopped, and said so.
+  BlindingWorld blind(*s.world, 4);
+  o.max_steps = 100;
+  r = runServoTrial(blind, still, s.home, qt, target, o);
+  EXPECT_EQ(r.stop_reason, "features_lost");
+  EXPECT_EQ(r.steps, 4);  // observations 0..3 seen, the 5th (after step 4) is empty
   Eigen::VectorXd spin = Eigen::VectorXd::Zero(n);
   spin[0] = 100;
   ConstantController away(spin);
-  o.max_steps = 100;
-  r = runServoTrial(*s.world, away, s.home, qt, target, o);
-  EXPECT_EQ(r.stop_reason, "features_lost");
   // The velocity limit (1 rad/s) held at every step: dt = 0.1 -> at most 0.1 rad per step.
   o.record_joints = true;
   o.max_steps = 3;
