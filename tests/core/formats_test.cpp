@@ -168,6 +168,9 @@ TEST_F(Formats, DatasetMalformedJson) {
   EXPECT_TRUE(datasetFails(f, 3, "malformed JSON"));
   const std::string g = write("g.jsonl", "{\"format\":\"durablevs-dataset/1\",\"dof\":2,\n");
   EXPECT_TRUE(datasetFails(g, 1, "malformed JSON"));
+  // Lines are counted in the file as it is, blank lines included.
+  const std::string b = write("b.jsonl", std::string(kHeader) + "\n\n{\"q\":[0,0],\"obs\":[]}\n{\"q\":[0,0]\n");
+  EXPECT_TRUE(datasetFails(b, 4, "malformed JSON"));
 }
 
 TEST_F(Formats, DatasetWrongFormatTag) {

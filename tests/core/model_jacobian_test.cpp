@@ -292,6 +292,32 @@ TEST(ModelJacobian, EndEffectorPointJacobians) {
   }
 }
 
+// A feature behind a camera: every projection reports false and leaves its outputs untouched.
+TEST(ModelJacobian, BehindTheCamera) {
+  Model m = makeModel(ur5Dh(), 1, 2, 5);
+  Eigen::VectorXd q = Eigen::VectorXd::Zero(6);
+  Workspace ws(m);
+  forward(m, q, ws);
+  // Turn the camera around: the same pose rotated by pi about its y axis looks away.
+  const Iso3 cTw = poseToIso(m.cameras[0].extrinsics);
+  m.cameras[0].extrinsics = isoToPose(Iso3(Eigen::AngleAxisd(M_PI, Vec3::UnitY())) * cTw);
+  forward(m, q, ws);
+  const Vec2 sentinel(-7, -9);
+  Vec2 uv = sentinel;
+  PixelJacobians J;
+  J.resize(6);
+  J.dq.setConstant(3.0);
+  Eigen::Matrix<double, 2, Eigen::Dynamic> dq = Eigen::MatrixXd::Constant(2, 6, 5.0);
+  for (int j = 0; j < 2; ++j) {
+    EXPECT_FALSE(project(m, ws, 0, j, uv));
+    EXPECT_FALSE(projectWithJacobians(m, ws, 0, j, uv, J));
+    EXPECT_FALSE(projectWithJointJacobian(m, ws, 0, j, uv, dq));
+  }
+  EXPECT_EQ(uv, sentinel);
+  EXPECT_TRUE((J.dq.array() == 3.0).all());
+  EXPECT_TRUE((dq.array() == 5.0).all());
+}
+
 // ---------------------------------------------------------------------------------------------
 // Independent check with Eigen's AutoDiff: the model of FORMATS.md written again, generically
 // in the scalar, from the parameter vector layout of model.hpp.
