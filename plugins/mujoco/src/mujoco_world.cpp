@@ -396,6 +396,17 @@ Model MujocoWorld::nominal() const {
   return mdl;
 }
 
+Iso3 MujocoWorld::flangePose() const {
+  const Impl& I = *impl_;
+  const int b = mj_name2id(I.m, mjOBJ_BODY, "flange");
+  Iso3 T = Iso3::Identity();
+  for (int r = 0; r < 3; ++r) {
+    T.translation()[r] = I.d->xpos[3 * b + r];
+    for (int c = 0; c < 3; ++c) T.linear()(r, c) = I.d->xmat[9 * b + 3 * r + c];
+  }
+  return T;
+}
+
 std::vector<std::pair<std::string, std::string>> MujocoWorld::contacts() const {
   const Impl& I = *impl_;
   std::vector<std::pair<std::string, std::string>> out;

@@ -66,6 +66,9 @@ class MujocoWorld : public World {
   /// The datasheet model: nominal DH, nominal marker corners and the same cameras as truth()
   /// (what a calibrated baseline would use).
   Model nominal() const;
+  /// MuJoCo's own pose of the flange body wTe at the current joints (should equal the true
+  /// model's forward kinematics; exposed to test the DH-to-MJCF conversion).
+  Iso3 flangePose() const;
   /// Pairs of bodies ("link3", "flange", "world", ...) in contact at the current joints.
   std::vector<std::pair<std::string, std::string>> contacts() const;
   /// The spec the world currently implements (after changes).
