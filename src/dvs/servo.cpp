@@ -204,6 +204,8 @@ class BroydenController final : public Controller {
     mask_prev_.resize(k);
     for (std::size_t r = 0; r < rows_.size(); ++r) sstar_.segment<2>(2 * r) = t.uv[static_cast<std::size_t>(rows_[r])];
     probe_index_ = 0;
+    best_err_ = std::numeric_limits<double>::infinity();
+    stall_ = 0;
   }
   std::string step(const ControlInput& in, Eigen::VectorXd& qdot) override {
     const FeatureTable& cur = *in.current;
@@ -223,7 +225,9 @@ class BroydenController final : public Controller {
         const int i = probe_index_ - 1;
         if (std::abs(dq[i]) < 1e-9) return "probe_blocked";
         J_.col(i) = ds / dq[i];
-      } else if (dq.squaredNorm() > 1e-12) {
+      } else if (dq.norm() > kMinUpdateStep) {
+        // Near the goal the moves shrink to the size of the pixel noise's effect: updating then
+        // would fit the noise and spoil J, so small moves leave J as it is.
         const Eigen::VectorXd resid = (ds - J_ * dq).cwiseProduct(both);
         J_ += resid * dq.transpose() / dq.squaredNorm();
       }
@@ -239,6 +243,19 @@ class BroydenController final : public Controller {
     probe_index_ = n_ + 1;
     const Eigen::MatrixXd Jm = mask_.asDiagonal() * J_;
     const Eigen::VectorXd e = (s_ - sstar_).cwiseProduct(mask_);
+    // A rank-one-updated J can settle on a wrong estimate and stall: when the error has not
+    // dropped by 2% in kStallSteps steps, probe again (re-initialise J).
+    const double err = e.norm();
+    if (err < 0.98 * best_err_) {
+      best_err_ = err;
+      stall_ = 0;
+    } else if (++stall_ >= kStallSteps) {
+      stall_ = 0;
+      best_err_ = err;
+      probe_index_ = 1;
+      qdot[0] = probe_ / in.dt;
+      return {};
+    }
     Eigen::JacobiSVD<Eigen::MatrixXd> svd(Jm, Eigen::ComputeThinU | Eigen::ComputeThinV);
     if (svd.singularValues().size() == 0 || svd.singularValues()[0] < 1e-9) return "singular_jacobian";
     svd.setThreshold(1e-6);
@@ -253,6 +270,10 @@ class BroydenController final : public Controller {
   Eigen::MatrixXd J_;
   Eigen::VectorXd s_, s_prev_, sstar_, mask_, mask_prev_, q_prev_;
   int probe_index_ = 0;
+  static constexpr double kMinUpdateStep = 2e-3;  ///< radians
+  static constexpr int kStallSteps = 10;
+  double best_err_ = std::numeric_limits<double>::infinity();
+  int stall_ = 0;
 };
 
 }  // namespace

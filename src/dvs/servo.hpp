@@ -112,7 +112,9 @@ std::unique_ptr<Controller> makeLearnedInferenceController(const Model& learned,
 
 /// Uncalibrated IBVS with a Jacobian estimated online by Broyden's rank-one updates
 /// (Jagersand 1997): J is initialised by one small exploratory move per joint (probe_rad), then
-/// qdot = -gain * pinv(J) (s - s*) and after each move J += ((ds - J dq) dq^T) / (dq^T dq).
+/// qdot = -gain * pinv(J) (s - s*) and after each move J += ((ds - J dq) dq^T) / (dq^T dq)
+/// (only for moves |dq| > 2 mrad: smaller ones mostly measure pixel noise). When the error
+/// stalls (no 2% drop in 10 steps) J is probed again.
 std::unique_ptr<Controller> makeBroydenController(int dof, double gain, double probe_rad = 0.02);
 
 /// Clamps qdot so that |qdot_i| <= vmax_i by scaling the whole vector (keeps its direction).

@@ -1,0 +1,54 @@
+#!/usr/bin/env bash
+# `dvs run` with bad scenario sections: errors name the file, the line and the key, and nothing
+# is written; a scenario whose trials cannot work (targets that no camera can see well enough)
+# ends each trial with a named reason and the run still completes.
+# usage: run_bad_scenario.sh DVS_EXE SCRATCH_DIR SOURCE_DIR
+set -u
+DVS=${1:?dvs executable}
+S=${2:?scratch folder}
+SRC=${3:?source folder}
+command -v jq >/dev/null || { echo "jq missing: skipped"; exit 77; }
+rm -rf "$S" && mkdir -p "$S" && cd "$S" || exit 1
+cp -r "$SRC/scenarios/robots" robots
+fails=0
+bad() { echo "FAIL: $*"; fails=$((fails + 1)); }
+base() { sed -e 's/samples: 50/samples: 30/' -e 's/trials: 10/trials: 2/' "$SRC/scenarios/quickstart.yaml"; }
+
+# expect_error NAME PATTERN...: dvs run NAME.yaml must fail, print every PATTERN, write nothing.
+expect_error() {
+  local name=$1; shift
+  timeout 120 "$DVS" run "$name.yaml" --out "out_$name" --world model --quiet > "$name.log" 2>&1
+  local rc=$?
+  [ $rc -ne 0 ] || bad "$name: exit code 0"
+  for p in "$@"; do grep -q -- "$p" "$name.log" || bad "$name: message lacks '$p': $(cat "$name.log")"; done
+  [ -e "out_$name/summary.json" ] && bad "$name: wrote a summary"
+}
+
+base | sed 's/  max_steps: 150/  max_stpes: 150/' > typo.yaml
+line=$(grep -n max_stpes typo.yaml | cut -d: -f1)
+expect_error typo "typo.yaml:$line:" "unknown key 'max_stpes'" "servo"
+
+base | sed 's/controllers: \[learned-jacobian,/controllers: [learned-jacobain,/' > controller.yaml
+expect_error controller "controller.yaml:" "unknown controller 'learned-jacobain'"
+
+base | sed 's/  gain: 3.0/  gain: fast/' > gain.yaml
+expect_error gain "gain.yaml:" "servo.gain"
+
+{ base; printf 'events:\n  - {bump_camera: {camera: middle, translation_mm: [10, 0, 0]}}\n'; } > event.yaml
+expect_error event "no camera 'middle'"
+
+{ base; printf 'events:\n  - {at: sometime, bump_camera: {camera: left}}\n'; } > when.yaml
+expect_error when "when.yaml:" "events\[0\].at"
+
+# Trials that cannot work: every camera must see 40 features of a 12-feature marker.
+base | sed 's/min_visible: 8/min_visible: 40/' > unreachable.yaml
+timeout 300 "$DVS" run unreachable.yaml --out out_unreachable --world model --quiet > unreachable.log 2>&1 \
+  || bad "unreachable: the run did not complete: $(cat unreachable.log)"
+J=out_unreachable/summary.json
+[ "$(jq -r '.controllers["learned-jacobian"].stop_reasons.target_not_visible' "$J")" = "2" ] \
+  || bad "unreachable: trials not ended with target_not_visible: $(jq -c '.controllers' "$J")"
+[ "$(jq -r '.controllers["learned-jacobian"].success_rate' "$J")" = "0" ] || bad "unreachable: success_rate not 0"
+grep -q "target_not_visible" out_unreachable/report.html || bad "unreachable: reason not in the report"
+
+[ $fails -eq 0 ] && echo "run_bad_scenario: all checks passed"
+exit $((fails > 0))
