@@ -79,5 +79,13 @@ rc=$?
 [ $rc -eq 3 ] || bad "blind camera: exit $rc (expected 3): $(cat b.log)"
 grep -q "camera 'right' never saw the marker" b.log || bad "blind camera not named: $(cat b.log)"
 
+# a broken GL driver gives one clear message, not a crash (Mesa segfaults on this one)
+GALLIUM_DRIVER=no_such_driver "$DVS" collect "$SRC/scenarios/ur5.yaml" --samples 2 --out gl.jsonl >gl.log 2>&1
+rc=$?
+if [ $rc -ne 0 ]; then
+  [ $rc -eq 2 ] && grep -q "OSMesa" gl.log || bad "broken GL driver: exit $rc: $(cat gl.log)"
+  [ "$(grep -c . gl.log)" -eq 1 ] || bad "broken GL driver: more than one line: $(cat gl.log)"
+fi
+
 [ $failed -eq 0 ] && echo "collect_basic: all checks passed"
 exit $((failed > 0))

@@ -2,6 +2,8 @@
 
 #include <GL/osmesa.h>
 #include <mujoco/mujoco.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <cstring>
@@ -196,8 +198,44 @@ std::string MujocoWorld::Impl::generateXml() const {
   return x.str();
 }
 
+// Creating an OSMesa context can crash inside Mesa (e.g. GALLIUM_DRIVER naming a missing
+// driver). Try it once in a child process first, so that a broken installation gives one
+// clear message instead of killing the caller.
+static void probeOsMesaOnce() {
+  static int status = -1;  // -1 unknown, 0 fine, else the failure
+  static std::string why;
+  if (status == -1) {
+    const pid_t pid = ::fork();
+    if (pid == 0) {
+      OSMesaContext c = OSMesaCreateContextExt(OSMESA_RGBA, 24, 8, 0, nullptr);
+      if (!c) ::_exit(2);
+      static unsigned char buf[16 * 16 * 4];
+      if (!OSMesaMakeCurrent(c, buf, GL_UNSIGNED_BYTE, 16, 16)) ::_exit(3);
+      using GetString = const unsigned char* (*)(unsigned);
+      auto get_string = reinterpret_cast<GetString>(OSMesaGetProcAddress("glGetString"));
+      ::_exit(get_string && get_string(0x1F02 /* GL_VERSION */) ? 0 : 4);
+    }
+    int st = 0;
+    if (pid < 0 || ::waitpid(pid, &st, 0) != pid) {
+      status = 0;  // cannot probe (no fork): try directly
+    } else if (WIFSIGNALED(st)) {
+      status = 1;
+      why = "OSMesa crashed (signal " + std::to_string(WTERMSIG(st)) +
+            ") while creating an off-screen GL context; check the Mesa installation (libosmesa6) and GALLIUM_DRIVER";
+    } else {
+      status = WEXITSTATUS(st);
+      if (status == 2) why = "OSMesa: cannot create an off-screen GL context (is libosmesa6 installed and working?)";
+      if (status == 3) why = "OSMesa: cannot make the off-screen GL context current";
+      if (status == 4) why = "OSMesa: the off-screen GL context does not answer (no GL version)";
+      if (status != 0 && why.empty()) why = "OSMesa: off-screen GL context probe failed";
+    }
+  }
+  if (status != 0) throw std::runtime_error(why + "; the simulated world needs it to render camera images");
+}
+
 void MujocoWorld::Impl::ensureGl(int w, int h) {
   if (gl && w <= buf_w && h <= buf_h) return;
+  probeOsMesaOnce();
   if (context_made) {
     mjr_freeContext(&con);
     context_made = false;
