@@ -1,6 +1,12 @@
 # A camera is bumped after calibration: the 'left' camera moves 1.5 cm and turns 1.5 degrees.
 # Calibrated ViSP keeps its now-stale hand-eye calibration; the learned model is learned from
-# 50 samples taken after the bump (no calibration at all).
+# 50 samples taken after the bump (no calibration at all). Two ways to give the targets:
+#   pixel-targets: the target's detections. IBVS closes the loop on the image, so even a stale
+#                  calibration reaches them (only its Jacobian is wrong): both converge.
+#   joint-targets: a taught target configuration; each controller predicts the target pixels
+#                  with its own model. The stale calibration predicts them in the wrong place,
+#                  so calibrated ViSP settles pixels away from the real target; the model
+#                  learned after the bump predicts them right.
 #   dvs run scenarios/bumped_camera.yaml --out runs/bumped_camera
 name: bumped_camera
 description: "Calibrated once, then camera 'left' is bumped by 1.5 cm / 1.5 deg; learned from 50 samples after the bump"
@@ -25,3 +31,7 @@ servo:
 events:
   - at: after_calibration
     bump_camera: {camera: left, translation_mm: [12, -9, 0], rotation_deg: [0.9, 1.2, 0]}
+variants:
+  - name: pixel-targets
+  - name: joint-targets
+    servo: {targets: {sigma_rad: 0.25, min_visible: 8, given_as: joints}}

@@ -257,6 +257,8 @@ int runScenario(const std::string& path, const std::string& out_dir, const std::
         os << " (focal " << k.focal_pct << "%, principal point " << k.principal_px << " px, camera pose " << k.extrinsic_mm
            << " mm / " << k.extrinsic_deg << " deg)";
       os << ", kinematics " << k.kinematics << ", marker " << k.marker << "; calibrated before any world change";
+      os << ". Targets given as " << servo.targets.given_as;
+      if (servo.targets.given_as == "joints") os << " (each model-based controller predicts the target pixels with its own model)";
       vr.calibration = os.str();
     }
     auto apply = [&](const std::string& when) {
@@ -326,7 +328,14 @@ int runScenario(const std::string& path, const std::string& out_dir, const std::
           r.final_px = std::nan("");
         } else {
           try {
-            r = runServoTrial(world, *ctl, trials[k].q0, trials[k].qt, trials[k].target, so);
+            if (servo.targets.given_as == "joints" && cname != "broyden") {
+              // The controller's own model turns the target configuration into pixels.
+              const Model& own = cname == "calibrated-visp" ? calibrated : learned;
+              const std::vector<Observation> cmd = predictedObservations(own, trials[k].qt, trials[k].target);
+              r = runServoTrial(world, *ctl, trials[k].q0, trials[k].qt, trials[k].target, so, &cmd);
+            } else {
+              r = runServoTrial(world, *ctl, trials[k].q0, trials[k].qt, trials[k].target, so);
+            }
           } catch (const std::exception& e) {  // a controller that throws ends its trial only
             r = TrialResult();
             r.controller = cname;

@@ -91,7 +91,10 @@ ServoSpec parseServoSpec(const YAML::Node& n, const std::string& file) {
   if (!(s.gain > 0)) yaml::fail(c.key("gain"), n["gain"], "'servo.gain' must be > 0");
   if (const YAML::Node t = n["targets"]; t.IsDefined()) {
     const Ctx ct = c.key("targets");
-    yaml::requireMap(ct, t, {"sigma_rad", "min_visible"});
+    yaml::requireMap(ct, t, {"sigma_rad", "min_visible", "given_as"});
+    s.targets.given_as = yaml::optString(ct, t, "given_as", s.targets.given_as);
+    if (s.targets.given_as != "pixels" && s.targets.given_as != "joints")
+      yaml::fail(ct.key("given_as"), t["given_as"], "'servo.targets.given_as' must be pixels or joints");
     s.targets.sigma_rad = yaml::optDouble(ct, t, "sigma_rad", s.targets.sigma_rad);
     s.targets.min_visible = yaml::optInt(ct, t, "min_visible", s.targets.min_visible);
     if (!(s.targets.sigma_rad > 0)) yaml::fail(ct.key("sigma_rad"), t["sigma_rad"], "'servo.targets.sigma_rad' must be > 0");

@@ -11,7 +11,10 @@
 //     dt: 0.1                # control period (s)
 //     gain: 3.0              # lambda (1/s), every controller
 //     min_features: 4        # fewer matched features stop a trial ("features_lost")
-//     targets: {sigma_rad: 0.25, min_visible: 8}   # random reachable start/target around home
+//     targets: {sigma_rad: 0.25, min_visible: 8, given_as: pixels}
+//              # random reachable start/target around home. given_as: pixels (the target's
+//              # detections, default) | joints (the target configuration: each model-based
+//              # controller turns it into pixels with its own model; broyden gets the pixels)
 //     calibration: {kind: errors, focal_pct: 1, principal_px: 3, extrinsic_mm: 5,
 //                   extrinsic_deg: 0.5, kinematics: nominal, marker: nominal}
 //                  # kind: exact (the true model) | errors (true model perturbed as given);
@@ -49,6 +52,7 @@ struct CalibrationSpec {
 struct TargetSpec {
   double sigma_rad = 0.25;  ///< std of start and target joints around home
   int min_visible = 8;      ///< features each camera must see at start and target
+  std::string given_as = "pixels";  ///< pixels | joints
 };
 
 struct ServoSpec {

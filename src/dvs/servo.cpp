@@ -73,7 +73,7 @@ double secondsSince(Clock::time_point t0) { return std::chrono::duration<double>
 
 TrialResult runServoTrial(World& world, Controller& controller, const Eigen::VectorXd& q_start,
                           const Eigen::VectorXd& q_target, const std::vector<Observation>& target,
-                          const ServoOptions& o) {
+                          const ServoOptions& o, const std::vector<Observation>* commanded) {
   if (const std::string e = o.validate(); !e.empty()) throw std::invalid_argument("servo options: " + e);
   const auto t0 = Clock::now();
   TrialResult r;
@@ -88,10 +88,13 @@ TrialResult runServoTrial(World& world, Controller& controller, const Eigen::Vec
   Eigen::VectorXd vmax;
   if (lim.max_velocity.size() == n) vmax = o.velocity_scale * lim.max_velocity;
 
-  FeatureTable cur, tgt;
+  FeatureTable cur, tgt, cmd;
   cur.resize(C, M);
   tgt.resize(C, M);
   tgt.fill(target);
+  cmd.resize(C, M);
+  cmd.fill(commanded ? *commanded : target);
+  const std::vector<Observation>& cmd_obs = commanded ? *commanded : target;
 
   Eigen::VectorXd q = q_start;
   world.setJoints(q);
@@ -99,6 +102,8 @@ TrialResult runServoTrial(World& world, Controller& controller, const Eigen::Vec
   cur.fill(obs);
   int matched = 0;
   double err = meanFeatureError(cur, tgt, &matched);
+  // The stop test looks at what the controller was asked to reach (it cannot see more).
+  auto settledError = [&] { return commanded ? meanFeatureError(cur, cmd) : err; };
   auto record = [&] {
     r.error_px.push_back(err);
     r.matched.push_back(matched);
@@ -107,6 +112,10 @@ TrialResult runServoTrial(World& world, Controller& controller, const Eigen::Vec
   record();
 
   auto finish = [&](bool converged, std::string reason) {
+    if (converged && commanded && !(err < o.tolerance_px)) {
+      converged = false;
+      reason = "settled_off_target";
+    }
     r.converged = converged;
     r.stop_reason = std::move(reason);
     r.q_final = q;
@@ -114,20 +123,20 @@ TrialResult runServoTrial(World& world, Controller& controller, const Eigen::Vec
     r.seconds = secondsSince(t0);
     return r;
   };
-  if (tgt.count() < o.min_features) return finish(false, "target_not_visible");
+  if (tgt.count() < o.min_features || cmd.count() < o.min_features) return finish(false, "target_not_visible");
   if (matched < o.min_features) return finish(false, "start_not_visible");
 
   ControlInput in;
   in.q = &q;
   in.current = &cur;
-  in.target = &tgt;
+  in.target = &cmd;
   in.current_obs = &obs;
-  in.target_obs = &target;
+  in.target_obs = &cmd_obs;
   in.dt = o.dt;
   controller.reset(in);
 
   Eigen::VectorXd qdot = Eigen::VectorXd::Zero(n);
-  int under = err < o.tolerance_px ? 1 : 0;
+  int under = settledError() < o.tolerance_px ? 1 : 0;
   double control_seconds = 0;
   for (int step = 0; step < o.max_steps; ++step) {
     if (under >= o.settle_steps) return finish(true, "converged");
@@ -148,10 +157,23 @@ TrialResult runServoTrial(World& world, Controller& controller, const Eigen::Vec
     err = meanFeatureError(cur, tgt, &matched);
     record();
     if (matched < o.min_features) return finish(false, "features_lost");
-    under = err < o.tolerance_px ? under + 1 : 0;
+    under = settledError() < o.tolerance_px ? under + 1 : 0;
   }
   if (under >= o.settle_steps) return finish(true, "converged");
   return finish(false, "step_limit");
+}
+
+std::vector<Observation> predictedObservations(const Model& m, const Eigen::VectorXd& q,
+                                               const std::vector<Observation>& like) {
+  Workspace ws(m);
+  forward(m, q, ws);
+  std::vector<Observation> out;
+  for (const Observation& o : like) {
+    if (o.camera < 0 || o.camera >= m.numCameras() || o.feature < 0 || o.feature >= m.numFeatures()) continue;
+    Vec2 uv;
+    if (project(m, ws, o.camera, o.feature, uv)) out.push_back({o.camera, o.feature, uv.x(), uv.y()});
+  }
+  return out;
 }
 
 bool sampleVisibleConfiguration(World& world, const Eigen::VectorXd& center, double sigma_rad, int min_visible,

@@ -74,7 +74,8 @@ struct ServoOptions {
 
 /// Outcome of one trial. stop_reason is one of: "converged", "step_limit",
 /// "features_lost" (fewer than min_features matched), "target_not_visible",
-/// "start_not_visible", "nan_command", "controller:<reason>".
+/// "start_not_visible", "nan_command", "controller:<reason>", "settled_off_target" (the
+/// controller reached what it was commanded, but that is not where the target is).
 struct TrialResult {
   std::string controller;
   int trial = 0;
@@ -91,11 +92,20 @@ struct TrialResult {
 };
 
 /// Runs one trial: moves the world to q_start, servos toward `target` (detections of the goal).
-/// Never throws for a trial that cannot work: the reason is in the result. Throws
-/// std::invalid_argument for invalid options.
+/// The recorded error is always measured against `target`. When `commanded` is given, the
+/// controller is asked to reach those pixels instead (e.g. a target configuration turned into
+/// pixels by the controller's own, possibly stale, model) and the stop test uses them; a trial
+/// that settles there while more than the tolerance away from `target` ends
+/// "settled_off_target". Never throws for a trial that cannot work: the reason is in the
+/// result. Throws std::invalid_argument for invalid options.
 TrialResult runServoTrial(World& world, Controller& controller, const Eigen::VectorXd& q_start,
                           const Eigen::VectorXd& q_target, const std::vector<Observation>& target,
-                          const ServoOptions& o);
+                          const ServoOptions& o, const std::vector<Observation>* commanded = nullptr);
+
+/// The pixels `m` predicts at joints q for the (camera, feature) pairs present in `like`
+/// (pairs predicted behind a camera are left out).
+std::vector<Observation> predictedObservations(const Model& m, const Eigen::VectorXd& q,
+                                               const std::vector<Observation>& like);
 
 /// Draws a random configuration around `center` (Gaussian, std `sigma_rad` per joint, clamped
 /// inside the limits with a 5% margin) at which at least `min_visible` features are detected

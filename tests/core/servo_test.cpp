@@ -141,6 +141,30 @@ TEST(Servo, StopReasons) {
   EXPECT_NEAR(r.q_path[1][0] - r.q_path[0][0], 0.1, 1e-12);
 }
 
+TEST(Servo, CommandedTargetsAreJudgedAgainstTheTrueTarget) {
+  Rig s;
+  std::mt19937_64 rng(6);
+  Eigen::VectorXd qt;
+  std::vector<Observation> target;
+  ASSERT_TRUE(sampleVisibleConfiguration(*s.world, s.home, 0.2, 8, rng, qt, target));
+  // Standing at the target while commanded pixels 5 px to the right: the controller "settles"
+  // (it is where it was told) but the trial is not converged.
+  std::vector<Observation> shifted = target;
+  for (Observation& o : shifted) o.u += 5;
+  ConstantController still(Eigen::VectorXd::Zero(s.truth.dof()));
+  ServoOptions o;
+  TrialResult r = runServoTrial(*s.world, still, qt, qt, target, o, &target);
+  EXPECT_TRUE(r.converged);
+  r = runServoTrial(*s.world, still, qt, qt, shifted, o, &target);
+  EXPECT_FALSE(r.converged);
+  EXPECT_EQ(r.stop_reason, "settled_off_target");
+  EXPECT_NEAR(r.final_px, 5.0, 0.5);
+  // predictedObservations reproduces the (noise-free) pixels of the true model.
+  const auto pred = predictedObservations(s.truth, qt, target);
+  ASSERT_EQ(pred.size(), target.size());
+  for (std::size_t k = 0; k < pred.size(); ++k) EXPECT_NEAR(pred[k].u, target[k].u, 1.0);
+}
+
 TEST(Servo, BroydenConvergesWithTheTrueWorld) {
   Rig s;
   std::mt19937_64 rng(2);

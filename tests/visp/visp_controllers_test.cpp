@@ -154,6 +154,37 @@ TEST(VispServo, OneStepReducesTheErrorInTheRightDirection) {
   EXPECT_NEAR(r.error_px[1] / r.error_px[0], 0.7, 0.035);
 }
 
+TEST(VispServo, StaleCalibrationMissesJointTargetsTheLearnedModelReaches) {
+  // Calibrated on the original camera pose; camera 0 is then bumped by 15 mm / 1.5 deg. The
+  // target is a configuration; each controller predicts its pixels with its own model.
+  Rig s("ur5");
+  const Model calibrated = s.truth;
+  Model bumped = s.truth;
+  bumped.cameras[0].extrinsics =
+      bumpedExtrinsics(bumped.cameras[0].extrinsics, Vec3(0.012, -0.009, 0), Vec3(0.9, 1.2, 0) * M_PI / 180);
+  s.world->setTruth(bumped);
+  auto stale = visp::makeCalibratedVispController(calibrated, 3.0);
+  auto fresh = visp::makeLearnedJacobianController(bumped, 3.0);  // stands for the model re-learned after the bump
+  std::mt19937_64 rng(8);
+  for (int t = 0; t < 3; ++t) {
+    Eigen::VectorXd q0, qt;
+    std::vector<Observation> start, target;
+    ASSERT_TRUE(sampleVisibleConfiguration(*s.world, s.home, 0.25, 12, rng, qt, target));
+    ASSERT_TRUE(sampleVisibleConfiguration(*s.world, s.home, 0.25, 12, rng, q0, start));
+    const std::vector<Observation> cmd_stale = predictedObservations(calibrated, qt, target);
+    const std::vector<Observation> cmd_fresh = predictedObservations(bumped, qt, target);
+    const TrialResult a = runServoTrial(*s.world, *stale, q0, qt, target, {}, &cmd_stale);
+    const TrialResult b = runServoTrial(*s.world, *fresh, q0, qt, target, {}, &cmd_fresh);
+    EXPECT_FALSE(a.converged);
+    EXPECT_GT(a.final_px, 3.0) << "the stale calibration should leave it several pixels off";
+    EXPECT_TRUE(b.converged) << b.stop_reason;
+    EXPECT_LT(b.final_px, 1.0);
+    // With pixel targets the same stale controller converges: IBVS closes the loop on the image.
+    const TrialResult c = runServoTrial(*s.world, *stale, q0, qt, target, {});
+    EXPECT_TRUE(c.converged) << c.stop_reason;
+  }
+}
+
 TEST(VispBench, ControlStepIsMeasurable) {
   const double s = visp::benchControlStepSeconds(50);
   EXPECT_GT(s, 0);
