@@ -2,6 +2,7 @@
 // angles and detected marker corners as a dataset (FORMATS.md).
 #include <sys/stat.h>
 
+#include <cerrno>
 #include <chrono>
 #include <cstdio>
 #include <iostream>
@@ -141,7 +142,10 @@ int runCollect(const CollectArgs& a) {
 #endif
 }
 
-CommandRegistrar reg("collect", "Collect a dataset by random joint babbling in a simulated world (MuJoCo + AprilTag)",
+CommandRegistrar reg("collect",
+                     "Collect a dataset by random joint babbling in a simulated world (MuJoCo + AprilTag).\n"
+                     "Keeps a sample when at least half of the features are detected by some camera. Exit status 3\n"
+                     "when a camera never saw the marker (named on stderr), 2 on errors.",
                      [](CLI::App& sub) -> std::function<int()> {
                        auto a = std::make_shared<CollectArgs>();
                        sub.add_option("scenario", a->scenario, "Scenario file (scenarios/*.yaml)")->required();

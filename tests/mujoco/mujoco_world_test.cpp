@@ -239,6 +239,22 @@ TEST_F(Ur5World, ChangesAreFollowedByTruth) {
   EXPECT_THROW(w.setLinkDeviation(6, dev), std::out_of_range);
 }
 
+TEST_F(Ur5World, TwoWorldsInOneProcessRenderTheirOwnScenes) {
+  MujocoWorld a(*spec_);
+  WorldSpec other = *spec_;
+  other.marker.ids = {30, 31, 32};
+  MujocoWorld b(other);
+  // interleaved use: each world must render with its own GL context and textures
+  for (int k = 0; k < 2; ++k) {
+    const auto oa = a.observe();
+    const auto ob = b.observe();
+    EXPECT_GE(oa.size(), 16u);
+    EXPECT_EQ(oa.size(), ob.size());  // same scene, only the tag ids differ
+    a.setJoints(a.home() + Eigen::VectorXd::Constant(6, 0.02 * (k + 1)));
+    b.setJoints(b.home() + Eigen::VectorXd::Constant(6, 0.02 * (k + 1)));
+  }
+}
+
 TEST(MarkerCorners, SquaresOnTheirFaces) {
   MarkerSpec mk;
   const Eigen::Matrix3Xd F = markerCorners(mk);

@@ -27,6 +27,7 @@ struct AprilTagDetector::Impl {
   std::map<int, int> index_of_id;
   std::vector<std::uint8_t> grey;  // reused between calls
   std::map<int, int> seen;         // id -> count in the current image
+  int max_hamming = 1;
 
   ~Impl() {
     if (detector) apriltag_detector_destroy(detector);
@@ -44,6 +45,7 @@ AprilTagDetector::AprilTagDetector(std::vector<int> ids, const DetectorOptions& 
   impl_->detector->nthreads = options.threads;
   impl_->detector->quad_sigma = 0.0f;
   impl_->detector->decode_sharpening = 0.25;
+  impl_->max_hamming = options.max_hamming;
   setIds(std::move(ids));
 }
 
@@ -73,14 +75,14 @@ std::vector<Observation> AprilTagDetector::detect(const Image& img, int camera_i
   for (int i = 0; i < zarray_size(dets); ++i) {
     apriltag_detection_t* d;
     zarray_get(dets, i, &d);
-    if (d->hamming > 2) continue;
-    ++I.seen[d->id];
+    ++I.seen[d->id];  // counted even when poorly decoded: a second sighting makes the id ambiguous
   }
   for (int i = 0; i < zarray_size(dets); ++i) {
     apriltag_detection_t* d;
     zarray_get(dets, i, &d);
     const auto it = I.index_of_id.find(d->id);
     if (it == I.index_of_id.end() || I.seen[d->id] != 1) continue;  // unknown, or ambiguous
+    if (d->hamming > I.max_hamming) continue;
     for (int c = 0; c < 4; ++c) {
       // libapriltag: pixel k spans [k, k+1]; dataset: pixel k is centred on k
       out.push_back({camera_index, 4 * it->second + c, d->p[c][0] - 0.5, d->p[c][1] - 0.5});

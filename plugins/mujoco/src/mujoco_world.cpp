@@ -85,8 +85,18 @@ struct MujocoWorld::Impl {
 
   ~Impl() { release(); }
 
+  // Several worlds may live in one process, each with its own GL context: make ours current
+  // before any GL work.
+  void makeCurrent() {
+    if (gl && OSMesaGetCurrentContext() != gl && !OSMesaMakeCurrent(gl, glbuf.data(), GL_UNSIGNED_BYTE, buf_w, buf_h))
+      throw std::runtime_error("OSMesa: cannot make the off-screen GL context current");
+  }
+
   void release() {
-    if (context_made) mjr_freeContext(&con);
+    if (context_made) {
+      makeCurrent();
+      mjr_freeContext(&con);
+    }
     if (scene_made) mjv_freeScene(&scn);
     context_made = scene_made = false;
     if (d) mj_deleteData(d);
@@ -237,6 +247,7 @@ void MujocoWorld::Impl::ensureGl(int w, int h) {
   if (gl && w <= buf_w && h <= buf_h) return;
   probeOsMesaOnce();
   if (context_made) {
+    makeCurrent();
     mjr_freeContext(&con);
     context_made = false;
   }
@@ -294,6 +305,7 @@ void MujocoWorld::Impl::build() {
   scn.flags[mjRND_SHADOW] = options.shadows ? 1 : 0;
   scn.flags[mjRND_REFLECTION] = 0;
   scn.flags[mjRND_SKYBOX] = 0;
+  makeCurrent();
   mjr_defaultContext(&con);
   mjr_makeContext(m, &con, mjFONTSCALE_100);
   context_made = true;
@@ -313,6 +325,7 @@ void MujocoWorld::Impl::forward() {
 
 void MujocoWorld::Impl::render(int cam) {
   const CameraSpec& c = spec.cameras[cam];
+  makeCurrent();
   mjvCamera vc;
   mjv_defaultCamera(&vc);
   vc.type = mjCAMERA_FIXED;

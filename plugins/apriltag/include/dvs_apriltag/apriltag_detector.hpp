@@ -21,7 +21,7 @@ struct DetectorOptions {
   float quad_decimate = 1.0f;
   bool refine_edges = true;
   int threads = 1;
-  double max_hamming = 0;  ///< reject decodes with more corrected bits than this
+  int max_hamming = 1;  ///< reject decodes with more corrected bits than this (at most 2)
 };
 
 class AprilTagDetector : public Detector {
