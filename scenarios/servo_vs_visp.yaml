@@ -2,7 +2,10 @@
 # ViSP's vpServo (learned-jacobian) and with classical calibrated ViSP IBVS, for a UR5 and an
 # xArm 6. Calibrated ViSP is run twice per robot: with an exact calibration (the true model,
 # a sanity check of the baseline) and with a realistic one (1% focal, 3 px principal point,
-# 5 mm / 0.5 deg camera pose, the datasheet DH table and marker drawing).
+# 5 mm / 0.5 deg camera pose, the datasheet DH table and marker drawing). Targets are the
+# detections of the target configuration; in the *-joint-targets variants they are given as
+# the configuration and each controller predicts the target pixels with its own model (what a
+# calibration is for: going where you were told, not only where you were shown).
 #   dvs run scenarios/servo_vs_visp.yaml --out runs/servo_vs_visp
 name: servo_vs_visp
 description: "Fig. 3d: learned-jacobian vs calibrated ViSP, 50 random targets, UR5 and xArm 6"
@@ -39,3 +42,8 @@ variants:
   - name: xarm6-exact-calibration
     world: *xarm6
     servo: {calibration: {kind: exact}}
+  - name: ur5-joint-targets
+    servo: {targets: {sigma_rad: 0.25, min_visible: 8, given_as: joints}}
+  - name: xarm6-joint-targets
+    world: *xarm6
+    servo: {targets: {sigma_rad: 0.25, min_visible: 8, given_as: joints}}
