@@ -149,7 +149,7 @@ std::string MujocoWorld::Impl::generateXml() const {
   const Iso3 wTb = poseToIso(r.base);
   if (wTb.translation().z() > 0.05) {
     const double h = wTb.translation().z();
-    x << "    <geom name=\"pedestal\" type=\"cylinder\" contype=\"0\" conaffinity=\"0\" size=\"" << num(r.link_radius[0] * 1.6)
+    x << "    <geom name=\"pedestal\" type=\"cylinder\" size=\"" << num(r.link_radius[0] * 1.6)
       << " " << num(h / 2) << "\" pos=\"" << num(wTb.translation().x()) << " " << num(wTb.translation().y()) << " "
       << num(h / 2) << "\" material=\"joint\"/>\n";
   }
