@@ -1,0 +1,299 @@
+// The learner: each initialisation step on noise-free data, each stage, the ablations, the
+// accuracy targets of issue 2 relative to the noise floor, robustness and bad input.
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "dvs/evaluate.hpp"
+#include "dvs/init.hpp"
+#include "dvs/learn.hpp"
+#include "dvs/synth.hpp"
+
+namespace dvs {
+namespace {
+
+struct Case {
+  Model truth;
+  Dataset train, test;
+};
+
+Case makeCase(SynthOptions o, int train_samples) {
+  std::mt19937_64 rng(o.seed);
+  Case c;
+  c.truth = synthModel(o, rng);
+  const Eigen::VectorXd home = synthHome(c.truth, o);
+  c.train = synthDataset(c.truth, home, o, train_samples, rng);
+  SynthOptions t = o;
+  t.outlier_rate = 0;
+  c.test = synthDataset(c.truth, home, t, 100, rng);
+  return c;
+}
+
+LearnOptions quiet() {
+  LearnOptions o;
+  o.verbose = false;
+  return o;
+}
+
+// Test error of the learned model over the noise floor (the true model's error on the same set).
+double ratioToFloor(const Model& learned, const Case& c) {
+  return evaluate(learned, c.test).overall.mean / evaluate(c.truth, c.test).overall.mean;
+}
+
+// Similarity-invariant distance between two point sets (same columns): RMS after the best
+// rotation, translation and scale, over the RMS radius of `a`.
+double procrustes(const Eigen::Matrix3Xd& a, const Eigen::Matrix3Xd& b) {
+  const Eigen::Matrix3Xd A = a.colwise() - a.rowwise().mean();
+  const Eigen::Matrix3Xd B = b.colwise() - b.rowwise().mean();
+  const Eigen::Matrix3d M = A * B.transpose();
+  Eigen::JacobiSVD<Eigen::Matrix3d> svd(M, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::Matrix3d D = Eigen::Matrix3d::Identity();
+  D(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() > 0 ? 1 : -1;
+  const Eigen::Matrix3d R = svd.matrixU() * D * svd.matrixV().transpose();  // A ~ s R B
+  const double s = (A.transpose() * R * B).trace() / B.squaredNorm();
+  return std::sqrt((A - s * R * B).squaredNorm() / A.squaredNorm());
+}
+
+TEST(Init, FactorisationRecoversTheStructureUpToSimilarity) {
+  SynthOptions o;
+  o.noise_px = 0;
+  o.drop_rate = 0.1;
+  o.focal_scale = 3.0;  // weak perspective is nearly exact far away
+  o.seed = 4;
+  const Case c = makeCase(o, 40);
+  init::Factorization f[2];
+  std::string why;
+  ASSERT_TRUE(init::factorizeCamera(c.train, 0, f, &why)) << why;
+  // one of the two reflection branches is the true structure (up to similarity), on the
+  // features this camera saw
+  std::vector<int> known;
+  for (int j = 0; j < c.truth.numFeatures(); ++j)
+    if (f[0].known[j]) known.push_back(j);
+  ASSERT_GE(known.size(), 6u);
+  Eigen::Matrix3Xd T(3, known.size()), F0(3, known.size()), F1(3, known.size());
+  for (std::size_t i = 0; i < known.size(); ++i) {
+    T.col(i) = c.truth.features.col(known[i]);
+    F0.col(i) = f[0].F.col(known[i]);
+    F1.col(i) = f[1].F.col(known[i]);
+  }
+  const double e = std::min(procrustes(T, F0), procrustes(T, F1));
+  // perspective effects bound the affine model: object 8 cm across at ~2 m
+  EXPECT_LT(e, 0.03);
+  EXPECT_LT(f[0].residual_px, 1.0);
+}
+
+TEST(Init, KinematicsGiveTheFocalLength) {
+  SynthOptions o;
+  o.noise_px = 0.05;
+  o.focal_scale = 1.5;
+  o.seed = 5;
+  const Case c = makeCase(o, 50);
+  init::Factorization f[2];
+  ASSERT_TRUE(init::factorizeCamera(c.train, 1, f, nullptr));
+  init::PoeFit p[2];
+  const double cx = c.truth.cameras[1].cx, cy = c.truth.cameras[1].cy;
+  ASSERT_TRUE(init::fitPoe(c.train, f[0], cx, cy, p[0], nullptr) || init::fitPoe(c.train, f[1], cx, cy, p[1], nullptr));
+  // whichever branch is right gives f within 15% (weak perspective, linearised axes)
+  const double ft = c.truth.cameras[1].fx;
+  double best = HUGE_VAL;
+  for (int b = 0; b < 2; ++b)
+    if (init::fitPoe(c.train, f[b], cx, cy, p[b], nullptr)) best = std::min(best, std::abs(p[b].focal / ft - 1));
+  EXPECT_LT(best, 0.15);
+}
+
+TEST(Init, DhFromPoeReproducesThePoeKinematics) {
+  // a PoE with known axes -> DH -> the same end-effector motion (relative to q_ref)
+  init::PoeFit p;
+  const int n = 6;
+  p.q_ref = Eigen::VectorXd::LinSpaced(n, -0.5, 0.7);
+  p.omega.resize(3, n);
+  p.point.resize(3, n);
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> N(0, 1);
+  for (int i = 0; i < n; ++i) {
+    p.omega.col(i) = Vec3(N(rng), N(rng), N(rng)).normalized();
+    p.point.col(i) = 0.3 * Vec3(N(rng), N(rng), N(rng));
+  }
+  p.omega.col(2) = p.omega.col(1);  // parallel axes, as on a UR5
+  p.R_ref = rotationFromVector(Vec3(0.3, -0.2, 0.5));
+  p.t_ref = Vec3(0.1, 0.2, 0.3);
+  Eigen::Matrix3Xd F = Eigen::Matrix3Xd::Random(3, 5) * 0.05;
+  const Model m = init::dhFromPoe(p, F);
+  Model mm = m;
+  Camera cam;
+  cam.width = cam.height = 100;
+  cam.fx = cam.fy = 100;
+  mm.cameras.push_back(cam);
+  Workspace ws(mm);
+  for (int trial = 0; trial < 5; ++trial) {
+    Eigen::VectorXd q = p.q_ref + 0.4 * Eigen::VectorXd::Random(n);
+    Mat3 P = Mat3::Identity();
+    Vec3 tau = Vec3::Zero();
+    for (int i = 0; i < n; ++i) {
+      const Mat3 R = rotationFromVector(p.omega.col(i) * (q[i] - p.q_ref[i]));
+      tau += P * (Mat3::Identity() - R) * p.point.col(i);
+      P = P * R;
+    }
+    forward(mm, q, ws);
+    for (int j = 0; j < F.cols(); ++j) {
+      const Vec3 expect = P * (p.R_ref * F.col(j) + p.t_ref) + tau;
+      EXPECT_LT((ws.p_w.col(j) - expect).norm(), 1e-9) << "trial " << trial << " feature " << j;
+    }
+  }
+}
+
+TEST(Init, ResectionRecoversACameraFromExactPoints) {
+  Camera truth;
+  truth.width = 640;
+  truth.height = 480;
+  truth.fx = 900;
+  truth.fy = 905;
+  truth.cx = 322;
+  truth.cy = 241;
+  truth.extrinsics << 0.1, -0.2, 1.5, 0.2, -0.4, 0.1;
+  const Iso3 cTw = poseToIso(truth.extrinsics);
+  std::vector<Vec3> X;
+  std::vector<Vec2> uv;
+  std::mt19937_64 rng(9);
+  std::uniform_real_distribution<double> U(-0.3, 0.3);
+  for (int i = 0; i < 40; ++i) {
+    X.emplace_back(U(rng), U(rng), U(rng));
+    Vec2 p;
+    ASSERT_TRUE(projectPoint(truth, cTw, X.back(), p));
+    uv.push_back(p);
+  }
+  Camera c;
+  ASSERT_TRUE(init::resectCamera(X, uv, c));
+  EXPECT_NEAR(c.fx, truth.fx, 1e-6 * truth.fx);
+  EXPECT_NEAR(c.fy, truth.fy, 1e-6 * truth.fy);
+  EXPECT_NEAR(c.cx, truth.cx, 1e-6 * truth.fx);
+  EXPECT_NEAR(c.cy, truth.cy, 1e-6 * truth.fx);
+  EXPECT_LT((c.extrinsics - truth.extrinsics).norm(), 1e-8);
+}
+
+// The accuracy targets of issue 2 on cases spanning its range (a few per ctest run; the
+// full sweep is measured by hand, see the closing notes).
+struct AccuracyCase {
+  const char* robot;
+  int cameras, features;
+  double noise, focal, outliers;
+  int samples;
+  double max_ratio;
+  std::uint64_t seed;
+};
+
+class Accuracy : public ::testing::TestWithParam<AccuracyCase> {};
+
+TEST_P(Accuracy, LearnedModelIsNearTheNoiseFloor) {
+  const AccuracyCase& a = GetParam();
+  SynthOptions o;
+  o.robot = a.robot;
+  o.cameras = a.cameras;
+  o.features = a.features;
+  o.noise_px = a.noise;
+  o.focal_scale = a.focal;
+  o.outlier_rate = a.outliers;
+  o.seed = a.seed;
+  const Case c = makeCase(o, a.samples);
+  LearnSummary s;
+  const Model m = learn(c.train, quiet(), &s);
+  const double r = ratioToFloor(m, c);
+  EXPECT_LE(r, a.max_ratio) << a.robot << " cams " << a.cameras << " features " << a.features << " noise "
+                            << a.noise << " focal " << a.focal << " samples " << a.samples;
+  if (a.outliers > 0) {
+    // the wrong detections were found: rejected count within a factor of the injected count
+    const double injected = a.outliers * c.train.numObservations();
+    EXPECT_GT(s.rejected, 0.5 * injected);
+    EXPECT_LT(s.rejected, 2.0 * injected + 5);
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    Issue2, Accuracy,
+    ::testing::Values(AccuracyCase{"ur5", 2, 12, 0.3, 1.5, 0.0, 50, 1.10, 11},
+                      AccuracyCase{"xarm6", 2, 12, 0.3, 0.8, 0.0, 50, 1.10, 14},
+                      AccuracyCase{"baxter", 3, 11, 0.3, 2.0, 0.0, 50, 1.10, 15},
+                      AccuracyCase{"random7", 1, 12, 0.3, 1.2, 0.0, 50, 1.10, 17},
+                      AccuracyCase{"random", 2, 6, 1.0, 3.0, 0.0, 50, 1.10, 16},
+                      AccuracyCase{"ur5", 2, 12, 0.3, 1.5, 0.0, 20, 1.25, 19},
+                      AccuracyCase{"ur5", 2, 12, 0.5, 1.5, 0.03, 50, 1.15, 20}));
+
+TEST(Learn, AblationsRunAndTheFullMethodIsAtLeastAsGood) {
+  SynthOptions o;
+  o.seed = 31;
+  const Case c = makeCase(o, 50);
+  LearnOptions lo = quiet();
+  const double full = ratioToFloor(learn(c.train, lo), c);
+  lo.method = "nofull";
+  const double nofull = ratioToFloor(learn(c.train, lo), c);
+  lo.method = "onlyfull";
+  const double onlyfull = ratioToFloor(learn(c.train, lo), c);
+  EXPECT_LE(full, 1.10);
+  // without stage C the kinematics are fitted to noisy poses: clearly worse than the floor
+  EXPECT_GT(nofull, full);
+  EXPECT_TRUE(std::isfinite(onlyfull));
+}
+
+TEST(Learn, SameSeedSameModel) {
+  SynthOptions o;
+  o.seed = 41;
+  const Case c = makeCase(o, 30);
+  const Model a = learn(c.train, quiet()), b = learn(c.train, quiet());
+  EXPECT_EQ(a.toParams(), b.toParams());
+}
+
+TEST(Learn, TooFewSamplesSaysHowManyAreNeeded) {
+  SynthOptions o;
+  o.seed = 42;
+  const Case c = makeCase(o, 6);
+  try {
+    learn(c.train, quiet());
+    FAIL() << "learned from 6 samples";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("at least " + std::to_string(minimumSamples(c.train))), std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(Learn, EmptySamplesAndUnseenFeatureAreSurvivedAndReported) {
+  SynthOptions o;
+  o.seed = 43;
+  o.empty_rate = 0.2;
+  Case c = makeCase(o, 50);
+  // feature 3 seen only once
+  bool kept = false;
+  for (Sample& s : c.train.samples) {
+    std::vector<Observation> obs;
+    for (const Observation& ob : s.obs)
+      if (ob.feature != 3 || !kept) {
+        obs.push_back(ob);
+        kept = kept || ob.feature == 3;
+      }
+    s.obs = obs;
+  }
+  LearnSummary s;
+  const Model m = learn(c.train, quiet(), &s);
+  bool warned = false;
+  for (const auto& w : s.warnings) warned = warned || w.find("feature 3") != std::string::npos;
+  EXPECT_TRUE(warned);
+  // the other features are still predicted near the floor
+  Dataset t = c.test;
+  for (Sample& smp : t.samples) {
+    std::vector<Observation> obs;
+    for (const Observation& ob : smp.obs)
+      if (ob.feature != 3) obs.push_back(ob);
+    smp.obs = obs;
+  }
+  EXPECT_LE(evaluate(m, t).overall.mean / evaluate(c.truth, t).overall.mean, 1.15);
+}
+
+TEST(Learn, InvalidOptionsAreRefused) {
+  LearnOptions o = quiet();
+  o.method = "magic";
+  EXPECT_NE(o.validate(), "");
+  Dataset d;
+  EXPECT_THROW(learn(d, o), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace dvs
