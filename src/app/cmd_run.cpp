@@ -287,20 +287,33 @@ int runScenario(const std::string& path, const std::string& out_dir, const std::
     lo.verbose = false;
     LearnSummary ls;
     t0 = Clock::now();
-    const Model learned = learn(train, lo, &ls);
+    // A variant whose data cannot determine a model (a camera that sees nothing, too few
+    // samples) is reported; the controllers that need no learned model still run.
+    Model learned;
+    bool have_model = false;
+    std::string learn_error;
+    try {
+      learned = learn(train, lo, &ls);
+      have_model = true;
+    } catch (const std::exception& e) {
+      learn_error = e.what();
+      vr.learning_lines.push_back("learning failed: " + learn_error);
+      if (!quiet) std::cerr << "  learning failed: " << learn_error << "\n";
+    }
     vr.learn_seconds = since(t0);
     for (const StageSummary& s : ls.stages) vr.learning_lines.push_back(s.brief());
     for (const std::string& w : ls.warnings) vr.learning_lines.push_back("warning: " + w);
     vr.rejected = static_cast<int>(ls.rejected);
     vr.train_mean_px = ls.train_mean_px;
-    if (!test.samples.empty()) {
+    vr.test_mean_px = vr.test_median_px = std::nan("");
+    if (have_model && !test.samples.empty()) {
       const Evaluation ev = evaluate(learned, test);
       vr.test_mean_px = ev.overall.mean;
       vr.test_median_px = ev.overall.median;
     }
-    if (!quiet)
+    if (!quiet && have_model)
       std::cerr << "  learned in " << vr.learn_seconds << " s; held-out error mean " << vr.test_mean_px << " px\n";
-    writeModel((fs::path(out_dir) / ("model_" + var.name + ".json")).string(), learned);
+    if (have_model) writeModel((fs::path(out_dir) / ("model_" + var.name + ".json")).string(), learned);
     apply("before_servo");
 
     // The same seeded start/target pairs for every controller.
@@ -319,12 +332,14 @@ int runScenario(const std::string& path, const std::string& out_dir, const std::
     ProgressBar progress(bar, static_cast<int>(servo.controllers.size() * trials.size()));
     t0 = Clock::now();
     for (const std::string& cname : servo.controllers) {
-      std::unique_ptr<Controller> ctl = makeController(cname, learned, calibrated, world.dof(), servo.gain);
+      const bool needs_model = cname == "learned-jacobian" || cname == "learned-inference";
+      std::unique_ptr<Controller> ctl;
+      if (have_model || !needs_model) ctl = makeController(cname, learned, calibrated, world.dof(), servo.gain);
       for (std::size_t k = 0; k < trials.size(); ++k) {
         TrialResult r;
-        if (!trials[k].failure.empty()) {
+        if (!trials[k].failure.empty() || !ctl) {
           r.controller = cname;
-          r.stop_reason = trials[k].failure;
+          r.stop_reason = !trials[k].failure.empty() ? trials[k].failure : "no_learned_model";
           r.final_px = std::nan("");
         } else {
           try {
@@ -408,6 +423,8 @@ int runScenario(const std::string& path, const std::string& out_dir, const std::
                          {"controllers", jc},
                          {"learning",
                           {{"method", lo.method},
+                           {"ok", have_model},
+                           {"error", learn_error},
                            {"samples", vr.samples},
                            {"observations", ls.observations},
                            {"rejected", ls.rejected},

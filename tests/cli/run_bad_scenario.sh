@@ -50,5 +50,14 @@ J=out_unreachable/summary.json
 [ "$(jq -r '.controllers["learned-jacobian"].success_rate' "$J")" = "0" ] || bad "unreachable: success_rate not 0"
 grep -q "target_not_visible" out_unreachable/report.html || bad "unreachable: reason not in the report"
 
+# Cameras that see nothing: learning cannot work and no target is visible; the run still
+# completes and says why in the summary.
+base | sed 's/look_at: \[0.419, -0.199, 0.335\]/look_at: [3, 3, 5]/' > blind.yaml
+timeout 300 "$DVS" run blind.yaml --out out_blind --world model --quiet > blind.log 2>&1 || bad "blind: the run did not complete: $(cat blind.log)"
+J=out_blind/summary.json
+[ "$(jq -r '.variants[0].learning.ok' "$J")" = "false" ] || bad "blind: learning did not report failure"
+jq -r '.variants[0].learning.error' "$J" | grep -q "samples" || bad "blind: learning error does not say why: $(jq -r '.variants[0].learning.error' "$J")"
+[ "$(jq -r '.controllers["broyden"].stop_reasons.target_not_visible' "$J")" = "2" ] || bad "blind: $(jq -c '.controllers' "$J")"
+
 [ $fails -eq 0 ] && echo "run_bad_scenario: all checks passed"
 exit $((fails > 0))
