@@ -369,9 +369,14 @@ int runScenario(const std::string& path, const std::string& out_dir, const std::
 
     // One trial seen by camera 0: the first converged trial of the first controller.
     const TrialResult* shown = nullptr;
-    for (const TrialResult& t : vr.trials)
-      if (t.controller == servo.controllers.front() && t.q_path.size() > 1 && (!shown || (!shown->converged && t.converged)))
-        shown = shown && shown->converged ? shown : &t;
+    for (const TrialResult& t : vr.trials) {
+      if (t.controller != servo.controllers.front() || t.q_path.size() < 2) continue;
+      if (!shown) shown = &t;
+      if (t.converged) {
+        shown = &t;
+        break;
+      }
+    }
     Image img;
     if (shown && world.setJoints(shown->q_path.front()) && world.image(0, img)) {
       const Trial& tr = trials[static_cast<std::size_t>(shown->trial)];
