@@ -22,18 +22,21 @@ struct CameraTable {
   bool vis(int k, int j) const { return seen[k * m + j] != 0; }
 };
 
-CameraTable tableOf(const Dataset& d, int cam) {
+// One row per (sample, camera) view: row k * cameras + c. Every view of the rigid features
+// is an affine camera of the same structure, so all cameras help to find it.
+CameraTable tableOf(const Dataset& d) {
   CameraTable t;
-  t.N = static_cast<int>(d.samples.size());
+  const int nc = d.numCameras();
+  t.N = static_cast<int>(d.samples.size()) * nc;
   t.m = d.features;
   t.uv.assign(t.N * t.m, Vec2::Zero());
   t.seen.assign(t.N * t.m, 0);
-  for (int k = 0; k < t.N; ++k)
-    for (const Observation& o : d.samples[k].obs)
-      if (o.camera == cam) {
-        t.at(k, o.feature) = Vec2(o.u, o.v);
-        t.seen[k * t.m + o.feature] = 1;
-      }
+  for (std::size_t k = 0; k < d.samples.size(); ++k)
+    for (const Observation& o : d.samples[k].obs) {
+      const int row = static_cast<int>(k) * nc + o.camera;
+      t.at(row, o.feature) = Vec2(o.u, o.v);
+      t.seen[row * t.m + o.feature] = 1;
+    }
   return t;
 }
 
@@ -93,10 +96,36 @@ bool factorizeTable(const CameraTable& t, Factorization out[2], std::string* why
 bool factorizeCamera(const Dataset& d, int cam, Factorization out[2], std::string* why) {
   // Wrong detections spoil the linear algebra: factorise, set aside observations far beyond
   // the median affine residual, and factorise again.
-  CameraTable t = tableOf(d, cam);
+  CameraTable t = tableOf(d);
+  const int nc = d.numCameras();
+  // keep the views of camera `cam`, indexed by sample
+  auto select = [&]() {
+    int kept = 0;
+    for (int br = 0; br < 2; ++br) {
+      Factorization& f = out[br];
+      Factorization g;
+      g.F = f.F;
+      g.known = f.known;
+      g.residual_px = f.residual_px;
+      for (std::size_t a = 0; a < f.samples.size(); ++a)
+        if (f.samples[a] % nc == cam) {
+          g.samples.push_back(f.samples[a] / nc);
+          g.R.push_back(f.R[a]);
+          g.s.push_back(f.s[a]);
+          g.b.push_back(f.b[a]);
+        }
+      kept = static_cast<int>(g.samples.size());
+      f = std::move(g);
+    }
+    if (kept < 4) {
+      if (why) *why = "fewer than 4 of its views could be placed";
+      return false;
+    }
+    return true;
+  };
   for (int round = 0;; ++round) {
     if (!factorizeTable(t, out, why)) return false;
-    if (round == 3) return true;
+    if (round == 3) return select();
     const Factorization& f = out[0];
     std::vector<double> res;
     std::vector<std::pair<int, double>> err;  // (table index, residual)
@@ -109,7 +138,7 @@ bool factorizeCamera(const Dataset& d, int cam, Factorization out[2], std::strin
           err.emplace_back(k * t.m + j, e);
         }
     }
-    if (res.empty()) return true;
+    if (res.empty()) return select();
     std::nth_element(res.begin(), res.begin() + res.size() / 2, res.end());
     const double thr = std::max(2.0, 6.0 * res[res.size() / 2]);
     int removed = 0;
@@ -118,7 +147,7 @@ bool factorizeCamera(const Dataset& d, int cam, Factorization out[2], std::strin
         t.seen[i] = 0;
         ++removed;
       }
-    if (removed == 0) return true;
+    if (removed == 0) return select();
   }
 }
 

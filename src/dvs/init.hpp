@@ -32,8 +32,9 @@ struct Factorization {
   double residual_px = 0;       ///< mean affine reprojection error
 };
 
-/// Both reflection branches for camera `cam`; false (with *why) when the camera's data cannot
-/// be factorised (too few samples/features, planar or degenerate structure).
+/// Both reflection branches, with the views of camera `cam` (the structure is found from the
+/// views of every camera); false (with *why) when the data cannot be factorised (too few
+/// samples/features, planar or degenerate structure).
 bool factorizeCamera(const Dataset& d, int cam, Factorization out[2], std::string* why);
 
 struct PoeFit {

@@ -637,12 +637,18 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
       const double med = res[res.size() / 2];
       const double sigma = med / 1.1774;  // median radius of a 2D Gaussian is 1.1774 sigma
       const double thr = std::max(o.outlier_px, 4.5 * med);
+      // A feature most of whose detections look wrong is misplaced, not mistaken: keep its
+      // detections and let the refit move it.
+      std::vector<int> beyond(m, 0);
+      for (std::size_t k = 0; k < d.samples.size(); ++k)
+        for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) beyond[d.samples[k].obs[a].feature] += err[off[k] + a] > thr;
       std::size_t changed = 0;
       for (std::size_t k = 0; k < d.samples.size(); ++k)
         for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
           const std::size_t i = off[k] + a;
-          if (featCount[d.samples[k].obs[a].feature] < 2) continue;  // unidentifiable: stays out
-          const char in = err[i] <= thr;
+          const int j = d.samples[k].obs[a].feature;
+          if (featCount[j] < 2) continue;  // unidentifiable: stays out
+          const char in = err[i] <= thr || beyond[j] > 0.4 * featCount[j];
           if (active[i] != in) {
             active[i] = in;
             ++changed;
