@@ -138,7 +138,6 @@ InferResult jointsFromPose(const Model& m, const Vec6& wTe, const Eigen::VectorX
   const Iso3 target = poseToIso(wTe);
   Workspace ws(m);
   Eigen::VectorXd last;
-  Eigen::Matrix<double, 6, Eigen::Dynamic> Jf(6, m.dof());
   const int nf = m.numFeatures();
   InferOptions oo = o;
   oo.huber_px = 1e9;  // plain least squares

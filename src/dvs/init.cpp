@@ -391,17 +391,16 @@ class PoeRotationProblem : public LsqProblem {
     Eigen::Matrix<double, 9, Eigen::Dynamic> J(9, P);
     for (std::size_t k = 0; k < dq_.size(); ++k) {
       const Eigen::Matrix<double, 9, 1> r = residual(x, static_cast<int>(k));
-      if (acc.want_normal || true) {
-        Eigen::VectorXd xp = x;
-        for (int a = 0; a < P; ++a) {
-          const double h = 1e-6;
-          xp[a] = x[a] + h;
-          const auto rp = residual(xp, static_cast<int>(k));
-          xp[a] = x[a] - h;
-          const auto rm = residual(xp, static_cast<int>(k));
-          xp[a] = x[a];
-          J.col(a) = (rp - rm) / (2 * h);
-        }
+      // central differences: a small problem, used once per start
+      Eigen::VectorXd xp = x;
+      for (int a = 0; a < P; ++a) {
+        const double h = 1e-6;
+        xp[a] = x[a] + h;
+        const auto rp = residual(xp, static_cast<int>(k));
+        xp[a] = x[a] - h;
+        const auto rm = residual(xp, static_cast<int>(k));
+        xp[a] = x[a];
+        J.col(a) = (rp - rm) / (2 * h);
       }
       acc.add(r.data(), 9, J.data(), idx.data(), P, 1.0, false);
     }
