@@ -63,7 +63,7 @@ ServoSpec parseServoSpec(const YAML::Node& n, const std::string& file) {
   if (!n.IsDefined() || n.IsNull()) return s;
   const Ctx c{file, "servo"};
   yaml::requireMap(c, n, {"trials", "controllers", "tolerance_px", "settle_steps", "max_steps", "dt", "gain",
-                          "min_features", "velocity_scale", "targets", "calibration"});
+                          "min_features", "velocity_scale", "stall_steps", "targets", "calibration"});
   s.trials = yaml::optInt(c, n, "trials", s.trials);
   if (s.trials < 1) yaml::fail(c.key("trials"), n["trials"], "'servo.trials' must be >= 1");
   if (const YAML::Node cs = n["controllers"]; cs.IsDefined()) {
@@ -85,6 +85,7 @@ ServoSpec parseServoSpec(const YAML::Node& n, const std::string& file) {
   o.max_steps = yaml::optInt(c, n, "max_steps", o.max_steps);
   o.dt = yaml::optDouble(c, n, "dt", o.dt);
   o.min_features = yaml::optInt(c, n, "min_features", o.min_features);
+  o.stall_steps = yaml::optInt(c, n, "stall_steps", o.stall_steps);
   o.velocity_scale = yaml::optDouble(c, n, "velocity_scale", o.velocity_scale);
   s.gain = yaml::optDouble(c, n, "gain", s.gain);
   if (const std::string e = o.validate(); !e.empty()) yaml::fail(c, n, "servo: " + e);

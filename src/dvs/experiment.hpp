@@ -11,6 +11,7 @@
 //     dt: 0.1                # control period (s)
 //     gain: 3.0              # lambda (1/s), every controller
 //     min_features: 4        # fewer matched features stop a trial ("features_lost")
+//     stall_steps: 30        # no 1% progress in this many steps stops a trial ("stalled"; 0: never)
 //     targets: {sigma_rad: 0.25, min_visible: 8, given_as: pixels}
 //              # random reachable start/target around home. given_as: pixels (the target's
 //              # detections, default) | joints (the target configuration: each model-based

@@ -52,6 +52,7 @@ std::string ServoOptions::validate() const {
   if (!(tolerance_px > 0)) return "tolerance_px must be > 0";
   if (settle_steps < 1) return "settle_steps must be >= 1";
   if (min_features < 1) return "min_features must be >= 1";
+  if (stall_steps < 0) return "stall_steps must be >= 0";
   if (!(velocity_scale > 0) || velocity_scale > 1) return "velocity_scale must be in (0, 1]";
   return {};
 }
@@ -137,6 +138,8 @@ TrialResult runServoTrial(World& world, Controller& controller, const Eigen::Vec
 
   Eigen::VectorXd qdot = Eigen::VectorXd::Zero(n);
   int under = settledError() < o.tolerance_px ? 1 : 0;
+  double best = settledError();
+  int since_best = 0;
   double control_seconds = 0;
   for (int step = 0; step < o.max_steps; ++step) {
     if (under >= o.settle_steps) return finish(true, "converged");
@@ -157,7 +160,14 @@ TrialResult runServoTrial(World& world, Controller& controller, const Eigen::Vec
     err = meanFeatureError(cur, tgt, &matched);
     record();
     if (matched < o.min_features) return finish(false, "features_lost");
-    under = settledError() < o.tolerance_px ? under + 1 : 0;
+    const double e_cmd = settledError();
+    under = e_cmd < o.tolerance_px ? under + 1 : 0;
+    if (e_cmd < 0.99 * best) {
+      best = e_cmd;
+      since_best = 0;
+    } else if (o.stall_steps > 0 && ++since_best >= o.stall_steps && under == 0) {
+      return finish(false, "stalled");
+    }
   }
   if (under >= o.settle_steps) return finish(true, "converged");
   return finish(false, "step_limit");

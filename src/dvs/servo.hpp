@@ -67,6 +67,7 @@ struct ServoOptions {
   double tolerance_px = 1.0;     ///< converged when the mean feature error stays below this...
   int settle_steps = 3;          ///< ...for this many consecutive steps
   int min_features = 4;          ///< fewer matched features than this stops the trial
+  int stall_steps = 30;          ///< stop ("stalled") when the error has not dropped by 1% in this many steps (0: never)
   double velocity_scale = 1.0;   ///< fraction of the world's joint velocity limits allowed
   bool record_joints = false;    ///< keep q at every step (for animations)
   std::string validate() const;  ///< empty when valid, else what is wrong
@@ -74,7 +75,8 @@ struct ServoOptions {
 
 /// Outcome of one trial. stop_reason is one of: "converged", "step_limit",
 /// "features_lost" (fewer than min_features matched), "target_not_visible",
-/// "start_not_visible", "nan_command", "controller:<reason>", "settled_off_target" (the
+/// "start_not_visible", "nan_command", "controller:<reason>", "stalled" (no progress for
+/// stall_steps steps while above the tolerance), "settled_off_target" (the
 /// controller reached what it was commanded, but that is not where the target is).
 struct TrialResult {
   std::string controller;

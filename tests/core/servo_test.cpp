@@ -119,6 +119,14 @@ TEST(Servo, StopReasons) {
 
   EXPECT_EQ(runServoTrial(*s.world, still, s.home, qt, {}, o).stop_reason, "target_not_visible");
 
+  // No progress for stall_steps steps: stopped early.
+  ServoOptions ostall = o;
+  ostall.max_steps = 100;
+  ostall.stall_steps = 30;
+  r = runServoTrial(*s.world, still, s.home, qt, target, ostall);
+  EXPECT_EQ(r.stop_reason, "stalled");
+  EXPECT_EQ(r.steps, 30);
+
   // Standing at the target converges after settle_steps (noise 0.1 px << tolerance).
   r = runServoTrial(*s.world, still, qt, qt, target, o);
   EXPECT_TRUE(r.converged);
