@@ -196,16 +196,10 @@ struct ParamMap {
   }
 };
 
-// Stage C (and camera-only refinements): joints -> pixels over a subset of the parameters.
-class StageC : public LsqProblem {
+// A problem over the free entries (ParamMap) of a model's parameter vector.
+class ModelProblem : public LsqProblem {
  public:
-  StageC(const Dataset& d, const std::vector<char>& active, const std::vector<std::size_t>& obs_offset,
-         const Model& start, const ParamMap& map, const Gauge& g, bool gauge_scale)
-      : d_(d), active_(active), off_(obs_offset), model_(start), map_(map), g_(g), gauge_scale_(gauge_scale) {
-    full_ = start.toParams();
-    ws_.resize(start);
-    J_.resize(start.dof());
-  }
+  ModelProblem(const Model& start, const ParamMap& map) : model_(start), map_(map), full_(start.toParams()) {}
   int numParams() const override { return map_.free; }
   Model modelAt(const Eigen::VectorXd& x) const {
     Eigen::VectorXd full = full_;
@@ -213,6 +207,22 @@ class StageC : public LsqProblem {
     Model m = model_;
     m.fromParams(full);
     return m;
+  }
+
+ protected:
+  Model model_;
+  ParamMap map_;
+  Eigen::VectorXd full_;
+};
+
+// Stage C (and camera-only refinements): joints -> pixels over a subset of the parameters.
+class StageC : public ModelProblem {
+ public:
+  StageC(const Dataset& d, const std::vector<char>& active, const std::vector<std::size_t>& obs_offset,
+         const Model& start, const ParamMap& map, const Gauge& g, bool gauge_scale)
+      : ModelProblem(start, map), d_(d), active_(active), off_(obs_offset), g_(g), gauge_scale_(gauge_scale) {
+    ws_.resize(start);
+    J_.resize(start.dof());
   }
   void evaluate(const Eigen::VectorXd& x, Accumulator& acc) const override {
     Eigen::VectorXd full = full_;
@@ -277,11 +287,8 @@ class StageC : public LsqProblem {
   const Dataset& d_;
   const std::vector<char>& active_;
   const std::vector<std::size_t>& off_;
-  Model model_;
-  ParamMap map_;
   Gauge g_;
   bool gauge_scale_;
-  Eigen::VectorXd full_;
   mutable Model work_;
   mutable Workspace ws_;
   mutable PixelJacobians J_;
@@ -290,21 +297,11 @@ class StageC : public LsqProblem {
 };
 
 // Stage B: kinematics (base, DH) and structure fitted to the stage-A feature positions.
-class StageB : public LsqProblem {
+class StageB : public ModelProblem {
  public:
   StageB(const Dataset& d, const std::vector<int>& samples, const std::vector<Eigen::Matrix3Xd>& targets,
          const Model& start, const ParamMap& map)
-      : d_(d), samples_(samples), targets_(targets), model_(start), map_(map) {
-    full_ = start.toParams();
-  }
-  int numParams() const override { return map_.free; }
-  Model modelAt(const Eigen::VectorXd& x) const {
-    Eigen::VectorXd full = full_;
-    map_.scatter(x, full);
-    Model m = model_;
-    m.fromParams(full);
-    return m;
-  }
+      : ModelProblem(start, map), d_(d), samples_(samples), targets_(targets) {}
   void evaluate(const Eigen::VectorXd& x, Accumulator& acc) const override {
     Model m = modelAt(x);
     Workspace ws(m);
@@ -335,9 +332,6 @@ class StageB : public LsqProblem {
   const Dataset& d_;
   std::vector<int> samples_;
   const std::vector<Eigen::Matrix3Xd>& targets_;
-  Model model_;
-  ParamMap map_;
-  Eigen::VectorXd full_;
 };
 
 // Terminal progress and stage summaries.
