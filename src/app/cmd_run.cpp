@@ -235,7 +235,9 @@ int runScenario(const std::string& path, const std::string& out_dir, const std::
                                ? parseWorldSpec(mergedWorld(path, var.world), path, scenariosDirFor(path),
                                                 "variants[" + std::to_string(vi) + "].world")
                                : sc.world;
-    const ServoSpec servo = var.servo.IsMap() ? parseServoSpec(overrideKeys(sc.servo, var.servo), path) : base_servo;
+    const ServoSpec servo =
+        var.servo.IsMap() ? parseServoSpec(var.servo, path, base_servo, "variants[" + std::to_string(vi) + "].servo")
+                          : base_servo;
     const unsigned seed = sc.seed + 1000u * static_cast<unsigned>(vi);
     std::mt19937_64 rng(seed);
     if (!quiet) std::cerr << "dvs run: " << sc.name << " / " << var.name << " (robot " << spec.robot.name << ")\n";

@@ -58,14 +58,15 @@ CalibrationSpec parseCalibration(const Ctx& c, const YAML::Node& n) {
 
 }  // namespace
 
-ServoSpec parseServoSpec(const YAML::Node& n, const std::string& file) {
-  ServoSpec s;
+ServoSpec parseServoSpec(const YAML::Node& n, const std::string& file, const ServoSpec& defaults,
+                         const std::string& ctx_path) {
+  ServoSpec s = defaults;
   if (!n.IsDefined() || n.IsNull()) return s;
-  const Ctx c{file, "servo"};
+  const Ctx c{file, ctx_path};
   yaml::requireMap(c, n, {"trials", "controllers", "tolerance_px", "settle_steps", "max_steps", "dt", "gain",
                           "min_features", "velocity_scale", "stall_steps", "targets", "calibration"});
   s.trials = yaml::optInt(c, n, "trials", s.trials);
-  if (s.trials < 1) yaml::fail(c.key("trials"), n["trials"], "'servo.trials' must be >= 1");
+  if (s.trials < 1) yaml::fail(c.key("trials"), n["trials"], "'" + c.key("trials").path + "' must be >= 1");
   if (const YAML::Node cs = n["controllers"]; cs.IsDefined()) {
     if (!cs.IsSequence() || cs.size() == 0) yaml::fail(c.key("controllers"), cs, "'servo.controllers' must be a non-empty list");
     s.controllers.clear();
@@ -159,9 +160,14 @@ std::vector<VariantSpec> parseVariants(const YAML::Node& n, const std::string& f
 }
 
 YAML::Node overrideKeys(const YAML::Node& base, const YAML::Node& over) {
-  YAML::Node out = base.IsDefined() && base.IsMap() ? YAML::Clone(base) : YAML::Node(YAML::NodeType::Map);
+  // A new map whose values are the original nodes (shared, not cloned), so that error
+  // messages keep their line numbers.
+  YAML::Node out(YAML::NodeType::Map);
+  if (base.IsDefined() && base.IsMap())
+    for (const auto& kv : base)
+      if (!(over.IsDefined() && over.IsMap() && over[kv.first.Scalar()].IsDefined())) out[kv.first.Scalar()] = kv.second;
   if (over.IsDefined() && over.IsMap())
-    for (const auto& kv : over) out[kv.first.Scalar()] = YAML::Clone(kv.second);
+    for (const auto& kv : over) out[kv.first.Scalar()] = kv.second;
   return out;
 }
 

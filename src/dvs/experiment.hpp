@@ -85,14 +85,18 @@ struct VariantSpec {
   YAML::Node servo;  ///< keys overriding the scenario's servo section (a map, or null)
 };
 
-/// `base` (a map or undefined) with the keys of `over` replacing its own (a deep copy).
+/// `base` (a map or undefined) with the keys of `over` replacing its own; the values are the
+/// original nodes (shared), so that their line numbers survive.
 YAML::Node overrideKeys(const YAML::Node& base, const YAML::Node& over);
 
 /// Known controller names.
 const std::vector<std::string>& knownControllers();
 
 LearnSpec parseLearnSpec(const YAML::Node& n, const std::string& file);
-ServoSpec parseServoSpec(const YAML::Node& n, const std::string& file);
+/// Parses a servo map; keys absent from `n` keep their value in `defaults` (a variant's servo
+/// map overrides the scenario's). `ctx_path` names the map in messages.
+ServoSpec parseServoSpec(const YAML::Node& n, const std::string& file, const ServoSpec& defaults = {},
+                         const std::string& ctx_path = "servo");
 std::vector<EventSpec> parseEvents(const YAML::Node& n, const std::string& file);
 std::vector<VariantSpec> parseVariants(const YAML::Node& n, const std::string& file);
 

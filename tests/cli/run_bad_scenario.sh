@@ -40,6 +40,10 @@ expect_error event "no camera 'middle'"
 { base; printf 'events:\n  - {at: sometime, bump_camera: {camera: left}}\n'; } > when.yaml
 expect_error when "when.yaml:" "events\[0\].at"
 
+{ base; printf 'variants:\n  - name: a\n    servo: {trails: 3}\n'; } > variant.yaml
+line=$(grep -n trails variant.yaml | cut -d: -f1)
+expect_error variant "variant.yaml:$line:" "unknown key 'trails' in 'variants\[0\].servo'"
+
 # Trials that cannot work: every camera must see 40 features of a 12-feature marker.
 base | sed 's/min_visible: 8/min_visible: 40/' > unreachable.yaml
 timeout 300 "$DVS" run unreachable.yaml --out out_unreachable --world model --quiet > unreachable.log 2>&1 \
