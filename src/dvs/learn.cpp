@@ -695,6 +695,10 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
       if (rej[k]) sum.rejected_samples.push_back(static_cast<int>(k));
     sum.train_mean_px = cnt ? se / cnt : 0;
   }
+  if (sum.train_mean_px > 5.0)
+    sum.warnings.push_back("the model fits its own training data poorly (" + std::to_string(sum.train_mean_px) +
+                           " px mean): the data may not determine it (too few features per view, or too many wrong "
+                           "detections); collect more samples or features");
   sum.seconds = secondsSince(t0);
   for (const std::string& w : sum.warnings) rep.line("warning: " + w);
   if (summary) *summary = sum;
