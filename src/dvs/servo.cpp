@@ -1,5 +1,6 @@
 #include "dvs/servo.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>

@@ -18,7 +18,9 @@ class LearnedInferenceController final : public Controller {
   std::string step(const ControlInput& in, Eigen::VectorXd& qdot) override {
     InferOptions io;
     io.max_iterations = first_ ? 60 : 20;
-    // The target is fixed: infer it well once, then refine from the last estimate.
+    // The target is fixed: infer its joints once. The current pixels are inferred at every step
+    // from the measured joints, and the command is the difference of the two inferences, so a
+    // bias common to both (the model's error near the target) cancels.
     if (first_) {
       InferResult t = jointsFromImage(model_, *in.target_obs, *in.q, io);
       if (!t.ok || !t.q.allFinite()) return "inference_failed_target";
