@@ -121,8 +121,8 @@ WorldSpec parseWorldSpec(const YAML::Node& node, const std::string& file, const 
   if (node["marker"]) w.marker = parseMarkerSpec(node["marker"], file, c.key("marker").path);
   const Ctx cc = c.key("cameras");
   const YAML::Node cams = required(c, node, "cameras");
-  if (!cams.IsSequence() || cams.size() == 0 || cams.size() > 8)
-    fail(cc, cams, "expected a list of 1 to 8 cameras for '" + cc.path + "'");
+  if (!cams.IsSequence() || cams.size() == 0 || cams.size() > 4)
+    fail(cc, cams, "expected a list of 1 to 4 cameras for '" + cc.path + "'");
   for (std::size_t i = 0; i < cams.size(); ++i) {
     w.cameras.push_back(parseCameraSpec(cams[i], file, cc.index(i).path));
     for (std::size_t k = 0; k + 1 < w.cameras.size(); ++k)

@@ -170,7 +170,7 @@ TEST_F(ScenarioFiles, ErrorsNameFileLineAndKey) {
   EXPECT_EQ(errorOf(bad).rfind(f + "1: expected an integer for 'seed'", 0), 0u) << errorOf(bad);
   EXPECT_EQ(errorOf("world: {robot: ur5, cameras: []}\n").rfind(f + "1: missing value for 'seed'", 0), 0u)
       << errorOf("world: {robot: ur5, cameras: []}\n");
-  EXPECT_EQ(errorOf("seed: 1\nworld: {robot: ur5, cameras: []}\n").rfind(f + "2: expected a list of 1 to 8 cameras for 'world.cameras'", 0),
+  EXPECT_EQ(errorOf("seed: 1\nworld: {robot: ur5, cameras: []}\n").rfind(f + "2: expected a list of 1 to 4 cameras for 'world.cameras'", 0),
             0u);
   EXPECT_EQ(errorOf(std::string(kGood) + "  marker: {ids: [1, 2], faces: [up, up]}\n").rfind(f + "7: 'world.marker.faces[1]': face 'up' is used twice", 0), 0u)
       << errorOf(std::string(kGood) + "  marker: {ids: [1, 2], faces: [up, up]}\n");
