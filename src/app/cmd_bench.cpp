@@ -20,6 +20,7 @@
 //   infer_joints_from_image  dvs::jointsFromImage from a start 0.05 rad per joint off
 //   learn_50                 dvs::learn (method dvs) on 50 synthesized samples
 //   servo_control_step       (with the ViSP plugin) one learned-jacobian vpServo step
+//   observe_ur5_two_cameras  (with the MuJoCo plugin) render + AprilTag detection, 2 cameras
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -37,6 +38,10 @@
 #include "dvs/synth.hpp"
 #ifdef DVS_VISP_ENABLED
 #include "dvs_visp/visp_controllers.hpp"
+#endif
+#ifdef DVS_MUJOCO_ENABLED
+#include "dvs/scenario.hpp"
+#include "dvs_mujoco/mujoco_world.hpp"
 #endif
 
 namespace {
@@ -105,6 +110,7 @@ const Row kRows[] = {
     {"infer_joints_from_image", "infer joints from image", 102e-3, 2e-3},
     {"learn_50", "learn from 50 samples", -1, 3.0},
     {"servo_control_step", "servo control step (ViSP)", -1, -1},
+    {"observe_ur5_two_cameras", "render + detect, 2 cameras", -1, -1},
 };
 
 std::string human(double s) {
@@ -350,6 +356,31 @@ int runBench(const BenchArgs& a) {
   }
 #ifdef DVS_VISP_ENABLED
   record("servo_control_step", dvs::visp::benchControlStepSeconds(m, home, a.quick ? 200 : 2000));
+#endif
+#ifdef DVS_MUJOCO_ENABLED
+  // one observation of the shipped UR5 scenario: render both 640x480 cameras (OSMesa) and
+  // detect the AprilTags in each
+  try {
+    const dvs::Scenario sc = dvs::loadScenario(std::string(DVS_SOURCE_DIR) + "/scenarios/ur5.yaml");
+    dvs::sim::MujocoWorld world(sc.world);
+    const Eigen::VectorXd h = world.home();
+    std::mt19937_64 wrng(a.seed + 7);
+    std::normal_distribution<double> N(0.0, 0.05);
+    std::vector<double> t;
+    for (int r = 0; r < (a.quick ? 5 : 30); ++r) {
+      Eigen::VectorXd q = h;
+      for (int i = 0; i < q.size(); ++i) q[i] += N(wrng);
+      world.setJoints(q);
+      const auto s = Clock::now();
+      const auto obs = world.observe();
+      t.push_back(std::chrono::duration<double>(Clock::now() - s).count());
+      sink += static_cast<double>(obs.size());
+    }
+    std::nth_element(t.begin(), t.begin() + t.size() / 2, t.end());
+    record("observe_ur5_two_cameras", t[t.size() / 2]);
+  } catch (const std::exception& e) {
+    std::cerr << "dvs bench: simulated world not measured: " << e.what() << "\n";
+  }
 #endif
   keep(sink);
   if (!std::isfinite(sink)) std::cerr << "dvs bench: warning: non-finite results\n";
