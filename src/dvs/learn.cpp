@@ -406,16 +406,48 @@ int minimumSamples(const Dataset& d) {
   return std::max(10, d.dof + 4);
 }
 
-Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
-  const auto t0 = Clock::now();
-  if (const std::string e = o.validate(); !e.empty()) throw std::invalid_argument(e);
-  LearnSummary sum;
-  Reporter rep(o);
-  const int n = d.dof, m = d.features, nc = d.numCameras();
-  // ---- what the data can identify
-  std::vector<std::size_t> off(d.samples.size() + 1, 0);
-  for (std::size_t k = 0; k < d.samples.size(); ++k) off[k + 1] = off[k] + d.samples[k].obs.size();
-  std::vector<char> active(off.back(), 1);
+namespace {
+
+// The dataset as the stages see it: observation k of sample s is entry off[s] + k of the
+// flat arrays; `active` says which observations the fit uses.
+struct Observations {
+  const Dataset& d;
+  std::vector<std::size_t> off;
+  std::vector<char> active;
+  std::vector<int> per_feature;
+  std::vector<std::size_t> per_camera;
+  explicit Observations(const Dataset& data)
+      : d(data), off(data.samples.size() + 1, 0), per_feature(data.features, 0), per_camera(data.numCameras(), 0) {
+    for (std::size_t k = 0; k < d.samples.size(); ++k) off[k + 1] = off[k] + d.samples[k].obs.size();
+    active.assign(off.back(), 1);
+    for (const Sample& s : d.samples)
+      for (const Observation& ob : s.obs) {
+        ++per_feature[ob.feature];
+        ++per_camera[ob.camera];
+      }
+  }
+  std::size_t numActive() const { return static_cast<std::size_t>(std::count(active.begin(), active.end(), 1)); }
+  /// Pixel distance of every observation under m (HUGE_VAL behind a camera).
+  std::vector<double> errors(const Model& m) const {
+    Workspace ws(m);
+    std::vector<double> err(off.back(), HUGE_VAL);
+    for (std::size_t k = 0; k < d.samples.size(); ++k) {
+      if (d.samples[k].obs.empty()) continue;
+      forward(m, d.samples[k].q, ws);
+      for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
+        const Observation& ob = d.samples[k].obs[a];
+        Vec2 uv;
+        if (project(m, ws, ob.camera, ob.feature, uv)) err[off[k] + a] = std::hypot(uv.x() - ob.u, uv.y() - ob.v);
+      }
+    }
+    return err;
+  }
+};
+
+// Refuses data that cannot determine a model; warns about what it cannot identify and takes
+// the observations of unidentifiable features out of the fit.
+void checkIdentifiable(Observations& ob, LearnSummary& sum) {
+  const Dataset& d = ob.d;
   int usable = 0;
   for (const Sample& s : d.samples) usable += s.obs.size() >= 3;
   const int need = minimumSamples(d);
@@ -423,23 +455,17 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
     throw std::invalid_argument("too few samples to determine the model: " + std::to_string(usable) +
                                 " samples with at least 3 detections, at least " + std::to_string(need) +
                                 " are needed (50 recommended)");
-  if (m < 4) throw std::invalid_argument("at least 4 features are needed, the dataset has " + std::to_string(m));
-  std::vector<int> featCount(m, 0);
-  std::vector<std::size_t> camCount(nc, 0);
-  for (const Sample& s : d.samples)
-    for (const Observation& ob : s.obs) {
-      ++featCount[ob.feature];
-      ++camCount[ob.camera];
-    }
-  for (int j = 0; j < m; ++j)
-    if (featCount[j] < 2) {
-      sum.warnings.push_back("feature " + std::to_string(j) + " is seen " + std::to_string(featCount[j]) +
+  if (d.features < 4)
+    throw std::invalid_argument("at least 4 features are needed, the dataset has " + std::to_string(d.features));
+  for (int j = 0; j < d.features; ++j)
+    if (ob.per_feature[j] < 2) {
+      sum.warnings.push_back("feature " + std::to_string(j) + " is seen " + std::to_string(ob.per_feature[j]) +
                              " time(s): its position cannot be identified");
       for (std::size_t k = 0; k < d.samples.size(); ++k)
         for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a)
-          if (d.samples[k].obs[a].feature == j) active[off[k] + a] = 0;
+          if (d.samples[k].obs[a].feature == j) ob.active[ob.off[k] + a] = 0;
     }
-  for (int i = 0; i < n; ++i) {
+  for (int i = 0; i < d.dof; ++i) {
     double lo = HUGE_VAL, hi = -HUGE_VAL;
     for (const Sample& s : d.samples) {
       lo = std::min(lo, s.q[i]);
@@ -449,147 +475,203 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
       sum.warnings.push_back("joint " + std::to_string(i) + " never moves: its axis cannot be identified "
                              "(predictions hold only at q" + std::to_string(i) + " = " + std::to_string(lo) + ")");
   }
-  for (int c = 0; c < nc; ++c)
-    if (camCount[c] < 12)
+  for (int c = 0; c < d.numCameras(); ++c)
+    if (ob.per_camera[c] < 12)
       sum.warnings.push_back("camera " + std::to_string(c) + " (" + d.cameras[c].name + ") has only " +
-                             std::to_string(camCount[c]) + " detections: it cannot be calibrated");
-  // ---- initialisation from the reference camera: factorisation and product of exponentials
-  std::vector<int> order(nc);
+                             std::to_string(ob.per_camera[c]) + " detections: it cannot be calibrated");
+}
+
+// The initial model from camera c alone: factorisation, then candidates over both reflection
+// branches x {the focal length the kinematics give, the hint, a grid over 0.6..4 image
+// widths}; each is refined briefly on this camera's pixels and the cheapest wins. False (with
+// the reason appended to *why) when camera c cannot start the model.
+bool initialiseFromCamera(const Observations& ob, int c, const LearnOptions& o, double delta, Model& model, Gauge& g,
+                          std::string& line, std::string& why) {
+  const Dataset& d = ob.d;
+  const int nc = d.numCameras();
+  init::Factorization fz[2];
+  std::string w;
+  if (!init::factorizeCamera(d, c, fz, &w)) {
+    why += "camera " + d.cameras[c].name + ": " + w + "; ";
+    return false;
+  }
+  const double cx = 0.5 * d.cameras[c].width - 0.5, cy = 0.5 * d.cameras[c].height - 0.5;
+  std::vector<char> mine(ob.off.back(), 0);
+  for (std::size_t k = 0; k < d.samples.size(); ++k)
+    for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a)
+      mine[ob.off[k] + a] = ob.active[ob.off[k] + a] && d.samples[k].obs[a].camera == c;
+  const double W = d.cameras[c].width;
+  double best_cost = HUGE_VAL;
+  for (int b = 0; b < 2; ++b) {
+    init::PoeFit free_fit;
+    std::vector<double> focals;
+    if (o.focal_hint) focals.push_back(*o.focal_hint);
+    if (init::fitPoe(d, fz[b], cx, cy, free_fit, &w) && free_fit.focal > 0.2 * W && free_fit.focal < 10 * W)
+      focals.push_back(free_fit.focal);
+    for (double s : {0.6, 1.0, 1.6, 2.5, 4.0}) focals.push_back(s * W);
+    for (double f0 : focals) {
+      init::PoeFit poe;
+      if (!init::fitPoe(d, fz[b], cx, cy, poe, &w, f0)) continue;
+      Model cand = init::dhFromPoe(poe, fz[b].F);
+      for (int k = 0; k < nc; ++k) {
+        Camera cam;
+        cam.name = d.cameras[k].name;
+        cam.width = d.cameras[k].width;
+        cam.height = d.cameras[k].height;
+        cam.fx = cam.fy = k == c ? f0 : (o.focal_hint ? *o.focal_hint : 1.2 * cam.width);
+        cam.cx = 0.5 * cam.width - 0.5;
+        cam.cy = 0.5 * cam.height - 0.5;
+        cand.cameras.push_back(cam);
+      }
+      Gauge gc;
+      gc.ref_camera = c;
+      gc.feature_ms = featureMs(cand.features);
+      gc.weight = 10.0 * std::sqrt(static_cast<double>(ob.off.back()));
+      ParamMap pm = ParamMap::make(cand, gc, true, true, false);
+      for (int a = 0; a < 4; ++a) pm.index[cand.offsetCamera(c) + a] = pm.free++;
+      StageC quick(d, mine, ob.off, cand, pm, gc, true);
+      Eigen::VectorXd x = pm.gather(cand.toParams());
+      MinimizeOptions mo;
+      mo.huber_delta = 3.0 * delta;
+      mo.max_iterations = 12;
+      const MinimizeResult r = minimizeLm(quick, x, mo);
+      if (!(r.cost_after < best_cost)) continue;
+      best_cost = r.cost_after;
+      model = quick.modelAt(x);
+      g = gc;
+      char buf[256];
+      std::snprintf(buf, sizeof buf,
+                    "init: camera %s: %zu samples factorised (affine error %.3f px); start f = %.1f px, branch %d "
+                    "-> cost %.4g px^2/obs, f = %.1f px",
+                    d.cameras[c].name.c_str(), fz[b].samples.size(), fz[b].residual_px, f0, b,
+                    r.cost_after / std::max<std::size_t>(1, std::count(mine.begin(), mine.end(), 1)),
+                    model.cameras[c].fx);
+      line = buf;
+    }
+  }
+  if (!std::isfinite(best_cost)) {
+    why += "camera " + d.cameras[c].name + ": " + w + "; ";
+    return false;
+  }
+  return true;
+}
+
+// Every camera but the reference: DLT resection on the features the model predicts, then
+// that camera alone refined against the model.
+void placeOtherCameras(const Observations& ob, const Gauge& g, double delta, Model& model, LearnSummary& sum) {
+  const Dataset& d = ob.d;
+  Workspace ws(model);
+  for (int c = 0; c < d.numCameras(); ++c) {
+    if (c == g.ref_camera) continue;
+    std::vector<Vec3> X;
+    std::vector<Vec2> uv;
+    for (std::size_t k = 0; k < d.samples.size(); ++k) {
+      if (d.samples[k].obs.empty()) continue;
+      forward(model, d.samples[k].q, ws);
+      for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
+        const Observation& o = d.samples[k].obs[a];
+        if (o.camera == c && ob.active[ob.off[k] + a]) {
+          X.push_back(ws.p_w.col(o.feature));
+          uv.emplace_back(o.u, o.v);
+        }
+      }
+    }
+    Camera cam = model.cameras[c];
+    if (init::resectCamera(X, uv, cam)) {
+      cam.fy = cam.fx = 0.5 * (cam.fx + cam.fy);
+      model.cameras[c] = cam;
+    } else {
+      sum.warnings.push_back("camera " + d.cameras[c].name + " could not be placed from its detections");
+    }
+    ParamMap pm;
+    pm.index.assign(model.numParams(), -1);
+    for (int a = 0; a < 10; ++a) pm.index[model.offsetCamera(c) + a] = pm.free++;
+    StageC cam_only(d, ob.active, ob.off, model, pm, g, false);
+    Eigen::VectorXd x = pm.gather(model.toParams());
+    MinimizeOptions mo;
+    mo.huber_delta = 5.0 * delta;
+    mo.max_iterations = 50;
+    minimizeLm(cam_only, x, mo);
+    model = cam_only.modelAt(x);
+  }
+}
+
+// Sets aside the observations beyond 4.5 median residuals (at least o.outlier_px): for
+// Gaussian pixel noise a radius that large has probability ~1e-6. A feature most of whose
+// detections look wrong is misplaced, not mistaken: its detections stay in and the refit
+// moves it. Returns how many observations changed side; *threshold and *sigma (the robust
+// noise estimate) are set.
+std::size_t rejectOutliers(Observations& ob, const Model& model, const LearnOptions& o, double* threshold,
+                           double* sigma) {
+  const Dataset& d = ob.d;
+  const std::vector<double> err = ob.errors(model);
+  std::vector<double> res;
+  for (std::size_t i = 0; i < err.size(); ++i)
+    if (ob.active[i]) res.push_back(err[i]);
+  std::nth_element(res.begin(), res.begin() + res.size() / 2, res.end());
+  const double med = res[res.size() / 2];
+  *sigma = med / 1.1774;  // median radius of a 2D Gaussian is 1.1774 sigma
+  const double thr = std::max(o.outlier_px, 4.5 * med);
+  *threshold = thr;
+  std::vector<int> beyond(d.features, 0);
+  for (std::size_t k = 0; k < d.samples.size(); ++k)
+    for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a)
+      beyond[d.samples[k].obs[a].feature] += err[ob.off[k] + a] > thr;
+  std::size_t changed = 0;
+  for (std::size_t k = 0; k < d.samples.size(); ++k)
+    for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
+      const std::size_t i = ob.off[k] + a;
+      const int j = d.samples[k].obs[a].feature;
+      if (ob.per_feature[j] < 2) continue;  // unidentifiable: stays out
+      const char in = err[i] <= thr || beyond[j] > 0.4 * ob.per_feature[j];
+      if (ob.active[i] != in) {
+        ob.active[i] = in;
+        ++changed;
+      }
+    }
+  return changed;
+}
+
+}  // namespace
+
+Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
+  const auto t0 = Clock::now();
+  if (const std::string e = o.validate(); !e.empty()) throw std::invalid_argument(e);
+  LearnSummary sum;
+  Reporter rep(o);
+  Observations ob(d);
+  checkIdentifiable(ob, sum);
+  // ---- initialisation from the camera with most detections that can start the model
+  std::vector<int> order(d.numCameras());
   std::iota(order.begin(), order.end(), 0);
-  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return camCount[a] > camCount[b]; });
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return ob.per_camera[a] > ob.per_camera[b]; });
   Gauge g;
   Model model;
-  bool ok = false;
-  std::string why;
+  std::string why, line;
   double delta = o.huber_px;
+  bool ok = false;
   for (int c : order) {
-    if (camCount[c] < 12) break;
-    init::Factorization fz[2];
-    std::string w;
-    if (!init::factorizeCamera(d, c, fz, &w)) {
-      why += "camera " + d.cameras[c].name + ": " + w + "; ";
-      continue;
-    }
-    const double cx = 0.5 * d.cameras[c].width - 0.5, cy = 0.5 * d.cameras[c].height - 0.5;
-    // Candidates: both reflection branches x {the focal length the kinematics give, the hint,
-    // a grid over 0.6..4 image widths}; each is refined briefly on this camera's pixels alone
-    // and the cheapest wins.
-    std::vector<char> mine(off.back(), 0);
-    for (std::size_t k = 0; k < d.samples.size(); ++k)
-      for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a)
-        mine[off[k] + a] = active[off[k] + a] && d.samples[k].obs[a].camera == c;
-    const double W = d.cameras[c].width;
-    double best_cost = HUGE_VAL;
-    std::string best_line;
-    for (int b = 0; b < 2; ++b) {
-      init::PoeFit free_fit;
-      std::vector<double> focals;
-      if (o.focal_hint) focals.push_back(*o.focal_hint);
-      if (init::fitPoe(d, fz[b], cx, cy, free_fit, &w) && free_fit.focal > 0.2 * W && free_fit.focal < 10 * W)
-        focals.push_back(free_fit.focal);
-      for (double s : {0.6, 1.0, 1.6, 2.5, 4.0}) focals.push_back(s * W);
-      for (double f0 : focals) {
-        init::PoeFit poe;
-        if (!init::fitPoe(d, fz[b], cx, cy, poe, &w, f0)) continue;
-        Model cand = init::dhFromPoe(poe, fz[b].F);
-        for (int k = 0; k < nc; ++k) {
-          Camera cam;
-          cam.name = d.cameras[k].name;
-          cam.width = d.cameras[k].width;
-          cam.height = d.cameras[k].height;
-          cam.fx = cam.fy = k == c ? f0 : (o.focal_hint ? *o.focal_hint : 1.2 * cam.width);
-          cam.cx = 0.5 * cam.width - 0.5;
-          cam.cy = 0.5 * cam.height - 0.5;
-          cand.cameras.push_back(cam);
-        }
-        Gauge gc;
-        gc.ref_camera = c;
-        gc.feature_ms = featureMs(cand.features);
-        gc.weight = 10.0 * std::sqrt(static_cast<double>(off.back()));
-        ParamMap pm = ParamMap::make(cand, gc, true, true, false);
-        for (int a = 0; a < 4; ++a) pm.index[cand.offsetCamera(c) + a] = pm.free++;
-        StageC quick(d, mine, off, cand, pm, gc, true);
-        Eigen::VectorXd x = pm.gather(cand.toParams());
-        MinimizeOptions mo;
-        mo.huber_delta = 3.0 * delta;
-        mo.max_iterations = 12;
-        const MinimizeResult r = minimizeLm(quick, x, mo);
-        if (!(r.cost_after < best_cost)) continue;
-        best_cost = r.cost_after;
-        model = quick.modelAt(x);
-        g = gc;
-        char buf[256];
-        std::snprintf(buf, sizeof buf,
-                      "init: camera %s: %zu samples factorised (affine error %.3f px); start f = %.1f px, branch %d "
-                      "-> cost %.4g px^2/obs, f = %.1f px",
-                      d.cameras[c].name.c_str(), fz[b].samples.size(), fz[b].residual_px, f0, b,
-                      r.cost_after / std::max<std::size_t>(1, std::count(mine.begin(), mine.end(), 1)),
-                      model.cameras[c].fx);
-        best_line = buf;
-      }
-    }
-    if (!std::isfinite(best_cost)) {
-      why += "camera " + d.cameras[c].name + ": " + w + "; ";
-      continue;
-    }
-    rep.line(best_line);
-    ok = true;
-    break;
+    if (ob.per_camera[c] < 12) break;
+    if ((ok = initialiseFromCamera(ob, c, o, delta, model, g, line, why))) break;
   }
   if (!ok) throw std::invalid_argument("could not initialise the model from the data: " + why);
-  // ---- the other cameras: resection on the features predicted by the initial model
-  {
-    Workspace ws(model);
-    for (int c = 0; c < nc; ++c) {
-      if (c == g.ref_camera) continue;
-      std::vector<Vec3> X;
-      std::vector<Vec2> uv;
-      for (std::size_t k = 0; k < d.samples.size(); ++k) {
-        if (d.samples[k].obs.empty()) continue;
-        forward(model, d.samples[k].q, ws);
-        for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
-          const Observation& ob = d.samples[k].obs[a];
-          if (ob.camera == c && active[off[k] + a]) {
-            X.push_back(ws.p_w.col(ob.feature));
-            uv.emplace_back(ob.u, ob.v);
-          }
-        }
-      }
-      Camera cam = model.cameras[c];
-      if (init::resectCamera(X, uv, cam)) {
-        cam.fy = cam.fx = 0.5 * (cam.fx + cam.fy);
-        model.cameras[c] = cam;
-      } else {
-        sum.warnings.push_back("camera " + d.cameras[c].name + " could not be placed from its detections");
-      }
-      // refine this camera alone against the initial model
-      ParamMap pm;
-      pm.index.assign(model.numParams(), -1);
-      for (int a = 0; a < 10; ++a) pm.index[model.offsetCamera(c) + a] = pm.free++;
-      StageC cam_only(d, active, off, model, pm, g, false);
-      Eigen::VectorXd x = pm.gather(model.toParams());
-      MinimizeOptions mo;
-      mo.huber_delta = 5.0 * delta;
-      mo.max_iterations = 50;
-      minimizeLm(cam_only, x, mo);
-      model = cam_only.modelAt(x);
-    }
-  }
-  const std::size_t nobs = std::count(active.begin(), active.end(), 1);
+  rep.line(line);
+  placeOtherCameras(ob, g, delta, model, sum);
+  const std::size_t nobs = ob.numActive();
   if (o.method != "onlyfull") {
-    // ---- stage A
+    // ---- stage A: cameras, structure, a pose per sample (samples with >= 3 detections)
     std::vector<int> samples;
     std::vector<Vec6> poses;
     Workspace ws(model);
     for (std::size_t k = 0; k < d.samples.size(); ++k) {
       int cnt = 0;
-      for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) cnt += active[off[k] + a];
+      for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) cnt += ob.active[ob.off[k] + a];
       if (cnt < 3) continue;
       samples.push_back(static_cast<int>(k));
       forward(model, d.samples[k].q, ws);
       poses.push_back(isoToPose(endEffector(ws)));
     }
-    StageA A(d, active, off, samples, g, model);
+    StageA A(d, ob.active, ob.off, samples, g, model);
     Eigen::VectorXd xa = A.pack(model, poses);
     sum.stages.push_back(runStage("A", A, xa, o, delta, nobs, rep));
     A.unpack(xa, model, poses);
@@ -599,60 +681,25 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
     const ParamMap pb = ParamMap::make(model, g, true, true, false);
     StageB B(d, samples, targets, model, pb);
     Eigen::VectorXd xb = pb.gather(model.toParams());
-    StageSummary sb = runStage("B", B, xb, o, 1e9, samples.size() * m, rep);
-    sum.stages.push_back(sb);
+    sum.stages.push_back(runStage("B", B, xb, o, 1e9, samples.size() * d.features, rep));
     model = B.modelAt(xb);
   }
   if (o.method != "nofull") {
-    // ---- stage C: everything, joints -> pixels; then reject outliers and refit
+    // ---- stage C: everything, joints -> pixels; then set outliers aside and refit
     const ParamMap pc = ParamMap::make(model, g, true, true, true);
     {
-      StageC C(d, active, off, model, pc, g, true);
+      StageC C(d, ob.active, ob.off, model, pc, g, true);
       Eigen::VectorXd xc = pc.gather(model.toParams());
       sum.stages.push_back(runStage("C", C, xc, o, delta, nobs, rep));
       model = C.modelAt(xc);
     }
     for (int round = 0; round < 2; ++round) {
-      // residuals of the active observations -> robust scale -> reject beyond 4.5 medians
-      // (for Gaussian pixel noise, a radius beyond 4.5 medians has probability ~1e-6)
-      Workspace ws(model);
-      std::vector<double> err(off.back(), HUGE_VAL), res;
-      for (std::size_t k = 0; k < d.samples.size(); ++k) {
-        if (d.samples[k].obs.empty()) continue;
-        forward(model, d.samples[k].q, ws);
-        for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
-          const Observation& ob = d.samples[k].obs[a];
-          Vec2 uv;
-          if (project(model, ws, ob.camera, ob.feature, uv)) err[off[k] + a] = std::hypot(uv.x() - ob.u, uv.y() - ob.v);
-          if (active[off[k] + a]) res.push_back(err[off[k] + a]);
-        }
-      }
-      std::nth_element(res.begin(), res.begin() + res.size() / 2, res.end());
-      const double med = res[res.size() / 2];
-      const double sigma = med / 1.1774;  // median radius of a 2D Gaussian is 1.1774 sigma
-      const double thr = std::max(o.outlier_px, 4.5 * med);
-      // A feature most of whose detections look wrong is misplaced, not mistaken: keep its
-      // detections and let the refit move it.
-      std::vector<int> beyond(m, 0);
-      for (std::size_t k = 0; k < d.samples.size(); ++k)
-        for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) beyond[d.samples[k].obs[a].feature] += err[off[k] + a] > thr;
-      std::size_t changed = 0;
-      for (std::size_t k = 0; k < d.samples.size(); ++k)
-        for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
-          const std::size_t i = off[k] + a;
-          const int j = d.samples[k].obs[a].feature;
-          if (featCount[j] < 2) continue;  // unidentifiable: stays out
-          const char in = err[i] <= thr || beyond[j] > 0.4 * featCount[j];
-          if (active[i] != in) {
-            active[i] = in;
-            ++changed;
-          }
-        }
+      double thr, sigma;
+      const std::size_t changed = rejectOutliers(ob, model, o, &thr, &sigma);
       delta = std::max(0.3, 3.0 * sigma);
       if (changed == 0 && round > 0) break;
-      const ParamMap pc2 = ParamMap::make(model, g, true, true, true);
-      StageC C(d, active, off, model, pc2, g, true);
-      Eigen::VectorXd xc = pc2.gather(model.toParams());
+      StageC C(d, ob.active, ob.off, model, pc, g, true);
+      Eigen::VectorXd xc = pc.gather(model.toParams());
       MinimizeOptions mo;
       mo.huber_delta = delta;
       mo.max_iterations = 40;
@@ -661,40 +708,30 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
       model = C.modelAt(xc);
       char buf[200];
       std::snprintf(buf, sizeof buf, "refit    %zu observations beyond %.2f px set aside, cost %.4g -> %.4g, %.2f s",
-                    static_cast<std::size_t>(std::count(active.begin(), active.end(), 0)), thr,
-                    r.cost_before / std::max<std::size_t>(1, nobs), r.cost_after / std::max<std::size_t>(1, nobs),
-                    secondsSince(t1));
+                    ob.active.size() - ob.numActive(), thr, r.cost_before / std::max<std::size_t>(1, nobs),
+                    r.cost_after / std::max<std::size_t>(1, nobs), secondsSince(t1));
       rep.line(buf);
     }
   }
   // ---- summary
-  {
-    Workspace ws(model);
-    double se = 0;
-    std::size_t cnt = 0;
-    std::vector<char> rej(d.samples.size(), 0);
-    for (std::size_t k = 0; k < d.samples.size(); ++k) {
-      if (d.samples[k].obs.empty()) continue;
-      forward(model, d.samples[k].q, ws);
-      for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
-        if (!active[off[k] + a]) {
-          rej[k] = 1;
-          continue;
-        }
-        const Observation& ob = d.samples[k].obs[a];
-        Vec2 uv;
-        if (project(model, ws, ob.camera, ob.feature, uv)) {
-          se += std::hypot(uv.x() - ob.u, uv.y() - ob.v);
-          ++cnt;
-        }
+  const std::vector<double> err = ob.errors(model);
+  double se = 0;
+  std::size_t cnt = 0;
+  for (std::size_t k = 0; k < d.samples.size(); ++k) {
+    bool rejected = false;
+    for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
+      const std::size_t i = ob.off[k] + a;
+      if (!ob.active[i]) rejected = true;
+      else if (std::isfinite(err[i])) {
+        se += err[i];
+        ++cnt;
       }
     }
-    sum.observations = off.back();
-    sum.rejected = std::count(active.begin(), active.end(), 0);
-    for (std::size_t k = 0; k < rej.size(); ++k)
-      if (rej[k]) sum.rejected_samples.push_back(static_cast<int>(k));
-    sum.train_mean_px = cnt ? se / cnt : 0;
+    if (rejected) sum.rejected_samples.push_back(static_cast<int>(k));
   }
+  sum.observations = ob.off.back();
+  sum.rejected = sum.observations - ob.numActive();
+  sum.train_mean_px = cnt ? se / cnt : 0;
   if (sum.train_mean_px > 5.0)
     sum.warnings.push_back("the model fits its own training data poorly (" + std::to_string(sum.train_mean_px) +
                            " px mean): the data may not determine it (too few features per view, or too many wrong "
