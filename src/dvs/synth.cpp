@@ -1,5 +1,9 @@
 #include "dvs/synth.hpp"
 
+#include <fstream>
+
+#include "dvs/robot.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -7,14 +11,6 @@
 namespace dvs {
 namespace {
 
-using DhTable = Eigen::Matrix<double, Eigen::Dynamic, 4>;
-
-DhTable table(std::initializer_list<std::array<double, 4>> rows) {
-  DhTable t(static_cast<int>(rows.size()), 4);
-  int i = 0;
-  for (const auto& r : rows) t.row(i++) << r[0], r[1], r[2], r[3];
-  return t;
-}
 
 Vec3 randomUnit(std::mt19937_64& rng) {
   std::normal_distribution<double> n(0.0, 1.0);
@@ -43,17 +39,14 @@ Vec6 lookAt(const Vec3& eye, const Vec3& target, const Vec3& up_hint) {
 }  // namespace
 
 DhTable namedRobotDh(const std::string& name) {
-  constexpr double h = M_PI / 2;
-  if (name == "ur5")  // ros-industrial ur_kin
-    return table({{0, 0.089159, 0, h}, {0, 0, -0.425, 0}, {0, 0, -0.39225, 0},
-                  {0, 0.10915, 0, h}, {0, 0.09465, 0, -h}, {0, 0.0823, 0, 0}});
-  if (name == "xarm6")  // UFactory xArm 6 user manual
-    return table({{0, 0.267, 0, -h}, {-1.3849179, 0, 0.28948866, 0}, {1.3849179, 0, 0.0775, -h},
-                  {0, 0.3425, 0, h}, {0, 0, 0.076, -h}, {0, 0.097, 0, 0}});
-  if (name == "baxter")  // left arm, after Ju, Yang & Ma 2015
-    return table({{0, 0.2703, 0.069, -h}, {h, 0, 0, h}, {0, 0.3644, 0.069, -h}, {0, 0, 0, h},
-                  {0, 0.3743, 0.01, -h}, {0, 0, 0, h}, {0, 0.2295, 0, 0}});
-  throw std::invalid_argument("unknown robot '" + name + "' (known: ur5, xarm6, baxter, random, random7)");
+  // the published tables live once, as data, in scenarios/robots/NAME.yaml
+  if (name.empty() || name.find('/') != std::string::npos || name.rfind("random", 0) == 0)
+    throw std::invalid_argument("unknown robot '" + name + "' (known: ur5, xarm6, baxter, random, random7)");
+  const std::string path = std::string(DVS_SOURCE_DIR) + "/scenarios/robots/" + name + ".yaml";
+  if (!std::ifstream(path))
+    throw std::invalid_argument("unknown robot '" + name + "' (known: ur5, xarm6, baxter, random, random7; no " + path +
+                                ")");
+  return loadRobot(path).dh_nominal;
 }
 
 Eigen::VectorXd synthHome(const Model& truth, const SynthOptions& o) {
