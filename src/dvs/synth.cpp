@@ -11,7 +11,6 @@
 namespace dvs {
 namespace {
 
-
 Vec3 randomUnit(std::mt19937_64& rng) {
   std::normal_distribution<double> n(0.0, 1.0);
   Vec3 v(n(rng), n(rng), n(rng));
