@@ -7,33 +7,15 @@
 #include "dvs/model_world.hpp"
 #include "dvs/servo.hpp"
 #include "dvs/synth.hpp"
+#include "servo_rig.hpp"
 #include "dvs_visp/visp_controllers.hpp"
 
 namespace dvs {
 namespace {
 
-struct Rig {
-  Model truth;
-  Eigen::VectorXd home;
-  std::unique_ptr<ModelWorld> world;
-  explicit Rig(const std::string& robot, double noise = 0.1, std::uint64_t seed = 31) {
-    SynthOptions o;
-    o.robot = robot;
-    o.cameras = 2;
-    o.features = 12;
-    o.seed = seed;
-    std::mt19937_64 rng(o.seed);
-    truth = synthModel(o, rng);
-    home = synthHome(truth, o);
-    JointLimits lim;
-    lim.lower = home.array() - M_PI;
-    lim.upper = home.array() + M_PI;
-    lim.max_velocity = Eigen::VectorXd::Constant(truth.dof(), 1.0);
-    ModelWorldOptions wo;
-    wo.noise_px = noise;
-    wo.seed = 9;
-    world = std::make_unique<ModelWorld>(truth, lim, home, wo);
-  }
+// the servo bench of tests/servo_rig.hpp with this file's seeds
+struct Rig : test::ServoRig {
+  explicit Rig(const std::string& robot, double noise = 0.1, std::uint64_t seed = 31) : ServoRig(robot, noise, seed, 9) {}
 };
 
 Eigen::MatrixXd modelPixelJacobian(const Model& m, const Eigen::VectorXd& q) {
