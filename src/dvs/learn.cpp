@@ -354,7 +354,7 @@ class Reporter {
 };
 
 StageSummary runStage(const std::string& name, const LsqProblem& p, Eigen::VectorXd& x, const LearnOptions& o,
-                      double delta, std::size_t nobs, const Reporter& rep, bool polish = true) {
+                      double delta, std::size_t nobs, const Reporter& rep) {
   const auto t0 = Clock::now();
   MinimizeOptions mo;
   mo.max_iterations = o.max_iterations * 5;
@@ -366,7 +366,9 @@ StageSummary runStage(const std::string& name, const LsqProblem& p, Eigen::Vecto
   s.cost_before = r1.cost_before;
   s.iterations = r1.iterations;
   double after = r1.cost_after;
-  if (polish) {
+  // the dense LM polish costs O(params^3) per iteration: stage A on hundreds of samples
+  // (6 parameters each) is left to L-BFGS; it only starts stage B
+  if (p.numParams() <= 800) {
     MinimizeOptions lm = mo;
     lm.max_iterations = 60;
     const MinimizeResult r2 = minimizeLm(p, x, lm);
