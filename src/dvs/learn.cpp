@@ -744,4 +744,85 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
   return model;
 }
 
+Model refit(const Model& m0, const Dataset& d, const RefitModules& which, const LearnOptions& o,
+            LearnSummary* summary) {
+  const auto t0 = Clock::now();
+  if (const std::string e = o.validate(); !e.empty()) throw std::invalid_argument(e);
+  if (d.dof != m0.dof() || d.features != m0.numFeatures() || d.numCameras() != m0.numCameras())
+    throw std::invalid_argument("refit: the dataset's shape (dof, features, cameras) does not match the model's");
+  const bool all_cameras = static_cast<int>(which.cameras.size()) >= m0.numCameras();
+  if (which.cameras.empty() && !which.structure && !which.kinematics)
+    throw std::invalid_argument("refit: choose at least one module (a camera, the structure or the kinematics)");
+  if (which.kinematics && which.structure && all_cameras)
+    throw std::invalid_argument("refit: every module chosen; learn the model anew instead");
+  // free parameters: the chosen modules (joint 1's theta/d and the last link stay absorbed)
+  ParamMap pm;
+  pm.index.assign(m0.numParams(), -1);
+  const int n = m0.dof();
+  if (which.kinematics) {
+    for (int a = 0; a < 6; ++a) pm.index[a] = pm.free++;
+    for (int i = 0; i < n; ++i)
+      for (int a = 0; a < 4; ++a)
+        if (!((i == 0 && a < 2) || i == n - 1)) pm.index[m0.offsetDh(i) + a] = pm.free++;
+  }
+  if (which.structure)
+    for (int j = 0; j < m0.numFeatures(); ++j)
+      for (int a = 0; a < 3; ++a) pm.index[m0.offsetFeature(j) + a] = pm.free++;
+  for (int c : which.cameras) {
+    if (c < 0 || c >= m0.numCameras()) throw std::invalid_argument("refit: no camera " + std::to_string(c));
+    for (int a = which.intrinsics ? 0 : 4; a < 10; ++a)
+      if (pm.index[m0.offsetCamera(c) + a] < 0) pm.index[m0.offsetCamera(c) + a] = pm.free++;
+  }
+  Observations ob(d);
+  // observations that inform the free parameters: every one for structure or kinematics,
+  // those of the chosen cameras otherwise
+  std::size_t useful = 0;
+  for (const Sample& s : d.samples)
+    for (const Observation& x : s.obs)
+      useful += which.structure || which.kinematics ||
+                std::find(which.cameras.begin(), which.cameras.end(), x.camera) != which.cameras.end();
+  const std::size_t need = static_cast<std::size_t>(pm.free);  // two residuals each: twice determined
+  if (useful < need)
+    throw std::invalid_argument("refit: " + std::to_string(useful) + " useful detections for " +
+                                std::to_string(pm.free) + " parameters; at least " + std::to_string(need) +
+                                " are needed");
+  Reporter rep(o);
+  LearnSummary sum;
+  Gauge g;  // no scale residual: the fixed modules hold the gauge
+  Model model = m0;
+  StageSummary st;
+  st.name = "refit";
+  for (int round = 0; round < 3; ++round) {
+    StageC C(d, ob.active, ob.off, model, pm, g, false);
+    Eigen::VectorXd x = pm.gather(model.toParams());
+    MinimizeOptions mo;
+    mo.huber_delta = o.huber_px;
+    mo.max_iterations = 60;
+    const MinimizeResult r = minimizeLm(C, x, mo);
+    model = C.modelAt(x);
+    if (round == 0) st.cost_before = r.cost_before / std::max<std::size_t>(1, ob.numActive());
+    st.cost_after = r.cost_after / std::max<std::size_t>(1, ob.numActive());
+    st.iterations += r.iterations;
+    double thr, sigma;
+    if (rejectOutliers(ob, model, o, &thr, &sigma) == 0) break;
+  }
+  st.seconds = secondsSince(t0);
+  rep.line(st.brief());
+  sum.stages.push_back(st);
+  const std::vector<double> err = ob.errors(model);
+  double se = 0;
+  std::size_t cnt = 0;
+  for (std::size_t i = 0; i < err.size(); ++i)
+    if (ob.active[i] && std::isfinite(err[i])) {
+      se += err[i];
+      ++cnt;
+    }
+  sum.observations = ob.off.back();
+  sum.rejected = sum.observations - ob.numActive();
+  sum.train_mean_px = cnt ? se / cnt : 0;
+  sum.seconds = secondsSince(t0);
+  if (summary) *summary = sum;
+  return model;
+}
+
 }  // namespace dvs

@@ -1,0 +1,64 @@
+// dvs refit: online re-learning of one module of a model from a few new samples.
+#include <algorithm>
+#include <iostream>
+#include <nlohmann/json.hpp>
+
+#include "commands.hpp"
+#include "dvs/evaluate.hpp"
+#include "dvs/learn.hpp"
+
+namespace {
+
+struct RefitArgs {
+  std::string model, data, out;
+  std::vector<std::string> cameras;
+  bool structure = false, kinematics = false, intrinsics = false, quiet = false;
+};
+
+dvs::app::CommandRegistrar reg(
+    "refit",
+    "Re-learn only some modules of a model (a bumped camera, a new marker, changed links) from a few new samples",
+    [](CLI::App& app) {
+      auto a = std::make_shared<RefitArgs>();
+      app.add_option("--model", a->model, "the model to update")->required();
+      app.add_option("--data", a->data, "new samples, taken after the change")->required();
+      app.add_option("--out", a->out, "updated model to write")->required();
+      app.add_option("--camera", a->cameras, "re-learn this camera's pose (name or index; repeatable): a bumped camera");
+      app.add_flag("--intrinsics", a->intrinsics, "with --camera: also its intrinsics (a new or refocused camera)");
+      app.add_flag("--structure", a->structure, "re-learn the features on the end effector (a new marker or tool)");
+      app.add_flag("--kinematics", a->kinematics, "re-learn the base and the DH table (changed links)");
+      app.add_flag("--quiet", a->quiet, "print nothing");
+      return [a]() {
+        const dvs::Model m = dvs::readModel(a->model);
+        const dvs::Dataset d = dvs::readDataset(a->data);
+        dvs::checkCompatible(m, d, a->model, a->data);
+        dvs::RefitModules which;
+        which.structure = a->structure;
+        which.kinematics = a->kinematics;
+        which.intrinsics = a->intrinsics;
+        for (const std::string& c : a->cameras) {
+          int idx = -1;
+          for (int k = 0; k < m.numCameras(); ++k)
+            if (m.cameras[k].name == c) idx = k;
+          if (idx < 0 && !c.empty() && std::all_of(c.begin(), c.end(), ::isdigit)) idx = std::stoi(c);
+          if (idx < 0 || idx >= m.numCameras())
+            throw std::invalid_argument("--camera " + c + ": the model " + a->model + " has no such camera");
+          which.cameras.push_back(idx);
+        }
+        dvs::LearnOptions o;
+        o.verbose = !a->quiet;
+        const double before = dvs::evaluate(m, d).overall.mean;
+        dvs::LearnSummary s;
+        const dvs::Model out = dvs::refit(m, d, which, o, &s);
+        nlohmann::json extra;
+        extra["refit"] = {{"from", a->model}, {"dataset", a->data}, {"samples", d.samples.size()},
+                          {"error_before_px", before}, {"error_after_px", s.train_mean_px}, {"rejected", s.rejected}};
+        dvs::writeModel(a->out, out, extra.dump());
+        if (!a->quiet)
+          std::cerr << "refit " << a->out << " from " << d.samples.size() << " samples: error on them " << before
+                    << " -> " << s.train_mean_px << " px (mean), " << s.rejected << " detections set aside\n";
+        return 0;
+      };
+    });
+
+}  // namespace
