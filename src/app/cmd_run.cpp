@@ -47,36 +47,11 @@ struct RunWorld {
   std::string backend;
 };
 
-/// Marker corners in the flange frame when the MuJoCo plugin (which owns the marker geometry)
-/// is not built: corner k of tag t on the centre of its face, in the same face convention.
-Eigen::Matrix3Xd cornersOf(const MarkerSpec& m) {
-#if DVS_MUJOCO_ENABLED
-  return sim::markerCorners(m);
-#else
-  Eigen::Matrix3Xd P(3, m.numFeatures());
-  const double h = m.cube_size / 2, s = m.tag_size / 2;
-  for (int t = 0; t < m.numTags(); ++t) {
-    const std::string& f = m.faces[static_cast<std::size_t>(t)];
-    Vec3 n = Vec3::UnitX();
-    if (f == "back") n = -Vec3::UnitX();
-    if (f == "left") n = Vec3::UnitY();
-    if (f == "right") n = -Vec3::UnitY();
-    if (f == "up") n = Vec3::UnitZ();
-    if (f == "down") n = -Vec3::UnitZ();
-    const Vec3 a = std::abs(n.z()) > 0.5 ? Vec3::UnitX() : Vec3::UnitZ();
-    const Vec3 u = a.cross(n).normalized(), v = n.cross(u);
-    const double cu[4] = {-1, 1, 1, -1}, cv[4] = {-1, -1, 1, 1};
-    for (int k = 0; k < 4; ++k) P.col(4 * t + k) = m.offset + h * n + s * (cu[k] * u + cv[k] * v);
-  }
-  return P;
-#endif
-}
-
 Model modelFromSpec(const WorldSpec& w, bool true_dh) {
   Model m;
   m.base = w.robot.base;
   m.dh = true_dh ? w.robot.dhTrue() : w.robot.dh_nominal;
-  m.features = cornersOf(w.marker);
+  m.features = markerCorners(w.marker);
   for (const CameraSpec& c : w.cameras) {
     Camera cam;
     cam.name = c.name;

@@ -188,4 +188,44 @@ void intrinsicsFromSpec(const CameraSpec& c, double& fx, double& fy, double& cx,
   cy = c.height / 2.0 - 0.5;
 }
 
+void markerFaceAxes(const std::string& face, Vec3& n, Vec3& right, Vec3& up) {
+  if (face == "front") {
+    n = Vec3::UnitX();
+    up = Vec3::UnitZ();
+  } else if (face == "back") {
+    n = -Vec3::UnitX();
+    up = Vec3::UnitZ();
+  } else if (face == "left") {
+    n = Vec3::UnitY();
+    up = Vec3::UnitZ();
+  } else if (face == "right") {
+    n = -Vec3::UnitY();
+    up = Vec3::UnitZ();
+  } else if (face == "up") {
+    n = Vec3::UnitZ();
+    up = Vec3::UnitX();
+  } else if (face == "down") {
+    n = -Vec3::UnitZ();
+    up = Vec3::UnitX();
+  } else {
+    throw std::invalid_argument("unknown marker face '" + face + "'");
+  }
+  right = up.cross(n);  // seen from outside (looking along -n): right x up = n
+}
+
+Eigen::Matrix3Xd markerCorners(const MarkerSpec& marker) {
+  Eigen::Matrix3Xd F(3, marker.numFeatures());
+  const double h = marker.tag_size / 2;
+  for (int k = 0; k < marker.numTags(); ++k) {
+    Vec3 n, right, up;
+    markerFaceAxes(marker.faces[k], n, right, up);
+    const Vec3 c = marker.offset + n * (marker.cube_size / 2);
+    F.col(4 * k + 0) = c - h * right - h * up;  // bottom-left
+    F.col(4 * k + 1) = c + h * right - h * up;  // bottom-right
+    F.col(4 * k + 2) = c + h * right + h * up;  // top-right
+    F.col(4 * k + 3) = c - h * right + h * up;  // top-left
+  }
+  return F;
+}
+
 }  // namespace dvs

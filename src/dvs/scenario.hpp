@@ -41,6 +41,17 @@ struct MarkerSpec {
   int numFeatures() const { return 4 * numTags(); }
 };
 
+/// Outward normal and in-face axes of a named cube face ("front" +x, "back" -x, "left" +y,
+/// "right" -y, "up" +z, "down" -z) in the cube (= flange) frame: `right` and `up` are the
+/// directions of the tag bitmap's +column and -row (its top) as seen from outside; the "up" of
+/// a side face is +z, that of the up/down faces +x. Throws std::invalid_argument otherwise.
+void markerFaceAxes(const std::string& face, Vec3& normal, Vec3& right, Vec3& up);
+
+/// Tag corners of a marker in the flange frame (3 x 4k): feature 4k + c is corner c of tag k
+/// in the detector's order (tag bitmap bottom-left, bottom-right, top-right, top-left, seen
+/// from outside the cube).
+Eigen::Matrix3Xd markerCorners(const MarkerSpec& marker);
+
 /// A fixed pinhole camera looking from `position` at `look_at` (world frame, metres), with
 /// `up` giving the image's up direction, vertical field of view `fovy` in degrees.
 struct CameraSpec {

@@ -45,21 +45,6 @@ std::string quat(const Mat3& R) {
 
 }  // namespace
 
-Eigen::Matrix3Xd markerCorners(const MarkerSpec& marker) {
-  Eigen::Matrix3Xd F(3, marker.numFeatures());
-  const double h = marker.tag_size / 2;
-  for (int k = 0; k < marker.numTags(); ++k) {
-    Vec3 n, right, up;
-    faceAxes(marker.faces[k], n, right, up);
-    const Vec3 c = marker.offset + n * (marker.cube_size / 2);
-    F.col(4 * k + 0) = c - h * right - h * up;  // bottom-left
-    F.col(4 * k + 1) = c + h * right - h * up;  // bottom-right
-    F.col(4 * k + 2) = c + h * right + h * up;  // top-right
-    F.col(4 * k + 3) = c - h * right + h * up;  // top-left
-  }
-  return F;
-}
-
 struct MujocoWorld::Impl {
   WorldSpec spec;
   MujocoWorldOptions options;

@@ -8,26 +8,6 @@
 
 namespace dvs::sim {
 
-void faceAxes(const std::string& face, Vec3& n, Vec3& right, Vec3& up) {
-  // "up" of a side face is +z (away from the flange); the up face's "up" is +x (front).
-  if (face == "front") {
-    n = Vec3::UnitX(); up = Vec3::UnitZ();
-  } else if (face == "back") {
-    n = -Vec3::UnitX(); up = Vec3::UnitZ();
-  } else if (face == "left") {
-    n = Vec3::UnitY(); up = Vec3::UnitZ();
-  } else if (face == "right") {
-    n = -Vec3::UnitY(); up = Vec3::UnitZ();
-  } else if (face == "up") {
-    n = Vec3::UnitZ(); up = Vec3::UnitX();
-  } else if (face == "down") {
-    n = -Vec3::UnitZ(); up = Vec3::UnitX();
-  } else {
-    throw std::invalid_argument("unknown marker face '" + face + "'");
-  }
-  right = up.cross(n);  // seen from outside (looking along -n): right x up = n
-}
-
 namespace {
 
 // Direction from the cube centre through texel (col, row) of cube-map face f (OpenGL cube
@@ -56,7 +36,7 @@ void drawMarkerTexture(const MarkerSpec& marker, int size, std::uint8_t* rgb) {
   };
   std::vector<Tag> tags(marker.ids.size());
   for (std::size_t k = 0; k < tags.size(); ++k) {
-    faceAxes(marker.faces[k], tags[k].n, tags[k].right, tags[k].up);
+    markerFaceAxes(marker.faces[k], tags[k].n, tags[k].right, tags[k].up);
     tags[k].bits = apriltag::tag36h11Bitmap(marker.ids[k], tags[k].total, tags[k].border);
   }
   const double half = marker.cube_size / 2;

@@ -9,11 +9,6 @@
 
 namespace dvs::sim {
 
-/// Outward normal and in-face axes of a named cube face in the cube (= flange) frame:
-/// `right` and `up` are the directions of the tag bitmap's +column and -row (its top) as
-/// seen from outside. Throws std::invalid_argument for an unknown name.
-void faceAxes(const std::string& face, Vec3& normal, Vec3& right, Vec3& up);
-
 /// Fills a cube texture of six size x size faces (MuJoCo order: +x, -x, +y, -y, +z, -z;
 /// rows as MuJoCo stores them) with white, and draws tag ids[k] on faces[k], its black
 /// border square tag_size wide on a face cube_size wide. rgb has 6 * size * size * 3 bytes.

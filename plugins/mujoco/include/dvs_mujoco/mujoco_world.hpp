@@ -100,9 +100,4 @@ class MujocoWorld : public World {
   std::unique_ptr<Impl> impl_;
 };
 
-/// Tag corners of a marker in the flange frame (3 x 4k), feature 4k + c, corner order of
-/// the detector (tag bitmap bottom-left, bottom-right, top-right, top-left, as seen looking
-/// at the face from outside the cube).
-Eigen::Matrix3Xd markerCorners(const MarkerSpec& marker);
-
 }  // namespace dvs::sim
