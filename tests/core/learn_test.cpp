@@ -4,6 +4,7 @@
 
 #include <random>
 
+#include "dvs/adapt.hpp"
 #include "dvs/evaluate.hpp"
 #include "dvs/init.hpp"
 #include "dvs/learn.hpp"
@@ -340,6 +341,45 @@ TEST(Refit, RefusesTooLittleDataAndEmptyChoices) {
     EXPECT_NE(std::string(e.what()).find("are needed"), std::string::npos) << e.what();
   }
   EXPECT_THROW(refit(learned, c.test, RefitModules{}, quiet()), std::invalid_argument);
+}
+
+// The change detector stays quiet on the world it learned, names the bumped camera within the
+// first frames after the bump, and its suggestion re-learned from those frames brings the
+// error back to the noise floor.
+TEST(ChangeDetection, BumpIsSeenOnTheFirstFramesAndRepaired) {
+  SynthOptions o;
+  o.seed = 61;
+  const Case c = makeCase(o, 50);
+  LearnSummary s;
+  const Model learned = learn(c.train, quiet(), &s);
+  ChangeDetectorOptions co;
+  co.noise_px = evaluate(learned, c.test).overall.mean;
+  ChangeDetector det(learned, co);
+  for (const Sample& smp : c.test.samples) EXPECT_FALSE(det.add(smp.q, smp.obs)) << det.describe();
+  Model bumped = c.truth;
+  Iso3 bump = Iso3::Identity();
+  bump.linear() = rotationFromVector(Vec3(1.5 * M_PI / 180, 0, 0));
+  bump.translation() = Vec3(0, 0.01, 0.01);
+  bumped.cameras[0].extrinsics = isoToPose(bump * poseToIso(bumped.cameras[0].extrinsics));
+  std::mt19937_64 rng(62);
+  const Dataset after = synthDataset(bumped, synthHome(bumped, o), o, 40, rng);
+  int first = -1;
+  Dataset frames = after;
+  frames.samples.clear();
+  for (std::size_t k = 0; k < after.samples.size() && first < 0; ++k) {
+    frames.samples.push_back(after.samples[k]);
+    if (det.add(after.samples[k].q, after.samples[k].obs)) first = static_cast<int>(k);
+  }
+  ASSERT_GE(first, 0) << "the bump was not seen";
+  EXPECT_LE(first, co.window);  // a median of `window` frames turns after (window + 1) / 2
+  const RefitModules r = det.suggestion();
+  ASSERT_EQ(r.cameras, std::vector<int>{0}) << det.describe();
+  // re-learn from the frames seen so far plus a few more (the paper's 2-10 samples)
+  for (std::size_t k = frames.samples.size(); k < 6; ++k) frames.samples.push_back(after.samples[k]);
+  const Model fixed = refit(learned, frames, r, quiet());
+  Dataset test = after;
+  test.samples.erase(test.samples.begin(), test.samples.begin() + 6);
+  EXPECT_LE(evaluate(fixed, test).overall.mean / evaluate(bumped, test).overall.mean, 1.15);
 }
 
 }  // namespace

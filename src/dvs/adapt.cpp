@@ -1,0 +1,83 @@
+#include "dvs/adapt.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <sstream>
+
+namespace dvs {
+
+ChangeDetector::ChangeDetector(const Model& m, const ChangeDetectorOptions& o)
+    : model_(m), o_(o), ws_(m), history_(m.numCameras()) {
+  if (o.window < 1) throw std::invalid_argument("ChangeDetector: window must be at least 1");
+}
+
+bool ChangeDetector::add(const Eigen::VectorXd& q, const std::vector<Observation>& obs) {
+  forward(model_, q, ws_);
+  std::vector<double> sum(model_.numCameras(), 0.0);
+  std::vector<int> cnt(model_.numCameras(), 0);
+  for (const Observation& ob : obs) {
+    if (ob.camera < 0 || ob.camera >= model_.numCameras() || ob.feature < 0 || ob.feature >= model_.numFeatures())
+      continue;
+    Vec2 uv;
+    const double e = project(model_, ws_, ob.camera, ob.feature, uv) ? std::hypot(uv.x() - ob.u, uv.y() - ob.v)
+                                                                     : 1e3;  // behind the camera: certainly wrong
+    sum[ob.camera] += e;
+    ++cnt[ob.camera];
+  }
+  for (int c = 0; c < model_.numCameras(); ++c) {
+    if (cnt[c] == 0) continue;  // a camera that saw nothing keeps its history
+    history_[c].push_back(sum[c] / cnt[c]);
+    while (static_cast<int>(history_[c].size()) > o_.window) history_[c].pop_front();
+  }
+  return !changedCameras().empty();
+}
+
+std::vector<double> ChangeDetector::cameraErrors() const {
+  std::vector<double> out;
+  for (const auto& h : history_) {
+    if (h.empty()) {
+      out.push_back(std::numeric_limits<double>::quiet_NaN());
+      continue;
+    }
+    std::vector<double> v(h.begin(), h.end());
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    out.push_back(v[v.size() / 2]);
+  }
+  return out;
+}
+
+std::vector<int> ChangeDetector::changedCameras() const {
+  const double thr = std::max(o_.min_px, o_.factor * o_.noise_px);
+  const std::vector<double> e = cameraErrors();
+  std::vector<int> out;
+  for (int c = 0; c < static_cast<int>(e.size()); ++c)
+    if (std::isfinite(e[c]) && e[c] > thr) out.push_back(c);
+  return out;
+}
+
+RefitModules ChangeDetector::suggestion() const {
+  RefitModules r;
+  const std::vector<int> changed = changedCameras();
+  if (changed.empty()) return r;
+  int seeing = 0;
+  for (double e : cameraErrors()) seeing += std::isfinite(e);
+  if (static_cast<int>(changed.size()) < seeing) r.cameras = changed;
+  else r.structure = true;
+  return r;
+}
+
+std::string ChangeDetector::describe() const {
+  std::ostringstream s;
+  s.precision(3);
+  const std::vector<double> e = cameraErrors();
+  const std::vector<int> changed = changedCameras();
+  s << (changed.empty() ? "no change" : "changed:");
+  for (int c : changed) s << " " << model_.cameras[c].name << " (" << e[c] << " px)";
+  const RefitModules r = suggestion();
+  if (!r.cameras.empty()) s << "; re-learn the pose of those cameras";
+  if (r.structure) s << "; every camera disagrees: re-learn the structure (then the kinematics)";
+  return s.str();
+}
+
+}  // namespace dvs

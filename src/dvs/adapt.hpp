@@ -1,0 +1,46 @@
+// Online change detection: the learned model watches its own prediction error, frame by
+// frame, and says when the world changed and which module to re-learn (see refit() in
+// learn.hpp).
+#pragma once
+
+#include <deque>
+#include <string>
+#include <vector>
+
+#include "dvs/formats.hpp"
+#include "dvs/learn.hpp"
+
+namespace dvs {
+
+struct ChangeDetectorOptions {
+  double noise_px = 0.3;  ///< the model's usual mean pixel error (e.g. its held-out error)
+  int window = 3;         ///< frames whose median error decides (a change is seen after ~window/2+1 frames)
+  double factor = 4.0;    ///< a camera has changed when its windowed error exceeds factor x noise_px ...
+  double min_px = 1.0;    ///< ... and at least this many pixels
+};
+
+/// Keeps the last `window` frames' mean pixel error per camera.
+class ChangeDetector {
+ public:
+  ChangeDetector(const Model& m, const ChangeDetectorOptions& o);
+  /// Adds a frame (joints and detections); true when a change is seen in it.
+  bool add(const Eigen::VectorXd& q, const std::vector<Observation>& obs);
+  /// Median over the window of each camera's mean error (NaN: camera saw nothing lately).
+  std::vector<double> cameraErrors() const;
+  /// Cameras whose error has risen.
+  std::vector<int> changedCameras() const;
+  /// What to re-learn: the changed cameras' poses when some cameras stayed right; the
+  /// structure when every camera with detections changed (a new marker or tool, or a changed
+  /// link: then refit the kinematics too if the structure alone does not bring it back).
+  RefitModules suggestion() const;
+  /// One line for a person: which cameras, how many pixels.
+  std::string describe() const;
+
+ private:
+  Model model_;
+  ChangeDetectorOptions o_;
+  Workspace ws_;
+  std::vector<std::deque<double>> history_;
+};
+
+}  // namespace dvs
