@@ -13,6 +13,7 @@ pkgs=(
   libmujoco-dev libosmesa6-dev libqhull-dev
   libapriltag-dev
   gnuplot-nox ffmpeg
+  jq
 )
 missing=()
 for p in "${pkgs[@]}"; do
