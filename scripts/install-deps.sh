@@ -13,7 +13,7 @@ pkgs=(
   libmujoco-dev libosmesa6-dev libqhull-dev
   libapriltag-dev
   gnuplot-nox ffmpeg
-  jq
+  jq python3
 )
 missing=()
 for p in "${pkgs[@]}"; do
