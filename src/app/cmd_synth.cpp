@@ -36,6 +36,7 @@ dvs::app::CommandRegistrar reg("synth", "Write a synthetic dataset (and its true
   app.add_option("--height", a->o.height, "image height")->capture_default_str()->check(CLI::Range(16, 20000));
   app.add_option("--babble", a->o.babble_rad, "joint babbling std (rad)")->capture_default_str();
   app.add_flag("--marker-cube", a->o.marker_cube, "features are 12 corners of tags on three faces of a cube");
+  app.add_flag("--planar", a->o.planar, "features lie in one plane (a grid; 4 = the corners of one tag)");
   app.add_option("--round", a->o.round_px, "round pixels to this step (1 = whole pixels)")->capture_default_str();
   app.add_option("--seed", a->o.seed, "random seed")->capture_default_str();
   app.add_flag("--quiet", a->quiet, "print nothing");

@@ -491,30 +491,48 @@ bool initialiseFromCamera(const Observations& ob, int c, const LearnOptions& o, 
                           std::string& line, std::string& why) {
   const Dataset& d = ob.d;
   const int nc = d.numCameras();
-  init::Factorization fz[2];
-  std::string w;
-  if (!init::factorizeCamera(d, c, fz, &w)) {
-    why += "camera " + d.cameras[c].name + ": " + w + "; ";
-    return false;
-  }
   const double cx = 0.5 * d.cameras[c].width - 0.5, cy = 0.5 * d.cameras[c].height - 0.5;
+  const double W = d.cameras[c].width;
+  std::vector<double> grid;
+  if (o.focal_hint) grid.push_back(*o.focal_hint);
+  for (double s : {0.6, 1.0, 1.6, 2.5, 4.0}) grid.push_back(s * W);
+  // starts: a structure with the views of camera c, and the focal lengths to try with it
+  std::vector<std::pair<init::Factorization, std::vector<double>>> starts;
+  std::string w;
+  init::Factorization fz[2];
+  if (init::factorizeCamera(d, c, fz, &w)) {
+    for (int b = 0; b < 2; ++b) {
+      std::vector<double> focals = grid;
+      init::PoeFit free_fit;
+      if (init::fitPoe(d, fz[b], cx, cy, free_fit, &w) && free_fit.focal > 0.2 * W && free_fit.focal < 10 * W)
+        focals.push_back(free_fit.focal);
+      starts.emplace_back(fz[b], focals);
+    }
+  } else {
+    // features in one plane (a single tag): a perspective start per focal length
+    std::string pw;
+    for (double f0 : grid) {
+      init::Factorization pf;
+      double cost;
+      if (init::planarStart(d, c, f0, pf, &cost, &pw)) starts.emplace_back(pf, std::vector<double>{f0});
+    }
+    if (starts.empty()) {
+      why += "camera " + d.cameras[c].name + ": " + w + " (planar start: " + pw + "); ";
+      return false;
+    }
+  }
   std::vector<char> mine(ob.off.back(), 0);
   for (std::size_t k = 0; k < d.samples.size(); ++k)
     for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a)
       mine[ob.off[k] + a] = ob.active[ob.off[k] + a] && d.samples[k].obs[a].camera == c;
-  const double W = d.cameras[c].width;
   double best_cost = HUGE_VAL;
-  for (int b = 0; b < 2; ++b) {
-    init::PoeFit free_fit;
-    std::vector<double> focals;
-    if (o.focal_hint) focals.push_back(*o.focal_hint);
-    if (init::fitPoe(d, fz[b], cx, cy, free_fit, &w) && free_fit.focal > 0.2 * W && free_fit.focal < 10 * W)
-      focals.push_back(free_fit.focal);
-    for (double s : {0.6, 1.0, 1.6, 2.5, 4.0}) focals.push_back(s * W);
+  for (std::size_t b = 0; b < starts.size(); ++b) {
+    const init::Factorization& fzb = starts[b].first;
+    const std::vector<double>& focals = starts[b].second;
     for (double f0 : focals) {
       init::PoeFit poe;
-      if (!init::fitPoe(d, fz[b], cx, cy, poe, &w, f0)) continue;
-      Model cand = init::dhFromPoe(poe, fz[b].F);
+      if (!init::fitPoe(d, fzb, cx, cy, poe, &w, f0)) continue;
+      Model cand = init::dhFromPoe(poe, fzb.F);
       for (int k = 0; k < nc; ++k) {
         Camera cam;
         cam.name = d.cameras[k].name;
@@ -543,9 +561,9 @@ bool initialiseFromCamera(const Observations& ob, int c, const LearnOptions& o, 
       g = gc;
       char buf[256];
       std::snprintf(buf, sizeof buf,
-                    "init: camera %s: %zu samples factorised (affine error %.3f px); start f = %.1f px, branch %d "
+                    "init: camera %s: %zu samples placed (start error %.3f px); start f = %.1f px, start %zu "
                     "-> cost %.4g px^2/obs, f = %.1f px",
-                    d.cameras[c].name.c_str(), fz[b].samples.size(), fz[b].residual_px, f0, b,
+                    d.cameras[c].name.c_str(), fzb.samples.size(), fzb.residual_px, f0, b,
                     r.cost_after / std::max<std::size_t>(1, std::count(mine.begin(), mine.end(), 1)),
                     model.cameras[c].fx);
       line = buf;
@@ -734,10 +752,11 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
   sum.observations = ob.off.back();
   sum.rejected = sum.observations - ob.numActive();
   sum.train_mean_px = cnt ? se / cnt : 0;
+  // a model that cannot even explain its own training detections is not a model: refuse it
   if (sum.train_mean_px > 5.0)
-    sum.warnings.push_back("the model fits its own training data poorly (" + std::to_string(sum.train_mean_px) +
-                           " px mean): the data may not determine it (too few features per view, or too many wrong "
-                           "detections); collect more samples or features");
+    throw std::invalid_argument("the data did not determine the model: the best fit found explains its own training "
+                                "detections only to " + std::to_string(sum.train_mean_px) +
+                                " px (mean); collect more samples, or features seen together from more directions");
   sum.seconds = secondsSince(t0);
   for (const std::string& w : sum.warnings) rep.line("warning: " + w);
   if (summary) *summary = sum;

@@ -52,7 +52,8 @@ struct LearnSummary {
 };
 
 /// Learns a model. Throws std::invalid_argument with a clear message when the data cannot
-/// determine the model (e.g. too few samples: says how many are needed).
+/// determine the model (too few samples: says how many are needed; no start found; or the
+/// best fit explains its own training detections worse than 5 px mean).
 Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary = nullptr);
 
 /// Smallest number of usable samples the learner accepts for this dataset's shape.

@@ -92,6 +92,14 @@ Model synthModel(const SynthOptions& o, std::mt19937_64& rng) {
       const double cu[4] = {-1, 1, 1, -1}, cv[4] = {-1, -1, 1, 1};
       for (int k = 0; k < 4; ++k) m.features.col(4 * f + k) = centre + s * n[f] + t * (cu[k] * a + cv[k] * b);
     }
+  } else if (o.planar) {
+    // a square grid of points (the corners of a tag when 4) in a plane tilted from the flange
+    const int side = static_cast<int>(std::ceil(std::sqrt(static_cast<double>(o.features))));
+    const Mat3 tilt = rotationFromVector(Vec3(0.5, 0.3, 0));
+    for (int j = 0; j < o.features; ++j) {
+      const double x = side > 1 ? 2.0 * (j % side) / (side - 1) - 1 : 0, y = side > 1 ? 2.0 * (j / side) / (side - 1) - 1 : 0;
+      m.features.col(j) = Vec3(0, 0, 0.05) + tilt * Vec3(o.feature_spread * x, o.feature_spread * y, 0);
+    }
   } else {
     for (int j = 0; j < o.features; ++j)
       m.features.col(j) = Vec3(o.feature_spread * U(rng), o.feature_spread * U(rng),
@@ -146,7 +154,7 @@ Dataset synthDataset(const Model& truth, const Eigen::VectorXd& home, const Synt
   std::vector<Vec3> normals(truth.numFeatures());
   std::mt19937_64 nrng(o.seed * 7919 + 17);
   for (int j = 0; j < truth.numFeatures(); ++j)
-    normals[j] = o.marker_cube ? Vec3::Unit(j / 4) : randomUnit(nrng);
+    normals[j] = o.marker_cube ? Vec3::Unit(j / 4) : o.planar ? Vec3(rotationFromVector(Vec3(0.5, 0.3, 0)) * Vec3::UnitZ()) : randomUnit(nrng);
   const double visible_cos = o.marker_cube ? 0.15 : -0.5;
   Workspace ws(truth);
   int attempts = 0;

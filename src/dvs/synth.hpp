@@ -25,6 +25,7 @@ struct SynthOptions {
   double babble_rad = 0.3;         ///< std of joint babbling around home
   double feature_spread = 0.04;    ///< half-size of the feature cloud (metres)
   bool marker_cube = false;        ///< features are 3 AprilTag-like faces of a cube (needs 12)
+  bool planar = false;             ///< features lie in one plane (like a single tag's corners)
   double round_px = 0.0;           ///< if > 0, round pixels to this step (e.g. 1 = whole pixels)
   std::uint64_t seed = 1;
 };

@@ -219,6 +219,23 @@ INSTANTIATE_TEST_SUITE_P(
                       AccuracyCase{"ur5", 2, 12, 0.3, 1.5, 0.0, 20, 1.25, 19},
                       AccuracyCase{"ur5", 2, 12, 0.5, 1.5, 0.03, 50, 1.15, 20}));
 
+// Features in one plane cannot be factorised (no 3D structure); the perspective planar start
+// (grid over the plane's normal and the focal length) takes over.
+TEST(Learn, PlanarFeaturesAreLearnedThroughThePlanarStart) {
+  SynthOptions o;
+  o.robot = "xarm6";
+  o.cameras = 1;
+  o.features = 9;
+  o.planar = true;
+  o.seed = 82;
+  const Case c = makeCase(o, 50);
+  init::Factorization f[2];
+  std::string why;
+  EXPECT_FALSE(init::factorizeCamera(c.train, 0, f, &why));
+  EXPECT_NE(why.find("planar"), std::string::npos) << why;
+  EXPECT_LE(ratioToFloor(learn(c.train, quiet()), c), 1.10);
+}
+
 TEST(Learn, AblationsRunAndTheFullMethodIsAtLeastAsGood) {
   SynthOptions o;
   o.seed = 31;
