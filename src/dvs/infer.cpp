@@ -6,25 +6,28 @@
 namespace dvs {
 namespace {
 
-// Damped Gauss-Newton with a Huber weight per observation; `jac` fills r (2) and J (2 x p)
-// for one observation and returns false if it is not usable.
+// Damped Gauss-Newton with a Huber weight per observation; `eval` fills r (2) and, when asked,
+// J (2 x p) for one observation and returns false if it is not usable. All scratch is in ws.
 template <typename Eval>
-InferResult robustLm(int p, Eigen::VectorXd x, int nobs, const InferOptions& o, Eval&& eval) {
-  InferResult res;
-  Eigen::MatrixXd H(p, p);
-  Eigen::VectorXd g(p), step(p);
-  Eigen::Matrix<double, 2, Eigen::Dynamic> J(2, p);
+void robustLm(int p, const Eigen::VectorXd& x0, int nobs, const InferOptions& o, InferWorkspace& ws,
+              InferResult& res, Eval&& eval) {
+  ws.H.resize(p, p);
+  ws.A.resize(p, p);
+  ws.g.resize(p);
+  ws.step.resize(p);
+  ws.J.resize(2, p);
+  ws.x = x0;
   Vec2 r;
   double lambda = 1e-3;
   auto costAt = [&](const Eigen::VectorXd& xx, bool build, int& used) {
     double c = 0;
     used = 0;
     if (build) {
-      H.setZero();
-      g.setZero();
+      ws.H.setZero();
+      ws.g.setZero();
     }
     for (int i = 0; i < nobs; ++i) {
-      if (!eval(xx, i, r, J, build)) continue;
+      if (!eval(xx, i, r, ws.J, build)) continue;
       ++used;
       const double e2 = r.squaredNorm();
       const double d = o.huber_px;
@@ -36,31 +39,35 @@ InferResult robustLm(int p, Eigen::VectorXd x, int nobs, const InferOptions& o, 
       } else {
         c += e2;
       }
-      if (build) {
-        H.noalias() += w * J.transpose() * J;
-        g.noalias() += w * J.transpose() * r;
-      }
+      if (build)
+        for (int a = 0; a < p; ++a) {
+          ws.g[a] += w * (ws.J(0, a) * r[0] + ws.J(1, a) * r[1]);
+          for (int b = 0; b <= a; ++b) ws.H(a, b) += w * (ws.J(0, a) * ws.J(0, b) + ws.J(1, a) * ws.J(1, b));
+        }
     }
+    if (build) ws.H.template triangularView<Eigen::StrictlyUpper>() = ws.H.transpose();
     return c;
   };
   int used = 0;
-  double cost = costAt(x, true, used);
+  double cost = costAt(ws.x, true, used);
   int it = 0;
   for (; it < o.max_iterations; ++it) {
     bool improved = false;
     for (int t = 0; t < 10; ++t) {
-      Eigen::MatrixXd A = H;
-      A.diagonal().array() += lambda * (H.diagonal().array() + 1e-9);
-      step = -A.ldlt().solve(g);
-      if (!step.allFinite()) {
+      ws.A = ws.H;
+      ws.A.diagonal().array() += lambda * (ws.H.diagonal().array() + 1e-9);
+      ws.ldlt.compute(ws.A);
+      ws.step = ws.ldlt.solve(ws.g);
+      ws.step = -ws.step;
+      if (!ws.step.allFinite()) {
         lambda *= 10;
         continue;
       }
       int u2;
-      const Eigen::VectorXd xn = x + step;
-      const double cn = costAt(xn, false, u2);
+      ws.xn = ws.x + ws.step;
+      const double cn = costAt(ws.xn, false, u2);
       if (cn < cost && u2 >= used) {
-        x = xn;
+        ws.x = ws.xn;
         cost = cn;
         lambda = std::max(lambda * 0.3, 1e-12);
         improved = true;
@@ -68,47 +75,55 @@ InferResult robustLm(int p, Eigen::VectorXd x, int nobs, const InferOptions& o, 
       }
       lambda *= 10;
     }
-    if (!improved || step.norm() < o.tolerance) break;
-    cost = costAt(x, true, used);
+    if (!improved || ws.step.norm() < o.tolerance) break;
+    cost = costAt(ws.x, true, used);
   }
   // mean pixel error at the result
   double se = 0;
   used = 0;
   for (int i = 0; i < nobs; ++i)
-    if (eval(x, i, r, J, false)) {
+    if (eval(ws.x, i, r, ws.J, false)) {
       se += r.norm();
       ++used;
     }
-  res.q = x;
+  res.q = ws.x;
   res.used = used;
   res.mean_px = used ? se / used : HUGE_VAL;
   res.iterations = it;
   res.ok = used * 2 >= p && std::isfinite(res.mean_px);
-  return res;
 }
 
 }  // namespace
 
-InferResult jointsFromImage(const Model& m, const std::vector<Observation>& obs, const Eigen::VectorXd& q0,
-                            const InferOptions& o) {
-  Workspace ws(m);
-  Eigen::VectorXd last;
+void jointsFromImage(const Model& m, const std::vector<Observation>& obs, const Eigen::VectorXd& q0,
+                     InferWorkspace& ws, InferResult& out, const InferOptions& o) {
+  if (static_cast<int>(ws.model.frames.size()) != m.dof() + 1) ws.model.resize(m);
+  ws.last_valid = false;  // the cached forward() belongs to the previous call
   auto eval = [&](const Eigen::VectorXd& q, int i, Vec2& r, Eigen::Matrix<double, 2, Eigen::Dynamic>& J, bool jac) {
-    if (last.size() != q.size() || last != q) {
-      forward(m, q, ws);
-      last = q;
+    if (!ws.last_valid || ws.last.size() != q.size() || ws.last != q) {
+      forward(m, q, ws.model);
+      ws.last = q;
+      ws.last_valid = true;
     }
     const Observation& ob = obs[i];
     Vec2 uv;
     if (jac) {
-      if (!projectWithJointJacobian(m, ws, ob.camera, ob.feature, uv, J)) return false;
-    } else if (!project(m, ws, ob.camera, ob.feature, uv)) {
+      if (!projectWithJointJacobian(m, ws.model, ob.camera, ob.feature, uv, J)) return false;
+    } else if (!project(m, ws.model, ob.camera, ob.feature, uv)) {
       return false;
     }
     r << uv.x() - ob.u, uv.y() - ob.v;
     return true;
   };
-  return robustLm(m.dof(), q0, static_cast<int>(obs.size()), o, eval);
+  robustLm(m.dof(), q0, static_cast<int>(obs.size()), o, ws, out, eval);
+}
+
+InferResult jointsFromImage(const Model& m, const std::vector<Observation>& obs, const Eigen::VectorXd& q0,
+                            const InferOptions& o) {
+  InferWorkspace ws;
+  InferResult r;
+  jointsFromImage(m, obs, q0, ws, r, o);
+  return r;
 }
 
 InferResult poseFromImage(const Model& m, const std::vector<Observation>& obs, const Vec6& wTe0,
@@ -130,7 +145,10 @@ InferResult poseFromImage(const Model& m, const std::vector<Observation>& obs, c
     r << uv.x() - ob.u, uv.y() - ob.v;
     return true;
   };
-  return robustLm(6, Eigen::VectorXd(wTe0), static_cast<int>(obs.size()), o, eval);
+  InferWorkspace ws;
+  InferResult res;
+  robustLm(6, Eigen::VectorXd(wTe0), static_cast<int>(obs.size()), o, ws, res, eval);
+  return res;
 }
 
 InferResult jointsFromPose(const Model& m, const Vec6& wTe, const Eigen::VectorXd& q0, const InferOptions& o) {
@@ -163,7 +181,9 @@ InferResult jointsFromPose(const Model& m, const Vec6& wTe, const Eigen::VectorX
     }
     return true;
   };
-  InferResult r = robustLm(m.dof(), q0, 2 * nf, oo, eval);
+  InferWorkspace iws;
+  InferResult r;
+  robustLm(m.dof(), q0, 2 * nf, oo, iws, r, eval);
   r.mean_px = 0;  // a pose fit: report the RMS feature distance instead (model length units)
   forward(m, r.q, ws);
   double se = 0;

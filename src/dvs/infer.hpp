@@ -1,6 +1,8 @@
 // Inference in a learned model (paper section IV).
 #pragma once
 
+#include <Eigen/Cholesky>
+
 #include "dvs/formats.hpp"
 
 namespace dvs {
@@ -30,5 +32,20 @@ InferResult jointsFromPose(const Model& m, const Vec6& wTe, const Eigen::VectorX
 /// Joints that best explain the detections (minimises the robust pixel error over q from q0).
 InferResult jointsFromImage(const Model& m, const std::vector<Observation>& obs, const Eigen::VectorXd& q0,
                             const InferOptions& o = {});
+
+/// Scratch of the inference solvers, sized on first use and reused: a servo loop that keeps
+/// one (and its InferResult) infers without allocating.
+struct InferWorkspace {
+  Workspace model;
+  Eigen::MatrixXd H, A;
+  Eigen::VectorXd g, step, x, xn, last;
+  Eigen::Matrix<double, 2, Eigen::Dynamic> J;
+  Eigen::LDLT<Eigen::MatrixXd> ldlt;
+  bool last_valid = false;  ///< `model` holds forward(last)
+};
+
+/// jointsFromImage in preallocated scratch; out.q is reused.
+void jointsFromImage(const Model& m, const std::vector<Observation>& obs, const Eigen::VectorXd& q0,
+                     InferWorkspace& ws, InferResult& out, const InferOptions& o = {});
 
 }  // namespace dvs

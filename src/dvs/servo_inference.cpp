@@ -20,19 +20,19 @@ class LearnedInferenceController final : public Controller {
     io.max_iterations = first_ ? 60 : 20;
     // The target is fixed: infer its joints once. The current pixels are inferred at every step
     // from the measured joints, and the command is the difference of the two inferences, so a
-    // bias common to both (the model's error near the target) cancels.
+    // bias common to both (the model's error near the target) cancels. The scratch is kept, so
+    // a step allocates nothing once sized.
     if (first_) {
-      InferResult t = jointsFromImage(model_, *in.target_obs, *in.q, io);
-      if (!t.ok || !t.q.allFinite()) return "inference_failed_target";
-      q_target_ = t.q;
+      jointsFromImage(model_, *in.target_obs, *in.q, ws_, result_, io);
+      if (!result_.ok || !result_.q.allFinite()) return "inference_failed_target";
+      q_target_ = result_.q;
       first_ = false;
     }
-    InferResult c = jointsFromImage(model_, *in.current_obs, *in.q, io);
-    if (!c.ok || !c.q.allFinite()) return "inference_failed_current";
-    q_current_ = c.q;
-    Eigen::VectorXd d = q_target_ - q_current_;
-    for (int i = 0; i < d.size(); ++i) d[i] = wrapAngle(d[i]);
-    qdot = gain_ * d;
+    jointsFromImage(model_, *in.current_obs, *in.q, ws_, result_, io);
+    if (!result_.ok || !result_.q.allFinite()) return "inference_failed_current";
+    q_current_ = result_.q;
+    qdot = q_target_ - q_current_;
+    for (int i = 0; i < qdot.size(); ++i) qdot[i] = gain_ * wrapAngle(qdot[i]);
     return {};
   }
 
@@ -40,6 +40,8 @@ class LearnedInferenceController final : public Controller {
   Model model_;
   double gain_;
   Eigen::VectorXd q_target_, q_current_;
+  InferWorkspace ws_;
+  InferResult result_;
   bool first_ = true;
 };
 

@@ -14,6 +14,7 @@
 #include <new>
 #include <vector>
 
+#include "dvs/infer.hpp"
 #include "dvs/model.hpp"
 #include "test_models.hpp"
 
@@ -198,4 +199,30 @@ TEST(Allocation, ResizedWorkspaceIsThenReused) {
 }
 
 }  // namespace
+// Joints from image with a kept InferWorkspace (what learned-inference does every servo step).
+TEST(Allocation, JointsFromImageWithAKeptWorkspaceAllocatesNothing) {
+  std::mt19937_64 rng(78);
+  const Model m = makeModel(ur5Dh(), 2, 12, 5);
+  Workspace w(m);
+  const Eigen::VectorXd q = randomJoints(m.dof(), 1.0, rng);
+  forward(m, q, w);
+  std::vector<Observation> obs;
+  for (int c = 0; c < m.numCameras(); ++c)
+    for (int j = 0; j < m.numFeatures(); ++j) {
+      Vec2 uv;
+      if (project(m, w, c, j, uv)) obs.push_back({c, j, uv.x(), uv.y()});
+    }
+  ASSERT_GE(obs.size(), 6u);
+  const Eigen::VectorXd q0 = q + Eigen::VectorXd::Constant(m.dof(), 0.03);
+  InferWorkspace iws;
+  InferResult r;
+  jointsFromImage(m, obs, q0, iws, r);  // sizes the scratch
+  const Counts before = counts();
+  jointsFromImage(m, obs, q0, iws, r);
+  const Counts after = counts();
+  EXPECT_EQ(after.news - before.news + after.mallocs - before.mallocs, 0);
+  EXPECT_TRUE(r.ok);
+  EXPECT_LT((r.q - q).cwiseAbs().maxCoeff(), 1e-6);  // exact pixels: back to the joints
+}
+
 }  // namespace dvs::test
