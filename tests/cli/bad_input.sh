@@ -5,12 +5,7 @@
 # degenerate data (a joint that never moves, a feature seen once) neither crashes nor hangs,
 # and the learner says what it could not identify.
 # usage: bad_input.sh DVS_EXE SCRATCH_DIR SOURCE_DIR
-set -u
-DVS=${1:?dvs executable}
-S=${2:?scratch folder}
-rm -rf "$S"
-mkdir -p "$S"
-cd "$S" || exit 1
+source "$(dirname "$0")/lib/setup.bash" "$@"
 
 passed=0
 failed=0

@@ -2,12 +2,7 @@
 # `dvs bench --json --quick` prints one JSON object with every key of issue 2 (seconds per
 # query), each a positive finite number. Speed itself is not asserted here (no timed tests).
 # usage: bench_json.sh DVS_EXE SCRATCH_DIR SOURCE_DIR
-set -u
-DVS=${1:?dvs executable}
-S=${2:?scratch folder}
-rm -rf "$S"
-mkdir -p "$S"
-cd "$S" || exit 1
+source "$(dirname "$0")/lib/setup.bash" "$@"
 timeout 600 "$DVS" bench --json --quick >bench.json 2>bench.err
 rc=$?
 if [ "$rc" -ne 0 ]; then

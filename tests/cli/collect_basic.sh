@@ -3,13 +3,7 @@
 # written; bad scenarios name file, line and key; a camera that never sees the marker is
 # reported by name. Skips (77) when dvs was built without the MuJoCo plugin.
 # usage: collect_basic.sh DVS_EXE SCRATCH_DIR SOURCE_DIR
-set -u
-DVS=${1:?dvs executable}
-S=${2:?scratch folder}
-SRC=${3:?source folder}
-rm -rf "$S"
-mkdir -p "$S"
-cd "$S" || exit 1
+source "$(dirname "$0")/lib/setup.bash" "$@"
 failed=0
 bad() {
   failed=$((failed + 1))

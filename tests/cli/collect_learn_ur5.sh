@@ -3,13 +3,7 @@
 # predicts a separate collected test set of 100 samples within 1.2x of that test set's noise
 # floor (the true model's error) and under 0.5 px mean. Skips (77) without the MuJoCo plugin.
 # usage: collect_learn_ur5.sh DVS_EXE SCRATCH_DIR SOURCE_DIR
-set -u
-DVS=${1:?dvs executable}
-S=${2:?scratch folder}
-SRC=${3:?source folder}
-rm -rf "$S"
-mkdir -p "$S"
-cd "$S" || exit 1
+source "$(dirname "$0")/lib/setup.bash" "$@"
 
 "$DVS" collect "$SRC/scenarios/ur5.yaml" --samples 4 --out probe.jsonl --quiet >probe.log 2>&1
 if grep -q "built without the MuJoCo plugin" probe.log; then

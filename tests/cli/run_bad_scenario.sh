@@ -3,12 +3,8 @@
 # is written; a scenario whose trials cannot work (targets that no camera can see well enough)
 # ends each trial with a named reason and the run still completes.
 # usage: run_bad_scenario.sh DVS_EXE SCRATCH_DIR SOURCE_DIR
-set -u
-DVS=${1:?dvs executable}
-S=${2:?scratch folder}
-SRC=${3:?source folder}
-command -v jq >/dev/null || { echo "jq missing: skipped"; exit 77; }
-rm -rf "$S" && mkdir -p "$S" && cd "$S" || exit 1
+source "$(dirname "$0")/lib/setup.bash" "$@"
+needs jq
 cp -r "$SRC/scenarios/robots" robots
 fails=0
 bad() { echo "FAIL: $*"; fails=$((fails + 1)); }

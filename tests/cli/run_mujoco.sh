@@ -6,12 +6,8 @@
 # predicts the target pixels) ends pixels away.
 # Skips (77) when this dvs was built without the MuJoCo plugin.
 # usage: run_mujoco.sh DVS_EXE SCRATCH_DIR SOURCE_DIR
-set -u
-DVS=${1:?dvs executable}
-S=${2:?scratch folder}
-SRC=${3:?source folder}
-command -v jq >/dev/null || { echo "jq missing: skipped"; exit 77; }
-rm -rf "$S" && mkdir -p "$S" && cd "$S" || exit 1
+source "$(dirname "$0")/lib/setup.bash" "$@"
+needs jq
 cp -r "$SRC/scenarios/robots" robots
 fails=0
 bad() { echo "FAIL: $*"; fails=$((fails + 1)); }

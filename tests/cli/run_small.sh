@@ -3,12 +3,8 @@
 # servo with all four controllers; checks summary.json outcomes, trials.csv, a self-contained
 # report.html, and that the same seed gives the same numbers.
 # usage: run_small.sh DVS_EXE SCRATCH_DIR SOURCE_DIR
-set -u
-DVS=${1:?dvs executable}
-S=${2:?scratch folder}
-SRC=${3:?source folder}
-command -v jq >/dev/null || { echo "jq missing: skipped"; exit 77; }
-rm -rf "$S" && mkdir -p "$S" && cd "$S" || exit 1
+source "$(dirname "$0")/lib/setup.bash" "$@"
+needs jq
 fails=0
 bad() { echo "FAIL: $*"; fails=$((fails + 1)); }
 
