@@ -26,27 +26,38 @@ ErrorStats summarize(std::vector<double> e) {
   return s;
 }
 
-Evaluation evaluate(const Model& m, const Dataset& d) {
+std::vector<double> observationErrors(const Model& m, const Dataset& d) {
   Workspace ws(m);
+  std::vector<double> err;
+  err.reserve(d.numObservations());
+  for (const Sample& s : d.samples) {
+    if (!s.obs.empty()) forward(m, s.q, ws);
+    for (const Observation& o : s.obs) {
+      Vec2 uv;
+      err.push_back(project(m, ws, o.camera, o.feature, uv) ? std::hypot(uv.x() - o.u, uv.y() - o.v) : HUGE_VAL);
+    }
+  }
+  return err;
+}
+
+Evaluation evaluate(const Model& m, const Dataset& d) {
+  const std::vector<double> err = observationErrors(m, d);
   std::vector<double> all;
   std::vector<std::vector<double>> per(m.numCameras());
   std::vector<std::vector<double>> perf(m.numFeatures());
   std::vector<std::size_t> behind(m.numCameras(), 0);
-  for (const Sample& s : d.samples) {
-    if (s.obs.empty()) continue;
-    forward(m, s.q, ws);
+  std::size_t i = 0;
+  for (const Sample& s : d.samples)
     for (const Observation& o : s.obs) {
-      Vec2 uv;
-      if (!project(m, ws, o.camera, o.feature, uv)) {
+      const double e = err[i++];
+      if (!std::isfinite(e)) {
         ++behind[o.camera];
         continue;
       }
-      const double e = std::hypot(uv.x() - o.u, uv.y() - o.v);
       all.push_back(e);
       per[o.camera].push_back(e);
       perf[o.feature].push_back(e);
     }
-  }
   Evaluation ev;
   ev.overall = summarize(all);
   for (int c = 0; c < m.numCameras(); ++c) {

@@ -19,7 +19,11 @@ struct Evaluation {
   std::vector<ErrorStats> per_feature;
 };
 
-/// Per-observation pixel errors of `m` on `d` (joints -> pixels).
+/// Pixel distance of every observation of `d` under `m`, in dataset order (sample by sample,
+/// observation by observation); infinity where the model puts the feature behind the camera.
+std::vector<double> observationErrors(const Model& m, const Dataset& d);
+
+/// Reconstruction error of `m` on `d` (joints -> pixels), overall, per camera and per feature.
 Evaluation evaluate(const Model& m, const Dataset& d);
 
 /// Statistics of a list of distances.

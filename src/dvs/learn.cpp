@@ -8,6 +8,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "dvs/evaluate.hpp"
 #include "dvs/init.hpp"
 #include "dvs/lsq.hpp"
 
@@ -429,21 +430,8 @@ struct Observations {
       }
   }
   std::size_t numActive() const { return static_cast<std::size_t>(std::count(active.begin(), active.end(), 1)); }
-  /// Pixel distance of every observation under m (HUGE_VAL behind a camera).
-  std::vector<double> errors(const Model& m) const {
-    Workspace ws(m);
-    std::vector<double> err(off.back(), HUGE_VAL);
-    for (std::size_t k = 0; k < d.samples.size(); ++k) {
-      if (d.samples[k].obs.empty()) continue;
-      forward(m, d.samples[k].q, ws);
-      for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
-        const Observation& ob = d.samples[k].obs[a];
-        Vec2 uv;
-        if (project(m, ws, ob.camera, ob.feature, uv)) err[off[k] + a] = std::hypot(uv.x() - ob.u, uv.y() - ob.v);
-      }
-    }
-    return err;
-  }
+  /// Pixel distance of every observation under m (HUGE_VAL behind a camera), flat order.
+  std::vector<double> errors(const Model& m) const { return observationErrors(m, d); }
 };
 
 // Refuses data that cannot determine a model; warns about what it cannot identify and takes
