@@ -5,7 +5,7 @@
 
 #include "commands.hpp"
 #include "dvs/evaluate.hpp"
-#include "dvs/learn.hpp"
+#include "dvs/refit.hpp"
 
 namespace {
 

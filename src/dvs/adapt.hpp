@@ -1,6 +1,6 @@
 // Online change detection: the learned model watches its own prediction error, frame by
 // frame, and says when the world changed and which module to re-learn (see refit() in
-// learn.hpp).
+// refit.hpp).
 #pragma once
 
 #include <deque>
@@ -8,7 +8,7 @@
 #include <vector>
 
 #include "dvs/formats.hpp"
-#include "dvs/learn.hpp"
+#include "dvs/refit.hpp"
 
 namespace dvs {
 

@@ -9,46 +9,17 @@
 #include <stdexcept>
 
 #include "dvs/evaluate.hpp"
+#include "dvs/fit.hpp"
 #include "dvs/init.hpp"
 #include "dvs/lsq.hpp"
 
 namespace dvs {
+using namespace detail;
 namespace {
 
 using Clock = std::chrono::steady_clock;
 
 double secondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
-
-// Gauge of the learned model (the pixels do not change under a similarity of the world):
-//  - the world frame is the frame of the reference camera (its extrinsics stay identity);
-//  - the scale: mean squared radius of the features about their centroid is fixed;
-//  - theta_offset and d of joint 1 are absorbed by the base, the last DH link by the structure.
-struct Gauge {
-  int ref_camera = 0;
-  double feature_ms = 1.0;  // mean squared radius of F about its centroid
-  double weight = 1.0;      // of the scale residual
-};
-
-double featureMs(const Eigen::Matrix3Xd& F) {
-  const Vec3 c = F.rowwise().mean();
-  return (F.colwise() - c).squaredNorm() / F.cols();
-}
-
-// Adds the scale gauge residual w (ms(F) - ms0), F at x[off + 3j].
-void addScaleGauge(const Eigen::Matrix3Xd& F, int off, const Gauge& g, Accumulator& acc, std::vector<double>& Jbuf,
-                   std::vector<int>& idx) {
-  const int m = static_cast<int>(F.cols());
-  const Vec3 c = F.rowwise().mean();
-  const double r = g.weight * (featureMs(F) - g.feature_ms);
-  Jbuf.resize(3 * m);
-  idx.resize(3 * m);
-  for (int j = 0; j < m; ++j)
-    for (int a = 0; a < 3; ++a) {
-      Jbuf[3 * j + a] = g.weight * 2.0 * (F(a, j) - c[a]) / m;
-      idx[3 * j + a] = off < 0 ? -1 : off + 3 * j + a;
-    }
-  acc.add(&r, 1, Jbuf.data(), idx.data(), 3 * m, 1.0, false);
-}
 
 // ---------------------------------------------------------------------------------------
 // Stage A: cameras + structure + a free end-effector pose per sample.
@@ -158,145 +129,6 @@ class StageA : public LsqProblem {
   mutable std::vector<int> ibuf_;
 };
 
-// ---------------------------------------------------------------------------------------
-// Which entries of the full model parameter vector are free (index into x) or fixed (-1).
-struct ParamMap {
-  std::vector<int> index;  // size Model::numParams()
-  int free = 0;
-  static ParamMap make(const Model& m, const Gauge& g, bool kin, bool feat, bool cams) {
-    ParamMap p;
-    p.index.assign(m.numParams(), -1);
-    auto use = [&](int i) { p.index[i] = p.free++; };
-    const int n = m.dof();
-    if (kin) {
-      for (int a = 0; a < 6; ++a) use(a);
-      for (int i = 0; i < n; ++i)
-        for (int a = 0; a < 4; ++a) {
-          const bool fixed = (i == 0 && a < 2) || (i == n - 1);
-          if (!fixed) use(m.offsetDh(i) + a);
-        }
-    }
-    if (feat)
-      for (int j = 0; j < m.numFeatures(); ++j)
-        for (int a = 0; a < 3; ++a) use(m.offsetFeature(j) + a);
-    if (cams)
-      for (int c = 0; c < m.numCameras(); ++c)
-        for (int a = 0; a < 10; ++a)
-          if (!(c == g.ref_camera && a >= 4)) use(m.offsetCamera(c) + a);
-    return p;
-  }
-  Eigen::VectorXd gather(const Eigen::VectorXd& full) const {
-    Eigen::VectorXd x(free);
-    for (std::size_t i = 0; i < index.size(); ++i)
-      if (index[i] >= 0) x[index[i]] = full[i];
-    return x;
-  }
-  void scatter(const Eigen::VectorXd& x, Eigen::VectorXd& full) const {
-    for (std::size_t i = 0; i < index.size(); ++i)
-      if (index[i] >= 0) full[i] = x[index[i]];
-  }
-};
-
-// A problem over the free entries (ParamMap) of a model's parameter vector.
-class ModelProblem : public LsqProblem {
- public:
-  ModelProblem(const Model& start, const ParamMap& map) : model_(start), map_(map), full_(start.toParams()) {}
-  int numParams() const override { return map_.free; }
-  Model modelAt(const Eigen::VectorXd& x) const {
-    Eigen::VectorXd full = full_;
-    map_.scatter(x, full);
-    Model m = model_;
-    m.fromParams(full);
-    return m;
-  }
-
- protected:
-  Model model_;
-  ParamMap map_;
-  Eigen::VectorXd full_;
-};
-
-// Stage C (and camera-only refinements): joints -> pixels over a subset of the parameters.
-class StageC : public ModelProblem {
- public:
-  StageC(const Dataset& d, const std::vector<char>& active, const std::vector<std::size_t>& obs_offset,
-         const Model& start, const ParamMap& map, const Gauge& g, bool gauge_scale)
-      : ModelProblem(start, map), d_(d), active_(active), off_(obs_offset), g_(g), gauge_scale_(gauge_scale) {
-    ws_.resize(start);
-    J_.resize(start.dof());
-  }
-  void evaluate(const Eigen::VectorXd& x, Accumulator& acc) const override {
-    Eigen::VectorXd full = full_;
-    map_.scatter(x, full);
-    Model& m = work_;
-    if (m.numParams() != model_.numParams()) m = model_;
-    m.fromParams(full);
-    const int n = m.dof();
-    const int K = 6 + 4 * n + 3 + 10;
-    std::vector<double>& J = jb_;
-    std::vector<int>& idx = ib_;
-    J.resize(2 * K);
-    idx.resize(K);
-    for (std::size_t k = 0; k < d_.samples.size(); ++k) {
-      const auto& obs = d_.samples[k].obs;
-      if (obs.empty()) continue;
-      forward(m, d_.samples[k].q, ws_);
-      for (std::size_t o = 0; o < obs.size(); ++o) {
-        if (!active_[off_[k] + o]) continue;
-        const Observation& ob = obs[o];
-        Vec2 uv;
-        if (!projectWithJacobians(m, ws_, ob.camera, ob.feature, uv, J_)) {
-          const double r[2] = {1e3, 1e3};
-          acc.add(r, 2, J.data(), idx.data(), 0);
-          continue;
-        }
-        const double r[2] = {uv.x() - ob.u, uv.y() - ob.v};
-        Eigen::Map<Eigen::Matrix<double, 2, Eigen::Dynamic>> Jm(J.data(), 2, K);
-        int col = 0;
-        for (int a = 0; a < 6; ++a, ++col) {
-          Jm.col(col) = J_.dbase.col(a);
-          idx[col] = map_.index[a];
-        }
-        for (int a = 0; a < 4 * n; ++a, ++col) {
-          Jm.col(col) = J_.ddh.col(a);
-          idx[col] = map_.index[6 + a];
-        }
-        for (int a = 0; a < 3; ++a, ++col) {
-          Jm.col(col) = J_.dfeature.col(a);
-          idx[col] = map_.index[m.offsetFeature(ob.feature) + a];
-        }
-        const int oc = m.offsetCamera(ob.camera);
-        for (int a = 0; a < 4; ++a, ++col) {
-          Jm.col(col) = J_.dintrinsics.col(a);
-          idx[col] = map_.index[oc + a];
-        }
-        for (int a = 0; a < 6; ++a, ++col) {
-          Jm.col(col) = J_.dextrinsics.col(a);
-          idx[col] = map_.index[oc + 4 + a];
-        }
-        acc.add(r, 2, J.data(), idx.data(), K);
-      }
-    }
-    if (gauge_scale_) {
-      const int off0 = map_.index[m.offsetFeature(0)];
-      // features are contiguous in the free vector when free
-      addScaleGauge(m.features, off0, g_, acc, gj_, gi_);
-    }
-  }
-
- private:
-  const Dataset& d_;
-  const std::vector<char>& active_;
-  const std::vector<std::size_t>& off_;
-  Gauge g_;
-  bool gauge_scale_;
-  mutable Model work_;
-  mutable Workspace ws_;
-  mutable PixelJacobians J_;
-  mutable std::vector<double> jb_, gj_;
-  mutable std::vector<int> ib_, gi_;
-};
-
 // Stage B: kinematics (base, DH) and structure fitted to the stage-A feature positions.
 class StageB : public ModelProblem {
  public:
@@ -333,25 +165,6 @@ class StageB : public ModelProblem {
   const Dataset& d_;
   std::vector<int> samples_;
   const std::vector<Eigen::Matrix3Xd>& targets_;
-};
-
-// Terminal progress and stage summaries.
-class Reporter {
- public:
-  explicit Reporter(const LearnOptions& o) : o_(o) {}
-  void progress(const std::string& stage, int it, double cost) const {
-    if (!o_.verbose || !o_.progress_bar) return;
-    std::fprintf(stderr, "\r  %-10s iteration %5d  cost %.6g   ", stage.c_str(), it, cost);
-    std::fflush(stderr);
-  }
-  void line(const std::string& s) const {
-    if (!o_.verbose) return;
-    if (o_.progress_bar) std::fprintf(stderr, "\r%-60s\r", "");
-    std::fprintf(stderr, "%s\n", s.c_str());
-  }
-
- private:
-  const LearnOptions& o_;
 };
 
 StageSummary runStage(const std::string& name, const LsqProblem& p, Eigen::VectorXd& x, const LearnOptions& o,
@@ -410,29 +223,6 @@ int minimumSamples(const Dataset& d) {
 }
 
 namespace {
-
-// The dataset as the stages see it: observation k of sample s is entry off[s] + k of the
-// flat arrays; `active` says which observations the fit uses.
-struct Observations {
-  const Dataset& d;
-  std::vector<std::size_t> off;
-  std::vector<char> active;
-  std::vector<int> per_feature;
-  std::vector<std::size_t> per_camera;
-  explicit Observations(const Dataset& data)
-      : d(data), off(data.samples.size() + 1, 0), per_feature(data.features, 0), per_camera(data.numCameras(), 0) {
-    for (std::size_t k = 0; k < d.samples.size(); ++k) off[k + 1] = off[k] + d.samples[k].obs.size();
-    active.assign(off.back(), 1);
-    for (const Sample& s : d.samples)
-      for (const Observation& ob : s.obs) {
-        ++per_feature[ob.feature];
-        ++per_camera[ob.camera];
-      }
-  }
-  std::size_t numActive() const { return static_cast<std::size_t>(std::count(active.begin(), active.end(), 1)); }
-  /// Pixel distance of every observation under m (HUGE_VAL behind a camera), flat order.
-  std::vector<double> errors(const Model& m) const { return observationErrors(m, d); }
-};
 
 // Refuses data that cannot determine a model; warns about what it cannot identify and takes
 // the observations of unidentifiable features out of the fit.
@@ -604,42 +394,6 @@ void placeOtherCameras(const Observations& ob, const Gauge& g, double delta, Mod
   }
 }
 
-// Sets aside the observations beyond 4.5 median residuals (at least o.outlier_px): for
-// Gaussian pixel noise a radius that large has probability ~1e-6. A feature most of whose
-// detections look wrong is misplaced, not mistaken: its detections stay in and the refit
-// moves it. Returns how many observations changed side; *threshold and *sigma (the robust
-// noise estimate) are set.
-std::size_t rejectOutliers(Observations& ob, const Model& model, const LearnOptions& o, double* threshold,
-                           double* sigma) {
-  const Dataset& d = ob.d;
-  const std::vector<double> err = ob.errors(model);
-  std::vector<double> res;
-  for (std::size_t i = 0; i < err.size(); ++i)
-    if (ob.active[i]) res.push_back(err[i]);
-  std::nth_element(res.begin(), res.begin() + res.size() / 2, res.end());
-  const double med = res[res.size() / 2];
-  *sigma = med / 1.1774;  // median radius of a 2D Gaussian is 1.1774 sigma
-  const double thr = std::max(o.outlier_px, 4.5 * med);
-  *threshold = thr;
-  std::vector<int> beyond(d.features, 0);
-  for (std::size_t k = 0; k < d.samples.size(); ++k)
-    for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a)
-      beyond[d.samples[k].obs[a].feature] += err[ob.off[k] + a] > thr;
-  std::size_t changed = 0;
-  for (std::size_t k = 0; k < d.samples.size(); ++k)
-    for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
-      const std::size_t i = ob.off[k] + a;
-      const int j = d.samples[k].obs[a].feature;
-      if (ob.per_feature[j] < 2) continue;  // unidentifiable: stays out
-      const char in = err[i] <= thr || beyond[j] > 0.4 * ob.per_feature[j];
-      if (ob.active[i] != in) {
-        ob.active[i] = in;
-        ++changed;
-      }
-    }
-  return changed;
-}
-
 }  // namespace
 
 Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
@@ -721,25 +475,7 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
       rep.line(buf);
     }
   }
-  // ---- summary
-  const std::vector<double> err = ob.errors(model);
-  double se = 0;
-  std::size_t cnt = 0;
-  for (std::size_t k = 0; k < d.samples.size(); ++k) {
-    bool rejected = false;
-    for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
-      const std::size_t i = ob.off[k] + a;
-      if (!ob.active[i]) rejected = true;
-      else if (std::isfinite(err[i])) {
-        se += err[i];
-        ++cnt;
-      }
-    }
-    if (rejected) sum.rejected_samples.push_back(static_cast<int>(k));
-  }
-  sum.observations = ob.off.back();
-  sum.rejected = sum.observations - ob.numActive();
-  sum.train_mean_px = cnt ? se / cnt : 0;
+  summarizeTraining(ob, model, sum);
   // a model that cannot even explain its own training detections is not a model: refuse it
   if (sum.train_mean_px > 5.0)
     throw std::invalid_argument("the data did not determine the model: the best fit found explains its own training "
@@ -747,87 +483,6 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
                                 " px (mean); collect more samples, or features seen together from more directions");
   sum.seconds = secondsSince(t0);
   for (const std::string& w : sum.warnings) rep.line("warning: " + w);
-  if (summary) *summary = sum;
-  return model;
-}
-
-Model refit(const Model& m0, const Dataset& d, const RefitModules& which, const LearnOptions& o,
-            LearnSummary* summary) {
-  const auto t0 = Clock::now();
-  if (const std::string e = o.validate(); !e.empty()) throw std::invalid_argument(e);
-  if (d.dof != m0.dof() || d.features != m0.numFeatures() || d.numCameras() != m0.numCameras())
-    throw std::invalid_argument("refit: the dataset's shape (dof, features, cameras) does not match the model's");
-  const bool all_cameras = static_cast<int>(which.cameras.size()) >= m0.numCameras();
-  if (which.cameras.empty() && !which.structure && !which.kinematics)
-    throw std::invalid_argument("refit: choose at least one module (a camera, the structure or the kinematics)");
-  if (which.kinematics && which.structure && all_cameras)
-    throw std::invalid_argument("refit: every module chosen; learn the model anew instead");
-  // free parameters: the chosen modules (joint 1's theta/d and the last link stay absorbed)
-  ParamMap pm;
-  pm.index.assign(m0.numParams(), -1);
-  const int n = m0.dof();
-  if (which.kinematics) {
-    for (int a = 0; a < 6; ++a) pm.index[a] = pm.free++;
-    for (int i = 0; i < n; ++i)
-      for (int a = 0; a < 4; ++a)
-        if (!((i == 0 && a < 2) || i == n - 1)) pm.index[m0.offsetDh(i) + a] = pm.free++;
-  }
-  if (which.structure)
-    for (int j = 0; j < m0.numFeatures(); ++j)
-      for (int a = 0; a < 3; ++a) pm.index[m0.offsetFeature(j) + a] = pm.free++;
-  for (int c : which.cameras) {
-    if (c < 0 || c >= m0.numCameras()) throw std::invalid_argument("refit: no camera " + std::to_string(c));
-    for (int a = which.intrinsics ? 0 : 4; a < 10; ++a)
-      if (pm.index[m0.offsetCamera(c) + a] < 0) pm.index[m0.offsetCamera(c) + a] = pm.free++;
-  }
-  Observations ob(d);
-  // observations that inform the free parameters: every one for structure or kinematics,
-  // those of the chosen cameras otherwise
-  std::size_t useful = 0;
-  for (const Sample& s : d.samples)
-    for (const Observation& x : s.obs)
-      useful += which.structure || which.kinematics ||
-                std::find(which.cameras.begin(), which.cameras.end(), x.camera) != which.cameras.end();
-  const std::size_t need = static_cast<std::size_t>(pm.free);  // two residuals each: twice determined
-  if (useful < need)
-    throw std::invalid_argument("refit: " + std::to_string(useful) + " useful detections for " +
-                                std::to_string(pm.free) + " parameters; at least " + std::to_string(need) +
-                                " are needed");
-  Reporter rep(o);
-  LearnSummary sum;
-  Gauge g;  // no scale residual: the fixed modules hold the gauge
-  Model model = m0;
-  StageSummary st;
-  st.name = "refit";
-  for (int round = 0; round < 3; ++round) {
-    StageC C(d, ob.active, ob.off, model, pm, g, false);
-    Eigen::VectorXd x = pm.gather(model.toParams());
-    MinimizeOptions mo;
-    mo.huber_delta = o.huber_px;
-    mo.max_iterations = 60;
-    const MinimizeResult r = minimizeLm(C, x, mo);
-    model = C.modelAt(x);
-    if (round == 0) st.cost_before = r.cost_before / std::max<std::size_t>(1, ob.numActive());
-    st.cost_after = r.cost_after / std::max<std::size_t>(1, ob.numActive());
-    st.iterations += r.iterations;
-    double thr, sigma;
-    if (rejectOutliers(ob, model, o, &thr, &sigma) == 0) break;
-  }
-  st.seconds = secondsSince(t0);
-  rep.line(st.brief());
-  sum.stages.push_back(st);
-  const std::vector<double> err = ob.errors(model);
-  double se = 0;
-  std::size_t cnt = 0;
-  for (std::size_t i = 0; i < err.size(); ++i)
-    if (ob.active[i] && std::isfinite(err[i])) {
-      se += err[i];
-      ++cnt;
-    }
-  sum.observations = ob.off.back();
-  sum.rejected = sum.observations - ob.numActive();
-  sum.train_mean_px = cnt ? se / cnt : 0;
-  sum.seconds = secondsSince(t0);
   if (summary) *summary = sum;
   return model;
 }

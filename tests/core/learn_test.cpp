@@ -8,6 +8,7 @@
 #include "dvs/evaluate.hpp"
 #include "dvs/init.hpp"
 #include "dvs/learn.hpp"
+#include "dvs/refit.hpp"
 #include "dvs/synth.hpp"
 
 namespace dvs {

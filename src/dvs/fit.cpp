@@ -1,0 +1,175 @@
+#include "dvs/fit.hpp"
+
+#include <cmath>
+
+namespace dvs {
+namespace detail {
+
+bool dhFixedByGauge(int link, int entry, int dof) { return (link == 0 && entry < 2) || link == dof - 1; }
+
+double featureMs(const Eigen::Matrix3Xd& F) {
+  const Vec3 c = F.rowwise().mean();
+  return (F.colwise() - c).squaredNorm() / F.cols();
+}
+
+// Adds the scale gauge residual w (ms(F) - ms0), F at x[off + 3j].
+void addScaleGauge(const Eigen::Matrix3Xd& F, int off, const Gauge& g, Accumulator& acc, std::vector<double>& Jbuf,
+                   std::vector<int>& idx) {
+  const int m = static_cast<int>(F.cols());
+  const Vec3 c = F.rowwise().mean();
+  const double r = g.weight * (featureMs(F) - g.feature_ms);
+  Jbuf.resize(3 * m);
+  idx.resize(3 * m);
+  for (int j = 0; j < m; ++j)
+    for (int a = 0; a < 3; ++a) {
+      Jbuf[3 * j + a] = g.weight * 2.0 * (F(a, j) - c[a]) / m;
+      idx[3 * j + a] = off < 0 ? -1 : off + 3 * j + a;
+    }
+  acc.add(&r, 1, Jbuf.data(), idx.data(), 3 * m, 1.0, false);
+}
+
+ParamMap ParamMap::make(const Model& m, const Gauge& g, bool kin, bool feat, bool cams) {
+  ParamMap p;
+  p.index.assign(m.numParams(), -1);
+  if (kin) p.freeKinematics(m);
+  if (feat)
+    for (int j = 0; j < m.numFeatures(); ++j) p.freeFeature(m, j);
+  if (cams)
+    for (int c = 0; c < m.numCameras(); ++c) p.freeCamera(m, c, true, c != g.ref_camera);
+  return p;
+}
+
+void ParamMap::freeKinematics(const Model& m) {
+  const int n = m.dof();
+  for (int a = 0; a < 6; ++a)
+    if (index[a] < 0) index[a] = free++;
+  for (int i = 0; i < n; ++i)
+    for (int a = 0; a < 4; ++a)
+      if (!dhFixedByGauge(i, a, n) && index[m.offsetDh(i) + a] < 0) index[m.offsetDh(i) + a] = free++;
+}
+
+void ParamMap::freeFeature(const Model& m, int j) {
+  for (int a = 0; a < 3; ++a)
+    if (index[m.offsetFeature(j) + a] < 0) index[m.offsetFeature(j) + a] = free++;
+}
+
+void ParamMap::freeCamera(const Model& m, int c, bool intrinsics, bool extrinsics) {
+  for (int a = intrinsics ? 0 : 4; a < (extrinsics ? 10 : 4); ++a)
+    if (index[m.offsetCamera(c) + a] < 0) index[m.offsetCamera(c) + a] = free++;
+}
+
+void StageC::evaluate(const Eigen::VectorXd& x, Accumulator& acc) const {
+  Eigen::VectorXd full = full_;
+  map_.scatter(x, full);
+  Model& m = work_;
+  if (m.numParams() != model_.numParams()) m = model_;
+  m.fromParams(full);
+  const int n = m.dof();
+  const int K = 6 + 4 * n + 3 + 10;
+  std::vector<double>& J = jb_;
+  std::vector<int>& idx = ib_;
+  J.resize(2 * K);
+  idx.resize(K);
+  for (std::size_t k = 0; k < d_.samples.size(); ++k) {
+    const auto& obs = d_.samples[k].obs;
+    if (obs.empty()) continue;
+    forward(m, d_.samples[k].q, ws_);
+    for (std::size_t o = 0; o < obs.size(); ++o) {
+      if (!active_[off_[k] + o]) continue;
+      const Observation& ob = obs[o];
+      Vec2 uv;
+      if (!projectWithJacobians(m, ws_, ob.camera, ob.feature, uv, J_)) {
+        const double r[2] = {1e3, 1e3};
+        acc.add(r, 2, J.data(), idx.data(), 0);
+        continue;
+      }
+      const double r[2] = {uv.x() - ob.u, uv.y() - ob.v};
+      Eigen::Map<Eigen::Matrix<double, 2, Eigen::Dynamic>> Jm(J.data(), 2, K);
+      int col = 0;
+      for (int a = 0; a < 6; ++a, ++col) {
+        Jm.col(col) = J_.dbase.col(a);
+        idx[col] = map_.index[a];
+      }
+      for (int a = 0; a < 4 * n; ++a, ++col) {
+        Jm.col(col) = J_.ddh.col(a);
+        idx[col] = map_.index[6 + a];
+      }
+      for (int a = 0; a < 3; ++a, ++col) {
+        Jm.col(col) = J_.dfeature.col(a);
+        idx[col] = map_.index[m.offsetFeature(ob.feature) + a];
+      }
+      const int oc = m.offsetCamera(ob.camera);
+      for (int a = 0; a < 4; ++a, ++col) {
+        Jm.col(col) = J_.dintrinsics.col(a);
+        idx[col] = map_.index[oc + a];
+      }
+      for (int a = 0; a < 6; ++a, ++col) {
+        Jm.col(col) = J_.dextrinsics.col(a);
+        idx[col] = map_.index[oc + 4 + a];
+      }
+      acc.add(r, 2, J.data(), idx.data(), K);
+    }
+  }
+  if (gauge_scale_) {
+    const int off0 = map_.index[m.offsetFeature(0)];
+    // features are contiguous in the free vector when free
+    addScaleGauge(m.features, off0, g_, acc, gj_, gi_);
+  }
+}
+
+std::size_t rejectOutliers(Observations& ob, const Model& model, const LearnOptions& o, double* threshold,
+                           double* sigma) {
+  const Dataset& d = ob.d;
+  const std::vector<double> err = ob.errors(model);
+  std::vector<double> res;
+  for (std::size_t i = 0; i < err.size(); ++i)
+    if (ob.active[i]) res.push_back(err[i]);
+  std::nth_element(res.begin(), res.begin() + res.size() / 2, res.end());
+  const double med = res[res.size() / 2];
+  *sigma = med / 1.1774;  // median radius of a 2D Gaussian is 1.1774 sigma
+  const double thr = std::max(o.outlier_px, 4.5 * med);
+  *threshold = thr;
+  std::vector<int> beyond(d.features, 0);
+  for (std::size_t k = 0; k < d.samples.size(); ++k)
+    for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a)
+      beyond[d.samples[k].obs[a].feature] += err[ob.off[k] + a] > thr;
+  std::size_t changed = 0;
+  for (std::size_t k = 0; k < d.samples.size(); ++k)
+    for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
+      const std::size_t i = ob.off[k] + a;
+      const int j = d.samples[k].obs[a].feature;
+      if (ob.per_feature[j] < 2) continue;  // unidentifiable: stays out
+      const char in = err[i] <= thr || beyond[j] > 0.4 * ob.per_feature[j];
+      if (ob.active[i] != in) {
+        ob.active[i] = in;
+        ++changed;
+      }
+    }
+  return changed;
+}
+
+void summarizeTraining(const Observations& ob, const Model& m, LearnSummary& sum) {
+  const Dataset& d = ob.d;
+  const std::vector<double> err = ob.errors(m);
+  double se = 0;
+  std::size_t cnt = 0;
+  sum.rejected_samples.clear();
+  for (std::size_t k = 0; k < d.samples.size(); ++k) {
+    bool rejected = false;
+    for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
+      const std::size_t i = ob.off[k] + a;
+      if (!ob.active[i]) rejected = true;
+      else if (std::isfinite(err[i])) {
+        se += err[i];
+        ++cnt;
+      }
+    }
+    if (rejected) sum.rejected_samples.push_back(static_cast<int>(k));
+  }
+  sum.observations = ob.off.back();
+  sum.rejected = sum.observations - ob.numActive();
+  sum.train_mean_px = cnt ? se / cnt : 0;
+}
+
+}  // namespace detail
+}  // namespace dvs
