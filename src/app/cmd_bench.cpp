@@ -361,7 +361,7 @@ int runBench(const BenchArgs& a) {
   // one observation of the shipped UR5 scenario: render both 640x480 cameras (OSMesa) and
   // detect the AprilTags in each
   try {
-    const dvs::Scenario sc = dvs::loadScenario(std::string(DVS_SOURCE_DIR) + "/scenarios/ur5.yaml");
+    const dvs::Scenario sc = dvs::loadScenario(dvs::dataDir() + "/ur5.yaml");
     dvs::sim::MujocoWorld world(sc.world);
     const Eigen::VectorXd h = world.home();
     std::mt19937_64 wrng(a.seed + 7);

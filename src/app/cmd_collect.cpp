@@ -11,6 +11,7 @@
 
 #include "commands.hpp"
 #include "dvs/formats.hpp"
+#include "dvs/runner.hpp"
 #include "dvs/scenario.hpp"
 
 #ifdef DVS_MUJOCO_ENABLED
@@ -61,62 +62,39 @@ int runCollect(const CollectArgs& a) {
 
   const auto t0 = std::chrono::steady_clock::now();
   sim::MujocoWorld world(sc.world);
-  const int dof = world.dof(), nf = world.numFeatures(), nc = static_cast<int>(world.cameras().size());
-  const JointLimits lim = world.limits();
-  const Eigen::VectorXd home = world.home();
+  const int nc = static_cast<int>(world.cameras().size());
 
-  Dataset data;
-  data.dof = dof;
-  data.features = nf;
-  data.cameras = world.cameras();
-  std::mt19937 rng(seed);
-  std::normal_distribution<double> gauss(0.0, 1.0);
+  std::mt19937_64 rng(seed);
   const bool bar = !a.quiet && stderrIsTerminal();
-  const int max_attempts = std::max(200, 40 * n_samples);
-  int attempts = 0, collisions = 0, too_few = 0;
-  std::vector<long> per_camera(nc, 0);
+  BabbleOptions bo;
+  bo.samples = n_samples;
+  bo.sigma_rad = sigma;
+  BabbleStats st;
   std::vector<Image> imgs(nc);
-  Eigen::VectorXd q(dof);
-  while (static_cast<int>(data.samples.size()) < n_samples) {
-    if (attempts >= max_attempts)
-      throw std::runtime_error("collect: only " + std::to_string(data.samples.size()) + " of " + std::to_string(n_samples) +
-                               " samples after " + std::to_string(attempts) + " babbles (" + std::to_string(collisions) +
-                               " in collision, " + std::to_string(too_few) +
-                               " with fewer than half of the features seen): are the cameras looking at the marker?");
-    ++attempts;
-    for (int i = 0; i < dof; ++i) {
-      // Gaussian around home, redrawn (a few times, then clamped) to stay inside the limits
-      double x = home[i] + sigma * gauss(rng);
-      for (int k = 0; k < 10 && (x < lim.lower[i] || x > lim.upper[i]); ++k) x = home[i] + sigma * gauss(rng);
-      q[i] = std::min(std::max(x, lim.lower[i]), lim.upper[i]);
-    }
-    if (!world.setJoints(q)) {
-      ++collisions;
-      continue;
-    }
-    Sample s;
-    s.q = q;
-    s.obs = world.observe();
-    std::set<int> seen;
-    for (const auto& o : s.obs) seen.insert(o.feature);
-    if (2 * static_cast<int>(seen.size()) < nf) {
-      ++too_few;
-      continue;
-    }
-    for (const auto& o : s.obs) ++per_camera[o.camera];
+  const std::vector<CameraInfo> cams = world.cameras();
+  Dataset data = collectBabble(world, bo, rng, &st, [&](Sample& s, int k, const BabbleStats& so_far) {
+    // the world is still at this sample: its images are current
     s.t = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (!a.images.empty()) {
       char name[64];
       for (int c = 0; c < nc; ++c) {
         world.image(c, imgs[c]);
-        std::snprintf(name, sizeof name, "/sample_%04zu_", data.samples.size());
-        sim::writeAnnotatedPng(a.images + name + data.cameras[c].name + ".png", imgs[c], s.obs, c);
+        std::snprintf(name, sizeof name, "/sample_%04d_", k);
+        sim::writeAnnotatedPng(a.images + name + cams[c].name + ".png", imgs[c], s.obs, c);
       }
     }
-    data.samples.push_back(std::move(s));
-    if (bar) progress(static_cast<int>(data.samples.size()), n_samples, attempts);
-  }
+    if (bar) progress(k + 1, n_samples, static_cast<int>(so_far.attempts));
+  });
   if (bar) std::fprintf(stderr, "\n");
+  const long attempts = st.attempts, collisions = st.collisions, too_few = st.too_few;
+  if (static_cast<int>(data.samples.size()) < n_samples)
+    throw std::runtime_error("collect: only " + std::to_string(data.samples.size()) + " of " + std::to_string(n_samples) +
+                             " samples after " + std::to_string(attempts) + " babbles (" + std::to_string(collisions) +
+                             " in collision, " + std::to_string(too_few) +
+                             " with fewer than half of the features seen): are the cameras looking at the marker?");
+  std::vector<long> per_camera(nc, 0);
+  for (const Sample& s : data.samples)
+    for (const Observation& o : s.obs) ++per_camera[o.camera];
   writeDataset(a.out, data);
   if (!a.truth_out.empty())
     writeModel(a.truth_out, world.truth(),
@@ -130,7 +108,7 @@ int runCollect(const CollectArgs& a) {
     }
   }
   if (!a.quiet) {
-    std::fprintf(stderr, "dvs collect: %zu samples from %d babbles (%.0f%% kept; %d in collision, %d saw too little) in %.2f s, seed %u\n",
+    std::fprintf(stderr, "dvs collect: %zu samples from %ld babbles (%.0f%% kept; %ld in collision, %ld saw too little) in %.2f s, seed %u\n",
                  data.samples.size(), attempts, 100.0 * data.samples.size() / attempts, collisions, too_few, secs, seed);
     for (int c = 0; c < nc; ++c)
       std::fprintf(stderr, "  camera '%s': %ld corner detections (%.1f per sample)\n", data.cameras[c].name.c_str(),

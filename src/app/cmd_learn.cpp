@@ -8,7 +8,7 @@
 namespace {
 
 struct LearnArgs {
-  std::string data, out;
+  std::string data, out, method = "dvs";
   dvs::LearnOptions o;
   double focal = 0;
   bool quiet = false;
@@ -19,7 +19,7 @@ dvs::app::CommandRegistrar reg("learn", "Learn a model (kinematics, structure, c
   auto a = std::make_shared<LearnArgs>();
   app.add_option("--data", a->data, "dataset (durablevs-dataset/1, JSON Lines)")->required();
   app.add_option("--out", a->out, "model file to write (durablevs-model/1)")->required();
-  app.add_option("--method", a->o.method, "dvs (stages A, B, C) | nofull (A, B) | onlyfull (C alone)")
+  app.add_option("--method", a->method, "dvs (stages A, B, C) | nofull (A, B) | onlyfull (C alone)")
       ->capture_default_str()
       ->check(CLI::IsMember({"dvs", "nofull", "onlyfull"}));
   app.add_option("--seed", a->o.seed, "random seed")->capture_default_str();
@@ -28,6 +28,7 @@ dvs::app::CommandRegistrar reg("learn", "Learn a model (kinematics, structure, c
   app.add_option("--max-iterations", a->o.max_iterations, "iteration budget per stage (x5 evaluations)")->capture_default_str();
   app.add_flag("--quiet", a->quiet, "no progress or summaries");
   return [a]() {
+    dvs::parseLearnMethod(a->method, &a->o.method);  // checked by CLI11 above
     const dvs::Dataset d = dvs::readDataset(a->data);
     if (a->focal > 0) a->o.focal_hint = a->focal;
     a->o.verbose = !a->quiet;
@@ -35,7 +36,7 @@ dvs::app::CommandRegistrar reg("learn", "Learn a model (kinematics, structure, c
     dvs::LearnSummary s;
     const dvs::Model m = dvs::learn(d, a->o, &s);
     nlohmann::json extra;
-    extra["learned"] = {{"method", a->o.method},
+    extra["learned"] = {{"method", dvs::toString(a->o.method)},
                         {"seed", a->o.seed},
                         {"dataset", a->data},
                         {"samples", d.samples.size()},

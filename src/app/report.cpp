@@ -63,7 +63,7 @@ std::string shellQuote(const std::string& s) {
 
 /// Error-vs-step curves of one variant: per controller median and quartile band (trials
 /// padded with their last finite error). Returns PNG bytes or "".
-std::string plotCurves(const VariantReport& v, const std::string& dir, const std::string& tag) {
+std::string plotCurves(const VariantResult& v, const std::string& dir, const std::string& tag) {
   std::ostringstream plot;
   plot << "set terminal pngcairo size 900,480 font 'sans,10'\nset output '" << dir << "/curves_" << tag << ".png'\n"
        << "set logscale y\nset xlabel 'control step'\nset ylabel 'mean feature error (px)'\nset grid\n"
@@ -111,7 +111,7 @@ std::string plotCurves(const VariantReport& v, const std::string& dir, const std
 }
 
 /// Final-error distribution per controller (box of quartiles drawn as candlesticks).
-std::string plotFinals(const VariantReport& v, const std::string& dir, const std::string& tag) {
+std::string plotFinals(const VariantResult& v, const std::string& dir, const std::string& tag) {
   const std::string data = dir + "/finals_" + tag + ".dat";
   std::ofstream f(data);
   int i = 0;
@@ -174,34 +174,6 @@ std::string base64(const std::string& in) {
   return out;
 }
 
-ControllerStats summarizeTrials(const std::string& name, const std::vector<TrialResult>& trials) {
-  ControllerStats s;
-  s.name = name;
-  std::vector<double> finals, steps;
-  double us = 0;
-  int us_n = 0;
-  for (const TrialResult& t : trials) {
-    if (t.controller != name) continue;
-    ++s.trials;
-    s.converged += t.converged;
-    ++s.reasons[t.stop_reason];
-    if (std::isfinite(t.final_px)) finals.push_back(t.final_px);
-    steps.push_back(t.steps);
-    if (t.steps > 0) {
-      us += t.control_us_mean;
-      ++us_n;
-    }
-  }
-  s.success_rate = s.trials ? static_cast<double>(s.converged) / s.trials : 0;
-  s.median_final_px = median(finals);
-  double sum = 0;
-  for (double f : finals) sum += f;
-  s.mean_final_px = finals.empty() ? std::nan("") : sum / finals.size();
-  s.median_steps = median(steps);
-  s.control_us_mean = us_n ? us / us_n : std::nan("");
-  return s;
-}
-
 std::string drawViewPng(const Image& img, const std::vector<Observation>& current, const std::vector<Observation>& target,
                         int camera, const std::string& caption) {
   if (img.width <= 0 || img.height <= 0 || img.rgb.size() != static_cast<std::size_t>(img.width * img.height * 3))
@@ -236,7 +208,7 @@ std::string makeGif(const std::vector<std::string>& frames, const std::string& d
   return readFile(out);
 }
 
-std::string renderReportHtml(const RunReport& r, const std::string& dir) {
+std::string renderReportHtml(const RunResult& r, const std::string& dir) {
   const bool have_gnuplot = std::system("command -v gnuplot > /dev/null 2>&1") == 0;
   std::ostringstream h;
   h << "<!DOCTYPE html>\n<html><head><meta charset='utf-8'><title>DurableVS run: " << esc(r.scenario)
@@ -249,7 +221,7 @@ std::string renderReportHtml(const RunReport& r, const std::string& dir) {
   h << "<p>Seed <code>" << r.seed << "</code>, world <code>" << esc(r.backend) << "</code>, total time "
     << fmt(r.seconds, 1) << " s. Converged = mean feature error below the tolerance for the settle steps.</p>\n";
   int vi = 0;
-  for (const VariantReport& v : r.variants) {
+  for (const VariantResult& v : r.variants) {
     const std::string tag = std::to_string(vi++);
     h << "<h2>" << esc(v.name) << " (robot " << esc(v.robot) << ")</h2>\n";
     if (!v.events.empty()) {
@@ -276,18 +248,26 @@ std::string renderReportHtml(const RunReport& r, const std::string& dir) {
       h << "<p><em>gnuplot is not installed: no plots (install gnuplot-nox).</em></p>\n";
     }
     h << "<h3>Learning</h3>\n<p>" << v.samples << " samples collected in " << fmt(v.collect_seconds, 1)
-      << " s; learned in " << fmt(v.learn_seconds, 1) << " s; " << v.rejected
-      << " observations rejected as outliers. Training mean error " << fmt(v.train_mean_px, 3)
+      << " s; learned in " << fmt(v.learn_seconds, 1) << " s; " << v.learn.rejected
+      << " observations rejected as outliers. Training mean error " << fmt(v.learn.train_mean_px, 3)
       << " px; held-out reconstruction error mean " << fmt(v.test_mean_px, 3) << " px, median "
       << fmt(v.test_median_px, 3) << " px. Servo trials took " << fmt(v.servo_seconds, 1) << " s.</p>\n<pre>";
-    for (const auto& l : v.learning_lines) h << esc(l) << "\n";
+    if (!v.learned_ok) h << esc("learning failed: " + v.learn_error) << "\n";
+    for (const StageSummary& st : v.learn.stages) h << esc(st.brief()) << "\n";
+    for (const std::string& w : v.learn.warnings) h << esc("warning: " + w) << "\n";
     h << "</pre>\n";
-    if (!v.png_start.empty() || !v.gif.empty()) {
+    auto png = [&](const ViewFrame& f) { return drawViewPng(f.image, f.detections, v.view_target, v.view_camera, f.caption); };
+    const std::string png_start = png(v.view_start), png_target = png(v.view_goal), png_end = png(v.view_end);
+    std::vector<std::string> frames;
+    for (const ViewFrame& f : v.animation) frames.push_back(png(f));
+    for (int i = 0; i < 6 && !frames.empty(); ++i) frames.push_back(frames.back());  // linger on the end
+    const std::string gif = frames.empty() ? std::string() : makeGif(frames, dir);
+    if (!png_start.empty() || !gif.empty()) {
       h << "<h3>One trial, seen by one camera</h3>\n<p>" << esc(v.view_caption)
         << " Green circles: detections; red crosses: the target.</p>\n<div class='views'>"
-        << imgTag(v.png_start, "image/png", "start") << " " << imgTag(v.png_target, "image/png", "target") << " "
-        << imgTag(v.png_end, "image/png", "end") << "</div>\n";
-      if (!v.gif.empty()) h << "<p>Animation of the trial:</p>" << imgTag(v.gif, "image/gif", "animation") << "\n";
+        << imgTag(png_start, "image/png", "start") << " " << imgTag(png_target, "image/png", "target") << " "
+        << imgTag(png_end, "image/png", "end") << "</div>\n";
+      if (!gif.empty()) h << "<p>Animation of the trial:</p>" << imgTag(gif, "image/gif", "animation") << "\n";
     }
   }
   h << "<p style='color:#777'>Written by <code>dvs run</code>. Every number above is in summary.json; every step of every "

@@ -9,10 +9,38 @@ namespace dvs {
 
 using yaml::Ctx;
 
-const std::vector<std::string>& knownControllers() {
-  static const std::vector<std::string> k{"learned-jacobian", "calibrated-visp", "learned-inference", "broyden"};
-  return k;
+const char* toString(CalibrationKind k) { return k == CalibrationKind::Exact ? "exact" : "errors"; }
+const char* toString(TargetSpace t) { return t == TargetSpace::Pixels ? "pixels" : "joints"; }
+const char* toString(EventTime t) { return t == EventTime::AfterCalibration ? "after_calibration" : "before_servo"; }
+const char* toString(EventKind k) { return "bump_camera"; }
+
+std::string CalibrationSpec::describe() const {
+  std::ostringstream os;
+  os << toString(kind);
+  if (kind == CalibrationKind::Errors)
+    os << " (focal " << focal_pct << "%, principal point " << principal_px << " px, camera pose " << extrinsic_mm
+       << " mm / " << extrinsic_deg << " deg)";
+  os << ", kinematics " << toString(kinematics) << ", marker " << toString(marker);
+  return os.str();
 }
+
+namespace {
+
+/// The enum value whose name is the string at n[key] (or `def` when absent); a FormatError
+/// listing the choices otherwise.
+template <typename E>
+E optEnum(const Ctx& c, const YAML::Node& n, const char* key, E def, std::initializer_list<E> choices) {
+  if (!n[key].IsDefined()) return def;
+  const std::string v = yaml::asString(c.key(key), n[key]);
+  std::string names;
+  for (E e : choices) {
+    if (v == toString(e)) return e;
+    names += (names.empty() ? "" : " or ") + std::string(toString(e));
+  }
+  yaml::fail(c.key(key), n[key], "'" + c.key(key).path + "' must be " + names + ", got '" + v + "'");
+}
+
+}  // namespace
 
 LearnSpec parseLearnSpec(const YAML::Node& n, const std::string& file) {
   LearnSpec s;
@@ -20,7 +48,11 @@ LearnSpec parseLearnSpec(const YAML::Node& n, const std::string& file) {
   if (!n.IsDefined() || n.IsNull()) return s;
   const Ctx c{file, "learn"};
   yaml::requireMap(c, n, {"method", "max_iterations", "huber_px", "outlier_px", "test_samples", "focal_hint"});
-  s.options.method = yaml::optString(c, n, "method", s.options.method);
+  if (n["method"].IsDefined()) {
+    const std::string m = yaml::asString(c.key("method"), n["method"]);
+    if (!parseLearnMethod(m, &s.options.method))
+      yaml::fail(c.key("method"), n["method"], "'learn.method' must be dvs, nofull or onlyfull, got '" + m + "'");
+  }
   s.options.max_iterations = yaml::optInt(c, n, "max_iterations", s.options.max_iterations);
   s.options.huber_px = yaml::optDouble(c, n, "huber_px", s.options.huber_px);
   s.options.outlier_px = yaml::optDouble(c, n, "outlier_px", s.options.outlier_px);
@@ -36,22 +68,15 @@ namespace {
 CalibrationSpec parseCalibration(const Ctx& c, const YAML::Node& n) {
   CalibrationSpec s;
   yaml::requireMap(c, n, {"kind", "focal_pct", "principal_px", "extrinsic_mm", "extrinsic_deg", "kinematics", "marker"});
-  s.kind = yaml::optString(c, n, "kind", s.kind);
-  if (s.kind != "exact" && s.kind != "errors")
-    yaml::fail(c.key("kind"), n["kind"], "'" + c.key("kind").path + "' must be exact or errors, got '" + s.kind + "'");
-  const std::string def = s.kind == "exact" ? "true" : "nominal";
-  s.kinematics = yaml::optString(c, n, "kinematics", def);
-  s.marker = yaml::optString(c, n, "marker", def);
-  for (const char* k : {"kinematics", "marker"}) {
-    const std::string v = k == std::string("kinematics") ? s.kinematics : s.marker;
-    if (v != "nominal" && v != "true")
-      yaml::fail(c.key(k), n[k], "'" + c.key(k).path + "' must be nominal or true, got '" + v + "'");
-  }
+  s.kind = optEnum(c, n, "kind", s.kind, {CalibrationKind::Exact, CalibrationKind::Errors});
+  const ModelSource def = s.kind == CalibrationKind::Exact ? ModelSource::True : ModelSource::Nominal;
+  s.kinematics = optEnum(c, n, "kinematics", def, {ModelSource::Nominal, ModelSource::True});
+  s.marker = optEnum(c, n, "marker", def, {ModelSource::Nominal, ModelSource::True});
   s.focal_pct = yaml::optDouble(c, n, "focal_pct", 0);
   s.principal_px = yaml::optDouble(c, n, "principal_px", 0);
   s.extrinsic_mm = yaml::optDouble(c, n, "extrinsic_mm", 0);
   s.extrinsic_deg = yaml::optDouble(c, n, "extrinsic_deg", 0);
-  if (s.kind == "exact" && (s.focal_pct || s.principal_px || s.extrinsic_mm || s.extrinsic_deg))
+  if (s.kind == CalibrationKind::Exact && (s.focal_pct || s.principal_px || s.extrinsic_mm || s.extrinsic_deg))
     yaml::fail(c, n, "'" + c.path + "': kind exact takes no errors (use kind: errors)");
   return s;
 }
@@ -59,7 +84,7 @@ CalibrationSpec parseCalibration(const Ctx& c, const YAML::Node& n) {
 }  // namespace
 
 ServoSpec parseServoSpec(const YAML::Node& n, const std::string& file, const ServoSpec& defaults,
-                         const std::string& ctx_path) {
+                         const std::string& ctx_path, const ControllerRegistry* controllers) {
   ServoSpec s = defaults;
   if (!n.IsDefined() || n.IsNull()) return s;
   const Ctx c{file, ctx_path};
@@ -72,11 +97,13 @@ ServoSpec parseServoSpec(const YAML::Node& n, const std::string& file, const Ser
     s.controllers.clear();
     for (std::size_t i = 0; i < cs.size(); ++i) {
       const std::string name = yaml::asString(c.key("controllers").index(i), cs[i]);
-      bool ok = false;
-      for (const auto& k : knownControllers()) ok = ok || k == name;
-      if (!ok)
-        yaml::fail(c.key("controllers").index(i), cs[i],
-                   "unknown controller '" + name + "' (known: learned-jacobian, calibrated-visp, learned-inference, broyden)");
+      if (controllers) {
+        const ControllerInfo* info = controllers->find(name);
+        std::string known;
+        for (const std::string& k : controllers->names()) known += (known.empty() ? "" : ", ") + k;
+        if (!info) yaml::fail(c.key("controllers").index(i), cs[i], "unknown controller '" + name + "' (known: " + known + ")");
+        if (!info->make) yaml::fail(c.key("controllers").index(i), cs[i], "controller '" + name + "' " + info->unavailable);
+      }
       s.controllers.push_back(name);
     }
   }
@@ -94,9 +121,7 @@ ServoSpec parseServoSpec(const YAML::Node& n, const std::string& file, const Ser
   if (const YAML::Node t = n["targets"]; t.IsDefined()) {
     const Ctx ct = c.key("targets");
     yaml::requireMap(ct, t, {"sigma_rad", "min_visible", "given_as"});
-    s.targets.given_as = yaml::optString(ct, t, "given_as", s.targets.given_as);
-    if (s.targets.given_as != "pixels" && s.targets.given_as != "joints")
-      yaml::fail(ct.key("given_as"), t["given_as"], "'servo.targets.given_as' must be pixels or joints");
+    s.targets.given_as = optEnum(ct, t, "given_as", s.targets.given_as, {TargetSpace::Pixels, TargetSpace::Joints});
     s.targets.sigma_rad = yaml::optDouble(ct, t, "sigma_rad", s.targets.sigma_rad);
     s.targets.min_visible = yaml::optInt(ct, t, "min_visible", s.targets.min_visible);
     if (!(s.targets.sigma_rad > 0)) yaml::fail(ct.key("sigma_rad"), t["sigma_rad"], "'servo.targets.sigma_rad' must be > 0");
@@ -109,7 +134,7 @@ std::string EventSpec::describe() const {
   std::ostringstream os;
   os.precision(3);
   os << "bump camera '" << camera << "' by " << 1000 * translation_m.norm() << " mm, "
-     << rotation_rad.norm() * 180 / M_PI << " deg (" << at << ")";
+     << rotation_rad.norm() * 180 / M_PI << " deg (" << toString(at) << ")";
   return os.str();
 }
 
@@ -123,9 +148,7 @@ std::vector<EventSpec> parseEvents(const YAML::Node& n, const std::string& file)
     const YAML::Node e = n[i];
     yaml::requireMap(ci, e, {"at", "bump_camera"});
     EventSpec ev;
-    ev.at = yaml::optString(ci, e, "at", ev.at);
-    if (ev.at != "after_calibration" && ev.at != "before_servo")
-      yaml::fail(ci.key("at"), e["at"], "'" + ci.key("at").path + "' must be after_calibration or before_servo");
+    ev.at = optEnum(ci, e, "at", ev.at, {EventTime::AfterCalibration, EventTime::BeforeServo});
     const YAML::Node b = yaml::required(ci, e, "bump_camera");
     const Ctx cb = ci.key("bump_camera");
     yaml::requireMap(cb, b, {"camera", "translation_mm", "rotation_deg"});
@@ -190,12 +213,12 @@ Model calibratedModel(const Model& truth, const Model& nominal, const Calibratio
       truth.numCameras() != nominal.numCameras())
     throw std::invalid_argument("calibratedModel: the true and nominal models differ in shape");
   Model m = truth;
-  if (c.kinematics == "nominal") {
+  if (c.kinematics == ModelSource::Nominal) {
     m.dh = nominal.dh;
     m.base = nominal.base;
   }
-  if (c.marker == "nominal") m.features = nominal.features;
-  if (c.kind == "exact") return m;
+  if (c.marker == ModelSource::Nominal) m.features = nominal.features;
+  if (c.kind == CalibrationKind::Exact) return m;
   std::normal_distribution<double> N(0.0, 1.0);
   std::uniform_int_distribution<int> sign(0, 1);
   auto unit = [&] {

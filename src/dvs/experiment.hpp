@@ -34,26 +34,56 @@
 #include <string>
 #include <vector>
 
+#include "dvs/controllers.hpp"
 #include "dvs/learn.hpp"
 #include "dvs/model.hpp"
+#include "dvs/scenario.hpp"
 #include "dvs/servo.hpp"
 
 namespace dvs {
 
+/// How the calibrated baseline was calibrated.
+enum class CalibrationKind {
+  Exact,   ///< the true model
+  Errors,  ///< the true model perturbed as a CalibrationSpec says
+};
+/// How a servo target is given to the controllers.
+enum class TargetSpace {
+  Pixels,  ///< the target's detections
+  Joints,  ///< the target configuration: each model-based controller predicts its pixels
+};
+/// When a world change happens.
+enum class EventTime {
+  AfterCalibration,  ///< after the baseline is calibrated, before collection and learning
+  BeforeServo,       ///< after learning, before the servo trials
+};
+/// What changes in the world.
+enum class EventKind {
+  BumpCamera,  ///< a camera moves by a small pose in its own frame
+};
+
+/// The names used in scenario files ("exact", "nominal", "pixels", "after_calibration", ...).
+const char* toString(CalibrationKind k);
+const char* toString(TargetSpace t);
+const char* toString(EventTime t);
+const char* toString(EventKind k);
+
 struct CalibrationSpec {
-  std::string kind = "exact";      ///< exact | errors
+  CalibrationKind kind = CalibrationKind::Exact;
   double focal_pct = 0;            ///< relative focal error (percent, random sign per axis)
   double principal_px = 0;         ///< principal point error (pixels, random direction)
   double extrinsic_mm = 0;         ///< camera position error (mm, random direction)
   double extrinsic_deg = 0;        ///< camera orientation error (degrees, random axis)
-  std::string kinematics = "true"; ///< nominal | true
-  std::string marker = "true";     ///< nominal | true
+  ModelSource kinematics = ModelSource::True;
+  ModelSource marker = ModelSource::True;
+  /// One line for a report: kind, errors, sources.
+  std::string describe() const;
 };
 
 struct TargetSpec {
   double sigma_rad = 0.25;  ///< std of start and target joints around home
   int min_visible = 8;      ///< features each camera must see at start and target
-  std::string given_as = "pixels";  ///< pixels | joints
+  TargetSpace given_as = TargetSpace::Pixels;
 };
 
 struct ServoSpec {
@@ -71,8 +101,8 @@ struct LearnSpec {
 };
 
 struct EventSpec {
-  std::string at = "after_calibration";  ///< after_calibration | before_servo
-  std::string kind = "bump_camera";
+  EventTime at = EventTime::AfterCalibration;
+  EventKind kind = EventKind::BumpCamera;
   std::string camera;                    ///< camera name (or index as text)
   Vec3 translation_m = Vec3::Zero();     ///< in the camera frame
   Vec3 rotation_rad = Vec3::Zero();      ///< rotation vector in the camera frame
@@ -89,14 +119,12 @@ struct VariantSpec {
 /// original nodes (shared), so that their line numbers survive.
 YAML::Node overrideKeys(const YAML::Node& base, const YAML::Node& over);
 
-/// Known controller names.
-const std::vector<std::string>& knownControllers();
-
 LearnSpec parseLearnSpec(const YAML::Node& n, const std::string& file);
 /// Parses a servo map; keys absent from `n` keep their value in `defaults` (a variant's servo
-/// map overrides the scenario's). `ctx_path` names the map in messages.
+/// map overrides the scenario's). `ctx_path` names the map in messages. Controller names are
+/// checked against `controllers` when given (else any name is accepted here).
 ServoSpec parseServoSpec(const YAML::Node& n, const std::string& file, const ServoSpec& defaults = {},
-                         const std::string& ctx_path = "servo");
+                         const std::string& ctx_path = "servo", const ControllerRegistry* controllers = nullptr);
 std::vector<EventSpec> parseEvents(const YAML::Node& n, const std::string& file);
 std::vector<VariantSpec> parseVariants(const YAML::Node& n, const std::string& file);
 

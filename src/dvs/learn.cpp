@@ -199,9 +199,25 @@ StageSummary runStage(const std::string& name, const LsqProblem& p, Eigen::Vecto
 
 }  // namespace
 
+const char* toString(LearnMethod m) {
+  switch (m) {
+    case LearnMethod::Dvs: return "dvs";
+    case LearnMethod::NoFull: return "nofull";
+    case LearnMethod::OnlyFull: return "onlyfull";
+  }
+  return "?";
+}
+
+bool parseLearnMethod(const std::string& s, LearnMethod* out) {
+  for (LearnMethod m : {LearnMethod::Dvs, LearnMethod::NoFull, LearnMethod::OnlyFull})
+    if (s == toString(m)) {
+      *out = m;
+      return true;
+    }
+  return false;
+}
+
 std::string LearnOptions::validate() const {
-  if (method != "dvs" && method != "nofull" && method != "onlyfull")
-    return "unknown method '" + method + "' (choose dvs, nofull or onlyfull)";
   if (!(huber_px > 0)) return "huber_px must be positive";
   if (!(outlier_px > 0)) return "outlier_px must be positive";
   if (focal_hint && !(*focal_hint > 0)) return "the focal length hint must be positive";
@@ -420,7 +436,7 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
   rep.line(line);
   placeOtherCameras(ob, g, delta, model, sum);
   const std::size_t nobs = ob.numActive();
-  if (o.method != "onlyfull") {
+  if (o.method != LearnMethod::OnlyFull) {
     // ---- stage A: cameras, structure, a pose per sample (samples with >= 3 detections)
     std::vector<int> samples;
     std::vector<Vec6> poses;
@@ -446,7 +462,7 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
     sum.stages.push_back(runStage("B", B, xb, o, 1e9, samples.size() * d.features, rep));
     model = B.modelAt(xb);
   }
-  if (o.method != "nofull") {
+  if (o.method != LearnMethod::NoFull) {
     // ---- stage C: everything, joints -> pixels; then set outliers aside and refit
     const ParamMap pc = ParamMap::make(model, g, true, true, true);
     {

@@ -19,8 +19,19 @@
 
 namespace dvs {
 
+/// The learner's methods: the paper's DVS (stages A, B, C) and its two ablations.
+enum class LearnMethod {
+  Dvs,       ///< stages A, B, C
+  NoFull,    ///< A, B only ("DVS-NoFull")
+  OnlyFull,  ///< C alone from a generic start ("DVS-OnlyFull")
+};
+/// "dvs", "nofull", "onlyfull" (the names used in files and on the command line).
+const char* toString(LearnMethod m);
+/// Parses one of those names; false for anything else.
+bool parseLearnMethod(const std::string& s, LearnMethod* out);
+
 struct LearnOptions {
-  std::string method = "dvs";       ///< dvs | nofull | onlyfull
+  LearnMethod method = LearnMethod::Dvs;
   std::uint64_t seed = 1;
   double huber_px = 2.0;            ///< robust loss threshold (pixels)
   double outlier_px = 1.5;          ///< never reject an observation closer than this (px);

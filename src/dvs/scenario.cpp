@@ -1,6 +1,10 @@
 #include "dvs/scenario.hpp"
 
 #include <sys/stat.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <stdexcept>
 
 #include <set>
 
@@ -31,10 +35,33 @@ const std::set<std::string> kFaces{"front", "back", "left", "right", "up", "down
 
 }  // namespace
 
+std::string dataDir() {
+  if (const char* env = std::getenv("DVS_DATA_DIR"); env && *env) {
+    if (!isDir(std::string(env) + "/robots"))
+      throw std::runtime_error(std::string("DVS_DATA_DIR=") + env + ": no robots/ folder there");
+    return env;
+  }
+  // the running program's folder, then its parents: an installed dvs finds
+  // PREFIX/share/durablevs/scenarios, a build tree inside the source tree finds scenarios/
+  char buf[4096];
+  const ssize_t n = ::readlink("/proc/self/exe", buf, sizeof buf - 1);
+  std::string dir = n > 0 ? dirName(std::string(buf, static_cast<std::size_t>(n))) : ".";
+  for (int up = 0; up < 5 && !dir.empty(); ++up) {
+    for (const char* rel : {"/share/durablevs/scenarios", "/scenarios"})
+      if (isDir(dir + rel + "/robots")) return dir + rel;
+    const std::size_t slash = dir.find_last_of('/');
+    if (slash == std::string::npos || slash == 0) break;
+    dir = dir.substr(0, slash);
+  }
+  throw std::runtime_error(
+      "cannot find the shipped scenarios (robots/ folder): set DVS_DATA_DIR to the scenarios folder "
+      "(PREFIX/share/durablevs/scenarios once installed)");
+}
+
 std::string scenariosDirFor(const std::string& scenario_path) {
   const std::string d = dirName(scenario_path);
   if (isDir(d + "/robots")) return d;
-  return std::string(DVS_SOURCE_DIR) + "/scenarios";
+  return dataDir();
 }
 
 CameraSpec parseCameraSpec(const YAML::Node& node, const std::string& file, const std::string& ctx_path) {
@@ -226,6 +253,29 @@ Eigen::Matrix3Xd markerCorners(const MarkerSpec& marker) {
     F.col(4 * k + 3) = c - h * right + h * up;  // top-left
   }
   return F;
+}
+
+}  // namespace dvs
+
+namespace dvs {
+
+const char* toString(ModelSource s) { return s == ModelSource::Nominal ? "nominal" : "true"; }
+
+Model modelFromWorldSpec(const WorldSpec& w, ModelSource kinematics) {
+  Model m;
+  m.base = w.robot.base;
+  m.dh = kinematics == ModelSource::True ? w.robot.dhTrue() : w.robot.dh_nominal;
+  m.features = markerCorners(w.marker);
+  for (const CameraSpec& c : w.cameras) {
+    Camera cam;
+    cam.name = c.name;
+    cam.width = c.width;
+    cam.height = c.height;
+    intrinsicsFromSpec(c, cam.fx, cam.fy, cam.cx, cam.cy);
+    cam.extrinsics = isoToPose(cameraPoseFromSpec(c).inverse());
+    m.cameras.push_back(cam);
+  }
+  return m;
 }
 
 }  // namespace dvs

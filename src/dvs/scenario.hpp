@@ -22,6 +22,7 @@
 #include <string>
 #include <vector>
 
+#include "dvs/model.hpp"
 #include "dvs/robot.hpp"
 
 namespace dvs {
@@ -101,14 +102,32 @@ CameraSpec parseCameraSpec(const YAML::Node& node, const std::string& file, cons
 /// Parses one marker map (events that put a different marker on the flange).
 MarkerSpec parseMarkerSpec(const YAML::Node& node, const std::string& file, const std::string& ctx_path);
 
+/// The folder of the shipped scenarios and robot tables: $DVS_DATA_DIR when set, else found
+/// from the running program: PREFIX/share/durablevs/scenarios for an installed dvs, the source
+/// tree's scenarios/ for a build inside it. Nothing is compiled in. Throws std::runtime_error
+/// saying what to set when none is found.
+std::string dataDir();
+
 /// The folder holding the scenario files, for resolving robot names: the scenario's own
-/// folder if it has robots/, else DVS_SOURCE_DIR/scenarios.
+/// folder if it has robots/, else dataDir().
 std::string scenariosDirFor(const std::string& scenario_path);
 
 /// Camera pose in the world (ViSP convention: x right, y down, z forward) from a spec:
 /// wTc with z along look_at - position and y along -up projected. Throws
 /// std::invalid_argument if look_at == position or up is parallel to the view direction.
 Iso3 cameraPoseFromSpec(const CameraSpec& c);
+
+/// Where a model's kinematics or marker geometry come from.
+enum class ModelSource {
+  Nominal,  ///< the datasheet (DH table, marker drawing)
+  True,     ///< the true world
+};
+const char* toString(ModelSource s);  ///< "nominal" | "true"
+
+/// The generative model of a world spec: base = the robot's mount pose, DH = the true table
+/// (nominal + deviation) or the nominal one, features = the marker's tag corners, cameras from
+/// their specs (intrinsics from fovy and size, extrinsics cTw).
+Model modelFromWorldSpec(const WorldSpec& w, ModelSource kinematics);
 
 /// Pinhole intrinsics from the field of view and size: fy = fx = (H/2)/tan(fovy/2),
 /// principal point in the dataset pixel convention (centre of the top-left pixel = 0):

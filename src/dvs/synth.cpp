@@ -3,6 +3,7 @@
 #include <fstream>
 
 #include "dvs/robot.hpp"
+#include "dvs/scenario.hpp"
 
 #include <algorithm>
 #include <cmath>
@@ -41,7 +42,7 @@ DhTable namedRobotDh(const std::string& name) {
   // the published tables live once, as data, in scenarios/robots/NAME.yaml
   if (name.empty() || name.find('/') != std::string::npos || name.rfind("random", 0) == 0)
     throw std::invalid_argument("unknown robot '" + name + "' (known: ur5, xarm6, baxter, random, random7)");
-  const std::string path = std::string(DVS_SOURCE_DIR) + "/scenarios/robots/" + name + ".yaml";
+  const std::string path = dataDir() + "/robots/" + name + ".yaml";
   if (!std::ifstream(path))
     throw std::invalid_argument("unknown robot '" + name + "' (known: ur5, xarm6, baxter, random, random7; no " + path +
                                 ")");

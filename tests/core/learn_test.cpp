@@ -243,9 +243,9 @@ TEST(Learn, AblationsRunAndTheFullMethodIsAtLeastAsGood) {
   const Case c = makeCase(o, 50);
   LearnOptions lo = quiet();
   const double full = ratioToFloor(learn(c.train, lo), c);
-  lo.method = "nofull";
+  lo.method = LearnMethod::NoFull;
   const double nofull = ratioToFloor(learn(c.train, lo), c);
-  lo.method = "onlyfull";
+  lo.method = LearnMethod::OnlyFull;
   const double onlyfull = ratioToFloor(learn(c.train, lo), c);
   EXPECT_LE(full, 1.10);
   // without stage C the kinematics are fitted to noisy poses: clearly worse than the floor
@@ -308,8 +308,12 @@ TEST(Learn, EmptySamplesAndUnseenFeatureAreSurvivedAndReported) {
 
 TEST(Learn, InvalidOptionsAreRefused) {
   LearnOptions o = quiet();
-  o.method = "magic";
+  o.huber_px = 0;
   EXPECT_NE(o.validate(), "");
+  LearnMethod m = LearnMethod::Dvs;
+  EXPECT_FALSE(parseLearnMethod("magic", &m));
+  EXPECT_TRUE(parseLearnMethod("onlyfull", &m));
+  EXPECT_EQ(m, LearnMethod::OnlyFull);
   Dataset d;
   EXPECT_THROW(learn(d, o), std::invalid_argument);
 }

@@ -14,7 +14,7 @@
 namespace dvs {
 namespace {
 
-const std::string kScenarios = std::string(DVS_SOURCE_DIR) + "/scenarios";
+const std::string kScenarios = std::string(DVS_SOURCE_DIR_FOR_TESTS) + "/scenarios";
 
 // A scratch scenario folder with robots/ copied from the source tree, so relative robot
 // names resolve there.

@@ -14,7 +14,7 @@
 namespace dvs::sim {
 namespace {
 
-const std::string kScenarios = std::string(DVS_SOURCE_DIR) + "/scenarios";
+const std::string kScenarios = std::string(DVS_SOURCE_DIR_FOR_TESTS) + "/scenarios";
 
 struct Residuals {
   int count = 0;

@@ -409,20 +409,8 @@ bool MujocoWorld::image(int camera, Image& out) {
 
 Model MujocoWorld::truth() const {
   const Impl& I = *impl_;
-  Model mdl;
-  mdl.base = I.spec.robot.base;
-  mdl.dh = I.spec.robot.dhTrue();
-  mdl.features = markerCorners(I.spec.marker);
-  for (std::size_t i = 0; i < I.spec.cameras.size(); ++i) {
-    const CameraSpec& s = I.spec.cameras[i];
-    Camera c;
-    c.name = s.name;
-    c.width = s.width;
-    c.height = s.height;
-    intrinsicsFromSpec(s, c.fx, c.fy, c.cx, c.cy);
-    c.extrinsics = isoToPose(I.wTc[i].inverse());
-    mdl.cameras.push_back(c);
-  }
+  Model mdl = modelFromWorldSpec(I.spec, ModelSource::True);
+  for (std::size_t i = 0; i < I.spec.cameras.size(); ++i) mdl.cameras[i].extrinsics = isoToPose(I.wTc[i].inverse());
   return mdl;
 }
 

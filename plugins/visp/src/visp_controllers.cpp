@@ -333,4 +333,12 @@ double benchControlStepSeconds(int iterations) {
   return benchControlStepSeconds(m, synthHome(m, o), iterations);
 }
 
+void addVispControllers(ControllerRegistry& r) {
+  r.add({"learned-jacobian", "the learned model's feature Jacobian inside ViSP's vpServo", ControllerModel::Learned,
+         [](const ControllerContext& c) { return makeLearnedJacobianController(*c.learned, c.gain); }, ""});
+  r.add({"calibrated-visp", "classical ViSP IBVS with a calibration (intrinsics, hand-eye, datasheet kinematics)",
+         ControllerModel::Calibrated,
+         [](const ControllerContext& c) { return makeCalibratedVispController(*c.calibrated, c.gain); }, ""});
+}
+
 }  // namespace dvs::visp

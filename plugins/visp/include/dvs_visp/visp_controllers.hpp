@@ -16,6 +16,7 @@
 
 #include <memory>
 
+#include "dvs/controllers.hpp"
 #include "dvs/model.hpp"
 #include "dvs/servo.hpp"
 
@@ -31,6 +32,9 @@ std::unique_ptr<Controller> makeLearnedJacobianController(const Model& learned, 
 /// the calibrated extrinsics (hand-eye), fJe from the calibrated model's kinematics (meant to be
 /// the datasheet DH) and its features (the datasheet marker geometry).
 std::unique_ptr<Controller> makeCalibratedVispController(const Model& calibrated, double gain);
+
+/// Adds learned-jacobian and calibrated-visp to a controller registry.
+void addVispControllers(ControllerRegistry& r);
 
 /// The stacked task Jacobian -L cVf fJe (rows 2 (c M + j) + {0, 1} for camera c, feature j;
 /// 2 C M x n) that the learned-jacobian controller hands to vpServo at joints q, as read back

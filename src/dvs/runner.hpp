@@ -1,0 +1,140 @@
+// The experiment of `dvs run`, as a library function: for each variant of a scenario, build the
+// world, calibrate the baseline, apply the world changes, collect babbling samples, learn,
+// evaluate on held-out samples and servo the same seeded start/target pairs with every
+// controller. It returns a result value; writing files and drawing progress belong to the
+// caller (the dvs app writes summary.json, trials.csv and report.html from it).
+//
+// Worlds and controllers come from the caller, so the runner needs no plugin: a WorldFactory
+// builds a SimWorld (the app's knows MuJoCo; makeModelSimWorld needs nothing), and a
+// ControllerRegistry makes the controllers (controllers.hpp).
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <map>
+#include <memory>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "dvs/controllers.hpp"
+#include "dvs/experiment.hpp"
+#include "dvs/learn.hpp"
+#include "dvs/scenario.hpp"
+#include "dvs/servo.hpp"
+#include "dvs/world.hpp"
+
+namespace dvs {
+
+/// A simulated world as the runner uses it: the World, the true generative model (which
+/// follows every change), the datasheet model a calibration would start from, and the
+/// changes of the world it can make.
+struct SimWorld {
+  std::unique_ptr<World> world;
+  std::function<Model()> truth;    ///< the true model now
+  std::function<Model()> nominal;  ///< nominal kinematics and marker, the cameras of truth()
+  /// Makes a change of the world (camera index resolved); throws std::invalid_argument when
+  /// this world cannot make it.
+  std::function<void(const EventSpec&, int camera)> apply;
+  std::string backend;             ///< "mujoco", "model", ...
+};
+
+/// Builds the world of a spec; `seed` seeds its noise.
+using WorldFactory = std::function<SimWorld(const WorldSpec& spec, std::uint64_t seed)>;
+
+/// The model-only world of a spec: the true model of modelFromWorldSpec() observed with
+/// Gaussian pixel noise of 0.15 px (about AprilTag's corner noise), no rendering.
+SimWorld makeModelSimWorld(const WorldSpec& spec, std::uint64_t seed);
+
+/// How babbling samples are drawn (dvs collect, dvs run).
+struct BabbleOptions {
+  int samples = 50;
+  double sigma_rad = 0.3;     ///< std of the Gaussian babble per joint around home
+  int max_attempts = 0;       ///< draws before giving up (0: max(200, 40 * samples))
+};
+
+struct BabbleStats {
+  long attempts = 0, collisions = 0, too_few = 0;  ///< draws; refused for collision / too few features
+};
+
+/// Babbling samples around the world's home: each joint is drawn from N(home, sigma) (redrawn a
+/// few times, then clamped, to stay inside the limits); a configuration in collision or where
+/// fewer than half of the features are detected (by any camera) is refused. `on_sample` (may be
+/// empty) is called after each accepted sample, with the world still at it (it may annotate
+/// the sample, e.g. with a time stamp). Returns fewer than
+/// o.samples samples when max_attempts runs out (stats say why).
+Dataset collectBabble(World& w, const BabbleOptions& o, std::mt19937_64& rng, BabbleStats* stats = nullptr,
+                      const std::function<void(Sample&, int index, const BabbleStats& so_far)>& on_sample = {});
+
+/// Statistics of one controller's trials (final errors that are NaN are left out of the
+/// means and medians; a trial that never started counts as not converged).
+struct ControllerStats {
+  std::string name;
+  int trials = 0, converged = 0;
+  double success_rate = 0, median_final_px = 0, mean_final_px = 0, median_steps = 0, control_us_mean = 0;
+  std::map<std::string, int> reasons;  ///< stop reason -> count
+};
+ControllerStats summarizeTrials(const std::string& name, const std::vector<TrialResult>& trials);
+
+/// One camera image with the detections in it.
+struct ViewFrame {
+  Image image;
+  std::vector<Observation> detections;
+  std::string caption;
+};
+
+struct VariantResult {
+  std::string name, robot, backend;
+  std::uint64_t seed = 0;
+  std::vector<std::string> events;  ///< the changes of the world, described
+  std::string calibration;          ///< how the calibrated baseline was calibrated
+  LearnMethod method = LearnMethod::Dvs;
+  // learning
+  bool learned_ok = false;
+  std::string learn_error;          ///< why learning failed
+  Model learned;                    ///< valid when learned_ok
+  LearnSummary learn;
+  int samples = 0, test_samples = 0;
+  double test_mean_px = 0, test_median_px = 0;  ///< NaN without a model or test samples
+  double collect_seconds = 0, learn_seconds = 0, servo_seconds = 0;
+  // servoing
+  std::vector<ControllerStats> stats;  ///< one per controller, in the scenario's order
+  std::vector<TrialResult> trials;     ///< every controller's trials
+  // one trial seen by camera 0 (empty frames when the world does not render)
+  std::string view_caption;
+  std::vector<Observation> view_target;  ///< the target pixels of that trial
+  int view_camera = 0;
+  ViewFrame view_start, view_goal, view_end;
+  std::vector<ViewFrame> animation;
+};
+
+struct RunResult {
+  std::string scenario, description, file, backend;
+  std::uint64_t seed = 0;
+  double seconds = 0;
+  std::vector<VariantResult> variants;
+};
+
+/// Where a run is, for a progress display.
+struct RunProgress {
+  enum class Phase { Variant, Collected, Learned, Trial, VariantDone };
+  Phase phase = Phase::Variant;
+  std::string variant;
+  int done = 0, total = 0;  ///< Trial: trials done of all controllers' trials in this variant
+  std::string message;      ///< a line for a person
+};
+
+struct RunOptions {
+  WorldFactory make_world = makeModelSimWorld;
+  ControllerRegistry controllers;  ///< must hold every controller the scenario names
+  std::function<void(const RunProgress&)> progress;  ///< may be empty
+  bool views = true;               ///< render the camera views of one trial per variant
+};
+
+/// Runs a loaded scenario. Throws FormatError for a bad learn/servo/events/variants section,
+/// std::invalid_argument / std::runtime_error for a world that cannot be built; a variant
+/// whose learning fails is reported in its result (the model-free controllers still run), and
+/// a trial that cannot run is reported with its stop reason.
+RunResult runScenario(const Scenario& sc, const RunOptions& o);
+
+}  // namespace dvs
