@@ -8,6 +8,7 @@
 #include <iostream>
 #include <random>
 #include <set>
+#include <sstream>
 
 #include "commands.hpp"
 #include "dvs/formats.hpp"
@@ -72,16 +73,37 @@ int runCollect(const CollectArgs& a) {
   BabbleStats st;
   std::vector<Image> imgs(nc);
   const std::vector<CameraInfo> cams = world.cameras();
+  // with --images, also what a real rig records (the input of dvs detect): plain images in one
+  // folder per camera with their time stamps, and the joint log
+  std::ostringstream joint_log;
+  std::vector<std::ostringstream> stamps(nc);
+  joint_log.precision(17);
+  if (!a.images.empty()) {
+    joint_log << "t";
+    for (int i = 0; i < world.dof(); ++i) joint_log << ",q" << i;
+    joint_log << "\n";
+    for (int c = 0; c < nc; ++c) {
+      makeDirs(a.images + "/" + cams[c].name);
+      stamps[c] << "file,t\n";
+    }
+  }
   Dataset data = collectBabble(world, bo, rng, &st, [&](Sample& s, int k, const BabbleStats& so_far) {
     // the world is still at this sample: its images are current
     s.t = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     if (!a.images.empty()) {
-      char name[64];
+      char name[64], stamp[64];
+      std::snprintf(stamp, sizeof stamp, "%.9f", s.t);
       for (int c = 0; c < nc; ++c) {
         world.image(c, imgs[c]);
         std::snprintf(name, sizeof name, "/sample_%04d_", k);
         sim::writeAnnotatedPng(a.images + name + cams[c].name + ".png", imgs[c], s.obs, c);
+        std::snprintf(name, sizeof name, "sample_%04d.png", k);
+        sim::writeAnnotatedPng(a.images + "/" + cams[c].name + "/" + name, imgs[c], {}, c);
+        stamps[c] << name << "," << stamp << "\n";
       }
+      joint_log << stamp;
+      for (int i = 0; i < s.q.size(); ++i) joint_log << "," << s.q[i];
+      joint_log << "\n";
     }
     if (bar) progress(k + 1, n_samples, static_cast<int>(so_far.attempts));
   });
@@ -96,6 +118,10 @@ int runCollect(const CollectArgs& a) {
   for (const Sample& s : data.samples)
     for (const Observation& o : s.obs) ++per_camera[o.camera];
   writeDataset(a.out, data);
+  if (!a.images.empty()) {
+    writeFileAtomic(a.images + "/joints.csv", joint_log.str());
+    for (int c = 0; c < nc; ++c) writeFileAtomic(a.images + "/" + cams[c].name + "/stamps.csv", stamps[c].str());
+  }
   if (!a.truth_out.empty())
     writeModel(a.truth_out, world.truth(),
                "{\"source\":\"dvs collect: true model of the simulated world\",\"scenario\":\"" + sc.name + "\"}");
@@ -131,7 +157,11 @@ CommandRegistrar reg("collect",
                        sub.add_option("--out,-o", a->out, "Dataset to write (JSON Lines)")->required();
                        sub.add_option("--seed", a->seed, "Random seed (default: the scenario's seed)");
                        sub.add_option("--babble", a->babble, "Babble standard deviation per joint, radians (default: the scenario's, 0.3)");
-                       sub.add_option("--images", a->images, "Folder for PNGs of every camera with the detected corners drawn");
+                       sub.add_option("--images", a->images,
+                                      "Folder for PNGs of every camera with the detected corners drawn (sample_NNNN_CAMERA.png),\n"
+                                      "and what a real rig would record, the input of 'dvs detect': plain images in one folder\n"
+                                      "per camera (CAMERA/sample_NNNN.png, time stamps in CAMERA/stamps.csv) and the joint log\n"
+                                      "joints.csv (t,q0,q1,...; seconds, radians)");
                        sub.add_option("--truth-out", a->truth_out, "Write the true model of the world (model format) here");
                        sub.add_flag("--quiet,-q", a->quiet, "No progress bar or summary");
                        return [a] { return runCollect(*a); };

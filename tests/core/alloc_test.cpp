@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "dvs/infer.hpp"
+#include "dvs/live_servo.hpp"
 #include "dvs/model.hpp"
 #include "test_models.hpp"
 
@@ -225,4 +226,39 @@ TEST(Allocation, JointsFromImageWithAKeptWorkspaceAllocatesNothing) {
   EXPECT_LT((r.q - q).cwiseAbs().maxCoeff(), 1e-6);  // exact pixels: back to the joints
 }
 
+}  // namespace dvs::test
+
+namespace dvs::test {
+namespace {
+
+// One step of the live servo loop (dvs servo) allocates nothing, limits and stops included.
+TEST(Allocation, LiveServoStepAllocatesNothing) {
+  std::mt19937_64 rng(5);
+  const Model m = makeModel(ur5Dh(), 2, 12, 4);
+  std::vector<Observation> all;
+  for (int c = 0; c < 2; ++c)
+    for (int j = 0; j < 12; ++j) all.push_back({c, j, 0, 0});
+  const Eigen::VectorXd qt = randomJoints(6, 0.3, rng);
+  LiveServoOptions o;
+  o.watch_changes = false;
+  LiveServo servo(m, predictedObservations(m, qt, all), o);
+  std::vector<LiveFrame> frames;
+  for (int k = 0; k < 20; ++k) {
+    const Eigen::VectorXd q = qt + 0.1 * randomJoints(6, 1.0, rng);
+    frames.push_back({0.1 * k, q, predictedObservations(m, q, all)});
+  }
+  frames[7].obs.resize(2);  // features_lost
+  frames[9].t = 0.0;        // out of order
+  double sink = 0;
+  const Counts before = counts();
+  for (const LiveFrame& f : frames) sink += servo.step(f, f.t).qdot.sum();
+  sink += servo.stop(3.0, "timeout").qdot.sum();
+  const Counts after = counts();
+  EXPECT_EQ(after.news - before.news, 0) << "operator new calls";
+  EXPECT_EQ(after.mallocs - before.mallocs, 0) << "malloc calls";
+  EXPECT_TRUE(std::isfinite(sink));
+  EXPECT_GT(servo.last().frame, 19);
+}
+
+}  // namespace
 }  // namespace dvs::test

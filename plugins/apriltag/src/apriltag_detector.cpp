@@ -1,7 +1,13 @@
 #include "dvs_apriltag/apriltag_detector.hpp"
 
 #include <apriltag/apriltag.h>
+#include <apriltag/tag16h5.h>
+#include <apriltag/tag25h9.h>
 #include <apriltag/tag36h11.h>
+#include <apriltag/tagCircle21h7.h>
+#include <apriltag/tagCircle49h12.h>
+#include <apriltag/tagStandard41h12.h>
+#include <apriltag/tagStandard52h13.h>
 
 #include <map>
 #include <stdexcept>
@@ -10,10 +16,35 @@
 namespace dvs::apriltag {
 namespace {
 
-void checkIds(const std::vector<int>& ids, uint32_t ncodes) {
+struct FamilyEntry {
+  const char* name;
+  apriltag_family_t* (*create)();
+  void (*destroy)(apriltag_family_t*);
+};
+
+const FamilyEntry kFamilies[] = {
+    {"tag36h11", tag36h11_create, tag36h11_destroy},
+    {"tag25h9", tag25h9_create, tag25h9_destroy},
+    {"tag16h5", tag16h5_create, tag16h5_destroy},
+    {"tagStandard41h12", tagStandard41h12_create, tagStandard41h12_destroy},
+    {"tagStandard52h13", tagStandard52h13_create, tagStandard52h13_destroy},
+    {"tagCircle21h7", tagCircle21h7_create, tagCircle21h7_destroy},
+    {"tagCircle49h12", tagCircle49h12_create, tagCircle49h12_destroy},
+};
+
+const FamilyEntry& findFamily(const std::string& name) {
+  for (const FamilyEntry& f : kFamilies)
+    if (name == f.name) return f;
+  std::string known;
+  for (const FamilyEntry& f : kFamilies) known += std::string(known.empty() ? "" : ", ") + f.name;
+  throw std::invalid_argument("unknown tag family '" + name + "' (known: " + known + ")");
+}
+
+void checkIds(const std::vector<int>& ids, uint32_t ncodes, const char* family) {
   for (std::size_t i = 0; i < ids.size(); ++i) {
     if (ids[i] < 0 || static_cast<uint32_t>(ids[i]) >= ncodes)
-      throw std::invalid_argument("tag36h11 id " + std::to_string(ids[i]) + " is outside 0.." + std::to_string(ncodes - 1));
+      throw std::invalid_argument(std::string(family) + " id " + std::to_string(ids[i]) + " is outside 0.." +
+                                  std::to_string(ncodes - 1));
     for (std::size_t j = 0; j < i; ++j)
       if (ids[j] == ids[i]) throw std::invalid_argument("tag id " + std::to_string(ids[i]) + " is used twice");
   }
@@ -21,7 +52,17 @@ void checkIds(const std::vector<int>& ids, uint32_t ncodes) {
 
 }  // namespace
 
+const std::vector<std::string>& tagFamilies() {
+  static const std::vector<std::string> names = [] {
+    std::vector<std::string> v;
+    for (const FamilyEntry& f : kFamilies) v.push_back(f.name);
+    return v;
+  }();
+  return names;
+}
+
 struct AprilTagDetector::Impl {
+  const FamilyEntry* entry = nullptr;
   apriltag_family_t* family = nullptr;
   apriltag_detector_t* detector = nullptr;
   std::map<int, int> index_of_id;
@@ -31,14 +72,16 @@ struct AprilTagDetector::Impl {
 
   ~Impl() {
     if (detector) apriltag_detector_destroy(detector);
-    if (family) tag36h11_destroy(family);
+    if (family) entry->destroy(family);
   }
 };
 
 AprilTagDetector::AprilTagDetector(std::vector<int> ids, const DetectorOptions& options) : impl_(new Impl) {
-  impl_->family = tag36h11_create();
+  impl_->entry = &findFamily(options.family);
+  impl_->family = impl_->entry->create();
   impl_->detector = apriltag_detector_create();
-  if (!impl_->family || !impl_->detector) throw std::runtime_error("apriltag: cannot create the tag36h11 detector");
+  if (!impl_->family || !impl_->detector)
+    throw std::runtime_error(std::string("apriltag: cannot create the ") + impl_->entry->name + " detector");
   apriltag_detector_add_family_bits(impl_->detector, impl_->family, 2);
   impl_->detector->quad_decimate = options.quad_decimate;
   impl_->detector->refine_edges = options.refine_edges;
@@ -52,7 +95,7 @@ AprilTagDetector::AprilTagDetector(std::vector<int> ids, const DetectorOptions& 
 AprilTagDetector::~AprilTagDetector() = default;
 
 void AprilTagDetector::setIds(std::vector<int> ids) {
-  checkIds(ids, impl_->family->ncodes);
+  checkIds(ids, impl_->family->ncodes, impl_->entry->name);
   ids_ = std::move(ids);
   impl_->index_of_id.clear();
   for (std::size_t k = 0; k < ids_.size(); ++k) impl_->index_of_id[ids_[k]] = static_cast<int>(k);

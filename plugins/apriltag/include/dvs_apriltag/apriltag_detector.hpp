@@ -1,5 +1,6 @@
-// AprilTag tag36h11 detection behind dvs::Detector (libapriltag; decimation 1, edge
-// refinement, one thread).
+// AprilTag detection behind dvs::Detector (libapriltag; decimation 1, edge refinement, one
+// thread). Family tag36h11 by default; tag25h9, tag16h5, tagStandard41h12, tagStandard52h13,
+// tagCircle21h7 and tagCircle49h12 on request (DetectorOptions::family).
 //
 // Tag id ids[k] is tag index k; its corners are features 4k + c, c in the detector's corner
 // order: tag bitmap bottom-left, bottom-right, top-right, top-left (counter-clockwise as seen
@@ -11,6 +12,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <string>
 #include <vector>
 
 #include "dvs/world.hpp"
@@ -22,11 +24,16 @@ struct DetectorOptions {
   bool refine_edges = true;
   int threads = 1;
   int max_hamming = 1;  ///< reject decodes with more corrected bits than this (at most 2)
+  std::string family = "tag36h11";  ///< one of tagFamilies()
 };
+
+/// The tag families this detector knows (libapriltag's names).
+const std::vector<std::string>& tagFamilies();
 
 class AprilTagDetector : public Detector {
  public:
-  /// Throws std::invalid_argument for an id outside tag36h11 (0..586) or a repeated id.
+  /// Throws std::invalid_argument for an unknown family, an id outside the family (tag36h11:
+  /// 0..586) or a repeated id.
   explicit AprilTagDetector(std::vector<int> ids, const DetectorOptions& options = {});
   ~AprilTagDetector() override;
   AprilTagDetector(const AprilTagDetector&) = delete;

@@ -1,0 +1,390 @@
+// dvs servo: the live loop for a real robot stack. Frames (JSON Lines) on standard input,
+// one joint-velocity command per frame (JSON Lines) on standard output; dvs::LiveServo does
+// the control and the safety checks, this file only reads, detects and writes.
+#include <poll.h>
+#include <unistd.h>
+
+#include <cerrno>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <iostream>
+#include <map>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "commands.hpp"
+#include "dvs/formats.hpp"
+#include "dvs/live_servo.hpp"
+#include "tag_input.hpp"
+
+namespace dvs::app {
+namespace {
+
+using json = nlohmann::json;
+
+struct ServoArgs {
+  std::string model, target, family = "tag36h11", map;
+  std::vector<int> ids;
+  std::vector<double> max_speed{0.5}, max_accel{2.0};
+  double gain = 0.5, period = 0.1, timeout = 1.0, max_age = 0, tolerance = 1.0, noise_px = 0.3;
+  int min_features = 4;
+  bool no_change = false, quiet = false;
+};
+
+/// Reads the target: {"obs": [[camera, feature, u, v], ...]} (pixels), or {"q": [...]} (joints:
+/// the model's predicted pixels of every feature inside each image).
+std::vector<Observation> readTarget(const std::string& path, const Model& m) {
+  std::ifstream in(path);
+  if (!in) throw FormatError(path + ": cannot open target file");
+  std::stringstream buf;
+  buf << in.rdbuf();
+  json j;
+  try {
+    j = json::parse(buf.str());
+  } catch (const json::exception& e) {
+    throw FormatError(path + ": malformed JSON: " + e.what());
+  }
+  std::vector<Observation> out;
+  if (j.contains("obs")) {
+    int k = 0;
+    for (const json& o : j["obs"]) {
+      const std::string key = "obs[" + std::to_string(k++) + "]";
+      if (!o.is_array() || o.size() != 4 || !o[0].is_number_integer() || !o[1].is_number_integer() || !o[2].is_number() ||
+          !o[3].is_number())
+        throw FormatError(path + ": \"" + key + "\" must be [camera, feature, u, v]");
+      const Observation ob{o[0].get<int>(), o[1].get<int>(), o[2].get<double>(), o[3].get<double>()};
+      if (ob.camera < 0 || ob.camera >= m.numCameras() || ob.feature < 0 || ob.feature >= m.numFeatures())
+        throw FormatError(path + ": \"" + key + "\": camera or feature index outside the model");
+      out.push_back(ob);
+    }
+    return out;
+  }
+  if (j.contains("q")) {
+    const json& q = j["q"];
+    if (!q.is_array() || static_cast<int>(q.size()) != m.dof())
+      throw FormatError(path + ": \"q\" must hold the model's " + std::to_string(m.dof()) + " joint angles");
+    Eigen::VectorXd qt(m.dof());
+    for (int i = 0; i < m.dof(); ++i) {
+      if (!q[i].is_number()) throw FormatError(path + ": \"q[" + std::to_string(i) + "]\" must be a number");
+      qt[i] = q[i].get<double>();
+    }
+    std::vector<Observation> all;
+    for (int c = 0; c < m.numCameras(); ++c)
+      for (int f = 0; f < m.numFeatures(); ++f) all.push_back({c, f, 0, 0});
+    for (const Observation& o : predictedObservations(m, qt, all)) {
+      const Camera& cam = m.cameras[o.camera];
+      if (o.u >= 0 && o.v >= 0 && o.u <= cam.width - 1 && o.v <= cam.height - 1) out.push_back(o);
+    }
+    return out;
+  }
+  throw FormatError(path + ": expected \"obs\" (target pixels) or \"q\" (target joints)");
+}
+
+/// One input line turned into a frame; on failure, `reason` and `detail` say why.
+struct Parsed {
+  bool ok = false;
+  const char* reason = "bad_frame";
+  std::string detail;
+};
+
+class FrameReader {
+ public:
+  /// Builds the tag detector when --ids are given (bad tag options throw here, before the loop).
+  FrameReader(const Model& m, const ServoArgs& a) : m_(m), a_(a) {
+    if (!a.ids.empty()) tags_ = std::make_unique<TagFeatures>(a.family, a.ids, a.map, m.numFeatures());
+  }
+
+  Parsed parse(const std::string& text, long line, LiveFrame& f) {
+    Parsed p;
+    const std::string where = "stdin:" + std::to_string(line) + ": ";
+    json j;
+    try {
+      j = json::parse(text);
+    } catch (const json::exception& e) {
+      const bool nan = text.find("NaN") != std::string::npos || text.find("Infinity") != std::string::npos;
+      if (nan) p.reason = "nan_input";
+      p.detail = where + (nan ? "a number is NaN or infinite" : std::string("malformed JSON: ") + e.what());
+      return p;
+    }
+    if (!j.is_object()) return fail(p, where + "expected an object {\"t\":..,\"q\":[..],\"obs\":[..] or \"images\":..}");
+    const auto t = j.find("t");
+    if (t == j.end() || !t->is_number()) return fail(p, where + "missing \"t\" (the frame's time in seconds)");
+    f.t = t->get<double>();
+    const auto q = j.find("q");
+    if (q == j.end() || !q->is_array()) return fail(p, where + "missing \"q\" (the joint angles)");
+    f.q.resize(static_cast<int>(q->size()));
+    for (std::size_t i = 0; i < q->size(); ++i) {
+      const json& x = (*q)[i];
+      if (x.is_null()) {
+        p.reason = "nan_input";
+        return fail(p, where + "\"q[" + std::to_string(i) + "]\" is null");
+      }
+      if (!x.is_number()) return fail(p, where + "\"q[" + std::to_string(i) + "]\" must be a number");
+      f.q[static_cast<int>(i)] = x.get<double>();
+    }
+    if (f.q.size() != m_.dof())
+      return fail(p, where + std::to_string(f.q.size()) + " joint angles, the model has " + std::to_string(m_.dof()));
+    f.obs.clear();
+    if (const auto obs = j.find("obs"); obs != j.end()) {
+      if (!obs->is_array()) return fail(p, where + "\"obs\" must be an array of [camera, feature, u, v]");
+      for (std::size_t k = 0; k < obs->size(); ++k) {
+        const json& o = (*obs)[k];
+        const std::string key = "\"obs[" + std::to_string(k) + "]\"";
+        if (!o.is_array() || o.size() != 4 || !o[0].is_number_integer() || !o[1].is_number_integer())
+          return fail(p, where + key + " must be [camera, feature, u, v]");
+        if (o[2].is_null() || o[3].is_null()) {
+          p.reason = "nan_input";
+          return fail(p, where + key + ": a pixel is null");
+        }
+        if (!o[2].is_number() || !o[3].is_number()) return fail(p, where + key + ": u and v must be numbers");
+        const Observation ob{o[0].get<int>(), o[1].get<int>(), o[2].get<double>(), o[3].get<double>()};
+        if (ob.camera < 0 || ob.camera >= m_.numCameras() || ob.feature < 0 || ob.feature >= m_.numFeatures())
+          return fail(p, where + key + ": camera or feature index outside the model");
+        f.obs.push_back(ob);
+      }
+    } else if (const auto im = j.find("images"); im != j.end()) {
+      if (!tags_) return fail(p, where + "\"images\" given but no --ids: which tags are on the marker?");
+      for (int c = 0; c < m_.numCameras(); ++c) {
+        const std::string& name = m_.cameras[c].name;
+        const json* path = nullptr;
+        if (im->is_object() && im->contains(name)) path = &(*im)[name];
+        if (im->is_array() && c < static_cast<int>(im->size())) path = &(*im)[c];
+        if (!path || path->is_null()) continue;  // this camera sent no image
+        if (!path->is_string()) return fail(p, where + "\"images\" for camera '" + name + "' must be a file path");
+        Image img;
+        try {
+          img = readImage(path->get<std::string>());
+        } catch (const std::exception& e) {
+          return fail(p, where + e.what());
+        }
+        tags_->detect(img, c, f.obs);
+      }
+    } else {
+      return fail(p, where + "neither \"obs\" (detections) nor \"images\" (image files)");
+    }
+    p.ok = true;
+    return p;
+  }
+
+ private:
+  static Parsed& fail(Parsed& p, const std::string& detail) {
+    p.detail = detail;
+    return p;
+  }
+  const Model& m_;
+  const ServoArgs& a_;
+  std::unique_ptr<TagFeatures> tags_;
+};
+
+double wallSeconds() {
+  return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+}
+
+std::string numberArray(const Eigen::VectorXd& v) {
+  std::ostringstream s;
+  s.precision(9);
+  s << "[";
+  for (int i = 0; i < v.size(); ++i) s << (i ? "," : "") << v[i];
+  s << "]";
+  return s.str();
+}
+
+void writeCommand(const LiveCommand& c, const std::string& detail) {
+  std::ostringstream s;
+  s.precision(9);
+  s << "{\"type\":\"command\",\"frame\":" << c.frame << ",\"t\":" << c.t << ",\"qdot\":" << numberArray(c.qdot)
+    << ",\"stop\":" << (c.stop ? "true" : "false");
+  if (c.stop) s << ",\"reason\":\"" << c.reason << "\"";
+  if (!detail.empty()) s << ",\"detail\":" << json(detail).dump();
+  if (std::isfinite(c.error_px)) s << ",\"error_px\":" << c.error_px;
+  s << ",\"matched\":" << c.matched << ",\"converged\":" << (c.converged ? "true" : "false")
+    << ",\"limited\":" << (c.limited ? "true" : "false") << "}\n";
+  std::fputs(s.str().c_str(), stdout);
+  std::fflush(stdout);
+}
+
+void writeChangeEvent(const LiveCommand& c, const Model& m, const ChangeDetector& d) {
+  json e{{"type", "event"}, {"event", "change"}, {"frame", c.frame}, {"t", c.t}, {"text", d.describe()}};
+  e["cameras"] = json::array();
+  for (int k : d.changedCameras()) e["cameras"].push_back(m.cameras[k].name);
+  e["errors_px"] = json::array();
+  for (double x : d.cameraErrors()) e["errors_px"].push_back(std::isfinite(x) ? json(x) : json(nullptr));
+  const RefitModules r = d.suggestion();
+  std::string refit = "dvs refit";
+  for (int k : r.cameras) refit += " --camera " + m.cameras[k].name;
+  if (r.structure) refit += " --structure";
+  e["suggestion"] = refit;
+  std::fputs((e.dump() + "\n").c_str(), stdout);
+  std::fflush(stdout);
+}
+
+/// Reads standard input line by line with a timeout: returns 1 with a line, 0 on timeout,
+/// -1 at the end of input.
+class LineReader {
+ public:
+  int next(std::string& line, double timeout_s) {
+    for (;;) {
+      const auto nl = buf_.find('\n');
+      if (nl != std::string::npos) {
+        line = buf_.substr(0, nl);
+        buf_.erase(0, nl + 1);
+        if (!line.empty() && line.back() == '\r') line.pop_back();
+        return 1;
+      }
+      if (eof_) {
+        if (buf_.empty()) return -1;
+        line.swap(buf_);
+        buf_.clear();
+        return 1;
+      }
+      pollfd p{STDIN_FILENO, POLLIN, 0};
+      const int r = ::poll(&p, 1, timeout_s > 0 ? static_cast<int>(timeout_s * 1000) : -1);
+      if (r < 0 && errno == EINTR) continue;
+      if (r < 0) throw std::runtime_error(std::string("stdin: ") + std::strerror(errno));
+      if (r == 0) return 0;
+      char chunk[65536];
+      const ssize_t n = ::read(STDIN_FILENO, chunk, sizeof chunk);
+      if (n < 0 && errno == EINTR) continue;
+      if (n < 0) throw std::runtime_error(std::string("stdin: ") + std::strerror(errno));
+      if (n == 0) eof_ = true;
+      buf_.append(chunk, static_cast<std::size_t>(n));
+    }
+  }
+
+ private:
+  std::string buf_;
+  bool eof_ = false;
+};
+
+Eigen::VectorXd perJoint(const std::vector<double>& v, int dof, const char* option) {
+  if (v.size() == 1) return Eigen::VectorXd::Constant(dof, v[0]);
+  if (static_cast<int>(v.size()) != dof)
+    throw std::invalid_argument(std::string(option) + ": give one value or " + std::to_string(dof) + " (one per joint)");
+  return Eigen::Map<const Eigen::VectorXd>(v.data(), dof);
+}
+
+int runServo(const ServoArgs& a) {
+  const Model m = readModel(a.model);
+  const std::vector<Observation> target = readTarget(a.target, m);
+  LiveServoOptions o;
+  o.gain = a.gain;
+  o.max_speed = perJoint(a.max_speed, m.dof(), "--max-speed");
+  o.max_accel = perJoint(a.max_accel, m.dof(), "--max-accel");
+  o.period = a.period;
+  o.max_age = a.max_age;
+  o.min_features = a.min_features;
+  o.tolerance_px = a.tolerance;
+  o.watch_changes = !a.no_change;
+  o.change.noise_px = a.noise_px;
+  LiveServo servo(m, target, o);
+  FrameReader reader(m, a);
+  LineReader lines;
+  LiveFrame frame;
+  std::string text;
+  long line = 0;
+  bool timed_out = false;
+  std::map<std::string, long> stops;
+  long commands = 0;
+  for (;;) {
+    const int r = lines.next(text, a.timeout);
+    if (r < 0) break;
+    if (r == 0) {
+      if (!timed_out) {  // once per silence: the robot has already been told to stop
+        std::ostringstream d;
+        d << "no frame for " << a.timeout << " s";
+        writeCommand(servo.stop(servo.last().t, "timeout"), d.str());
+        ++stops["timeout"];
+        timed_out = true;
+      }
+      continue;
+    }
+    timed_out = false;
+    ++line;
+    if (text.find_first_not_of(" \t") == std::string::npos) continue;
+    const Parsed p = reader.parse(text, line, frame);
+    ++commands;
+    if (!p.ok) {
+      if (!a.quiet) std::cerr << "dvs servo: " << p.detail << "\n";
+      writeCommand(servo.stop(servo.last().t, p.reason), p.detail);
+      ++stops[p.reason];
+      continue;
+    }
+    const LiveCommand& c = servo.step(frame, wallSeconds());
+    std::string detail;
+    if (c.stop) {
+      ++stops[c.reason];
+      std::ostringstream d;
+      d.precision(12);
+      d << "stdin:" << line << ": ";
+      if (std::string(c.reason) == "features_lost")
+        d << c.matched << " features match the target, at least " << o.min_features << " needed";
+      else if (std::string(c.reason) == "out_of_order")
+        d << "time stamp " << frame.t << " is not after the previous frame's";
+      else if (std::string(c.reason) == "stale")
+        d << "the frame is " << wallSeconds() - frame.t << " s old (--max-age " << o.max_age << ")";
+      else
+        d << c.reason;
+      detail = d.str();
+    }
+    writeCommand(c, detail);
+    if (c.change_event) writeChangeEvent(c, m, servo.changeDetector());
+  }
+  if (!a.quiet) {
+    std::cerr << "dvs servo: " << commands << " frames";
+    for (const auto& [why, n] : stops) std::cerr << ", " << n << " stopped (" << why << ")";
+    const LiveCommand& c = servo.last();
+    if (std::isfinite(c.error_px)) std::cerr << "; last error " << c.error_px << " px";
+    std::cerr << "\n";
+  }
+  return 0;
+}
+
+constexpr const char* kFooter =
+    "The live servo loop for a real robot: reads frames as JSON Lines on standard input and writes one\n"
+    "joint-velocity command per frame as JSON Lines on standard output (flushed at once).\n"
+    "Frame:   {\"t\": seconds, \"q\": [rad, ...], \"obs\": [[camera, feature, u, v], ...]}\n"
+    "     or  {\"t\": ..., \"q\": [...], \"images\": {\"CAMERA\": \"file.png\", ...}} (tags detected here; needs --ids)\n"
+    "Command: {\"type\":\"command\",\"frame\":N,\"t\":..,\"qdot\":[rad/s, ...],\"stop\":false,\"error_px\":..,\"matched\":..,\n"
+    "          \"converged\":..,\"limited\":..}; on a stop, qdot is zero and \"reason\" is one of nan_input,\n"
+    "          bad_frame, out_of_order, stale, features_lost, nan_command, timeout (\"detail\" says more).\n"
+    "Event:   {\"type\":\"event\",\"event\":\"change\",\"cameras\":[..],\"suggestion\":\"dvs refit ...\",...} when the\n"
+    "          model's prediction error says the world changed (a bumped camera, a new tool).\n"
+    "Control: qdot = -gain (J^T J + damping^2 I)^-1 J^T (s - s*), J the model's feature Jacobian, then limited\n"
+    "to --max-speed and --max-accel. Ends at the end of input (exit 0).";
+
+CommandRegistrar reg(
+    "servo", "The live servo loop for a real robot: frames as JSON Lines on stdin, joint-velocity commands on stdout",
+    [](CLI::App& sub) -> std::function<int()> {
+      sub.footer(kFooter);
+      auto a = std::make_shared<ServoArgs>();
+      sub.add_option("--model,-m", a->model, "Learned model (durablevs-model/1)")->required();
+      sub.add_option("--target", a->target,
+                     "Target as JSON: {\"obs\": [[camera, feature, u, v], ...]} (pixels), or {\"q\": [...]} (joints,\n"
+                     "turned into pixels by the model); a dataset sample line will do")
+          ->required();
+      sub.add_option("--gain", a->gain, "Control gain (1/s, default 0.5)");
+      sub.add_option("--max-speed", a->max_speed, "Largest joint speed, rad/s: one value or one per joint (default 0.5)")
+          ->delimiter(',');
+      sub.add_option("--max-accel", a->max_accel, "Largest joint acceleration, rad/s^2: one value or one per joint (default 2)")
+          ->delimiter(',');
+      sub.add_option("--period", a->period, "Time step assumed before the second frame (s, default 0.1)");
+      sub.add_option("--timeout", a->timeout, "Stop when no frame came for this long (s, default 1; 0: wait forever)");
+      sub.add_option("--max-age", a->max_age,
+                     "Stop on frames older than this (s; \"t\" must then be the wall clock, seconds since 1970; default 0: no check)");
+      sub.add_option("--min-features", a->min_features, "Stop when fewer features match the target (default 4)");
+      sub.add_option("--tolerance", a->tolerance, "\"converged\" below this mean pixel error (default 1)");
+      sub.add_option("--noise-px", a->noise_px, "The model's usual pixel error, for the change detector (default 0.3)");
+      sub.add_flag("--no-change-detector", a->no_change, "Do not watch for changes of the world");
+      sub.add_option("--ids", a->ids, "Tag ids on the marker, for frames with images (as dvs detect)")->delimiter(',');
+      sub.add_option("--family", a->family, "Tag family for frames with images (default tag36h11)");
+      sub.add_option("--map", a->map, "Corner to feature map for frames with images (as dvs detect)");
+      sub.add_flag("--quiet,-q", a->quiet, "Nothing on stderr");
+      return [a] { return runServo(*a); };
+    });
+
+}  // namespace
+}  // namespace dvs::app

@@ -1,0 +1,117 @@
+// A live servo loop for any robot stack: each frame (time stamp, joints, detections) in, one
+// joint-velocity command out, with the safety a real arm needs. `dvs servo` wraps it in a
+// JSON Lines stream on standard input and output.
+//
+// Control law (image-based, the learned model's feature Jacobian; no ViSP needed):
+//   e = s - s*  over the (camera, feature) pairs detected now and present in the target (2k rows),
+//   J = d s / d q of the model at the current joints (2k x n, projectWithJointJacobian),
+//   qdot = -gain * (J^T J + damping^2 I)^-1 J^T e   (damped least squares; rad/s).
+// Then, in this order: the whole vector is scaled so that |qdot_i| <= max_speed_i, and the
+// change from the previous command is scaled so that |qdot_i - qdot_prev_i| <= max_accel_i * dt,
+// dt being the time since the previous frame (the first frame: `period`). Both keep the
+// direction of the vector they scale.
+//
+// A frame is refused, and the command is zero velocity with a reason ("stop"), when:
+//   "nan_input"     a joint, time stamp or pixel is not finite;
+//   "bad_frame"     wrong joint count, or a camera / feature index out of range;
+//   "out_of_order"  its time stamp is not after the previous frame's;
+//   "stale"         it is older than max_age seconds at `now` (when max_age > 0);
+//   "features_lost" fewer than min_features pairs match the target;
+//   "nan_command"   the law produced a non-finite velocity (singular Jacobian, bad model);
+// and "timeout" (or any reason the caller gives) through stop(). After a stop the previous
+// command counts as zero, so the next command obeys the acceleration limit from rest.
+//
+// Every accepted frame is also given to a ChangeDetector (adapt.hpp); `change_event` says when
+// a change is first seen (and again when it has cleared and comes back).
+//
+// step() allocates nothing once the object is built (the reason strings are fixed literals;
+// ChangeDetector::add is the exception, off the control path when watch_changes is false).
+#pragma once
+
+#include <string>
+#include <vector>
+
+#include "dvs/adapt.hpp"
+#include "dvs/formats.hpp"
+#include "dvs/model.hpp"
+#include "dvs/servo.hpp"
+
+namespace dvs {
+
+struct LiveServoOptions {
+  double gain = 0.5;           ///< 1/s
+  double damping = 1e-2;       ///< damped least squares, in pixels per radian
+  Eigen::VectorXd max_speed;   ///< rad/s per joint (size dof; empty: 0.5 for every joint)
+  Eigen::VectorXd max_accel;   ///< rad/s^2 per joint (size dof; empty: 2 for every joint)
+  double period = 0.1;         ///< dt assumed for the first frame (s)
+  double max_age = 0;          ///< frames older than this at `now` are stale (s; 0: no check)
+  int min_features = 4;        ///< fewer matched (camera, feature) pairs stop the robot
+  double tolerance_px = 1.0;   ///< the command says "converged" when the mean error is below this
+  bool watch_changes = true;   ///< run the change detector on every frame
+  ChangeDetectorOptions change;
+  /// Empty when valid, else what is wrong (dof: the model's).
+  std::string validate(int dof) const;
+};
+
+/// One frame of the robot: when it was captured, its joints and what the cameras saw.
+struct LiveFrame {
+  double t = 0;                    ///< seconds (any clock; `now` in step() must use the same one)
+  Eigen::VectorXd q;               ///< joints (rad)
+  std::vector<Observation> obs;    ///< detections (FORMATS.md pixel convention)
+};
+
+/// The answer to one frame.
+struct LiveCommand {
+  long frame = 0;              ///< 0, 1, 2, ... (frames and stop() calls)
+  double t = 0;                ///< the frame's time stamp (stop(): the time given)
+  Eigen::VectorXd qdot;        ///< joint velocity to apply (rad/s); zero on a stop
+  bool stop = false;
+  const char* reason = "";     ///< why it stopped (see above); "" when not stopped
+  double error_px = 0;         ///< mean feature error to the target (NaN when nothing matched)
+  int matched = 0;             ///< matched (camera, feature) pairs
+  bool converged = false;      ///< error_px < tolerance_px
+  bool limited = false;        ///< the speed or acceleration limit scaled the command
+  bool change_event = false;   ///< the change detector saw a change in this frame
+};
+
+class LiveServo {
+ public:
+  /// `target`: the detections to reach (camera and feature indices of `model`). Throws
+  /// std::invalid_argument for invalid options, an invalid model, or a target with fewer than
+  /// min_features valid entries.
+  LiveServo(const Model& model, const std::vector<Observation>& target, const LiveServoOptions& options);
+
+  /// Checks and servos one frame; `now` is the current time on the frame's clock (used for
+  /// staleness only). The returned reference is valid until the next call.
+  const LiveCommand& step(const LiveFrame& frame, double now);
+  /// Zero velocity for a reason the caller detected (e.g. "timeout", "bad_frame").
+  const LiveCommand& stop(double t, const char* reason);
+
+  const ChangeDetector& changeDetector() const { return detector_; }
+  const LiveServoOptions& options() const { return o_; }
+  /// The last command (zero before the first frame).
+  const LiveCommand& last() const { return cmd_; }
+
+ private:
+  const LiveCommand& refuse(const char* reason);
+  Model model_;
+  LiveServoOptions o_;
+  Workspace ws_;
+  FeatureTable target_, current_;
+  ChangeDetector detector_;
+  bool was_changed_ = false;
+  bool have_prev_ = false;
+  long next_frame_ = 0;
+  double prev_t_ = 0;
+  Eigen::VectorXd prev_qdot_;
+  LiveCommand cmd_;
+  // scratch
+  Eigen::MatrixXd J_;       // 2 * cameras * features x dof
+  Eigen::VectorXd e_;
+  Eigen::MatrixXd JtJ_;
+  Eigen::VectorXd Jte_;
+  Eigen::LDLT<Eigen::MatrixXd> ldlt_;
+  Eigen::Matrix<double, 2, Eigen::Dynamic> Jpix_;
+};
+
+}  // namespace dvs

@@ -1,0 +1,215 @@
+// `dvs servo` driven through a pipe by the simulated UR5, as a robot stack would drive it:
+// frames (joints + detections, or joints + image files) go to the servo process's standard
+// input, commands come back on its standard output and move the robot. It must converge
+// within the speed and acceleration limits, and stop with a reason on NaN, garbage, an
+// out-of-order frame and a silent stream.
+#include <gtest/gtest.h>
+#include <poll.h>
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <random>
+#include <sstream>
+
+#include "dvs/formats.hpp"
+#include "dvs/scenario.hpp"
+#include "dvs/servo.hpp"
+#include "dvs_mujoco/draw.hpp"
+#include "dvs_mujoco/mujoco_world.hpp"
+
+namespace fs = std::filesystem;
+using json = nlohmann::json;
+
+namespace dvs::test {
+namespace {
+
+/// A child process with its standard input and output connected to us.
+class Child {
+ public:
+  explicit Child(const std::vector<std::string>& argv) {
+    ::signal(SIGPIPE, SIG_IGN);  // a dead child shows as a failed write, not a killed test
+    int in[2], out[2];
+    if (::pipe(in) != 0 || ::pipe(out) != 0) throw std::runtime_error("pipe");
+    pid_ = ::fork();
+    if (pid_ == 0) {
+      ::dup2(in[0], STDIN_FILENO);
+      ::dup2(out[1], STDOUT_FILENO);
+      ::close(in[0]), ::close(in[1]), ::close(out[0]), ::close(out[1]);
+      std::vector<char*> args;
+      for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+      args.push_back(nullptr);
+      ::execv(args[0], args.data());
+      ::_exit(127);
+    }
+    ::close(in[0]);
+    ::close(out[1]);
+    to_ = in[1];
+    from_ = out[0];
+  }
+  ~Child() {
+    closeInput();
+    if (from_ >= 0) ::close(from_);
+    if (pid_ > 0) {
+      ::kill(pid_, SIGTERM);
+      ::waitpid(pid_, nullptr, 0);
+    }
+  }
+  void send(const std::string& line) {
+    const std::string s = line + "\n";
+    ASSERT_EQ(::write(to_, s.data(), s.size()), static_cast<ssize_t>(s.size()));
+  }
+  /// The next line of output, or "" after `timeout_s` or at its end.
+  std::string readLine(double timeout_s = 10) {
+    for (;;) {
+      const auto nl = buf_.find('\n');
+      if (nl != std::string::npos) {
+        std::string l = buf_.substr(0, nl);
+        buf_.erase(0, nl + 1);
+        return l;
+      }
+      pollfd p{from_, POLLIN, 0};
+      if (::poll(&p, 1, static_cast<int>(timeout_s * 1000)) <= 0) return "";
+      char chunk[4096];
+      const ssize_t n = ::read(from_, chunk, sizeof chunk);
+      if (n <= 0) return "";
+      buf_.append(chunk, static_cast<std::size_t>(n));
+    }
+  }
+  /// The next command, collecting events met on the way.
+  json command(std::vector<json>* events = nullptr, double timeout_s = 10) {
+    for (;;) {
+      const std::string l = readLine(timeout_s);
+      if (l.empty()) return json();
+      json j = json::parse(l);
+      if (j["type"] == "command") return j;
+      if (events) events->push_back(j);
+    }
+  }
+  void closeInput() {
+    if (to_ >= 0) ::close(to_);
+    to_ = -1;
+  }
+  int wait() {
+    int status = 0;
+    ::waitpid(pid_, &status, 0);
+    pid_ = -1;
+    return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  }
+
+ private:
+  pid_t pid_ = -1;
+  int to_ = -1, from_ = -1;
+  std::string buf_;
+};
+
+std::string frameLine(double t, const Eigen::VectorXd& q, const std::vector<Observation>& obs) {
+  json j{{"t", t}, {"q", std::vector<double>(q.data(), q.data() + q.size())}};
+  j["obs"] = json::array();
+  for (const Observation& o : obs) j["obs"].push_back({o.camera, o.feature, o.u, o.v});
+  return j.dump();
+}
+
+TEST(ServoPipe, ConvergesOnTheSimulatedUr5AndStopsOnBadFrames) {
+  const Scenario sc = loadScenario(std::string(DVS_SOURCE_DIR) + "/scenarios/ur5.yaml");
+  sim::MujocoWorld world(sc.world);
+  const fs::path dir = fs::path(DVS_BINARY_DIR) / "test_scratch" / "servo_pipe";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  writeModel((dir / "model.json").string(), world.truth());
+
+  std::mt19937_64 rng(11);
+  Eigen::VectorXd qt, q0;
+  std::vector<Observation> target, start;
+  ASSERT_TRUE(sampleVisibleConfiguration(world, world.home(), 0.2, 10, rng, qt, target));
+  ASSERT_TRUE(sampleVisibleConfiguration(world, world.home(), 0.2, 10, rng, q0, start));
+  {
+    json t;
+    t["obs"] = json::array();
+    for (const Observation& o : target) t["obs"].push_back({o.camera, o.feature, o.u, o.v});
+    std::ofstream((dir / "target.json").string()) << t.dump();
+  }
+  const double vmax = 0.4, amax = 1.5, dt = 0.1;
+  Child servo({DVS_EXE, "servo", "--model", (dir / "model.json").string(), "--target", (dir / "target.json").string(),
+               "--max-speed", "0.4", "--max-accel", "1.5", "--gain", "1", "--timeout", "1", "--ids", "0,1,2", "-q"});
+
+  // servo through the pipe until the command says converged three frames in a row
+  Eigen::VectorXd q = q0, prev = Eigen::VectorXd::Zero(q.size());
+  double t = 0, first = -1, error = 0;
+  int settled = 0, k = 0, limited = 0;
+  std::vector<json> events;
+  for (; k < 200 && settled < 3; ++k, t += dt) {
+    world.setJoints(q);
+    servo.send(frameLine(t, q, world.observe()));
+    const json c = servo.command(&events);
+    ASSERT_TRUE(c.is_object()) << "no command for frame " << k;
+    ASSERT_FALSE(c["stop"].get<bool>()) << c.dump();
+    const std::vector<double> v = c["qdot"];
+    ASSERT_EQ(static_cast<int>(v.size()), q.size());
+    const Eigen::VectorXd qdot = Eigen::Map<const Eigen::VectorXd>(v.data(), q.size());
+    EXPECT_LE(qdot.cwiseAbs().maxCoeff(), vmax + 1e-6) << "frame " << k;
+    EXPECT_LE((qdot - prev).cwiseAbs().maxCoeff(), amax * dt + 1e-6) << "frame " << k;
+    limited += c["limited"].get<bool>();
+    error = c["error_px"];
+    if (first < 0) first = error;
+    settled = c["converged"].get<bool>() ? settled + 1 : 0;
+    prev = qdot;
+    q += qdot * dt;
+  }
+  std::cout << "dvs servo through a pipe: " << first << " px -> " << error << " px in " << k << " frames\n";
+  EXPECT_EQ(settled, 3) << "not converged after " << k << " frames: " << error << " px (start " << first << " px)";
+  EXPECT_LT(error, 1.0);
+  EXPECT_GT(first, 20.0);
+  EXPECT_GT(limited, 0);
+  EXPECT_TRUE(events.empty()) << "change reported in an unchanged world: " << events.front().dump();
+
+  // the same frame as image files: the servo detects the tags itself and agrees
+  world.setJoints(q);
+  const std::vector<Observation> now = world.observe();
+  json im;
+  for (int c = 0; c < static_cast<int>(sc.world.cameras.size()); ++c) {
+    Image img;
+    ASSERT_TRUE(world.image(c, img));
+    const std::string p = (dir / (sc.world.cameras[c].name + ".png")).string();
+    sim::writeAnnotatedPng(p, img, {}, c);
+    im[sc.world.cameras[c].name] = p;
+  }
+  json f{{"t", t}, {"q", std::vector<double>(q.data(), q.data() + q.size())}, {"images", im}};
+  servo.send(f.dump());
+  json c = servo.command();
+  ASSERT_TRUE(c.is_object());
+  EXPECT_FALSE(c["stop"].get<bool>()) << c.dump();
+  EXPECT_EQ(c["matched"].get<int>(), static_cast<int>(now.size()));
+  EXPECT_LT(c["error_px"].get<double>(), 1.0);
+  t += dt;
+
+  // bad frames: zero velocity and a reason
+  auto expectStop = [&](const std::string& line, const std::string& reason, const std::string& detail) {
+    servo.send(line);
+    const json s = servo.command();
+    ASSERT_TRUE(s.is_object()) << "no answer to: " << line;
+    EXPECT_TRUE(s["stop"].get<bool>()) << s.dump();
+    EXPECT_EQ(s.value("reason", ""), reason) << s.dump();
+    EXPECT_NE(s.value("detail", "").find(detail), std::string::npos) << s.dump();
+    for (double x : s["qdot"]) EXPECT_EQ(x, 0.0);
+  };
+  std::string nan = frameLine(t, q, now);
+  nan.replace(nan.find("\"q\":[") + 5, 0, "NaN,");  // what Python's json.dumps writes for float('nan')
+  expectStop(nan, "nan_input", "stdin:");
+  expectStop("hello robot", "bad_frame", "malformed JSON");
+  expectStop(frameLine(t - 1.0, q, now), "out_of_order", "is not after the previous frame's");
+  expectStop(frameLine(t, q, {now.begin(), now.begin() + 2}), "features_lost", "2 features match the target");
+  // silence: one timeout stop
+  const json s = servo.command(nullptr, 3.0);
+  ASSERT_TRUE(s.is_object()) << "no timeout stop";
+  EXPECT_EQ(s.value("reason", ""), "timeout") << s.dump();
+  servo.closeInput();
+  EXPECT_EQ(servo.readLine(2.0), "") << "output after the end of input";
+  EXPECT_EQ(servo.wait(), 0);
+}
+
+}  // namespace
+}  // namespace dvs::test
