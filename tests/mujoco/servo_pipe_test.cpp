@@ -114,7 +114,7 @@ std::string frameLine(double t, const Eigen::VectorXd& q, const std::vector<Obse
 }
 
 TEST(ServoPipe, ConvergesOnTheSimulatedUr5AndStopsOnBadFrames) {
-  const Scenario sc = loadScenario(std::string(DVS_SOURCE_DIR) + "/scenarios/ur5.yaml");
+  const Scenario sc = loadScenario(std::string(DVS_SOURCE_DIR_FOR_TESTS) + "/scenarios/ur5.yaml");
   sim::MujocoWorld world(sc.world);
   const fs::path dir = fs::path(DVS_BINARY_DIR) / "test_scratch" / "servo_pipe";
   fs::remove_all(dir);
