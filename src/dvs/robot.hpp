@@ -17,6 +17,7 @@
 #pragma once
 
 #include <string>
+#include <vector>
 
 #include "dvs/geometry.hpp"
 
@@ -27,6 +28,15 @@ class Node;
 namespace dvs {
 
 using DhTable = Eigen::Matrix<double, Eigen::Dynamic, 4>;
+
+/// Where a description converted from a URDF came from (urdf.hpp); empty for a DH table.
+struct UrdfSource {
+  std::string path;                 ///< the URDF file
+  std::string flange;               ///< the link the marker is mounted on
+  std::vector<std::string> joints;  ///< the chain's moving joints, base to flange (DH joints 1..n)
+  std::string context;              ///< "SCENARIO:LINE: key" of the reference, for messages
+  bool empty() const { return path.empty(); }
+};
 
 struct RobotDescription {
   std::string name;
@@ -39,6 +49,7 @@ struct RobotDescription {
   Eigen::VectorXd link_radius;   ///< capsule radius of link i (metres)
   double flange_radius = 0.04;   ///< radius of the flange disc (metres)
   Vec6 base = Vec6::Zero();      ///< mount pose wTb as [t, r] (metres, rotation vector)
+  UrdfSource urdf;               ///< set when converted from a URDF (urdf.hpp)
 
   int dof() const { return static_cast<int>(dh_nominal.rows()); }
   /// The true robot's DH table: nominal + deviation.

@@ -8,6 +8,7 @@
 
 #include <set>
 
+#include "dvs/urdf.hpp"
 #include "dvs/yaml_util.hpp"
 
 namespace dvs {
@@ -132,6 +133,40 @@ MarkerSpec parseMarkerSpec(const YAML::Node& node, const std::string& file, cons
   return m;
 }
 
+/// world.robot: {urdf: FILE, flange: LINK, home_deg: [...], base: [x, y, z, rx_deg, ry_deg, rz_deg]}
+/// (FILE relative to the scenario's folder; base as in a robot file: XYZ Euler angles).
+RobotDescription parseUrdfRobot(const YAML::Node& rn, const yaml::Ctx& c, const std::string& file) {
+  using namespace yaml;
+  constexpr double kDeg = M_PI / 180.0;
+  requireMap(c, rn, {"urdf", "flange", "home_deg", "base"});
+  const Ctx uc = c.key("urdf");
+  const YAML::Node un = required(c, rn, "urdf");
+  std::string path = asString(uc, un);
+  if (!path.empty() && path[0] != '/') path = dirName(file) + "/" + path;
+  const std::string flange = asString(c.key("flange"), required(c, rn, "flange"));
+  std::string context = where(uc, un);  // "FILE:LINE: "
+  context = context.substr(0, context.size() - 2) + ": " + uc.path;
+  RobotDescription r = robotFromUrdf(path, flange, context);
+  if (rn["home_deg"]) {
+    const Eigen::VectorXd h = asVector(c.key("home_deg"), rn["home_deg"], r.dof()) * kDeg;
+    for (int i = 0; i < r.dof(); ++i)
+      if (h[i] < r.lower[i] || h[i] > r.upper[i])
+        fail(c.key("home_deg"), rn["home_deg"], "'" + c.key("home_deg").path + "[" + std::to_string(i) +
+                                                     "]' is outside the URDF's limits of joint '" + r.urdf.joints[i] + "'");
+    r.home = h;
+  }
+  if (rn["base"]) {
+    const Eigen::VectorXd b = asVector(c.key("base"), rn["base"], 6);
+    Iso3 mount = Iso3::Identity();
+    mount.translation() = b.head<3>();
+    mount.linear() = (Eigen::AngleAxisd(b[3] * kDeg, Vec3::UnitX()) * Eigen::AngleAxisd(b[4] * kDeg, Vec3::UnitY()) *
+                      Eigen::AngleAxisd(b[5] * kDeg, Vec3::UnitZ()))
+                         .toRotationMatrix();
+    r.base = isoToPose(mount * poseToIso(r.base));
+  }
+  return r;
+}
+
 WorldSpec parseWorldSpec(const YAML::Node& node, const std::string& file, const std::string& scenarios_dir,
                          const std::string& ctx_path) {
   using namespace yaml;
@@ -139,12 +174,16 @@ WorldSpec parseWorldSpec(const YAML::Node& node, const std::string& file, const 
   requireMap(c, node, {"robot", "marker", "cameras"});
   WorldSpec w;
   const YAML::Node rn = required(c, node, "robot");
+  if (rn.IsMap()) {
+    w.robot = parseUrdfRobot(rn, c.key("robot"), file);
+  } else {
   const std::string ref = asString(c.key("robot"), rn);
   const std::string rpath = resolveRobotPath(ref, scenarios_dir);
   if (rpath.empty())
     fail(c.key("robot"), rn, "unknown robot '" + ref + "' for '" + c.key("robot").path + "' (no " + scenarios_dir + "/robots/" + ref +
                                  ".yaml)");
   w.robot = loadRobot(rpath);
+  }
   if (node["marker"]) w.marker = parseMarkerSpec(node["marker"], file, c.key("marker").path);
   const Ctx cc = c.key("cameras");
   const YAML::Node cams = required(c, node, "cameras");

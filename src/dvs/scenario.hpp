@@ -6,6 +6,8 @@
 //   seed: 7
 //   world:
 //     robot: ur5                   # scenarios/robots/ur5.yaml, or a path relative to the scenarios folder
+//     # or a URDF (urdf.hpp; path relative to this file), the marker on link `flange`:
+//     # robot: {urdf: robots/arm6.urdf, flange: tool0, home_deg: [...], base: [x, y, z, rx_deg, ry_deg, rz_deg]}
 //     marker: {cube_size: 0.06, tag_size: 0.05, ids: [0, 1, 2], faces: [front, right, up], offset: [0, 0, 0.03]}
 //     cameras:
 //       - {name: left, position: [x, y, z], look_at: [x, y, z], up: [0, 0, 1], fovy: 30, width: 640, height: 480}

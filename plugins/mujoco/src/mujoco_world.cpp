@@ -6,7 +6,10 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cstdio>
 #include <cstring>
+#include <filesystem>
+#include <fstream>
 #include <iomanip>
 #include <sstream>
 #include <stdexcept>
@@ -330,6 +333,94 @@ void MujocoWorld::Impl::render(int cam) {
   image_fresh[cam] = true;
 }
 
+namespace {
+
+/// A robot converted from a URDF (urdf.hpp) is simulated from its DH table; the URDF itself is
+/// loaded by MuJoCo here, so a file MuJoCo rejects is refused with the scenario key, and
+/// MuJoCo's pose of the flange link must equal the DH chain's at a few configurations.
+void checkUrdfWithMujoco(const WorldSpec& spec) {
+  const UrdfSource& u = spec.robot.urdf;
+  const std::string pre = u.context.empty() ? "" : u.context + ": ";
+  std::ifstream in(u.path);
+  if (!in) throw FormatError(pre + u.path + ": cannot open the URDF");
+  std::stringstream buf;
+  buf << in.rdbuf();
+  std::string text = buf.str();
+  // every link stays a body (fusestatic off); meshes are looked for beside the file
+  const auto r = text.find("<robot");
+  const auto close = r == std::string::npos ? r : text.find('>', r);
+  if (close == std::string::npos) throw FormatError(pre + u.path + ": no <robot> element");
+  const std::string dir = std::filesystem::absolute(std::filesystem::path(u.path)).parent_path().string();
+  text.insert(close + 1, "<mujoco><compiler fusestatic=\"false\" discardvisual=\"true\" meshdir=\"" + dir +
+                             "\" texturedir=\"" + dir + "\"/></mujoco>");
+  mju_user_error = throwingError;
+  mju_user_warning = quietWarning;
+  std::unique_ptr<mjVFS> vfs(new mjVFS);
+  mj_defaultVFS(vfs.get());
+  const char* fname = "dvs_robot.urdf";
+  if (mj_makeEmptyFileVFS(vfs.get(), fname, static_cast<int>(text.size())) != 0)
+    throw std::runtime_error("MuJoCo: cannot make the in-memory URDF file");
+  std::memcpy(vfs->filedata[mj_findFileVFS(vfs.get(), fname)], text.data(), text.size());
+  char err[1000] = "";
+  mjModel* m = nullptr;
+  try {
+    m = mj_loadXML(fname, vfs.get(), err, sizeof err);
+  } catch (const std::exception& e) {
+    std::snprintf(err, sizeof err, "%s", e.what());
+  }
+  mj_deleteVFS(vfs.get());
+  if (!m) {
+    std::string why = err;
+    for (char& ch : why)
+      if (ch == '\n') ch = ' ';
+    throw FormatError(pre + "MuJoCo rejects " + u.path + ": " + why);
+  }
+  mjData* d = mj_makeData(m);
+  std::string problem;
+  const int body = mj_name2id(m, mjOBJ_BODY, u.flange.c_str());
+  std::vector<int> adr;
+  for (const std::string& j : u.joints) {
+    const int id = mj_name2id(m, mjOBJ_JOINT, j.c_str());
+    if (id < 0) problem = "MuJoCo has no joint '" + j + "'";
+    else adr.push_back(m->jnt_qposadr[id]);
+  }
+  if (body < 0) problem = "MuJoCo has no body for the flange link '" + u.flange + "'";
+  double worst = 0;
+  if (problem.empty()) {
+    const Model truth = modelFromWorldSpec(spec, ModelSource::True);
+    Workspace ws(truth);
+    auto mujocoPose = [&](const Eigen::VectorXd& q) {
+      mj_resetData(m, d);
+      for (int i = 0; i < q.size(); ++i) d->qpos[adr[i]] = q[i];
+      mj_kinematics(m, d);
+      Iso3 T = Iso3::Identity();
+      for (int r2 = 0; r2 < 3; ++r2) {
+        T.translation()[r2] = d->xpos[3 * body + r2];
+        for (int c = 0; c < 3; ++c) T.linear()(r2, c) = d->xmat[9 * body + 3 * r2 + c];
+      }
+      return T;
+    };
+    const Eigen::VectorXd q0 = Eigen::VectorXd::Zero(truth.dof());
+    forward(truth, q0, ws);
+    const Iso3 mount = endEffector(ws) * mujocoPose(q0).inverse();  // the scenario's base, unknown to MuJoCo
+    for (int k = 1; k <= 4; ++k) {
+      Eigen::VectorXd q(truth.dof());
+      for (int i = 0; i < q.size(); ++i) q[i] = std::sin(2.3 * (i + 1) * k + 0.7 * k);
+      forward(truth, q, ws);
+      const Iso3 D = endEffector(ws), M = mount * mujocoPose(q);
+      worst = std::max(worst, (D.translation() - M.translation()).norm() + (D.linear() - M.linear()).norm());
+    }
+  }
+  mj_deleteData(d);
+  mj_deleteModel(m);
+  if (!problem.empty()) throw FormatError(pre + u.path + ": " + problem);
+  if (!(worst < 1e-6))
+    throw std::runtime_error(pre + u.path + ": MuJoCo's flange pose differs from the DH conversion by " +
+                             std::to_string(worst) + " (m + rotation)");
+}
+
+}  // namespace
+
 MujocoWorld::MujocoWorld(const WorldSpec& spec, std::unique_ptr<Detector> detector, const MujocoWorldOptions& options)
     : impl_(new Impl) {
   Impl& I = *impl_;
@@ -347,6 +438,7 @@ MujocoWorld::MujocoWorld(const WorldSpec& spec, std::unique_ptr<Detector> detect
     I.own_detector = det.get();
     I.detector = std::move(det);
   }
+  if (!spec.robot.urdf.empty()) checkUrdfWithMujoco(spec);
   I.q = spec.robot.home;
   I.build();
 }
