@@ -76,6 +76,27 @@ PY
 "$DVS" detect -c img/left -c img/right -j joints.jsonl --ids 0,1,2 --out det2.jsonl -q >det2.log 2>&1 || bad "detect (JSON Lines) failed: $(cat det2.log)"
 cmp -s det.jsonl det2.jsonl || bad "JSON Lines joint log gives a different dataset"
 
+# --map: only tag id 1's corners, as features 0-3 (a subset, renumbered)
+"$DVS" detect -c img/left -c img/right -j img/joints.csv --ids 0,1,2 --map 1:0=0,1:1=1,1:2=2,1:3=3 \
+  --out map.jsonl -q >map.log 2>&1 || bad "detect --map failed: $(cat map.log)"
+python3 - d.jsonl map.jsonl <<'PY' || bad "--map: wrong features"
+import json, sys
+a = [json.loads(l) for l in open(sys.argv[1])]
+b = [json.loads(l) for l in open(sys.argv[2])]
+if b[0]["features"] != 4:
+    sys.exit("features: %s" % b[0]["features"])
+want = [sorted([o[0], o[1] - 4, o[2], o[3]] for o in s["obs"] if 4 <= o[1] < 8) for s in a[1:]]
+want = [w for w in want if w]
+got = [sorted(s["obs"]) for s in b[1:]]
+if len(want) != len(got) or any(len(w) != len(g) for w, g in zip(want, got)) or \
+        any(abs(x[k] - y[k]) > 1e-6 for w, g in zip(want, got) for x, y in zip(w, g) for k in range(4)):
+    sys.exit("tag 1's corners differ")
+print("--map: %d samples with tag 1's corners" % len(got))
+PY
+"$DVS" detect -c img/left -j img/joints.csv --ids 0,1,2 --map 1:0=0,1:0=1 --out bad.jsonl >map2.log 2>&1 &&
+  bad "a corner mapped twice was accepted"
+grep -q -- "--map: '1:0=1': that corner is mapped twice" map2.log || bad "map message: $(cat map2.log)"
+
 # 2. real-rig timing: joint states at 10 Hz, images 3 ms off them, one joint state missing
 mkdir -p rig && cp -r img/left img/right rig/
 python3 - img/joints.csv rig <<'PY'

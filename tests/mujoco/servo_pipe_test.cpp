@@ -2,7 +2,7 @@
 // frames (joints + detections, or joints + image files) go to the servo process's standard
 // input, commands come back on its standard output and move the robot. It must converge
 // within the speed and acceleration limits, and stop with a reason on NaN, garbage, an
-// out-of-order frame and a silent stream.
+// out-of-order frame and a silent stream, and report a bumped camera on the same stream.
 #include <gtest/gtest.h>
 #include <poll.h>
 #include <signal.h>
@@ -202,6 +202,25 @@ TEST(ServoPipe, ConvergesOnTheSimulatedUr5AndStopsOnBadFrames) {
   expectStop("hello robot", "bad_frame", "malformed JSON");
   expectStop(frameLine(t - 1.0, q, now), "out_of_order", "is not after the previous frame's");
   expectStop(frameLine(t, q, {now.begin(), now.begin() + 2}), "features_lost", "2 features match the target");
+  // a bumped camera: the change detector's event comes on the same stream, naming it
+  world.moveCameraBy(1, [] {
+    Iso3 T = Iso3::Identity();
+    T.translation() = Vec3(0.015, 0, 0);
+    T.linear() = Eigen::AngleAxisd(0.026, Vec3::UnitY()).toRotationMatrix();
+    return T;
+  }());
+  world.setJoints(q);
+  const std::vector<Observation> bumped = world.observe();
+  events.clear();
+  for (int i = 0; i < 4; ++i) {
+    t += dt;
+    servo.send(frameLine(t, q, bumped));
+    ASSERT_TRUE(servo.command(&events).is_object());
+  }
+  ASSERT_EQ(events.size(), 1u) << "expected one change event";
+  EXPECT_EQ(events[0]["event"], "change");
+  EXPECT_EQ(events[0]["cameras"], json::array({sc.world.cameras[1].name})) << events[0].dump();
+  EXPECT_NE(events[0]["suggestion"].get<std::string>().find("--camera " + sc.world.cameras[1].name), std::string::npos);
   // silence: one timeout stop
   const json s = servo.command(nullptr, 3.0);
   ASSERT_TRUE(s.is_object()) << "no timeout stop";
