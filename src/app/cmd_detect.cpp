@@ -64,7 +64,10 @@ CameraInput parseCameraArg(const std::string& arg) {
 class StagedFolder {
  public:
   explicit StagedFolder(std::string target) : target_(std::move(target)) {
+    while (target_.size() > 1 && target_.back() == '/') target_.pop_back();  // "ov/" is the folder "ov"
     if (target_.empty()) return;
+    if (fs::exists(target_) && !fs::is_directory(target_))
+      throw std::runtime_error(target_ + ": exists and is not a folder (--overlay needs a folder)");
     staging_ = target_ + ".partial." + std::to_string(::getpid());
     fs::remove_all(staging_);
     fs::create_directories(staging_);

@@ -66,6 +66,13 @@ s = json.load(open(sys.argv[1]))
 ok = s["samples"] == 6 and [c["matched"] for c in s["cameras"]] == [6, 6] and s["images_without_joint_state"] == 0
 sys.exit(0 if ok else 1)
 PY
+# an overlay folder given with a trailing slash, written twice: replaced whole
+for k in 1 2; do
+  "$DVS" detect -c img/left/ -j img/joints.csv --ids 0,1,2 --out slash.jsonl --overlay ovs/ -q >slash.log 2>&1 ||
+    bad "overlay ovs/ (run $k): $(cat slash.log)"
+done
+[ "$(ls ovs/left/*.png 2>/dev/null | wc -l)" -eq 6 ] && [ -z "$(ls -d ovs.* ovs/.* 2>/dev/null | grep -v '/\.\.*$')" ] ||
+  bad "overlay folder ovs/: $(ls -aR ovs* | head)"
 # JSON Lines joint log, camera named by its folder: the same dataset
 python3 - img/joints.csv >joints.jsonl <<'PY'
 import json, sys
