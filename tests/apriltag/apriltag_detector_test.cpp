@@ -1,5 +1,5 @@
-// The tag36h11 detector on drawn images: corner positions in the dataset pixel convention,
-// corner order, unknown and duplicated ids.
+// The AprilTag detector on drawn images: corner positions in the dataset pixel convention,
+// corner order, unknown and duplicated ids, other tag families than tag36h11.
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -19,9 +19,9 @@ namespace {
 struct Drawn {
   double left, top, right, bottom;
 };
-Drawn drawTag(Image& img, int id, double x0, double y0, double cell) {
+Drawn drawTag(Image& img, int id, double x0, double y0, double cell, const std::string& family = "tag36h11") {
   int total = 0, border = 0;
-  const std::vector<std::uint8_t> bits = tag36h11Bitmap(id, total, border);
+  const std::vector<std::uint8_t> bits = tagBitmap(family, id, total, border);
   const int ss = 8;
   const int c0 = static_cast<int>(std::floor(x0)), r0 = static_cast<int>(std::floor(y0));
   const int n = static_cast<int>(std::ceil(total * cell)) + 2;
@@ -141,6 +141,48 @@ TEST(AprilTagDetector, RejectsBadInput) {
   EXPECT_THROW(det.detect(img, 0), std::invalid_argument);
   EXPECT_TRUE(det.detect(white(64, 48), 0).empty());
   EXPECT_TRUE(det.detect(Image{}, 0).empty());
+}
+
+}  // namespace
+}  // namespace dvs::apriltag
+
+namespace dvs::apriltag {
+namespace {
+
+// Other tag families (dvs detect --family): found by a detector of their family only.
+TEST(AprilTagDetector, OtherFamilies) {
+  const auto& fams = tagFamilies();
+  ASSERT_NE(std::find(fams.begin(), fams.end(), "tag25h9"), fams.end());
+  for (const std::string family : {"tag25h9", "tag16h5", "tagStandard41h12"}) {
+    SCOPED_TRACE(family);
+    Image img = white(640, 480);
+    const Drawn d = drawTag(img, 4, 200.3, 150.6, 12.0, family);
+    DetectorOptions o;
+    o.family = family;
+    AprilTagDetector det({4}, o);
+    const auto f = byFeature(det.detect(img, 0));
+    ASSERT_EQ(f.size(), 4u);
+    // tagStandard41h12's black square is inside its data ring: only check the corners lie on
+    // the tag, in the detector's order (bottom-left first, counter-clockwise in the image)
+    EXPECT_LT(f.at(0).u, f.at(1).u);
+    EXPECT_GT(f.at(0).v, f.at(3).v);
+    for (const auto& [k, ob] : f) {
+      EXPECT_GT(ob.u, d.left - 13);
+      EXPECT_LT(ob.u, d.right + 13);
+    }
+    if (family != "tagStandard41h12") {  // black border outermost, as tag36h11: corners on it
+      const double l = d.left - 0.5, r = d.right - 0.5, t = d.top - 0.5, btm = d.bottom - 0.5;
+      const double expected[4][2] = {{l, btm}, {r, btm}, {r, t}, {l, t}};
+      for (int c = 0; c < 4; ++c) EXPECT_LT(std::hypot(f.at(c).u - expected[c][0], f.at(c).v - expected[c][1]), 0.4) << c;
+    }
+    AprilTagDetector other({4});  // tag36h11 sees nothing there
+    EXPECT_TRUE(other.detect(img, 0).empty());
+  }
+  DetectorOptions bad;
+  bad.family = "tag99h9";
+  EXPECT_THROW(AprilTagDetector({0}, bad), std::invalid_argument);
+  int t, b;
+  EXPECT_THROW(tagBitmap("tag16h5", 30, t, b), std::invalid_argument);  // tag16h5 has 30 codes: 0..29
 }
 
 }  // namespace

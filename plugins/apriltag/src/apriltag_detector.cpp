@@ -135,11 +135,13 @@ std::vector<Observation> AprilTagDetector::detect(const Image& img, int camera_i
   return out;
 }
 
-std::vector<std::uint8_t> tag36h11Bitmap(int id, int& total_width, int& width_at_border) {
-  apriltag_family_t* f = tag36h11_create();
+std::vector<std::uint8_t> tagBitmap(const std::string& family, int id, int& total_width, int& width_at_border) {
+  const FamilyEntry& e = findFamily(family);
+  apriltag_family_t* f = e.create();
   if (id < 0 || static_cast<uint32_t>(id) >= f->ncodes) {
-    tag36h11_destroy(f);
-    throw std::invalid_argument("tag36h11 id " + std::to_string(id) + " is outside 0..586");
+    const uint32_t n = f->ncodes;
+    e.destroy(f);
+    throw std::invalid_argument(family + " id " + std::to_string(id) + " is outside 0.." + std::to_string(n - 1));
   }
   image_u8_t* im = apriltag_to_image(f, id);
   total_width = f->total_width;
@@ -148,8 +150,12 @@ std::vector<std::uint8_t> tag36h11Bitmap(int id, int& total_width, int& width_at
   for (int y = 0; y < im->height; ++y)
     for (int x = 0; x < im->width; ++x) out[y * im->width + x] = im->buf[y * im->stride + x];
   image_u8_destroy(im);
-  tag36h11_destroy(f);
+  e.destroy(f);
   return out;
+}
+
+std::vector<std::uint8_t> tag36h11Bitmap(int id, int& total_width, int& width_at_border) {
+  return tagBitmap("tag36h11", id, total_width, width_at_border);
 }
 
 }  // namespace dvs::apriltag

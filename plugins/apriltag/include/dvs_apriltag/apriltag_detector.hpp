@@ -57,4 +57,8 @@ class AprilTagDetector : public Detector {
 /// std::invalid_argument for a bad id.
 std::vector<std::uint8_t> tag36h11Bitmap(int id, int& total_width, int& width_at_border);
 
+/// The same for any family of tagFamilies(); throws std::invalid_argument for an unknown
+/// family or an id outside it.
+std::vector<std::uint8_t> tagBitmap(const std::string& family, int id, int& total_width, int& width_at_border);
+
 }  // namespace dvs::apriltag
