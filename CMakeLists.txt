@@ -13,6 +13,13 @@ option(DVS_WITH_MUJOCO "Build the MuJoCo/OSMesa simulated world plugin" ON)
 option(DVS_WITH_APRILTAG "Build the AprilTag detector plugin" ON)
 option(DVS_WITH_VISP "Build the ViSP servo plugin" ON)
 option(DVS_BUILD_TESTS "Build the test suite" ON)
+option(DVS_BUILD_EXAMPLES "Build the examples (examples/)" ON)
+option(BUILD_SHARED_LIBS "Build the core and the plugins as shared libraries" ON)
+
+include(GNUInstallDirs)
+# an installed dvs finds its libraries beside it, wherever the prefix is moved
+file(RELATIVE_PATH _dvs_bin_to_lib "/${CMAKE_INSTALL_BINDIR}" "/${CMAKE_INSTALL_LIBDIR}")
+set(CMAKE_INSTALL_RPATH "$ORIGIN/${_dvs_bin_to_lib}")
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(NLopt REQUIRED)
@@ -29,6 +36,22 @@ add_compile_options(-Wall -Wextra -Wno-unused-parameter)
 add_subdirectory(src)
 add_subdirectory(plugins)
 add_subdirectory(src/app)
+if(DVS_BUILD_EXAMPLES AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/examples/CMakeLists.txt)
+  add_subdirectory(examples)
+endif()
+
+# The package: find_package(DurableVS) gives DurableVS::core and one target per built plugin
+# (DurableVS::visp, DurableVS::mujoco, DurableVS::apriltag); the shipped scenarios and robot
+# tables go to share/durablevs/scenarios, where an installed dvs finds them.
+include(CMakePackageConfigHelpers)
+install(DIRECTORY include/dvs DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(DIRECTORY scenarios/ DESTINATION ${CMAKE_INSTALL_DATADIR}/durablevs/scenarios)
+install(EXPORT DurableVSTargets NAMESPACE DurableVS:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/DurableVS)
+configure_package_config_file(cmake/DurableVSConfig.cmake.in ${PROJECT_BINARY_DIR}/DurableVSConfig.cmake
+                              INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/DurableVS PATH_VARS CMAKE_INSTALL_DATADIR)
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/DurableVSConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/DurableVSConfig.cmake ${PROJECT_BINARY_DIR}/DurableVSConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/DurableVS)
 
 if(DVS_BUILD_TESTS)
   enable_testing()

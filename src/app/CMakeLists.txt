@@ -25,3 +25,4 @@ target_link_libraries(dvs PRIVATE ${OpenCV_LIBS})
 target_include_directories(dvs SYSTEM PRIVATE ${OpenCV_INCLUDE_DIRS})
 # the tool lands at build/dvs
 set_target_properties(dvs PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR})
+install(TARGETS dvs RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -1,5 +1,6 @@
 #include "dvs/scenario.hpp"
 
+#include <dlfcn.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -42,18 +43,22 @@ std::string dataDir() {
       throw std::runtime_error(std::string("DVS_DATA_DIR=") + env + ": no robots/ folder there");
     return env;
   }
-  // the running program's folder, then its parents: an installed dvs finds
-  // PREFIX/share/durablevs/scenarios, a build tree inside the source tree finds scenarios/
+  // the folder of this library (or of the program it is linked into), then the running
+  // program's, and their parents: an installed dvs, or a program linked with the installed
+  // library, finds PREFIX/share/durablevs/scenarios; a build inside the source tree finds scenarios/
+  std::vector<std::string> starts;
+  Dl_info info{};
+  if (::dladdr(reinterpret_cast<void*>(&dataDir), &info) && info.dli_fname && info.dli_fname[0] == '/')
+    starts.push_back(dirName(info.dli_fname));
   char buf[4096];
   const ssize_t n = ::readlink("/proc/self/exe", buf, sizeof buf - 1);
-  std::string dir = n > 0 ? dirName(std::string(buf, static_cast<std::size_t>(n))) : ".";
-  for (int up = 0; up < 5 && !dir.empty(); ++up) {
-    for (const char* rel : {"/share/durablevs/scenarios", "/scenarios"})
-      if (isDir(dir + rel + "/robots")) return dir + rel;
-    const std::size_t slash = dir.find_last_of('/');
-    if (slash == std::string::npos || slash == 0) break;
-    dir = dir.substr(0, slash);
-  }
+  if (n > 0) starts.push_back(dirName(std::string(buf, static_cast<std::size_t>(n))));
+  for (std::string dir : starts)
+    for (int up = 0; up < 5 && dir.size() > 1; ++up) {
+      for (const char* rel : {"/share/durablevs/scenarios", "/scenarios"})
+        if (isDir(dir + rel + "/robots")) return dir + rel;
+      dir = dirName(dir);
+    }
   throw std::runtime_error(
       "cannot find the shipped scenarios (robots/ folder): set DVS_DATA_DIR to the scenarios folder "
       "(PREFIX/share/durablevs/scenarios once installed)");

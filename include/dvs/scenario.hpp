@@ -105,8 +105,9 @@ CameraSpec parseCameraSpec(const YAML::Node& node, const std::string& file, cons
 MarkerSpec parseMarkerSpec(const YAML::Node& node, const std::string& file, const std::string& ctx_path);
 
 /// The folder of the shipped scenarios and robot tables: $DVS_DATA_DIR when set, else found
-/// from the running program: PREFIX/share/durablevs/scenarios for an installed dvs, the source
-/// tree's scenarios/ for a build inside it. Nothing is compiled in. Throws std::runtime_error
+/// from where this library (or the running program) lies: PREFIX/share/durablevs/scenarios for
+/// an installed dvs or a program linked with the installed library, the source tree's
+/// scenarios/ for a build inside it. Nothing is compiled in. Throws std::runtime_error
 /// saying what to set when none is found.
 std::string dataDir();
 

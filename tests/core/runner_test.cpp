@@ -1,0 +1,134 @@
+// The experiment runner as a library function (dvs/runner.hpp) and its parts: the babble
+// collector, the controller registry, runScenario on a small model-world scenario.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <set>
+
+#include "dvs/controllers.hpp"
+#include "dvs/formats.hpp"
+#include "dvs/runner.hpp"
+#include "dvs/scenario.hpp"
+
+namespace dvs {
+namespace {
+
+namespace fs = std::filesystem;
+
+/// A scenario file in a fresh folder (robots resolve through dataDir(): the shipped tables).
+std::string writeScenario(const std::string& name, const std::string& servo_controllers) {
+  const fs::path dir = fs::temp_directory_path() / ("dvs_runner_test_" + name);
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  const fs::path p = dir / (name + ".yaml");
+  std::ofstream(p) << "name: " << name << "\nseed: 5\nworld:\n  robot: ur5\n"
+                   << "  marker: {cube_size: 0.07, tag_size: 0.058, ids: [0, 1, 2], faces: [front, right, up]}\n"
+                   << "  cameras:\n"
+                   << "    - {name: left, position: [1.496, -0.634, 0.918], look_at: [0.419, -0.199, 0.335], fovy: 30}\n"
+                   << "    - {name: right, position: [1.524, 0.160, 0.918], look_at: [0.419, -0.199, 0.335], fovy: 30}\n"
+                   << "collect: {samples: 30, babble_rad: 0.3}\nlearn: {test_samples: 20}\n"
+                   << "servo:\n  trials: 3\n  controllers: " << servo_controllers << "\n"
+                   << "  settle_steps: 3\n  max_steps: 120\n  targets: {sigma_rad: 0.2, min_visible: 8}\n";
+  return p.string();
+}
+
+RunOptions coreOptions() {
+  RunOptions o;
+  addCoreControllers(o.controllers);
+  o.views = false;
+  return o;
+}
+
+TEST(CollectBabble, KeepsSamplesWhereHalfTheFeaturesAreSeenAndIsSeeded) {
+  const Scenario sc = loadScenario(writeScenario("babble", "[broyden]"));
+  SimWorld a = makeModelSimWorld(sc.world, 1), b = makeModelSimWorld(sc.world, 1);
+  BabbleOptions o;
+  o.samples = 15;
+  std::mt19937_64 ra(9), rb(9);
+  BabbleStats st;
+  int calls = 0;
+  const Dataset da = collectBabble(*a.world, o, ra, &st, [&](Sample&, int k, const BabbleStats&) { EXPECT_EQ(k, calls++); });
+  const Dataset db = collectBabble(*b.world, o, rb);
+  ASSERT_EQ(da.samples.size(), 15u);
+  EXPECT_EQ(calls, 15);
+  EXPECT_GE(st.attempts, 15);
+  ASSERT_EQ(db.samples.size(), 15u);
+  const JointLimits lim = a.world->limits();
+  for (std::size_t k = 0; k < da.samples.size(); ++k) {
+    EXPECT_EQ(da.samples[k].q, db.samples[k].q);  // same seed, same draws
+    std::set<int> seen;
+    for (const Observation& ob : da.samples[k].obs) seen.insert(ob.feature);
+    EXPECT_GE(2 * static_cast<int>(seen.size()), da.features);
+    EXPECT_TRUE((da.samples[k].q.array() >= lim.lower.array()).all() && (da.samples[k].q.array() <= lim.upper.array()).all());
+  }
+}
+
+TEST(ControllerRegistry, RefusesUnknownUnavailableAndModelLessControllers) {
+  ControllerRegistry r;
+  addCoreControllers(r);
+  addUnavailableControllers(r, {"learned-jacobian"}, "needs the ViSP plugin", ControllerModel::Learned);
+  ControllerContext c;
+  c.dof = 6;
+  EXPECT_NE(r.make("broyden", c), nullptr);
+  try {
+    r.make("nope", c);
+    FAIL() << "no throw";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("known: learned-inference, broyden, learned-jacobian"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(r.make("learned-jacobian", c), std::runtime_error);
+  EXPECT_THROW(r.make("learned-inference", c), std::runtime_error);  // no learned model given
+}
+
+TEST(RunScenario, LearnsAndServosInTheModelWorldTheSameWayTwice) {
+  const Scenario sc = loadScenario(writeScenario("small", "[learned-inference, broyden]"));
+  RunOptions o = coreOptions();
+  int trial_reports = 0;
+  o.progress = [&](const RunProgress& p) { trial_reports += p.phase == RunProgress::Phase::Trial; };
+  const RunResult r = runScenario(sc, o);
+  ASSERT_EQ(r.variants.size(), 1u);
+  const VariantResult& v = r.variants[0];
+  EXPECT_EQ(r.backend, "model");
+  ASSERT_TRUE(v.learned_ok) << v.learn_error;
+  EXPECT_EQ(v.samples, 30);
+  EXPECT_EQ(v.test_samples, 20);
+  // noise 0.15 px per axis: the true model's mean error is 0.15 sqrt(pi/2) = 0.19 px
+  // (the learner's accuracy is learn_test's business: here, a model that explains new samples)
+  EXPECT_LT(v.test_mean_px, 2.0 * 0.15 * std::sqrt(M_PI / 2));
+  ASSERT_EQ(v.stats.size(), 2u);
+  EXPECT_EQ(v.trials.size(), 6u);
+  EXPECT_EQ(trial_reports, 6);
+  EXPECT_EQ(v.stats[0].name, "learned-inference");
+  EXPECT_EQ(v.stats[0].converged, 3) << "learned-inference should reach every target";
+  const RunResult again = runScenario(sc, coreOptions());
+  ASSERT_EQ(again.variants[0].trials.size(), v.trials.size());
+  for (std::size_t k = 0; k < v.trials.size(); ++k) EXPECT_EQ(again.variants[0].trials[k].error_px, v.trials[k].error_px);
+}
+
+TEST(RunScenario, RefusesAControllerThatIsNotRegisteredNamingTheLine) {
+  const Scenario sc = loadScenario(writeScenario("unknown", "[broyden, warp-drive]"));
+  try {
+    runScenario(sc, coreOptions());
+    FAIL() << "no throw";
+  } catch (const FormatError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("unknown.yaml:"), std::string::npos) << m;
+    EXPECT_NE(m.find("warp-drive"), std::string::npos) << m;
+  }
+}
+
+TEST(ModelFromWorldSpec, NominalAndTrueDifferOnlyInTheDhTable) {
+  const Scenario sc = loadScenario(writeScenario("spec", "[broyden]"));
+  const Model t = modelFromWorldSpec(sc.world, ModelSource::True), n = modelFromWorldSpec(sc.world, ModelSource::Nominal);
+  EXPECT_EQ(t.numCameras(), 2);
+  EXPECT_EQ(t.numFeatures(), 12);
+  EXPECT_GT((t.dh - n.dh).cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_EQ(t.features, n.features);
+  EXPECT_EQ(t.cameras[1].extrinsics, n.cameras[1].extrinsics);
+}
+
+}  // namespace
+}  // namespace dvs
