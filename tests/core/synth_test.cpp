@@ -1,0 +1,74 @@
+// Synthetic datasets (dvs/synth.hpp): seeded, with the noise, drops and outliers asked for,
+// and named robots read from the shipped tables.
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "dvs/evaluate.hpp"
+#include "dvs/synth.hpp"
+
+namespace dvs {
+namespace {
+
+Dataset make(SynthOptions o, int samples, Model* truth = nullptr) {
+  std::mt19937_64 rng(o.seed);
+  const Model m = synthModel(o, rng);
+  if (truth) *truth = m;
+  return synthDataset(m, synthHome(m, o), o, samples, rng);
+}
+
+TEST(Synth, SameSeedSameDataOtherSeedOtherData) {
+  SynthOptions o;
+  o.seed = 3;
+  const Dataset a = make(o, 20), b = make(o, 20);
+  o.seed = 4;
+  const Dataset c = make(o, 20);
+  ASSERT_EQ(a.samples.size(), 20u);
+  for (std::size_t k = 0; k < a.samples.size(); ++k) {
+    EXPECT_EQ(a.samples[k].q, b.samples[k].q);
+    ASSERT_EQ(a.samples[k].obs.size(), b.samples[k].obs.size());
+    for (std::size_t i = 0; i < a.samples[k].obs.size(); ++i) EXPECT_EQ(a.samples[k].obs[i].u, b.samples[k].obs[i].u);
+  }
+  EXPECT_NE(a.samples[0].q, c.samples[0].q);
+}
+
+TEST(Synth, TheTrueModelsErrorIsTheNoiseAskedFor) {
+  SynthOptions o;
+  o.noise_px = 0.5;
+  o.drop_rate = 0.0;
+  Model truth;
+  const Dataset d = make(o, 100, &truth);
+  const Evaluation e = evaluate(truth, d);
+  // Gaussian noise of std s per axis: the mean pixel distance is s sqrt(pi/2); over ~1800
+  // observations (some features fall outside the images) its standard error is about 1.2% of that
+  EXPECT_GT(e.overall.count, 1500u);
+  EXPECT_NEAR(e.overall.mean, 0.5 * std::sqrt(M_PI / 2), 0.05 * 0.5 * std::sqrt(M_PI / 2));
+}
+
+TEST(Synth, DropsAndOutliersAtTheirRates) {
+  SynthOptions o;
+  o.noise_px = 0.2;
+  o.drop_rate = 0.2;
+  o.outlier_rate = 0.05;
+  Model truth;
+  const Dataset d = make(o, 200, &truth);
+  SynthOptions clean = o;
+  clean.drop_rate = 0;
+  clean.outlier_rate = 0;
+  const Dataset all = make(clean, 200);
+  const double kept = static_cast<double>(d.numObservations()) / all.numObservations();
+  EXPECT_NEAR(kept, 0.8, 0.03);
+  int far = 0;
+  for (double e : observationErrors(truth, d)) far += e > 5.0;
+  EXPECT_NEAR(static_cast<double>(far) / d.numObservations(), 0.05, 0.015);
+}
+
+TEST(Synth, NamedRobotsComeFromTheShippedTables) {
+  EXPECT_EQ(namedRobotDh("ur5").rows(), 6);
+  EXPECT_EQ(namedRobotDh("baxter").rows(), 7);
+  EXPECT_THROW(namedRobotDh("r2d2"), std::invalid_argument);
+  EXPECT_THROW(namedRobotDh("../etc/passwd"), std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace dvs
