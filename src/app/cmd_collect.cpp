@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "commands.hpp"
+#include "progress.hpp"
 #include "dvs/formats.hpp"
 #include "dvs/runner.hpp"
 #include "dvs/scenario.hpp"
@@ -31,13 +32,6 @@ struct CollectArgs {
   bool quiet = false;
 };
 
-void progress(int done, int total, int attempts) {
-  const int width = 30;
-  const int filled = total > 0 ? done * width / total : width;
-  std::fprintf(stderr, "\r[%.*s%*s] %d/%d samples (%d babbles)", filled, "##############################", width - filled, "",
-               done, total, attempts);
-  std::fflush(stderr);
-}
 
 void makeDirs(const std::string& dir) {
   std::string cur;
@@ -66,7 +60,7 @@ int runCollect(const CollectArgs& a) {
   const int nc = static_cast<int>(world.cameras().size());
 
   std::mt19937_64 rng(seed);
-  const bool bar = !a.quiet && stderrIsTerminal();
+  ProgressBar bar(!a.quiet && stderrIsTerminal());
   BabbleOptions bo;
   bo.samples = n_samples;
   bo.sigma_rad = sigma;
@@ -105,9 +99,9 @@ int runCollect(const CollectArgs& a) {
       for (int i = 0; i < s.q.size(); ++i) joint_log << "," << s.q[i];
       joint_log << "\n";
     }
-    if (bar) progress(k + 1, n_samples, static_cast<int>(so_far.attempts));
+    bar.draw("collect", k + 1, n_samples, std::to_string(so_far.attempts) + " babbles");
   });
-  if (bar) std::fprintf(stderr, "\n");
+  bar.finish();
   const long attempts = st.attempts, collisions = st.collisions, too_few = st.too_few;
   if (static_cast<int>(data.samples.size()) < n_samples)
     throw std::runtime_error("collect: only " + std::to_string(data.samples.size()) + " of " + std::to_string(n_samples) +

@@ -14,6 +14,7 @@
 #include "dvs/formats.hpp"
 #include "dvs/runner.hpp"
 #include "plugins.hpp"
+#include "progress.hpp"
 #include "report.hpp"
 
 namespace fs = std::filesystem;
@@ -94,24 +95,18 @@ json summaryJson(const RunResult& r) {
   return summary;
 }
 
-/// Progress on stderr: lines for the phases, a redrawn bar for the trials on a terminal.
-void drawProgress(const RunProgress& p, bool bar) {
+/// Progress on stderr: lines for the phases, the progress bar for the trials.
+void drawProgress(const RunProgress& p, ProgressBar& bar) {
   using P = RunProgress::Phase;
-  switch (p.phase) {
-    case P::Variant: std::cerr << (p.message.rfind("event:", 0) == 0 ? "  " : "dvs run: ") << p.message << "\n"; break;
-    case P::Collected:
-    case P::Learned: std::cerr << "  " << p.message << "\n"; break;
-    case P::Trial:
-      if (bar) {
-        const int w = 30, k = p.total ? w * p.done / p.total : w;
-        std::fprintf(stderr, "\r  servo [%s%s] %d/%d %-40s", std::string(static_cast<std::size_t>(k), '#').c_str(),
-                     std::string(static_cast<std::size_t>(w - k), '.').c_str(), p.done, p.total, p.message.c_str());
-        if (p.done == p.total) std::fprintf(stderr, "\n");
-        std::fflush(stderr);
-      }
-      break;
-    case P::VariantDone: std::cerr << p.message; break;
+  if (p.phase == P::Trial) {
+    bar.draw("servo", p.done, p.total, p.message);
+    if (p.done == p.total) bar.finish();
+    return;
   }
+  bar.finish();
+  if (p.phase == P::Variant) std::cerr << (p.message.rfind("event:", 0) == 0 ? "  " : "dvs run: ") << p.message << "\n";
+  else if (p.phase == P::VariantDone) std::cerr << p.message;
+  else std::cerr << "  " << p.message << "\n";
 }
 
 int runCommand(const std::string& path, const std::string& out_dir, const std::string& backend, bool quiet) {
@@ -119,8 +114,8 @@ int runCommand(const std::string& path, const std::string& out_dir, const std::s
   RunOptions o;
   o.controllers = appControllers();
   o.make_world = appWorldFactory(backend, quiet);
-  const bool bar = !quiet && stderrIsTerminal();
-  if (!quiet) o.progress = [bar](const RunProgress& p) { drawProgress(p, bar); };
+  auto bar = std::make_shared<ProgressBar>(!quiet && stderrIsTerminal());
+  if (!quiet) o.progress = [bar](const RunProgress& p) { drawProgress(p, *bar); };
   fs::create_directories(out_dir);
   const RunResult r = runScenario(sc, o);
   for (const VariantResult& v : r.variants)
