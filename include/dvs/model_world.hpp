@@ -9,6 +9,7 @@
 
 #include "dvs/model.hpp"
 #include "dvs/world.hpp"
+#include "dvs/world_change.hpp"
 
 namespace dvs {
 
@@ -38,12 +39,20 @@ class ModelWorld final : public World {
 
   /// The model that generates the pixels (change it to move a camera, a feature, a link).
   const Model& truth() const { return truth_; }
+  /// Replaces the true model by one of the same shape (throws std::invalid_argument otherwise).
   void setTruth(const Model& m);
+  /// Changes the world during a task (world_change.hpp): a camera moved, added or refocused, a
+  /// marker swapped (its old features are no longer detected, the new ones are numbered after
+  /// them), links changed. Joints are kept. Throws std::invalid_argument as applyChange().
+  void change(const WorldChange& c);
+  /// Which features are on the robot (one entry per feature of truth()).
+  const std::vector<char>& present() const { return present_; }
 
  private:
   Model truth_;
   JointLimits limits_;
   Eigen::VectorXd home_, q_;
+  std::vector<char> present_;
   ModelWorldOptions opt_;
   Workspace ws_;
   std::mt19937_64 rng_;

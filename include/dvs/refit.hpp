@@ -1,6 +1,12 @@
 // Online re-learning of one module of a learned model (paper section V-C): after a bumped
-// camera, a new marker or a changed link, only that module is fitted to a few new samples;
-// the modules that stay fixed keep the model's gauge.
+// camera, a new or refocused camera, a new marker or a changed link, only that module is fitted
+// to a few new samples; the modules that stay fixed keep the model's gauge.
+//
+// What one sample determines with the rest of the model fixed: a moved camera's pose (PnP on
+// the predicted 3-D points), a new camera's pose and intrinsics (DLT on non-coplanar predicted
+// points), a new feature (triangulated by the cameras that see it). From one or two noisy
+// samples a known module is only pinned well with a prior that the change is small: the old
+// model is the prior's mean (MAP), with spreads the size of a bump (RefitPrior).
 #pragma once
 
 #include <vector>
@@ -10,19 +16,53 @@
 
 namespace dvs {
 
+/// The small-change prior of refit(): each free parameter of a module the model already has is
+/// drawn toward its old value, as if it were Gaussian with these spreads. New cameras and new
+/// features have no prior but what cameras and markers usually are (below). Lengths are
+/// relative (the learned model's unit is its own).
+struct RefitPrior {
+  bool enabled = true;
+  double noise_px = 0.3;         ///< per-axis pixel noise assumed of the detections (weighs the prior)
+  double camera_shift = 0.05;    ///< a camera's centre: fraction of its distance to the features
+  double camera_turn_rad = 0.05; ///< a camera's orientation (about 3 degrees)
+  double focal = 0.05;           ///< fx, fy: relative
+  double principal_px = 10;      ///< cx, cy: pixels
+  double feature_shift = 1.0;    ///< a known feature: fraction of the features' RMS radius
+  double link_length = 0.002;    ///< DH d, a and the base position: fraction of the arm's reach
+                                 ///< (mm-level on a 1 m arm; a tool adapter goes to the structure)
+  double link_angle_rad = 0.003; ///< DH theta_offset, alpha and the base orientation
+  /// A new camera, what cameras usually are: square pixels (fy/fx = 1 with this relative
+  /// spread) and the principal point near the image centre (this fraction of the width).
+  double new_camera_aspect = 0.01;
+  double new_camera_principal = 0.03;
+  /// Returns an empty string when valid, else what is wrong.
+  std::string validate() const;
+};
+
 /// The modules of a model that refit() may change; the rest stays as it is.
 struct RefitModules {
   std::vector<int> cameras;   ///< the poses (extrinsics) of these cameras (indices): a bump
-  bool intrinsics = false;    ///< also the intrinsics of those cameras (a new or refocused one)
+  bool intrinsics = false;    ///< also the intrinsics of those cameras (a refocused one)
   bool structure = false;     ///< the features on the end effector
   bool kinematics = false;    ///< base pose and DH table
+  RefitPrior prior;           ///< how far the chosen modules may have moved
 };
 
 /// Online re-learning of one module: re-fits only the chosen modules of `m` to the samples of
-/// `d` (after a bumped camera, a new marker or a changed link, a few new samples suffice),
-/// starting from m, with learn()'s robust loss and outlier rejection; the model's gauge is
-/// kept by the modules that stay fixed. Throws std::invalid_argument when nothing is chosen,
-/// everything is (use learn()), d does not fit m's shape, or d has too few observations for
+/// `d`, starting from m, with learn()'s robust loss and outlier rejection and the small-change
+/// prior of `which.prior`; the model's gauge is kept by the modules that stay fixed.
+///
+/// `d` may have more cameras or more features than `m` (cameras and feature indices beyond the
+/// model's are new: an added camera, a swapped marker). A new camera is placed by DLT resection
+/// on the 3-D points the model predicts, a new feature by linear triangulation from the cameras
+/// the model knows, then both are refined (pose and intrinsics, position) with the chosen
+/// modules. A new feature seen only once is put on its ray at the depth of the marker's other
+/// features and held near them by a prior of the marker's size. The returned model has d's cameras and features; cameras are matched by index, and
+/// the first m.numCameras() of d must carry the model's names and image sizes.
+///
+/// Throws std::invalid_argument when nothing is chosen and nothing is new, everything is (use
+/// learn()), d has fewer cameras or features than m or another dof, a camera's name or size
+/// differs, a new camera sees fewer than 6 placed features, or d has too few observations for
 /// the chosen parameters (the message says how many are needed).
 Model refit(const Model& m, const Dataset& d, const RefitModules& which, const LearnOptions& o,
             LearnSummary* summary = nullptr);

@@ -38,9 +38,13 @@ Eigen::VectorXd synthHome(const Model& truth, const SynthOptions& o);
 
 /// Samples a dataset from `truth`: joints babbled around `home`, pixels with noise, drops and
 /// outliers. Only samples where the features are in front of every camera are kept; features
-/// outside an image are not observed.
+/// outside an image are not observed, nor those with present[j] == 0 (`present` empty: all).
 Dataset synthDataset(const Model& truth, const Eigen::VectorXd& home, const SynthOptions& o, int samples,
-                     std::mt19937_64& rng);
+                     std::mt19937_64& rng, const std::vector<char>& present = {});
+
+/// Extrinsics cTw (ViSP convention: x right, y down, z forward) of a camera at `eye` looking
+/// at `target`: z toward the target, x = z x up_hint, y = z x x.
+Vec6 lookAtExtrinsics(const Vec3& eye, const Vec3& target, const Vec3& up_hint);
 
 /// Nominal DH table of a named robot (rows [theta_offset, d, a, alpha]); throws on unknown name.
 Eigen::Matrix<double, Eigen::Dynamic, 4> namedRobotDh(const std::string& name);

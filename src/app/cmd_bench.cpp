@@ -19,6 +19,10 @@
 //   infer_joints_from_pose   dvs::jointsFromPose from a start 0.05 rad per joint off
 //   infer_joints_from_image  dvs::jointsFromImage from a start 0.05 rad per joint off
 //   learn_50                 dvs::learn (method dvs) on 50 synthesized samples
+//   refit_camera_pose_2      dvs::refit of a camera moved 1-3 cm, 1-3 deg, from 2 frames
+//   refit_structure_5        dvs::refit of a new marker (12 new features) from 5 frames
+//   refit_kinematics_10      dvs::refit of changed links + a tool adapter (kinematics and
+//                            structure) from 10 frames
 //   servo_control_step       (with the ViSP plugin) one learned-jacobian vpServo step
 //   observe_ur5_two_cameras  (with the MuJoCo plugin) render + AprilTag detection, 2 cameras
 #include <algorithm>
@@ -35,7 +39,9 @@
 #include "dvs/infer.hpp"
 #include "dvs/learn.hpp"
 #include "dvs/model.hpp"
+#include "dvs/refit.hpp"
 #include "dvs/synth.hpp"
+#include "dvs/world_change.hpp"
 #ifdef DVS_VISP_ENABLED
 #include "dvs_visp/visp_controllers.hpp"
 #endif
@@ -109,6 +115,9 @@ const Row kRows[] = {
     {"infer_joints_from_pose", "infer joints from pose", -1, -1},
     {"infer_joints_from_image", "infer joints from image", 102e-3, 2e-3},
     {"learn_50", "learn from 50 samples", -1, 3.0},
+    {"refit_camera_pose_2", "refit camera pose, 2 frames", -1, 5e-3},
+    {"refit_structure_5", "refit new marker, 5 frames", -1, 20e-3},
+    {"refit_kinematics_10", "refit kinematics, 10 frames", -1, 0.2},
     {"servo_control_step", "servo control step (ViSP)", -1, -1},
     {"observe_ur5_two_cameras", "render + detect, 2 cameras", -1, -1},
 };
@@ -353,6 +362,30 @@ int runBench(const BenchArgs& a) {
     if (talk)
       std::cerr << "  (learned model: " << learned_px << " px mean test error, true model "
                 << evaluate(m, test).overall.mean << " px)\n";
+  }
+  // online refits of one module (issue 8), from the true model of the world before the change
+  for (const auto& [key, kind, frames] : {std::make_tuple("refit_camera_pose_2", ChangeKind::camera_moved, 2),
+                                          std::make_tuple("refit_structure_5", ChangeKind::marker_swapped, 5),
+                                          std::make_tuple("refit_kinematics_10", ChangeKind::kinematics_changed, 10)}) {
+    std::mt19937_64 crng(a.seed + 2000 + static_cast<int>(kind));
+    const WorldChange change = randomChange(kind, m, home, crng);
+    std::vector<char> present;
+    const Model changed = applyChange(m, change, present);
+    const Dataset fresh = synthDataset(changed, home, o, frames, crng, present);
+    RefitModules which;
+    if (kind == ChangeKind::camera_moved) which.cameras = {change.camera};
+    if (kind == ChangeKind::kinematics_changed) which.kinematics = which.structure = true;
+    LearnOptions opts;
+    opts.verbose = false;
+    std::vector<double> t;
+    for (int r = 0; r < (a.quick ? 3 : 21); ++r) {
+      const auto s = Clock::now();
+      const Model fixed = refit(m, fresh, which, opts);
+      t.push_back(std::chrono::duration<double>(Clock::now() - s).count());
+      sink += fixed.cameras[0].fx;
+    }
+    std::nth_element(t.begin(), t.begin() + t.size() / 2, t.end());
+    record(key, t[t.size() / 2]);
   }
 #ifdef DVS_VISP_ENABLED
   record("servo_control_step", dvs::visp::benchControlStepSeconds(m, home, a.quick ? 200 : 2000));

@@ -9,6 +9,20 @@
 
 namespace {
 
+// The part of d that model m can predict (its cameras and features).
+dvs::Dataset knownPart(const dvs::Dataset& d, const dvs::Model& m) {
+  dvs::Dataset out = d;
+  out.features = std::min(d.features, m.numFeatures());
+  out.cameras.resize(static_cast<std::size_t>(std::min(d.numCameras(), m.numCameras())));
+  for (dvs::Sample& s : out.samples) {
+    std::vector<dvs::Observation> keep;
+    for (const dvs::Observation& o : s.obs)
+      if (o.camera < m.numCameras() && o.feature < m.numFeatures()) keep.push_back(o);
+    s.obs = keep;
+  }
+  return out;
+}
+
 struct RefitArgs {
   std::string model, data, out;
   std::vector<std::string> cameras;
@@ -21,7 +35,10 @@ dvs::app::CommandRegistrar reg(
     [](CLI::App& app) {
       auto a = std::make_shared<RefitArgs>();
       app.add_option("--model", a->model, "the model to update")->required();
-      app.add_option("--data", a->data, "new samples, taken after the change")->required();
+      app.add_option("--data", a->data,
+                     "new samples, taken after the change; cameras and features beyond the model's are new ones "
+                     "(an added camera, a swapped marker) and are learned too")
+          ->required();
       app.add_option("--out", a->out, "updated model to write")->required();
       app.add_option("--camera", a->cameras, "re-learn this camera's pose (name or index; repeatable): a bumped camera");
       app.add_flag("--intrinsics", a->intrinsics, "with --camera: also its intrinsics (a new or refocused camera)");
@@ -31,7 +48,6 @@ dvs::app::CommandRegistrar reg(
       return [a]() {
         const dvs::Model m = dvs::readModel(a->model);
         const dvs::Dataset d = dvs::readDataset(a->data);
-        dvs::checkCompatible(m, d, a->model, a->data);
         dvs::RefitModules which;
         which.structure = a->structure;
         which.kinematics = a->kinematics;
@@ -47,12 +63,21 @@ dvs::app::CommandRegistrar reg(
         }
         dvs::LearnOptions o;
         o.verbose = !a->quiet;
-        const double before = dvs::evaluate(m, d).overall.mean;
+        if (d.dof != m.dof())
+          throw dvs::FormatError(a->data + ": dof " + std::to_string(d.dof) + " does not match the model's " +
+                                 std::to_string(m.dof()) + " (" + a->model + ")");
+        const double before = dvs::evaluate(m, knownPart(d, m)).overall.mean;
         dvs::LearnSummary s;
-        const dvs::Model out = dvs::refit(m, d, which, o, &s);
+        dvs::Model out;
+        try {
+          out = dvs::refit(m, d, which, o, &s);
+        } catch (const std::invalid_argument& e) {
+          throw std::invalid_argument(a->data + ": " + e.what());
+        }
         nlohmann::json extra;
         extra["refit"] = {{"from", a->model}, {"dataset", a->data}, {"samples", d.samples.size()},
-                          {"error_before_px", before}, {"error_after_px", s.train_mean_px}, {"rejected", s.rejected}};
+                          {"error_before_px", before}, {"new_cameras", out.numCameras() - m.numCameras()},
+                          {"new_features", out.numFeatures() - m.numFeatures()}, {"error_after_px", s.train_mean_px}, {"rejected", s.rejected}};
         dvs::writeModel(a->out, out, extra.dump());
         if (!a->quiet)
           std::cerr << "refit " << a->out << " from " << d.samples.size() << " samples: error on them " << before

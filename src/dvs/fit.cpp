@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "dvs/init.hpp"
+
 namespace dvs {
 namespace detail {
 
@@ -146,6 +148,29 @@ std::size_t rejectOutliers(Observations& ob, const Model& model, const LearnOpti
       }
     }
   return changed;
+}
+
+bool resectFromModel(const Observations& ob, int c, Model& model, const std::vector<char>& placed) {
+  const Dataset& d = ob.d;
+  Workspace ws(model);
+  std::vector<Vec3> X;
+  std::vector<Vec2> uv;
+  for (std::size_t k = 0; k < d.samples.size(); ++k) {
+    if (d.samples[k].obs.empty()) continue;
+    forward(model, d.samples[k].q, ws);
+    for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
+      const Observation& o = d.samples[k].obs[a];
+      if (o.camera == c && ob.active[ob.off[k] + a] && (placed.empty() || placed[o.feature])) {
+        X.push_back(ws.p_w.col(o.feature));
+        uv.emplace_back(o.u, o.v);
+      }
+    }
+  }
+  Camera cam = model.cameras[c];
+  if (!init::resectCamera(X, uv, cam)) return false;
+  cam.fy = cam.fx = 0.5 * (cam.fx + cam.fy);
+  model.cameras[c] = cam;
+  return true;
 }
 
 void summarizeTraining(const Observations& ob, const Model& m, LearnSummary& sum) {

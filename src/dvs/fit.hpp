@@ -155,6 +155,11 @@ struct Observations {
 std::size_t rejectOutliers(Observations& ob, const Model& model, const LearnOptions& o, double* threshold,
                            double* sigma);
 
+/// Places camera c of `model` by DLT resection (init::resectCamera) on the world points the
+/// model predicts for c's active observations of the features with placed[j] (all when empty),
+/// with fx = fy; false (model unchanged) when fewer than 6 points or they are degenerate.
+bool resectFromModel(const Observations& ob, int c, Model& model, const std::vector<char>& placed = {});
+
 /// Fills sum's observations, rejected, rejected_samples and train_mean_px (mean error of the
 /// active observations of ob under m).
 void summarizeTraining(const Observations& ob, const Model& m, LearnSummary& sum);

@@ -374,29 +374,10 @@ bool initialiseFromCamera(const Observations& ob, int c, const LearnOptions& o, 
 // that camera alone refined against the model.
 void placeOtherCameras(const Observations& ob, const Gauge& g, double delta, Model& model, LearnSummary& sum) {
   const Dataset& d = ob.d;
-  Workspace ws(model);
   for (int c = 0; c < d.numCameras(); ++c) {
     if (c == g.ref_camera) continue;
-    std::vector<Vec3> X;
-    std::vector<Vec2> uv;
-    for (std::size_t k = 0; k < d.samples.size(); ++k) {
-      if (d.samples[k].obs.empty()) continue;
-      forward(model, d.samples[k].q, ws);
-      for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
-        const Observation& o = d.samples[k].obs[a];
-        if (o.camera == c && ob.active[ob.off[k] + a]) {
-          X.push_back(ws.p_w.col(o.feature));
-          uv.emplace_back(o.u, o.v);
-        }
-      }
-    }
-    Camera cam = model.cameras[c];
-    if (init::resectCamera(X, uv, cam)) {
-      cam.fy = cam.fx = 0.5 * (cam.fx + cam.fy);
-      model.cameras[c] = cam;
-    } else {
+    if (!resectFromModel(ob, c, model))
       sum.warnings.push_back("camera " + d.cameras[c].name + " could not be placed from its detections");
-    }
     ParamMap pm;
     pm.index.assign(model.numParams(), -1);
     for (int a = 0; a < 10; ++a) pm.index[model.offsetCamera(c) + a] = pm.free++;

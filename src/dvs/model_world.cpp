@@ -18,6 +18,7 @@ ModelWorld::ModelWorld(Model truth, JointLimits limits, Eigen::VectorXd home, co
   if (!(opt_.noise_px >= 0) || !(opt_.drop_rate >= 0 && opt_.drop_rate < 1))
     throw std::invalid_argument("ModelWorld: noise_px must be >= 0 and drop_rate in [0, 1)");
   ws_.resize(truth_);
+  present_.assign(truth_.numFeatures(), 1);
   q_ = home_.cwiseMax(limits_.lower).cwiseMin(limits_.upper);
 }
 
@@ -41,6 +42,11 @@ void ModelWorld::setTruth(const Model& m) {
   ws_.resize(truth_);
 }
 
+void ModelWorld::change(const WorldChange& c) {
+  truth_ = applyChange(truth_, c, present_);
+  ws_.resize(truth_);
+}
+
 std::vector<Observation> ModelWorld::observe() {
   forward(truth_, q_, ws_);
   std::normal_distribution<double> N(0.0, 1.0);
@@ -52,7 +58,7 @@ std::vector<Observation> ModelWorld::observe() {
       Vec2 uv;
       // Draw the random numbers for every feature so that visibility does not shift the stream.
       const double nu = N(rng_), nv = N(rng_), drop = U(rng_);
-      if (!project(truth_, ws_, c, j, uv)) continue;
+      if (!present_[j] || !project(truth_, ws_, c, j, uv)) continue;
       uv += opt_.noise_px * Vec2(nu, nv);
       const double b = opt_.border_px;
       if (uv.x() < b - 0.5 || uv.y() < b - 0.5 || uv.x() > cam.width - 0.5 - b || uv.y() > cam.height - 0.5 - b)
@@ -73,7 +79,7 @@ bool ModelWorld::image(int camera, Image& out) {
   forward(truth_, q_, ws_);
   for (int j = 0; j < truth_.numFeatures(); ++j) {
     Vec2 uv;
-    if (!project(truth_, ws_, camera, j, uv)) continue;
+    if (!present_[j] || !project(truth_, ws_, camera, j, uv)) continue;
     const int u0 = static_cast<int>(std::lround(uv.x())), v0 = static_cast<int>(std::lround(uv.y()));
     for (int dv = -2; dv <= 2; ++dv)
       for (int du = -2; du <= 2; ++du) {

@@ -2,7 +2,10 @@
 
 #include <algorithm>
 #include <chrono>
+#include <cmath>
 #include <stdexcept>
+
+#include <Eigen/SVD>
 
 #include "dvs/fit.hpp"
 
@@ -14,55 +17,398 @@ using Clock = std::chrono::steady_clock;
 
 double secondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
+// The model with d's cameras and features: new cameras (beyond m's) start with the image
+// centre as principal point and no pose, new features at the origin of the end effector.
+Model extendedModel(const Model& m, const Dataset& d) {
+  if (d.dof != m.dof())
+    throw std::invalid_argument("refit: the dataset has " + std::to_string(d.dof) + " joints, the model " +
+                                std::to_string(m.dof()));
+  if (d.numCameras() < m.numCameras() || d.features < m.numFeatures())
+    throw std::invalid_argument("refit: the dataset has fewer cameras (" + std::to_string(d.numCameras()) +
+                                ") or features (" + std::to_string(d.features) + ") than the model (" +
+                                std::to_string(m.numCameras()) + ", " + std::to_string(m.numFeatures()) + ")");
+  for (int c = 0; c < m.numCameras(); ++c) {
+    const CameraInfo& ci = d.cameras[c];
+    const Camera& k = m.cameras[c];
+    if (ci.name != k.name || ci.width != k.width || ci.height != k.height)
+      throw std::invalid_argument("refit: dataset camera " + std::to_string(c) + " is '" + ci.name + "' (" +
+                                  std::to_string(ci.width) + "x" + std::to_string(ci.height) + "), the model's '" +
+                                  k.name + "' (" + std::to_string(k.width) + "x" + std::to_string(k.height) +
+                                  "); new cameras go after the model's");
+  }
+  Model out = m;
+  for (int c = m.numCameras(); c < d.numCameras(); ++c) {
+    Camera k;
+    k.name = d.cameras[c].name;
+    k.width = d.cameras[c].width;
+    k.height = d.cameras[c].height;
+    k.fx = k.fy = 1.2 * k.width;
+    k.cx = 0.5 * k.width - 0.5;
+    k.cy = 0.5 * k.height - 0.5;
+    out.cameras.push_back(k);
+  }
+  out.features.conservativeResize(3, d.features);
+  for (int j = m.numFeatures(); j < d.features; ++j) out.features.col(j).setZero();
+  return out;
+}
+
+// Linear triangulation of feature j in the end-effector frame from its active observations in
+// the cameras with usable[c]: each gives two rows of A [F; 1] = 0 with P = K cTw wTe(q).
+// False when fewer than two observations or the rays do not cross in front of the cameras.
+bool triangulateFeature(const Observations& ob, const Model& m, int j, const std::vector<char>& usable, Vec3& F) {
+  const Dataset& d = ob.d;
+  Workspace ws(m);
+  std::vector<Eigen::Matrix<double, 3, 4>> P;
+  std::vector<Vec2> uv;
+  for (std::size_t k = 0; k < d.samples.size(); ++k) {
+    bool moved = false;
+    for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
+      const Observation& o = d.samples[k].obs[a];
+      if (o.feature != j || !usable[o.camera] || !ob.active[ob.off[k] + a]) continue;
+      if (!moved) forward(m, d.samples[k].q, ws);
+      moved = true;
+      const Camera& c = m.cameras[o.camera];
+      Mat3 K;
+      K << c.fx, 0, c.cx, 0, c.fy, c.cy, 0, 0, 1;
+      const Iso3 cTe = ws.cTw[o.camera] * endEffector(ws);
+      P.push_back(K * cTe.matrix().topRows<3>());
+      uv.emplace_back(o.u, o.v);
+    }
+  }
+  if (P.size() < 2) return false;
+  Eigen::MatrixXd A(2 * P.size(), 4);
+  for (std::size_t i = 0; i < P.size(); ++i) {
+    // rows scaled by the depth row's norm so that every observation weighs about the same
+    const double s = 1.0 / P[i].row(2).head<3>().norm();
+    A.row(2 * i) = s * (uv[i].x() * P[i].row(2) - P[i].row(0));
+    A.row(2 * i + 1) = s * (uv[i].y() * P[i].row(2) - P[i].row(1));
+  }
+  Eigen::JacobiSVD<Eigen::MatrixXd> svd(A, Eigen::ComputeFullV);
+  const Eigen::Vector4d h = svd.matrixV().col(3);
+  if (std::abs(h[3]) < 1e-12) return false;
+  F = h.head<3>() / h[3];
+  for (const auto& Pi : P)
+    if (Pi.row(2).dot(h / h[3]) <= 0) return false;
+  return F.allFinite();
+}
+
+// Prior of a pose parameter block (6 entries of the model's parameter vector at `off`): a
+// residual w_t (p - p0) on its position, w_r log(R R0^T) on its orientation, where p is the
+// translation itself (a base pose wTb) or the centre -R^T t of a camera (cTw).
+struct PosePrior {
+  int off = 0;
+  Vec6 mean = Vec6::Zero();
+  double w_t = 0, w_r = 0;
+  bool camera = false;
+  Vec6 residual(const Vec6& v) const {
+    const Mat3 R = rotationFromVector(v.tail<3>()), R0 = rotationFromVector(mean.tail<3>());
+    const Vec3 p = camera ? Vec3(-R.transpose() * v.head<3>()) : Vec3(v.head<3>());
+    const Vec3 p0 = camera ? Vec3(-R0.transpose() * mean.head<3>()) : Vec3(mean.head<3>());
+    Vec6 r;
+    r.head<3>() = w_t * (p - p0);
+    r.tail<3>() = w_r * vectorFromRotation(R * R0.transpose());
+    return r;
+  }
+};
+
+// Prior of one parameter: w (x - mean).
+struct ScalarPrior {
+  int full = 0;
+  double mean = 0, w = 0;
+};
+
+// Prior of square pixels of a camera whose fx is at `fx` (fy follows): w (fy / fx - 1).
+struct AspectPrior {
+  int fx = 0;
+  double w = 0;
+};
+
+// MAP problem: the pixels of StageC plus the small-change prior (not robust: a Gaussian).
+class MapProblem : public LsqProblem {
+ public:
+  MapProblem(const StageC& pixels, const ParamMap& pm, const Eigen::VectorXd& full0, std::vector<ScalarPrior> scalars,
+             std::vector<PosePrior> poses, std::vector<AspectPrior> aspects)
+      : pixels_(pixels),
+        pm_(pm),
+        full0_(full0),
+        scalars_(std::move(scalars)),
+        poses_(std::move(poses)),
+        aspects_(std::move(aspects)) {}
+  int numParams() const override { return pixels_.numParams(); }
+  void evaluate(const Eigen::VectorXd& x, Accumulator& acc) const override {
+    pixels_.evaluate(x, acc);
+    for (const ScalarPrior& s : scalars_) {
+      const int i = pm_.index[s.full];
+      if (i < 0) continue;
+      const double r = s.w * (x[i] - s.mean), J = s.w;
+      acc.add(&r, 1, &J, &i, 1, 1.0, false);
+    }
+    for (const PosePrior& p : poses_) {
+      Vec6 v;
+      int idx[6];
+      for (int a = 0; a < 6; ++a) {
+        idx[a] = pm_.index[p.off + a];
+        v[a] = idx[a] >= 0 ? x[idx[a]] : full0_[p.off + a];
+      }
+      const Vec6 r = p.residual(v);
+      Eigen::Matrix<double, 6, 6> J;  // central differences: 12 small evaluations
+      for (int a = 0; a < 6; ++a) {
+        const double h = 1e-6;
+        Vec6 vp = v, vm = v;
+        vp[a] += h;
+        vm[a] -= h;
+        J.col(a) = (p.residual(vp) - p.residual(vm)) / (2 * h);
+      }
+      acc.add(r.data(), 6, J.data(), idx, 6, 1.0, false);
+    }
+    for (const AspectPrior& a : aspects_) {
+      const int idx[2] = {pm_.index[a.fx], pm_.index[a.fx + 1]};
+      const double fx = idx[0] >= 0 ? x[idx[0]] : full0_[a.fx], fy = idx[1] >= 0 ? x[idx[1]] : full0_[a.fx + 1];
+      const double r = a.w * (fy / fx - 1), J[2] = {-a.w * fy / (fx * fx), a.w / fx};
+      acc.add(&r, 1, J, idx, 2, 1.0, false);
+    }
+  }
+
+ private:
+  const StageC& pixels_;
+  const ParamMap& pm_;
+  Eigen::VectorXd full0_;
+  std::vector<ScalarPrior> scalars_;
+  std::vector<PosePrior> poses_;
+  std::vector<AspectPrior> aspects_;
+};
+
+// The prior's terms for the chosen modules of the old model m0 (inside the extended model m).
+void priorTerms(const Model& m0, const Model& m, const Dataset& d, const RefitModules& which,
+                std::vector<ScalarPrior>& scalars, std::vector<PosePrior>& poses, std::vector<AspectPrior>& aspects) {
+  const RefitPrior& p = which.prior;
+  if (!p.enabled) return;
+  const double s = p.noise_px;  // MAP: pixel residuals are in units of s, so is the prior
+  if (!which.cameras.empty()) {
+    // a camera's distance to the features, averaged over the samples
+    Workspace ws(m0);
+    std::vector<double> dist(m0.numCameras(), 0.0);
+    int n = 0;
+    for (const Sample& smp : d.samples) {
+      forward(m0, smp.q, ws);
+      const Vec3 c = ws.p_w.rowwise().mean();
+      for (int k = 0; k < m0.numCameras(); ++k) dist[k] += (ws.cTw[k] * c).norm();
+      ++n;
+    }
+    for (int c : which.cameras) {
+      if (c >= m0.numCameras()) continue;
+      const Camera& k = m0.cameras[c];
+      PosePrior pp;
+      pp.off = m.offsetCamera(c) + 4;
+      pp.mean = k.extrinsics;
+      pp.w_t = s / (p.camera_shift * std::max(1e-9, n ? dist[c] / n : 1.0));
+      pp.w_r = s / p.camera_turn_rad;
+      pp.camera = true;
+      poses.push_back(pp);
+      if (which.intrinsics) {
+        const int o = m.offsetCamera(c);
+        scalars.push_back({o, k.fx, s / (p.focal * k.fx)});
+        scalars.push_back({o + 1, k.fy, s / (p.focal * k.fy)});
+        scalars.push_back({o + 2, k.cx, s / p.principal_px});
+        scalars.push_back({o + 3, k.cy, s / p.principal_px});
+      }
+    }
+  }
+  // a new camera: square pixels, the principal point near the image centre
+  for (int c = m0.numCameras(); c < m.numCameras(); ++c) {
+    const Camera& k = m.cameras[c];
+    const int o = m.offsetCamera(c);
+    aspects.push_back({o, s / p.new_camera_aspect});
+    scalars.push_back({o + 2, 0.5 * k.width - 0.5, s / (p.new_camera_principal * k.width)});
+    scalars.push_back({o + 3, 0.5 * k.height - 0.5, s / (p.new_camera_principal * k.width)});
+  }
+  if (which.structure && m0.numFeatures() > 0) {
+    const double radius = std::sqrt(featureMs(m0.features));
+    for (int j = 0; j < m0.numFeatures(); ++j)
+      for (int a = 0; a < 3; ++a)
+        scalars.push_back({m.offsetFeature(j) + a, m0.features(a, j), s / (p.feature_shift * radius)});
+  }
+  if (which.kinematics) {
+    double reach = 0;
+    for (int i = 0; i < m0.dof(); ++i) reach += std::abs(m0.dh(i, 1)) + std::abs(m0.dh(i, 2));
+    reach = std::max(reach, 1e-9);
+    PosePrior pb;
+    pb.off = Model::offsetBase();
+    pb.mean = m0.base;
+    pb.w_t = s / (p.link_length * reach);
+    pb.w_r = s / p.link_angle_rad;
+    poses.push_back(pb);
+    for (int i = 0; i < m0.dof(); ++i)
+      for (int a = 0; a < 4; ++a) {
+        const bool length = a == 1 || a == 2;
+        scalars.push_back({m.offsetDh(i) + a, m0.dh(i, a), s / (length ? p.link_length * reach : p.link_angle_rad)});
+      }
+  }
+}
+
+// Start values of the new features and cameras: features triangulated by the cameras the
+// model knows, then each new camera resected on the placed features, then the features only
+// a new camera sees; a feature seen once is put at the marker's depth on its ray, with a prior
+// (`weak`) of the marker's size around it. A feature that cannot be placed keeps its
+// observations out of the fit.
+void placeNewModules(Observations& ob, Model& model, int old_cameras, int old_features, double weak_noise_px,
+                     std::vector<ScalarPrior>& weak, LearnSummary& sum) {
+  const Dataset& d = ob.d;
+  std::vector<char> placed(d.features, 0), usable(d.numCameras(), 0);
+  std::fill(placed.begin(), placed.begin() + old_features, 1);
+  std::fill(usable.begin(), usable.begin() + old_cameras, 1);
+  auto triangulate = [&]() {
+    for (int j = old_features; j < d.features; ++j) {
+      if (placed[j]) continue;
+      Vec3 F;
+      if (triangulateFeature(ob, model, j, usable, F)) {
+        model.features.col(j) = F;
+        placed[j] = 1;
+      }
+    }
+  };
+  triangulate();
+  for (int c = old_cameras; c < d.numCameras(); ++c) {
+    if (!resectFromModel(ob, c, model, placed)) {
+      std::size_t seen = 0;
+      for (std::size_t k = 0; k < d.samples.size(); ++k)
+        for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
+          const Observation& o = d.samples[k].obs[a];
+          seen += o.camera == c && placed[o.feature] && ob.active[ob.off[k] + a];
+        }
+      throw std::invalid_argument("refit: new camera '" + d.cameras[c].name + "' sees " + std::to_string(seen) +
+                                  " detections of features the model can place; at least 6 (not all in one "
+                                  "plane) are needed");
+    }
+    usable[c] = 1;
+  }
+  if (d.numCameras() > old_cameras) triangulate();
+  // the marker's size and the placed new features (old ones when none is new)
+  std::vector<int> ref;
+  for (int j = old_features; j < d.features; ++j)
+    if (placed[j]) ref.push_back(j);
+  if (ref.empty())
+    for (int j = 0; j < old_features; ++j) ref.push_back(j);
+  Eigen::Matrix3Xd R(3, ref.size());
+  for (std::size_t i = 0; i < ref.size(); ++i) R.col(i) = model.features.col(ref[i]);
+  const double radius = ref.size() > 1 ? std::sqrt(featureMs(R)) : 0;
+  Workspace ws(model);
+  for (int j = old_features; j < d.features; ++j) {
+    if (placed[j]) continue;
+    // seen once: on its ray, at the depth of the marker's centroid in that view
+    for (std::size_t k = 0; k < d.samples.size() && !placed[j] && radius > 0; ++k)
+      for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
+        const Observation& o = d.samples[k].obs[a];
+        if (o.feature != j || !usable[o.camera] || !ob.active[ob.off[k] + a]) continue;
+        forward(model, d.samples[k].q, ws);
+        const Camera& c = model.cameras[o.camera];
+        const Iso3 cTe = ws.cTw[o.camera] * endEffector(ws);
+        const double Z = (cTe * Vec3(R.rowwise().mean())).z();
+        if (!(Z > 0)) continue;
+        const Vec3 X_c((o.u - c.cx) / c.fx * Z, (o.v - c.cy) / c.fy * Z, Z);
+        model.features.col(j) = cTe.inverse() * X_c;
+        placed[j] = 1;
+        for (int e = 0; e < 3; ++e)
+          weak.push_back({model.offsetFeature(j) + e, model.features(e, j), weak_noise_px / radius});
+        sum.warnings.push_back("new feature " + std::to_string(j) +
+                               " is seen once: placed at the marker's depth, held near it");
+        break;
+      }
+    if (placed[j]) continue;
+    if (ob.per_feature[j] > 0)
+      sum.warnings.push_back("new feature " + std::to_string(j) + " could not be placed (seen " +
+                             std::to_string(ob.per_feature[j]) + " time(s)): left out");
+    for (std::size_t k = 0; k < d.samples.size(); ++k)
+      for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a)
+        if (d.samples[k].obs[a].feature == j) ob.active[ob.off[k] + a] = 0;
+    ob.per_feature[j] = 0;  // unidentifiable: outlier rejection leaves it out
+  }
+}
+
 }  // namespace
+
+std::string RefitPrior::validate() const {
+  if (!enabled) return "";
+  if (!(noise_px > 0)) return "prior noise_px must be positive";
+  for (double v : {camera_shift, camera_turn_rad, focal, principal_px, feature_shift, link_length, link_angle_rad,
+                   new_camera_aspect, new_camera_principal})
+    if (!(v > 0)) return "every prior spread must be positive";
+  return "";
+}
 
 Model refit(const Model& m0, const Dataset& d, const RefitModules& which, const LearnOptions& o,
             LearnSummary* summary) {
   const auto t0 = Clock::now();
   if (const std::string e = o.validate(); !e.empty()) throw std::invalid_argument(e);
-  if (d.dof != m0.dof() || d.features != m0.numFeatures() || d.numCameras() != m0.numCameras())
-    throw std::invalid_argument("refit: the dataset's shape (dof, features, cameras) does not match the model's");
-  const bool all_cameras = static_cast<int>(which.cameras.size()) >= m0.numCameras();
-  if (which.cameras.empty() && !which.structure && !which.kinematics)
+  if (const std::string e = which.prior.validate(); !e.empty()) throw std::invalid_argument("refit: " + e);
+  Model model = extendedModel(m0, d);
+  const int c0 = m0.numCameras(), f0 = m0.numFeatures();
+  const bool anything_new = d.numCameras() > c0 || d.features > f0;
+  const bool all_cameras = static_cast<int>(which.cameras.size()) >= c0;
+  if (which.cameras.empty() && !which.structure && !which.kinematics && !anything_new)
     throw std::invalid_argument("refit: choose at least one module (a camera, the structure or the kinematics)");
   if (which.kinematics && which.structure && all_cameras)
     throw std::invalid_argument("refit: every module chosen; learn the model anew instead");
-  // free parameters: the chosen modules (joint 1's theta/d and the last link stay absorbed)
+  // free parameters: the chosen modules (joint 1's theta/d and the last link stay absorbed),
+  // every new camera and every new feature
   ParamMap pm;
-  pm.index.assign(m0.numParams(), -1);
-  if (which.kinematics) pm.freeKinematics(m0);
-  if (which.structure)
-    for (int j = 0; j < m0.numFeatures(); ++j) pm.freeFeature(m0, j);
+  pm.index.assign(model.numParams(), -1);
+  if (which.kinematics) pm.freeKinematics(model);
+  for (int j = which.structure ? 0 : f0; j < d.features; ++j) pm.freeFeature(model, j);
   for (int c : which.cameras) {
-    if (c < 0 || c >= m0.numCameras()) throw std::invalid_argument("refit: no camera " + std::to_string(c));
-    pm.freeCamera(m0, c, which.intrinsics, true);
+    if (c < 0 || c >= c0) throw std::invalid_argument("refit: no camera " + std::to_string(c) + " in the model");
+    pm.freeCamera(model, c, which.intrinsics, true);
   }
+  for (int c = c0; c < d.numCameras(); ++c) pm.freeCamera(model, c, true, true);
   Observations ob(d);
   // observations that inform the free parameters: every one for structure or kinematics,
-  // those of the chosen cameras otherwise
+  // those of the chosen or new cameras and of new features otherwise
   std::size_t useful = 0;
   for (const Sample& s : d.samples)
     for (const Observation& x : s.obs)
-      useful += which.structure || which.kinematics ||
+      useful += which.structure || which.kinematics || x.camera >= c0 || x.feature >= f0 ||
                 std::find(which.cameras.begin(), which.cameras.end(), x.camera) != which.cameras.end();
-  const std::size_t need = static_cast<std::size_t>(pm.free);  // two residuals each: twice determined
+  // two residuals each: 1.5 times determined (a new feature seen twice has 4 for its 3)
+  const std::size_t need = static_cast<std::size_t>(std::ceil(0.75 * pm.free));
   if (useful < need)
     throw std::invalid_argument("refit: " + std::to_string(useful) + " useful detections for " +
                                 std::to_string(pm.free) + " parameters; at least " + std::to_string(need) +
                                 " are needed");
   Reporter rep(o);
   LearnSummary sum;
+  std::vector<ScalarPrior> weak;
+  if (anything_new) placeNewModules(ob, model, c0, f0, which.prior.noise_px, weak, sum);
+  std::vector<ScalarPrior> scalars;
+  std::vector<PosePrior> poses;
+  std::vector<AspectPrior> aspects;
+  priorTerms(m0, model, d, which, scalars, poses, aspects);
+  if (which.prior.enabled) scalars.insert(scalars.end(), weak.begin(), weak.end());
   Gauge g;  // no scale residual: the fixed modules hold the gauge
-  Model model = m0;
   StageSummary st;
   st.name = "refit";
+  if (which.kinematics && which.structure) {
+    // a changed last link (a tool adapter) moves the features rigidly: the structure alone
+    // takes it up first, so that the kinematics start near their own change
+    ParamMap ps;
+    ps.index.assign(model.numParams(), -1);
+    for (int j = 0; j < d.features; ++j) ps.freeFeature(model, j);
+    StageC C(d, ob.active, ob.off, model, ps, g, false);
+    MapProblem P(C, ps, model.toParams(), scalars, poses, aspects);
+    Eigen::VectorXd x = ps.gather(model.toParams());
+    MinimizeOptions mo;
+    mo.huber_delta = o.huber_px;
+    mo.max_iterations = 30;
+    st.iterations += minimizeLm(P, x, mo).iterations;
+    model = C.modelAt(x);
+  }
   for (int round = 0; round < 3; ++round) {
     StageC C(d, ob.active, ob.off, model, pm, g, false);
+    MapProblem P(C, pm, model.toParams(), scalars, poses, aspects);
     Eigen::VectorXd x = pm.gather(model.toParams());
     MinimizeOptions mo;
     mo.huber_delta = o.huber_px;
     mo.max_iterations = 60;
-    const MinimizeResult r = minimizeLm(C, x, mo);
+    const MinimizeResult r = minimizeLm(P, x, mo);
     model = C.modelAt(x);
     if (round == 0) st.cost_before = r.cost_before / std::max<std::size_t>(1, ob.numActive());
     st.cost_after = r.cost_after / std::max<std::size_t>(1, ob.numActive());
@@ -75,6 +421,7 @@ Model refit(const Model& m0, const Dataset& d, const RefitModules& which, const 
   sum.stages.push_back(st);
   summarizeTraining(ob, model, sum);
   sum.seconds = secondsSince(t0);
+  for (const std::string& w : sum.warnings) rep.line("warning: " + w);
   if (summary) *summary = sum;
   return model;
 }

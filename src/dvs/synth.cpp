@@ -18,9 +18,9 @@ Vec3 randomUnit(std::mt19937_64& rng) {
   return v.normalized();
 }
 
-// Camera at `eye` looking at `target`, ViSP convention (x right, y down, z forward);
-// returns cTw as a file pose.
-Vec6 lookAt(const Vec3& eye, const Vec3& target, const Vec3& up_hint) {
+}  // namespace
+
+Vec6 lookAtExtrinsics(const Vec3& eye, const Vec3& target, const Vec3& up_hint) {
   const Vec3 z = (target - eye).normalized();
   Vec3 x = z.cross(up_hint);
   if (x.norm() < 1e-6) x = z.cross(Vec3::UnitX());
@@ -35,8 +35,6 @@ Vec6 lookAt(const Vec3& eye, const Vec3& target, const Vec3& up_hint) {
   wTc.translation() = eye;
   return isoToPose(wTc.inverse());
 }
-
-}  // namespace
 
 DhTable namedRobotDh(const std::string& name) {
   // the published tables live once, as data, in scenarios/robots/NAME.yaml
@@ -137,14 +135,17 @@ Model synthModel(const SynthOptions& o, std::mt19937_64& rng) {
     const double el = 0.35 + 0.25 * U(rng);
     const Vec3 dir(std::cos(el) * std::cos(az), std::cos(el) * std::sin(az), std::sin(el));
     const Vec3 target = centre + 0.05 * radius * Vec3(U(rng), U(rng), U(rng));
-    cam.extrinsics = lookAt(centre + dist * dir, target, -Vec3::UnitZ());
+    cam.extrinsics = lookAtExtrinsics(centre + dist * dir, target, -Vec3::UnitZ());
     m.cameras.push_back(cam);
   }
   return m;
 }
 
 Dataset synthDataset(const Model& truth, const Eigen::VectorXd& home, const SynthOptions& o, int samples,
-                     std::mt19937_64& rng) {
+                     std::mt19937_64& rng, const std::vector<char>& present) {
+  if (!present.empty() && static_cast<int>(present.size()) != truth.numFeatures())
+    throw std::invalid_argument("synthDataset: the presence mask has " + std::to_string(present.size()) +
+                                " entries, the model " + std::to_string(truth.numFeatures()) + " features");
   Dataset d;
   d.dof = truth.dof();
   d.features = truth.numFeatures();
@@ -155,7 +156,7 @@ Dataset synthDataset(const Model& truth, const Eigen::VectorXd& home, const Synt
   std::vector<Vec3> normals(truth.numFeatures());
   std::mt19937_64 nrng(o.seed * 7919 + 17);
   for (int j = 0; j < truth.numFeatures(); ++j)
-    normals[j] = o.marker_cube ? Vec3::Unit(j / 4) : o.planar ? Vec3(rotationFromVector(Vec3(0.5, 0.3, 0)) * Vec3::UnitZ()) : randomUnit(nrng);
+    normals[j] = o.marker_cube ? Vec3::Unit((j / 4) % 3) : o.planar ? Vec3(rotationFromVector(Vec3(0.5, 0.3, 0)) * Vec3::UnitZ()) : randomUnit(nrng);
   const double visible_cos = o.marker_cube ? 0.15 : -0.5;
   Workspace ws(truth);
   int attempts = 0;
@@ -171,6 +172,7 @@ Dataset synthDataset(const Model& truth, const Eigen::VectorXd& home, const Synt
     for (int c = 0; c < truth.numCameras() && in_front; ++c)
       for (int j = 0; j < truth.numFeatures(); ++j) {
         Vec2 uv;
+        if (!present.empty() && !present[j]) continue;
         if (!project(truth, ws, c, j, uv)) { in_front = false; break; }
       }
     if (!in_front) continue;
@@ -185,7 +187,7 @@ Dataset synthDataset(const Model& truth, const Eigen::VectorXd& home, const Synt
         const bool facing = (wRe * normals[j]).dot(to_cam) > visible_cos;
         const double nu = o.noise_px * N(rng), nv = o.noise_px * N(rng);
         const double drop = U01(rng), outl = U01(rng);
-        if (empty || !facing || drop < o.drop_rate) continue;
+        if (empty || !facing || drop < o.drop_rate || (!present.empty() && !present[j])) continue;
         Observation ob{c, j, uv.x() + nu, uv.y() + nv};
         if (outl < o.outlier_rate) {
           // a wrong detection: somewhere else on the marker's neighbourhood or the image

@@ -1,0 +1,204 @@
+#include "dvs/adaptation.hpp"
+
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+
+#include "dvs/evaluate.hpp"
+#include "dvs/yaml_util.hpp"
+
+namespace dvs {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+// The first n samples of d.
+Dataset firstSamples(const Dataset& d, int n) {
+  Dataset out = d;
+  out.samples.resize(static_cast<std::size_t>(std::min<int>(n, static_cast<int>(d.samples.size()))));
+  return out;
+}
+
+}  // namespace
+
+std::string AdaptationOptions::validate() const {
+  if (robots.empty()) return "no robot";
+  if (changes.empty()) return "no change";
+  if (new_samples.empty()) return "no sample count";
+  for (int n : new_samples)
+    if (n < 0) return "new_samples must be >= 0";
+  if (seeds < 1) return "seeds must be at least 1";
+  if (train_samples < 1 || test_samples < 1) return "train_samples and test_samples must be at least 1";
+  if (const std::string e = learn.validate(); !e.empty()) return "learn: " + e;
+  if (const std::string e = prior.validate(); !e.empty()) return e;
+  return "";
+}
+
+std::string AdaptationResult::csv() const {
+  std::ostringstream s;
+  s.precision(6);
+  s << "robot,change,seed,new_samples,test_mean_px,floor_px\n";
+  for (const AdaptationRow& r : rows) {
+    s << r.robot << ',' << toString(r.change) << ',' << r.seed << ',' << r.new_samples << ',';
+    if (std::isfinite(r.test_mean_px)) s << r.test_mean_px;
+    else s << "nan";
+    s << ',' << r.floor_px << '\n';
+  }
+  return s.str();
+}
+
+double AdaptationResult::meanRatio(const std::string& robot, ChangeKind change, int new_samples) const {
+  double sum = 0;
+  int n = 0, matched = 0;
+  for (const AdaptationRow& r : rows) {
+    if (r.robot != robot || r.change != change || r.new_samples != new_samples) continue;
+    ++matched;
+    if (!std::isfinite(r.ratio())) continue;
+    sum += r.ratio();
+    ++n;
+  }
+  if (matched == 0)
+    throw std::invalid_argument("meanRatio: no row for " + robot + ", " + toString(change) + ", " +
+                                std::to_string(new_samples) + " samples");
+  return n ? sum / n : kNaN;
+}
+
+AdaptationOptions loadAdaptationSpec(const std::string& path) {
+  using yaml::Ctx;
+  const YAML::Node top = yaml::loadFile(path);
+  const Ctx root{path, ""};
+  yaml::requireMap(root, top, {"name", "description", "seed", "adaptation"});
+  AdaptationOptions o;
+  o.learn.verbose = false;
+  o.seed = static_cast<std::uint64_t>(yaml::optInt(root, top, "seed", 1));
+  const Ctx c{path, "adaptation"};
+  const YAML::Node n = yaml::required(root, top, "adaptation");
+  yaml::requireMap(c, n, {"robots", "changes", "new_samples", "seeds", "train_samples", "test_samples", "world"});
+  auto strings = [&](const char* key, std::vector<std::string>& out) {
+    const YAML::Node v = n[key];
+    if (!v.IsDefined()) return;
+    if (!v.IsSequence() || v.size() == 0) yaml::fail(c.key(key), v, "expected a non-empty list for '" + c.key(key).path + "'");
+    out.clear();
+    for (std::size_t i = 0; i < v.size(); ++i) out.push_back(yaml::asString(c.key(key).index(i), v[i]));
+  };
+  strings("robots", o.robots);
+  std::vector<std::string> kinds;
+  strings("changes", kinds);
+  if (!kinds.empty()) {
+    o.changes.clear();
+    for (std::size_t i = 0; i < kinds.size(); ++i) {
+      try {
+        o.changes.push_back(changeKindFromString(kinds[i]));
+      } catch (const std::invalid_argument& e) {
+        yaml::fail(c.key("changes").index(i), n["changes"][i], e.what());
+      }
+    }
+  }
+  if (n["new_samples"].IsDefined()) {
+    const Eigen::VectorXd v = yaml::asVector(c.key("new_samples"), n["new_samples"], -1);
+    o.new_samples.clear();
+    for (int i = 0; i < v.size(); ++i) o.new_samples.push_back(static_cast<int>(v[i]));
+  }
+  o.seeds = yaml::optInt(c, n, "seeds", o.seeds);
+  o.train_samples = yaml::optInt(c, n, "train_samples", o.train_samples);
+  o.test_samples = yaml::optInt(c, n, "test_samples", o.test_samples);
+  if (const YAML::Node w = n["world"]; w.IsDefined()) {
+    const Ctx cw = c.key("world");
+    yaml::requireMap(cw, w, {"cameras", "features", "noise_px", "drop_rate", "babble_rad"});
+    o.synth.cameras = yaml::optInt(cw, w, "cameras", o.synth.cameras);
+    o.synth.features = yaml::optInt(cw, w, "features", o.synth.features);
+    o.synth.noise_px = yaml::optDouble(cw, w, "noise_px", o.synth.noise_px);
+    o.synth.drop_rate = yaml::optDouble(cw, w, "drop_rate", o.synth.drop_rate);
+    o.synth.babble_rad = yaml::optDouble(cw, w, "babble_rad", o.synth.babble_rad);
+  }
+  if (const std::string e = o.validate(); !e.empty()) yaml::fail(c, n, "adaptation: " + e);
+  return o;
+}
+
+RefitModules modulesFor(const WorldChange& c) {
+  RefitModules r;
+  switch (c.kind) {
+    case ChangeKind::camera_moved: r.cameras = {c.camera}; break;
+    case ChangeKind::camera_refocused:
+      r.cameras = {c.camera};
+      r.intrinsics = true;
+      break;
+    case ChangeKind::kinematics_changed:
+      r.kinematics = true;
+      r.structure = true;
+      break;
+    case ChangeKind::camera_added:
+    case ChangeKind::marker_swapped: break;  // the new camera or features are implied by the data
+  }
+  return r;
+}
+
+AdaptationResult runAdaptation(const AdaptationOptions& o, const std::function<void(const std::string&)>& progress) {
+  if (const std::string e = o.validate(); !e.empty()) throw std::invalid_argument("adaptation: " + e);
+  int max_new = 0;
+  for (int n : o.new_samples) max_new = std::max(max_new, n);
+  AdaptationResult res;
+  for (const std::string& robot : o.robots)
+    for (int s = 0; s < o.seeds; ++s) {
+      SynthOptions so = o.synth;
+      so.robot = robot;
+      so.seed = o.seed + static_cast<std::uint64_t>(s);
+      std::mt19937_64 rng(so.seed);
+      const Model truth = synthModel(so, rng);
+      const Eigen::VectorXd home = synthHome(truth, so);
+      const Dataset train = synthDataset(truth, home, so, o.train_samples, rng);
+      LearnOptions lo = o.learn;
+      lo.seed = so.seed;
+      const auto t0 = std::chrono::steady_clock::now();
+      const Model learned = o.from_true_model ? truth : learn(train, lo);
+      if (progress) {
+        std::ostringstream line;
+        line.precision(3);
+        line << robot << " seed " << so.seed << ": learned from " << o.train_samples << " samples in "
+             << std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count() << " s";
+        progress(line.str());
+      }
+      for (ChangeKind k : o.changes) {
+        // every change draws from its own stream: adding a kind does not change the others
+        std::mt19937_64 crng(so.seed * 1000003 + static_cast<std::uint64_t>(k) * 7919 + 11);
+        const WorldChange change = randomChange(k, truth, home, crng);
+        std::vector<char> present;
+        const Model changed = applyChange(truth, change, present);
+        const Dataset fresh = synthDataset(changed, home, so, std::max(1, max_new), crng, present);
+        const Dataset test = synthDataset(changed, home, so, o.test_samples, crng, present);
+        const double floor = evaluate(changed, test).overall.mean;
+        const bool new_modules = k == ChangeKind::camera_added || k == ChangeKind::marker_swapped;
+        RefitModules which = modulesFor(change);
+        which.prior = o.prior;
+        for (int n : o.new_samples) {
+          AdaptationRow row;
+          row.robot = robot;
+          row.change = k;
+          row.seed = so.seed;
+          row.new_samples = n;
+          row.floor_px = floor;
+          row.test_mean_px = kNaN;
+          if (n == 0) {
+            if (new_modules) row.note = "the old model cannot predict the new " +
+                                        std::string(k == ChangeKind::camera_added ? "camera" : "marker");
+            else row.test_mean_px = evaluate(learned, test).overall.mean;
+          } else {
+            try {
+              LearnSummary sum;
+              const Model m = refit(learned, firstSamples(fresh, n), which, lo, &sum);
+              row.refit_seconds = sum.seconds;
+              row.test_mean_px = evaluate(m, test).overall.mean;
+            } catch (const std::invalid_argument& e) {
+              row.note = e.what();
+            }
+          }
+          res.rows.push_back(row);
+        }
+      }
+    }
+  return res;
+}
+
+}  // namespace dvs

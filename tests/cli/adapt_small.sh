@@ -1,0 +1,56 @@
+#!/usr/bin/env bash
+# `dvs adapt` on a small experiment: adaptation.csv has the issue's header and one row per
+# (robot, change, seed, n); a refit from 5 samples comes near the floor; a bad key is named with
+# its line. `dvs refit` learns a camera the model never saw from a dataset with one more camera.
+# usage: adapt_small.sh DVS_EXE SCRATCH_DIR SOURCE_DIR
+source "$(dirname "$0")/lib/setup.bash" "$@"
+needs jq
+fails=0
+bad() { echo "FAIL: $*"; fails=$((fails + 1)); }
+
+cat > small.yaml <<'YAML'
+seed: 3
+adaptation:
+  robots: [ur5]
+  changes: [camera_moved, marker_swapped]
+  new_samples: [0, 5]
+  seeds: 1
+  train_samples: 40
+  test_samples: 30
+YAML
+timeout 300 "$DVS" adapt small.yaml --out out --quiet > adapt.log 2>&1 || { cat adapt.log; bad "dvs adapt failed"; exit 1; }
+head -1 out/adaptation.csv | grep -qx 'robot,change,seed,new_samples,test_mean_px,floor_px' || bad "csv header: $(head -1 out/adaptation.csv)"
+[ "$(($(wc -l < out/adaptation.csv) - 1))" -eq 4 ] || bad "expected 4 rows: $(cat out/adaptation.csv)"
+grep -q '^ur5,marker_swapped,3,0,nan,' out/adaptation.csv || bad "the old model cannot predict a new marker: nan expected"
+r=$(jq '[.curves[] | select(.new_samples == 5) | .mean_ratio] | max' out/summary.json)
+awk -v r="$r" 'BEGIN { exit !(r > 0.8 && r < 1.2) }' || bad "refit from 5 samples: ratio $r to the floor"
+
+printf 'adaptation:\n  robots: [ur5]\n  sedes: 2\n' > typo.yaml
+"$DVS" adapt typo.yaml --out out2 > typo.log 2>&1 && bad "a misspelt key was accepted"
+grep -q "typo.yaml:3: unknown key 'sedes'" typo.log || bad "misspelt key not named with its line: $(cat typo.log)"
+[ -e out2/adaptation.csv ] && bad "a failed run wrote adaptation.csv"
+
+# a third camera the model has never seen: synth 3 cameras, learn from 2, refit with all 3
+"$DVS" synth --robot ur5 --cameras 3 --samples 45 --seed 5 --out all3.jsonl --truth-out truth3.json > synth.log 2>&1 || { cat synth.log; bad "synth failed"; }
+python3 - <<'PY' || bad "could not split the dataset"
+import json
+lines = open("all3.jsonl").read().splitlines()
+head = json.loads(lines[0]); rows = [json.loads(l) for l in lines[1:]]
+two = dict(head); two["cameras"] = head["cameras"][:2]
+with open("two.jsonl", "w") as f:
+    f.write(json.dumps(two) + "\n")
+    for r in rows[:40]:
+        f.write(json.dumps({"q": r["q"], "obs": [o for o in r["obs"] if o[0] < 2]}) + "\n")
+with open("new.jsonl", "w") as f:
+    f.write(json.dumps(head) + "\n")
+    for r in rows[40:]:
+        f.write(json.dumps(r) + "\n")
+PY
+"$DVS" learn --data two.jsonl --out two.json --quiet || bad "learn failed"
+"$DVS" refit --model two.json --data new.jsonl --out three.json --quiet || bad "refit with a new camera failed"
+[ "$(jq '.cameras | length' three.json)" = 3 ] || bad "the refitted model does not have 3 cameras"
+[ "$(jq '.refit.new_cameras' three.json)" = 1 ] || bad "refit.new_cameras is not 1"
+"$DVS" eval --model three.json --data new.jsonl > eval.txt 2>&1 || bad "eval of the refitted model failed"
+
+[ $fails -eq 0 ] && echo "adapt_small: all checks passed"
+exit $((fails > 0))
