@@ -19,7 +19,11 @@ struct ChangeDetectorOptions {
   double min_px = 1.0;    ///< ... and at least this many pixels
 };
 
-/// Keeps the last `window` frames' mean pixel error per camera.
+/// Keeps the last `window` frames' error per camera: the median pixel error of the camera's
+/// detections of known features in that frame (a frame with fewer than 3 counts as unseen), so
+/// that a few false detections do not move it. Detections of a camera or of features the model
+/// does not have are counted too: in most of the window's frames, they are a new camera or a
+/// new marker.
 class ChangeDetector {
  public:
   ChangeDetector(const Model& m, const ChangeDetectorOptions& o);
@@ -29,6 +33,10 @@ class ChangeDetector {
   std::vector<double> cameraErrors() const;
   /// Cameras whose error has risen.
   std::vector<int> changedCameras() const;
+  /// Detections from a camera the model does not have, in most of the window's frames.
+  bool newCamera() const;
+  /// Detections of features the model does not have, in most of the window's frames.
+  bool newFeatures() const;
   /// What to re-learn: the changed cameras' poses when some cameras stayed right; the
   /// structure when every camera with detections changed (a new marker or tool, or a changed
   /// link: then refit the kinematics too if the structure alone does not bring it back).
@@ -41,6 +49,8 @@ class ChangeDetector {
   ChangeDetectorOptions o_;
   Workspace ws_;
   std::vector<std::deque<double>> history_;
+  std::deque<char> new_camera_, new_features_;
+  std::vector<std::vector<double>> frame_;  // scratch: this frame's errors per camera
 };
 
 }  // namespace dvs

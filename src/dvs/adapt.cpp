@@ -14,23 +14,44 @@ ChangeDetector::ChangeDetector(const Model& m, const ChangeDetectorOptions& o)
 
 bool ChangeDetector::add(const Eigen::VectorXd& q, const std::vector<Observation>& obs) {
   forward(model_, q, ws_);
-  std::vector<double> sum(model_.numCameras(), 0.0);
-  std::vector<int> cnt(model_.numCameras(), 0);
+  frame_.resize(model_.numCameras());
+  for (auto& f : frame_) f.clear();
+  bool unknown_camera = false, unknown_feature = false;
   for (const Observation& ob : obs) {
-    if (ob.camera < 0 || ob.camera >= model_.numCameras() || ob.feature < 0 || ob.feature >= model_.numFeatures())
+    if (ob.camera < 0 || ob.feature < 0) continue;
+    if (ob.camera >= model_.numCameras()) {
+      unknown_camera = true;
       continue;
+    }
+    if (ob.feature >= model_.numFeatures()) {
+      unknown_feature = true;
+      continue;
+    }
     Vec2 uv;
-    const double e = project(model_, ws_, ob.camera, ob.feature, uv) ? std::hypot(uv.x() - ob.u, uv.y() - ob.v)
-                                                                     : 1e3;  // behind the camera: certainly wrong
-    sum[ob.camera] += e;
-    ++cnt[ob.camera];
+    frame_[ob.camera].push_back(project(model_, ws_, ob.camera, ob.feature, uv)
+                                    ? std::hypot(uv.x() - ob.u, uv.y() - ob.v)
+                                    : 1e3);  // behind the camera: certainly wrong
   }
   for (int c = 0; c < model_.numCameras(); ++c) {
-    if (cnt[c] == 0) continue;  // a camera that saw nothing keeps its history
-    history_[c].push_back(sum[c] / cnt[c]);
+    std::vector<double>& e = frame_[c];
+    if (e.size() < 3) continue;  // a camera that (nearly) saw nothing keeps its history
+    std::nth_element(e.begin(), e.begin() + e.size() / 2, e.end());
+    history_[c].push_back(e[e.size() / 2]);
     while (static_cast<int>(history_[c].size()) > o_.window) history_[c].pop_front();
   }
-  return !changedCameras().empty();
+  new_camera_.push_back(unknown_camera);
+  new_features_.push_back(unknown_feature);
+  while (static_cast<int>(new_camera_.size()) > o_.window) new_camera_.pop_front();
+  while (static_cast<int>(new_features_.size()) > o_.window) new_features_.pop_front();
+  return !changedCameras().empty() || newCamera() || newFeatures();
+}
+
+bool ChangeDetector::newCamera() const {
+  return 2 * std::count(new_camera_.begin(), new_camera_.end(), 1) > o_.window;
+}
+
+bool ChangeDetector::newFeatures() const {
+  return 2 * std::count(new_features_.begin(), new_features_.end(), 1) > o_.window;
 }
 
 std::vector<double> ChangeDetector::cameraErrors() const {
@@ -59,7 +80,7 @@ std::vector<int> ChangeDetector::changedCameras() const {
 RefitModules ChangeDetector::suggestion() const {
   RefitModules r;
   const std::vector<int> changed = changedCameras();
-  if (changed.empty()) return r;
+  if (changed.empty() || newFeatures()) return r;  // new features: refit() learns them from the data
   int seeing = 0;
   for (double e : cameraErrors()) seeing += std::isfinite(e);
   if (static_cast<int>(changed.size()) < seeing) r.cameras = changed;
@@ -72,11 +93,13 @@ std::string ChangeDetector::describe() const {
   s.precision(3);
   const std::vector<double> e = cameraErrors();
   const std::vector<int> changed = changedCameras();
-  s << (changed.empty() ? "no change" : "changed:");
+  s << (changed.empty() && !newCamera() && !newFeatures() ? "no change" : "changed:");
   for (int c : changed) s << " " << model_.cameras[c].name << " (" << e[c] << " px)";
   const RefitModules r = suggestion();
   if (!r.cameras.empty()) s << "; re-learn the pose of those cameras";
   if (r.structure) s << "; every camera disagrees: re-learn the structure (then the kinematics)";
+  if (newCamera()) s << "; a new camera: learn it";
+  if (newFeatures()) s << "; new features (a new marker): learn them";
   return s.str();
 }
 

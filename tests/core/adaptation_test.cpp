@@ -6,6 +6,7 @@
 #include <cmath>
 #include <random>
 
+#include "dvs/adapt.hpp"
 #include "dvs/adaptation.hpp"
 #include "dvs/evaluate.hpp"
 #include "dvs/model_world.hpp"
@@ -95,6 +96,69 @@ TEST(Adaptation, Fig3TargetsOnUr5) {
   expectRatio(r, ChangeKind::marker_swapped, 5, 1.1);
   expectRatio(r, ChangeKind::camera_refocused, 10, 1.1);
   expectRatio(r, ChangeKind::kinematics_changed, 10, 1.2);
+}
+
+// The detector on the true model: no false alarm in 5000 frames of an unchanged world with
+// 0.3 px noise, 1% false detections and a camera that loses the marker for 600 frames; then each
+// change is seen within 3 frames and named (a camera's pose; a new camera; new features).
+TEST(ChangeDetection, QuietOnNoiseAndFalseDetectionsThenNamesEachChange) {
+  SynthOptions so;
+  std::mt19937_64 rng(9);
+  const Model truth = synthModel(so, rng);
+  const Eigen::VectorXd home = synthHome(truth, so);
+  ModelWorldOptions wo;
+  wo.noise_px = 0.3;
+  wo.seed = 10;
+  ChangeDetectorOptions co;
+  co.noise_px = 0.3 * 1.2533;  // mean radius of the 2-D noise
+  std::normal_distribution<double> N(0.0, 0.15);
+  std::uniform_real_distribution<double> U(0.0, 1.0);
+  auto frame = [&](ModelWorld& w, int k, bool lose_camera1) {
+    Eigen::VectorXd q = home;
+    for (int i = 0; i < q.size(); ++i) q[i] += N(rng);
+    w.setJoints(q);
+    std::vector<Observation> obs;
+    for (Observation o : w.observe()) {
+      if (lose_camera1 && o.camera == 1) continue;
+      if (U(rng) < 0.01) {  // a false detection
+        o.u += 40 * (U(rng) - 0.5) + 10;
+        o.v += 40 * (U(rng) - 0.5) - 10;
+      }
+      obs.push_back(o);
+    }
+    (void)k;
+    return std::make_pair(q, obs);
+  };
+  {
+    ModelWorld w(truth, {}, home, wo);
+    ChangeDetector det(truth, co);
+    int alarms = 0;
+    for (int k = 0; k < 5000; ++k) {
+      const auto [q, obs] = frame(w, k, k >= 2000 && k < 2600);
+      alarms += det.add(q, obs);
+    }
+    EXPECT_EQ(alarms, 0);
+  }
+  for (ChangeKind kind : {ChangeKind::camera_moved, ChangeKind::camera_added, ChangeKind::marker_swapped}) {
+    ModelWorld w(truth, {}, home, wo);
+    ChangeDetector det(truth, co);
+    for (int k = 0; k < 20; ++k) {
+      const auto [q, obs] = frame(w, k, false);
+      ASSERT_FALSE(det.add(q, obs)) << det.describe();
+    }
+    std::mt19937_64 crng(11);
+    const WorldChange change = randomChange(kind, truth, home, crng);
+    w.change(change);
+    int seen = -1;
+    for (int k = 0; k < 3 && seen < 0; ++k) {
+      const auto [q, obs] = frame(w, k, false);
+      if (det.add(q, obs)) seen = k + 1;
+    }
+    ASSERT_GT(seen, 0) << toString(kind) << " not seen within 3 frames";
+    if (kind == ChangeKind::camera_moved) EXPECT_EQ(det.suggestion().cameras, std::vector<int>{change.camera});
+    if (kind == ChangeKind::camera_added) EXPECT_TRUE(det.newCamera()) << det.describe();
+    if (kind == ChangeKind::marker_swapped) EXPECT_TRUE(det.newFeatures()) << det.describe();
+  }
 }
 
 }  // namespace
