@@ -68,6 +68,13 @@ const char* toString(TargetSpace t);
 const char* toString(EventTime t);
 const char* toString(EventKind k);
 
+/// Bounds of the servo section, checked before anything is allocated: trials and steps per
+/// trial, and their product over the controllers (every step is recorded, ~100 bytes each).
+inline constexpr int kMaxTrials = 10000;
+inline constexpr int kMaxServoSteps = 10000;
+inline constexpr long long kMaxServoRecordSteps = 5000000;
+
+
 struct CalibrationSpec {
   CalibrationKind kind = CalibrationKind::Exact;
   double focal_pct = 0;            ///< relative focal error (percent, random sign per axis)

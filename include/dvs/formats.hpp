@@ -9,8 +9,17 @@
 #include <vector>
 
 #include "dvs/model.hpp"
+#include "dvs/output.hpp"
 
 namespace dvs {
+
+/// Limits the readers enforce before they allocate anything (README, "Limits"). A count or
+/// index outside its range, or one that is not an exact integer, is a FormatError.
+inline constexpr int kMaxDof = 64;                ///< joints
+inline constexpr int kMaxFeatures = 1024;         ///< features on the end effector
+inline constexpr int kMaxCameras = 16;            ///< cameras
+inline constexpr int kMaxImageSide = 65536;       ///< image width and height (pixels)
+inline constexpr double kMaxJointRad = 100.0;     ///< |q| of a joint angle (radians; 16 turns)
 
 /// A bad file: what() is "FILE:LINE: message" (LINE omitted when not applicable).
 class FormatError : public std::runtime_error {
@@ -46,18 +55,22 @@ struct Dataset {
   std::size_t numObservations() const;
 };
 
-/// Reads a dataset; every sample is checked (finite numbers, joint count, index ranges).
+/// Reads a dataset; every sample is checked (finite numbers, |q| <= kMaxJointRad, joint count,
+/// index ranges); the header's counts are bounded (kMax*), camera names are unique.
 Dataset readDataset(const std::string& path);
-/// Writes a dataset atomically.
+/// Writes a dataset atomically. Refuses (std::invalid_argument) what readDataset would not read
+/// back: a non-finite number, a count beyond the limits.
 void writeDataset(const std::string& path, const Dataset& d);
 
-/// Reads and validates a model file.
+/// Reads and validates a model file (limits as for datasets, unique camera names).
 Model readModel(const std::string& path);
-/// Writes a model atomically. `extra` (a JSON object as text, may be empty) is merged in.
+/// Writes a model atomically; refuses a model that fails Model::validate() or has a non-finite
+/// number (readModel would not read it back). `extra` (a JSON object as text, may be empty) is merged in.
 void writeModel(const std::string& path, const Model& m, const std::string& extra_json = "");
 
-/// Writes `content` to `path` atomically (temporary file in the same folder, then rename).
-/// Throws std::runtime_error naming the path on failure.
+/// Writes `content` to `path` atomically (temporary file in the same folder, then rename;
+/// see output.hpp). Throws std::runtime_error naming the path when it holds anything but a
+/// regular file (a device, FIFO or folder is never replaced) or on an I/O failure.
 void writeFileAtomic(const std::string& path, const std::string& content);
 
 /// Model / dataset shapes agree (dof, features, cameras, image sizes); throws FormatError.

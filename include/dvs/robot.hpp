@@ -67,5 +67,7 @@ RobotDescription loadRobot(const std::string& path);
 /// `scenarios_dir` when it contains a "/", with or without ".yaml"), or a bare name looked up as
 /// scenarios_dir/robots/NAME.yaml. Returns "" when nothing matches.
 std::string resolveRobotPath(const std::string& ref, const std::string& scenarios_dir);
+/// The paths resolveRobotPath tries for `ref`, in order.
+std::vector<std::string> robotPathCandidates(const std::string& ref, const std::string& scenarios_dir);
 
 }  // namespace dvs

@@ -72,6 +72,9 @@ struct WorldSpec {
   std::vector<CameraSpec> cameras;
 };
 
+/// Most samples a scenario collects (collect.samples, learn.test_samples, dvs collect --samples).
+inline constexpr int kMaxRunSamples = 100000;
+
 struct CollectSpec {
   int samples = 50;
   double babble_rad = 0.3;  ///< standard deviation of the Gaussian babble per joint (radians)

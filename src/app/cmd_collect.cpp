@@ -7,6 +7,7 @@
 #include <cstdio>
 #include <iostream>
 #include <random>
+#include <optional>
 #include <set>
 #include <sstream>
 
@@ -15,6 +16,7 @@
 #include "dvs/formats.hpp"
 #include "dvs/runner.hpp"
 #include "dvs/scenario.hpp"
+#include "options.hpp"
 
 #ifdef DVS_MUJOCO_ENABLED
 #include "dvs_mujoco/draw.hpp"
@@ -26,9 +28,9 @@ namespace {
 
 struct CollectArgs {
   std::string scenario, out, images, truth_out;
-  int samples = -1;
-  long long seed = -1;
-  double babble = -1;
+  int samples = -1;       // -1: not given (the scenario's)
+  std::optional<unsigned> seed;
+  double babble = -1;     // -1: not given
   bool quiet = false;
 };
 
@@ -49,14 +51,25 @@ int runCollect(const CollectArgs& a) {
   (void)a;
   throw std::runtime_error("dvs was built without the MuJoCo plugin (MuJoCo, OSMesa, OpenCV or apriltag missing): collect is unavailable");
 #else
+  checkOutputPath(a.out, {a.scenario}, "--out");
+  if (!a.truth_out.empty()) checkOutputPath(a.truth_out, {a.scenario}, "--truth-out");
+  checkDistinctOutputs({{"--out", a.out}, {"--truth-out", a.truth_out}});
+  if (!a.images.empty()) checkOutputFolder(a.images, {a.scenario}, "--images");
   const Scenario sc = loadScenario(a.scenario);
+  // the options were range-checked by the parser: given means used, never a silent fallback
   const int n_samples = a.samples > 0 ? a.samples : sc.collect.samples;
-  const unsigned seed = a.seed >= 0 ? static_cast<unsigned>(a.seed) : sc.seed;
+  const unsigned seed = a.seed ? *a.seed : sc.seed;
   const double sigma = a.babble >= 0 ? a.babble : sc.collect.babble_rad;
   if (!a.images.empty()) makeDirs(a.images);
 
   const auto t0 = std::chrono::steady_clock::now();
-  sim::MujocoWorld world(sc.world);
+  std::unique_ptr<sim::MujocoWorld> world_ptr;
+  try {
+    world_ptr = std::make_unique<sim::MujocoWorld>(sc.world);
+  } catch (const std::exception& e) {
+    throw std::runtime_error(a.scenario + ": world: the simulated world could not be built: " + e.what());
+  }
+  sim::MujocoWorld& world = *world_ptr;
   const int nc = static_cast<int>(world.cameras().size());
 
   std::mt19937_64 rng(seed);
@@ -147,10 +160,12 @@ CommandRegistrar reg("collect",
                      [](CLI::App& sub) -> std::function<int()> {
                        auto a = std::make_shared<CollectArgs>();
                        sub.add_option("scenario", a->scenario, "Scenario file (scenarios/*.yaml)")->required();
-                       sub.add_option("--samples,-n", a->samples, "Number of samples to keep (default: the scenario's collect.samples)");
+                       sub.add_option("--samples,-n", a->samples, "Number of samples to keep (default: the scenario's collect.samples)")
+                           ->check(CLI::Range(1, kMaxRunSamples));
                        sub.add_option("--out,-o", a->out, "Dataset to write (JSON Lines)")->required();
-                       sub.add_option("--seed", a->seed, "Random seed (default: the scenario's seed)");
-                       sub.add_option("--babble", a->babble, "Babble standard deviation per joint, radians (default: the scenario's, 0.3)");
+                       addSeedOption(sub, "--seed", a->seed, 0xffffffffULL, "Random seed (default: the scenario's seed)");
+                       sub.add_option("--babble", a->babble, "Babble standard deviation per joint, radians (default: the scenario's, 0.3)")
+                           ->check(Finite & CLI::Range(0.0, 3.2));
                        sub.add_option("--images", a->images,
                                       "Folder for PNGs of every camera with the detected corners drawn (sample_NNNN_CAMERA.png),\n"
                                       "and what a real rig would record, the input of 'dvs detect': plain images in one folder\n"

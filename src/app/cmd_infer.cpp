@@ -22,6 +22,7 @@ dvs::app::CommandRegistrar reg("infer", "Infer the joints from the detections of
       ->capture_default_str()
       ->check(CLI::IsMember({"previous", "mean"}));
   return [a]() {
+    dvs::checkOutputPath(a->out, {a->model, a->data});
     const dvs::Model m = dvs::readModel(a->model);
     const dvs::Dataset d = dvs::readDataset(a->data);
     dvs::checkCompatible(m, d, a->model, a->data);

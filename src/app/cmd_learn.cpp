@@ -3,6 +3,8 @@
 #include <nlohmann/json.hpp>
 
 #include "commands.hpp"
+#include "dvs/formats.hpp"
+#include "options.hpp"
 #include "dvs/learn.hpp"
 
 namespace {
@@ -22,13 +24,19 @@ dvs::app::CommandRegistrar reg("learn", "Learn a model (kinematics, structure, c
   app.add_option("--method", a->method, "dvs (stages A, B, C) | nofull (A, B) | onlyfull (C alone)")
       ->capture_default_str()
       ->check(CLI::IsMember({"dvs", "nofull", "onlyfull"}));
-  app.add_option("--seed", a->o.seed, "random seed")->capture_default_str();
-  app.add_option("--focal-hint", a->focal, "optional focal length hint in pixels (all cameras)")->check(CLI::PositiveNumber);
-  app.add_option("--huber", a->o.huber_px, "robust loss threshold (px)")->capture_default_str()->check(CLI::PositiveNumber);
-  app.add_option("--max-iterations", a->o.max_iterations, "iteration budget per stage (x5 evaluations)")->capture_default_str();
+  dvs::app::addSeedOption(app, "--seed", a->o.seed, UINT64_MAX, "random seed (default 1)");
+  app.add_option("--focal-hint", a->focal, "optional focal length hint in pixels (all cameras)")
+      ->check(dvs::app::Finite & CLI::PositiveNumber);
+  app.add_option("--huber", a->o.huber_px, "robust loss threshold (px)")
+      ->capture_default_str()
+      ->check(dvs::app::Finite & CLI::PositiveNumber);
+  app.add_option("--max-iterations", a->o.max_iterations, "iteration budget per stage (x5 evaluations)")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 100000));
   app.add_flag("--quiet", a->quiet, "no progress or summaries");
   return [a]() {
     dvs::parseLearnMethod(a->method, &a->o.method);  // checked by CLI11 above
+    dvs::checkOutputPath(a->out, {a->data});
     const dvs::Dataset d = dvs::readDataset(a->data);
     if (a->focal > 0) a->o.focal_hint = a->focal;
     a->o.verbose = !a->quiet;

@@ -1,10 +1,12 @@
 // dvs refit: online re-learning of one module of a model from a few new samples.
 #include <algorithm>
+#include <cmath>
 #include <iostream>
 #include <nlohmann/json.hpp>
 
 #include "commands.hpp"
 #include "dvs/evaluate.hpp"
+#include "dvs/experiment.hpp"
 #include "dvs/refit.hpp"
 
 namespace {
@@ -46,6 +48,7 @@ dvs::app::CommandRegistrar reg(
       app.add_flag("--kinematics", a->kinematics, "re-learn the base and the DH table (changed links)");
       app.add_flag("--quiet", a->quiet, "print nothing");
       return [a]() {
+        dvs::checkOutputPath(a->out, {a->model, a->data});
         const dvs::Model m = dvs::readModel(a->model);
         const dvs::Dataset d = dvs::readDataset(a->data);
         dvs::RefitModules which;
@@ -53,13 +56,11 @@ dvs::app::CommandRegistrar reg(
         which.kinematics = a->kinematics;
         which.intrinsics = a->intrinsics;
         for (const std::string& c : a->cameras) {
-          int idx = -1;
-          for (int k = 0; k < m.numCameras(); ++k)
-            if (m.cameras[k].name == c) idx = k;
-          if (idx < 0 && !c.empty() && std::all_of(c.begin(), c.end(), ::isdigit)) idx = std::stoi(c);
-          if (idx < 0 || idx >= m.numCameras())
-            throw std::invalid_argument("--camera " + c + ": the model " + a->model + " has no such camera");
-          which.cameras.push_back(idx);
+          try {
+            which.cameras.push_back(dvs::cameraIndex(m, c));
+          } catch (const std::invalid_argument& e) {
+            throw std::invalid_argument("--camera " + c.substr(0, 80) + ": the model " + a->model + " has " + e.what());
+          }
         }
         dvs::LearnOptions o;
         o.verbose = !a->quiet;
@@ -74,6 +75,11 @@ dvs::app::CommandRegistrar reg(
         } catch (const std::invalid_argument& e) {
           throw std::invalid_argument(a->data + ": " + e.what());
         }
+        // as for learn: a model that does not explain the data it was fitted to is not written
+        if (!std::isfinite(s.train_mean_px) || s.train_mean_px > 5.0)
+          throw std::runtime_error("refit: the updated model does not explain the new samples (error " +
+                                   std::to_string(before) + " -> " + std::to_string(s.train_mean_px) +
+                                   " px, mean); nothing written. Are the samples from this robot and these cameras?");
         nlohmann::json extra;
         extra["refit"] = {{"from", a->model}, {"dataset", a->data}, {"samples", d.samples.size()},
                           {"error_before_px", before}, {"new_cameras", out.numCameras() - m.numCameras()},

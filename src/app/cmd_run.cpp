@@ -147,6 +147,7 @@ CommandRegistrar reg("run",
                        return [=]() {
                          std::string dir = *out;
                          if (dir.empty()) dir = (fs::path("runs") / fs::path(*path).stem()).string();
+                         checkOutputFolder(dir, {*path});
                          return runCommand(*path, dir, *backend, *quiet);
                        };
                      });

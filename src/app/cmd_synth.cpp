@@ -5,6 +5,7 @@
 #include "commands.hpp"
 #include "dvs/evaluate.hpp"
 #include "dvs/synth.hpp"
+#include "options.hpp"
 
 namespace {
 
@@ -21,26 +22,31 @@ dvs::app::CommandRegistrar reg("synth", "Write a synthetic dataset (and its true
   app.add_option("--out", a->out, "dataset to write (JSON Lines)")->required();
   app.add_option("--truth-out", a->truth_out, "write the true model here");
   app.add_option("--test-out", a->test_out, "also write an independent test set here");
-  app.add_option("--test-samples", a->test_samples, "samples in the test set (default 100 when --test-out)");
+  app.add_option("--test-samples", a->test_samples, "samples in the test set (default 100 when --test-out)")
+      ->check(CLI::Range(1, 1000000));
   app.add_option("--robot", a->o.robot, "ur5 | xarm6 | baxter | random | random7")->capture_default_str();
   app.add_option("--cameras", a->o.cameras, "number of cameras (1-4)")->capture_default_str()->check(CLI::Range(1, 4));
   app.add_option("--features", a->o.features, "number of features")->capture_default_str()->check(CLI::Range(1, 64));
   app.add_option("--samples", a->o.samples, "samples in the dataset")->capture_default_str()->check(CLI::Range(1, 1000000));
-  app.add_option("--noise", a->o.noise_px, "pixel noise (std per axis)")->capture_default_str()->check(CLI::NonNegativeNumber);
-  app.add_option("--drop", a->o.drop_rate, "fraction of detections dropped")->capture_default_str()->check(CLI::Range(0.0, 1.0));
-  app.add_option("--outliers", a->o.outlier_rate, "fraction of wrong detections")->capture_default_str()->check(CLI::Range(0.0, 1.0));
-  app.add_option("--empty", a->o.empty_rate, "fraction of samples with nothing detected")->capture_default_str()->check(CLI::Range(0.0, 1.0));
-  app.add_option("--focal", a->o.focal_scale, "focal length as a multiple of the image width")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--noise", a->o.noise_px, "pixel noise (std per axis)")->capture_default_str()->check(dvs::app::Finite & CLI::Range(0.0, 1000.0));
+  app.add_option("--drop", a->o.drop_rate, "fraction of detections dropped")->capture_default_str()->check(dvs::app::Finite & CLI::Range(0.0, 1.0));
+  app.add_option("--outliers", a->o.outlier_rate, "fraction of wrong detections")->capture_default_str()->check(dvs::app::Finite & CLI::Range(0.0, 1.0));
+  app.add_option("--empty", a->o.empty_rate, "fraction of samples with nothing detected")->capture_default_str()->check(dvs::app::Finite & CLI::Range(0.0, 1.0));
+  app.add_option("--focal", a->o.focal_scale, "focal length as a multiple of the image width")->capture_default_str()->check(dvs::app::Finite & CLI::Range(0.05, 100.0));
   app.add_flag("--random-focal", a->o.random_focal, "draw the focal length in [0.8, 3] x width");
   app.add_option("--width", a->o.width, "image width")->capture_default_str()->check(CLI::Range(16, 20000));
   app.add_option("--height", a->o.height, "image height")->capture_default_str()->check(CLI::Range(16, 20000));
-  app.add_option("--babble", a->o.babble_rad, "joint babbling std (rad)")->capture_default_str();
+  app.add_option("--babble", a->o.babble_rad, "joint babbling std (rad)")->capture_default_str()->check(dvs::app::Finite & CLI::Range(0.0, 3.2));
   app.add_flag("--marker-cube", a->o.marker_cube, "features are 12 corners of tags on three faces of a cube");
   app.add_flag("--planar", a->o.planar, "features lie in one plane (a grid; 4 = the corners of one tag)");
-  app.add_option("--round", a->o.round_px, "round pixels to this step (1 = whole pixels)")->capture_default_str();
-  app.add_option("--seed", a->o.seed, "random seed")->capture_default_str();
+  app.add_option("--round", a->o.round_px, "round pixels to this step (1 = whole pixels)")->capture_default_str()->check(dvs::app::Finite & CLI::Range(0.0, 100.0));
+  dvs::app::addSeedOption(app, "--seed", a->o.seed, UINT64_MAX, "random seed (default 1)");
   app.add_flag("--quiet", a->quiet, "print nothing");
   return [a]() {
+    dvs::checkOutputPath(a->out, {}, "--out");
+    if (!a->truth_out.empty()) dvs::checkOutputPath(a->truth_out, {}, "--truth-out");
+    if (!a->test_out.empty()) dvs::checkOutputPath(a->test_out, {}, "--test-out");
+    dvs::checkDistinctOutputs({{"--out", a->out}, {"--truth-out", a->truth_out}, {"--test-out", a->test_out}});
     std::mt19937_64 rng(a->o.seed);
     const dvs::Model truth = dvs::synthModel(a->o, rng);
     const Eigen::VectorXd home = dvs::synthHome(truth, a->o);

@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include "commands.hpp"
+#include "dvs/output.hpp"
 
 namespace dvs::app {
 std::vector<Command>& commandRegistry() {
@@ -16,6 +17,7 @@ bool stderrIsTerminal() { return ::isatty(STDERR_FILENO) == 1; }
 
 int main(int argc, char** argv) {
   using namespace dvs::app;
+  dvs::installInterruptCleanup();  // first: every thread started later inherits the signal mask
   CLI::App app{
       "dvs - DurableVS: learn a robot + camera model from joint angles and pixel detections, with no calibration,\n"
       "and servo with it. Run 'dvs COMMAND --help' for the options of one command."};
@@ -28,6 +30,14 @@ int main(int argc, char** argv) {
     CLI::App* sub = app.add_subcommand(c.name, c.description);
     auto fn = c.setup(*sub);
     sub->callback([fn, &run] { run = fn; });
+  }
+  // the first word that is not an option must be a command
+  if (argc > 1 && argv[1][0] != '-' &&
+      std::none_of(reg.begin(), reg.end(), [&](const Command& c) { return c.name == argv[1]; })) {
+    std::string names;
+    for (const Command& c : reg) names += (names.empty() ? "" : ", ") + c.name;
+    std::cerr << "dvs: error: unknown command '" << argv[1] << "' (commands: " << names << "; dvs --help)\n";
+    return 2;
   }
   try {
     app.parse(argc, argv);

@@ -3,6 +3,7 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "dvs/scenario.hpp"
 #include "dvs/yaml_util.hpp"
 
 namespace dvs {
@@ -53,11 +54,11 @@ LearnSpec parseLearnSpec(const YAML::Node& n, const std::string& file) {
     if (!parseLearnMethod(m, &s.options.method))
       yaml::fail(c.key("method"), n["method"], "'learn.method' must be dvs, nofull or onlyfull, got '" + m + "'");
   }
-  s.options.max_iterations = yaml::optInt(c, n, "max_iterations", s.options.max_iterations);
+  s.options.max_iterations = yaml::optInt(c, n, "max_iterations", s.options.max_iterations, 1, 100000);
   s.options.huber_px = yaml::optDouble(c, n, "huber_px", s.options.huber_px);
   s.options.outlier_px = yaml::optDouble(c, n, "outlier_px", s.options.outlier_px);
   if (n["focal_hint"].IsDefined()) s.options.focal_hint = yaml::asDouble(c.key("focal_hint"), n["focal_hint"]);
-  s.test_samples = yaml::optInt(c, n, "test_samples", s.test_samples);
+  s.test_samples = yaml::optInt(c, n, "test_samples", s.test_samples, 0, kMaxRunSamples);
   if (const std::string e = s.options.validate(); !e.empty()) yaml::fail(c, n, "learn: " + e);
   if (s.test_samples < 0) yaml::fail(c.key("test_samples"), n["test_samples"], "'learn.test_samples' must be >= 0");
   return s;
@@ -76,6 +77,14 @@ CalibrationSpec parseCalibration(const Ctx& c, const YAML::Node& n) {
   s.principal_px = yaml::optDouble(c, n, "principal_px", 0);
   s.extrinsic_mm = yaml::optDouble(c, n, "extrinsic_mm", 0);
   s.extrinsic_deg = yaml::optDouble(c, n, "extrinsic_deg", 0);
+  auto bounded = [&](const char* k, double v, double hi, const std::string& why) {
+    if (!(v >= 0 && v < hi))
+      yaml::fail(c.key(k), n[k], "'" + c.key(k).path + "' must be in [0, " + std::to_string(static_cast<int>(hi)) + ")" + why);
+  };
+  bounded("focal_pct", s.focal_pct, 50, " (at 100% the focal length would be zero)");
+  bounded("principal_px", s.principal_px, 1000, "");
+  bounded("extrinsic_mm", s.extrinsic_mm, 1000, "");
+  bounded("extrinsic_deg", s.extrinsic_deg, 90, "");
   if (s.kind == CalibrationKind::Exact && (s.focal_pct || s.principal_px || s.extrinsic_mm || s.extrinsic_deg))
     yaml::fail(c, n, "'" + c.path + "': kind exact takes no errors (use kind: errors)");
   return s;
@@ -90,7 +99,7 @@ ServoSpec parseServoSpec(const YAML::Node& n, const std::string& file, const Ser
   const Ctx c{file, ctx_path};
   yaml::requireMap(c, n, {"trials", "controllers", "tolerance_px", "settle_steps", "max_steps", "dt", "gain",
                           "min_features", "velocity_scale", "stall_steps", "targets", "calibration"});
-  s.trials = yaml::optInt(c, n, "trials", s.trials);
+  s.trials = yaml::optInt(c, n, "trials", s.trials, 1, kMaxTrials);
   if (s.trials < 1) yaml::fail(c.key("trials"), n["trials"], "'" + c.key("trials").path + "' must be >= 1");
   if (const YAML::Node cs = n["controllers"]; cs.IsDefined()) {
     if (!cs.IsSequence() || cs.size() == 0) yaml::fail(c.key("controllers"), cs, "'servo.controllers' must be a non-empty list");
@@ -109,11 +118,11 @@ ServoSpec parseServoSpec(const YAML::Node& n, const std::string& file, const Ser
   }
   ServoOptions& o = s.options;
   o.tolerance_px = yaml::optDouble(c, n, "tolerance_px", o.tolerance_px);
-  o.settle_steps = yaml::optInt(c, n, "settle_steps", o.settle_steps);
-  o.max_steps = yaml::optInt(c, n, "max_steps", o.max_steps);
+  o.settle_steps = yaml::optInt(c, n, "settle_steps", o.settle_steps, 1, kMaxServoSteps);
+  o.max_steps = yaml::optInt(c, n, "max_steps", o.max_steps, 1, kMaxServoSteps);
   o.dt = yaml::optDouble(c, n, "dt", o.dt);
-  o.min_features = yaml::optInt(c, n, "min_features", o.min_features);
-  o.stall_steps = yaml::optInt(c, n, "stall_steps", o.stall_steps);
+  o.min_features = yaml::optInt(c, n, "min_features", o.min_features, 1, kMaxFeatures);
+  o.stall_steps = yaml::optInt(c, n, "stall_steps", o.stall_steps, 0, kMaxServoSteps);
   o.velocity_scale = yaml::optDouble(c, n, "velocity_scale", o.velocity_scale);
   s.gain = yaml::optDouble(c, n, "gain", s.gain);
   if (const std::string e = o.validate(); !e.empty()) yaml::fail(c, n, "servo: " + e);
@@ -123,10 +132,14 @@ ServoSpec parseServoSpec(const YAML::Node& n, const std::string& file, const Ser
     yaml::requireMap(ct, t, {"sigma_rad", "min_visible", "given_as"});
     s.targets.given_as = optEnum(ct, t, "given_as", s.targets.given_as, {TargetSpace::Pixels, TargetSpace::Joints});
     s.targets.sigma_rad = yaml::optDouble(ct, t, "sigma_rad", s.targets.sigma_rad);
-    s.targets.min_visible = yaml::optInt(ct, t, "min_visible", s.targets.min_visible);
+    s.targets.min_visible = yaml::optInt(ct, t, "min_visible", s.targets.min_visible, 1, kMaxFeatures);
     if (!(s.targets.sigma_rad > 0)) yaml::fail(ct.key("sigma_rad"), t["sigma_rad"], "'servo.targets.sigma_rad' must be > 0");
   }
   if (const YAML::Node k = n["calibration"]; k.IsDefined()) s.calibration = parseCalibration(c.key("calibration"), k);
+  const long long steps = static_cast<long long>(s.trials) * o.max_steps * static_cast<long long>(s.controllers.size());
+  if (steps > kMaxServoRecordSteps)
+    yaml::fail(c, n, "'" + c.path + "': trials x max_steps x controllers = " + std::to_string(steps) +
+                         " recorded steps, at most " + std::to_string(kMaxServoRecordSteps));
   return s;
 }
 
@@ -169,7 +182,7 @@ std::vector<VariantSpec> parseVariants(const YAML::Node& n, const std::string& f
     const Ctx ci = c.index(i);
     yaml::requireMap(ci, n[i], {"name", "world", "servo"});
     VariantSpec v;
-    v.name = yaml::asString(ci.key("name"), yaml::required(ci, n[i], "name"));
+    v.name = yaml::asName(ci.key("name"), yaml::required(ci, n[i], "name"));
     // (assigning a missing key's node would throw: reset only from defined nodes)
     if (const YAML::Node w = n[i]["world"]; w.IsDefined()) v.world.reset(w);
     if (const YAML::Node s = n[i]["servo"]; s.IsDefined()) v.servo.reset(s);

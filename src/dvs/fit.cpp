@@ -193,7 +193,7 @@ void summarizeTraining(const Observations& ob, const Model& m, LearnSummary& sum
   }
   sum.observations = ob.off.back();
   sum.rejected = sum.observations - ob.numActive();
-  sum.train_mean_px = cnt ? se / cnt : 0;
+  sum.train_mean_px = cnt ? se / cnt : HUGE_VAL;  // nothing predicted in front of a camera: no fit
 }
 
 }  // namespace detail

@@ -161,7 +161,7 @@ std::size_t rejectOutliers(Observations& ob, const Model& model, const LearnOpti
 bool resectFromModel(const Observations& ob, int c, Model& model, const std::vector<char>& placed = {});
 
 /// Fills sum's observations, rejected, rejected_samples and train_mean_px (mean error of the
-/// active observations of ob under m).
+/// active observations of ob under m; HUGE_VAL when none is in front of its camera).
 void summarizeTraining(const Observations& ob, const Model& m, LearnSummary& sum);
 
 }  // namespace detail

@@ -1,6 +1,7 @@
 #include "dvs/formats.hpp"
 
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -27,16 +28,46 @@ double number(const json& v, const std::string& path, std::size_t line, const st
   return x;
 }
 
-int integer(const json& v, const std::string& path, std::size_t line, const std::string& key) {
-  if (!v.is_number_integer()) fail(path, line, "\"" + key + "\" must be an integer");
-  return v.get<int>();
+// An exact integer in [lo, hi]: no truncation to 32 bits, no 2^64-1 read as -1. `what`
+// names the value inside "key" when the key is a container ("camera index" of "obs[3]").
+int integer(const json& v, const std::string& path, std::size_t line, const std::string& key, long long lo,
+            long long hi, const std::string& what = "") {
+  const std::string name = "\"" + key + "\"" + (what.empty() ? "" : ": " + what);
+  if (!v.is_number_integer()) fail(path, line, name + " must be an integer, got " + v.dump());
+  // nlohmann keeps a non-negative integer as unsigned (up to 2^64-1), a negative one as signed
+  bool in;
+  if (v.is_number_unsigned()) {
+    const std::uint64_t u = v.get<std::uint64_t>();
+    in = u <= static_cast<std::uint64_t>(hi) && static_cast<long long>(u) >= lo;
+  } else {
+    const std::int64_t x = v.get<std::int64_t>();
+    in = x >= lo && x <= hi;
+  }
+  if (!in)
+    fail(path, line, name + (what.empty() ? ": " : " ") + v.dump() + " out of range (" + std::to_string(lo) + ".." +
+                         std::to_string(hi) + ")");
+  return static_cast<int>(v.get<std::int64_t>());
 }
 
-const json& member(const json& o, const char* key, const std::string& path, std::size_t line) {
+// `where` names the enclosing object in the message ("cameras[1]"), empty at the top level.
+const json& member(const json& o, const char* key, const std::string& path, std::size_t line,
+                   const std::string& where = "") {
   auto it = o.find(key);
-  if (it == o.end()) fail(path, line, std::string("missing key \"") + key + "\"");
+  if (it == o.end()) fail(path, line, "missing key \"" + (where.empty() ? "" : where + ".") + key + "\"");
   return *it;
 }
+
+std::string cameraName(const json& o, std::size_t c, const std::string& path, std::size_t line,
+                       const std::vector<std::string>& before) {
+  auto nm = o.find("name");
+  if (nm != o.end() && !nm->is_string())
+    fail(path, line, "\"cameras[" + std::to_string(c) + "].name\" must be a string");
+  const std::string name = nm != o.end() ? nm->get<std::string>() : "camera" + std::to_string(c);
+  for (const std::string& b : before)
+    if (b == name) fail(path, line, "\"cameras[" + std::to_string(c) + "].name\": camera name \"" + name + "\" is used twice");
+  return name;
+}
+
 
 template <int N>
 Eigen::Matrix<double, N, 1> fixedVector(const json& v, const std::string& path, std::size_t line,
@@ -91,21 +122,22 @@ Dataset readDataset(const std::string& path) {
       const json& f = member(j, "format", path, line);
       if (!f.is_string() || f.get<std::string>() != "durablevs-dataset/1")
         fail(path, line, "\"format\" must be \"durablevs-dataset/1\", got " + f.dump());
-      d.dof = integer(member(j, "dof", path, line), path, line, "dof");
-      d.features = integer(member(j, "features", path, line), path, line, "features");
-      if (d.dof < 1 || d.dof > 64) fail(path, line, "\"dof\" must be between 1 and 64");
-      if (d.features < 1) fail(path, line, "\"features\" must be at least 1");
+      d.dof = integer(member(j, "dof", path, line), path, line, "dof", 1, kMaxDof);
+      d.features = integer(member(j, "features", path, line), path, line, "features", 1, kMaxFeatures);
       const json& cams = member(j, "cameras", path, line);
       if (!cams.is_array() || cams.empty()) fail(path, line, "\"cameras\" must be a non-empty array");
+      if (cams.size() > static_cast<std::size_t>(kMaxCameras))
+        fail(path, line, "\"cameras\": " + std::to_string(cams.size()) + " cameras, at most " +
+                             std::to_string(kMaxCameras) + " are supported");
+      std::vector<std::string> names;
       for (std::size_t c = 0; c < cams.size(); ++c) {
         const std::string key = "cameras[" + std::to_string(c) + "]";
         if (!cams[c].is_object()) fail(path, line, "\"" + key + "\" must be an object");
         CameraInfo ci;
-        auto nm = cams[c].find("name");
-        ci.name = (nm != cams[c].end() && nm->is_string()) ? nm->get<std::string>() : "camera" + std::to_string(c);
-        ci.width = integer(member(cams[c], "width", path, line), path, line, key + ".width");
-        ci.height = integer(member(cams[c], "height", path, line), path, line, key + ".height");
-        if (ci.width <= 0 || ci.height <= 0) fail(path, line, "\"" + key + "\" width and height must be positive");
+        ci.name = cameraName(cams[c], c, path, line, names);
+        names.push_back(ci.name);
+        ci.width = integer(member(cams[c], "width", path, line, key), path, line, key + ".width", 1, kMaxImageSide);
+        ci.height = integer(member(cams[c], "height", path, line, key), path, line, key + ".height", 1, kMaxImageSide);
         d.cameras.push_back(ci);
       }
       header = true;
@@ -117,7 +149,12 @@ Dataset readDataset(const std::string& path) {
     if (static_cast<int>(q.size()) != d.dof)
       fail(path, line, "\"q\" has " + std::to_string(q.size()) + " joints, the header says dof " + std::to_string(d.dof));
     s.q.resize(d.dof);
-    for (int i = 0; i < d.dof; ++i) s.q[i] = number(q[i], path, line, "q[" + std::to_string(i) + "]");
+    for (int i = 0; i < d.dof; ++i) {
+      s.q[i] = number(q[i], path, line, "q[" + std::to_string(i) + "]");
+      if (std::abs(s.q[i]) > kMaxJointRad)
+        fail(path, line, "\"q[" + std::to_string(i) + "]\": " + q[i].dump() + " rad is not a joint angle (|q| <= " +
+                             std::to_string(static_cast<int>(kMaxJointRad)) + ")");
+    }
     if (auto t = j.find("t"); t != j.end() && t->is_number()) s.t = t->get<double>();
     const json& obs = member(j, "obs", path, line);
     if (!obs.is_array()) fail(path, line, "\"obs\" must be an array");
@@ -127,16 +164,10 @@ Dataset readDataset(const std::string& path) {
       const json& o = obs[k];
       if (!o.is_array() || o.size() != 4) fail(path, line, "\"" + key + "\" must be [camera, feature, u, v]");
       Observation ob;
-      ob.camera = integer(o[0], path, line, key + "[0] (camera)");
-      ob.feature = integer(o[1], path, line, key + "[1] (feature)");
+      ob.camera = integer(o[0], path, line, key, 0, d.numCameras() - 1, "camera index");
+      ob.feature = integer(o[1], path, line, key, 0, d.features - 1, "feature index");
       ob.u = number(o[2], path, line, key + "[2] (u)");
       ob.v = number(o[3], path, line, key + "[3] (v)");
-      if (ob.camera < 0 || ob.camera >= d.numCameras())
-        fail(path, line, "\"" + key + "\": camera index " + std::to_string(ob.camera) + " out of range (0.." +
-                             std::to_string(d.numCameras() - 1) + ")");
-      if (ob.feature < 0 || ob.feature >= d.features)
-        fail(path, line, "\"" + key + "\": feature index " + std::to_string(ob.feature) + " out of range (0.." +
-                             std::to_string(d.features - 1) + ")");
       s.obs.push_back(ob);
     }
     d.samples.push_back(std::move(s));
@@ -145,25 +176,21 @@ Dataset readDataset(const std::string& path) {
   return d;
 }
 
-void writeFileAtomic(const std::string& path, const std::string& content) {
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw std::runtime_error(path + ": cannot write (cannot create " + tmp + ")");
-    out << content;
-    out.flush();
-    if (!out) {
-      std::remove(tmp.c_str());
-      throw std::runtime_error(path + ": write failed");
-    }
-  }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
-    std::remove(tmp.c_str());
-    throw std::runtime_error(path + ": cannot rename temporary file into place");
-  }
-}
-
 void writeDataset(const std::string& path, const Dataset& d) {
+  // what readDataset would refuse is not written
+  if (d.dof < 1 || d.dof > kMaxDof || d.features < 1 || d.features > kMaxFeatures || d.cameras.empty() ||
+      d.numCameras() > kMaxCameras)
+    throw std::invalid_argument(path + ": dataset shape out of range (dof " + std::to_string(d.dof) + ", features " +
+                                std::to_string(d.features) + ", cameras " + std::to_string(d.numCameras()) + ")");
+  for (std::size_t k = 0; k < d.samples.size(); ++k) {
+    const Sample& smp = d.samples[k];
+    bool ok = smp.q.size() == d.dof && smp.q.allFinite() && smp.q.cwiseAbs().maxCoeff() <= kMaxJointRad;
+    for (const Observation& o : smp.obs) ok = ok && std::isfinite(o.u) && std::isfinite(o.v);
+    if (!ok)
+      throw std::invalid_argument(path + ": sample " + std::to_string(k) +
+                                  " has a non-finite or out-of-range number; refusing to write a dataset that "
+                                  "cannot be read back");
+  }
   std::ostringstream s;
   s.precision(10);
   s << "{\"format\":\"durablevs-dataset/1\",\"dof\":" << d.dof << ",\"features\":" << d.features << ",\"cameras\":[";
@@ -207,8 +234,7 @@ Model readModel(const std::string& path) {
   if (!f.is_string() || f.get<std::string>() != "durablevs-model/1")
     fail(path, 0, "\"format\" must be \"durablevs-model/1\", got " + f.dump());
   Model m;
-  const int dof = integer(member(j, "dof", path, 0), path, 0, "dof");
-  if (dof < 1 || dof > 64) fail(path, 0, "\"dof\" must be between 1 and 64");
+  const int dof = integer(member(j, "dof", path, 0), path, 0, "dof", 1, kMaxDof);
   m.base = fixedVector<6>(member(j, "base", path, 0), path, 0, "base");
   const json& dh = member(j, "dh", path, 0);
   if (!dh.is_array() || static_cast<int>(dh.size()) != dof)
@@ -218,25 +244,30 @@ Model readModel(const std::string& path) {
     m.dh.row(i) = fixedVector<4>(dh[i], path, 0, "dh[" + std::to_string(i) + "]").transpose();
   const json& feats = member(j, "features", path, 0);
   if (!feats.is_array() || feats.empty()) fail(path, 0, "\"features\" must be a non-empty array");
+  if (feats.size() > static_cast<std::size_t>(kMaxFeatures))
+    fail(path, 0, "\"features\": " + std::to_string(feats.size()) + " features, at most " + std::to_string(kMaxFeatures));
   m.features.resize(3, static_cast<int>(feats.size()));
   for (std::size_t k = 0; k < feats.size(); ++k)
     m.features.col(static_cast<int>(k)) = fixedVector<3>(feats[k], path, 0, "features[" + std::to_string(k) + "]");
   const json& cams = member(j, "cameras", path, 0);
   if (!cams.is_array() || cams.empty()) fail(path, 0, "\"cameras\" must be a non-empty array");
+  if (cams.size() > static_cast<std::size_t>(kMaxCameras))
+    fail(path, 0, "\"cameras\": " + std::to_string(cams.size()) + " cameras, at most " + std::to_string(kMaxCameras));
+  std::vector<std::string> names;
   for (std::size_t c = 0; c < cams.size(); ++c) {
     const std::string key = "cameras[" + std::to_string(c) + "]";
     const json& o = cams[c];
     if (!o.is_object()) fail(path, 0, "\"" + key + "\" must be an object");
     Camera k;
-    auto nm = o.find("name");
-    k.name = (nm != o.end() && nm->is_string()) ? nm->get<std::string>() : "camera" + std::to_string(c);
-    k.width = integer(member(o, "width", path, 0), path, 0, key + ".width");
-    k.height = integer(member(o, "height", path, 0), path, 0, key + ".height");
-    k.fx = number(member(o, "fx", path, 0), path, 0, key + ".fx");
-    k.fy = number(member(o, "fy", path, 0), path, 0, key + ".fy");
-    k.cx = number(member(o, "cx", path, 0), path, 0, key + ".cx");
-    k.cy = number(member(o, "cy", path, 0), path, 0, key + ".cy");
-    k.extrinsics = fixedVector<6>(member(o, "extrinsics", path, 0), path, 0, key + ".extrinsics");
+    k.name = cameraName(o, c, path, 0, names);
+    names.push_back(k.name);
+    k.width = integer(member(o, "width", path, 0, key), path, 0, key + ".width", 1, kMaxImageSide);
+    k.height = integer(member(o, "height", path, 0, key), path, 0, key + ".height", 1, kMaxImageSide);
+    k.fx = number(member(o, "fx", path, 0, key), path, 0, key + ".fx");
+    k.fy = number(member(o, "fy", path, 0, key), path, 0, key + ".fy");
+    k.cx = number(member(o, "cx", path, 0, key), path, 0, key + ".cx");
+    k.cy = number(member(o, "cy", path, 0, key), path, 0, key + ".cy");
+    k.extrinsics = fixedVector<6>(member(o, "extrinsics", path, 0, key), path, 0, key + ".extrinsics");
     m.cameras.push_back(k);
   }
   try {
@@ -253,6 +284,13 @@ void writeModel(const std::string& path, const Model& m, const std::string& extr
     j = json::parse(extra_json);
     if (!j.is_object()) throw std::invalid_argument("writeModel: extra must be a JSON object");
   }
+  try {
+    m.validate();
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(path + ": refusing to write an invalid model: " + e.what());
+  }
+  if (m.dof() > kMaxDof || m.numFeatures() > kMaxFeatures || m.numCameras() > kMaxCameras)
+    throw std::invalid_argument(path + ": refusing to write a model larger than the readers accept");
   j["format"] = "durablevs-model/1";
   j["dof"] = m.dof();
   j["base"] = std::vector<double>(m.base.data(), m.base.data() + 6);

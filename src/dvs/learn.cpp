@@ -275,6 +275,23 @@ void checkIdentifiable(Observations& ob, LearnSummary& sum) {
     if (ob.per_camera[c] < 12)
       sum.warnings.push_back("camera " + std::to_string(c) + " (" + d.cameras[c].name + ") has only " +
                              std::to_string(ob.per_camera[c]) + " detections: it cannot be calibrated");
+  // detections that do not move while the joints do come from no robot: nothing to learn
+  for (int c = 0; c < d.numCameras(); ++c) {
+    if (ob.per_camera[c] < 12) continue;
+    std::vector<Eigen::Vector2d> first(d.features, Eigen::Vector2d::Constant(NAN));
+    double spread = 0;
+    for (const Sample& s : d.samples)
+      for (const Observation& x : s.obs) {
+        if (x.camera != c) continue;
+        Eigen::Vector2d& f0 = first[x.feature];
+        if (std::isnan(f0[0])) f0 = Eigen::Vector2d(x.u, x.v);
+        spread = std::max(spread, (Eigen::Vector2d(x.u, x.v) - f0).norm());
+      }
+    if (spread < 1.0)
+      throw std::invalid_argument("camera " + std::to_string(c) + " (" + d.cameras[c].name +
+                                  "): no detection moves by 1 px or more across the samples while the joints move; "
+                                  "the detections do not come from the robot (a frozen image or a fixed marker?)");
+  }
 }
 
 // The initial model from camera c alone: factorisation, then candidates over both reflection

@@ -21,7 +21,7 @@ RobotDescription parseRobot(const YAML::Node& node, const std::string& file) {
   const Ctx top{file, ""};
   requireMap(top, node, {"name", "source", "base", "flange_radius", "links"});
   RobotDescription r;
-  r.name = asString(top.key("name"), required(top, node, "name"));
+  r.name = asName(top.key("name"), required(top, node, "name"));
   r.source = optString(top, node, "source", "");
   if (node["base"]) {
     const Eigen::VectorXd b = asVector(top.key("base"), node["base"], 6);
@@ -79,10 +79,10 @@ RobotDescription parseRobot(const YAML::Node& node, const std::string& file) {
 
 RobotDescription loadRobot(const std::string& path) { return parseRobot(yaml::loadFile(path), path); }
 
-std::string resolveRobotPath(const std::string& ref, const std::string& scenarios_dir) {
-  if (ref.empty()) return "";
-  const bool has_ext = ref.size() > 5 && ref.compare(ref.size() - 5, 5, ".yaml") == 0;
+std::vector<std::string> robotPathCandidates(const std::string& ref, const std::string& scenarios_dir) {
   std::vector<std::string> candidates;
+  if (ref.empty()) return candidates;
+  const bool has_ext = ref.size() > 5 && ref.compare(ref.size() - 5, 5, ".yaml") == 0;
   if (ref[0] == '/') {
     candidates.push_back(ref);
     if (!has_ext) candidates.push_back(ref + ".yaml");
@@ -95,7 +95,11 @@ std::string resolveRobotPath(const std::string& ref, const std::string& scenario
       if (!has_ext) candidates.push_back(scenarios_dir + "/" + ref + ".yaml");
     }
   }
-  for (const auto& c : candidates)
+  return candidates;
+}
+
+std::string resolveRobotPath(const std::string& ref, const std::string& scenarios_dir) {
+  for (const auto& c : robotPathCandidates(ref, scenarios_dir))
     if (isFile(c)) return c;
   return "";
 }

@@ -75,14 +75,14 @@ CameraSpec parseCameraSpec(const YAML::Node& node, const std::string& file, cons
   const Ctx c{file, ctx_path};
   requireMap(c, node, {"name", "position", "look_at", "up", "fovy", "width", "height"});
   CameraSpec s;
-  s.name = asString(c.key("name"), required(c, node, "name"));
+  s.name = asName(c.key("name"), required(c, node, "name"));
   s.position = asVec3(c.key("position"), required(c, node, "position"));
   s.look_at = asVec3(c.key("look_at"), required(c, node, "look_at"));
   if (node["up"]) s.up = asVec3(c.key("up"), node["up"]);
   s.fovy = optDouble(c, node, "fovy", s.fovy);
   if (!(s.fovy > 1 && s.fovy < 170)) fail(c, node["fovy"], "'" + c.key("fovy").path + "' must be in (1, 170) degrees");
-  s.width = optInt(c, node, "width", s.width);
-  s.height = optInt(c, node, "height", s.height);
+  s.width = optInt(c, node, "width", s.width, 16, 4096);
+  s.height = optInt(c, node, "height", s.height, 16, 4096);
   if (s.width < 16 || s.height < 16 || s.width > 4096 || s.height > 4096)
     fail(c, node, "'" + c.path + "': width and height must be in [16, 4096]");
   try {
@@ -111,7 +111,7 @@ MarkerSpec parseMarkerSpec(const YAML::Node& node, const std::string& file, cons
     if (!ids.IsSequence() || ids.size() == 0) fail(ic, ids, "expected a non-empty list of tag ids for '" + ic.path + "'");
     m.ids.clear();
     for (std::size_t i = 0; i < ids.size(); ++i) {
-      const int id = asInt(ic.index(i), ids[i]);
+      const int id = asInt(ic.index(i), ids[i], 0, 586);
       if (id < 0 || id >= 587) fail(ic.index(i), ids[i], "'" + ic.index(i).path + "': tag36h11 ids are 0..586");
       for (int o : m.ids)
         if (o == id) fail(ic.index(i), ids[i], "'" + ic.index(i).path + "': tag id " + std::to_string(id) + " is used twice");
@@ -184,9 +184,12 @@ WorldSpec parseWorldSpec(const YAML::Node& node, const std::string& file, const 
   } else {
   const std::string ref = asString(c.key("robot"), rn);
   const std::string rpath = resolveRobotPath(ref, scenarios_dir);
-  if (rpath.empty())
-    fail(c.key("robot"), rn, "unknown robot '" + ref + "' for '" + c.key("robot").path + "' (no " + scenarios_dir + "/robots/" + ref +
-                                 ".yaml)");
+  if (rpath.empty()) {
+    std::string tried;
+    for (const std::string& p : robotPathCandidates(ref, scenarios_dir)) tried += (tried.empty() ? "" : " or ") + p;
+    fail(c.key("robot"), rn, "unknown robot '" + ref + "' for '" + c.key("robot").path + "' (looked for " + tried +
+                                 "; give a name from " + scenarios_dir + "/robots/ or a path to a .yaml file)");
+  }
   w.robot = loadRobot(rpath);
   }
   if (node["marker"]) w.marker = parseMarkerSpec(node["marker"], file, c.key("marker").path);
@@ -221,7 +224,7 @@ Scenario loadScenario(const std::string& path) {
     const Ctx cc = top.key("collect");
     const YAML::Node cn = root["collect"];
     requireMap(cc, cn, {"samples", "babble_rad"});
-    s.collect.samples = optInt(cc, cn, "samples", s.collect.samples);
+    s.collect.samples = optInt(cc, cn, "samples", s.collect.samples, 1, kMaxRunSamples);
     if (s.collect.samples < 1) fail(cc, cn["samples"], "'collect.samples' must be at least 1");
     s.collect.babble_rad = optDouble(cc, cn, "babble_rad", s.collect.babble_rad);
     if (!(s.collect.babble_rad >= 0 && s.collect.babble_rad < 3.2))

@@ -159,9 +159,9 @@ Dataset synthDataset(const Model& truth, const Eigen::VectorXd& home, const Synt
     normals[j] = o.marker_cube ? Vec3::Unit((j / 4) % 3) : o.planar ? Vec3(rotationFromVector(Vec3(0.5, 0.3, 0)) * Vec3::UnitZ()) : randomUnit(nrng);
   const double visible_cos = o.marker_cube ? 0.15 : -0.5;
   Workspace ws(truth);
-  int attempts = 0;
+  long long attempts = 0;  // 100 * samples overflows an int beyond 21 million samples
   while (static_cast<int>(d.samples.size()) < samples) {
-    if (++attempts > 100 * samples + 1000)
+    if (++attempts > 100LL * samples + 1000)
       throw std::runtime_error("synth: could not place the features in front of the cameras");
     Sample s;
     s.q = home;

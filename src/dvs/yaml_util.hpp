@@ -7,8 +7,12 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include <sys/stat.h>
+
 #include <cmath>
 #include <initializer_list>
+#include <map>
+#include <set>
 #include <string>
 #include <vector>
 
@@ -37,15 +41,48 @@ inline std::string where(const Ctx& c, const YAML::Node& n) {
   throw FormatError(where(c, n) + msg);
 }
 
-/// Loads a YAML file; throws FormatError naming the file (and line) on a parse error.
+/// Refuses a key given twice in one map (yaml-cpp keeps the first silently). Each node is
+/// visited once (by its position in the file), so an alias bomb costs no time here.
+inline void requireUniqueKeys(const std::string& path, const YAML::Node& n, std::set<std::size_t>& seen) {
+  if (!(n.IsMap() || n.IsSequence())) return;
+  if (n.Mark().pos >= 0 && !seen.insert(static_cast<std::size_t>(n.Mark().pos)).second) return;
+  if (n.IsSequence()) {
+    for (const auto& v : n) requireUniqueKeys(path, v, seen);
+    return;
+  }
+  std::map<std::string, int> lines;
+  for (const auto& kv : n) {
+    const std::string k = kv.first.IsScalar() ? kv.first.Scalar() : std::string();
+    const int line = kv.first.Mark().line + 1;
+    if (kv.first.IsScalar()) {
+      auto [it, fresh] = lines.emplace(k, line);
+      if (!fresh)
+        throw FormatError(path + ":" + std::to_string(line) + ": duplicate key '" + k + "' (first given on line " +
+                          std::to_string(it->second) + ")");
+    }
+    requireUniqueKeys(path, kv.second, seen);
+  }
+}
+
+/// Loads a YAML file; throws FormatError naming the file (and line) on a parse error, a
+/// duplicate key, or a path that is a folder.
 inline YAML::Node loadFile(const std::string& path) {
+  struct stat st {};
+  if (::stat(path.c_str(), &st) == 0 && S_ISDIR(st.st_mode))
+    throw FormatError(path + ": is a folder, not a YAML file (give a scenario file, e.g. scenarios/quickstart.yaml)");
+  YAML::Node root;
   try {
-    return YAML::LoadFile(path);
+    root = YAML::LoadFile(path);
   } catch (const YAML::BadFile&) {
     throw FormatError(path + ": cannot open file");
   } catch (const YAML::ParserException& e) {
     throw FormatError(path + ":" + std::to_string(e.mark.line + 1) + ": YAML syntax error: " + e.msg);
+  } catch (const std::exception& e) {  // e.g. an I/O error while reading
+    throw FormatError(path + ": cannot read: " + e.what());
   }
+  std::set<std::size_t> seen;
+  requireUniqueKeys(path, root, seen);
+  return root;
 }
 
 /// Requires `n` to be a map whose keys are all in `allowed`; the error names the first
@@ -87,8 +124,33 @@ inline double asDouble(const Ctx& c, const YAML::Node& v) {
   if (!std::isfinite(x)) fail(c, v, "expected a finite number for '" + c.path + "'");
   return x;
 }
-inline int asInt(const Ctx& c, const YAML::Node& v) { return as<int>(c, v, "an integer"); }
+/// An exact integer in [lo, hi] (a count or an index: bounded before anything is allocated).
+inline int asInt(const Ctx& c, const YAML::Node& v, int lo, int hi) {
+  const std::string range = "an integer in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]";
+  if (!v.IsScalar()) fail(c, v, "expected " + range + " for '" + c.path + "'");
+  long long x = 0;
+  try {
+    x = v.as<long long>();
+  } catch (const YAML::Exception&) {
+    fail(c, v, "expected " + range + " for '" + c.path + "', got '" + v.Scalar() + "'");
+  }
+  if (x < lo || x > hi) fail(c, v, "'" + c.path + "' must be " + range + ", got " + v.Scalar());
+  return static_cast<int>(x);
+}
 inline std::string asString(const Ctx& c, const YAML::Node& v) { return as<std::string>(c, v, "a string"); }
+
+/// A name that goes into generated XML and file names (camera, robot, variant): 1 to 64 of
+/// A-Z a-z 0-9 _ - . , not starting with '.' or '-'. Anything else is refused, not escaped.
+inline std::string asName(const Ctx& c, const YAML::Node& v) {
+  const std::string s = asString(c, v);
+  const bool chars = !s.empty() && s.size() <= 64 &&
+                     s.find_first_not_of("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_-.") ==
+                         std::string::npos;
+  if (!chars || s[0] == '.' || s[0] == '-')
+    fail(c, v, "'" + c.path + "': name '" + s.substr(0, 80) +
+                   "' is not allowed (1 to 64 letters, digits, '_', '-', '.'; not starting with '.' or '-')");
+  return s;
+}
 
 /// A sequence of exactly `n` numbers (n < 0: any length).
 inline Eigen::VectorXd asVector(const Ctx& c, const YAML::Node& v, int n) {
@@ -105,9 +167,9 @@ inline double optDouble(const Ctx& c, const YAML::Node& n, const std::string& k,
   const YAML::Node v = n[k];
   return v.IsDefined() ? asDouble(c.key(k), v) : def;
 }
-inline int optInt(const Ctx& c, const YAML::Node& n, const std::string& k, int def) {
+inline int optInt(const Ctx& c, const YAML::Node& n, const std::string& k, int def, int lo, int hi) {
   const YAML::Node v = n[k];
-  return v.IsDefined() ? asInt(c.key(k), v) : def;
+  return v.IsDefined() ? asInt(c.key(k), v, lo, hi) : def;
 }
 inline std::string optString(const Ctx& c, const YAML::Node& n, const std::string& k, const std::string& def) {
   const YAML::Node v = n[k];

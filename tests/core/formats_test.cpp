@@ -7,6 +7,11 @@
 #include <sstream>
 #include <thread>
 
+#include <signal.h>
+#include <sys/stat.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
 #include "dvs/formats.hpp"
 #include "test_models.hpp"
 
@@ -237,6 +242,133 @@ TEST_F(Formats, DatasetEmptyOrMissingFile) {
   } catch (const FormatError& e) {
     EXPECT_NE(std::string(e.what()).find(path("missing.jsonl")), std::string::npos) << e.what();
   }
+}
+
+// Counts and indices are exact integers in their declared range, checked before anything is
+// allocated (issue 12): no 2^32 + 6 read as 6, no 2^64 - 1 read as -1, no 10^8 features.
+TEST_F(Formats, DatasetCountsAreExactAndBounded) {
+  auto header = [](const std::string& dof, const std::string& features, const std::string& cameras) {
+    return R"({"format":"durablevs-dataset/1","dof":)" + dof + R"(,"features":)" + features + R"(,"cameras":)" +
+           cameras + "}\n";
+  };
+  const std::string cam = R"([{"name":"a","width":64,"height":48}])";
+  EXPECT_TRUE(datasetFails(write("f.jsonl", header("6", "100000000", cam)), 1, "\"features\": 100000000 out of range (1..1024)"));
+  EXPECT_TRUE(datasetFails(write("d.jsonl", header("4294967302", "12", cam)), 1, "\"dof\": 4294967302 out of range"));
+  EXPECT_TRUE(datasetFails(write("u.jsonl", header("18446744073709551615", "12", cam)), 1, "18446744073709551615 out of range"));
+  EXPECT_TRUE(datasetFails(write("w.jsonl", header("6", "12", R"([{"name":"a","width":4294967936,"height":48}])")), 1,
+                           "cameras[0].width\": 4294967936 out of range"));
+  std::string many = "[";
+  for (int c = 0; c < 2000; ++c) many += (c ? "," : "") + std::string(R"({"name":"c)") + std::to_string(c) + R"(","width":64,"height":48})";
+  EXPECT_TRUE(datasetFails(write("c.jsonl", header("6", "12", many + "]")), 1, "2000 cameras, at most 16"));
+  EXPECT_TRUE(datasetFails(write("n.jsonl", header("6", "12", R"([{"name":"a","width":64,"height":48},{"name":"a","width":64,"height":48}])")),
+                           1, "camera name \"a\" is used twice"));
+  EXPECT_TRUE(datasetFails(write("m.jsonl", header("6", "12", R"([{"name":"a","height":48}])")), 1, "missing key \"cameras[0].width\""));
+  // indices: exact, in range, whatever their size
+  const std::string s = std::string(kHeader) + "\n";
+  EXPECT_TRUE(datasetFails(write("ci.jsonl", s + R"({"q":[0,0],"obs":[[4294967296,0,1,1]]})" "\n"), 2, "camera index 4294967296 out of range (0..1)"));
+  EXPECT_TRUE(datasetFails(write("fi.jsonl", s + R"({"q":[0,0],"obs":[[0,18446744073709551615,1,1]]})" "\n"), 2,
+                           "feature index 18446744073709551615 out of range (0..2)"));
+  EXPECT_TRUE(datasetFails(write("fb.jsonl", s + R"({"q":[0,0],"obs":[[0,1e30,1,1]]})" "\n"), 2, "feature index must be an integer"));
+  // a joint value no revolute joint has
+  EXPECT_TRUE(datasetFails(write("q.jsonl", s + R"({"q":[0,1.2e29],"obs":[]})" "\n"), 2, "is not a joint angle"));
+}
+
+TEST_F(Formats, WritersRefuseWhatCannotBeReadBack) {
+  Dataset d;
+  d.dof = 2;
+  d.features = 3;
+  d.cameras = {{"left", 640, 480}};
+  Sample smp;
+  smp.q = Eigen::Vector2d(0.1, 0.2);
+  smp.obs = {{0, 1, 10, std::nan("")}};
+  d.samples.push_back(smp);
+  EXPECT_THROW(writeDataset(path("nan.jsonl"), d), std::invalid_argument);
+  d.samples[0].obs[0].v = 20;
+  d.samples[0].q[1] = 1e29;
+  EXPECT_THROW(writeDataset(path("q.jsonl"), d), std::invalid_argument);
+  d.samples[0].q[1] = 0.2;
+  writeDataset(path("good.jsonl"), d);
+  EXPECT_EQ(readDataset(path("good.jsonl")).samples.size(), 1u);
+  Model m = makeModel(ur5Dh(), 2, 3, 1);
+  m.cameras[1].fx = std::nan("");
+  EXPECT_THROW(writeModel(path("nan.json"), m), std::invalid_argument);
+  m.cameras[1].fx = 500;
+  m.cameras[1].name = m.cameras[0].name;
+  writeModel(path("dup.json"), m);  // written as asked; the reader names the clash
+  EXPECT_TRUE(modelFails(path("dup.json"), "is used twice"));
+  EXPECT_EQ(files(), (std::vector<std::string>{"dup.json", "good.jsonl"}));
+}
+
+// Outputs: a device, FIFO or folder is refused, never replaced; an input is never overwritten.
+TEST_F(Formats, OutputPathsAreCheckedBeforeTheWork) {
+  EXPECT_THROW(checkOutputPath("/dev/null"), std::invalid_argument);
+  EXPECT_THROW(writeFileAtomic("/dev/null", "x"), std::runtime_error);
+  EXPECT_TRUE(fs::is_character_file("/dev/null"));
+  ASSERT_EQ(::mkfifo(path("fifo").c_str(), 0600), 0);
+  try {
+    checkOutputPath(path("fifo"), {}, "--truth-out");
+    ADD_FAILURE() << "a FIFO accepted as an output";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("--truth-out " + path("fifo") + ": is a FIFO"), std::string::npos) << e.what();
+  }
+  EXPECT_TRUE(fs::is_fifo(path("fifo")));
+  fs::create_directories(path("folder"));
+  EXPECT_THROW(checkOutputPath(path("folder")), std::invalid_argument);
+  checkOutputFolder(path("folder"));
+  checkOutputFolder(path("new_folder"));
+  const std::string in = write("in.jsonl", "data");
+  EXPECT_THROW(checkOutputPath(path("./in.jsonl"), {in}), std::invalid_argument);
+  EXPECT_THROW(checkOutputFolder(in), std::invalid_argument);
+  checkOutputPath(path("other.jsonl"), {in});
+  checkOutputPath(in);  // a regular file that is no input may be replaced
+  EXPECT_THROW(checkOutputPath(path("no/such/x.json")), std::invalid_argument);
+  EXPECT_THROW(checkDistinctOutputs({{"--out", path("a")}, {"--test-out", path("./a")}}), std::invalid_argument);
+  checkDistinctOutputs({{"--out", path("a")}, {"--test-out", ""}, {"--truth-out", path("b")}});
+}
+
+// A temporary left by a killed writer (its PID no longer runs) is removed by the next write;
+// one of a running process is not.
+TEST_F(Formats, StaleTemporariesOfDeadWritersAreRemoved) {
+  const pid_t child = ::fork();
+  if (child == 0) ::_exit(0);
+  ASSERT_GT(child, 0);
+  ASSERT_EQ(::waitpid(child, nullptr, 0), child);
+  write("m.json.tmp." + std::to_string(child), "half");
+  write("m.json.tmp.1", "pid 1 runs");  // init: alive
+  write("m.json.tmp.x1", "not a temporary of ours");
+  writeFileAtomic(path("m.json"), "whole");
+  EXPECT_EQ(files(), (std::vector<std::string>{"m.json", "m.json.tmp.1", "m.json.tmp.x1"}));
+}
+
+// SIGTERM while a temporary exists: the process removes it and ends with status 128 + 15.
+TEST_F(Formats, InterruptRemovesRegisteredTemporaries) {
+  int ready[2];
+  ASSERT_EQ(::pipe(ready), 0);
+  const std::string tmp = path("out.json.tmp.child"), folder = path("run.tmp.child");
+  const pid_t child = ::fork();
+  if (child == 0) {
+    installInterruptCleanup();
+    ScopedTemporary t(tmp), f(folder);
+    std::ofstream(tmp) << "half written";
+    fs::create_directories(folder + "/inner");
+    std::ofstream(folder + "/inner/x") << "x";
+    const char c = 1;
+    if (::write(ready[1], &c, 1) != 1) ::_exit(3);
+    for (;;) ::pause();
+  }
+  ASSERT_GT(child, 0);
+  char c = 0;
+  ASSERT_EQ(::read(ready[0], &c, 1), 1);
+  EXPECT_TRUE(fs::exists(tmp));
+  ::kill(child, SIGTERM);
+  int st = 0;
+  ASSERT_EQ(::waitpid(child, &st, 0), child);
+  ::close(ready[0]);
+  ::close(ready[1]);
+  ASSERT_TRUE(WIFEXITED(st));
+  EXPECT_EQ(WEXITSTATUS(st), 128 + SIGTERM);
+  EXPECT_FALSE(fs::exists(tmp));
+  EXPECT_FALSE(fs::exists(folder));
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -40,6 +40,22 @@ std::string num(double x) {
   s << std::setprecision(17) << x;
   return s.str();
 }
+// A name as an XML attribute value: the scenario readers allow only [A-Za-z0-9_.-], but a
+// WorldSpec can be built by any caller, so markup characters are escaped here too.
+std::string xmlAttr(const std::string& s) {
+  std::string o;
+  for (const char ch : s) {
+    switch (ch) {
+      case '&': o += "&amp;"; break;
+      case '<': o += "&lt;"; break;
+      case '>': o += "&gt;"; break;
+      case '"': o += "&quot;"; break;
+      case '\'': o += "&apos;"; break;
+      default: o += ch;
+    }
+  }
+  return o;
+}
 std::string vec(const Vec3& v) { return num(v.x()) + " " + num(v.y()) + " " + num(v.z()); }
 std::string quat(const Mat3& R) {
   const Eigen::Quaterniond q(R);
@@ -116,7 +132,7 @@ std::string MujocoWorld::Impl::generateXml() const {
     offh = std::max(offh, c.height);
   }
   std::ostringstream x;
-  x << "<mujoco model=\"" << r.name << "\">\n"
+  x << "<mujoco model=\"" << xmlAttr(r.name) << "\">\n"
     << "  <compiler angle=\"radian\"/>\n"
     << "  <option gravity=\"0 0 0\"/>\n"
     << "  <visual><global offwidth=\"" << offw << "\" offheight=\"" << offh << "\"/>"
@@ -143,7 +159,7 @@ std::string MujocoWorld::Impl::generateXml() const {
   }
   for (std::size_t i = 0; i < spec.cameras.size(); ++i) {
     const auto& c = spec.cameras[i];
-    x << "    <camera name=\"" << c.name << "\" pos=\"" << vec(wTc[i].translation()) << "\" quat=\""
+    x << "    <camera name=\"" << xmlAttr(c.name) << "\" pos=\"" << vec(wTc[i].translation()) << "\" quat=\""
       << quat(mujocoCameraRotation(wTc[i])) << "\" fovy=\"" << num(c.fovy) << "\"/>\n";
   }
   // body i (1..n): DH frame i-1 turned by q_i about its z; placed by the constant part of
