@@ -132,6 +132,10 @@ LearnSpec parseLearnSpec(const YAML::Node& n, const std::string& file);
 /// checked against `controllers` when given (else any name is accepted here).
 ServoSpec parseServoSpec(const YAML::Node& n, const std::string& file, const ServoSpec& defaults = {},
                          const std::string& ctx_path = "servo", const ControllerRegistry* controllers = nullptr);
+/// Refuses servo settings the world cannot meet, before any work: `targets.min_visible` or
+/// `min_features` above the marker's `features`. Throws FormatError "FILE: 'CTX.key' ...".
+void checkServoFitsWorld(const ServoSpec& s, int features, const std::string& file,
+                         const std::string& ctx_path = "servo");
 std::vector<EventSpec> parseEvents(const YAML::Node& n, const std::string& file);
 std::vector<VariantSpec> parseVariants(const YAML::Node& n, const std::string& file);
 

@@ -49,6 +49,10 @@ class ScopedTemporary {
   /// signal cleanup takes, so an interruption sees either the temporary or the result.
   /// Throws std::runtime_error naming `target` on failure.
   void commitTo(const std::string& target);
+  /// For a temporary folder: moves its entries into the folder `target` (one rename when
+  /// `target` does not exist; else one rename per entry, replacing an entry of the same name),
+  /// holding the cleanup lock, then removes the temporary. Throws std::runtime_error.
+  void publishInto(const std::string& target);
   /// Unregisters without removing (the caller moved the contents elsewhere).
   void release();
 
@@ -57,7 +61,8 @@ class ScopedTemporary {
   bool active_ = true;
 };
 
-/// "PATH.tmp.PID" for this process.
+/// "PATH.tmp.PID" for this process (a folder's path is first made absolute and normal, with no
+/// trailing '/', so that its temporary lies beside it: "runs/a/" -> "/abs/runs/a.tmp.PID").
 std::string temporaryPathFor(const std::string& path);
 
 /// Removes "PREFIX<PID>" entries beside `prefix` (files or folders) whose PID is not a running

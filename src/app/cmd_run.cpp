@@ -5,6 +5,7 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
+#include <set>
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -109,6 +110,9 @@ void drawProgress(const RunProgress& p, ProgressBar& bar) {
   else std::cerr << "  " << p.message << "\n";
 }
 
+// The run is computed in memory, then its files are built in DIR.tmp.PID beside DIR and moved
+// into place at the end: an interrupted or failed run leaves DIR as it was (SIGINT or SIGTERM
+// remove the temporary folder; one left by a SIGKILL is removed by the next run into DIR).
 int runCommand(const std::string& path, const std::string& out_dir, const std::string& backend, bool quiet) {
   const Scenario sc = loadScenario(path);
   RunOptions o;
@@ -116,17 +120,31 @@ int runCommand(const std::string& path, const std::string& out_dir, const std::s
   o.make_world = appWorldFactory(backend, quiet);
   auto bar = std::make_shared<ProgressBar>(!quiet && stderrIsTerminal());
   if (!quiet) o.progress = [bar](const RunProgress& p) { drawProgress(p, *bar); };
-  fs::create_directories(out_dir);
   const RunResult r = runScenario(sc, o);
+
+  ScopedTemporary stage(temporaryPathFor(out_dir));
+  removeStaleTemporaries(stage.path().substr(0, stage.path().rfind('.') + 1));
+  fs::create_directories(stage.path());
+  const fs::path dir(stage.path());
+  std::set<std::string> models;
   for (const VariantResult& v : r.variants)
-    if (v.learned_ok) writeModel((fs::path(out_dir) / ("model_" + v.name + ".json")).string(), v.learned);
-  const std::string scratch = (fs::path(out_dir) / ".work").string();
+    if (v.learned_ok) {
+      models.insert("model_" + v.name + ".json");
+      writeModel((dir / ("model_" + v.name + ".json")).string(), v.learned);
+    }
+  const std::string scratch = (dir / ".work").string();
   fs::create_directories(scratch);
-  writeFileAtomic((fs::path(out_dir) / "summary.json").string(), summaryJson(r).dump(2) + "\n");
-  writeFileAtomic((fs::path(out_dir) / "trials.csv").string(), trialsCsv(r));
-  writeFileAtomic((fs::path(out_dir) / "report.html").string(), renderReportHtml(r, scratch));
-  std::error_code ec;
-  fs::remove_all(scratch, ec);
+  writeFileAtomic((dir / "summary.json").string(), summaryJson(r).dump(2) + "\n");
+  writeFileAtomic((dir / "trials.csv").string(), trialsCsv(r));
+  writeFileAtomic((dir / "report.html").string(), renderReportHtml(r, scratch));
+  fs::remove_all(scratch);
+  stage.publishInto(out_dir);
+  // the models of variants this run does not have belong to an earlier run: not kept beside it
+  for (const fs::directory_entry& e : fs::directory_iterator(out_dir)) {
+    const std::string n = e.path().filename().string();
+    if (n.rfind("model_", 0) == 0 && n.size() > 11 && n.compare(n.size() - 5, 5, ".json") == 0 && !models.count(n))
+      fs::remove(e.path());
+  }
   if (!quiet) std::cerr << "dvs run: wrote " << out_dir << "/{summary.json,trials.csv,report.html} in " << r.seconds << " s\n";
   return 0;
 }

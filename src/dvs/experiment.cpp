@@ -143,6 +143,15 @@ ServoSpec parseServoSpec(const YAML::Node& n, const std::string& file, const Ser
   return s;
 }
 
+void checkServoFitsWorld(const ServoSpec& s, int features, const std::string& file, const std::string& ctx_path) {
+  const std::pair<const char*, int> wants[] = {{"targets.min_visible", s.targets.min_visible},
+                                               {"min_features", s.options.min_features}};
+  for (const auto& [key, n] : wants)
+    if (n > features)
+      throw FormatError(file + ": '" + ctx_path + "." + key + "' is " + std::to_string(n) + ", more than the " +
+                        std::to_string(features) + " features of the marker: no trial could ever start");
+}
+
 std::string EventSpec::describe() const {
   std::ostringstream os;
   os.precision(3);

@@ -156,13 +156,41 @@ void ScopedTemporary::commitTo(const std::string& target) {
   active_ = false;
 }
 
+void ScopedTemporary::publishInto(const std::string& target) {
+  std::lock_guard<std::mutex> lock(registryMutex());
+  std::error_code ec;
+  if (!fs::exists(target, ec)) {
+    if (std::rename(path_.c_str(), target.c_str()) != 0)
+      throw std::runtime_error(target + ": cannot move " + path_ + " into place: " + std::strerror(errno));
+  } else {
+    for (const fs::directory_entry& e : fs::directory_iterator(path_)) {
+      const fs::path to = fs::path(target) / e.path().filename();
+      if (e.is_directory() && fs::is_directory(to)) fs::remove_all(to);
+      if (std::rename(e.path().c_str(), to.c_str()) != 0)
+        throw std::runtime_error(to.string() + ": cannot move " + e.path().string() + " into place: " +
+                                 std::strerror(errno));
+    }
+    fs::remove_all(path_, ec);
+  }
+  registry().erase(path_);
+  active_ = false;
+}
+
 void ScopedTemporary::release() {
   std::lock_guard<std::mutex> lock(registryMutex());
   registry().erase(path_);
   active_ = false;
 }
 
-std::string temporaryPathFor(const std::string& path) { return path + ".tmp." + std::to_string(::getpid()); }
+std::string temporaryPathFor(const std::string& path) {
+  std::string p = path;
+  const std::string name = fs::path(p).filename().string();
+  if (p.empty() || p.back() == '/' || name == "." || name == "..") {  // beside the folder, not inside
+    p = fs::absolute(p).lexically_normal().string();
+    while (p.size() > 1 && p.back() == '/') p.pop_back();
+  }
+  return p + ".tmp." + std::to_string(::getpid());
+}
 
 int removeStaleTemporaries(const std::string& prefix) {
   const fs::path p(prefix);

@@ -241,6 +241,21 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
   std::vector<VariantSpec> variants = parseVariants(sc.variants, path);
   if (variants.empty()) variants.push_back({sc.world.robot.name, YAML::Node(), YAML::Node()});
 
+  // every variant's world and servo settings are checked before any work starts
+  std::vector<WorldSpec> specs;
+  std::vector<ServoSpec> servos;
+  for (std::size_t vi = 0; vi < variants.size(); ++vi) {
+    const VariantSpec& var = variants[vi];
+    const std::string ctx = "variants[" + std::to_string(vi) + "]";
+    specs.push_back(var.world.IsMap()
+                        ? parseWorldSpec(mergedWorld(path, var.world), path, scenariosDirFor(path), ctx + ".world")
+                        : sc.world);
+    servos.push_back(var.servo.IsMap() ? parseServoSpec(var.servo, path, base_servo, ctx + ".servo", &o.controllers)
+                                       : base_servo);
+    checkServoFitsWorld(servos.back(), specs.back().marker.numFeatures(), path,
+                        var.servo.IsMap() ? ctx + ".servo" : "servo");
+  }
+
   RunResult run;
   run.scenario = sc.name;
   run.description = sc.description;
@@ -248,12 +263,8 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
   run.seed = sc.seed;
   for (std::size_t vi = 0; vi < variants.size(); ++vi) {
     const VariantSpec& var = variants[vi];
-    const std::string ctx = "variants[" + std::to_string(vi) + "]";
-    const WorldSpec spec =
-        var.world.IsMap() ? parseWorldSpec(mergedWorld(path, var.world), path, scenariosDirFor(path), ctx + ".world")
-                          : sc.world;
-    const ServoSpec servo =
-        var.servo.IsMap() ? parseServoSpec(var.servo, path, base_servo, ctx + ".servo", &o.controllers) : base_servo;
+    const WorldSpec& spec = specs[vi];
+    const ServoSpec& servo = servos[vi];
     const std::uint64_t seed = sc.seed + 1000ull * vi;
     std::mt19937_64 rng(seed);
     report(o, RunProgress::Phase::Variant, var.name, 0, 0, sc.name + " / " + var.name + " (robot " + spec.robot.name + ")");

@@ -51,6 +51,12 @@ refused unknown_command "unknown command 'frobnicate' \(commands: .*learn" "$DVS
 run_refused dupkey "dupkey.yaml:$(line_of '^seed: 8' dupkey.yaml): duplicate key 'seed' \(first given on line $(line_of '^seed: 7' dupkey.yaml)\)"
 base | sed 's/gain: 3.0/gain: 3.0\n  gain: 30/' >dupkey2.yaml
 run_refused dupkey2 "dupkey2.yaml:$(line_of 'gain: 30' dupkey2.yaml): duplicate key 'gain'"
+base | sed 's/min_visible: 8/min_visible: 1000/' >min_visible.yaml
+run_refused min_visible "min_visible.yaml: 'servo.targets.min_visible' is 1000, more than the 12 features of the marker"
+base | sed 's/min_visible: 8/min_visible: 13/' >min_visible13.yaml
+run_refused min_visible13 "min_visible13.yaml: 'servo.targets.min_visible' is 13, more than the 12 features of the marker"
+{ base; printf 'variants:\n  - name: a\n  - name: b\n    servo: {targets: {min_visible: 20}}\n'; } >min_visible_variant.yaml
+run_refused min_visible_variant "'variants\[1\].servo.targets.min_visible' is 20, more than the 12 features"
 base | sed 's/{name: right,/{name: left,/' >dupcam.yaml
 run_refused dupcam "dupcam.yaml:[0-9]+: 'world.cameras\[1\]': camera name 'left' is used twice"
 head -1 d.jsonl | sed 's/"name":"cam1"/"name":"cam0"/' >dupcam.jsonl

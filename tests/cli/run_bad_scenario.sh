@@ -40,15 +40,10 @@ expect_error when "when.yaml:" "events\[0\].at"
 line=$(grep -n trails variant.yaml | cut -d: -f1)
 expect_error variant "variant.yaml:$line:" "unknown key 'trails' in 'variants\[0\].servo'"
 
-# Trials that cannot work: every camera must see 40 features of a 12-feature marker.
+# Trials that cannot work: every camera must see 40 features of a 12-feature marker. Refused
+# before any work (issue 12), naming the key.
 base | sed 's/min_visible: 8/min_visible: 40/' > unreachable.yaml
-timeout 300 "$DVS" run unreachable.yaml --out out_unreachable --world model --quiet > unreachable.log 2>&1 \
-  || bad "unreachable: the run did not complete: $(cat unreachable.log)"
-J=out_unreachable/summary.json
-[ "$(jq -r '.controllers["learned-jacobian"].stop_reasons.target_not_visible' "$J")" = "2" ] \
-  || bad "unreachable: trials not ended with target_not_visible: $(jq -c '.controllers' "$J")"
-[ "$(jq -r '.controllers["learned-jacobian"].success_rate' "$J")" = "0" ] || bad "unreachable: success_rate not 0"
-grep -q "target_not_visible" out_unreachable/report.html || bad "unreachable: reason not in the report"
+expect_error unreachable "unreachable.yaml: 'servo.targets.min_visible' is 40, more than the 12 features"
 
 # Cameras that see nothing: learning cannot work and no target is visible; the run still
 # completes and says why in the summary.
