@@ -32,6 +32,10 @@ void checkOutputFolder(const std::string& path, const std::vector<std::string>& 
 /// empty paths are skipped. Throws std::invalid_argument naming both options.
 void checkDistinctOutputs(const std::vector<std::pair<std::string, std::string>>& outputs);
 
+/// True for a name that may become part of a file name or generated XML (a camera, robot or
+/// variant name): 1 to 64 of A-Z a-z 0-9 _ - . , not starting with '.' or '-'.
+bool isPlainName(const std::string& name);
+
 /// Blocks SIGINT, SIGTERM and SIGHUP in the calling thread (call it first in main, before any
 /// thread starts, so every thread inherits the mask) and starts a thread that, on one of them,
 /// removes every registered temporary and ends the process with status 128 + signal.

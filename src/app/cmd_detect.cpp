@@ -9,6 +9,7 @@
 #include <filesystem>
 #include <iostream>
 #include <map>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -57,46 +58,23 @@ CameraInput parseCameraArg(const std::string& arg) {
     if (c.name.empty() || c.name == ".") c.name = fs::path(arg).lexically_normal().parent_path().filename().string();
   }
   if (c.name.empty() || c.folder.empty()) throw std::invalid_argument("--camera '" + arg + "': expected NAME=FOLDER or FOLDER");
+  if (!isPlainName(c.name))  // it names a folder of --overlay
+    throw std::invalid_argument("--camera '" + arg + "': camera name '" + c.name +
+                                "' is not allowed (1 to 64 letters, digits, '_', '-', '.'; not starting with '.' or '-')");
   return c;
 }
-
-/// A folder filled beside `target` and renamed into place at the end (removed if never committed).
-class StagedFolder {
- public:
-  explicit StagedFolder(std::string target) : target_(std::move(target)) {
-    while (target_.size() > 1 && target_.back() == '/') target_.pop_back();  // "ov/" is the folder "ov"
-    if (target_.empty()) return;
-    if (fs::exists(target_) && !fs::is_directory(target_))
-      throw std::runtime_error(target_ + ": exists and is not a folder (--overlay needs a folder)");
-    staging_ = target_ + ".partial." + std::to_string(::getpid());
-    fs::remove_all(staging_);
-    fs::create_directories(staging_);
-  }
-  ~StagedFolder() {
-    std::error_code ec;
-    if (!staging_.empty() && !committed_) fs::remove_all(staging_, ec);
-  }
-  const std::string& path() const { return staging_; }
-  void commit() {
-    if (staging_.empty()) return;
-    std::error_code ec;
-    const std::string old = target_ + ".old." + std::to_string(::getpid());
-    if (fs::exists(target_)) fs::rename(target_, old);
-    fs::rename(staging_, target_);
-    fs::remove_all(old, ec);
-    committed_ = true;
-  }
-
- private:
-  std::string target_, staging_;
-  bool committed_ = false;
-};
 
 int runDetect(const DetectArgs& a) {
   if (a.cameras.empty()) throw std::invalid_argument("give at least one --camera NAME=FOLDER");
   if (a.ids.empty()) throw std::invalid_argument("give the tag ids on the marker (--ids 0,1,2)");
   if (!(a.tolerance >= 0)) throw std::invalid_argument("--tolerance must be >= 0 seconds");
   TagFeatures tags(a.family, a.ids, a.map, a.features);
+  std::vector<std::string> inputs{a.joints};
+  if (!a.map.empty()) inputs.push_back(a.map);
+  checkOutputPath(a.out, inputs, "--out");
+  if (!a.summary.empty()) checkOutputPath(a.summary, inputs, "--summary");
+  checkDistinctOutputs({{"--out", a.out}, {"--summary", a.summary}});
+  if (!a.overlay.empty()) checkOutputFolder(a.overlay, inputs, "--overlay");
 
   // everything is read and checked before any output is written
   std::vector<CameraInput> cams;
@@ -133,9 +111,12 @@ int runDetect(const DetectArgs& a) {
     }
   }
 
-  StagedFolder overlay(a.overlay);
-  if (!a.overlay.empty())
-    for (const CameraInput& cam : cams) fs::create_directories(fs::path(overlay.path()) / cam.name);
+  // the overlays are drawn in a temporary folder beside --overlay and moved in at the end
+  std::optional<ScopedTemporary> overlay;
+  if (!a.overlay.empty()) {
+    overlay.emplace(temporaryPathFor(a.overlay));
+    for (const CameraInput& cam : cams) fs::create_directories(fs::path(overlay->path()) / cam.name);
+  }
   Dataset data;
   data.dof = log.dof;
   data.features = tags.features();
@@ -170,7 +151,7 @@ int runDetect(const DetectArgs& a) {
         cap.precision(12);
         cap << cam.name << "  " << fs::path(si.path).filename().string() << "  t=" << si.t << "  joint log line "
             << log.line[e] << "  " << obs.size() << " corners";
-        writeFileAtomic((fs::path(overlay.path()) / cam.name / (fs::path(si.path).stem().string() + ".png")).string(),
+        writeFileAtomic((fs::path(overlay->path()) / cam.name / (fs::path(si.path).stem().string() + ".png")).string(),
                         drawViewPng(img, obs, {}, c, cap.str()));
       }
     }
@@ -210,7 +191,7 @@ int runDetect(const DetectArgs& a) {
   }
   writeDataset(a.out, data);
   if (!a.summary.empty()) writeFileAtomic(a.summary, summary.dump(2) + "\n");
-  overlay.commit();
+  if (overlay) overlay->publishInto(a.overlay);
   if (!a.quiet) {
     std::fprintf(stderr, "dvs detect: %zu samples from %zu joint states (%d frames with no detection left out)\n",
                  data.samples.size(), log.size(), empty_frames);

@@ -107,6 +107,11 @@ void checkDistinctOutputs(const std::vector<std::pair<std::string, std::string>>
   }
 }
 
+bool isPlainName(const std::string& s) {
+  return !s.empty() && s.size() <= 64 && s[0] != '.' && s[0] != '-' &&
+         s.find_first_not_of("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_-.") == std::string::npos;
+}
+
 void installInterruptCleanup() {
   static bool installed = false;
   if (installed) return;

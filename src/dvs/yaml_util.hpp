@@ -143,10 +143,7 @@ inline std::string asString(const Ctx& c, const YAML::Node& v) { return as<std::
 /// A-Z a-z 0-9 _ - . , not starting with '.' or '-'. Anything else is refused, not escaped.
 inline std::string asName(const Ctx& c, const YAML::Node& v) {
   const std::string s = asString(c, v);
-  const bool chars = !s.empty() && s.size() <= 64 &&
-                     s.find_first_not_of("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_-.") ==
-                         std::string::npos;
-  if (!chars || s[0] == '.' || s[0] == '-')
+  if (!isPlainName(s))
     fail(c, v, "'" + c.path + "': name '" + s.substr(0, 80) +
                    "' is not allowed (1 to 64 letters, digits, '_', '-', '.'; not starting with '.' or '-')");
   return s;
