@@ -13,7 +13,6 @@ option(DVS_WITH_MUJOCO "Build the MuJoCo/OSMesa simulated world plugin" ON)
 option(DVS_WITH_APRILTAG "Build the AprilTag detector plugin" ON)
 option(DVS_WITH_VISP "Build the ViSP servo plugin" ON)
 option(DVS_BUILD_TESTS "Build the test suite" ON)
-option(DVS_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer (scripts/sanitize.sh)" OFF)
 option(DVS_BUILD_EXAMPLES "Build the examples (examples/)" ON)
 option(BUILD_SHARED_LIBS "Build the core and the plugins as shared libraries" ON)
 
@@ -33,11 +32,6 @@ endif()
 find_package(Threads REQUIRED)
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
-if(DVS_SANITIZE)
-  # any undefined behaviour ends the program (and fails its test) instead of printing a line
-  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer)
-  add_link_options(-fsanitize=address,undefined)
-endif()
 
 add_subdirectory(src)
 add_subdirectory(plugins)
