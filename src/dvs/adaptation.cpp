@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include "dvs/evaluate.hpp"
+#include "dvs/scenario.hpp"
 #include "dvs/yaml_util.hpp"
 
 namespace dvs {
@@ -72,7 +73,7 @@ AdaptationOptions loadAdaptationSpec(const std::string& path) {
   yaml::requireMap(root, top, {"name", "description", "seed", "adaptation"});
   AdaptationOptions o;
   o.learn.verbose = false;
-  o.seed = static_cast<std::uint64_t>(yaml::optInt(root, top, "seed", 1));
+  o.seed = static_cast<std::uint64_t>(yaml::optInt(root, top, "seed", 1, 0, 2147483647));
   const Ctx c{path, "adaptation"};
   const YAML::Node n = yaml::required(root, top, "adaptation");
   yaml::requireMap(c, n, {"robots", "changes", "new_samples", "seeds", "train_samples", "test_samples", "world"});
@@ -101,14 +102,14 @@ AdaptationOptions loadAdaptationSpec(const std::string& path) {
     o.new_samples.clear();
     for (int i = 0; i < v.size(); ++i) o.new_samples.push_back(static_cast<int>(v[i]));
   }
-  o.seeds = yaml::optInt(c, n, "seeds", o.seeds);
-  o.train_samples = yaml::optInt(c, n, "train_samples", o.train_samples);
-  o.test_samples = yaml::optInt(c, n, "test_samples", o.test_samples);
+  o.seeds = yaml::optInt(c, n, "seeds", o.seeds, 1, 1000);
+  o.train_samples = yaml::optInt(c, n, "train_samples", o.train_samples, 1, kMaxRunSamples);
+  o.test_samples = yaml::optInt(c, n, "test_samples", o.test_samples, 0, kMaxRunSamples);
   if (const YAML::Node w = n["world"]; w.IsDefined()) {
     const Ctx cw = c.key("world");
     yaml::requireMap(cw, w, {"cameras", "features", "noise_px", "drop_rate", "babble_rad"});
-    o.synth.cameras = yaml::optInt(cw, w, "cameras", o.synth.cameras);
-    o.synth.features = yaml::optInt(cw, w, "features", o.synth.features);
+    o.synth.cameras = yaml::optInt(cw, w, "cameras", o.synth.cameras, 1, 4);
+    o.synth.features = yaml::optInt(cw, w, "features", o.synth.features, 1, 64);
     o.synth.noise_px = yaml::optDouble(cw, w, "noise_px", o.synth.noise_px);
     o.synth.drop_rate = yaml::optDouble(cw, w, "drop_rate", o.synth.drop_rate);
     o.synth.babble_rad = yaml::optDouble(cw, w, "babble_rad", o.synth.babble_rad);
