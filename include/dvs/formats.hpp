@@ -64,6 +64,10 @@ void writeDataset(const std::string& path, const Dataset& d);
 
 /// Reads and validates a model file (limits as for datasets, unique camera names).
 Model readModel(const std::string& path);
+/// The features a learned model marks as not placed by training (extra key
+/// "unplaced_features": [j, ...]; empty when absent). Their positions predict nothing: evaluation
+/// reports them apart. Throws FormatError naming the file and key when the list is malformed.
+std::vector<int> readUnplacedFeatures(const std::string& model_path);
 /// Writes a model atomically; refuses a model that fails Model::validate() or has a non-finite
 /// number (readModel would not read it back). `extra` (a JSON object as text, may be empty) is merged in.
 void writeModel(const std::string& path, const Model& m, const std::string& extra_json = "");

@@ -38,6 +38,7 @@ struct LearnOptions {
                                     ///< beyond 4.5 median residuals it is rejected
   std::optional<double> focal_hint; ///< optional focal length hint (pixels), all cameras
   int max_iterations = 400;         ///< per stage
+  int max_starts = 4;               ///< full fits tried (reflection / plane branches, cameras) before refusing
   bool verbose = true;              ///< progress and stage summaries on stderr
   bool progress_bar = false;        ///< redraw a progress line (terminal only)
   /// Returns an empty string when valid, else what is wrong.
@@ -60,11 +61,18 @@ struct LearnSummary {
   std::vector<std::string> warnings;            ///< what could not be identified, etc.
   double seconds = 0;
   double train_mean_px = 0;                     ///< mean error on inlier training observations
+  double noise_px = 0;                          ///< detection noise (per-axis sigma, px) estimated from
+                                                ///< stage A's residuals; 0 without stage A
+  int starts_tried = 0;                         ///< full fits run before one explained the data
+  std::vector<int> unplaced_features;           ///< features training could not place (seen < 2 times)
 };
 
-/// Learns a model. Throws std::invalid_argument with a clear message when the data cannot
-/// determine the model (too few samples: says how many are needed; no start found; or the
-/// best fit explains its own training detections worse than 5 px mean).
+/// Learns a model. The noise level of the detections is estimated from stage A (a free pose per
+/// sample); a fit whose training error is far above it (> 1.5 x its mean + 0.01 px), or that sets
+/// aside as outliers many observations stage A explains, is a failed start, and the next start
+/// (other reflection or plane branch, other camera; o.max_starts in all) is tried.
+/// Throws std::invalid_argument with a clear message when the data cannot determine the model
+/// (too few samples: says how many are needed; no start found; every start failed: says why).
 Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary = nullptr);
 
 /// Smallest number of usable samples the learner accepts for this dataset's shape.

@@ -1,4 +1,5 @@
 // dvs eval: reconstruction error of a model on a dataset.
+#include <algorithm>
 #include <cstdio>
 #include <iostream>
 #include <nlohmann/json.hpp>
@@ -28,12 +29,26 @@ dvs::app::CommandRegistrar reg("eval", "Pixel error (mean, median, RMS) of a mod
   app.add_flag("--per-feature", a->per_feature, "also break the error down per feature");
   return [a]() {
     const dvs::Model m = dvs::readModel(a->model);
-    const dvs::Dataset d = dvs::readDataset(a->data);
+    dvs::Dataset d = dvs::readDataset(a->data);
     dvs::checkCompatible(m, d, a->model, a->data);
+    // features training could not place predict nothing: judged apart, not in the figures
+    const std::vector<int> unplaced = dvs::readUnplacedFeatures(a->model);
+    dvs::Dataset apart = d;
+    for (std::size_t k = 0; k < d.samples.size(); ++k) {
+      auto& kept = d.samples[k].obs;
+      auto& out = apart.samples[k].obs;
+      out.clear();
+      std::vector<dvs::Observation> in;
+      for (const dvs::Observation& o : kept)
+        (std::find(unplaced.begin(), unplaced.end(), o.feature) != unplaced.end() ? out : in).push_back(o);
+      kept = in;
+    }
     const dvs::Evaluation ev = dvs::evaluate(m, d);
+    const dvs::ErrorStats ev_apart = dvs::evaluate(m, apart).overall;
     if (a->json) {
       nlohmann::json j;
       j["overall"] = statsJson(ev.overall);
+      if (!unplaced.empty()) j["unplaced_features"] = {{"features", unplaced}, {"stats", statsJson(ev_apart)}};
       for (int c = 0; c < m.numCameras(); ++c) {
         auto s = statsJson(ev.per_camera[c]);
         s["name"] = m.cameras[c].name;
@@ -50,6 +65,12 @@ dvs::app::CommandRegistrar reg("eval", "Pixel error (mean, median, RMS) of a mod
       }
       std::printf("%-12s %8zu %10.4f %10.4f %10.4f\n", "all", ev.overall.count, ev.overall.mean, ev.overall.median,
                   ev.overall.rms);
+      if (!unplaced.empty()) {
+        std::string list;
+        for (int f : unplaced) list += (list.empty() ? "" : ", ") + std::to_string(f);
+        std::printf("not counted: %zu observations of feature(s) %s, which training could not place (mean %.4f px)\n",
+                    ev_apart.count, list.c_str(), ev_apart.mean);
+      }
       if (a->per_feature)
         for (std::size_t j = 0; j < ev.per_feature.size(); ++j) {
           const auto& s = ev.per_feature[j];

@@ -51,8 +51,12 @@ dvs::app::CommandRegistrar reg("learn", "Learn a model (kinematics, structure, c
                         {"observations", s.observations},
                         {"rejected", s.rejected},
                         {"train_mean_px", s.train_mean_px},
+                        {"noise_px", s.noise_px},
+                        {"starts_tried", s.starts_tried},
                         {"seconds", s.seconds},
                         {"warnings", s.warnings}};
+    // features training could not place: dvs eval reports them apart
+    if (!s.unplaced_features.empty()) extra["unplaced_features"] = s.unplaced_features;
     extra["gauge"] = "world = frame of the reference camera; features have unit RMS radius; joint 1 theta/d and the "
                      "last DH link are zero";
     for (const auto& st : s.stages)

@@ -312,6 +312,24 @@ void writeModel(const std::string& path, const Model& m, const std::string& extr
   writeFileAtomic(path, j.dump(1) + "\n");
 }
 
+std::vector<int> readUnplacedFeatures(const std::string& path) {
+  const Model m = readModel(path);  // the file is valid, so it parses
+  std::ifstream in(path);
+  const json j = json::parse(in);
+  std::vector<int> out;
+  if (!j.contains("unplaced_features")) return out;
+  const json& u = j["unplaced_features"];
+  if (!u.is_array()) fail(path, 0, "\"unplaced_features\" must be an array of feature indices");
+  for (const json& v : u) {
+    const int f = integer(v, path, 0, "unplaced_features");
+    if (f < 0 || f >= m.numFeatures())
+      fail(path, 0, "\"unplaced_features\": no feature " + std::to_string(f) + " (the model has " +
+                        std::to_string(m.numFeatures()) + ")");
+    out.push_back(f);
+  }
+  return out;
+}
+
 void checkCompatible(const Model& m, const Dataset& d, const std::string& model_path, const std::string& data_path) {
   if (m.dof() != d.dof)
     throw FormatError(data_path + ": dof " + std::to_string(d.dof) + " does not match the model's " +

@@ -708,15 +708,15 @@ bool fitPoe(const Dataset& d, const Factorization& f, double cx, double cy, PoeF
   return true;
 }
 
-Model dhFromPoe(const PoeFit& p, const Eigen::Matrix3Xd& F_object) {
+Model dhFromPoe(const PoeFit& p, const Eigen::Matrix3Xd& F_object, double parallel_tol) {
   const int n = static_cast<int>(p.omega.cols());
   Model m;
   m.dh = Eigen::Matrix<double, Eigen::Dynamic, 4>::Zero(n, 4);
   // Axis lines in the reference configuration.
-  auto commonNormal = [](const Vec3& o1, const Vec3& z1, const Vec3& o2, const Vec3& z2, const Vec3& x_hint,
+  auto commonNormal = [parallel_tol](const Vec3& o1, const Vec3& z1, const Vec3& o2, const Vec3& z2, const Vec3& x_hint,
                          double& s, double& a, Vec3& x, Vec3& o) {
     const Vec3 cr = z1.cross(z2);
-    if (cr.norm() > 1e-6) {
+    if (cr.norm() > parallel_tol) {
       x = cr.normalized();
       // o1 + s z1 + a x = o2 + t z2
       Mat3 M;

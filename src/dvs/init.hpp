@@ -63,8 +63,9 @@ bool fitPoe(const Dataset& d, const Factorization& f, double cx, double cy, PoeF
 
 /// Standard DH model (dh, base, features in the flange frame) equivalent to a PoE fit, in the
 /// camera's frame; theta_offset and d of the first joint and the whole last link are zero
-/// (they are absorbed by the base and the structure).
-Model dhFromPoe(const PoeFit& p, const Eigen::Matrix3Xd& F_object);
+/// (they are absorbed by the base and the structure). Consecutive axes whose directions differ
+/// by less than parallel_tol (radians) are taken as parallel.
+Model dhFromPoe(const PoeFit& p, const Eigen::Matrix3Xd& F_object, double parallel_tol = 1e-6);
 
 /// Camera (intrinsics and cTw) from world points and their pixels, by normalised DLT and RQ
 /// decomposition; false when degenerate (fewer than 6 points or rank deficient).

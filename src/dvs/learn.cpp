@@ -4,10 +4,14 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <limits>
 #include <numeric>
 #include <sstream>
 #include <stdexcept>
 
+#include <Eigen/SVD>
+
+#include "dvs/chain.hpp"
 #include "dvs/evaluate.hpp"
 #include "dvs/fit.hpp"
 #include "dvs/init.hpp"
@@ -20,6 +24,48 @@ namespace {
 using Clock = std::chrono::steady_clock;
 
 double secondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
+
+// ---------------------------------------------------------------------------------------
+// One sample's end-effector pose [t, r] fitted to its pixels, cameras and structure fixed:
+// started from the kinematics' prediction, it picks the view's pose solution (of the two a
+// planar marker allows) that the kinematics agree with.
+class PoseProblem : public LsqProblem {
+ public:
+  PoseProblem(const std::vector<Observation>& obs, const std::vector<char>& active, std::size_t off, const Model& m,
+              const std::vector<Iso3>& cTw)
+      : obs_(obs), active_(active), off_(off), m_(m), cTw_(cTw) {}
+  int numParams() const override { return 6; }
+  void evaluate(const Eigen::VectorXd& x, Accumulator& acc) const override {
+    const Vec6 pz = x;
+    const Iso3 T = poseToIso(pz);
+    const Mat3 Jl = leftJacobianSO3(pz.tail<3>());
+    const int idx[6] = {0, 1, 2, 3, 4, 5};
+    for (std::size_t o = 0; o < obs_.size(); ++o) {
+      if (!active_[off_ + o]) continue;
+      const Observation& ob = obs_[o];
+      const Vec3 RF = T.linear() * m_.features.col(ob.feature);
+      Vec2 uv;
+      Mat23 G;
+      if (!projectPoint(m_.cameras[ob.camera], cTw_[ob.camera], RF + T.translation(), uv, &G)) {
+        const double r[2] = {1e3, 1e3};
+        acc.add(r, 2, nullptr, idx, 0);
+        continue;
+      }
+      const double r[2] = {uv.x() - ob.u, uv.y() - ob.v};
+      Eigen::Matrix<double, 2, 6> J;
+      J.leftCols<3>() = G;
+      J.rightCols<3>() = -G * skew(RF) * Jl;
+      acc.add(r, 2, J.data(), idx, 6);
+    }
+  }
+
+ private:
+  const std::vector<Observation>& obs_;
+  const std::vector<char>& active_;
+  std::size_t off_;
+  const Model& m_;
+  const std::vector<Iso3>& cTw_;
+};
 
 // ---------------------------------------------------------------------------------------
 // Stage A: cameras + structure + a free end-effector pose per sample.
@@ -129,46 +175,173 @@ class StageA : public LsqProblem {
   mutable std::vector<int> ibuf_;
 };
 
-// Stage B: kinematics (base, DH) and structure fitted to the stage-A feature positions.
-class StageB : public ModelProblem {
+// Stages B and C over the chain parametrisation of the kinematics (chain.hpp), well conditioned
+// for parallel and nearly parallel axes. Free vector: kinematics (4n) | structure (3m, in the
+// chain's end-effector frame) | per camera [fx fy cx cy t r] (the reference camera's pose fixed),
+// each part only when chosen. Residuals: pixels of the active observations (stage C), or, with
+// targets, the stage-A feature positions of the given samples (stage B).
+class ChainProblem : public LsqProblem {
  public:
-  StageB(const Dataset& d, const std::vector<int>& samples, const std::vector<Eigen::Matrix3Xd>& targets,
-         const Model& start, const ParamMap& map)
-      : ModelProblem(start, map), d_(d), samples_(samples), targets_(targets) {}
+  struct Free {
+    bool kinematics = true, structure = true, cameras = true;
+  };
+  ChainProblem(const Dataset& d, const std::vector<char>& active, const std::vector<std::size_t>& obs_offset,
+               const Model& start, Free free, const Gauge& g, bool gauge_scale)
+      : d_(d), active_(&active), off_(&obs_offset), free_(free), g_(g), gauge_scale_(gauge_scale) {
+    setStart(start);
+  }
+  ChainProblem(const Dataset& d, const std::vector<int>& samples, const std::vector<Eigen::Matrix3Xd>& targets,
+               const Model& start)
+      : d_(d), samples_(samples), targets_(&targets) {
+    free_.cameras = false;
+    setStart(start);
+  }
+  int numParams() const override { return offC_ + (free_.cameras ? 10 * static_cast<int>(cams_.size()) : 0); }
+  Eigen::VectorXd start() const {
+    Eigen::VectorXd x = Eigen::VectorXd::Zero(numParams());
+    if (free_.structure)
+      for (int j = 0; j < F_.cols(); ++j) x.segment<3>(offF_ + 3 * j) = F_.col(j);
+    if (free_.cameras)
+      for (std::size_t c = 0; c < cams_.size(); ++c) {
+        const Camera& k = cams_[c];
+        x.segment<4>(offC_ + 10 * c) << k.fx, k.fy, k.cx, k.cy;
+        x.segment<6>(offC_ + 10 * c + 4) = k.extrinsics;
+      }
+    return x;
+  }
+  Model modelAt(const Eigen::VectorXd& x) const {
+    const Eigen::VectorXd kin = free_.kinematics ? Eigen::VectorXd(x.head(4 * n_)) : Eigen::VectorXd::Zero(4 * n_);
+    return chain::toDh(chain::fold(chain_, kin.data()), features(x), cameras(x));
+  }
   void evaluate(const Eigen::VectorXd& x, Accumulator& acc) const override {
-    Model m = modelAt(x);
-    Workspace ws(m);
-    const int n = m.dof();
-    const int K = 6 + 4 * n + 3;
-    Eigen::Matrix<double, 3, Eigen::Dynamic> J(3, K);
-    Eigen::Matrix<double, 3, 6> db;
-    Eigen::Matrix<double, 3, Eigen::Dynamic> dd(3, 4 * n);
-    std::vector<int> idx(K);
-    for (std::size_t s = 0; s < samples_.size(); ++s) {
-      forward(m, d_.samples[samples_[s]].q, ws);
-      const Mat3 R = endEffector(ws).linear();
-      for (int j = 0; j < m.numFeatures(); ++j) {
-        const Vec3 p = ws.p_w.col(j);
-        const Vec3 r = p - targets_[s].col(j);
-        endEffectorPointJacobians(m, ws, p, db, dd);
-        J.leftCols<6>() = db;
-        J.middleCols(6, 4 * n) = dd;
-        J.rightCols<3>() = R;
-        for (int a = 0; a < 6 + 4 * n; ++a) idx[a] = map_.index[a];
-        for (int a = 0; a < 3; ++a) idx[6 + 4 * n + a] = map_.index[m.offsetFeature(j) + a];
-        acc.add(r.data(), 3, J.data(), idx.data(), K, 1.0, false);
+    kin_ = free_.kinematics ? Eigen::VectorXd(x.head(4 * n_)) : Eigen::VectorXd::Zero(4 * n_);
+    const Eigen::Matrix3Xd F = features(x);
+    const std::vector<Camera> cams = cameras(x);
+    const int nc = static_cast<int>(cams.size());
+    std::vector<Iso3> cTw(nc);
+    std::vector<Mat3> camJl(nc);
+    for (int c = 0; c < nc; ++c) {
+      cTw[c] = poseToIso(cams[c].extrinsics);
+      camJl[c] = leftJacobianSO3(cams[c].extrinsics.tail<3>());
+    }
+    const int K = 4 * n_ + 3 + 10;
+    J_.resize(2 * K);
+    Jp_.resize(3, 4 * n_);
+    idx_.resize(K);
+    if (targets_) {
+      Eigen::Matrix<double, 3, Eigen::Dynamic> J3(3, K);
+      for (std::size_t s = 0; s < samples_.size(); ++s) {
+        chain::forward(chain_, kin_.data(), d_.samples[samples_[s]].q, fr_);
+        const Iso3& wTe = fr_.W.back();
+        for (int j = 0; j < F.cols(); ++j) {
+          const Vec3 p = wTe * F.col(j);
+          const Vec3 r = p - (*targets_)[s].col(j);
+          chain::pointJacobian(fr_, p, Jp_);
+          J3.leftCols(4 * n_) = Jp_;
+          J3.middleCols<3>(4 * n_) = wTe.linear();
+          columnIndices(j, -1);
+          acc.add(r.data(), 3, J3.data(), idx_.data(), 4 * n_ + 3, 1.0, false);
+        }
+      }
+      return;
+    }
+    Eigen::Map<Eigen::Matrix<double, 2, Eigen::Dynamic>> Jm(J_.data(), 2, K);
+    for (std::size_t k = 0; k < d_.samples.size(); ++k) {
+      const auto& obs = d_.samples[k].obs;
+      if (obs.empty()) continue;
+      chain::forward(chain_, kin_.data(), d_.samples[k].q, fr_);
+      const Iso3& wTe = fr_.W.back();
+      for (std::size_t o = 0; o < obs.size(); ++o) {
+        if (!(*active_)[(*off_)[k] + o]) continue;
+        const Observation& ob = obs[o];
+        const int c = ob.camera;
+        const Vec3 p = wTe * F.col(ob.feature);
+        Vec2 uv;
+        Mat23 G;
+        Eigen::Matrix<double, 2, 4> Di;
+        Vec3 X;
+        if (!projectPoint(cams[c], cTw[c], p, uv, &G, &Di, &X)) {
+          const double r[2] = {1e3, 1e3};
+          acc.add(r, 2, J_.data(), idx_.data(), 0);
+          continue;
+        }
+        const double r[2] = {uv.x() - ob.u, uv.y() - ob.v};
+        chain::pointJacobian(fr_, p, Jp_);
+        Jm.leftCols(4 * n_) = G * Jp_;
+        Jm.middleCols<3>(4 * n_) = G * wTe.linear();
+        Jm.middleCols<4>(4 * n_ + 3) = Di;
+        const Mat23 Gc = G * cTw[c].linear().transpose();
+        Jm.middleCols<3>(4 * n_ + 7) = Gc;
+        Jm.middleCols<3>(4 * n_ + 10) = -Gc * skew(X - cTw[c].translation()) * camJl[c];
+        columnIndices(ob.feature, c);
+        acc.add(r, 2, J_.data(), idx_.data(), K);
       }
     }
+    if (gauge_scale_ && free_.structure) addScaleGauge(F, offF_, g_, acc, gj_, gi_);
   }
 
  private:
+  void setStart(const Model& m) {
+    chain_ = chain::fromDh(m);
+    n_ = m.dof();
+    F_ = m.features;
+    cams_ = m.cameras;
+    offF_ = free_.kinematics ? 4 * n_ : 0;
+    offC_ = offF_ + (free_.structure ? 3 * static_cast<int>(F_.cols()) : 0);
+  }
+  Eigen::Matrix3Xd features(const Eigen::VectorXd& x) const {
+    if (!free_.structure) return F_;
+    Eigen::Matrix3Xd F(3, F_.cols());
+    for (int j = 0; j < F.cols(); ++j) F.col(j) = x.segment<3>(offF_ + 3 * j);
+    return F;
+  }
+  std::vector<Camera> cameras(const Eigen::VectorXd& x) const {
+    std::vector<Camera> cams = cams_;
+    if (!free_.cameras) return cams;
+    for (std::size_t c = 0; c < cams.size(); ++c) {
+      const int o = offC_ + 10 * static_cast<int>(c);
+      cams[c].fx = x[o];
+      cams[c].fy = x[o + 1];
+      cams[c].cx = x[o + 2];
+      cams[c].cy = x[o + 3];
+      if (static_cast<int>(c) != g_.ref_camera) cams[c].extrinsics = x.segment<6>(o + 4);
+    }
+    return cams;
+  }
+  // idx_ for one residual block: kinematics, feature j, camera c (c < 0: none)
+  void columnIndices(int j, int c) const {
+    int col = 0;
+    for (int a = 0; a < 4 * n_; ++a) idx_[col++] = free_.kinematics ? a : -1;
+    for (int a = 0; a < 3; ++a) idx_[col++] = free_.structure ? offF_ + 3 * j + a : -1;
+    if (c < 0) return;
+    for (int a = 0; a < 10; ++a)
+      idx_[col++] = free_.cameras && !(c == g_.ref_camera && a >= 4) ? offC_ + 10 * c + a : -1;
+  }
+
   const Dataset& d_;
+  const std::vector<char>* active_ = nullptr;
+  const std::vector<std::size_t>* off_ = nullptr;
   std::vector<int> samples_;
-  const std::vector<Eigen::Matrix3Xd>& targets_;
+  const std::vector<Eigen::Matrix3Xd>* targets_ = nullptr;
+  Free free_;
+  Gauge g_;
+  bool gauge_scale_ = false;
+  chain::Chain chain_;
+  int n_ = 0, offF_ = 0, offC_ = 0;
+  Eigen::Matrix3Xd F_;
+  std::vector<Camera> cams_;
+  mutable chain::Frames fr_;
+  mutable Eigen::VectorXd kin_;
+  mutable Eigen::Matrix<double, 3, Eigen::Dynamic> Jp_;
+  mutable std::vector<double> J_, gj_;
+  mutable std::vector<int> idx_, gi_;
 };
 
+// A stage: L-BFGS then a Levenberg-Marquardt polish, or (lm_only, for the well-conditioned
+// chain problems of stages B and C) Levenberg-Marquardt alone.
 StageSummary runStage(const std::string& name, const LsqProblem& p, Eigen::VectorXd& x, const LearnOptions& o,
-                      double delta, std::size_t nobs, const Reporter& rep) {
+                      double delta, std::size_t nobs, const Reporter& rep, bool lm_only = false,
+                      int lm_divisor = 4) {
   const auto t0 = Clock::now();
   MinimizeOptions mo;
   mo.max_iterations = o.max_iterations * 5;
@@ -176,16 +349,20 @@ StageSummary runStage(const std::string& name, const LsqProblem& p, Eigen::Vecto
   mo.progress = [&](int it, double c) { rep.progress(name, it, c); };
   StageSummary s;
   s.name = name;
-  const MinimizeResult r1 = minimizeLbfgs(p, x, mo);
-  s.cost_before = r1.cost_before;
-  s.iterations = r1.iterations;
-  double after = r1.cost_after;
+  double after = 0;
+  if (!lm_only) {
+    const MinimizeResult r1 = minimizeLbfgs(p, x, mo);
+    s.cost_before = r1.cost_before;
+    s.iterations = r1.iterations;
+    after = r1.cost_after;
+  }
   // the dense LM polish costs O(params^3) per iteration: stage A on hundreds of samples
   // (6 parameters each) is left to L-BFGS; it only starts stage B
-  if (p.numParams() <= 800) {
+  if (lm_only || p.numParams() <= 800) {
     MinimizeOptions lm = mo;
-    lm.max_iterations = 60;
+    lm.max_iterations = lm_only ? std::max(10, o.max_iterations / lm_divisor) : 60;
     const MinimizeResult r2 = minimizeLm(p, x, lm);
+    if (lm_only) s.cost_before = r2.cost_before;
     s.iterations += r2.iterations;
     after = r2.cost_after;
   }
@@ -222,6 +399,7 @@ std::string LearnOptions::validate() const {
   if (!(outlier_px > 0)) return "outlier_px must be positive";
   if (focal_hint && !(*focal_hint > 0)) return "the focal length hint must be positive";
   if (max_iterations < 1) return "max_iterations must be at least 1";
+  if (max_starts < 1) return "max_starts must be at least 1";
   return "";
 }
 
@@ -294,12 +472,21 @@ void checkIdentifiable(Observations& ob, LearnSummary& sum) {
   }
 }
 
-// The initial model from camera c alone: factorisation, then candidates over both reflection
-// branches x {the focal length the kinematics give, the hint, a grid over 0.6..4 image
-// widths}; each is refined briefly on this camera's pixels and the cheapest wins. False (with
-// the reason appended to *why) when camera c cannot start the model.
-bool initialiseFromCamera(const Observations& ob, int c, const LearnOptions& o, double delta, Model& model, Gauge& g,
-                          std::string& line, std::string& why) {
+// A start of the full fit: a model from one camera's views, its gauge, what it came from.
+struct Start {
+  Model model;
+  Gauge g;
+  std::string line;
+  double cost = HUGE_VAL;  // after the brief refinement on the camera's pixels
+};
+
+// The initial models from camera c alone: factorisation, then candidates over both reflection
+// branches (or, for features in one plane, the planar starts) x {the focal length the
+// kinematics give, the hint, a grid over 0.6..4 image widths}; each is refined briefly on this
+// camera's pixels. Appends the cheapest candidate of each branch to `out`, cheapest first.
+// False (with the reason appended to *why) when camera c cannot start the model.
+bool initialiseFromCamera(const Observations& ob, int c, const LearnOptions& o, double delta, std::vector<Start>& out,
+                          std::string& why) {
   const Dataset& d = ob.d;
   const int nc = d.numCameras();
   const double cx = 0.5 * d.cameras[c].width - 0.5, cy = 0.5 * d.cameras[c].height - 0.5;
@@ -336,10 +523,11 @@ bool initialiseFromCamera(const Observations& ob, int c, const LearnOptions& o, 
   for (std::size_t k = 0; k < d.samples.size(); ++k)
     for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a)
       mine[ob.off[k] + a] = ob.active[ob.off[k] + a] && d.samples[k].obs[a].camera == c;
-  double best_cost = HUGE_VAL;
+  std::vector<Start> mine_best;
   for (std::size_t b = 0; b < starts.size(); ++b) {
     const init::Factorization& fzb = starts[b].first;
     const std::vector<double>& focals = starts[b].second;
+    Start best;
     for (double f0 : focals) {
       init::PoeFit poe;
       if (!init::fitPoe(d, fzb, cx, cy, poe, &w, f0)) continue;
@@ -366,10 +554,11 @@ bool initialiseFromCamera(const Observations& ob, int c, const LearnOptions& o, 
       mo.huber_delta = 3.0 * delta;
       mo.max_iterations = 12;
       const MinimizeResult r = minimizeLm(quick, x, mo);
-      if (!(r.cost_after < best_cost)) continue;
-      best_cost = r.cost_after;
-      model = quick.modelAt(x);
-      g = gc;
+      if (!(r.cost_after < best.cost)) continue;
+      best.cost = r.cost_after;
+      best.model = quick.modelAt(x);
+      best.g = gc;
+      const Model& model = best.model;
       char buf[256];
       std::snprintf(buf, sizeof buf,
                     "init: camera %s: %zu samples placed (start error %.3f px); start f = %.1f px, start %zu "
@@ -377,13 +566,16 @@ bool initialiseFromCamera(const Observations& ob, int c, const LearnOptions& o, 
                     d.cameras[c].name.c_str(), fzb.samples.size(), fzb.residual_px, f0, b,
                     r.cost_after / std::max<std::size_t>(1, std::count(mine.begin(), mine.end(), 1)),
                     model.cameras[c].fx);
-      line = buf;
+      best.line = buf;
     }
+    if (std::isfinite(best.cost)) mine_best.push_back(best);
   }
-  if (!std::isfinite(best_cost)) {
+  if (mine_best.empty()) {
     why += "camera " + d.cameras[c].name + ": " + w + "; ";
     return false;
   }
+  std::stable_sort(mine_best.begin(), mine_best.end(), [](const Start& a, const Start& b) { return a.cost < b.cost; });
+  out.insert(out.end(), mine_best.begin(), mine_best.end());
   return true;
 }
 
@@ -410,38 +602,81 @@ void placeOtherCameras(const Observations& ob, const Gauge& g, double delta, Mod
 
 }  // namespace
 
-Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
-  const auto t0 = Clock::now();
-  if (const std::string e = o.validate(); !e.empty()) throw std::invalid_argument(e);
-  LearnSummary sum;
-  Reporter rep(o);
-  Observations ob(d);
-  checkIdentifiable(ob, sum);
-  // ---- initialisation from the camera with most detections that can start the model
-  std::vector<int> order(d.numCameras());
-  std::iota(order.begin(), order.end(), 0);
-  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return ob.per_camera[a] > ob.per_camera[b]; });
-  Gauge g;
+namespace {
+
+// One full fit from one start, and how well it explains the training data.
+struct Attempt {
   Model model;
-  std::string why, line;
-  double delta = o.huber_px;
-  bool ok = false;
-  for (int c : order) {
-    if (ob.per_camera[c] < 12) break;
-    if ((ok = initialiseFromCamera(ob, c, o, delta, model, g, line, why))) break;
+  Observations ob;
+  std::vector<StageSummary> stages;
+  std::vector<std::string> warnings;
+  double noise_px = 0;            // per-axis sigma estimated from the stage-A residuals (0: no stage A)
+  double train_mean_px = 0;       // mean error of the observations kept
+  double score = HUGE_VAL;        // mean of min(error, 10 px) over every observation: lower is better
+  std::size_t clean_rejected = 0; // set aside, yet explained by stage A
+  std::string verdict;            // empty: fits as well as the noise allows; else what is wrong
+  explicit Attempt(const Observations& o) : ob(o) {}
+};
+
+// The rigid transform T that best maps the columns of `from` onto those of `to` (to ~ T from).
+Iso3 rigidFit(const Eigen::Matrix3Xd& from, const Eigen::Matrix3Xd& to) {
+  const Vec3 cf = from.rowwise().mean(), ct = to.rowwise().mean();
+  const Mat3 M = (to.colwise() - ct) * (from.colwise() - cf).transpose();
+  Eigen::JacobiSVD<Mat3> svd(M, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Mat3 D = Mat3::Identity();
+  D(2, 2) = (svd.matrixU() * svd.matrixV().transpose()).determinant() > 0 ? 1 : -1;
+  Iso3 T = Iso3::Identity();
+  T.linear() = svd.matrixU() * D * svd.matrixV().transpose();
+  T.translation() = ct - T.linear() * cf;
+  return T;
+}
+
+// Per-observation pixel error of stage A (free poses), NaN where it does not apply.
+std::vector<double> stageAErrors(const Observations& ob, const Model& m, const std::vector<int>& samples,
+                                 const std::vector<Vec6>& poses) {
+  const Dataset& d = ob.d;
+  std::vector<double> e(ob.off.back(), std::numeric_limits<double>::quiet_NaN());
+  std::vector<Iso3> cTw(m.numCameras());
+  for (int c = 0; c < m.numCameras(); ++c) cTw[c] = poseToIso(m.cameras[c].extrinsics);
+  for (std::size_t s = 0; s < samples.size(); ++s) {
+    const int k = samples[s];
+    const Iso3 T = poseToIso(poses[s]);
+    for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
+      const Observation& o = d.samples[k].obs[a];
+      Vec2 uv;
+      if (projectPoint(m.cameras[o.camera], cTw[o.camera], T * m.features.col(o.feature), uv))
+        e[ob.off[k] + a] = (uv - Vec2(o.u, o.v)).norm();
+      else
+        e[ob.off[k] + a] = HUGE_VAL;
+    }
   }
-  if (!ok) throw std::invalid_argument("could not initialise the model from the data: " + why);
-  rep.line(line);
-  placeOtherCameras(ob, g, delta, model, sum);
+  return e;
+}
+
+// Stages A, B, C and the outlier refits from one start; judges the result against the noise
+// level that stage A (a free pose per sample, so no kinematic error) leaves.
+void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Reporter& rep) {
+  Observations& ob = at.ob;
+  const Dataset& d = ob.d;
+  Model model = st.model;
+  const Gauge& g = st.g;
+  double delta = o.huber_px;
+  LearnSummary tmp;
+  placeOtherCameras(ob, g, delta, model, tmp);
+  at.warnings = tmp.warnings;
   const std::size_t nobs = ob.numActive();
+  std::vector<double> errA;  // stage-A error per observation
+  std::vector<int> countA;   // active observations per sample in stage A
   if (o.method != LearnMethod::OnlyFull) {
     // ---- stage A: cameras, structure, a pose per sample (samples with >= 3 detections)
     std::vector<int> samples;
     std::vector<Vec6> poses;
     Workspace ws(model);
+    countA.assign(d.samples.size(), 0);
     for (std::size_t k = 0; k < d.samples.size(); ++k) {
       int cnt = 0;
       for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) cnt += ob.active[ob.off[k] + a];
+      countA[k] = cnt;
       if (cnt < 3) continue;
       samples.push_back(static_cast<int>(k));
       forward(model, d.samples[k].q, ws);
@@ -449,24 +684,79 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
     }
     StageA A(d, ob.active, ob.off, samples, g, model);
     Eigen::VectorXd xa = A.pack(model, poses);
-    sum.stages.push_back(runStage("A", A, xa, o, delta, nobs, rep));
+    at.stages.push_back(runStage("A", A, xa, o, delta, nobs, rep));
     A.unpack(xa, model, poses);
     // ---- stage B: kinematics to the stage-A poses (targets: the features they place)
     std::vector<Eigen::Matrix3Xd> targets(samples.size());
-    for (std::size_t s = 0; s < samples.size(); ++s) targets[s] = poseToIso(poses[s]) * model.features;
-    const ParamMap pb = ParamMap::make(model, g, true, true, false);
-    StageB B(d, samples, targets, model, pb);
-    Eigen::VectorXd xb = pb.gather(model.toParams());
-    sum.stages.push_back(runStage("B", B, xb, o, 1e9, samples.size() * d.features, rep));
-    model = B.modelAt(xb);
+    auto stageB = [&](const char* name) {
+      for (std::size_t s = 0; s < samples.size(); ++s) targets[s] = poseToIso(poses[s]) * model.features;
+      ChainProblem B(d, samples, targets, model);
+      Eigen::VectorXd xb = B.start();
+      at.stages.push_back(runStage(name, B, xb, o, 1e9, samples.size() * d.features, rep, true));
+      return B.modelAt(xb);
+    };
+    Model kin = stageB("B");
+    // A view of few features (one face of a marker: four coplanar corners) has two pose
+    // solutions, and stage A may hold the wrong one: re-pose every sample from the kinematics'
+    // prediction (the solution the kinematics agree with), polish stage A from there, and fit
+    // the kinematics again.
+    for (int round = 0; round < 2; ++round) {
+      Workspace wk(kin);
+      std::vector<Iso3> cTw(model.numCameras());
+      for (int c = 0; c < model.numCameras(); ++c) cTw[c] = poseToIso(model.cameras[c].extrinsics);
+      // the stage-A structure in the kinematics' flange frame: kin's features are those
+      Model posed = model;
+      posed.features = kin.features;
+      const Iso3 aTk = rigidFit(kin.features, model.features);
+      std::size_t moved = 0;
+      for (std::size_t s = 0; s < samples.size(); ++s) {
+        const int k = samples[s];
+        forward(kin, d.samples[k].q, wk);
+        Eigen::VectorXd xp = isoToPose(endEffector(wk));
+        PoseProblem P(d.samples[k].obs, ob.active, ob.off[k], posed, cTw);
+        MinimizeOptions mo;
+        mo.huber_delta = delta;
+        mo.max_iterations = 20;
+        const MinimizeResult r = minimizeLm(P, xp, mo);
+        // the pose stage A found, moved to kin's flange frame
+        Eigen::VectorXd xa_s = isoToPose(poseToIso(poses[s]) * aTk);
+        const double ca = evaluateCost(P, xa_s, delta);
+        if (r.cost_after < 1.5 * ca + 1e-9 * (1 + ca)) {
+          moved += (poseToIso(Vec6(xp)).translation() - poseToIso(Vec6(xa_s)).translation()).norm() > 1e-6;
+          poses[s] = xp;
+        } else {
+          poses[s] = xa_s;
+        }
+      }
+      model.features = kin.features;
+      if (moved == 0 && round > 0) break;
+      if (A.numParams() <= 800) {
+        xa = A.pack(model, poses);
+        at.stages.push_back(runStage("A-repose", A, xa, o, delta, nobs, rep, true, 16));
+        A.unpack(xa, model, poses);
+      }
+      kin = stageB("B-repose");
+    }
+    errA = stageAErrors(ob, model, samples, poses);
+    // noise level: median error radius (1.1774 sigma for Gaussian pixels), corrected for the
+    // residual degrees of freedom that stage A's parameters take
+    std::vector<double> res;
+    for (std::size_t i = 0; i < errA.size(); ++i)
+      if (ob.active[i] && std::isfinite(errA[i])) res.push_back(errA[i]);
+    if (!res.empty()) {
+      std::nth_element(res.begin(), res.begin() + res.size() / 2, res.end());
+      const double dofs = 2.0 * res.size();
+      const double left = std::max(1.0, dofs - A.numParams() + 7);
+      at.noise_px = res[res.size() / 2] / 1.1774 * std::sqrt(dofs / left);
+    }
+    model = kin;
   }
   if (o.method != LearnMethod::NoFull) {
     // ---- stage C: everything, joints -> pixels; then set outliers aside and refit
-    const ParamMap pc = ParamMap::make(model, g, true, true, true);
     {
-      StageC C(d, ob.active, ob.off, model, pc, g, true);
-      Eigen::VectorXd xc = pc.gather(model.toParams());
-      sum.stages.push_back(runStage("C", C, xc, o, delta, nobs, rep));
+      ChainProblem C(d, ob.active, ob.off, model, ChainProblem::Free{}, g, true);
+      Eigen::VectorXd xc = C.start();
+      at.stages.push_back(runStage("C", C, xc, o, delta, nobs, rep, true));
       model = C.modelAt(xc);
     }
     for (int round = 0; round < 2; ++round) {
@@ -474,8 +764,8 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
       const std::size_t changed = rejectOutliers(ob, model, o, &thr, &sigma);
       delta = std::max(0.3, 3.0 * sigma);
       if (changed == 0 && round > 0) break;
-      StageC C(d, ob.active, ob.off, model, pc, g, true);
-      Eigen::VectorXd xc = pc.gather(model.toParams());
+      ChainProblem C(d, ob.active, ob.off, model, ChainProblem::Free{}, g, true);
+      Eigen::VectorXd xc = C.start();
       MinimizeOptions mo;
       mo.huber_delta = delta;
       mo.max_iterations = 40;
@@ -489,16 +779,116 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
       rep.line(buf);
     }
   }
-  summarizeTraining(ob, model, sum);
-  // a model that cannot even explain its own training detections is not a model: refuse it
-  if (sum.train_mean_px > 5.0)
-    throw std::invalid_argument("the data did not determine the model: the best fit found explains its own training "
-                                "detections only to " + std::to_string(sum.train_mean_px) +
-                                " px (mean); collect more samples, or features seen together from more directions");
+  at.model = model;
+  // ---- how well the model explains its own training data
+  const std::vector<double> err = ob.errors(model);
+  double se = 0, sc = 0;
+  std::size_t cnt = 0, all = 0;
+  const double thrA = std::max(o.outlier_px, 4.5 * 1.1774 * at.noise_px);
+  for (std::size_t i = 0; i < err.size(); ++i) {
+    const double e = std::isfinite(err[i]) ? err[i] : 1e3;
+    sc += std::min(e, 10.0);
+    ++all;
+    if (ob.active[i]) {
+      se += e;
+      ++cnt;
+    }
+  }
+  at.train_mean_px = cnt ? se / cnt : 0;
+  at.score = all ? sc / all : HUGE_VAL;
+  if (!errA.empty())
+    for (std::size_t k = 0; k < d.samples.size(); ++k)
+      for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
+        const std::size_t i = ob.off[k] + a;
+        // a sample with few detections lets its free pose absorb a wrong one: not evidence
+        if (!ob.active[i] && ob.per_feature[d.samples[k].obs[a].feature] >= 2 && countA[k] >= 6 && errA[i] <= thrA)
+          ++at.clean_rejected;
+      }
+  char buf[300];
+  if (at.train_mean_px > 5.0) {
+    std::snprintf(buf, sizeof buf, "the best fit explains its own training detections only to %.3f px (mean)",
+                  at.train_mean_px);
+    at.verdict = buf;
+  } else if (at.noise_px > 0 && o.method == LearnMethod::Dvs) {  // the ablations are worse by design
+    const double expect = 1.2533 * at.noise_px;  // mean error radius of Gaussian pixels
+    const std::size_t allowed = std::max<std::size_t>(3, ob.off.back() / 200);
+    if (at.train_mean_px > 1.5 * expect + 0.01) {
+      std::snprintf(buf, sizeof buf,
+                    "training error %.3f px (mean) is far above the noise level of the detections (%.3f px, from "
+                    "stage A)",
+                    at.train_mean_px, expect);
+      at.verdict = buf;
+    } else if (at.clean_rejected > allowed) {
+      std::snprintf(buf, sizeof buf,
+                    "%zu observations that the free poses of stage A explain were set aside as outliers",
+                    at.clean_rejected);
+      at.verdict = buf;
+    }
+  }
+}
+
+}  // namespace
+
+Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
+  const auto t0 = Clock::now();
+  if (const std::string e = o.validate(); !e.empty()) throw std::invalid_argument(e);
+  LearnSummary sum;
+  Reporter rep(o);
+  Observations ob(d);
+  checkIdentifiable(ob, sum);
+  // ---- starts: from the camera with most detections first, every reflection / plane branch
+  std::vector<int> order(d.numCameras());
+  std::iota(order.begin(), order.end(), 0);
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return ob.per_camera[a] > ob.per_camera[b]; });
+  std::string why;
+  std::vector<Start> starts;
+  for (int c : order) {
+    if (ob.per_camera[c] < 12) break;
+    initialiseFromCamera(ob, c, o, o.huber_px, starts, why);
+    if (starts.size() >= static_cast<std::size_t>(o.max_starts)) break;
+  }
+  if (starts.empty()) throw std::invalid_argument("could not initialise the model from the data: " + why);
+  // ---- the full fit from each start in turn, until one explains the data to its noise level
+  std::optional<Attempt> best;
+  int tried = 0;
+  for (const Start& st : starts) {
+    if (tried >= o.max_starts) break;
+    ++tried;
+    rep.line(st.line);
+    Attempt at(ob);
+    fitFromStart(at, st, o, rep);
+    if (!at.verdict.empty()) rep.line("start " + std::to_string(tried) + " failed: " + at.verdict);
+    const bool better = !best || (at.verdict.empty() && !best->verdict.empty()) ||
+                        (at.verdict.empty() == best->verdict.empty() && at.score < best->score);
+    if (better) best.emplace(std::move(at));
+    if (best->verdict.empty()) break;
+  }
+  Attempt& at = *best;
+  if (!at.verdict.empty())
+    throw std::invalid_argument("the data did not determine the model: " + at.verdict + " after " +
+                                std::to_string(tried) +
+                                " start(s); collect more samples, or features seen together from more directions "
+                                "(a marker with tags on several faces)");
+  // ---- summary
+  sum.stages = at.stages;
+  sum.warnings.insert(sum.warnings.end(), at.warnings.begin(), at.warnings.end());
+  for (std::size_t k = 0; k < d.samples.size(); ++k)
+    for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a)
+      if (!at.ob.active[at.ob.off[k] + a]) {
+        sum.rejected_samples.push_back(static_cast<int>(k));
+        break;
+      }
+  for (int j = 0; j < d.features; ++j)
+    if (ob.per_feature[j] < 2) sum.unplaced_features.push_back(j);
+  sum.observations = ob.off.back();
+  sum.rejected = sum.observations - at.ob.numActive();
+  sum.train_mean_px = at.train_mean_px;
+  sum.noise_px = at.noise_px;
+  sum.starts_tried = tried;
   sum.seconds = secondsSince(t0);
   for (const std::string& w : sum.warnings) rep.line("warning: " + w);
   if (summary) *summary = sum;
-  return model;
+  return at.model;
 }
 
 }  // namespace dvs

@@ -237,6 +237,129 @@ TEST(Learn, PlanarFeaturesAreLearnedThroughThePlanarStart) {
   EXPECT_LE(ratioToFloor(learn(c.train, quiet()), c), 1.10);
 }
 
+// ---- issue 7: the noise floor on every serial arm and marker, and no silent poor model
+
+// A random 6-DoF arm with axes 2, 3 and 4 parallel (as on UR arms) and a spherical wrist
+// (axes 4, 5, 6 through one point), its cameras aimed anew at the features' motion.
+Case parallelWristCase(SynthOptions o, int train_samples) {
+  o.robot = "random";
+  std::mt19937_64 rng(o.seed);
+  Case c;
+  c.truth = synthModel(o, rng);
+  Eigen::Matrix<double, Eigen::Dynamic, 4>& dh = c.truth.dh;
+  dh(1, 3) = 0;                       // axis 2 parallel to axis 3
+  dh(2, 3) = 0;                       // and to axis 4
+  dh(1, 2) = 0.35, dh(2, 2) = 0.3;    // two long parallel links
+  dh(3, 2) = 0, dh(4, 2) = 0;         // wrist: no offsets along the common normals
+  dh(4, 1) = 0;                       // axes 4, 5, 6 meet
+  const Eigen::VectorXd home = synthHome(c.truth, o);
+  Workspace ws(c.truth);
+  std::normal_distribution<double> N(0, 1);
+  Vec3 centre = Vec3::Zero();
+  for (int k = 0; k < 100; ++k) {
+    Eigen::VectorXd q = home;
+    for (int i = 0; i < q.size(); ++i) q[i] += o.babble_rad * N(rng);
+    forward(c.truth, q, ws);
+    centre += ws.p_w.rowwise().mean() / 100;
+  }
+  for (Camera& cam : c.truth.cameras) {
+    // keep the camera where it is, turn it to the new centre
+    const Iso3 wTc = poseToIso(cam.extrinsics).inverse();
+    const Vec3 eye = wTc.translation(), z = (centre - eye).normalized();
+    Vec3 x = z.cross(-Vec3::UnitZ());
+    x.normalize();
+    Mat3 wRc;
+    wRc << x, z.cross(x), z;
+    Iso3 T = Iso3::Identity();
+    T.linear() = wRc;
+    T.translation() = eye;
+    cam.extrinsics = isoToPose(T.inverse());
+  }
+  c.train = synthDataset(c.truth, home, o, train_samples, rng);
+  SynthOptions t = o;
+  t.outlier_rate = 0;
+  c.test = synthDataset(c.truth, home, t, 100, rng);
+  return c;
+}
+
+struct ExactCase {
+  const char* robot;  // "parallel-wrist": parallelWristCase
+  bool marker_cube;
+  int cameras;
+  std::uint64_t seed;
+};
+
+class NoiseFree : public ::testing::TestWithParam<ExactCase> {};
+
+// Noise-free data of any serial arm is learned exactly (1e-3 px), on its training and on new
+// samples, with no detection set aside.
+TEST_P(NoiseFree, IsLearnedExactly) {
+  const ExactCase& e = GetParam();
+  SynthOptions o;
+  o.robot = e.robot;
+  o.marker_cube = e.marker_cube;
+  o.cameras = e.cameras;
+  o.noise_px = 0;
+  o.drop_rate = 0;
+  o.seed = e.seed;
+  const Case c = std::string(e.robot) == "parallel-wrist" ? parallelWristCase(o, 50) : makeCase(o, 50);
+  LearnSummary s;
+  const Model m = learn(c.train, quiet(), &s);
+  EXPECT_LE(s.train_mean_px, 1e-3) << e.robot << " seed " << e.seed;
+  EXPECT_LE(evaluate(m, c.test).overall.mean, 1e-3) << e.robot << " seed " << e.seed;
+  EXPECT_EQ(s.rejected, 0u);
+}
+
+INSTANTIATE_TEST_SUITE_P(Issue7, NoiseFree,
+                         ::testing::Values(ExactCase{"ur5", true, 2, 1}, ExactCase{"ur5", false, 2, 2},
+                                           ExactCase{"ur5", false, 1, 3}, ExactCase{"xarm6", true, 2, 1},
+                                           ExactCase{"baxter", false, 2, 4}, ExactCase{"random7", false, 2, 5},
+                                           ExactCase{"parallel-wrist", false, 2, 6},
+                                           ExactCase{"parallel-wrist", false, 1, 7}));
+
+// UR-like arms (three parallel axes) reach the floor from 50 samples at every noise level, in
+// every seed: the ratio of learned to true test error over seeds x noise levels.
+TEST(Learn, UrArmsReachTheFloorInEverySeed) {
+  double worst = 0;
+  std::string where;
+  for (double noise : {0.1, 0.3, 1.0})
+    for (std::uint64_t seed : {101, 102, 103}) {
+      SynthOptions o;
+      o.robot = "ur5";
+      o.noise_px = noise;
+      o.seed = seed;
+      const Case c = makeCase(o, 50);
+      const double r = ratioToFloor(learn(c.train, quiet()), c);
+      if (r > worst) {
+        worst = r;
+        where = "noise " + std::to_string(noise) + " seed " + std::to_string(seed);
+      }
+    }
+  EXPECT_LE(worst, 1.10) << where;
+}
+
+// Data no kinematic chain explains (a third of the samples carry another configuration's
+// joints): stage A still fits the pixels, so the learner knows the fit is poor, tries its other
+// starts and refuses, saying why, instead of writing a poor model.
+TEST(Learn, RefusesAModelFarAboveTheNoiseLevel) {
+  SynthOptions o;
+  o.seed = 71;
+  o.noise_px = 0.3;
+  Case c = makeCase(o, 50);
+  for (std::size_t k = 0; k < c.train.samples.size(); k += 3)
+    std::swap(c.train.samples[k].q, c.train.samples[(k + 7) % c.train.samples.size()].q);
+  try {
+    learn(c.train, quiet());
+    FAIL() << "learned a model from joints that do not match their images";
+  } catch (const std::invalid_argument& e) {
+    const std::string w = e.what();
+    EXPECT_TRUE(w.find("noise level") != std::string::npos || w.find("set aside") != std::string::npos ||
+                w.find("only to") != std::string::npos)
+        << w;
+    EXPECT_NE(w.find("start"), std::string::npos) << w;
+  }
+}
+
 TEST(Learn, AblationsRunAndTheFullMethodIsAtLeastAsGood) {
   SynthOptions o;
   o.seed = 31;
@@ -295,6 +418,7 @@ TEST(Learn, EmptySamplesAndUnseenFeatureAreSurvivedAndReported) {
   bool warned = false;
   for (const auto& w : s.warnings) warned = warned || w.find("feature 3") != std::string::npos;
   EXPECT_TRUE(warned);
+  EXPECT_EQ(s.unplaced_features, std::vector<int>{3});  // marked, so eval and servoing leave it out
   // the other features are still predicted near the floor
   Dataset t = c.test;
   for (Sample& smp : t.samples) {
