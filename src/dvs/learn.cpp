@@ -80,6 +80,8 @@ class StageA : public LsqProblem {
     offP_ = offF_ + 3 * m_;
   }
   int numParams() const override { return offP_ + 6 * static_cast<int>(samples_.size()); }
+  /// Index of the first pose parameter (the poses are independent blocks of 6 from there).
+  int posesOffset() const { return offP_; }
   Eigen::VectorXd pack(const Model& m, const std::vector<Vec6>& poses) const {
     Eigen::VectorXd x(numParams());
     for (int c = 0; c < nc_; ++c) {
@@ -337,32 +339,36 @@ class ChainProblem : public LsqProblem {
   mutable std::vector<int> idx_, gi_;
 };
 
-// A stage: L-BFGS then a Levenberg-Marquardt polish, or (lm_only, for the well-conditioned
-// chain problems of stages B and C) Levenberg-Marquardt alone.
+// How a stage minimises: L-BFGS for some evaluations (far from the minimum), then a
+// Levenberg-Marquardt polish (with the per-sample poses eliminated when schur_start >= 0).
+struct StagePlan {
+  int lbfgs_evaluations = 0;
+  int lm_iterations = 100;
+  int schur_start = -1;
+};
+
 StageSummary runStage(const std::string& name, const LsqProblem& p, Eigen::VectorXd& x, const LearnOptions& o,
-                      double delta, std::size_t nobs, const Reporter& rep, bool lm_only = false,
-                      int lm_divisor = 4) {
+                      double delta, std::size_t nobs, const Reporter& rep, const StagePlan& plan) {
   const auto t0 = Clock::now();
   MinimizeOptions mo;
-  mo.max_iterations = o.max_iterations * 5;
   mo.huber_delta = delta;
   mo.progress = [&](int it, double c) { rep.progress(name, it, c); };
   StageSummary s;
   s.name = name;
-  double after = 0;
-  if (!lm_only) {
+  s.cost_before = evaluateCost(p, x, delta);
+  double after = s.cost_before;
+  if (plan.lbfgs_evaluations > 0) {
+    mo.max_iterations = plan.lbfgs_evaluations;
     const MinimizeResult r1 = minimizeLbfgs(p, x, mo);
-    s.cost_before = r1.cost_before;
     s.iterations = r1.iterations;
     after = r1.cost_after;
   }
-  // the dense LM polish costs O(params^3) per iteration: stage A on hundreds of samples
-  // (6 parameters each) is left to L-BFGS; it only starts stage B
-  if (lm_only || p.numParams() <= 800) {
+  if (plan.lm_iterations > 0) {
     MinimizeOptions lm = mo;
-    lm.max_iterations = lm_only ? std::max(10, o.max_iterations / lm_divisor) : 60;
+    lm.schur_start = plan.schur_start;
+    lm.max_iterations = plan.lm_iterations;
+    lm.ftol_rel = 1e-10;  // a smaller relative decrease changes no pixel
     const MinimizeResult r2 = minimizeLm(p, x, lm);
-    if (lm_only) s.cost_before = r2.cost_before;
     s.iterations += r2.iterations;
     after = r2.cost_after;
   }
@@ -684,7 +690,8 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
     }
     StageA A(d, ob.active, ob.off, samples, g, model);
     Eigen::VectorXd xa = A.pack(model, poses);
-    at.stages.push_back(runStage("A", A, xa, o, delta, nobs, rep));
+    // Levenberg-Marquardt with the poses eliminated (Schur complement): each pose is its own block
+    at.stages.push_back(runStage("A", A, xa, o, delta, nobs, rep, {o.max_iterations, o.max_iterations / 4, A.posesOffset()}));
     A.unpack(xa, model, poses);
     // ---- stage B: kinematics to the stage-A poses (targets: the features they place)
     std::vector<Eigen::Matrix3Xd> targets(samples.size());
@@ -692,7 +699,7 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
       for (std::size_t s = 0; s < samples.size(); ++s) targets[s] = poseToIso(poses[s]) * model.features;
       ChainProblem B(d, samples, targets, model);
       Eigen::VectorXd xb = B.start();
-      at.stages.push_back(runStage(name, B, xb, o, 1e9, samples.size() * d.features, rep, true));
+      at.stages.push_back(runStage(name, B, xb, o, 1e9, samples.size() * d.features, rep, {0, o.max_iterations / 4, -1}));
       return B.modelAt(xb);
     };
     Model kin = stageB("B");
@@ -730,11 +737,9 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
       }
       model.features = kin.features;
       if (moved == 0 && round > 0) break;
-      if (A.numParams() <= 800) {
-        xa = A.pack(model, poses);
-        at.stages.push_back(runStage("A-repose", A, xa, o, delta, nobs, rep, true, 16));
-        A.unpack(xa, model, poses);
-      }
+      xa = A.pack(model, poses);
+      at.stages.push_back(runStage("A-repose", A, xa, o, delta, nobs, rep, {0, o.max_iterations / 16, A.posesOffset()}));
+      A.unpack(xa, model, poses);
       kin = stageB("B-repose");
     }
     errA = stageAErrors(ob, model, samples, poses);
@@ -756,7 +761,7 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
     {
       ChainProblem C(d, ob.active, ob.off, model, ChainProblem::Free{}, g, true);
       Eigen::VectorXd xc = C.start();
-      at.stages.push_back(runStage("C", C, xc, o, delta, nobs, rep, true));
+      at.stages.push_back(runStage("C", C, xc, o, delta, nobs, rep, {0, o.max_iterations / 4, -1}));
       model = C.modelAt(xc);
     }
     for (int round = 0; round < 2; ++round) {
@@ -841,28 +846,29 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
   std::iota(order.begin(), order.end(), 0);
   std::stable_sort(order.begin(), order.end(), [&](int a, int b) { return ob.per_camera[a] > ob.per_camera[b]; });
   std::string why;
-  std::vector<Start> starts;
-  for (int c : order) {
-    if (ob.per_camera[c] < 12) break;
-    initialiseFromCamera(ob, c, o, o.huber_px, starts, why);
-    if (starts.size() >= static_cast<std::size_t>(o.max_starts)) break;
-  }
-  if (starts.empty()) throw std::invalid_argument("could not initialise the model from the data: " + why);
-  // ---- the full fit from each start in turn, until one explains the data to its noise level
+  // ---- the full fit from each start in turn (made camera by camera, as needed), until one
+  // explains the data to its noise level
   std::optional<Attempt> best;
   int tried = 0;
-  for (const Start& st : starts) {
-    if (tried >= o.max_starts) break;
-    ++tried;
-    rep.line(st.line);
-    Attempt at(ob);
-    fitFromStart(at, st, o, rep);
-    if (!at.verdict.empty()) rep.line("start " + std::to_string(tried) + " failed: " + at.verdict);
-    const bool better = !best || (at.verdict.empty() && !best->verdict.empty()) ||
-                        (at.verdict.empty() == best->verdict.empty() && at.score < best->score);
-    if (better) best.emplace(std::move(at));
-    if (best->verdict.empty()) break;
+  for (int c : order) {
+    if (ob.per_camera[c] < 12 || tried >= o.max_starts) break;
+    std::vector<Start> starts;
+    if (!initialiseFromCamera(ob, c, o, o.huber_px, starts, why)) continue;
+    for (const Start& st : starts) {
+      if (tried >= o.max_starts) break;
+      ++tried;
+      rep.line(st.line);
+      Attempt at(ob);
+      fitFromStart(at, st, o, rep);
+      if (!at.verdict.empty()) rep.line("start " + std::to_string(tried) + " failed: " + at.verdict);
+      const bool better = !best || (at.verdict.empty() && !best->verdict.empty()) ||
+                          (at.verdict.empty() == best->verdict.empty() && at.score < best->score);
+      if (better) best.emplace(std::move(at));
+      if (best->verdict.empty()) break;
+    }
+    if (best && best->verdict.empty()) break;
   }
+  if (!best) throw std::invalid_argument("could not initialise the model from the data: " + why);
   Attempt& at = *best;
   if (!at.verdict.empty())
     throw std::invalid_argument("the data did not determine the model: " + at.verdict + " after " +

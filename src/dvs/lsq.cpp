@@ -140,6 +140,34 @@ MinimizeResult minimizeLbfgs(const LsqProblem& p, Eigen::VectorXd& x, const Mini
   return res;
 }
 
+namespace {
+
+// Solves A x = b for symmetric positive definite A; with s0 >= 0 the entries from s0 on form
+// independent blocks of bs (A's off-diagonal blocks between them are zero): Schur complement.
+Eigen::VectorXd solveNormal(const Eigen::MatrixXd& A, const Eigen::VectorXd& b, int s0, int bs) {
+  const int n = static_cast<int>(b.size());
+  if (s0 < 0 || s0 >= n || bs < 1 || (n - s0) % bs != 0) return A.ldlt().solve(b);
+  const int nb = (n - s0) / bs;
+  Eigen::MatrixXd S = A.topLeftCorner(s0, s0);
+  Eigen::VectorXd r = b.head(s0);
+  std::vector<Eigen::MatrixXd> Y(nb);  // A_kk^-1 A_kc
+  std::vector<Eigen::VectorXd> yb(nb); // A_kk^-1 b_k
+  for (int k = 0; k < nb; ++k) {
+    const int o = s0 + k * bs;
+    const Eigen::LDLT<Eigen::MatrixXd> l(A.block(o, o, bs, bs));
+    Y[k] = l.solve(A.block(o, 0, bs, s0));
+    yb[k] = l.solve(b.segment(o, bs));
+    S.noalias() -= A.block(0, o, s0, bs) * Y[k];
+    r.noalias() -= A.block(0, o, s0, bs) * yb[k];
+  }
+  Eigen::VectorXd x(n);
+  x.head(s0) = S.ldlt().solve(r);
+  for (int k = 0; k < nb; ++k) x.segment(s0 + k * bs, bs) = yb[k] - Y[k] * x.head(s0);
+  return x;
+}
+
+}  // namespace
+
 MinimizeResult minimizeLm(const LsqProblem& p, Eigen::VectorXd& x, const MinimizeOptions& o) {
   const int n = p.numParams();
   MinimizeResult res;
@@ -158,8 +186,7 @@ MinimizeResult minimizeLm(const LsqProblem& p, Eigen::VectorXd& x, const Minimiz
     for (int tries = 0; tries < 12; ++tries) {
       A = acc.normal;
       for (int i = 0; i < n; ++i) A(i, i) += lambda * (d[i] + 1e-9 * (1.0 + d.maxCoeff()));
-      Eigen::LDLT<Eigen::MatrixXd> ldlt(A);
-      const Eigen::VectorXd step = -0.5 * ldlt.solve(g);
+      const Eigen::VectorXd step = -0.5 * solveNormal(A, g, o.schur_start, o.schur_block);
       if (!step.allFinite()) {
         lambda *= 10;
         continue;

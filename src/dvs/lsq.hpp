@@ -46,6 +46,12 @@ struct MinimizeOptions {
   double huber_delta = 2.0;
   double ftol_rel = 1e-13;
   double xtol_rel = 1e-12;
+  /// Levenberg-Marquardt only: when >= 0, the parameters from schur_start on form independent
+  /// blocks of schur_block entries (no residual couples two blocks, as stage A's per-sample
+  /// poses), and the damped normal equations are solved by the Schur complement onto the
+  /// parameters before them: O(blocks) instead of O(params^3).
+  int schur_start = -1;
+  int schur_block = 6;
   /// Called every few iterations with (iteration, cost); may be empty.
   std::function<void(int, double)> progress;
 };

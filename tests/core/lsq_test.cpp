@@ -1,6 +1,7 @@
 // The robust least squares shared by learning and inference (src/dvs/lsq.hpp): the Huber
 // cost and its gradient and Gauss-Newton matrix, and both minimisers on a problem whose answer
-// is known: a circle fitted to noisy points, some of them wrong.
+// is known: a circle fitted to noisy points, some of them wrong; Levenberg-Marquardt with the
+// Schur complement over independent parameter blocks takes the same steps as the dense solve.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -91,6 +92,54 @@ TEST(Minimize, LmOnExactDataConvergesToTheAnswer) {
   EXPECT_NEAR(x[1], -2.0, 1e-9);
   EXPECT_NEAR(x[2], 3.0, 1e-9);
   EXPECT_LT(evaluateCost(f, x, o.huber_delta), 1e-18);
+}
+
+// Residuals couple two shared parameters with one block of three: r_ki = exp(a0 t_i) b_k0 +
+// a1 sin(b_k1 t_i) + b_k2 - y_ki; no residual touches two blocks.
+class Blocks : public LsqProblem {
+ public:
+  Blocks(int blocks, std::uint64_t seed) : K_(blocks) {
+    std::mt19937_64 rng(seed);
+    std::normal_distribution<double> N(0, 1);
+    y_.resize(K_ * 8);
+    for (double& v : y_) v = N(rng);
+  }
+  int numParams() const override { return 2 + 3 * K_; }
+  void evaluate(const Eigen::VectorXd& x, Accumulator& acc) const override {
+    for (int k = 0; k < K_; ++k)
+      for (int i = 0; i < 8; ++i) {
+        const double t = 0.1 * i;
+        const double* b = x.data() + 2 + 3 * k;
+        const double e = std::exp(x[0] * t);
+        const double r = e * b[0] + x[1] * std::sin(b[1] * t) + b[2] - y_[8 * k + i];
+        const double J[5] = {t * e * b[0], std::sin(b[1] * t), e, x[1] * t * std::cos(b[1] * t), 1.0};
+        const int idx[5] = {0, 1, 2 + 3 * k, 3 + 3 * k, 4 + 3 * k};
+        acc.add(&r, 1, J, idx, 5, 1.0, false);
+      }
+  }
+
+ private:
+  int K_;
+  std::vector<double> y_;
+};
+
+TEST(Lsq, SchurComplementStepsAsTheDenseSolve) {
+  const Blocks p(6, 3);
+  Eigen::VectorXd x0 = Eigen::VectorXd::Constant(p.numParams(), 0.3);
+  Eigen::VectorXd dense = x0, schur = x0;
+  MinimizeOptions o;
+  o.max_iterations = 30;
+  const MinimizeResult rd = minimizeLm(p, dense, o);
+  o.schur_start = 2;
+  o.schur_block = 3;
+  const MinimizeResult rs = minimizeLm(p, schur, o);
+  EXPECT_LT(rd.cost_after, 0.5 * rd.cost_before);
+  EXPECT_NEAR(rs.cost_after, rd.cost_after, 1e-9 * (1 + rd.cost_after));
+  EXPECT_LT((schur - dense).norm(), 1e-6 * (1 + dense.norm()));
+  // a layout that does not split into whole blocks falls back to the dense solve
+  Eigen::VectorXd odd = x0;
+  o.schur_block = 4;
+  EXPECT_NEAR(minimizeLm(p, odd, o).cost_after, rd.cost_after, 1e-9 * (1 + rd.cost_after));
 }
 
 }  // namespace
