@@ -23,7 +23,6 @@ int main(int argc, char** argv) {
     // Stages A (cameras + structure + free poses), B (kinematics), C (everything).
     dvs::LearnOptions options;
     options.method = dvs::LearnMethod::Dvs;
-    options.verbose = false;
     dvs::LearnSummary summary;
     const dvs::Model model = dvs::learn(train, options, &summary);
     for (const dvs::StageSummary& s : summary.stages) std::printf("%s\n", s.brief().c_str());

@@ -32,7 +32,6 @@ int main(int argc, char** argv) {
     const dvs::Dataset test = dvs::collectBabble(world, babble, rng);
 
     dvs::LearnOptions lo;
-    lo.verbose = false;
     const dvs::Model learned = dvs::learn(train, lo);
     const double err = dvs::evaluate(learned, test).overall.mean;
     const double floor = dvs::evaluate(world.truth(), test).overall.mean;  // the detector's noise

@@ -27,7 +27,6 @@ int main() {
   const dvs::Model truth = dvs::synthModel(so, rng);
   const Eigen::VectorXd home = dvs::synthHome(truth, so);
   dvs::LearnOptions lo;
-  lo.verbose = false;
   const dvs::Model learned = dvs::learn(dvs::synthDataset(truth, home, so, 50, rng), lo);
 
   dvs::ModelWorldOptions wo;

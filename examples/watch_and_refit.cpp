@@ -21,7 +21,6 @@ int main() {
   const dvs::Model truth = dvs::synthModel(so, rng);
   const Eigen::VectorXd home = dvs::synthHome(truth, so);
   dvs::LearnOptions lo;
-  lo.verbose = false;
   const dvs::Model learned = dvs::learn(dvs::synthDataset(truth, home, so, 50, rng), lo);
   const dvs::Dataset test = dvs::synthDataset(truth, home, so, 100, rng);
 

@@ -30,6 +30,17 @@ const char* toString(LearnMethod m);
 /// Parses one of those names; false for anything else.
 bool parseLearnMethod(const std::string& s, LearnMethod* out);
 
+/// One report from the learner while it runs, in the manner of Ceres' IterationCallback: every
+/// few iterations of a stage (stage, iteration, cost; message empty), and one line of text when a
+/// stage ends, a start is made or fails, or a warning is raised (message set). The core prints
+/// nothing itself; `dvs learn` draws these on stderr.
+struct LearnProgress {
+  std::string stage;    ///< "A", "B", "C", ... (empty with a message)
+  int iteration = 0;    ///< evaluations or iterations so far in the stage
+  double cost = 0;      ///< robust cost (sum over the observations, px^2)
+  std::string message;  ///< a finished stage or a notice, one line; empty for an iteration
+};
+
 struct LearnOptions {
   LearnMethod method = LearnMethod::Dvs;
   std::uint64_t seed = 1;
@@ -39,8 +50,8 @@ struct LearnOptions {
   std::optional<double> focal_hint; ///< optional focal length hint (pixels), all cameras
   int max_iterations = 400;         ///< per stage
   int max_starts = 4;               ///< full fits tried (reflection / plane branches, cameras) before refusing
-  bool verbose = true;              ///< progress and stage summaries on stderr
-  bool progress_bar = false;        ///< redraw a progress line (terminal only)
+  /// Called while learning (see LearnProgress); empty: the learner reports nothing.
+  std::function<void(const LearnProgress&)> progress;
   /// Returns an empty string when valid, else what is wrong.
   std::string validate() const;
 };

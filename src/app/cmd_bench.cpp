@@ -18,7 +18,7 @@
 //   infer_pose_from_image    dvs::poseFromImage from a start 2 cm / 0.05 rad off
 //   infer_joints_from_pose   dvs::jointsFromPose from a start 0.05 rad per joint off
 //   infer_joints_from_image  dvs::jointsFromImage from a start 0.05 rad per joint off
-//   learn_50                 dvs::learn (method dvs) on 50 synthesized samples
+//   learn_50, learn_200      dvs::learn (method dvs) on 50 and 200 synthesized samples
 //   refit_camera_pose_2      dvs::refit of a camera moved 1-3 cm, 1-3 deg, from 2 frames
 //   refit_structure_5        dvs::refit of a new marker (12 new features) from 5 frames
 //   refit_kinematics_10      dvs::refit of changed links + a tool adapter (kinematics and
@@ -114,7 +114,8 @@ const Row kRows[] = {
     {"infer_pose_from_image", "infer pose from image", -1, -1},
     {"infer_joints_from_pose", "infer joints from pose", -1, -1},
     {"infer_joints_from_image", "infer joints from image", 102e-3, 2e-3},
-    {"learn_50", "learn from 50 samples", -1, 3.0},
+    {"learn_50", "learn from 50 samples", -1, 0.5},
+    {"learn_200", "learn from 200 samples", -1, 1.5},
     {"refit_camera_pose_2", "refit camera pose, 2 frames", -1, 5e-3},
     {"refit_structure_5", "refit new marker, 5 frames", -1, 20e-3},
     {"refit_kinematics_10", "refit kinematics, 10 frames", -1, 0.2},
@@ -338,29 +339,28 @@ int runBench(const BenchArgs& a) {
                                         },
                                         plan));
 
-  // learn_50: the whole staged learning, on a dataset drawn with its own seed.
-  {
+  // learn_50, learn_200: the whole staged learning, on datasets drawn with their own seeds.
+  for (const int count : {50, 200}) {
     SynthOptions lo = o;
     lo.drop_rate = 0.05;
-    std::mt19937_64 lrng(a.seed + 1000);
-    const Dataset d50 = synthDataset(m, home, lo, 50, lrng);
+    std::mt19937_64 lrng(a.seed + 1000 + count);
+    const Dataset train = synthDataset(m, home, lo, count, lrng);
     const Dataset test = synthDataset(m, home, lo, 100, lrng);
     LearnOptions opts;
-    opts.verbose = false;
     opts.seed = a.seed;
-    const int reps = a.quick ? 1 : 3;
+    const int reps = a.quick || count > 50 ? 1 : 3;
     std::vector<double> t;
     double learned_px = 0;
     for (int r = 0; r < reps; ++r) {
       const auto s = Clock::now();
-      const Model learned = learn(d50, opts);
+      const Model learned = learn(train, opts);
       t.push_back(std::chrono::duration<double>(Clock::now() - s).count());
       learned_px = evaluate(learned, test).overall.mean;
     }
     std::nth_element(t.begin(), t.begin() + t.size() / 2, t.end());
-    record("learn_50", t[t.size() / 2]);
+    record(count == 50 ? "learn_50" : "learn_200", t[t.size() / 2]);
     if (talk)
-      std::cerr << "  (learned model: " << learned_px << " px mean test error, true model "
+      std::cerr << "  (learned from " << count << " samples: " << learned_px << " px mean test error, true model "
                 << evaluate(m, test).overall.mean << " px)\n";
   }
   // online refits of one module (issue 8), from the true model of the world before the change
@@ -376,7 +376,6 @@ int runBench(const BenchArgs& a) {
     if (kind == ChangeKind::camera_moved) which.cameras = {change.camera};
     if (kind == ChangeKind::kinematics_changed) which.kinematics = which.structure = true;
     LearnOptions opts;
-    opts.verbose = false;
     std::vector<double> t;
     for (int r = 0; r < (a.quick ? 3 : 21); ++r) {
       const auto s = Clock::now();

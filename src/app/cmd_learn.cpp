@@ -1,4 +1,5 @@
 // dvs learn: the staged learning of section III from a dataset file.
+#include <cstdio>
 #include <iostream>
 #include <nlohmann/json.hpp>
 
@@ -6,6 +7,24 @@
 #include "dvs/formats.hpp"
 #include "options.hpp"
 #include "dvs/learn.hpp"
+
+namespace dvs::app {
+
+std::function<void(const LearnProgress&)> learnProgressOnStderr() {
+  const bool bar = stderrIsTerminal();
+  return [bar](const LearnProgress& p) {
+    if (p.message.empty()) {
+      if (!bar) return;
+      std::fprintf(stderr, "\r  %-10s iteration %5d  cost %.6g   ", p.stage.c_str(), p.iteration, p.cost);
+      std::fflush(stderr);
+      return;
+    }
+    if (bar) std::fprintf(stderr, "\r%-60s\r", "");
+    std::fprintf(stderr, "%s\n", p.message.c_str());
+  };
+}
+
+}  // namespace dvs::app
 
 namespace {
 
@@ -39,8 +58,7 @@ dvs::app::CommandRegistrar reg("learn", "Learn a model (kinematics, structure, c
     dvs::checkOutputPath(a->out, {a->data});
     const dvs::Dataset d = dvs::readDataset(a->data);
     if (a->focal > 0) a->o.focal_hint = a->focal;
-    a->o.verbose = !a->quiet;
-    a->o.progress_bar = !a->quiet && dvs::app::stderrIsTerminal();
+    if (!a->quiet) a->o.progress = dvs::app::learnProgressOnStderr();
     dvs::LearnSummary s;
     const dvs::Model m = dvs::learn(d, a->o, &s);
     nlohmann::json extra;

@@ -63,7 +63,7 @@ dvs::app::CommandRegistrar reg(
           }
         }
         dvs::LearnOptions o;
-        o.verbose = !a->quiet;
+        if (!a->quiet) o.progress = dvs::app::learnProgressOnStderr();
         if (d.dof != m.dof())
           throw dvs::FormatError(a->data + ": dof " + std::to_string(d.dof) + " does not match the model's " +
                                  std::to_string(m.dof()) + " (" + a->model + ")");

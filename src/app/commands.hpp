@@ -7,6 +7,10 @@
 #include <string>
 #include <vector>
 
+namespace dvs {
+struct LearnProgress;
+}
+
 namespace dvs::app {
 
 /// A command adds itself to the CLI app and returns the function to run when chosen.
@@ -27,5 +31,9 @@ struct CommandRegistrar {
 
 /// True when stderr is a terminal (progress bars are drawn only then).
 bool stderrIsTerminal();
+
+/// The learner's progress drawn on stderr: its lines, and a redrawn progress line when stderr
+/// is a terminal (for dvs::LearnOptions::progress).
+std::function<void(const dvs::LearnProgress&)> learnProgressOnStderr();
 
 }  // namespace dvs::app

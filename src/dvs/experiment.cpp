@@ -45,7 +45,6 @@ E optEnum(const Ctx& c, const YAML::Node& n, const char* key, E def, std::initia
 
 LearnSpec parseLearnSpec(const YAML::Node& n, const std::string& file) {
   LearnSpec s;
-  s.options.verbose = false;
   if (!n.IsDefined() || n.IsNull()) return s;
   const Ctx c{file, "learn"};
   yaml::requireMap(c, n, {"method", "max_iterations", "huber_px", "outlier_px", "test_samples", "focal_hint"});

@@ -105,19 +105,15 @@ class StageC : public ModelProblem {
   mutable std::vector<int> ib_, gi_;
 };
 
-// Terminal progress and stage summaries.
+// Progress and stage summaries, handed to LearnOptions::progress (nothing when it is empty).
 class Reporter {
  public:
   explicit Reporter(const LearnOptions& o) : o_(o) {}
   void progress(const std::string& stage, int it, double cost) const {
-    if (!o_.verbose || !o_.progress_bar) return;
-    std::fprintf(stderr, "\r  %-10s iteration %5d  cost %.6g   ", stage.c_str(), it, cost);
-    std::fflush(stderr);
+    if (o_.progress) o_.progress(LearnProgress{stage, it, cost, ""});
   }
   void line(const std::string& s) const {
-    if (!o_.verbose) return;
-    if (o_.progress_bar) std::fprintf(stderr, "\r%-60s\r", "");
-    std::fprintf(stderr, "%s\n", s.c_str());
+    if (o_.progress) o_.progress(LearnProgress{"", 0, 0, s});
   }
 
  private:

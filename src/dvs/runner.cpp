@@ -308,7 +308,6 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
            "collected " + std::to_string(vr.samples) + " samples");
     LearnOptions lo = learn_spec.options;
     lo.seed = seed;
-    lo.verbose = false;
     vr.method = lo.method;
     t0 = Clock::now();
     // A variant whose data cannot determine a model (a camera that sees nothing, too few

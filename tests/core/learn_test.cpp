@@ -33,7 +33,6 @@ Case makeCase(SynthOptions o, int train_samples) {
 
 LearnOptions quiet() {
   LearnOptions o;
-  o.verbose = false;
   return o;
 }
 
