@@ -79,7 +79,6 @@ void BM_Learn(benchmark::State& st) {
   std::mt19937_64 rng(9);
   const dvs::Dataset d = dvs::synthDataset(f.m, f.home, o, static_cast<int>(st.range(0)), rng);
   dvs::LearnOptions lo;
-  lo.verbose = false;
   for (auto _ : st) benchmark::DoNotOptimize(dvs::learn(d, lo).numParams());
 }
 BENCHMARK(BM_Learn)->Arg(50)->Arg(200)->Unit(benchmark::kMillisecond)->Iterations(3);
@@ -94,7 +93,6 @@ void BM_RefitCameraPose(benchmark::State& st) {
   dvs::RefitModules which;
   which.cameras = {1};
   dvs::LearnOptions lo;
-  lo.verbose = false;
   for (auto _ : st) benchmark::DoNotOptimize(dvs::refit(f.m, d, which, lo).numParams());
 }
 BENCHMARK(BM_RefitCameraPose)->Arg(2)->Arg(10)->Unit(benchmark::kMillisecond);

@@ -72,7 +72,6 @@ AdaptationOptions loadAdaptationSpec(const std::string& path) {
   const Ctx root{path, ""};
   yaml::requireMap(root, top, {"name", "description", "seed", "adaptation"});
   AdaptationOptions o;
-  o.learn.verbose = false;
   o.seed = static_cast<std::uint64_t>(yaml::optInt(root, top, "seed", 1, 0, 2147483647));
   const Ctx c{path, "adaptation"};
   const YAML::Node n = yaml::required(root, top, "adaptation");

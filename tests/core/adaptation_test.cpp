@@ -24,7 +24,6 @@ AdaptationOptions small(ChangeKind k, std::vector<int> n) {
   o.new_samples = std::move(n);
   o.seeds = 3;
   o.seed = 101;
-  o.learn.verbose = false;
   return o;
 }
 
@@ -71,7 +70,6 @@ TEST(Refit, RefusesADatasetWhoseCamerasDoNotMatch) {
   RefitModules which;
   which.cameras = {0};
   LearnOptions lo;
-  lo.verbose = false;
   try {
     refit(truth, d, which, lo);
     FAIL() << "refit accepted a renamed camera";
