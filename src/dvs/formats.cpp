@@ -321,11 +321,7 @@ std::vector<int> readUnplacedFeatures(const std::string& path) {
   const json& u = j["unplaced_features"];
   if (!u.is_array()) fail(path, 0, "\"unplaced_features\" must be an array of feature indices");
   for (const json& v : u) {
-    const int f = integer(v, path, 0, "unplaced_features");
-    if (f < 0 || f >= m.numFeatures())
-      fail(path, 0, "\"unplaced_features\": no feature " + std::to_string(f) + " (the model has " +
-                        std::to_string(m.numFeatures()) + ")");
-    out.push_back(f);
+    out.push_back(integer(v, path, 0, "unplaced_features", 0, m.numFeatures() - 1, "feature index"));
   }
   return out;
 }
