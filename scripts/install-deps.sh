@@ -14,6 +14,7 @@ pkgs=(
   libapriltag-dev
   gnuplot-nox ffmpeg
   jq python3
+  libtorch-dev libopenblas0-serial
 )
 missing=()
 for p in "${pkgs[@]}"; do

@@ -30,6 +30,9 @@ endif()
 if(TARGET dvs_visp)
   dvs_test_folder(visp dvs_visp)
 endif()
+if(TARGET dvs_torch)
+  dvs_test_folder(torch dvs_torch)
+endif()
 dvs_test_folder(app)
 
 # Command-line regressions written as shell scripts: tests/cli/*.sh, each run with the dvs

@@ -26,6 +26,11 @@ std::vector<double> observationErrors(const Model& m, const Dataset& d);
 /// Reconstruction error of `m` on `d` (joints -> pixels), overall, per camera and per feature.
 Evaluation evaluate(const Model& m, const Dataset& d);
 
+/// The same statistics from per-observation errors in dataset order (infinite = behind the
+/// camera, not counted); any predictor's errors (a model's, a network's) are judged alike.
+/// Throws std::invalid_argument when the count differs from d's observations.
+Evaluation evaluateErrors(const std::vector<double>& errors, const Dataset& d);
+
 /// Statistics of a list of distances.
 ErrorStats summarize(std::vector<double> errors);
 

@@ -6,6 +6,7 @@
 
 #include "commands.hpp"
 #include "dvs/evaluate.hpp"
+#include "dvs/net.hpp"
 
 namespace {
 
@@ -23,35 +24,47 @@ struct EvalArgs {
 dvs::app::CommandRegistrar reg("eval", "Pixel error (mean, median, RMS) of a model on a dataset, overall and per camera",
                                [](CLI::App& app) {
   auto a = std::make_shared<EvalArgs>();
-  app.add_option("--model", a->model, "model file")->required();
+  app.add_option("--model", a->model, "model file (durablevs-model/1) or trained network (durablevs-net/1)")->required();
   app.add_option("--data", a->data, "dataset")->required();
   app.add_flag("--json", a->json, "print one JSON object");
   app.add_flag("--per-feature", a->per_feature, "also break the error down per feature");
   return [a]() {
-    const dvs::Model m = dvs::readModel(a->model);
     dvs::Dataset d = dvs::readDataset(a->data);
-    dvs::checkCompatible(m, d, a->model, a->data);
-    // features training could not place predict nothing: judged apart, not in the figures
-    const std::vector<int> unplaced = dvs::readUnplacedFeatures(a->model);
-    dvs::Dataset apart = d;
-    for (std::size_t k = 0; k < d.samples.size(); ++k) {
-      auto& kept = d.samples[k].obs;
-      auto& out = apart.samples[k].obs;
-      out.clear();
-      std::vector<dvs::Observation> in;
-      for (const dvs::Observation& o : kept)
-        (std::find(unplaced.begin(), unplaced.end(), o.feature) != unplaced.end() ? out : in).push_back(o);
-      kept = in;
+    dvs::Evaluation ev;
+    std::vector<std::string> names;
+    std::vector<int> unplaced;
+    dvs::ErrorStats ev_apart;
+    if (dvs::jsonFileFormat(a->model) == "durablevs-net/1") {
+      const dvs::PixelNet net = dvs::readNet(a->model);
+      dvs::checkCompatible(net, d, a->model, a->data);
+      ev = dvs::evaluateNet(net, d);
+    } else {
+      const dvs::Model m = dvs::readModel(a->model);
+      dvs::checkCompatible(m, d, a->model, a->data);
+      // features training could not place predict nothing: judged apart, not in the figures
+      unplaced = dvs::readUnplacedFeatures(a->model);
+      dvs::Dataset apart = d;
+      for (std::size_t k = 0; k < d.samples.size(); ++k) {
+        auto& kept = d.samples[k].obs;
+        auto& out = apart.samples[k].obs;
+        out.clear();
+        std::vector<dvs::Observation> in;
+        for (const dvs::Observation& o : kept)
+          (std::find(unplaced.begin(), unplaced.end(), o.feature) != unplaced.end() ? out : in).push_back(o);
+        kept = in;
+      }
+      ev = dvs::evaluate(m, d);
+      ev_apart = dvs::evaluate(m, apart).overall;
     }
-    const dvs::Evaluation ev = dvs::evaluate(m, d);
-    const dvs::ErrorStats ev_apart = dvs::evaluate(m, apart).overall;
+    for (const dvs::CameraInfo& c : d.cameras) names.push_back(c.name);
+    const int cameras = d.numCameras();
     if (a->json) {
       nlohmann::json j;
       j["overall"] = statsJson(ev.overall);
       if (!unplaced.empty()) j["unplaced_features"] = {{"features", unplaced}, {"stats", statsJson(ev_apart)}};
-      for (int c = 0; c < m.numCameras(); ++c) {
+      for (int c = 0; c < cameras; ++c) {
         auto s = statsJson(ev.per_camera[c]);
-        s["name"] = m.cameras[c].name;
+        s["name"] = names[c];
         j["cameras"].push_back(s);
       }
       if (a->per_feature)
@@ -59,9 +72,9 @@ dvs::app::CommandRegistrar reg("eval", "Pixel error (mean, median, RMS) of a mod
       std::cout << j.dump(1) << "\n";
     } else {
       std::printf("%-12s %8s %10s %10s %10s\n", "camera", "obs", "mean px", "median px", "rms px");
-      for (int c = 0; c < m.numCameras(); ++c) {
+      for (int c = 0; c < cameras; ++c) {
         const auto& s = ev.per_camera[c];
-        std::printf("%-12s %8zu %10.4f %10.4f %10.4f\n", m.cameras[c].name.c_str(), s.count, s.mean, s.median, s.rms);
+        std::printf("%-12s %8zu %10.4f %10.4f %10.4f\n", names[c].c_str(), s.count, s.mean, s.median, s.rms);
       }
       std::printf("%-12s %8zu %10.4f %10.4f %10.4f\n", "all", ev.overall.count, ev.overall.mean, ev.overall.median,
                   ev.overall.rms);

@@ -7,6 +7,11 @@
 #include "dvs/formats.hpp"
 #include "options.hpp"
 #include "dvs/learn.hpp"
+#include "dvs/net.hpp"
+
+#if DVS_TORCH_ENABLED
+#include "dvs_torch/torch_net.hpp"
+#endif
 
 namespace dvs::app {
 
@@ -28,6 +33,47 @@ std::function<void(const LearnProgress&)> learnProgressOnStderr() {
 
 namespace {
 
+/// Trains one of the paper's neural baselines and writes it ("durablevs-net/1").
+int learnNet(const dvs::Dataset& d, const std::string& data_path, const std::string& out, const std::string& method,
+             std::uint64_t seed, bool quiet) {
+#if DVS_TORCH_ENABLED
+  dvs::NetOptions no;
+  no.method = method;
+  no.seed = seed;
+  no.verbose = !quiet;
+  dvs::NetSummary s;
+  const dvs::PixelNet net = dvs::torchnet::trainNet(d, no, &s);
+  nlohmann::json search = nlohmann::json::array();
+  for (const auto& e : s.search)
+    search.push_back({{"learning_rate", e.learning_rate},
+                      {"weight_decay", e.weight_decay},
+                      {"best_step", e.best_step},
+                      {"validation_px", e.validation_px}});
+  nlohmann::json extra;
+  extra["learned"] = {{"method", method},
+                      {"seed", seed},
+                      {"dataset", data_path},
+                      {"samples", s.train_samples},
+                      {"validation_samples", s.validation_samples},
+                      {"learning_rate", s.chosen.learning_rate},
+                      {"weight_decay", s.chosen.weight_decay},
+                      {"steps", s.chosen.best_step},
+                      {"search", search},
+                      {"train_mean_px", s.train_mean_px},
+                      {"seconds", s.seconds}};
+  dvs::writeNet(out, net, extra.dump());
+  if (!quiet)
+    std::cerr << "trained " << method << " " << out << " from " << s.train_samples << " samples in " << s.seconds
+              << " s: learning rate " << s.chosen.learning_rate << ", weight decay " << s.chosen.weight_decay << ", "
+              << s.chosen.best_step << " steps (validation " << s.chosen.validation_px << " px on "
+              << s.validation_samples << " samples); training error " << s.train_mean_px << " px (mean)\n";
+  return 0;
+#else
+  (void)d, (void)data_path, (void)out, (void)seed, (void)quiet;
+  throw std::runtime_error("--method " + method + " needs the torch plugin (libtorch), which this dvs was built without");
+#endif
+}
+
 struct LearnArgs {
   std::string data, out, method = "dvs";
   dvs::LearnOptions o;
@@ -39,10 +85,11 @@ dvs::app::CommandRegistrar reg("learn", "Learn a model (kinematics, structure, c
                                [](CLI::App& app) {
   auto a = std::make_shared<LearnArgs>();
   app.add_option("--data", a->data, "dataset (durablevs-dataset/1, JSON Lines)")->required();
-  app.add_option("--out", a->out, "model file to write (durablevs-model/1)")->required();
-  app.add_option("--method", a->method, "dvs (stages A, B, C) | nofull (A, B) | onlyfull (C alone)")
+  app.add_option("--out", a->out, "model file to write (durablevs-model/1; durablevs-net/1 for nn1..nn4)")->required();
+  app.add_option("--method", a->method, "dvs (stages A, B, C) | nofull (A, B) | onlyfull (C alone) | nn1 | nn2 | nn3 | nn4 (the paper's "
+                 "neural baselines: a network file, durablevs-net/1)")
       ->capture_default_str()
-      ->check(CLI::IsMember({"dvs", "nofull", "onlyfull"}));
+      ->check(CLI::IsMember({"dvs", "nofull", "onlyfull", "nn1", "nn2", "nn3", "nn4"}));
   dvs::app::addSeedOption(app, "--seed", a->o.seed, UINT64_MAX, "random seed (default 1)");
   app.add_option("--focal-hint", a->focal, "optional focal length hint in pixels (all cameras)")
       ->check(dvs::app::Finite & CLI::PositiveNumber);
@@ -54,9 +101,10 @@ dvs::app::CommandRegistrar reg("learn", "Learn a model (kinematics, structure, c
       ->check(CLI::Range(1, 100000));
   app.add_flag("--quiet", a->quiet, "no progress or summaries");
   return [a]() {
-    dvs::parseLearnMethod(a->method, &a->o.method);  // checked by CLI11 above
     dvs::checkOutputPath(a->out, {a->data});
     const dvs::Dataset d = dvs::readDataset(a->data);
+    if (dvs::isNetMethod(a->method)) return learnNet(d, a->data, a->out, a->method, a->o.seed, a->quiet);
+    dvs::parseLearnMethod(a->method, &a->o.method);  // checked by CLI11 above
     if (a->focal > 0) a->o.focal_hint = a->focal;
     if (!a->quiet) a->o.progress = dvs::app::learnProgressOnStderr();
     dvs::LearnSummary s;

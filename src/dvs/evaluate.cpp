@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
+#include <string>
 
 #include "dvs/model.hpp"
 
@@ -40,12 +42,16 @@ std::vector<double> observationErrors(const Model& m, const Dataset& d) {
   return err;
 }
 
-Evaluation evaluate(const Model& m, const Dataset& d) {
-  const std::vector<double> err = observationErrors(m, d);
+Evaluation evaluate(const Model& m, const Dataset& d) { return evaluateErrors(observationErrors(m, d), d); }
+
+Evaluation evaluateErrors(const std::vector<double>& err, const Dataset& d) {
+  if (err.size() != d.numObservations())
+    throw std::invalid_argument("evaluateErrors: " + std::to_string(err.size()) + " errors for " +
+                                std::to_string(d.numObservations()) + " observations");
   std::vector<double> all;
-  std::vector<std::vector<double>> per(m.numCameras());
-  std::vector<std::vector<double>> perf(m.numFeatures());
-  std::vector<std::size_t> behind(m.numCameras(), 0);
+  std::vector<std::vector<double>> per(d.numCameras());
+  std::vector<std::vector<double>> perf(d.features);
+  std::vector<std::size_t> behind(d.numCameras(), 0);
   std::size_t i = 0;
   for (const Sample& s : d.samples)
     for (const Observation& o : s.obs) {
@@ -60,7 +66,7 @@ Evaluation evaluate(const Model& m, const Dataset& d) {
     }
   Evaluation ev;
   ev.overall = summarize(all);
-  for (int c = 0; c < m.numCameras(); ++c) {
+  for (int c = 0; c < d.numCameras(); ++c) {
     ev.per_camera.push_back(summarize(per[c]));
     ev.per_camera.back().behind = behind[c];
     ev.overall.behind += behind[c];
