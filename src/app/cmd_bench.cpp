@@ -34,6 +34,7 @@
 #include <random>
 #include <vector>
 
+#include "bench.hpp"
 #include "commands.hpp"
 #include "dvs/evaluate.hpp"
 #include "dvs/infer.hpp"
@@ -97,12 +98,7 @@ struct BenchArgs {
   std::uint64_t seed = 1;
 };
 
-struct Row {
-  const char* key;
-  const char* label;
-  double paper_seconds;  ///< the paper's PyTorch figure (Table III), < 0 when not given
-  double target_seconds; ///< issue 2's target, < 0 when none
-};
+using Row = dvs::app::BenchRow;
 
 const Row kRows[] = {
     {"forward_kinematics", "forward kinematics", -1, -1},
@@ -136,15 +132,25 @@ std::string human(double s) {
   return b;
 }
 
-int runBench(const BenchArgs& a) {
-  using namespace dvs;
+}  // namespace
+
+namespace dvs::app {
+
+const std::vector<BenchRow>& benchRows() {
+  static const std::vector<BenchRow> rows(std::begin(kRows), std::end(kRows));
+  return rows;
+}
+
+nlohmann::json measureBench(bool quick, std::uint64_t seed, bool talk) {
+  BenchArgs a;
+  a.quick = quick;
+  a.seed = seed;
   TimingPlan plan;
   if (a.quick) {
     plan.batch_seconds = 0.002;
     plan.batches = 7;
     plan.warmup_batches = 1;
   }
-  const bool talk = !a.json;
 
   // The model and the inputs: 64 samples with their detections.
   SynthOptions o;
@@ -416,7 +422,18 @@ int runBench(const BenchArgs& a) {
 #endif
   keep(sink);
   if (!std::isfinite(sink)) std::cerr << "dvs bench: warning: non-finite results\n";
+  if (talk && infer_calls > 0)
+    std::fprintf(stderr, "joints from image: %d of %d converged, mean max-joint error %.2g rad (start 0.05 rad off)\n",
+                 infer_ok, infer_calls, joint_err_sum / infer_calls);
+  return out;
+}
 
+}  // namespace dvs::app
+
+namespace {
+
+int runBench(const BenchArgs& a) {
+  const nlohmann::json out = dvs::app::measureBench(a.quick, a.seed, !a.json);
   if (a.json) {
     std::cout << out.dump() << "\n";
     return 0;
@@ -429,9 +446,6 @@ int runBench(const BenchArgs& a) {
                 r.target_seconds > 0 ? ("< " + human(r.target_seconds)).c_str() : "",
                 r.target_seconds > 0 && s >= r.target_seconds ? "  MISSED" : "");
   }
-  if (infer_calls > 0)
-    std::printf("joints from image: %d of %d converged, mean max-joint error %.2g rad (start 0.05 rad off)\n", infer_ok,
-                infer_calls, joint_err_sum / infer_calls);
   return 0;
 }
 

@@ -13,7 +13,9 @@
 
 #include "commands.hpp"
 #include "dvs/formats.hpp"
+#include "dvs/paper.hpp"
 #include "dvs/runner.hpp"
+#include "paper_report.hpp"
 #include "plugins.hpp"
 #include "progress.hpp"
 #include "report.hpp"
@@ -166,6 +168,10 @@ CommandRegistrar reg("run",
                          std::string dir = *out;
                          if (dir.empty()) dir = (fs::path("runs") / fs::path(*path).stem()).string();
                          checkOutputFolder(dir, {*path});
+                         if (isPaperScenario(*path))  // Table II, Table III, Fig. 3 (paper_report.hpp)
+                           return runPaper(*path, dir, *backend, *quiet, [=](const std::string& p, const std::string& o) {
+                             return runCommand(p, o, *backend, *quiet);
+                           });
                          return runCommand(*path, dir, *backend, *quiet);
                        };
                      });
