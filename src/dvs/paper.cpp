@@ -1,14 +1,17 @@
 #include "dvs/paper.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <map>
+#include <mutex>
 #include <random>
 #include <set>
 #include <sstream>
+#include <thread>
 
 #include "dvs/evaluate.hpp"
 #include "dvs/yaml_util.hpp"
@@ -107,7 +110,9 @@ PaperSpec loadPaperSpec(const std::string& path) {
   const Ctx c = top.key("paper");
   const YAML::Node p = root["paper"];
   requireMap(c, p, {"environments", "samples", "test_samples", "seeds", "methods", "efficiency", "table3", "fig3d",
-                    "adaptation", "net", "learn"});
+                    "adaptation", "net", "learn", "workers"});
+  s.workers = optInt(c, p, "workers", s.workers);
+  if (s.workers < 1 || s.workers > 64) fail(c.key("workers"), p["workers"], "'paper.workers' must be in [1, 64]");
   const YAML::Node envs = required(c, p, "environments");
   if (!envs.IsSequence() || envs.size() == 0) fail(c.key("environments"), envs, "'paper.environments' must be a non-empty list");
   std::set<std::string> names;
@@ -203,6 +208,7 @@ PaperTables runPaperTables(const PaperSpec& spec, const PaperHooks& hooks) {
     }
 
   std::size_t done = 0;
+  std::mutex say_mutex;
   for (const Job& job : jobs) {
     const PaperEnvironment& env = spec.environments[job.env];
     const unsigned seed = spec.seed + static_cast<unsigned>(job.seed_index);
@@ -261,7 +267,7 @@ PaperTables runPaperTables(const PaperSpec& spec, const PaperHooks& hooks) {
 
     for (int n : job.counts) {
       const Dataset train = firstSamples(pool, n);
-      for (const std::string& method : spec.methods) {
+      auto measure = [&](const std::string& method) {
         PaperCell cell;
         cell.environment = env.name;
         cell.method = method;
@@ -297,25 +303,37 @@ PaperTables runPaperTables(const PaperSpec& spec, const PaperHooks& hooks) {
           cell.error = e.what();
         }
         cell.seconds = since(t0);
+        char line[512];
+        std::lock_guard<std::mutex> lock(say_mutex);
         ++done;
-        {
-          char line[512];
-          const double el = since(t_run);
-          std::snprintf(line, sizeof line, "[%zu/%zu, %.0f s] %s n=%d seed %u %-12s %s", done, total_cells, el,
-                        env.name.c_str(), n, seed, method.c_str(),
-                        cell.error.empty() ? "" : ("failed: " + cell.error.substr(0, 120)).c_str());
-          std::string s = line;
-          if (cell.error.empty()) {
-            std::snprintf(line, sizeof line, "%.3f px (floor %.3f px, x%.2f), %.1f s", cell.test_mean_px, floor_px,
-                          cell.test_mean_px / floor_px, cell.seconds);
-            s += line;
-          }
-          say(s);
+        std::snprintf(line, sizeof line, "[%zu/%zu, %.0f s] %s n=%d seed %u %-12s %s", done, total_cells, since(t_run),
+                      env.name.c_str(), n, seed, method.c_str(),
+                      cell.error.empty() ? "" : ("failed: " + cell.error.substr(0, 120)).c_str());
+        std::string text = line;
+        if (cell.error.empty()) {
+          std::snprintf(line, sizeof line, "%.3f px (floor %.3f px, x%.2f), %.1f s", cell.test_mean_px, floor_px,
+                        cell.test_mean_px / floor_px, cell.seconds);
+          text += line;
         }
-        const bool in_table = std::find(spec.samples.begin(), spec.samples.end(), n) != spec.samples.end();
-        const bool in_eff = env.name == spec.efficiency_environment && job.seed_index < spec.efficiency_seeds &&
-                            std::find(spec.efficiency_samples.begin(), spec.efficiency_samples.end(), n) !=
-                                spec.efficiency_samples.end();
+        say(text);
+        return cell;
+      };
+      // The methods of one training set run on spec.workers threads; each is deterministic
+      // on its own (the network trainer seeds and builds its network under a lock).
+      std::vector<PaperCell> cells(spec.methods.size());
+      std::atomic<std::size_t> next{0};
+      auto worker = [&] {
+        for (std::size_t i; (i = next++) < spec.methods.size();) cells[i] = measure(spec.methods[i]);
+      };
+      std::vector<std::thread> pool;
+      for (int w = 1; w < spec.workers; ++w) pool.emplace_back(worker);
+      worker();
+      for (std::thread& t : pool) t.join();
+      const bool in_table = std::find(spec.samples.begin(), spec.samples.end(), n) != spec.samples.end();
+      const bool in_eff = env.name == spec.efficiency_environment && job.seed_index < spec.efficiency_seeds &&
+                          std::find(spec.efficiency_samples.begin(), spec.efficiency_samples.end(), n) !=
+                              spec.efficiency_samples.end();
+      for (const PaperCell& cell : cells) {
         if (in_table) out.table2.push_back(cell);
         if (in_eff) out.efficiency.push_back(cell);
       }

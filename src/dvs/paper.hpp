@@ -20,6 +20,7 @@
 //     adaptation: some_scenario.yaml      # optional: Fig. 3a-c (online adaptation), when it exists
 //     net: {max_steps: 2000, patience: 200, learning_rates: [...], weight_decays: [...], validation_fraction: 0.2}
 //     learn: {max_iterations: 400}
+//     workers: 2                          # methods trained at once (threads); the numbers do not change
 // Relative paths are resolved against the scenario's folder. Errors are FormatErrors
 // "FILE:LINE: ..." naming the key.
 #pragma once
@@ -58,6 +59,7 @@ struct PaperSpec {
   std::vector<int> efficiency_samples{10, 20, 50, 100, 200};
   int efficiency_seeds = 1;
   bool table3 = true;
+  int workers = 2;                     ///< methods trained at once (threads; results do not depend on it)
   std::string fig3d, adaptation;       ///< scenario files (resolved), empty: not run
   NetOptions net;
   LearnOptions learn;

@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <random>
+#include <thread>
 
 #include "dvs/synth.hpp"
 #include "dvs_torch/torch_net.hpp"
@@ -57,6 +58,14 @@ TEST(TorchNet, SameSeedSameNetwork) {
     EXPECT_EQ((a.layers[k].W - b.layers[k].W).cwiseAbs().maxCoeff(), 0.0);
     EXPECT_EQ((a.layers[k].b - b.layers[k].b).cwiseAbs().maxCoeff(), 0.0);
   }
+  // two trainings at once on two threads: each is what its seed makes
+  PixelNet c1, c2;
+  std::thread t1([&] { c1 = torchnet::trainNet(d.train, fast("nn2")); });
+  std::thread t2([&] { c2 = torchnet::trainNet(d.train, fast("nn1")); });
+  t1.join();
+  t2.join();
+  EXPECT_EQ((c1.layers[0].W - a.layers[0].W).cwiseAbs().maxCoeff(), 0.0);
+  EXPECT_EQ((c1.layers[1].W - a.layers[1].W).cwiseAbs().maxCoeff(), 0.0);
   NetOptions other = fast("nn2");
   other.seed = 2;
   const PixelNet c = torchnet::trainNet(d.train, other);

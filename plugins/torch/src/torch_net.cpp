@@ -7,6 +7,7 @@
 #include <cmath>
 #include <cstdio>
 #include <limits>
+#include <mutex>
 #include <numeric>
 #include <random>
 #include <stdexcept>
@@ -69,7 +70,12 @@ struct RunResult {
   double best_val_px = std::numeric_limits<double>::infinity();
 };
 
+/// torch's default generator is global: seeding and initialising happen under one lock, so
+/// that networks trained on several threads at once are each what their seed makes.
+std::mutex g_init_mutex;
+
 std::shared_ptr<Mlp> makeNet(const PixelNet& shape, const NetArchitecture& a, std::uint64_t seed) {
+  std::lock_guard<std::mutex> lock(g_init_mutex);
   torch::manual_seed(seed);
   auto net = std::make_shared<Mlp>(shape.dof, a, shape.numOutputs());
   net->to(torch::kFloat32);
@@ -110,13 +116,24 @@ Eigen::MatrixXd toEigen(const torch::Tensor& t) {
   return m;
 }
 
+/// Sets torch's intra-op thread count while any training runs (the first to start sets it,
+/// the last to end restores it, so concurrent trainings never see it change).
 class ThreadCount {
  public:
-  explicit ThreadCount(int n) : old_(torch::get_num_threads()) { torch::set_num_threads(n); }
-  ~ThreadCount() { torch::set_num_threads(old_); }
+  explicit ThreadCount(int n) {
+    std::lock_guard<std::mutex> lock(g_init_mutex);
+    if (active_++ == 0) {
+      saved_ = torch::get_num_threads();
+      torch::set_num_threads(n);
+    }
+  }
+  ~ThreadCount() {
+    std::lock_guard<std::mutex> lock(g_init_mutex);
+    if (--active_ == 0) torch::set_num_threads(saved_);
+  }
 
  private:
-  int old_;
+  static inline int active_ = 0, saved_ = 1;
 };
 
 }  // namespace

@@ -16,8 +16,9 @@ namespace dvs::torchnet {
 ///   searched over o.learning_rates x o.weight_decays;
 /// - the best configuration retrained on all samples for the number of steps that was best
 ///   on validation.
-/// Deterministic for a seed (single precision, o.threads intra-op threads; the previous thread
-/// count is restored). Samples without observations are ignored. Throws std::invalid_argument
+/// Deterministic for a seed (single precision, o.threads intra-op threads, restored when the
+/// last training ends), also when several threads train at once (seeding and initialisation
+/// take a lock: torch's generator is global). Samples without observations are ignored. Throws std::invalid_argument
 /// when the options are invalid or fewer than 5 samples have observations.
 PixelNet trainNet(const Dataset& d, const NetOptions& o, NetSummary* summary = nullptr);
 
