@@ -11,6 +11,7 @@
 #include <random>
 #include <set>
 #include <sstream>
+#include <tuple>
 #include <thread>
 
 #include "dvs/evaluate.hpp"
@@ -110,8 +111,10 @@ PaperSpec loadPaperSpec(const std::string& path) {
   const Ctx c = top.key("paper");
   const YAML::Node p = root["paper"];
   requireMap(c, p, {"environments", "samples", "test_samples", "seeds", "methods", "efficiency", "table3", "fig3d",
-                    "adaptation", "net", "learn", "workers"});
+                    "adaptation", "net", "learn", "workers", "search_first_seed_only"});
   s.workers = optInt(c, p, "workers", s.workers);
+  if (p["search_first_seed_only"])
+    s.search_first_seed_only = as<bool>(c.key("search_first_seed_only"), p["search_first_seed_only"], "true or false");
   if (s.workers < 1 || s.workers > 64) fail(c.key("workers"), p["workers"], "'paper.workers' must be in [1, 64]");
   const YAML::Node envs = required(c, p, "environments");
   if (!envs.IsSequence() || envs.size() == 0) fail(c.key("environments"), envs, "'paper.environments' must be a non-empty list");
@@ -209,6 +212,7 @@ PaperTables runPaperTables(const PaperSpec& spec, const PaperHooks& hooks) {
 
   std::size_t done = 0;
   std::mutex say_mutex;
+  std::map<std::tuple<std::string, int, std::string>, std::pair<double, double>> chosen;  // lr, weight decay
   for (const Job& job : jobs) {
     const PaperEnvironment& env = spec.environments[job.env];
     const unsigned seed = spec.seed + static_cast<unsigned>(job.seed_index);
@@ -282,8 +286,23 @@ PaperTables runPaperTables(const PaperSpec& spec, const PaperHooks& hooks) {
             NetOptions no = spec.net;
             no.method = method;
             no.seed = seed;
+            const auto key = std::make_tuple(env.name, n, method);
+            {
+              // the search runs on the first seed; later seeds reuse its choice (early
+              // stopping on their own validation split still picks their step count)
+              std::lock_guard<std::mutex> lock(say_mutex);
+              auto it = chosen.find(key);
+              if (spec.search_first_seed_only && it != chosen.end()) {
+                no.learning_rates = {it->second.first};
+                no.weight_decays = {it->second.second};
+              }
+            }
             NetSummary ns;
             const PixelNet net = hooks.train_net(train, no, &ns);
+            {
+              std::lock_guard<std::mutex> lock(say_mutex);
+              if (!chosen.count(key)) chosen[key] = {ns.chosen.learning_rate, ns.chosen.weight_decay};
+            }
             cell.test_mean_px = evaluateNet(net, test).overall.mean;
             cell.train_mean_px = ns.train_mean_px;
           } else {

@@ -21,6 +21,7 @@
 //     net: {max_steps: 2000, patience: 200, learning_rates: [...], weight_decays: [...], validation_fraction: 0.2}
 //     learn: {max_iterations: 400}
 //     workers: 2                          # methods trained at once (threads); the numbers do not change
+//     search_first_seed_only: true        # networks: lr x weight-decay search on the first seed, reused after
 // Relative paths are resolved against the scenario's folder. Errors are FormatErrors
 // "FILE:LINE: ..." naming the key.
 #pragma once
@@ -60,6 +61,10 @@ struct PaperSpec {
   int efficiency_seeds = 1;
   bool table3 = true;
   int workers = 2;                     ///< methods trained at once (threads; results do not depend on it)
+  /// Networks: the learning-rate x weight-decay search runs on the first seed of each
+  /// (environment, samples, method); later seeds reuse its choice and only early-stop on
+  /// their own validation split (false: search on every seed).
+  bool search_first_seed_only = true;
   std::string fig3d, adaptation;       ///< scenario files (resolved), empty: not run
   NetOptions net;
   LearnOptions learn;
