@@ -33,7 +33,7 @@ std::vector<int> intList(const yaml::Ctx& c, const YAML::Node& v, int lo, int hi
   if (!v.IsSequence() || v.size() == 0) yaml::fail(c, v, "expected a non-empty list of integers for '" + c.path + "'");
   std::vector<int> out;
   for (std::size_t i = 0; i < v.size(); ++i) {
-    const int x = yaml::asInt(c.index(i), v[i]);
+    const int x = yaml::asInt(c.index(i), v[i], lo, hi);
     if (x < lo || x > hi)
       yaml::fail(c.index(i), v[i], "'" + c.index(i).path + "' must be in [" + std::to_string(lo) + ", " + std::to_string(hi) + "]");
     out.push_back(x);
@@ -112,7 +112,7 @@ PaperSpec loadPaperSpec(const std::string& path) {
   const YAML::Node p = root["paper"];
   requireMap(c, p, {"environments", "samples", "test_samples", "seeds", "methods", "efficiency", "table3", "fig3d",
                     "adaptation", "net", "learn", "workers", "search_first_seed_only"});
-  s.workers = optInt(c, p, "workers", s.workers);
+  s.workers = optInt(c, p, "workers", s.workers, 1, 64);
   if (p["search_first_seed_only"])
     s.search_first_seed_only = as<bool>(c.key("search_first_seed_only"), p["search_first_seed_only"], "true or false");
   if (s.workers < 1 || s.workers > 64) fail(c.key("workers"), p["workers"], "'paper.workers' must be in [1, 64]");
@@ -125,9 +125,9 @@ PaperSpec loadPaperSpec(const std::string& path) {
       fail(c.key("environments").index(i), envs[i], "environment name '" + s.environments.back().name + "' is used twice");
   }
   if (p["samples"]) s.samples = intList(c.key("samples"), p["samples"], 1, 100000);
-  s.test_samples = optInt(c, p, "test_samples", s.test_samples);
+  s.test_samples = optInt(c, p, "test_samples", s.test_samples, 1, 100000);
   if (s.test_samples < 1) fail(c.key("test_samples"), p["test_samples"], "'paper.test_samples' must be at least 1");
-  s.seeds = optInt(c, p, "seeds", s.seeds);
+  s.seeds = optInt(c, p, "seeds", s.seeds, 1, 1000);
   if (s.seeds < 1 || s.seeds > 1000) fail(c.key("seeds"), p["seeds"], "'paper.seeds' must be in [1, 1000]");
   if (p["methods"]) {
     const Ctx mc = c.key("methods");
@@ -150,7 +150,7 @@ PaperSpec loadPaperSpec(const std::string& path) {
     if (!names.count(s.efficiency_environment))
       fail(ec.key("environment"), e["environment"], "'paper.efficiency.environment' names no environment");
     if (e["samples"]) s.efficiency_samples = intList(ec.key("samples"), e["samples"], 1, 100000);
-    s.efficiency_seeds = optInt(ec, e, "seeds", s.efficiency_seeds);
+    s.efficiency_seeds = optInt(ec, e, "seeds", s.efficiency_seeds, 1, 1000);
     if (s.efficiency_seeds < 1 || s.efficiency_seeds > s.seeds)
       fail(ec.key("seeds"), e["seeds"], "'paper.efficiency.seeds' must be in [1, paper.seeds]");
   }
@@ -164,10 +164,10 @@ PaperSpec loadPaperSpec(const std::string& path) {
     const YAML::Node n = p["net"];
     requireMap(nc, n, {"max_steps", "patience", "eval_every", "learning_rates", "weight_decays", "validation_fraction",
                        "threads"});
-    s.net.max_steps = optInt(nc, n, "max_steps", s.net.max_steps);
-    s.net.patience = optInt(nc, n, "patience", s.net.patience);
-    s.net.eval_every = optInt(nc, n, "eval_every", s.net.eval_every);
-    s.net.threads = optInt(nc, n, "threads", s.net.threads);
+    s.net.max_steps = optInt(nc, n, "max_steps", s.net.max_steps, 1, 1000000);
+    s.net.patience = optInt(nc, n, "patience", s.net.patience, 1, 1000000);
+    s.net.eval_every = optInt(nc, n, "eval_every", s.net.eval_every, 1, 1000000);
+    s.net.threads = optInt(nc, n, "threads", s.net.threads, 1, 64);
     s.net.validation_fraction = optDouble(nc, n, "validation_fraction", s.net.validation_fraction);
     if (n["learning_rates"]) s.net.learning_rates = numberList(nc.key("learning_rates"), n["learning_rates"]);
     if (n["weight_decays"]) s.net.weight_decays = numberList(nc.key("weight_decays"), n["weight_decays"]);
@@ -177,7 +177,7 @@ PaperSpec loadPaperSpec(const std::string& path) {
     const Ctx lc = c.key("learn");
     const YAML::Node l = p["learn"];
     requireMap(lc, l, {"max_iterations", "huber_px"});
-    s.learn.max_iterations = optInt(lc, l, "max_iterations", s.learn.max_iterations);
+    s.learn.max_iterations = optInt(lc, l, "max_iterations", s.learn.max_iterations, 1, 100000);
     s.learn.huber_px = optDouble(lc, l, "huber_px", s.learn.huber_px);
     if (const std::string e = s.learn.validate(); !e.empty()) fail(lc, l, "'paper.learn': " + e);
   }
