@@ -181,7 +181,6 @@ PaperSpec loadPaperSpec(const std::string& path) {
     s.learn.huber_px = optDouble(lc, l, "huber_px", s.learn.huber_px);
     if (const std::string e = s.learn.validate(); !e.empty()) fail(lc, l, "'paper.learn': " + e);
   }
-  s.learn.verbose = false;
   return s;
 }
 
@@ -309,8 +308,6 @@ PaperTables runPaperTables(const PaperSpec& spec, const PaperHooks& hooks) {
             LearnOptions lo = spec.learn;
             lo.method = learnerMethod(method);
             lo.seed = seed;
-            lo.verbose = false;
-            lo.progress_bar = false;
             LearnSummary ls;
             const Model m = learn(train, lo, &ls);
             const Evaluation ev = evaluate(m, test);
