@@ -3,6 +3,7 @@
 
 #include <cstdint>
 #include <nlohmann/json.hpp>
+#include <string>
 #include <vector>
 
 namespace dvs::app {
@@ -13,6 +14,9 @@ struct BenchRow {
   double paper_seconds;   ///< the paper's PyTorch figure (Table III), < 0 when not given
   double target_seconds;  ///< issue 2's target, < 0 when none
 };
+
+/// A duration for a person: "12.3 ns", "4.56 us", "7.89 ms", "1.23 s".
+std::string humanSeconds(double s);
 
 /// Every query dvs bench times, in the table's order.
 const std::vector<BenchRow>& benchRows();

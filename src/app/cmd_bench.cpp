@@ -119,7 +119,12 @@ const Row kRows[] = {
     {"observe_ur5_two_cameras", "render + detect, 2 cameras", -1, -1},
 };
 
-std::string human(double s) {
+
+}  // namespace
+
+namespace dvs::app {
+
+std::string humanSeconds(double s) {
   char b[64];
   if (s < 1e-6)
     std::snprintf(b, sizeof b, "%.1f ns", s * 1e9);
@@ -131,10 +136,6 @@ std::string human(double s) {
     std::snprintf(b, sizeof b, "%.2f s", s);
   return b;
 }
-
-}  // namespace
-
-namespace dvs::app {
 
 const std::vector<BenchRow>& benchRows() {
   static const std::vector<BenchRow> rows(std::begin(kRows), std::end(kRows));
@@ -200,7 +201,7 @@ nlohmann::json measureBench(bool quick, std::uint64_t seed, bool talk) {
   nlohmann::json out = nlohmann::json::object();
   auto record = [&](const char* key, double seconds) {
     out[key] = seconds;
-    if (talk) std::cerr << "  " << key << ": " << human(seconds) << "\n";
+    if (talk) std::cerr << "  " << key << ": " << humanSeconds(seconds) << "\n";
   };
   if (talk) std::cerr << "dvs bench: " << n << "-DoF " << o.robot << ", " << M << " features, " << C
                       << " cameras, " << P << " parameters; seed " << a.seed << (a.quick ? " (quick)" : "") << "\n";
@@ -442,8 +443,8 @@ int runBench(const BenchArgs& a) {
   for (const Row& r : kRows) {
     if (!out.contains(r.key)) continue;
     const double s = out[r.key].get<double>();
-    std::printf("%-28s %14s %14s %14s%s\n", r.label, human(s).c_str(), r.paper_seconds > 0 ? human(r.paper_seconds).c_str() : "",
-                r.target_seconds > 0 ? ("< " + human(r.target_seconds)).c_str() : "",
+    std::printf("%-28s %14s %14s %14s%s\n", r.label, dvs::app::humanSeconds(s).c_str(), r.paper_seconds > 0 ? dvs::app::humanSeconds(r.paper_seconds).c_str() : "",
+                r.target_seconds > 0 ? ("< " + dvs::app::humanSeconds(r.target_seconds)).c_str() : "",
                 r.target_seconds > 0 && s >= r.target_seconds ? "  MISSED" : "");
   }
   return 0;

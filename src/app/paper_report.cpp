@@ -47,17 +47,7 @@ const PaperRange& paperRange(const std::string& method) {
   return kPaperTable2[1];
 }
 
-std::string esc(const std::string& s) {
-  std::string o;
-  for (char c : s) {
-    if (c == '<') o += "&lt;";
-    else if (c == '>') o += "&gt;";
-    else if (c == '&') o += "&amp;";
-    else if (c == '\'') o += "&#39;";
-    else o += c;
-  }
-  return o;
-}
+std::string esc(const std::string& s) { return htmlEscape(s); }
 
 std::string num(double x, int p = 3) {
   if (!std::isfinite(x)) return std::isnan(x) ? "n/a" : "inf";
@@ -216,16 +206,6 @@ std::string plotEfficiency(const std::vector<CellStats>& st, const std::vector<s
   return readFile(dir + "/efficiency.png");
 }
 
-std::string human(double s) {
-  char b[64];
-  if (s < 1e-3)
-    std::snprintf(b, sizeof b, "%.2f us", s * 1e6);
-  else if (s < 1)
-    std::snprintf(b, sizeof b, "%.2f ms", s * 1e3);
-  else
-    std::snprintf(b, sizeof b, "%.2f s", s);
-  return b;
-}
 
 std::string tableHtml(const std::vector<CellStats>& st, const PaperSpec& spec, bool with_paper) {
   std::ostringstream h;
@@ -327,8 +307,8 @@ int runPaper(const std::string& path, const std::string& out_dir, const std::str
       csv << "\n";
       rows.push_back({{"query", r.key}, {"label", r.label}, {"dvs_seconds", s},
                       {"paper_seconds", r.paper_seconds > 0 ? json(r.paper_seconds) : json(nullptr)}});
-      h << "<tr><td>" << esc(r.label) << "</td><td>" << human(s) << "</td><td>"
-        << (r.paper_seconds > 0 ? human(r.paper_seconds) : std::string()) << "</td></tr>\n";
+      h << "<tr><td>" << esc(r.label) << "</td><td>" << humanSeconds(s) << "</td><td>"
+        << (r.paper_seconds > 0 ? humanSeconds(r.paper_seconds) : std::string()) << "</td></tr>\n";
     }
     h << "</table>\n";
     j3 = {{"rows", rows}, {"paper_source", "Gothoskar et al., DURableVS, ICRA 2022, Table III (PyTorch)"}};

@@ -37,16 +37,7 @@ std::string readFile(const std::string& path) {
   return os.str();
 }
 
-std::string esc(const std::string& s) {
-  std::string o;
-  for (char c : s) {
-    if (c == '<') o += "&lt;";
-    else if (c == '>') o += "&gt;";
-    else if (c == '&') o += "&amp;";
-    else o += c;
-  }
-  return o;
-}
+std::string esc(const std::string& s) { return htmlEscape(s); }
 
 std::string fmt(double x, int p = 2) {
   if (!std::isfinite(x)) return "n/a";
@@ -149,6 +140,18 @@ std::string imgTag(const std::string& bytes, const std::string& mime, const std:
 }
 
 }  // namespace
+
+std::string htmlEscape(const std::string& s) {
+  std::string o;
+  for (char c : s) {
+    if (c == '<') o += "&lt;";
+    else if (c == '>') o += "&gt;";
+    else if (c == '&') o += "&amp;";
+    else if (c == '\'') o += "&#39;";
+    else o += c;
+  }
+  return o;
+}
 
 std::string base64(const std::string& in) {
   static const char* t = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";

@@ -25,4 +25,7 @@ std::string makeGif(const std::vector<std::string>& png_frames, const std::strin
 
 std::string base64(const std::string& bytes);
 
+/// Text made safe for HTML (&, <, >, and ' for attribute values).
+std::string htmlEscape(const std::string& s);
+
 }  // namespace dvs::app
