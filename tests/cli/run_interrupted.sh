@@ -32,8 +32,17 @@ for when in 0.3 2 5; do
     rc=$?
     code=$([ "$sig" = INT ] && echo 130 || echo 143)
     if [ "$rc" -eq "$code" ]; then
-      [ "$(cd out && md5sum summary.json trials.csv report.html model_*.json)" = "$before" ] && ok ||
-        bad "SIG$sig after $when s: the folder changed: $(ls out)"
+      # the folder is the earlier run's, or (a signal after the new files were moved in) the
+      # new run's, complete; never a mix
+      if [ "$(cd out && md5sum summary.json trials.csv report.html model_*.json)" = "$before" ]; then
+        ok
+      elif grep -q '"seed": 8' out/summary.json && [ -e out/model_first.json ] && [ -e out/model_second.json ] &&
+        [ ! -e out/model_ur5.json ]; then
+        ok
+        before=$(cd out && md5sum summary.json trials.csv report.html model_*.json)
+      else
+        bad "SIG$sig after $when s: the folder is neither the earlier run's nor the new one's: $(ls out)"
+      fi
     elif [ "$rc" -eq 0 ]; then
       before=$(cd out && md5sum summary.json trials.csv report.html model_*.json)  # it finished first
     else

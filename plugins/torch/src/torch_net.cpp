@@ -139,6 +139,10 @@ class ThreadCount {
 }  // namespace
 
 PixelNet trainNet(const Dataset& d, const NetOptions& o, NetSummary* summary) {
+  // One training at a time: two at once on two threads were measured to differ from the same
+  // seed's training alone (CI), so concurrent callers wait here and every seed gives its numbers.
+  static std::mutex train_mutex;
+  std::lock_guard<std::mutex> one_at_a_time(train_mutex);
   const auto t0 = std::chrono::steady_clock::now();
   if (const std::string e = o.validate(); !e.empty()) throw std::invalid_argument("network options: " + e);
   const NetArchitecture arch = netArchitecture(o.method);
