@@ -43,6 +43,14 @@ class ChangeDetector {
   RefitModules suggestion() const;
   /// One line for a person: which cameras, how many pixels.
   std::string describe() const;
+  /// The last frame's error per camera (the median over its detections of known features; NaN
+  /// when it had fewer than 3), and whether it held detections of an unknown camera or features.
+  const std::vector<double>& frameErrors() const { return last_; }
+  bool frameNewCamera() const { return !new_camera_.empty() && new_camera_.back(); }
+  bool frameNewFeatures() const { return !new_features_.empty() && new_features_.back(); }
+  /// The error above which a camera counts as changed: max(min_px, factor x noise_px).
+  double threshold() const;
+  const Model& model() const { return model_; }
 
  private:
   Model model_;
@@ -51,6 +59,7 @@ class ChangeDetector {
   std::vector<std::deque<double>> history_;
   std::deque<char> new_camera_, new_features_;
   std::vector<std::vector<double>> frame_;  // scratch: this frame's errors per camera
+  std::vector<double> last_;                // this frame's median per camera
 };
 
 }  // namespace dvs

@@ -5,6 +5,7 @@
 // unavailable, with the reason, so that a scenario naming it is refused with that reason.
 #pragma once
 
+#include <cstdint>
 #include <functional>
 #include <memory>
 #include <string>
@@ -24,6 +25,8 @@ struct ControllerContext {
   const Model* calibrated = nullptr;  ///< the calibrated baseline's model
   int dof = 0;
   double gain = 3.0;                  ///< lambda (1/s)
+  double noise_px = 0.3;              ///< the learned model's usual error (its held-out mean): a change detector's scale
+  std::uint64_t seed = 1;             ///< for controllers that draw (excitation motions)
 };
 
 struct ControllerInfo {

@@ -31,6 +31,11 @@ Evaluation evaluate(const Model& m, const Dataset& d);
 /// Throws std::invalid_argument when the count differs from d's observations.
 Evaluation evaluateErrors(const std::vector<double>& errors, const Dataset& d);
 
+/// Statistics over the observations of `d` whose camera and feature `m` has (a dataset of a
+/// changed world may hold a new camera or a new marker's features: those are not counted, nor
+/// are pairs predicted behind the camera). count is 0 when none is left.
+ErrorStats evaluateKnown(const Model& m, const Dataset& d);
+
 /// Statistics of a list of distances.
 ErrorStats summarize(std::vector<double> errors);
 

@@ -56,10 +56,15 @@ enum class TargetSpace {
 enum class EventTime {
   AfterCalibration,  ///< after the baseline is calibrated, before collection and learning
   BeforeServo,       ///< after learning, before the servo trials
+  AtTrial,           ///< during the task: before trial EventSpec::trial (0-based) of every controller
 };
-/// What changes in the world.
+/// What changes in the world (the five kinds; see world_change.hpp for the model world).
 enum class EventKind {
-  BumpCamera,  ///< a camera moves by a small pose in its own frame
+  BumpCamera,        ///< a camera moves by a small pose in its own frame
+  AddCamera,         ///< a new camera, never seen by the model, numbered after the others
+  RefocusCamera,     ///< a camera's focal length and principal point change
+  SwapMarker,        ///< another marker on the flange: new features, numbered after the old ones
+  ChangeKinematics,  ///< link lengths and offsets change (a tool adapter, a repaired joint)
 };
 
 /// The names used in scenario files ("exact", "nominal", "pixels", "after_calibration", ...).
@@ -107,14 +112,38 @@ struct LearnSpec {
   int test_samples = 20;  ///< extra samples for the held-out reconstruction error
 };
 
+/// One change of the world. In a scenario file:
+///   events:
+///     - {at: before_servo, bump_camera: {camera: left, translation_mm: [20, 0, 0], rotation_deg: [0, 2, 0]}}
+///     - {at: {trial: 12}, add_camera: {name: top, position: [..], look_at: [..], fovy: 40}}
+///     - {at: {trial: 20}, refocus_camera: {camera: right, focal_pct: 5, principal_px: [4, -3]}}
+///     - {at: {trial: 28}, swap_marker: {ids: [3, 4, 5], tag_size: 0.04, faces: [front, right, up]}}
+///     - {at: {trial: 36}, change_kinematics: {links: [{link: 2, d_mm: 2, a_mm: -3}], random_mm: 1, tool_mm: 30}}
 struct EventSpec {
   EventTime at = EventTime::AfterCalibration;
+  int trial = 0;                         ///< AtTrial: the trial before which it happens
   EventKind kind = EventKind::BumpCamera;
-  std::string camera;                    ///< camera name (or index as text)
-  Vec3 translation_m = Vec3::Zero();     ///< in the camera frame
-  Vec3 rotation_rad = Vec3::Zero();      ///< rotation vector in the camera frame
+  std::string camera;                    ///< bump_camera, refocus_camera: camera name (or index as text)
+  Vec3 translation_m = Vec3::Zero();     ///< bump_camera: in the camera frame
+  Vec3 rotation_rad = Vec3::Zero();      ///< bump_camera: rotation vector in the camera frame
+  double focal_scale = 1.0;              ///< refocus_camera: fx, fy multiplied by this (1 + focal_pct/100)
+  Vec2 principal_shift_px = Vec2::Zero();///< refocus_camera: added to cx, cy
+  CameraSpec new_camera;                 ///< add_camera
+  MarkerSpec new_marker;                 ///< swap_marker
+  /// change_kinematics: rows [link, theta_offset, d, a, alpha] (link 0-based; radians, metres)
+  /// added to the true DH table, as the file gives them.
+  std::vector<Eigen::Matrix<double, 5, 1>> link_deltas;
+  double random_m = 0;                   ///< change_kinematics: each link's d and a also move by +-random_m (seeded)
+  double tool_m = 0;                     ///< change_kinematics: a tool adapter: the last link's d grows by this
+  /// change_kinematics, resolved for a robot (resolveEvent): dof x 4 additions to the DH table.
+  Eigen::Matrix<double, Eigen::Dynamic, 4> dh_delta;
   std::string describe() const;
 };
+
+/// The event with its random parts drawn (change_kinematics: dh_delta from link_deltas,
+/// random_m and tool_m for a robot of `dof` joints). Throws std::invalid_argument when a link
+/// index is out of range.
+EventSpec resolveEvent(const EventSpec& e, int dof, std::mt19937_64& rng);
 
 struct VariantSpec {
   std::string name;

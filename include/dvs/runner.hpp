@@ -9,6 +9,7 @@
 // ControllerRegistry makes the controllers (controllers.hpp).
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <functional>
 #include <map>
@@ -23,6 +24,8 @@
 #include "dvs/scenario.hpp"
 #include "dvs/servo.hpp"
 #include "dvs/world.hpp"
+#include "dvs/world_change.hpp"
+#include "dvs/durable.hpp"
 
 namespace dvs {
 
@@ -38,6 +41,11 @@ struct SimWorld {
   std::function<void(const EventSpec&, int camera)> apply;
   std::string backend;             ///< "mujoco", "model", ...
 };
+
+/// The change of the model world (world_change.hpp) an event makes; `camera` is the index of
+/// the camera it names (unused otherwise). A change_kinematics event must be resolved
+/// (resolveEvent). Throws std::invalid_argument.
+WorldChange worldChangeOf(const EventSpec& e, int camera);
 
 /// Builds the world of a spec; `seed` seeds its noise.
 using WorldFactory = std::function<SimWorld(const WorldSpec& spec, std::uint64_t seed)>;
@@ -76,6 +84,30 @@ struct ControllerStats {
 };
 ControllerStats summarizeTrials(const std::string& name, const std::vector<TrialResult>& trials);
 
+/// One change of the world during the task (an event `at: {trial: N}`), and how the first
+/// durable controller of the scenario handled it, from the change to the next one.
+struct ChangeResult {
+  std::string kind;             ///< camera_moved, camera_added, camera_refocused, marker_swapped, kinematics_changed
+  std::string description;      ///< EventSpec::describe()
+  int trial = 0;                ///< the trial before which it happened
+  std::string expected_module;  ///< what changed: camera_pose, new_camera, camera_intrinsics, new_features, kinematics
+  std::string controller;       ///< the durable controller watched (empty when the run has none)
+  int detected_after_frames = -1;  ///< its frames from the change to the detection (1 = the first frame); -1 never
+  std::string module_first;     ///< the module of its first refit after the change ("" when none)
+  std::string module;           ///< the module of its last refit before the next change
+  int refits = 0, escalations = 0;
+  int samples_used = 0;         ///< frames of the refits
+  double refit_seconds = 0;     ///< wall time of the refits
+  std::string stopped;          ///< a stop it made in this stretch (unexplained_change, marker_lost), else empty
+  int trials_after = 0, converged_after = 0;  ///< its trials in this stretch, and how many converged
+  /// Held-out samples of the changed world drawn at the end of the stretch, and the mean error
+  /// on them of the true model (the floor), the learned model without adaptation (its known
+  /// pairs only) and the durable controller's model then.
+  int heldout = 0;
+  double floor_px = std::nan(""), stale_px = std::nan(""), after_px = std::nan("");
+  double ratioAfter() const { return after_px / floor_px; }
+};
+
 /// One camera image with the detections in it.
 struct ViewFrame {
   Image image;
@@ -106,6 +138,10 @@ struct VariantResult {
   int view_camera = 0;
   ViewFrame view_start, view_goal, view_end;
   std::vector<ViewFrame> animation;
+  // changes during the task
+  std::vector<ChangeResult> changes;
+  std::string durable_controller;   ///< the controller whose log is below (empty: none ran)
+  DurableLog durable_log;
 };
 
 struct RunResult {
@@ -129,6 +165,7 @@ struct RunOptions {
   ControllerRegistry controllers;  ///< must hold every controller the scenario names
   std::function<void(const RunProgress&)> progress;  ///< may be empty
   bool views = true;               ///< render the camera views of one trial per variant
+  int heldout_after_change = 30;   ///< held-out samples drawn at the end of each change's stretch
 };
 
 /// Runs a loaded scenario. Throws FormatError for a bad learn/servo/events/variants section,

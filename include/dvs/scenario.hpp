@@ -135,6 +135,9 @@ const char* toString(ModelSource s);  ///< "nominal" | "true"
 /// their specs (intrinsics from fovy and size, extrinsics cTw).
 Model modelFromWorldSpec(const WorldSpec& w, ModelSource kinematics);
 
+/// The model camera of a spec: intrinsics from fovy and size, extrinsics cTw.
+Camera cameraFromSpec(const CameraSpec& c);
+
 /// Pinhole intrinsics from the field of view and size: fy = fx = (H/2)/tan(fovy/2),
 /// principal point in the dataset pixel convention (centre of the top-left pixel = 0):
 /// cx = W/2 - 0.5, cy = H/2 - 0.5.

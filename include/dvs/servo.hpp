@@ -16,6 +16,7 @@
 #include <string>
 #include <vector>
 
+#include "dvs/model.hpp"
 #include "dvs/world.hpp"
 
 namespace dvs {
@@ -46,6 +47,11 @@ struct ControlInput {
   const std::vector<Observation>* current_obs = nullptr;  ///< the same, as lists
   const std::vector<Observation>* target_obs = nullptr;
   double dt = 0.1;                          ///< control period (s)
+  /// The target configuration, when the target was given as joints (the pixels above are then
+  /// a model's prediction of it); null when the target was given as pixels.
+  const Eigen::VectorXd* target_q = nullptr;
+  const std::vector<CameraInfo>* cameras = nullptr;  ///< the world's cameras (names, sizes)
+  const JointLimits* limits = nullptr;               ///< the world's joint limits
 };
 
 /// A servo controller. step() writes the commanded joint velocity (rad/s) into qdot (size
@@ -58,6 +64,18 @@ class Controller {
   /// Called at the start of every trial (clears any state kept between steps).
   virtual void reset(const ControlInput& in) {}
   virtual std::string step(const ControlInput& in, Eigen::VectorXd& qdot) = 0;
+
+  // A controller that re-learns its model during the task (the durable one, durable.hpp):
+  /// The model it predicts a target given as joints with now, when it keeps one of its own
+  /// (null: the runner uses the model it was made from).
+  virtual const Model* model() const { return nullptr; }
+  /// The pixels it servos to now, when they changed in the last step (a target given as
+  /// joints predicted again by a re-learned model); null otherwise. The loop then uses them
+  /// as the commanded target.
+  virtual const std::vector<Observation>* retarget() { return nullptr; }
+  /// True while it pauses the task to re-learn (holding still, exciting): the loop does not
+  /// count such steps toward stalling or settling, and does not stop for a lost target.
+  virtual bool adapting() const { return false; }
 };
 
 /// Options of the servo loop.

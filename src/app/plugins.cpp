@@ -17,7 +17,7 @@ ControllerRegistry appControllers() {
 #if DVS_VISP_ENABLED
   visp::addVispControllers(r);
 #else
-  addUnavailableControllers(r, {"learned-jacobian"}, "needs the ViSP plugin, which this dvs was built without",
+  addUnavailableControllers(r, {"learned-jacobian", "durable"}, "needs the ViSP plugin, which this dvs was built without",
                             ControllerModel::Learned);
   addUnavailableControllers(r, {"calibrated-visp"}, "needs the ViSP plugin, which this dvs was built without",
                             ControllerModel::Calibrated);

@@ -32,10 +32,12 @@ bool ChangeDetector::add(const Eigen::VectorXd& q, const std::vector<Observation
                                     ? std::hypot(uv.x() - ob.u, uv.y() - ob.v)
                                     : 1e3);  // behind the camera: certainly wrong
   }
+  last_.assign(static_cast<std::size_t>(model_.numCameras()), std::numeric_limits<double>::quiet_NaN());
   for (int c = 0; c < model_.numCameras(); ++c) {
     std::vector<double>& e = frame_[c];
     if (e.size() < 3) continue;  // a camera that (nearly) saw nothing keeps its history
     std::nth_element(e.begin(), e.begin() + e.size() / 2, e.end());
+    last_[c] = e[e.size() / 2];
     history_[c].push_back(e[e.size() / 2]);
     while (static_cast<int>(history_[c].size()) > o_.window) history_[c].pop_front();
   }
@@ -68,8 +70,10 @@ std::vector<double> ChangeDetector::cameraErrors() const {
   return out;
 }
 
+double ChangeDetector::threshold() const { return std::max(o_.min_px, o_.factor * o_.noise_px); }
+
 std::vector<int> ChangeDetector::changedCameras() const {
-  const double thr = std::max(o_.min_px, o_.factor * o_.noise_px);
+  const double thr = threshold();
   const std::vector<double> e = cameraErrors();
   std::vector<int> out;
   for (int c = 0; c < static_cast<int>(e.size()); ++c)

@@ -42,6 +42,21 @@ std::vector<double> observationErrors(const Model& m, const Dataset& d) {
   return err;
 }
 
+ErrorStats evaluateKnown(const Model& m, const Dataset& d) {
+  Workspace ws(m);
+  std::vector<double> err;
+  for (const Sample& s : d.samples) {
+    if (s.obs.empty() || s.q.size() != m.dof()) continue;
+    forward(m, s.q, ws);
+    for (const Observation& o : s.obs) {
+      if (o.camera < 0 || o.camera >= m.numCameras() || o.feature < 0 || o.feature >= m.numFeatures()) continue;
+      Vec2 uv;
+      if (project(m, ws, o.camera, o.feature, uv)) err.push_back(std::hypot(uv.x() - o.u, uv.y() - o.v));
+    }
+  }
+  return summarize(std::move(err));
+}
+
 Evaluation evaluate(const Model& m, const Dataset& d) { return evaluateErrors(observationErrors(m, d), d); }
 
 Evaluation evaluateErrors(const std::vector<double>& err, const Dataset& d) {

@@ -12,8 +12,24 @@ using yaml::Ctx;
 
 const char* toString(CalibrationKind k) { return k == CalibrationKind::Exact ? "exact" : "errors"; }
 const char* toString(TargetSpace t) { return t == TargetSpace::Pixels ? "pixels" : "joints"; }
-const char* toString(EventTime t) { return t == EventTime::AfterCalibration ? "after_calibration" : "before_servo"; }
-const char* toString(EventKind k) { return "bump_camera"; }
+const char* toString(EventTime t) {
+  switch (t) {
+    case EventTime::AfterCalibration: return "after_calibration";
+    case EventTime::BeforeServo: return "before_servo";
+    case EventTime::AtTrial: return "at_trial";
+  }
+  return "?";
+}
+const char* toString(EventKind k) {
+  switch (k) {
+    case EventKind::BumpCamera: return "bump_camera";
+    case EventKind::AddCamera: return "add_camera";
+    case EventKind::RefocusCamera: return "refocus_camera";
+    case EventKind::SwapMarker: return "swap_marker";
+    case EventKind::ChangeKinematics: return "change_kinematics";
+  }
+  return "?";
+}
 
 std::string CalibrationSpec::describe() const {
   std::ostringstream os;
@@ -154,9 +170,56 @@ void checkServoFitsWorld(const ServoSpec& s, int features, const std::string& fi
 std::string EventSpec::describe() const {
   std::ostringstream os;
   os.precision(3);
-  os << "bump camera '" << camera << "' by " << 1000 * translation_m.norm() << " mm, "
-     << rotation_rad.norm() * 180 / M_PI << " deg (" << toString(at) << ")";
+  switch (kind) {
+    case EventKind::BumpCamera:
+      os << "bump camera '" << camera << "' by " << 1000 * translation_m.norm() << " mm, "
+         << rotation_rad.norm() * 180 / M_PI << " deg";
+      break;
+    case EventKind::AddCamera:
+      os << "add camera '" << new_camera.name << "' (" << new_camera.width << "x" << new_camera.height << ", fovy "
+         << new_camera.fovy << " deg)";
+      break;
+    case EventKind::RefocusCamera:
+      os << "refocus camera '" << camera << "': focal x" << focal_scale << ", principal point +("
+         << principal_shift_px.x() << ", " << principal_shift_px.y() << ") px";
+      break;
+    case EventKind::SwapMarker: {
+      os << "swap the marker for tags [";
+      for (std::size_t i = 0; i < new_marker.ids.size(); ++i) os << (i ? ", " : "") << new_marker.ids[i];
+      os << "] of " << 1000 * new_marker.tag_size << " mm";
+      break;
+    }
+    case EventKind::ChangeKinematics:
+      os << "change the kinematics (" << link_deltas.size() << " links given";
+      if (random_m > 0) os << ", +-" << 1000 * random_m << " mm on every d and a";
+      if (tool_m != 0) os << ", a " << 1000 * tool_m << " mm tool adapter";
+      os << ")";
+      break;
+  }
+  if (at == EventTime::AtTrial) os << " (before trial " << trial << ")";
+  else os << " (" << toString(at) << ")";
   return os.str();
+}
+
+EventSpec resolveEvent(const EventSpec& e, int dof, std::mt19937_64& rng) {
+  EventSpec r = e;
+  if (e.kind != EventKind::ChangeKinematics) return r;
+  r.dh_delta = Eigen::Matrix<double, Eigen::Dynamic, 4>::Zero(dof, 4);
+  for (const auto& row : e.link_deltas) {
+    const int link = static_cast<int>(row[0]);
+    if (link < 0 || link >= dof)
+      throw std::invalid_argument("change_kinematics: link " + std::to_string(link) + " of a robot with " +
+                                  std::to_string(dof) + " links (0.." + std::to_string(dof - 1) + ")");
+    r.dh_delta.row(link) += row.tail<4>().transpose();
+  }
+  if (e.random_m > 0) {
+    std::uniform_real_distribution<double> u(0.5, 1.0);
+    std::bernoulli_distribution sign(0.5);
+    for (int i = 0; i < dof; ++i)
+      for (int col : {1, 2}) r.dh_delta(i, col) += (sign(rng) ? 1 : -1) * e.random_m * u(rng);
+  }
+  r.dh_delta(dof - 1, 1) += e.tool_m;
+  return r;
 }
 
 std::vector<EventSpec> parseEvents(const YAML::Node& n, const std::string& file) {
@@ -164,18 +227,86 @@ std::vector<EventSpec> parseEvents(const YAML::Node& n, const std::string& file)
   if (!n.IsDefined() || n.IsNull()) return out;
   const Ctx c{file, "events"};
   if (!n.IsSequence()) yaml::fail(c, n, "'events' must be a list");
+  static const EventKind kinds[] = {EventKind::BumpCamera, EventKind::AddCamera, EventKind::RefocusCamera,
+                                    EventKind::SwapMarker, EventKind::ChangeKinematics};
   for (std::size_t i = 0; i < n.size(); ++i) {
     const Ctx ci = c.index(i);
     const YAML::Node e = n[i];
-    yaml::requireMap(ci, e, {"at", "bump_camera"});
+    yaml::requireMap(ci, e, {"at", "bump_camera", "add_camera", "refocus_camera", "swap_marker", "change_kinematics"});
     EventSpec ev;
-    ev.at = optEnum(ci, e, "at", ev.at, {EventTime::AfterCalibration, EventTime::BeforeServo});
-    const YAML::Node b = yaml::required(ci, e, "bump_camera");
-    const Ctx cb = ci.key("bump_camera");
-    yaml::requireMap(cb, b, {"camera", "translation_mm", "rotation_deg"});
-    ev.camera = yaml::asString(cb.key("camera"), yaml::required(cb, b, "camera"));
-    if (b["translation_mm"].IsDefined()) ev.translation_m = 1e-3 * yaml::asVec3(cb.key("translation_mm"), b["translation_mm"]);
-    if (b["rotation_deg"].IsDefined()) ev.rotation_rad = M_PI / 180 * yaml::asVec3(cb.key("rotation_deg"), b["rotation_deg"]);
+    if (const YAML::Node at = e["at"]; at.IsDefined() && at.IsMap()) {
+      yaml::requireMap(ci.key("at"), at, {"trial"});
+      ev.at = EventTime::AtTrial;
+      ev.trial = yaml::asInt(ci.key("at").key("trial"), yaml::required(ci.key("at"), at, "trial"), 0, kMaxTrials - 1);
+    } else {
+      ev.at = optEnum(ci, e, "at", ev.at, {EventTime::AfterCalibration, EventTime::BeforeServo});
+    }
+    int found = 0;
+    for (EventKind k : kinds)
+      if (e[toString(k)].IsDefined()) {
+        ev.kind = k;
+        ++found;
+      }
+    if (found != 1)
+      yaml::fail(ci, e, "'" + ci.path + "' must have exactly one of bump_camera, add_camera, refocus_camera, "
+                        "swap_marker, change_kinematics");
+    const char* key = toString(ev.kind);
+    const YAML::Node b = e[key];
+    const Ctx cb = ci.key(key);
+    switch (ev.kind) {
+      case EventKind::BumpCamera:
+        yaml::requireMap(cb, b, {"camera", "translation_mm", "rotation_deg"});
+        ev.camera = yaml::asString(cb.key("camera"), yaml::required(cb, b, "camera"));
+        if (b["translation_mm"].IsDefined()) ev.translation_m = 1e-3 * yaml::asVec3(cb.key("translation_mm"), b["translation_mm"]);
+        if (b["rotation_deg"].IsDefined()) ev.rotation_rad = M_PI / 180 * yaml::asVec3(cb.key("rotation_deg"), b["rotation_deg"]);
+        break;
+      case EventKind::AddCamera:
+        ev.new_camera = parseCameraSpec(b, file, cb.path);
+        break;
+      case EventKind::RefocusCamera: {
+        yaml::requireMap(cb, b, {"camera", "focal_pct", "principal_px"});
+        ev.camera = yaml::asString(cb.key("camera"), yaml::required(cb, b, "camera"));
+        const double pct = yaml::optDouble(cb, b, "focal_pct", 0);
+        if (!(pct > -50 && pct < 100))
+          yaml::fail(cb.key("focal_pct"), b["focal_pct"], "'" + cb.key("focal_pct").path + "' must be in (-50, 100)");
+        ev.focal_scale = 1 + pct / 100;
+        if (b["principal_px"].IsDefined()) {
+          ev.principal_shift_px = yaml::asVector(cb.key("principal_px"), b["principal_px"], 2);
+          if (!(ev.principal_shift_px.cwiseAbs().maxCoeff() <= 200))
+            yaml::fail(cb.key("principal_px"), b["principal_px"], "'" + cb.key("principal_px").path + "' must be within 200 px");
+        }
+        break;
+      }
+      case EventKind::SwapMarker:
+        ev.new_marker = parseMarkerSpec(b, file, cb.path);
+        break;
+      case EventKind::ChangeKinematics: {
+        yaml::requireMap(cb, b, {"links", "random_mm", "tool_mm"});
+        if (const YAML::Node ls = b["links"]; ls.IsDefined()) {
+          if (!ls.IsSequence()) yaml::fail(cb.key("links"), ls, "'" + cb.key("links").path + "' must be a list");
+          for (std::size_t k = 0; k < ls.size(); ++k) {
+            const Ctx cl = cb.key("links").index(k);
+            yaml::requireMap(cl, ls[k], {"link", "theta_deg", "d_mm", "a_mm", "alpha_deg"});
+            Eigen::Matrix<double, 5, 1> row;
+            row << yaml::asInt(cl.key("link"), yaml::required(cl, ls[k], "link"), 0, kMaxDof - 1),
+                M_PI / 180 * yaml::optDouble(cl, ls[k], "theta_deg", 0), 1e-3 * yaml::optDouble(cl, ls[k], "d_mm", 0),
+                1e-3 * yaml::optDouble(cl, ls[k], "a_mm", 0), M_PI / 180 * yaml::optDouble(cl, ls[k], "alpha_deg", 0);
+            if (!(row.tail<4>().cwiseAbs().maxCoeff() <= 1))
+              yaml::fail(cl, ls[k], "'" + cl.path + "': a change of more than 1 m or 1 rad is not a link change");
+            ev.link_deltas.push_back(row);
+          }
+        }
+        ev.random_m = 1e-3 * yaml::optDouble(cb, b, "random_mm", 0);
+        ev.tool_m = 1e-3 * yaml::optDouble(cb, b, "tool_mm", 0);
+        if (!(ev.random_m >= 0 && ev.random_m <= 0.1))
+          yaml::fail(cb.key("random_mm"), b["random_mm"], "'" + cb.key("random_mm").path + "' must be in [0, 100]");
+        if (!(std::abs(ev.tool_m) <= 0.5))
+          yaml::fail(cb.key("tool_mm"), b["tool_mm"], "'" + cb.key("tool_mm").path + "' must be within 500 mm");
+        if (ev.link_deltas.empty() && ev.random_m == 0 && ev.tool_m == 0)
+          yaml::fail(cb, b, "'" + cb.path + "' changes nothing: give links, random_mm or tool_mm");
+        break;
+      }
+    }
     out.push_back(ev);
   }
   return out;

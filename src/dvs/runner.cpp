@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <limits>
 #include <cmath>
 #include <set>
 #include <sstream>
@@ -130,6 +131,37 @@ YAML::Node mergedWorld(const std::string& path, const YAML::Node& over) {
 
 }  // namespace
 
+WorldChange worldChangeOf(const EventSpec& e, int camera) {
+  WorldChange w;
+  w.camera = camera;
+  switch (e.kind) {
+    case EventKind::BumpCamera:
+      w.kind = ChangeKind::camera_moved;
+      w.translation_m = e.translation_m;
+      w.rotation_rad = e.rotation_rad;
+      break;
+    case EventKind::AddCamera:
+      w.kind = ChangeKind::camera_added;
+      w.new_camera = cameraFromSpec(e.new_camera);
+      break;
+    case EventKind::RefocusCamera:
+      w.kind = ChangeKind::camera_refocused;
+      w.focal_scale = e.focal_scale;
+      w.principal_shift_px = e.principal_shift_px;
+      break;
+    case EventKind::SwapMarker:
+      w.kind = ChangeKind::marker_swapped;
+      w.new_features = markerCorners(e.new_marker);
+      break;
+    case EventKind::ChangeKinematics:
+      w.kind = ChangeKind::kinematics_changed;
+      if (e.dh_delta.rows() == 0) throw std::invalid_argument("change_kinematics: the event was not resolved for a robot");
+      w.dh_delta = e.dh_delta;
+      break;
+  }
+  return w;
+}
+
 SimWorld makeModelSimWorld(const WorldSpec& spec, std::uint64_t seed) {
   JointLimits lim;
   lim.lower = spec.robot.lower;
@@ -148,13 +180,7 @@ SimWorld makeModelSimWorld(const WorldSpec& spec, std::uint64_t seed) {
     n.cameras = p->truth().cameras;
     return n;
   };
-  sw.apply = [p](const EventSpec& e, int c) {
-    if (e.kind != EventKind::BumpCamera) throw std::invalid_argument(std::string("the model world cannot ") + toString(e.kind));
-    Model m = p->truth();
-    Camera& cam = m.cameras[static_cast<std::size_t>(c)];
-    cam.extrinsics = bumpedExtrinsics(cam.extrinsics, e.translation_m, e.rotation_rad);
-    p->setTruth(m);
-  };
+  sw.apply = [p](const EventSpec& e, int c) { p->change(worldChangeOf(e, c)); };
   sw.world = std::move(w);
   sw.backend = "model";
   return sw;
@@ -254,6 +280,22 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
                                        : base_servo);
     checkServoFitsWorld(servos.back(), specs.back().marker.numFeatures(), path,
                         var.servo.IsMap() ? ctx + ".servo" : "servo");
+    for (std::size_t ei = 0; ei < events.size(); ++ei) {
+      const EventSpec& e = events[ei];
+      const std::string at = "events[" + std::to_string(ei) + "]";
+      if (e.at == EventTime::AtTrial && e.trial >= servos.back().trials)
+        throw FormatError(path + ": '" + at + ".at.trial' is " + std::to_string(e.trial) + ", but " +
+                          (var.servo.IsMap() ? ctx + ".servo" : std::string("servo")) + ".trials is " +
+                          std::to_string(servos.back().trials) + ": the change would never happen");
+      if (e.at != EventTime::AtTrial && e.kind != EventKind::BumpCamera)
+        throw FormatError(path + ": '" + at + "': " + toString(e.kind) +
+                          " happens during the task only (at: {trial: N}); before it, change the world itself");
+      if (e.kind == EventKind::ChangeKinematics)
+        for (const auto& row : e.link_deltas)
+          if (row[0] >= specs.back().robot.dof())
+            throw FormatError(path + ": '" + at + ".change_kinematics.links': link " + std::to_string(static_cast<int>(row[0])) +
+                              " of a robot with " + std::to_string(specs.back().robot.dof()) + " links (0-based)");
+    }
   }
 
   RunResult run;
@@ -335,11 +377,12 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
     }
     apply(EventTime::BeforeServo);
 
-    // The same seeded start/target pairs for every controller.
-    const std::vector<TrialSetup> setups = drawTrials(world, servo.targets, servo.trials, rng);
+    // The trials, one at a time for every controller, so that each meets the same world: a
+    // change `at: {trial: k}` happens before trial k of all of them. Start/target pairs are
+    // seeded and the same for every controller.
     ServoOptions so = servo.options;
     so.record_joints = o.views;
-    const int total = static_cast<int>(servo.controllers.size() * setups.size());
+    const int total = static_cast<int>(servo.controllers.size()) * servo.trials;
     int done = 0;
     t0 = Clock::now();
     ControllerContext cc;
@@ -347,24 +390,114 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
     cc.calibrated = &calibrated;
     cc.dof = world.dof();
     cc.gain = servo.gain;
-    for (const std::string& cname : servo.controllers) {
-      const ControllerInfo* info = o.controllers.find(cname);
+    cc.noise_px = std::isfinite(vr.test_mean_px) ? vr.test_mean_px : 0.3;
+    cc.seed = seed;
+    struct Slot {
+      const ControllerInfo* info = nullptr;
       std::unique_ptr<Controller> ctl;
       std::string why;
-      if (!info) why = "unknown_controller";
-      else if (info->model == ControllerModel::Learned && !vr.learned_ok) why = "no_learned_model";
-      else ctl = o.controllers.make(cname, cc);
-      for (std::size_t k = 0; k < setups.size(); ++k) {
-        TrialResult r = !setups[k].failure.empty() ? failedTrial(cname, setups[k].failure)
-                        : !ctl ? failedTrial(cname, why)
-                               : runTrial(world, *ctl, *info, setups[k], servo, so, cc.learned, calibrated);
+    };
+    std::vector<Slot> slots(servo.controllers.size());
+    const DurableController* durable = nullptr;
+    for (std::size_t ci = 0; ci < slots.size(); ++ci) {
+      Slot& sl = slots[ci];
+      const std::string& cname = servo.controllers[ci];
+      sl.info = o.controllers.find(cname);
+      if (!sl.info) sl.why = "unknown_controller";
+      else if (sl.info->model == ControllerModel::Learned && !vr.learned_ok) sl.why = "no_learned_model";
+      else sl.ctl = o.controllers.make(cname, cc);
+      if (!durable && sl.ctl)
+        if (const auto* d = dynamic_cast<const DurableController*>(sl.ctl.get())) {
+          durable = d;
+          vr.durable_controller = cname;
+        }
+    }
+    std::vector<TrialSetup> setups;
+    std::vector<long> change_frame;  // the durable's first frame after each change
+    auto measureStretch = [&](ChangeResult& ch) {
+      BabbleOptions hb;
+      hb.samples = o.heldout_after_change;
+      hb.sigma_rad = sc.collect.babble_rad;
+      const Dataset held = collectBabble(world, hb, rng);
+      ch.heldout = static_cast<int>(held.samples.size());
+      auto meanOf = [&](const Model& m) {
+        const ErrorStats e = evaluateKnown(m, held);
+        return e.count ? e.mean : std::nan("");
+      };
+      ch.floor_px = meanOf(sw.truth());
+      if (vr.learned_ok) ch.stale_px = meanOf(vr.learned);
+      if (durable) ch.after_px = meanOf(*durable->model());
+    };
+    for (int k = 0; k < servo.trials; ++k) {
+      for (const EventSpec& e : events) {
+        if (e.at != EventTime::AtTrial || e.trial != k) continue;
+        if (!vr.changes.empty()) measureStretch(vr.changes.back());
+        const EventSpec r = resolveEvent(e, world.dof(), rng);
+        const bool names_camera = e.kind == EventKind::BumpCamera || e.kind == EventKind::RefocusCamera;
+        sw.apply(r, names_camera ? cameraIndex(sw.truth(), e.camera) : -1);
+        vr.events.push_back(e.describe());
+        report(o, RunProgress::Phase::Variant, var.name, done, total, "event: " + e.describe());
+        ChangeResult ch;
+        ch.kind = toString(worldChangeOf(r, 0).kind);
+        ch.description = e.describe();
+        ch.trial = k;
+        static const char* expected[] = {"camera_pose", "new_camera", "camera_intrinsics", "new_features", "kinematics"};
+        ch.expected_module = expected[static_cast<int>(e.kind)];
+        ch.controller = vr.durable_controller;
+        vr.changes.push_back(ch);
+        change_frame.push_back(durable ? static_cast<long>(durable->log().frames.size()) : 0);
+      }
+      setups.push_back(drawTrials(world, servo.targets, 1, rng).front());
+      for (std::size_t ci = 0; ci < slots.size(); ++ci) {
+        Slot& sl = slots[ci];
+        const std::string& cname = servo.controllers[ci];
+        const TrialSetup& setup = setups.back();
+        TrialResult r = !setup.failure.empty() ? failedTrial(cname, setup.failure)
+                        : !sl.ctl ? failedTrial(cname, sl.why)
+                                  : runTrial(world, *sl.ctl, *sl.info, setup, servo, so, cc.learned, calibrated);
         r.controller = cname;
-        r.trial = static_cast<int>(k);
+        r.trial = k;
         vr.trials.push_back(std::move(r));
         report(o, RunProgress::Phase::Trial, var.name, ++done, total, var.name + " " + cname);
       }
-      vr.stats.push_back(summarizeTrials(cname, vr.trials));
     }
+    if (!vr.changes.empty()) measureStretch(vr.changes.back());
+    // what the durable controller did in each stretch
+    if (durable) {
+      vr.durable_log = durable->log();
+      for (std::size_t i = 0; i < vr.changes.size(); ++i) {
+        ChangeResult& ch = vr.changes[i];
+        const long from = change_frame[i];
+        const long to = i + 1 < change_frame.size() ? change_frame[i + 1] : std::numeric_limits<long>::max();
+        for (const DurableEvent& ev : vr.durable_log.events) {
+          if (ev.frame < from || ev.frame >= to) continue;
+          if (ev.what == "detected" && ch.detected_after_frames < 0) ch.detected_after_frames = static_cast<int>(ev.frame - from + 1);
+          if (ev.what == "escalated") ++ch.escalations;
+          if (ev.what == "failed") ch.stopped = "unexplained_change";
+          if (ev.what == "lost") ch.stopped = "marker_lost";
+          if (ev.what == "refit") {
+            if (ch.refits++ == 0) ch.module_first = toString(ev.module);
+            ch.module = toString(ev.module);
+            ch.samples_used += ev.samples;
+            ch.refit_seconds += ev.seconds;
+          }
+        }
+        const int next_trial = i + 1 < vr.changes.size() ? vr.changes[i + 1].trial : servo.trials;
+        for (const TrialResult& t : vr.trials)
+          if (t.controller == vr.durable_controller && t.trial >= ch.trial && t.trial < next_trial) {
+            ++ch.trials_after;
+            ch.converged_after += t.converged;
+          }
+      }
+    }
+    // trials grouped by controller, in the scenario's order
+    std::stable_sort(vr.trials.begin(), vr.trials.end(), [&](const TrialResult& a, const TrialResult& b) {
+      auto pos = [&](const std::string& n) {
+        return std::find(servo.controllers.begin(), servo.controllers.end(), n) - servo.controllers.begin();
+      };
+      return pos(a.controller) < pos(b.controller);
+    });
+    for (const std::string& cname : servo.controllers) vr.stats.push_back(summarizeTrials(cname, vr.trials));
     vr.servo_seconds = since(t0);
     if (o.views) captureViews(world, setups, servo.controllers.front(), vr);
     std::ostringstream os;

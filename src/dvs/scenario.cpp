@@ -313,16 +313,18 @@ Model modelFromWorldSpec(const WorldSpec& w, ModelSource kinematics) {
   m.base = w.robot.base;
   m.dh = kinematics == ModelSource::True ? w.robot.dhTrue() : w.robot.dh_nominal;
   m.features = markerCorners(w.marker);
-  for (const CameraSpec& c : w.cameras) {
-    Camera cam;
-    cam.name = c.name;
-    cam.width = c.width;
-    cam.height = c.height;
-    intrinsicsFromSpec(c, cam.fx, cam.fy, cam.cx, cam.cy);
-    cam.extrinsics = isoToPose(cameraPoseFromSpec(c).inverse());
-    m.cameras.push_back(cam);
-  }
+  for (const CameraSpec& c : w.cameras) m.cameras.push_back(cameraFromSpec(c));
   return m;
+}
+
+Camera cameraFromSpec(const CameraSpec& c) {
+  Camera cam;
+  cam.name = c.name;
+  cam.width = c.width;
+  cam.height = c.height;
+  intrinsicsFromSpec(c, cam.fx, cam.fy, cam.cx, cam.cy);
+  cam.extrinsics = isoToPose(cameraPoseFromSpec(c).inverse());
+  return cam;
 }
 
 }  // namespace dvs

@@ -105,7 +105,8 @@ TrialResult runServoTrial(World& world, Controller& controller, const Eigen::Vec
   int matched = 0;
   double err = meanFeatureError(cur, tgt, &matched);
   // The stop test looks at what the controller was asked to reach (it cannot see more).
-  auto settledError = [&] { return commanded ? meanFeatureError(cur, cmd) : err; };
+  bool own_target = commanded != nullptr;  // the controller servos to pixels other than `target`
+  auto settledError = [&] { return own_target ? meanFeatureError(cur, cmd) : err; };
   auto record = [&] {
     r.error_px.push_back(err);
     r.matched.push_back(matched);
@@ -114,7 +115,7 @@ TrialResult runServoTrial(World& world, Controller& controller, const Eigen::Vec
   record();
 
   auto finish = [&](bool converged, std::string reason) {
-    if (converged && commanded && !(err < o.tolerance_px)) {
+    if (converged && own_target && !(err < o.tolerance_px)) {
       converged = false;
       reason = "settled_off_target";
     }
@@ -125,17 +126,32 @@ TrialResult runServoTrial(World& world, Controller& controller, const Eigen::Vec
     r.seconds = secondsSince(t0);
     return r;
   };
-  if (tgt.count() < o.min_features || cmd.count() < o.min_features) return finish(false, "target_not_visible");
+  if (tgt.count() < o.min_features) return finish(false, "target_not_visible");
   if (matched < o.min_features) return finish(false, "start_not_visible");
 
+  const std::vector<CameraInfo> cameras = world.cameras();
   ControlInput in;
   in.q = &q;
   in.current = &cur;
   in.target = &cmd;
   in.current_obs = &obs;
-  in.target_obs = &cmd_obs;
+  std::vector<Observation> cmd_now = cmd_obs;
+  in.target_obs = &cmd_now;
   in.dt = o.dt;
+  in.target_q = commanded ? &q_target : nullptr;
+  in.cameras = &cameras;
+  in.limits = &lim;
   controller.reset(in);
+  auto takeRetarget = [&] {
+    if (const std::vector<Observation>* re = controller.retarget()) {
+      cmd_now = *re;
+      cmd.fill(cmd_now);
+      own_target = true;
+    }
+  };
+  takeRetarget();
+  // A controller that is re-learning may start without a target it can predict yet.
+  if (cmd.count() < o.min_features && !controller.adapting()) return finish(false, "target_not_visible");
 
   Eigen::VectorXd qdot = Eigen::VectorXd::Zero(n);
   int under = settledError() < o.tolerance_px ? 1 : 0;
@@ -152,6 +168,7 @@ TrialResult runServoTrial(World& world, Controller& controller, const Eigen::Vec
     r.control_us_mean = 1e6 * control_seconds / r.steps;
     if (!why.empty()) return finish(false, "controller:" + why);
     if (qdot.size() != n || !qdot.allFinite()) return finish(false, "nan_command");
+    takeRetarget();
     if (vmax.size() == n) scaleToVelocityLimits(qdot, vmax);
     q += o.dt * qdot;
     if (lim.lower.size() == n && lim.upper.size() == n) q = q.cwiseMax(lim.lower).cwiseMin(lim.upper);
@@ -160,10 +177,14 @@ TrialResult runServoTrial(World& world, Controller& controller, const Eigen::Vec
     cur.fill(obs);
     err = meanFeatureError(cur, tgt, &matched);
     record();
-    if (matched < o.min_features) return finish(false, "features_lost");
+    const bool adapting = controller.adapting();
+    if (matched < o.min_features && !adapting) return finish(false, "features_lost");
     const double e_cmd = settledError();
-    under = e_cmd < o.tolerance_px ? under + 1 : 0;
-    if (e_cmd < 0.99 * best) {
+    under = !adapting && e_cmd < o.tolerance_px ? under + 1 : 0;
+    if (adapting) {
+      best = e_cmd;
+      since_best = 0;
+    } else if (!std::isfinite(best) || e_cmd < 0.99 * best) {
       best = e_cmd;
       since_best = 0;
     } else if (o.stall_steps > 0 && ++since_best >= o.stall_steps && under == 0) {

@@ -1,6 +1,7 @@
 #include "dvs_visp/visp_controllers.hpp"
 
 #include <chrono>
+#include <cmath>
 #include <random>
 #include <stdexcept>
 
@@ -13,6 +14,7 @@
 #include <visp3/visual_features/vpGenericFeature.h>
 #include <visp3/vs/vpServo.h>
 
+#include "dvs/durable.hpp"
 #include "dvs/synth.hpp"
 
 namespace dvs::visp {
@@ -339,6 +341,18 @@ void addVispControllers(ControllerRegistry& r) {
   r.add({"calibrated-visp", "classical ViSP IBVS with a calibration (intrinsics, hand-eye, datasheet kinematics)",
          ControllerModel::Calibrated,
          [](const ControllerContext& c) { return makeCalibratedVispController(*c.calibrated, c.gain); }, ""});
+  r.add({"durable",
+         "learned-jacobian with a change detector: holds, re-learns the changed module online, verifies, resumes",
+         ControllerModel::Learned,
+         [](const ControllerContext& c) -> std::unique_ptr<Controller> {
+           DurableOptions o;
+           o.detector.noise_px = std::isfinite(c.noise_px) && c.noise_px > 0 ? c.noise_px : 0.3;
+           o.learn.seed = c.seed;
+           const double gain = c.gain;
+           return makeDurableController(
+               *c.learned, [gain](const Model& m) { return makeLearnedJacobianController(m, gain); }, o);
+         },
+         ""});
 }
 
 }  // namespace dvs::visp

@@ -1,0 +1,93 @@
+// The durable servo controller (the paper's section V-C, online): the learned Jacobian servo
+// plus a watchdog. Every frame goes to a ChangeDetector (adapt.hpp). When it fires, the
+// controller holds the robot still, names the module that changed, and re-learns only that
+// module with refit() (refit.hpp) from the frames it has seen since the change; where those
+// frames cannot tell two modules apart (a moved camera from a refocused one, a new tool from
+// changed links) it first moves the robot through a few excitation waypoints near where it
+// stopped, keeping the marker in view, and fits both. It then resumes the task and watches
+// the next frames: a detection there escalates to the next module (camera pose, + intrinsics,
+// structure, kinematics, a full re-learn). A change it cannot explain stops the trial with the
+// reason "unexplained_change"; a marker never seen again with "marker_lost".
+//
+// The inner servo is made by the caller from a model (plugins/visp registers `durable` with
+// its learned-jacobian), so this file needs no plugin.
+#pragma once
+
+#include <functional>
+#include <limits>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "dvs/adapt.hpp"
+#include "dvs/learn.hpp"
+#include "dvs/refit.hpp"
+#include "dvs/servo.hpp"
+
+namespace dvs {
+
+/// What the durable controller re-learns, from the cheapest up.
+enum class DurableModule { CameraPose, CameraIntrinsics, NewCamera, NewFeatures, Structure, Kinematics, Full };
+/// "camera_pose", "camera_intrinsics", "new_camera", "new_features", "structure", "kinematics", "full"
+const char* toString(DurableModule m);
+
+struct DurableOptions {
+  ChangeDetectorOptions detector;
+  int camera_excitation = 6;       ///< frames since the change before a moved and a refocused camera are told apart
+  int kinematics_excitation = 12;  ///< frames before a new structure and changed kinematics are told apart
+  int full_excitation = 40;        ///< frames for a full re-learn
+  double excitation_rad = 0.06;    ///< std of the excitation waypoints around the hold pose, per joint
+  double full_excitation_rad = 0.2;
+  int verify_frames = 10;          ///< frames after resuming during which a detection escalates
+  double simpler_margin = 1.25;    ///< the simpler module wins when its residual is within this factor of the richer one's
+  int max_lost_frames = 20;        ///< frames without any known or new feature before stopping (marker_lost)
+  int max_frames_kept = 200;       ///< frames kept for re-learning
+  LearnOptions learn;              ///< the refits' robust loss; learn.seed seeds the excitation
+  RefitPrior prior;
+  /// Returns an empty string when valid, else what is wrong.
+  std::string validate() const;
+};
+
+/// One frame as the durable controller saw it (the report's timeline).
+struct DurableFrame {
+  long frame = 0;  ///< frames since the controller was made, over all its trials
+  int trial = 0;   ///< trials since the controller was made (0-based)
+  std::vector<double> camera_px;  ///< the frame's median error per camera of the model it had (NaN: unseen)
+  double threshold_px = 0;        ///< the detector's threshold then
+  double task_px = 0;             ///< mean error to the target it was servoing to (NaN while it had none)
+  std::string state;              ///< servo, excite, probe
+};
+
+/// Something the durable controller did.
+struct DurableEvent {
+  long frame = 0;
+  int trial = 0;
+  std::string what;  ///< detected, refit, escalated, verified, failed, lost
+  DurableModule module = DurableModule::CameraPose;
+  std::vector<std::string> cameras;  ///< cameras of the module (camera modules)
+  std::string detail;                ///< for a person
+  int samples = 0;                   ///< refit: frames it used
+  double seconds = 0;                ///< refit: wall time of the fits
+  double before_px = std::numeric_limits<double>::quiet_NaN();  ///< refit: those frames' mean error, old model (known pairs)
+  double after_px = std::numeric_limits<double>::quiet_NaN();   ///< refit: the same, new model
+};
+
+struct DurableLog {
+  std::vector<DurableFrame> frames;
+  std::vector<DurableEvent> events;
+};
+
+class DurableController : public Controller {
+ public:
+  /// Everything it saw and did since it was made.
+  virtual const DurableLog& log() const = 0;
+};
+
+/// Makes the inner servo of a model (e.g. visp::makeLearnedJacobianController).
+using ServoFactory = std::function<std::unique_ptr<Controller>(const Model&)>;
+
+/// Throws std::invalid_argument for invalid options or an empty factory.
+std::unique_ptr<DurableController> makeDurableController(const Model& learned, ServoFactory inner,
+                                                         const DurableOptions& o = {});
+
+}  // namespace dvs

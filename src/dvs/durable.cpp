@@ -1,0 +1,487 @@
+#include "dvs/durable.hpp"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <deque>
+#include <random>
+#include <set>
+#include <sstream>
+#include <stdexcept>
+
+#include "dvs/evaluate.hpp"
+
+namespace dvs {
+
+const char* toString(DurableModule m) {
+  switch (m) {
+    case DurableModule::CameraPose: return "camera_pose";
+    case DurableModule::CameraIntrinsics: return "camera_intrinsics";
+    case DurableModule::NewCamera: return "new_camera";
+    case DurableModule::NewFeatures: return "new_features";
+    case DurableModule::Structure: return "structure";
+    case DurableModule::Kinematics: return "kinematics";
+    case DurableModule::Full: return "full";
+  }
+  return "?";
+}
+
+std::string DurableOptions::validate() const {
+  if (detector.window < 1) return "detector.window must be at least 1";
+  if (camera_excitation < 1 || kinematics_excitation < 1 || full_excitation < 10)
+    return "excitation frames must be at least 1 (10 for a full re-learn)";
+  if (!(excitation_rad > 0 && excitation_rad < 1) || !(full_excitation_rad > 0 && full_excitation_rad < 1))
+    return "excitation_rad must be in (0, 1) rad";
+  if (verify_frames < 1) return "verify_frames must be at least 1";
+  if (!(simpler_margin >= 1)) return "simpler_margin must be >= 1";
+  if (max_lost_frames < 1) return "max_lost_frames must be at least 1";
+  if (max_frames_kept < full_excitation) return "max_frames_kept must hold a full re-learn's frames";
+  if (std::string e = prior.validate(); !e.empty()) return "prior: " + e;
+  return learn.validate();
+}
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+/// Mean pixel error of m over the (camera, feature) pairs of d it knows (NaN when none).
+double knownError(const Model& m, const Dataset& d) {
+  const ErrorStats e = evaluateKnown(m, d);
+  return e.count ? e.mean : kNaN;
+}
+
+/// The next rung of the ladder after a module that did not hold.
+DurableModule nextRung(DurableModule m) {
+  switch (m) {
+    case DurableModule::CameraPose: return DurableModule::CameraIntrinsics;
+    case DurableModule::CameraIntrinsics:
+    case DurableModule::NewCamera:
+    case DurableModule::NewFeatures: return DurableModule::Structure;
+    case DurableModule::Structure: return DurableModule::Kinematics;
+    case DurableModule::Kinematics:
+    case DurableModule::Full: return DurableModule::Full;
+  }
+  return DurableModule::Full;
+}
+
+class Durable final : public DurableController {
+ public:
+  Durable(const Model& learned, ServoFactory inner, const DurableOptions& o)
+      : model_(learned), make_inner_(std::move(inner)), o_(o), rng_(o.learn.seed ^ 0x5eedd0ab1eULL) {
+    if (!make_inner_) throw std::invalid_argument("durable controller: no inner servo factory");
+    if (const std::string e = o.validate(); !e.empty()) throw std::invalid_argument("durable controller: " + e);
+    adopt(learned);
+  }
+
+  std::string name() const override { return "durable"; }
+  const Model* model() const override { return &model_; }
+  const DurableLog& log() const override { return log_; }
+  bool adapting() const override { return state_ != State::Servo; }
+  const std::vector<Observation>* retarget() override {
+    if (!retargeted_) return nullptr;
+    retargeted_ = false;
+    return &target_;
+  }
+
+  void reset(const ControlInput& in) override {
+    ++trial_;
+    waypoints_.clear();
+    target_q_ = in.target_q ? *in.target_q : Eigen::VectorXd();
+    target_ = *in.target_obs;
+    retargeted_ = false;
+    inner_->reset(in);
+    inner_fresh_ = false;
+    // A target this model cannot predict (a new marker's features): watch the first frames
+    // before servoing (the detector needs a window of them).
+    if (state_ == State::Servo && in.target->count() < 4) {
+      state_ = State::Probe;
+      probe_frames_ = 0;
+    }
+  }
+
+  std::string step(const ControlInput& in, Eigen::VectorXd& qdot) override {
+    ++frame_;
+    const Eigen::VectorXd& q = *in.q;
+    cameras_ = *in.cameras;
+    features_ = in.current->features;
+    Frame fr;
+    fr.index = frame_;
+    fr.s.q = q;
+    fr.s.obs = *in.current_obs;
+    const bool fired = det_->add(q, fr.s.obs);
+    fr.suspect = det_->frameNewCamera() || det_->frameNewFeatures();
+    for (double e : det_->frameErrors()) fr.suspect = fr.suspect || (std::isfinite(e) && e > det_->threshold());
+    frames_.push_back(std::move(fr));
+    while (static_cast<int>(frames_.size()) > o_.max_frames_kept) frames_.pop_front();
+    logFrame(in);
+    qdot.setZero();
+
+    // Nothing at all in view for a while: the marker is gone (or every camera is blind).
+    if (in.current_obs->empty()) {
+      if (++lost_ >= o_.max_lost_frames) {
+        event("lost", module_, {}, "no detection in " + std::to_string(lost_) + " frames");
+        lost_ = 0;
+        state_ = State::Servo;
+        return "marker_lost";
+      }
+      if (state_ == State::Servo) return "";  // hold still and wait for the marker to come back
+    } else {
+      lost_ = 0;
+    }
+
+    switch (state_) {
+      case State::Probe:
+        if (fired) return onDetection(in, qdot);
+        if (++probe_frames_ > o_.detector.window + 1) {
+          state_ = State::Servo;
+          return "target_unpredictable";
+        }
+        return "";
+      case State::Excite:
+        return excite(in, qdot);
+      case State::Servo:
+        break;
+    }
+    if (fired) return onDetection(in, qdot);
+    if (verify_until_ >= 0 && frame_ >= verify_until_) {
+      event("verified", module_, module_cameras_, "no change seen in the " + std::to_string(o_.verify_frames) +
+                                                      " frames after the refit");
+      verify_until_ = -1;
+    }
+    if (inner_fresh_) {
+      inner_->reset(in);
+      inner_fresh_ = false;
+    }
+    return inner_->step(in, qdot);
+  }
+
+ private:
+  enum class State { Servo, Probe, Excite };
+  struct Frame {
+    long index = 0;
+    Sample s;
+    bool suspect = false;  ///< some camera disagreed with the model, or new cameras / features
+  };
+
+  void adopt(const Model& m) {
+    model_ = m;
+    ChangeDetectorOptions d = o_.detector;
+    det_ = std::make_unique<ChangeDetector>(model_, d);
+    inner_ = make_inner_(model_);
+    inner_fresh_ = true;
+  }
+
+  void logFrame(const ControlInput& in) {
+    DurableFrame f;
+    f.frame = frame_;
+    f.trial = trial_;
+    f.camera_px = det_->frameErrors();
+    f.threshold_px = det_->threshold();
+    f.task_px = meanFeatureError(*in.current, *in.target);
+    f.state = state_ == State::Servo ? "servo" : state_ == State::Probe ? "probe" : "excite";
+    log_.frames.push_back(std::move(f));
+  }
+
+  DurableEvent& event(const std::string& what, DurableModule m, const std::vector<int>& cams, const std::string& detail) {
+    DurableEvent e;
+    e.frame = frame_;
+    e.trial = trial_;
+    e.what = what;
+    e.module = m;
+    for (int c : cams)
+      if (c >= 0 && c < static_cast<int>(cameras_.size())) e.cameras.push_back(cameras_[static_cast<std::size_t>(c)].name);
+    e.detail = detail;
+    log_.events.push_back(e);
+    return log_.events.back();
+  }
+
+  /// The detector fired: a new change (plan the module and its data), or the change being
+  /// verified came back (escalate).
+  std::string onDetection(const ControlInput& in, Eigen::VectorXd& qdot) {
+    qdot.setZero();
+    const std::vector<int> changed = det_->changedCameras();
+    if (verify_until_ >= 0 && frame_ <= verify_until_) {
+      verify_until_ = -1;
+      if (module_ == DurableModule::Full) {
+        event("failed", module_, changed, "the re-learned model does not hold either: " + det_->describe());
+        state_ = State::Servo;
+        return "unexplained_change";
+      }
+      const DurableModule next = nextRung(module_);
+      event("escalated", next, changed.empty() ? module_cameras_ : changed,
+            std::string(toString(module_)) + " did not hold (" + det_->describe() + ")");
+      plan({next}, changed.empty() ? module_cameras_ : changed);
+      return "";
+    }
+    // A new change: its frames are the suspect ones at the end of the buffer.
+    change_frame_ = frame_;
+    for (auto it = frames_.rbegin(); it != frames_.rend() && it->suspect; ++it) change_frame_ = it->index;
+    std::vector<DurableModule> candidates;
+    std::vector<int> cams;
+    if (det_->newCamera()) {
+      candidates = {DurableModule::NewCamera};
+    } else if (det_->newFeatures()) {
+      candidates = {DurableModule::NewFeatures};
+    } else {
+      int seeing = 0;
+      for (double e : det_->cameraErrors()) seeing += std::isfinite(e);
+      if (static_cast<int>(changed.size()) < seeing) {
+        candidates = {DurableModule::CameraPose, DurableModule::CameraIntrinsics};
+        cams = changed;
+      } else {
+        candidates = {DurableModule::Structure, DurableModule::Kinematics};
+      }
+    }
+    event("detected", candidates.front(), changed, det_->describe());
+    (void)in;
+    plan(candidates, cams);
+    return "";
+  }
+
+  void plan(const std::vector<DurableModule>& candidates, const std::vector<int>& cams) {
+    candidates_ = candidates;
+    cams_ = cams;
+    attempts_ = 0;
+    need_ = 1;
+    for (DurableModule m : candidates) need_ = std::max(need_, framesFor(m));
+    if (candidates.size() == 1 && candidates[0] != DurableModule::Full && candidates[0] != DurableModule::Kinematics &&
+        candidates[0] != DurableModule::CameraIntrinsics)
+      need_ = std::max(1, std::min(need_, 2));
+    state_ = State::Excite;
+    hold_q_ = frames_.back().s.q;
+    waypoints_.clear();
+  }
+
+  int framesFor(DurableModule m) const {
+    switch (m) {
+      case DurableModule::CameraPose:
+      case DurableModule::CameraIntrinsics: return o_.camera_excitation;
+      case DurableModule::NewCamera:
+      case DurableModule::NewFeatures: return 2;
+      case DurableModule::Structure:
+      case DurableModule::Kinematics: return o_.kinematics_excitation;
+      case DurableModule::Full: return o_.full_excitation;
+    }
+    return 1;
+  }
+
+  /// Frames since the change, as a dataset of the world's cameras and features.
+  Dataset changeData() const {
+    Dataset d;
+    d.dof = model_.dof();
+    d.features = std::max(features_, model_.numFeatures());
+    d.cameras = cameras_;
+    for (const Frame& f : frames_) {
+      if (f.index < change_frame_ || f.s.obs.empty()) continue;
+      d.samples.push_back(f.s);
+    }
+    return d;
+  }
+
+  /// Distinct configurations among the frames since the change (a robot held still gives the
+  /// same geometry frame after frame).
+  int distinctFrames() const {
+    int n = 0;
+    const Eigen::VectorXd* last = nullptr;
+    for (const Frame& f : frames_) {
+      if (f.index < change_frame_ || f.s.obs.empty()) continue;
+      if (!last || (f.s.q - *last).norm() > 1e-3) ++n;
+      last = &f.s.q;
+    }
+    return n;
+  }
+
+  std::string excite(const ControlInput& in, Eigen::VectorXd& qdot) {
+    if (distinctFrames() >= need_) return decide(in, qdot);
+    const Eigen::VectorXd& q = *in.q;
+    // Keep the marker in view: a waypoint where the cameras see less than half of what they
+    // saw at the hold pose is abandoned, and the robot heads back.
+    const std::size_t seen_now = in.current_obs->size();
+    if (!waypoints_.empty() && 2 * seen_now < hold_seen_) waypoints_.assign(1, hold_q_);
+    if (!waypoints_.empty() && (waypoints_.front() - q).norm() < 1e-3) waypoints_.erase(waypoints_.begin());
+    if (waypoints_.empty()) {
+      if (hold_q_.size() != q.size()) hold_q_ = q;
+      hold_seen_ = std::max<std::size_t>(seen_now, 4);
+      const bool full = std::find(candidates_.begin(), candidates_.end(), DurableModule::Full) != candidates_.end();
+      std::normal_distribution<double> g(0.0, full ? o_.full_excitation_rad : o_.excitation_rad);
+      Eigen::VectorXd w = hold_q_;
+      for (int i = 0; i < w.size(); ++i) w[i] += g(rng_);
+      if (in.limits && in.limits->lower.size() == w.size() && in.limits->upper.size() == w.size()) {
+        const Eigen::VectorXd margin = 0.05 * (in.limits->upper - in.limits->lower);
+        w = w.cwiseMax(in.limits->lower + margin).cwiseMin(in.limits->upper - margin);
+      }
+      waypoints_.push_back(w);
+    }
+    // Every frame on the way is a sample too (the loop scales qdot to the velocity limits).
+    qdot = (waypoints_.front() - q) / in.dt;
+    return "";
+  }
+
+  RefitModules modulesOf(DurableModule m, const std::vector<int>& cams) const {
+    RefitModules r;
+    r.prior = o_.prior;
+    r.prior.noise_px = std::max(0.05, o_.detector.noise_px);
+    switch (m) {
+      case DurableModule::CameraPose: r.cameras = cams; break;
+      case DurableModule::CameraIntrinsics:
+        r.cameras = cams;
+        r.intrinsics = true;
+        break;
+      case DurableModule::NewCamera:
+      case DurableModule::NewFeatures: break;
+      case DurableModule::Structure: r.structure = true; break;
+      case DurableModule::Kinematics:
+        r.structure = true;
+        r.kinematics = true;
+        break;
+      case DurableModule::Full: break;
+    }
+    return r;
+  }
+
+  /// Fits every candidate to the frames since the change and keeps the simplest that explains
+  /// them; escalates (more frames, the next module) when none does.
+  std::string decide(const ControlInput& in, Eigen::VectorXd& qdot) {
+    const Dataset d = changeData();
+    const double before = knownError(model_, d);
+    const double accept = 0.5 * det_->threshold();
+    struct Fit {
+      DurableModule module;
+      Model model;
+      double residual = kNaN;
+      std::string error;
+    };
+    std::vector<Fit> fits;
+    const auto t0 = Clock::now();
+    for (DurableModule m : candidates_) {
+      Fit f{m, Model(), kNaN, ""};
+      try {
+        if (m == DurableModule::Full) {
+          f.model = learn(d, o_.learn);
+        } else {
+          std::vector<int> cams = cams_;
+          if ((m == DurableModule::CameraPose || m == DurableModule::CameraIntrinsics) && cams.empty())
+            for (int c = 0; c < model_.numCameras(); ++c) cams.push_back(c);
+          f.model = refit(model_, d, modulesOf(m, cams), o_.learn);
+        }
+        f.residual = knownError(f.model, d);
+        if (!std::isfinite(f.residual)) f.error = "no prediction";
+      } catch (const std::exception& e) {
+        f.error = e.what();
+      }
+      fits.push_back(std::move(f));
+    }
+    const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+    double best = kNaN;
+    for (const Fit& f : fits)
+      if (f.error.empty() && !(f.residual >= best)) best = f.residual;
+    const Fit* chosen = nullptr;
+    for (const Fit& f : fits)
+      if (f.error.empty() && f.residual <= o_.simpler_margin * best) {
+        chosen = &f;
+        break;
+      }
+    std::ostringstream why;
+    why.precision(3);
+    for (const Fit& f : fits) {
+      why << toString(f.module) << ": ";
+      if (f.error.empty()) why << f.residual << " px; ";
+      else why << f.error << "; ";
+    }
+    if (!chosen || !(chosen->residual <= accept)) {
+      // Not explained yet: more frames for the same modules (a refit that lacked data), then
+      // the next module up the ladder.
+      const bool lacked = !chosen;
+      if (lacked && attempts_ < 3) {
+        ++attempts_;
+        need_ = distinctFrames() + 4;
+        event("escalated", candidates_.back(), cams_, "more frames: " + why.str());
+        return excite(in, qdot);
+      }
+      if (candidates_.back() == DurableModule::Full) {
+        event("failed", DurableModule::Full, cams_, "nothing explains the change: " + why.str());
+        state_ = State::Servo;
+        return "unexplained_change";
+      }
+      const DurableModule next = nextRung(candidates_.back());
+      event("escalated", next, cams_, "not explained (accept " + std::to_string(accept) + " px): " + why.str());
+      const std::vector<int> cams = cams_;
+      plan({next}, cams);
+      return excite(in, qdot);
+    }
+    module_ = chosen->module;
+    module_cameras_ = cams_;
+    if (module_ == DurableModule::NewCamera)
+      for (int c = model_.numCameras(); c < chosen->model.numCameras(); ++c) module_cameras_.push_back(c);
+    DurableEvent& e = event("refit", module_, module_cameras_, why.str());
+    e.samples = static_cast<int>(d.samples.size());
+    e.seconds = seconds;
+    e.before_px = before;
+    e.after_px = chosen->residual;
+    adopt(chosen->model);
+    predictTarget(d);
+    state_ = State::Servo;
+    verify_until_ = frame_ + o_.verify_frames;
+    return "";
+  }
+
+  /// A target given as joints, predicted again by the new model for the (camera, feature)
+  /// pairs seen since the change.
+  void predictTarget(const Dataset& d) {
+    if (target_q_.size() != model_.dof()) return;
+    std::set<std::pair<int, int>> pairs;
+    for (const Sample& s : d.samples)
+      for (const Observation& o : s.obs) pairs.insert({o.camera, o.feature});
+    std::vector<Observation> like;
+    for (const auto& [c, j] : pairs) like.push_back({c, j, 0, 0});
+    std::vector<Observation> pred = predictedObservations(model_, target_q_, like);
+    std::vector<Observation> inside;
+    for (const Observation& o : pred) {
+      const Camera& cam = model_.cameras[static_cast<std::size_t>(o.camera)];
+      if (o.u >= 0 && o.v >= 0 && o.u <= cam.width - 1 && o.v <= cam.height - 1) inside.push_back(o);
+    }
+    target_ = std::move(inside);
+    retargeted_ = true;
+  }
+
+  Model model_;
+  ServoFactory make_inner_;
+  DurableOptions o_;
+  std::mt19937_64 rng_;
+  std::unique_ptr<Controller> inner_;
+  bool inner_fresh_ = true;
+  std::unique_ptr<ChangeDetector> det_;
+  State state_ = State::Servo;
+  std::deque<Frame> frames_;
+  long frame_ = -1;
+  int trial_ = -1;
+  std::vector<CameraInfo> cameras_;
+  int features_ = 0;
+  // the change being handled
+  long change_frame_ = 0;
+  std::vector<DurableModule> candidates_;
+  std::vector<int> cams_;
+  int need_ = 1, attempts_ = 0, probe_frames_ = 0, lost_ = 0;
+  Eigen::VectorXd hold_q_;
+  std::size_t hold_seen_ = 4;
+  std::vector<Eigen::VectorXd> waypoints_;
+  // the last refit
+  DurableModule module_ = DurableModule::CameraPose;
+  std::vector<int> module_cameras_;
+  long verify_until_ = -1;
+  // the target
+  Eigen::VectorXd target_q_;
+  std::vector<Observation> target_;
+  bool retargeted_ = false;
+  DurableLog log_;
+};
+
+}  // namespace
+
+std::unique_ptr<DurableController> makeDurableController(const Model& learned, ServoFactory inner,
+                                                         const DurableOptions& o) {
+  return std::make_unique<Durable>(learned, std::move(inner), o);
+}
+
+}  // namespace dvs
