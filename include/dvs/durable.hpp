@@ -6,7 +6,8 @@
 // changed links) it first moves the robot through a few excitation waypoints near where it
 // stopped, keeping the marker in view, and fits both. It then resumes the task and watches
 // the next frames: a detection there escalates to the next module (camera pose, + intrinsics,
-// structure, kinematics, a full re-learn). A change it cannot explain stops the trial with the
+// structure, kinematics, a full re-learn). Between trials, the task's own frames since the
+// change are more data: the same choice is fitted again on all of them. A change it cannot explain stops the trial with the
 // reason "unexplained_change"; a marker never seen again with "marker_lost".
 //
 // The inner servo is made by the caller from a model (plugins/visp registers `durable` with
@@ -38,8 +39,15 @@ struct DurableOptions {
   int full_excitation = 40;        ///< frames for a full re-learn
   double excitation_rad = 0.06;    ///< std of the excitation waypoints around the hold pose, per joint
   double full_excitation_rad = 0.2;
+  int refine_frames = 20;          ///< between trials, fit the chosen module again when this many new frames came
   int verify_frames = 10;          ///< frames after resuming during which a detection escalates
-  double simpler_margin = 1.25;    ///< the simpler module wins when its residual is within this factor of the richer one's
+  int new_module_frames = 5;       ///< frames since the change before a new camera or new features are learned
+  /// The simpler of two modules wins when its residual on the frames since the change is within
+  /// this factor of the richer one's: a camera's pose against pose + intrinsics, ...
+  double simpler_margin = 1.1;
+  /// ... and the structure against structure + kinematics (both are held by the small-change
+  /// prior, so the richer one costs little when it is not needed).
+  double structure_margin = 1.05;
   int max_lost_frames = 20;        ///< frames without any known or new feature before stopping (marker_lost)
   int max_frames_kept = 200;       ///< frames kept for re-learning
   LearnOptions learn;              ///< the refits' robust loss; learn.seed seeds the excitation
@@ -62,7 +70,7 @@ struct DurableFrame {
 struct DurableEvent {
   long frame = 0;
   int trial = 0;
-  std::string what;  ///< detected, refit, escalated, verified, failed, lost
+  std::string what;  ///< detected, refit, escalated, verified, refined, failed, lost
   DurableModule module = DurableModule::CameraPose;
   std::vector<std::string> cameras;  ///< cameras of the module (camera modules)
   std::string detail;                ///< for a person

@@ -46,8 +46,45 @@ json variantJson(const VariantResult& v) {
   for (const StageSummary& s : v.learn.stages)
     jstages.push_back({{"name", s.name}, {"cost_before", s.cost_before}, {"cost_after", s.cost_after},
                        {"rms_px_after", s.rms_px_after}, {"iterations", s.iterations}, {"seconds", s.seconds}});
+  json jchanges = json::array();
+  for (const ChangeResult& c : v.changes)
+    jchanges.push_back({{"kind", c.kind},
+                        {"description", c.description},
+                        {"trial", c.trial},
+                        {"controller", c.controller},
+                        {"detected_after_frames", c.detected_after_frames < 0 ? json(nullptr) : json(c.detected_after_frames)},
+                        {"expected_module", c.expected_module},
+                        {"module_first", c.module_first},
+                        {"module", c.module},
+                        {"right_module_first", c.module_first == c.expected_module},
+                        {"refits", c.refits},
+                        {"escalations", c.escalations},
+                        {"samples_used", c.samples_used},
+                        {"refit_s", c.refit_seconds},
+                        {"stopped", c.stopped},
+                        {"trials_after", c.trials_after},
+                        {"converged_after", c.converged_after},
+                        {"heldout_samples", c.heldout},
+                        {"floor_px", num(c.floor_px)},
+                        {"stale_px", num(c.stale_px)},
+                        {"after_px", num(c.after_px)},
+                        {"ratio_after", num(c.ratioAfter())}});
+  json jdurable = json::array();
+  for (const DurableEvent& e : v.durable_log.events)
+    jdurable.push_back({{"frame", e.frame},
+                        {"trial", e.trial},
+                        {"what", e.what},
+                        {"module", toString(e.module)},
+                        {"cameras", e.cameras},
+                        {"samples", e.samples},
+                        {"seconds", e.seconds},
+                        {"before_px", num(e.before_px)},
+                        {"after_px", num(e.after_px)},
+                        {"detail", e.detail}});
   return {{"name", v.name},
           {"robot", v.robot},
+          {"changes", jchanges},
+          {"durable", {{"controller", v.durable_controller}, {"events", jdurable}}},
           {"world", v.backend},
           {"seed", v.seed},
           {"events", v.events},
@@ -95,6 +132,14 @@ json summaryJson(const RunResult& r) {
     for (auto it = v["controllers"].begin(); it != v["controllers"].end(); ++it)
       top[jvariants.size() == 1 ? it.key() : v["name"].get<std::string>() + "/" + it.key()] = it.value();
   summary["controllers"] = top;
+  // Every change of the world during the task, over the variants (issue 8's `changes`).
+  json changes = json::array();
+  for (const json& v : jvariants)
+    for (json c : v["changes"]) {
+      c["variant"] = v["name"];
+      changes.push_back(c);
+    }
+  summary["changes"] = changes;
   return summary;
 }
 

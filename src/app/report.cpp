@@ -133,6 +133,130 @@ std::string plotFinals(const VariantResult& v, const std::string& dir, const std
   return readFile(dir + "/finals_" + tag + ".png");
 }
 
+/// The durable controller's timeline: each camera's error per frame against the detector's
+/// threshold, the changes of the world, detections and refits, and the task error below.
+std::string plotTimeline(const VariantResult& v, const std::string& dir, const std::string& tag) {
+  const DurableLog& log = v.durable_log;
+  if (log.frames.empty()) return {};
+  const std::string data = dir + "/timeline_" + tag + ".dat";
+  std::size_t cams = 0;
+  for (const DurableFrame& f : log.frames) cams = std::max(cams, f.camera_px.size());
+  {
+    std::ofstream f(data);
+    for (const DurableFrame& fr : log.frames) {
+      f << fr.frame << " " << fr.threshold_px << " " << (std::isfinite(fr.task_px) ? std::max(fr.task_px, 1e-2) : NAN);
+      for (std::size_t c = 0; c < cams; ++c)
+        f << " " << (c < fr.camera_px.size() && std::isfinite(fr.camera_px[c]) ? std::max(fr.camera_px[c], 1e-2) : NAN);
+      f << "\n";
+    }
+  }
+  std::ostringstream plot;
+  plot << "set terminal pngcairo size 1000,620 font 'sans,10'\nset output '" << dir << "/timeline_" << tag << ".png'\n"
+       << "set termoption noenhanced\nset datafile missing 'nan'\nset multiplot layout 2,1\nset logscale y\nset grid ytics\nset key outside right\n";
+  // a dashed line at each change (the first frame of its trial), labelled
+  int k = 0;
+  for (const ChangeResult& c : v.changes) {
+    long at = -1;
+    for (const DurableFrame& fr : log.frames)
+      if (fr.trial >= c.trial) {
+        at = fr.frame;
+        break;
+      }
+    if (at < 0) continue;
+    plot << "set arrow " << ++k << " from " << at << ", graph 0 to " << at << ", graph 1 nohead dt 2 lc rgb '#aa3333'\n"
+         << "set label " << k << " '" << c.kind << "' at " << at << ", graph 0.95 left offset 0.3,0 font ',8' tc rgb '#aa3333'\n";
+  }
+  std::string marks = dir + "/timeline_events_" + tag + ".dat";
+  {
+    std::ofstream f(marks);
+    for (const DurableEvent& e : log.events)
+      if (e.what == "detected" || e.what == "refit" || e.what == "escalated" || e.what == "failed")
+        f << e.frame << " " << (e.what == "detected" ? 0 : e.what == "refit" ? 1 : 2) << "\n";
+  }
+  plot << "set title 'durable: median error per camera and frame, under the model it had (" << v.name << ")'\n"
+       << "set ylabel 'px'\nset yrange [0.02:300]\nplot '" << data << "' using 1:2 with lines dt 3 lw 2 lc rgb '#555555' title 'threshold'";
+  for (std::size_t c = 0; c < cams; ++c) plot << ", '' using 1:" << 4 + c << " with lines lw 1 title 'camera " << c << "'";
+  plot << ", '" << marks << "' using 1:(0.03):($2==0 ? 7 : $2==1 ? 9 : 5) with points pt variable ps 1.2 lc rgb '#000000' "
+          "title 'detected / refit / escalated'\n";
+  plot << "unset label\nset title 'durable: error to the target it servoed to (trials one after another)'\nset xlabel 'frame'\n"
+       << "set yrange [0.05:1000]\nplot '" << data << "' using 1:3 with lines lw 1 lc rgb '#1f5fa8' title 'task error', "
+       << "1 with lines dt 2 lc rgb '#555555' title 'tolerance'\nunset multiplot\n";
+  const std::string gp = dir + "/timeline_" + tag + ".gp";
+  std::ofstream(gp) << plot.str();
+  const std::string cmd = "gnuplot " + shellQuote(gp) + " >> " + shellQuote(dir + "/gnuplot.log") + " 2>&1";
+  if (std::system(cmd.c_str()) != 0) return {};
+  return readFile(dir + "/timeline_" + tag + ".png");
+}
+
+/// Final error of every trial, trial after trial, one curve per controller, the changes marked.
+std::string plotTrialFinals(const VariantResult& v, const std::string& dir, const std::string& tag) {
+  const std::string data = dir + "/trialfinals_" + tag + ".dat";
+  {
+    std::ofstream f(data);
+    for (const ControllerStats& st : v.stats) {
+      f << "# " << st.name << "\n";
+      for (const TrialResult& t : v.trials)
+        if (t.controller == st.name) f << t.trial << " " << (std::isfinite(t.final_px) ? std::max(t.final_px, 1e-2) : NAN) << "\n";
+      f << "\n\n";
+    }
+  }
+  std::ostringstream plot;
+  plot << "set terminal pngcairo size 1000,380 font 'sans,10'\nset output '" << dir << "/trialfinals_" << tag << ".png'\n"
+       << "set termoption noenhanced\nset datafile missing 'nan'\nset logscale y\nset grid ytics\nset key outside right\nset xlabel 'trial'\n"
+       << "set ylabel 'final error (px)'\nset title 'Final error of each trial; dashed: a change of the world (" << v.name << ")'\n";
+  int k = 0;
+  for (const ChangeResult& c : v.changes)
+    plot << "set arrow " << ++k << " from " << c.trial - 0.5 << ", graph 0 to " << c.trial - 0.5
+         << ", graph 1 nohead dt 2 lc rgb '#aa3333'\n";
+  plot << "plot ";
+  for (std::size_t i = 0; i < v.stats.size(); ++i)
+    plot << (i ? ", " : "") << "'" << data << "' index " << i << " using 1:2 with linespoints pt 7 ps 0.6 title '" << v.stats[i].name << "'";
+  plot << ", 1 with lines dt 2 lc rgb '#555555' title 'tolerance'\n";
+  const std::string gp = dir + "/trialfinals_" + tag + ".gp";
+  std::ofstream(gp) << plot.str();
+  const std::string cmd = "gnuplot " + shellQuote(gp) + " >> " + shellQuote(dir + "/gnuplot.log") + " 2>&1";
+  if (std::system(cmd.c_str()) != 0) return {};
+  return readFile(dir + "/trialfinals_" + tag + ".png");
+}
+
+/// The per-change table of a run with changes during the task.
+void changesTable(std::ostringstream& h, const VariantResult& v) {
+  h << "<h3>Changes during the task</h3>\n<p>How <code>" << esc(v.durable_controller.empty() ? "(no durable controller)" : v.durable_controller)
+    << "</code> handled each change: frames from the change until it was named, the module it re-learned first (green when "
+       "it is the module that changed) and the one that held, the frames its refits used, their time, and the mean error on "
+    << (v.changes.empty() ? 0 : v.changes.front().heldout)
+    << " held-out samples of the changed world, drawn at the end of the change's stretch of trials: the true model (the "
+       "floor), the learned model without adaptation (on the cameras and features it knows), and the durable controller's "
+       "model.</p>\n<table><tr><th>before trial</th><th>change</th><th>named after (frames)</th><th>module first</th>"
+       "<th>module held</th><th>refits / escalations</th><th>frames used</th><th>refit time (ms)</th><th>floor px</th>"
+       "<th>unadapted px</th><th>durable px</th><th>ratio to floor</th><th>durable converged</th></tr>\n";
+  for (const ChangeResult& c : v.changes) {
+    const bool right = c.module_first == c.expected_module;
+    h << "<tr><td>" << c.trial << "</td><td>" << esc(c.description) << "</td><td>"
+      << (c.detected_after_frames < 0 ? std::string("never") : std::to_string(c.detected_after_frames)) << "</td><td class='"
+      << (right ? "ok" : "bad") << "'>" << esc(c.module_first.empty() ? "-" : c.module_first) << "</td><td>"
+      << esc(c.module.empty() ? "-" : c.module) << (c.stopped.empty() ? "" : " (stopped: " + esc(c.stopped) + ")")
+      << "</td><td>" << c.refits << " / " << c.escalations << "</td><td>" << c.samples_used << "</td><td>"
+      << fmt(1000 * c.refit_seconds, 1) << "</td><td>" << fmt(c.floor_px, 3) << "</td><td>" << fmt(c.stale_px, 2)
+      << "</td><td>" << fmt(c.after_px, 3) << "</td><td class='" << (c.ratioAfter() <= 1.2 ? "ok" : "bad") << "'>"
+      << fmt(c.ratioAfter(), 2) << "</td><td>" << c.converged_after << " / " << c.trials_after << "</td></tr>\n";
+  }
+  h << "</table>\n";
+  if (!v.durable_log.events.empty()) {
+    h << "<details><summary>Everything the durable controller did (" << v.durable_log.events.size()
+      << " events)</summary><table><tr><th>frame</th><th>trial</th><th>what</th><th>module</th><th>cameras</th>"
+         "<th>frames</th><th>before px</th><th>after px</th><th>detail</th></tr>\n";
+    for (const DurableEvent& e : v.durable_log.events) {
+      std::string cams;
+      for (const std::string& c : e.cameras) cams += (cams.empty() ? "" : ", ") + c;
+      h << "<tr><td>" << e.frame << "</td><td>" << e.trial << "</td><td>" << esc(e.what) << "</td><td>" << toString(e.module)
+        << "</td><td>" << esc(cams) << "</td><td>" << e.samples << "</td><td>" << fmt(e.before_px, 3) << "</td><td>"
+        << fmt(e.after_px, 3) << "</td><td style='text-align:left'>" << esc(e.detail) << "</td></tr>\n";
+    }
+    h << "</table></details>\n";
+  }
+}
+
 std::string imgTag(const std::string& bytes, const std::string& mime, const std::string& alt, int width = 0) {
   if (bytes.empty()) return "<p><em>(" + esc(alt) + ": not available)</em></p>";
   return "<img alt='" + esc(alt) + "' " + (width ? "width='" + std::to_string(width) + "' " : std::string()) +
@@ -244,6 +368,13 @@ std::string renderReportHtml(const RunResult& r, const std::string& dir) {
         << "</td><td>" << fmt(s.control_us_mean, 0) << "</td><td>" << esc(reasons) << "</td></tr>\n";
     }
     h << "</table>\n";
+    if (!v.changes.empty()) {
+      changesTable(h, v);
+      if (have_gnuplot) {
+        h << imgTag(plotTimeline(v, dir, tag), "image/png", "durable timeline") << "\n";
+        h << imgTag(plotTrialFinals(v, dir, tag), "image/png", "final error per trial") << "\n";
+      }
+    }
     if (have_gnuplot) {
       h << imgTag(plotCurves(v, dir, tag), "image/png", "error curves") << "\n";
       h << imgTag(plotFinals(v, dir, tag), "image/png", "final errors") << "\n";

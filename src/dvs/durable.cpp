@@ -32,8 +32,9 @@ std::string DurableOptions::validate() const {
     return "excitation frames must be at least 1 (10 for a full re-learn)";
   if (!(excitation_rad > 0 && excitation_rad < 1) || !(full_excitation_rad > 0 && full_excitation_rad < 1))
     return "excitation_rad must be in (0, 1) rad";
-  if (verify_frames < 1) return "verify_frames must be at least 1";
-  if (!(simpler_margin >= 1)) return "simpler_margin must be >= 1";
+  if (verify_frames < 1 || refine_frames < 1) return "verify_frames and refine_frames must be at least 1";
+  if (!(simpler_margin >= 1) || !(structure_margin >= 1)) return "simpler_margin and structure_margin must be >= 1";
+  if (new_module_frames < 1) return "new_module_frames must be at least 1";
   if (max_lost_frames < 1) return "max_lost_frames must be at least 1";
   if (max_frames_kept < full_excitation) return "max_frames_kept must hold a full re-learn's frames";
   if (std::string e = prior.validate(); !e.empty()) return "prior: " + e;
@@ -49,6 +50,19 @@ constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 double knownError(const Model& m, const Dataset& d) {
   const ErrorStats e = evaluateKnown(m, d);
   return e.count ? e.mean : kNaN;
+}
+
+/// The same over the observations of some cameras only (all when `cams` is empty).
+double knownError(const Model& m, const Dataset& d, const std::vector<int>& cams) {
+  if (cams.empty()) return knownError(m, d);
+  Dataset sub = d;
+  for (Sample& s : sub.samples)
+    s.obs.erase(std::remove_if(s.obs.begin(), s.obs.end(),
+                               [&](const Observation& o) {
+                                 return std::find(cams.begin(), cams.end(), o.camera) == cams.end();
+                               }),
+                s.obs.end());
+  return knownError(m, sub);
 }
 
 /// The next rung of the ladder after a module that did not hold.
@@ -90,6 +104,7 @@ class Durable final : public DurableController {
     target_q_ = in.target_q ? *in.target_q : Eigen::VectorXd();
     target_ = *in.target_obs;
     retargeted_ = false;
+    refine();
     inner_->reset(in);
     inner_fresh_ = false;
     // A target this model cannot predict (a new marker's features): watch the first frames
@@ -201,7 +216,12 @@ class Durable final : public DurableController {
   std::string onDetection(const ControlInput& in, Eigen::VectorXd& qdot) {
     qdot.setZero();
     const std::vector<int> changed = det_->changedCameras();
-    if (verify_until_ >= 0 && frame_ <= verify_until_) {
+    const bool same_module =
+        changed.empty() || module_cameras_.empty() ||
+        std::any_of(changed.begin(), changed.end(), [&](int c) {
+          return std::find(module_cameras_.begin(), module_cameras_.end(), c) != module_cameras_.end();
+        });
+    if (verify_until_ >= 0 && frame_ <= verify_until_ && same_module && !det_->newCamera() && !det_->newFeatures()) {
       verify_until_ = -1;
       if (module_ == DurableModule::Full) {
         event("failed", module_, changed, "the re-learned model does not hold either: " + det_->describe());
@@ -214,7 +234,12 @@ class Durable final : public DurableController {
       plan({next}, changed.empty() ? module_cameras_ : changed);
       return "";
     }
-    // A new change: its frames are the suspect ones at the end of the buffer.
+    // A new change: its frames are the suspect ones at the end of the buffer; every module is
+    // fitted from the model as it was before it.
+    verify_until_ = -1;
+    base_ = model_;
+    changed_ = true;
+    fitted_frames_ = 0;
     change_frame_ = frame_;
     for (auto it = frames_.rbegin(); it != frames_.rend() && it->suspect; ++it) change_frame_ = it->index;
     std::vector<DurableModule> candidates;
@@ -245,9 +270,6 @@ class Durable final : public DurableController {
     attempts_ = 0;
     need_ = 1;
     for (DurableModule m : candidates) need_ = std::max(need_, framesFor(m));
-    if (candidates.size() == 1 && candidates[0] != DurableModule::Full && candidates[0] != DurableModule::Kinematics &&
-        candidates[0] != DurableModule::CameraIntrinsics)
-      need_ = std::max(1, std::min(need_, 2));
     state_ = State::Excite;
     hold_q_ = frames_.back().s.q;
     waypoints_.clear();
@@ -258,7 +280,7 @@ class Durable final : public DurableController {
       case DurableModule::CameraPose:
       case DurableModule::CameraIntrinsics: return o_.camera_excitation;
       case DurableModule::NewCamera:
-      case DurableModule::NewFeatures: return 2;
+      case DurableModule::NewFeatures: return o_.new_module_frames;
       case DurableModule::Structure:
       case DurableModule::Kinematics: return o_.kinematics_excitation;
       case DurableModule::Full: return o_.full_excitation;
@@ -318,6 +340,18 @@ class Durable final : public DurableController {
     return "";
   }
 
+  /// The cameras whose observations judge a fit of module m: the module's cameras for a camera
+  /// module, the new cameras for a new one, every camera otherwise (empty = all).
+  std::vector<int> judgedCameras(DurableModule m, const Model& fitted) const {
+    if (m == DurableModule::CameraPose || m == DurableModule::CameraIntrinsics) return cams_;
+    if (m == DurableModule::NewCamera) {
+      std::vector<int> c;
+      for (int i = base_.numCameras(); i < fitted.numCameras(); ++i) c.push_back(i);
+      return c;
+    }
+    return {};
+  }
+
   RefitModules modulesOf(DurableModule m, const std::vector<int>& cams) const {
     RefitModules r;
     r.prior = o_.prior;
@@ -342,17 +376,23 @@ class Durable final : public DurableController {
 
   /// Fits every candidate to the frames since the change and keeps the simplest that explains
   /// them; escalates (more frames, the next module) when none does.
-  std::string decide(const ControlInput& in, Eigen::VectorXd& qdot) {
-    const Dataset d = changeData();
-    const double before = knownError(model_, d);
-    const double accept = 0.5 * det_->threshold();
-    struct Fit {
-      DurableModule module;
-      Model model;
-      double residual = kNaN;
-      std::string error;
-    };
+  struct Fit {
+    DurableModule module;
+    Model model;
+    double residual = kNaN;
+    std::string error;
+  };
+  struct Choice {
     std::vector<Fit> fits;
+    int chosen = -1;  ///< index into fits, -1 when none fits
+    double seconds = 0;
+    std::string why;  ///< each candidate's residual, for a person
+  };
+
+  /// Fits every candidate module to d, from the model as it was before the change, and
+  /// chooses the simplest whose residual is within the margin of the best.
+  Choice fitCandidates(const Dataset& d) const {
+    Choice ch;
     const auto t0 = Clock::now();
     for (DurableModule m : candidates_) {
       Fit f{m, Model(), kNaN, ""};
@@ -362,68 +402,98 @@ class Durable final : public DurableController {
         } else {
           std::vector<int> cams = cams_;
           if ((m == DurableModule::CameraPose || m == DurableModule::CameraIntrinsics) && cams.empty())
-            for (int c = 0; c < model_.numCameras(); ++c) cams.push_back(c);
-          f.model = refit(model_, d, modulesOf(m, cams), o_.learn);
+            for (int c = 0; c < base_.numCameras(); ++c) cams.push_back(c);
+          f.model = refit(base_, d, modulesOf(m, cams), o_.learn);
         }
-        f.residual = knownError(f.model, d);
+        // judged on the cameras it changed (another camera's own error is not this module's)
+        f.residual = knownError(f.model, d, judgedCameras(m, f.model));
         if (!std::isfinite(f.residual)) f.error = "no prediction";
       } catch (const std::exception& e) {
         f.error = e.what();
       }
-      fits.push_back(std::move(f));
+      ch.fits.push_back(std::move(f));
     }
-    const double seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+    ch.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+    const double margin = candidates_.front() == DurableModule::CameraPose ? o_.simpler_margin : o_.structure_margin;
     double best = kNaN;
-    for (const Fit& f : fits)
+    for (const Fit& f : ch.fits)
       if (f.error.empty() && !(f.residual >= best)) best = f.residual;
-    const Fit* chosen = nullptr;
-    for (const Fit& f : fits)
-      if (f.error.empty() && f.residual <= o_.simpler_margin * best) {
-        chosen = &f;
-        break;
-      }
+    for (std::size_t i = 0; i < ch.fits.size() && ch.chosen < 0; ++i)
+      if (ch.fits[i].error.empty() && ch.fits[i].residual <= margin * best) ch.chosen = static_cast<int>(i);
     std::ostringstream why;
     why.precision(3);
-    for (const Fit& f : fits) {
+    for (const Fit& f : ch.fits) {
       why << toString(f.module) << ": ";
       if (f.error.empty()) why << f.residual << " px; ";
       else why << f.error << "; ";
     }
+    ch.why = why.str();
+    return ch;
+  }
+
+  /// Adopts a fit: the new model, its detector and servo, the target predicted again.
+  void take(const Fit& f, const Choice& ch, const Dataset& d, const std::string& what) {
+    module_ = f.module;
+    module_cameras_ = cams_;
+    if (module_ == DurableModule::NewCamera)
+      for (int c = base_.numCameras(); c < f.model.numCameras(); ++c) module_cameras_.push_back(c);
+    DurableEvent& e = event(what, module_, module_cameras_, ch.why);
+    e.samples = static_cast<int>(d.samples.size());
+    e.seconds = ch.seconds;
+    e.before_px = knownError(base_, d, judgedCameras(module_, f.model));
+    e.after_px = f.residual;
+    adopt(f.model);
+    fitted_frames_ = static_cast<int>(d.samples.size());
+    predictTarget(d);
+  }
+
+  /// Fits every candidate to the frames since the change and keeps the simplest that explains
+  /// them; escalates (more frames, the next module) when none does.
+  std::string decide(const ControlInput& in, Eigen::VectorXd& qdot) {
+    const Dataset d = changeData();
+    const double accept = 0.5 * det_->threshold();
+    const Choice ch = fitCandidates(d);
+    const Fit* chosen = ch.chosen >= 0 ? &ch.fits[static_cast<std::size_t>(ch.chosen)] : nullptr;
     if (!chosen || !(chosen->residual <= accept)) {
       // Not explained yet: more frames for the same modules (a refit that lacked data), then
       // the next module up the ladder.
-      const bool lacked = !chosen;
-      if (lacked && attempts_ < 3) {
+      if (!chosen && attempts_ < 3) {
         ++attempts_;
         need_ = distinctFrames() + 4;
-        event("escalated", candidates_.back(), cams_, "more frames: " + why.str());
+        event("escalated", candidates_.back(), cams_, "more frames: " + ch.why);
         return excite(in, qdot);
       }
       if (candidates_.back() == DurableModule::Full) {
-        event("failed", DurableModule::Full, cams_, "nothing explains the change: " + why.str());
+        event("failed", DurableModule::Full, cams_, "nothing explains the change: " + ch.why);
         state_ = State::Servo;
         return "unexplained_change";
       }
       const DurableModule next = nextRung(candidates_.back());
-      event("escalated", next, cams_, "not explained (accept " + std::to_string(accept) + " px): " + why.str());
+      std::ostringstream os;
+      os << "not explained (accept " << accept << " px): " << ch.why;
+      event("escalated", next, cams_, os.str());
       const std::vector<int> cams = cams_;
       plan({next}, cams);
       return excite(in, qdot);
     }
-    module_ = chosen->module;
-    module_cameras_ = cams_;
-    if (module_ == DurableModule::NewCamera)
-      for (int c = model_.numCameras(); c < chosen->model.numCameras(); ++c) module_cameras_.push_back(c);
-    DurableEvent& e = event("refit", module_, module_cameras_, why.str());
-    e.samples = static_cast<int>(d.samples.size());
-    e.seconds = seconds;
-    e.before_px = before;
-    e.after_px = chosen->residual;
-    adopt(chosen->model);
-    predictTarget(d);
+    take(*chosen, ch, d, "refit");
     state_ = State::Servo;
     verify_until_ = frame_ + o_.verify_frames;
     return "";
+  }
+
+  /// Between trials: the task's own frames since the change are more data for the same
+  /// choice; fit again when enough new ones came.
+  void refine() {
+    if (!changed_ || state_ != State::Servo || verify_until_ >= 0) return;
+    const Dataset d = changeData();
+    const int n = static_cast<int>(d.samples.size());
+    if (n < fitted_frames_ + o_.refine_frames || fitted_frames_ >= o_.max_frames_kept) return;
+    const Choice ch = fitCandidates(d);
+    if (ch.chosen < 0) return;
+    const Fit& f = ch.fits[static_cast<std::size_t>(ch.chosen)];
+    if (!(f.residual <= 0.5 * det_->threshold())) return;
+    take(f, ch, d, "refined");
   }
 
   /// A target given as joints, predicted again by the new model for the (camera, feature)
@@ -467,6 +537,9 @@ class Durable final : public DurableController {
   std::size_t hold_seen_ = 4;
   std::vector<Eigen::VectorXd> waypoints_;
   // the last refit
+  Model base_;               ///< the model before the change being handled
+  bool changed_ = false;     ///< a change has been handled (base_ is set)
+  int fitted_frames_ = 0;    ///< frames the last fit used
   DurableModule module_ = DurableModule::CameraPose;
   std::vector<int> module_cameras_;
   long verify_until_ = -1;

@@ -58,7 +58,10 @@ TrialResult runTrial(World& world, Controller& ctl, const ControllerInfo& info, 
   try {
     if (servo.targets.given_as == TargetSpace::Joints && info.model != ControllerModel::None) {
       // The controller's own model turns the target configuration into pixels.
-      const Model& own = info.model == ControllerModel::Calibrated ? calibrated : *learned;
+      // (a controller that re-learns keeps its own model: the refitted one predicts the target)
+      const Model& own = ctl.model()                                  ? *ctl.model()
+                         : info.model == ControllerModel::Calibrated ? calibrated
+                                                                      : *learned;
       const std::vector<Observation> cmd = predictedObservations(own, t.qt, t.target);
       return runServoTrial(world, ctl, t.q0, t.qt, t.target, so, &cmd);
     }
