@@ -6,6 +6,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -56,6 +57,32 @@ std::string xmlAttr(const std::string& s) {
   }
   return o;
 }
+// The image translated by (dx, dy) pixels: out(x, y) = in(x - dx, y - dy), bilinear in
+// double (exact for any subpixel shift), black where that falls outside `in`.
+void translateImage(const Image& in, double dx, double dy, Image& out) {
+  out.width = in.width;
+  out.height = in.height;
+  out.rgb.assign(in.rgb.size(), 0);
+  const double fx0 = std::floor(-dx), fy0 = std::floor(-dy);
+  const int ix = static_cast<int>(fx0), iy = static_cast<int>(fy0);
+  const double ax = -dx - fx0, ay = -dy - fy0;  // weights of the second sample, in [0, 1)
+  const int W = in.width, H = in.height;
+  auto at = [&](int x, int y, int ch) -> double {
+    return x < 0 || y < 0 || x >= W || y >= H ? 0.0 : in.rgb[(static_cast<std::size_t>(y) * W + x) * 3 + ch];
+  };
+  for (int y = 0; y < H; ++y)
+    for (int x = 0; x < W; ++x) {
+      const int sx = x + ix, sy = y + iy;
+      if (sx + 1 < 0 || sy + 1 < 0 || sx >= W || sy >= H) continue;
+      for (int ch = 0; ch < 3; ++ch) {
+        const double top = (1 - ax) * at(sx, sy, ch) + ax * at(sx + 1, sy, ch);
+        const double bottom = (1 - ax) * at(sx, sy + 1, ch) + ax * at(sx + 1, sy + 1, ch);
+        const double v = (1 - ay) * top + ay * bottom;
+        out.rgb[(static_cast<std::size_t>(y) * W + x) * 3 + ch] = static_cast<unsigned char>(std::lround(v));
+      }
+    }
+}
+
 std::string vec(const Vec3& v) { return num(v.x()) + " " + num(v.y()) + " " + num(v.z()); }
 std::string quat(const Mat3& R) {
   const Eigen::Quaterniond q(R);
@@ -70,6 +97,11 @@ struct MujocoWorld::Impl {
   std::unique_ptr<Detector> detector;
   apriltag::AprilTagDetector* own_detector = nullptr;  // set when `detector` is ours
   std::vector<Iso3> wTc;                                // per camera, ViSP convention
+  // per camera: the true intrinsics [fx, fy, cx, cy] (from fovy, then refocusCamera exactly)
+  // and the translation of the rendered image that puts the principal point at (cx, cy)
+  std::vector<Eigen::Vector4d> K;
+  std::vector<Vec2> shift;
+  Eigen::Matrix3Xd retired = Eigen::Matrix3Xd(3, 0);  // features of swapped-out markers, flange frame
   std::string xml;
 
   mjModel* m = nullptr;
@@ -83,7 +115,7 @@ struct MujocoWorld::Impl {
   int buf_w = 0, buf_h = 0;
 
   Eigen::VectorXd q;
-  std::vector<Image> images;
+  std::vector<Image> images, rendered;
   std::vector<bool> image_fresh;
   std::vector<unsigned char> flip;
 
@@ -115,6 +147,13 @@ struct MujocoWorld::Impl {
   void forward();
   void render(int cam);
   void markStale() { std::fill(image_fresh.begin(), image_fresh.end(), false); }
+  void pushCamera(const CameraSpec& c) {
+    wTc.push_back(cameraPoseFromSpec(c));
+    Eigen::Vector4d k;
+    intrinsicsFromSpec(c, k[0], k[1], k[2], k[3]);
+    K.push_back(k);
+    shift.push_back(Vec2::Zero());
+  }
   void syncCameraSpec(int i) {
     spec.cameras[i].position = wTc[i].translation();
     spec.cameras[i].look_at = wTc[i].translation() + wTc[i].rotation().col(2);
@@ -317,6 +356,7 @@ void MujocoWorld::Impl::build() {
   if (con.currentBuffer != mjFB_OFFSCREEN) throw std::runtime_error("MuJoCo: the off-screen framebuffer is not available");
   if (con.offWidth < w || con.offHeight < h) throw std::runtime_error("MuJoCo: the off-screen framebuffer is too small");
   images.assign(spec.cameras.size(), Image{});
+  rendered.assign(spec.cameras.size(), Image{});
   image_fresh.assign(spec.cameras.size(), false);
   forward();
 }
@@ -337,7 +377,8 @@ void MujocoWorld::Impl::render(int cam) {
   mjv_updateScene(m, d, &opt, nullptr, &vc, mjCAT_ALL, &scn);
   const mjrRect viewport{0, 0, c.width, c.height};
   mjr_render(viewport, &scn, &con);
-  Image& img = images[cam];
+  const bool shifted = shift[cam] != Vec2::Zero();
+  Image& img = shifted ? rendered[cam] : images[cam];
   img.width = c.width;
   img.height = c.height;
   img.rgb.resize(static_cast<std::size_t>(c.width) * c.height * 3);
@@ -346,6 +387,7 @@ void MujocoWorld::Impl::render(int cam) {
   const std::size_t row = static_cast<std::size_t>(c.width) * 3;
   for (int y = 0; y < c.height; ++y)  // MuJoCo's rows are bottom-up
     std::memcpy(img.rgb.data() + y * row, flip.data() + (c.height - 1 - y) * row, row);
+  if (shifted) translateImage(img, shift[cam].x(), shift[cam].y(), images[cam]);
   image_fresh[cam] = true;
 }
 
@@ -446,7 +488,7 @@ MujocoWorld::MujocoWorld(const WorldSpec& spec, std::unique_ptr<Detector> detect
   if (spec.robot.dof() < 1) throw std::invalid_argument("MujocoWorld: the robot has no joints");
   if (spec.marker.ids.size() != spec.marker.faces.size())
     throw std::invalid_argument("MujocoWorld: the marker needs one face per tag id");
-  for (const auto& c : spec.cameras) I.wTc.push_back(cameraPoseFromSpec(c));
+  for (const auto& c : spec.cameras) I.pushCamera(c);
   if (detector) {
     I.detector = std::move(detector);
   } else {
@@ -468,7 +510,10 @@ MujocoWorld::~MujocoWorld() {
 }
 
 int MujocoWorld::dof() const { return impl_->spec.robot.dof(); }
-int MujocoWorld::numFeatures() const { return impl_->spec.marker.numFeatures(); }
+int MujocoWorld::numFeatures() const {
+  return static_cast<int>(impl_->retired.cols()) + impl_->spec.marker.numFeatures();
+}
+int MujocoWorld::retiredFeatures() const { return static_cast<int>(impl_->retired.cols()); }
 
 std::vector<CameraInfo> MujocoWorld::cameras() const {
   std::vector<CameraInfo> out;
@@ -502,6 +547,7 @@ std::vector<Observation> MujocoWorld::observe() {
   for (int c = 0; c < static_cast<int>(I.spec.cameras.size()); ++c) {
     if (!I.image_fresh[c]) I.render(c);
     std::vector<Observation> o = I.detector->detect(I.images[c], c);
+    for (Observation& ob : o) ob.feature += static_cast<int>(I.retired.cols());
     out.insert(out.end(), o.begin(), o.end());
   }
   return out;
@@ -518,7 +564,19 @@ bool MujocoWorld::image(int camera, Image& out) {
 Model MujocoWorld::truth() const {
   const Impl& I = *impl_;
   Model mdl = modelFromWorldSpec(I.spec, ModelSource::True);
-  for (std::size_t i = 0; i < I.spec.cameras.size(); ++i) mdl.cameras[i].extrinsics = isoToPose(I.wTc[i].inverse());
+  for (std::size_t i = 0; i < I.spec.cameras.size(); ++i) {
+    Camera& c = mdl.cameras[i];
+    c.extrinsics = isoToPose(I.wTc[i].inverse());
+    c.fx = I.K[i][0];
+    c.fy = I.K[i][1];
+    c.cx = I.K[i][2];
+    c.cy = I.K[i][3];
+  }
+  if (I.retired.cols() > 0) {
+    Eigen::Matrix3Xd f(3, I.retired.cols() + mdl.features.cols());
+    f << I.retired, mdl.features;
+    mdl.features = f;
+  }
   return mdl;
 }
 
@@ -593,10 +651,34 @@ int MujocoWorld::addCamera(const CameraSpec& camera) {
   Impl& I = *impl_;
   for (const auto& c : I.spec.cameras)
     if (c.name == camera.name) throw std::invalid_argument("addCamera: a camera named '" + camera.name + "' exists");
-  I.wTc.push_back(cameraPoseFromSpec(camera));
+  if (camera.width <= 0 || camera.height <= 0 || !(camera.fovy > 0 && camera.fovy < 180))
+    throw std::invalid_argument("addCamera: camera '" + camera.name + "' needs a size > 0 and fovy in (0, 180) degrees");
+  I.pushCamera(camera);  // throws for a degenerate pose before anything changed
   I.spec.cameras.push_back(camera);
   I.build();
   return static_cast<int>(I.spec.cameras.size()) - 1;
+}
+
+void MujocoWorld::refocusCamera(int index, double focal_scale, const Vec2& principal_shift_px) {
+  Impl& I = *impl_;
+  if (index < 0 || index >= static_cast<int>(I.wTc.size()))
+    throw std::out_of_range("camera index " + std::to_string(index) + " out of range");
+  if (!(focal_scale > 0) || !std::isfinite(focal_scale))
+    throw std::invalid_argument("refocusCamera: focal_scale must be finite and > 0, got " + num(focal_scale));
+  if (!principal_shift_px.allFinite()) throw std::invalid_argument("refocusCamera: non-finite principal point shift");
+  CameraSpec& c = I.spec.cameras[index];
+  Eigen::Vector4d k = I.K[index];
+  k[0] *= focal_scale;
+  k[1] *= focal_scale;
+  k[2] += principal_shift_px.x();
+  k[3] += principal_shift_px.y();
+  const double fovy = 2 * std::atan((c.height / 2.0) / k[1]) * 180 / M_PI;
+  if (!(fovy > 0 && fovy < 180)) throw std::invalid_argument("refocusCamera: the new fovy " + num(fovy) + " is not in (0, 180)");
+  I.K[index] = k;
+  I.shift[index] += principal_shift_px;
+  c.fovy = fovy;
+  I.m->cam_fovy[index] = fovy;
+  I.markStale();
 }
 
 void MujocoWorld::setMarker(const MarkerSpec& marker) {
@@ -604,6 +686,19 @@ void MujocoWorld::setMarker(const MarkerSpec& marker) {
   if (marker.ids.size() != marker.faces.size()) throw std::invalid_argument("setMarker: one face per tag id");
   if (I.own_detector) I.own_detector->setIds(marker.ids);
   I.spec.marker = marker;
+  I.retired.resize(3, 0);
+  I.build();
+}
+
+void MujocoWorld::swapMarker(const MarkerSpec& marker) {
+  Impl& I = *impl_;
+  if (marker.ids.empty()) throw std::invalid_argument("swapMarker: the new marker has no tags");
+  if (marker.ids.size() != marker.faces.size()) throw std::invalid_argument("swapMarker: one face per tag id");
+  markerCorners(marker);  // throws for an unknown face before anything changed
+  const Eigen::Matrix3Xd old = truth().features;
+  if (I.own_detector) I.own_detector->setIds(marker.ids);
+  I.spec.marker = marker;
+  I.retired = old;
   I.build();
 }
 
@@ -611,6 +706,16 @@ void MujocoWorld::setLinkDeviation(int link, const Eigen::Vector4d& deviation) {
   Impl& I = *impl_;
   if (link < 0 || link >= dof()) throw std::out_of_range("link index " + std::to_string(link) + " out of range");
   I.spec.robot.dh_deviation.row(link) = deviation.transpose();
+  I.build();
+}
+
+void MujocoWorld::changeKinematics(const Eigen::Matrix<double, Eigen::Dynamic, 4>& dh_delta) {
+  Impl& I = *impl_;
+  if (dh_delta.rows() != dof())
+    throw std::invalid_argument("changeKinematics: " + std::to_string(dh_delta.rows()) + " DH rows for " +
+                                std::to_string(dof()) + " joints");
+  if (!dh_delta.allFinite()) throw std::invalid_argument("changeKinematics: non-finite DH change");
+  I.spec.robot.dh_deviation += dh_delta;
   I.build();
 }
 

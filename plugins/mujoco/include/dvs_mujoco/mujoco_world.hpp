@@ -47,6 +47,7 @@ class MujocoWorld : public World {
 
   // dvs::World
   int dof() const override;
+  /// retiredFeatures() + the current marker's 4 per tag.
   int numFeatures() const override;
   std::vector<CameraInfo> cameras() const override;
   JointLimits limits() const override;
@@ -54,14 +55,19 @@ class MujocoWorld : public World {
   Eigen::VectorXd joints() const override;
   /// Clamps q to the limits, moves the robot; false when it is in collision.
   bool setJoints(const Eigen::VectorXd& q) override;
-  /// Renders every camera and runs the detector on each image.
+  /// Renders every camera and runs the detector on each image (translated as
+  /// refocusCamera says); features numbered as truth() says.
   std::vector<Observation> observe() override;
-  /// Image of camera `camera` at the current joints (rendered when stale).
+  /// Image of camera `camera` at the current joints (rendered when stale), the one observe()
+  /// detects in.
   bool image(int camera, Image& out) override;
 
   /// The true generative model (FORMATS.md): true DH, base = mount pose, features = the tag
-  /// corners in the flange frame (feature 4k + corner, detector corner order), intrinsics
-  /// from fovy and size, extrinsics cTw (ViSP convention). Follows every change below.
+  /// corners in the flange frame, intrinsics from fovy and size (then refocusCamera's exact
+  /// scale and shift), extrinsics cTw (ViSP convention). Features: those of the markers that
+  /// swapMarker took off (no longer detected, kept at their old positions), then the current
+  /// marker's, tag k corner c at (retired + 4k + c), detector corner order. Follows every
+  /// change below.
   Model truth() const;
   /// The datasheet model: nominal DH, nominal marker corners and the same cameras as truth()
   /// (what a calibrated baseline would use).
@@ -85,15 +91,42 @@ class MujocoWorld : public World {
   void setCameraPose(int index, const Iso3& wTc);
   /// Current pose wTc of camera `index` (ViSP convention).
   Iso3 cameraPose(int index) const;
-  /// Adds a camera; returns its index.
+  /// Adds a camera, numbered after the others (truth() lists it last); returns its index.
+  /// Works mid-run: the joints and the other cameras are kept. Throws std::invalid_argument
+  /// for a repeated name, a size <= 0, fovy outside (0, 180) or a degenerate pose.
   int addCamera(const CameraSpec& camera);
-  /// Puts a different marker on the flange (features change accordingly).
+  /// Changes camera `index`'s intrinsics: fx, fy <- focal_scale * (fx, fy), (cx, cy) <-
+  /// (cx, cy) + principal_shift_px (pixels). MuJoCo 2.2 has only fovy, so the camera's fovy
+  /// becomes 2 atan((H/2) / fy); truth() reports fx, fy, cx, cy exactly as computed here (the
+  /// renderer works in float). MuJoCo cannot move the principal point: the rendered image is
+  /// translated by the total shift before detection, by exact subpixel bilinear
+  /// interpolation (pixels from outside the rendered image are black), so a point at u in
+  /// the unshifted image lies at u + shift; image() returns the translated image. Changes
+  /// accumulate. Throws std::out_of_range for a bad index, std::invalid_argument for
+  /// focal_scale <= 0, a non-finite shift or a resulting fovy outside (0, 180).
+  void refocusCamera(int index, double focal_scale, const Vec2& principal_shift_px);
+  /// Puts a different marker on the flange and renumbers from scratch: features are the new
+  /// marker's corners 0 .. 4k-1 (a marker swapped out before is forgotten). For a change
+  /// during a run use swapMarker().
   void setMarker(const MarkerSpec& marker);
+  /// Swaps the marker during a run (world_change.hpp's marker_swapped): the new marker's
+  /// features are numbered after all the old ones, so numFeatures() grows by the new count;
+  /// the old features stay in truth() at their positions but are no longer detected. The
+  /// world's own detector is told the new ids; a caller's detector must number the current
+  /// marker's corners 4k + c itself (the world adds the offset). Throws
+  /// std::invalid_argument for a marker without tags or with a face per id missing.
+  void swapMarker(const MarkerSpec& marker);
+  /// Number of features of markers swapped out (the offset of the current marker's).
+  int retiredFeatures() const;
   /// Sets the true robot's deviation of link `link` ([theta_offset, d, a, alpha], radians
   /// and metres) from the nominal table.
   void setLinkDeviation(int link, const Eigen::Vector4d& deviation);
   /// Sets the true DH row of link `link`, keeping the nominal table (deviation = dh - nominal).
   void setLinkTrueDh(int link, const Eigen::Vector4d& dh);
+  /// Adds dh_delta (dof x 4: [theta_offset, d, a, alpha] per link, radians and metres) to the
+  /// true DH table, rebuilding once; nominal() is unchanged. Throws std::invalid_argument for
+  /// another row count or a non-finite entry.
+  void changeKinematics(const Eigen::Matrix<double, Eigen::Dynamic, 4>& dh_delta);
 
  private:
   struct Impl;
