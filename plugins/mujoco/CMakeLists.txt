@@ -28,7 +28,7 @@ if(_mj_inc)
   endforeach()
   set_target_properties(mujoco::mujoco PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "${_mj_keep}")
 endif()
-add_library(dvs_mujoco src/mujoco_world.cpp src/tag_texture.cpp src/draw.cpp)
+add_library(dvs_mujoco src/mujoco_world.cpp src/events.cpp src/tag_texture.cpp src/draw.cpp)
 add_library(DurableVS::mujoco ALIAS dvs_mujoco)
 set_target_properties(dvs_mujoco PROPERTIES EXPORT_NAME mujoco OUTPUT_NAME durablevs_mujoco)
 target_include_directories(dvs_mujoco PUBLIC $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>

@@ -4,6 +4,7 @@
 #include <stdexcept>
 
 #if DVS_MUJOCO_ENABLED
+#include "dvs_mujoco/events.hpp"
 #include "dvs_mujoco/mujoco_world.hpp"
 #endif
 #if DVS_VISP_ENABLED
@@ -35,13 +36,7 @@ SimWorld makeMujocoSimWorld(const WorldSpec& spec) {
   SimWorld sw;
   sw.truth = [p] { return p->truth(); };
   sw.nominal = [p] { return p->nominal(); };
-  sw.apply = [p](const EventSpec& e, int c) {
-    if (e.kind != EventKind::BumpCamera) throw std::invalid_argument(std::string("the MuJoCo world cannot ") + toString(e.kind));
-    Iso3 d = Iso3::Identity();
-    d.linear() = rotationFromVector(e.rotation_rad);
-    d.translation() = e.translation_m;
-    p->moveCameraBy(c, d);
-  };
+  sw.apply = [p](const EventSpec& e, int c) { sim::applyEvent(*p, e, c); };  // every EventKind
   sw.world = std::move(w);
   sw.backend = "mujoco";
   return sw;
