@@ -5,65 +5,20 @@
 
 #include <algorithm>
 #include <cstdio>
-#include <random>
 
 #include "dvs/model.hpp"
 #include "dvs/scenario.hpp"
 #include "dvs_mujoco/mujoco_world.hpp"
+#include "mujoco/sim_residuals.hpp"
 
 namespace dvs::sim {
 namespace {
 
 const std::string kScenarios = std::string(DVS_SOURCE_DIR_FOR_TESTS) + "/scenarios";
 
-struct Residuals {
-  int count = 0;
-  double mean = 0, median = 0, signed_u = 0, signed_v = 0;
-};
-
-Residuals residuals(const Model& m, const std::vector<std::pair<Eigen::VectorXd, std::vector<Observation>>>& data) {
-  Workspace ws(m);
-  std::vector<double> e;
-  Residuals r;
-  for (const auto& [q, obs] : data) {
-    forward(m, q, ws);
-    for (const Observation& o : obs) {
-      Vec2 uv;
-      if (!project(m, ws, o.camera, o.feature, uv)) {
-        e.push_back(1e3);
-        continue;
-      }
-      r.signed_u += o.u - uv.x();
-      r.signed_v += o.v - uv.y();
-      e.push_back(std::hypot(o.u - uv.x(), o.v - uv.y()));
-    }
-  }
-  r.count = static_cast<int>(e.size());
-  if (e.empty()) return r;
-  std::sort(e.begin(), e.end());
-  for (double x : e) r.mean += x;
-  r.mean /= r.count;
-  r.median = e[e.size() / 2];
-  r.signed_u /= r.count;
-  r.signed_v /= r.count;
-  return r;
-}
-
-// Babbles like `dvs collect` (Gaussian around home, collisions rejected) and records what
-// the world detects.
-std::vector<std::pair<Eigen::VectorXd, std::vector<Observation>>> babble(MujocoWorld& w, int n, unsigned seed,
-                                                                         double sigma = 0.3) {
-  std::mt19937 rng(seed);
-  std::normal_distribution<double> g(0, sigma);
-  std::vector<std::pair<Eigen::VectorXd, std::vector<Observation>>> out;
-  for (int k = 0; k < 10 * n && static_cast<int>(out.size()) < n; ++k) {
-    Eigen::VectorXd q = w.home();
-    for (int i = 0; i < q.size(); ++i) q[i] += g(rng);
-    if (!w.setJoints(q)) continue;
-    out.emplace_back(w.joints(), w.observe());
-  }
-  return out;
-}
+using test::babble;
+using test::Residuals;
+using test::residuals;
 
 class ShippedWorld : public ::testing::TestWithParam<const char*> {};
 
