@@ -44,9 +44,10 @@ struct DurableOptions {
   int new_module_frames = 5;       ///< frames since the change before a new camera or new features are learned
   /// The simpler of two modules wins when its residual on the frames since the change is within
   /// this factor of the richer one's: a camera's pose against pose + intrinsics, ...
-  double simpler_margin = 1.1;
-  /// ... and the structure against structure + kinematics (both are held by the small-change
-  /// prior, so the richer one costs little when it is not needed).
+  double simpler_margin = 1.05;
+  /// ... and the structure against structure + kinematics. Four more parameters of a camera
+  /// fitted to ~200 residuals lower the mean residual by about 1% when they are not needed:
+  /// 5% is well clear of that, and below what a 3-8% refocus leaves (8-40% measured).
   double structure_margin = 1.05;
   int max_lost_frames = 20;        ///< frames without any known or new feature before stopping (marker_lost)
   int max_frames_kept = 200;       ///< frames kept for re-learning

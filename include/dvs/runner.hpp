@@ -84,8 +84,9 @@ struct ControllerStats {
 };
 ControllerStats summarizeTrials(const std::string& name, const std::vector<TrialResult>& trials);
 
-/// One change of the world during the task (an event `at: {trial: N}`), and how the first
-/// durable controller of the scenario handled it, from the change to the next one.
+/// One change of the world during the task (an event `at: {trial: N}`; several events before
+/// the same trial make one change, kinds joined by "+", whose expected module is "full"), and
+/// how the first durable controller of the scenario handled it, from the change to the next one.
 struct ChangeResult {
   std::string kind;             ///< camera_moved, camera_added, camera_refocused, marker_swapped, kinematics_changed
   std::string description;      ///< EventSpec::describe()
@@ -94,12 +95,15 @@ struct ChangeResult {
   std::string controller;       ///< the durable controller watched (empty when the run has none)
   int detected_after_frames = -1;  ///< its frames from the change to the detection (1 = the first frame); -1 never
   std::string module_first;     ///< the module of its first refit after the change ("" when none)
-  std::string module;           ///< the module of its last refit before the next change
+  std::string module;           ///< the module of its last refit or refinement before the next change
   int refits = 0, escalations = 0;
-  int samples_used = 0;         ///< frames of the refits
-  double refit_seconds = 0;     ///< wall time of the refits
+  int samples_used = 0;         ///< frames of the refits that resumed the task (not of the later refinements)
+  double refit_seconds = 0;     ///< wall time of those refits
   std::string stopped;          ///< a stop it made in this stretch (unexplained_change, marker_lost), else empty
   int trials_after = 0, converged_after = 0;  ///< its trials in this stretch, and how many converged
+  /// "adapted (module)", or what went wrong: "not detected", "not explained", "not resolved",
+  /// a stop it made, and how the trials ended (e.g. "target_not_visible x6").
+  std::string outcome;
   /// Held-out samples of the changed world drawn at the end of the stretch, and the mean error
   /// on them of the true model (the floor), the learned model without adaptation (its known
   /// pairs only) and the durable controller's model then.

@@ -229,7 +229,7 @@ void changesTable(std::ostringstream& h, const VariantResult& v) {
        "floor), the learned model without adaptation (on the cameras and features it knows), and the durable controller's "
        "model.</p>\n<table><tr><th>before trial</th><th>change</th><th>named after (frames)</th><th>module first</th>"
        "<th>module held</th><th>refits / escalations</th><th>frames used</th><th>refit time (ms)</th><th>floor px</th>"
-       "<th>unadapted px</th><th>durable px</th><th>ratio to floor</th><th>durable converged</th></tr>\n";
+       "<th>unadapted px</th><th>durable px</th><th>ratio to floor</th><th>durable converged</th><th>outcome</th></tr>\n";
   for (const ChangeResult& c : v.changes) {
     const bool right = c.module_first == c.expected_module;
     h << "<tr><td>" << c.trial << "</td><td>" << esc(c.description) << "</td><td>"
@@ -239,7 +239,9 @@ void changesTable(std::ostringstream& h, const VariantResult& v) {
       << "</td><td>" << c.refits << " / " << c.escalations << "</td><td>" << c.samples_used << "</td><td>"
       << fmt(1000 * c.refit_seconds, 1) << "</td><td>" << fmt(c.floor_px, 3) << "</td><td>" << fmt(c.stale_px, 2)
       << "</td><td>" << fmt(c.after_px, 3) << "</td><td class='" << (c.ratioAfter() <= 1.2 ? "ok" : "bad") << "'>"
-      << fmt(c.ratioAfter(), 2) << "</td><td>" << c.converged_after << " / " << c.trials_after << "</td></tr>\n";
+      << fmt(c.ratioAfter(), 2) << "</td><td>" << c.converged_after << " / " << c.trials_after << "</td><td class='"
+      << (c.outcome.rfind("adapted", 0) == 0 ? "ok" : "bad") << "' style='text-align:left'>" << esc(c.outcome)
+      << "</td></tr>\n";
   }
   h << "</table>\n";
   if (!v.durable_log.events.empty()) {

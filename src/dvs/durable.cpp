@@ -211,6 +211,26 @@ class Durable final : public DurableController {
     return log_.events.back();
   }
 
+  /// Nothing explains the change: stop the trial with a reason, and remember the cameras so
+  /// that the same unexplained change stops the next trials at once (no new excitation).
+  std::string fail(const std::vector<int>& cams, const std::string& detail) {
+    event("failed", module_, cams, detail);
+    failed_cams_ = cams;
+    has_failed_ = true;
+    state_ = State::Servo;
+    return "unexplained_change";
+  }
+
+  /// The rung after `m`, or false when there is none: a change seen by some cameras only is a
+  /// change of those cameras (pose, then intrinsics), never of the arm or the marker.
+  bool nextOf(DurableModule m, const std::vector<int>& cams, DurableModule& next) const {
+    if (m == DurableModule::Full) return false;
+    if (m == DurableModule::CameraIntrinsics && !cams.empty() && static_cast<int>(cams.size()) < model_.numCameras())
+      return false;
+    next = nextRung(m);
+    return true;
+  }
+
   /// The detector fired: a new change (plan the module and its data), or the change being
   /// verified came back (escalate).
   std::string onDetection(const ControlInput& in, Eigen::VectorXd& qdot) {
@@ -223,20 +243,21 @@ class Durable final : public DurableController {
         });
     if (verify_until_ >= 0 && frame_ <= verify_until_ && same_module && !det_->newCamera() && !det_->newFeatures()) {
       verify_until_ = -1;
-      if (module_ == DurableModule::Full) {
-        event("failed", module_, changed, "the re-learned model does not hold either: " + det_->describe());
-        state_ = State::Servo;
-        return "unexplained_change";
-      }
-      const DurableModule next = nextRung(module_);
+      DurableModule next;
+      if (!nextOf(module_, module_cameras_, next))
+        return fail(changed, std::string(toString(module_)) + " does not hold and nothing is left to try: " + det_->describe());
       event("escalated", next, changed.empty() ? module_cameras_ : changed,
             std::string(toString(module_)) + " did not hold (" + det_->describe() + ")");
       plan({next}, changed.empty() ? module_cameras_ : changed);
       return "";
     }
+    // The change that could not be explained before, still there: stop again, at once.
+    if (has_failed_ && changed == failed_cams_ && !det_->newCamera() && !det_->newFeatures())
+      return fail(changed, "still unexplained: " + det_->describe());
     // A new change: its frames are the suspect ones at the end of the buffer; every module is
     // fitted from the model as it was before it.
     verify_until_ = -1;
+    has_failed_ = false;
     base_ = model_;
     changed_ = true;
     fitted_frames_ = 0;
@@ -463,12 +484,9 @@ class Durable final : public DurableController {
         event("escalated", candidates_.back(), cams_, "more frames: " + ch.why);
         return excite(in, qdot);
       }
-      if (candidates_.back() == DurableModule::Full) {
-        event("failed", DurableModule::Full, cams_, "nothing explains the change: " + ch.why);
-        state_ = State::Servo;
-        return "unexplained_change";
-      }
-      const DurableModule next = nextRung(candidates_.back());
+      DurableModule next;
+      if (!nextOf(candidates_.back(), cams_, next))
+        return fail(cams_.empty() ? det_->changedCameras() : cams_, "nothing explains the change: " + ch.why);
       std::ostringstream os;
       os << "not explained (accept " << accept << " px): " << ch.why;
       event("escalated", next, cams_, os.str());
@@ -485,7 +503,7 @@ class Durable final : public DurableController {
   /// Between trials: the task's own frames since the change are more data for the same
   /// choice; fit again when enough new ones came.
   void refine() {
-    if (!changed_ || state_ != State::Servo || verify_until_ >= 0) return;
+    if (!changed_ || has_failed_ || state_ != State::Servo || verify_until_ >= 0) return;
     const Dataset d = changeData();
     const int n = static_cast<int>(d.samples.size());
     if (n < fitted_frames_ + o_.refine_frames || fitted_frames_ >= o_.max_frames_kept) return;
@@ -543,6 +561,8 @@ class Durable final : public DurableController {
   DurableModule module_ = DurableModule::CameraPose;
   std::vector<int> module_cameras_;
   long verify_until_ = -1;
+  std::vector<int> failed_cams_;  ///< the cameras of the last change nothing explained
+  bool has_failed_ = false;
   // the target
   Eigen::VectorXd target_q_;
   std::vector<Observation> target_;

@@ -434,17 +434,27 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
     for (int k = 0; k < servo.trials; ++k) {
       for (const EventSpec& e : events) {
         if (e.at != EventTime::AtTrial || e.trial != k) continue;
-        if (!vr.changes.empty()) measureStretch(vr.changes.back());
+        if (!vr.changes.empty() && vr.changes.back().trial != k) measureStretch(vr.changes.back());
         const EventSpec r = resolveEvent(e, world.dof(), rng);
         const bool names_camera = e.kind == EventKind::BumpCamera || e.kind == EventKind::RefocusCamera;
         sw.apply(r, names_camera ? cameraIndex(sw.truth(), e.camera) : -1);
         vr.events.push_back(e.describe());
         report(o, RunProgress::Phase::Variant, var.name, done, total, "event: " + e.describe());
+        static const char* expected[] = {"camera_pose", "new_camera", "camera_intrinsics", "new_features", "kinematics"};
+        const std::string kind = toString(worldChangeOf(r, 0).kind);
+        if (!vr.changes.empty() && vr.changes.back().trial == k) {
+          // two changes at once: one change of the world for the controllers; no single
+          // module explains it, a full re-learn does
+          ChangeResult& ch = vr.changes.back();
+          ch.kind += "+" + kind;
+          ch.description += "; " + e.describe();
+          ch.expected_module = "full";
+          continue;
+        }
         ChangeResult ch;
-        ch.kind = toString(worldChangeOf(r, 0).kind);
+        ch.kind = kind;
         ch.description = e.describe();
         ch.trial = k;
-        static const char* expected[] = {"camera_pose", "new_camera", "camera_intrinsics", "new_features", "kinematics"};
         ch.expected_module = expected[static_cast<int>(e.kind)];
         ch.controller = vr.durable_controller;
         vr.changes.push_back(ch);
@@ -480,17 +490,31 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
           if (ev.what == "lost") ch.stopped = "marker_lost";
           if (ev.what == "refit") {
             if (ch.refits++ == 0) ch.module_first = toString(ev.module);
-            ch.module = toString(ev.module);
             ch.samples_used += ev.samples;
             ch.refit_seconds += ev.seconds;
           }
+          if (ev.what == "refit" || ev.what == "refined") ch.module = toString(ev.module);
         }
         const int next_trial = i + 1 < vr.changes.size() ? vr.changes[i + 1].trial : servo.trials;
+        std::map<std::string, int> reasons;
         for (const TrialResult& t : vr.trials)
           if (t.controller == vr.durable_controller && t.trial >= ch.trial && t.trial < next_trial) {
             ++ch.trials_after;
             ch.converged_after += t.converged;
+            if (!t.converged) ++reasons[t.stop_reason];
           }
+        // what became of it, in a few words for the report
+        if (ch.trials_after == 0) {
+          ch.outcome = "no trial after it";
+        } else if (ch.refits > 0 && ch.stopped.empty() && ch.converged_after >= 0.95 * ch.trials_after) {
+          ch.outcome = "adapted (" + ch.module + ")";
+        } else {
+          ch.outcome = ch.detected_after_frames < 0 ? "not detected" : ch.refits == 0 ? "not explained" : "not resolved";
+          if (!ch.stopped.empty()) ch.outcome += ", stopped: " + ch.stopped;
+          std::string rs;
+          for (const auto& [why, n] : reasons) rs += (rs.empty() ? "" : ", ") + why + " x" + std::to_string(n);
+          if (!rs.empty()) ch.outcome += "; trials ended " + rs;
+        }
       }
     }
     // trials grouped by controller, in the scenario's order

@@ -5,10 +5,14 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
+#include <iostream>
 #include <map>
 #include <string>
 
 #include "dvs/durable.hpp"
+#include "dvs/evaluate.hpp"
+#include "dvs/learn.hpp"
 #include "dvs/runner.hpp"
 #include "dvs/scenario.hpp"
 #include "dvs_visp/visp_controllers.hpp"
@@ -92,6 +96,144 @@ TEST(DurableScenario, IsSeeded) {
   for (std::size_t i = 0; i < a.trials.size(); ++i) EXPECT_EQ(a.trials[i].final_px, b.trials[i].final_px) << i;
   ASSERT_EQ(a.changes.size(), b.changes.size());
   for (std::size_t i = 0; i < a.changes.size(); ++i) EXPECT_EQ(a.changes[i].after_px, b.changes[i].after_px);
+}
+
+/// A model world whose detections a test spoils: 1% false detections (moved 10-30 px), a
+/// camera that loses the marker for some frames, or a camera that returns only noise.
+class SpoiledWorld final : public World {
+ public:
+  SpoiledWorld(World& w, std::uint64_t seed) : w_(w), rng_(seed) {}
+  int dof() const override { return w_.dof(); }
+  int numFeatures() const override { return w_.numFeatures(); }
+  std::vector<CameraInfo> cameras() const override { return w_.cameras(); }
+  JointLimits limits() const override { return w_.limits(); }
+  Eigen::VectorXd home() const override { return w_.home(); }
+  Eigen::VectorXd joints() const override { return w_.joints(); }
+  bool setJoints(const Eigen::VectorXd& q) override { return w_.setJoints(q); }
+  std::vector<Observation> observe() override {
+    ++frame;
+    std::uniform_real_distribution<double> U(0.0, 1.0);
+    std::vector<Observation> out;
+    for (Observation o : w_.observe()) {
+      if (o.camera == 1 && frame >= lose_from && frame < lose_to) continue;
+      if (o.camera == noise_camera) {
+        o.u = 640 * U(rng_);
+        o.v = 480 * U(rng_);
+      } else if (U(rng_) < false_rate) {
+        const double r = 10 + 20 * U(rng_), a = 2 * M_PI * U(rng_);
+        o.u += r * std::cos(a);
+        o.v += r * std::sin(a);
+      }
+      out.push_back(o);
+    }
+    return out;
+  }
+  long frame = 0, lose_from = -1, lose_to = -1;
+  int noise_camera = -1;
+  double false_rate = 0;
+
+ private:
+  World& w_;
+  std::mt19937_64 rng_;
+};
+
+struct Rig {
+  Scenario sc = loadScenario(kDurable);
+  SimWorld sw = makeModelSimWorld(sc.world, 21);
+  Model learned;
+  double noise_px = 0;
+  Rig() {
+    std::mt19937_64 rng(22);
+    BabbleOptions b;
+    const Dataset train = collectBabble(*sw.world, b, rng);
+    b.samples = 30;
+    const Dataset test = collectBabble(*sw.world, b, rng);
+    learned = learn(train, LearnOptions());
+    noise_px = evaluate(learned, test).overall.mean;
+  }
+  std::unique_ptr<DurableController> durable() const {
+    DurableOptions o;
+    o.detector.noise_px = noise_px;
+    return makeDurableController(learned, [](const Model& m) { return visp::makeLearnedJacobianController(m, 3.0); }, o);
+  }
+};
+
+/// Trials to random targets given as joints (the durable's model predicts their pixels) until
+/// `frames` frames have passed; returns the trials.
+std::vector<TrialResult> servoFor(World& w, Controller& ctl, const Model& model, long frames, std::mt19937_64& rng) {
+  ServoOptions so;
+  so.settle_steps = 5;
+  std::vector<TrialResult> out;
+  long seen = 0;
+  while (seen < frames) {
+    Eigen::VectorXd q0, qt;
+    std::vector<Observation> start, target;
+    if (!sampleVisibleConfiguration(w, w.home(), 0.25, 8, rng, qt, target) ||
+        !sampleVisibleConfiguration(w, w.home(), 0.25, 8, rng, q0, start))
+      continue;
+    const std::vector<Observation> cmd = predictedObservations(ctl.model() ? *ctl.model() : model, qt, target);
+    out.push_back(runServoTrial(w, ctl, q0, qt, target, so, &cmd));
+    seen += out.back().steps;  // the frames the controller was given
+  }
+  return out;
+}
+
+// Issue 8: no false alarm in at least 5,000 frames of an unchanged world with detector noise,
+// 1% false detections, and a camera losing the marker for a while. The detector's scale is
+// the learned model's own held-out error.
+TEST(DurableController, NoFalseAlarmInFiveThousandFramesOfAnUnchangedWorld) {
+  const Rig rig;
+  SpoiledWorld w(*rig.sw.world, 23);
+  w.false_rate = 0.01;
+  w.lose_from = 1500;
+  w.lose_to = 1800;
+  auto ctl = rig.durable();
+  std::mt19937_64 rng(24);
+  const std::vector<TrialResult> trials = servoFor(w, *ctl, rig.learned, 5000, rng);
+  EXPECT_GE(ctl->log().frames.size(), 5000u);
+  for (const DurableEvent& e : ctl->log().events) ADD_FAILURE() << "frame " << e.frame << ": " << e.what << " " << e.detail;
+  // The watchdog costs the task nothing: the same learned servo without it, in the same spoiled
+  // world, converges as often (a false detection of 10-30 px among 24 features lifts the mean
+  // error above 1 px for that frame, for both alike).
+  SpoiledWorld w2(*rig.sw.world, 23);
+  w2.false_rate = 0.01;
+  w2.lose_from = 1500;
+  w2.lose_to = 1800;
+  auto plain = visp::makeLearnedJacobianController(rig.learned, 3.0);
+  std::mt19937_64 rng2(24);
+  const std::vector<TrialResult> plain_trials = servoFor(w2, *plain, rig.learned, 5000, rng2);
+  auto rate = [](const std::vector<TrialResult>& ts) {
+    double c = 0;
+    for (const TrialResult& t : ts) c += t.converged;
+    return c / ts.size();
+  };
+  EXPECT_GE(rate(trials), rate(plain_trials) - 0.05) << rate(trials) << " vs " << rate(plain_trials);
+}
+
+// Bad case: a camera that returns only noise. Nothing explains it; the controller stops the
+// trial with a reason instead of servoing on garbage, and never crashes.
+TEST(DurableController, StopsWithAReasonWhenACameraReturnsOnlyNoise) {
+  const Rig rig;
+  SpoiledWorld w(*rig.sw.world, 25);
+  w.noise_camera = 1;
+  auto ctl = rig.durable();
+  std::mt19937_64 rng(26);
+  const std::vector<TrialResult> trials = servoFor(w, *ctl, rig.learned, 300, rng);
+  ASSERT_FALSE(trials.empty());
+  if (std::getenv("DVS_DEBUG"))
+    for (const DurableEvent& e : ctl->log().events) std::cerr << e.frame << " " << e.what << " " << toString(e.module) << " " << e.seconds << " " << e.detail.substr(0, 200) << "\n";
+  bool failed = false;
+  for (const DurableEvent& e : ctl->log().events) failed = failed || e.what == "failed";
+  EXPECT_TRUE(failed);
+  EXPECT_EQ(trials.front().stop_reason, "controller:unexplained_change");
+  // a camera only: its pose and intrinsics are tried, never the arm or the marker
+  for (const DurableEvent& e : ctl->log().events)
+    EXPECT_TRUE(e.module == DurableModule::CameraPose || e.module == DurableModule::CameraIntrinsics) << e.what << " " << e.detail;
+  // the change stays unexplained: the next trials stop at once, without a new excitation
+  for (std::size_t i = 1; i < trials.size(); ++i) {
+    EXPECT_EQ(trials[i].stop_reason, "controller:unexplained_change");
+    EXPECT_LE(trials[i].steps, 4);
+  }
 }
 
 TEST(DurableOptions, RefusesSettingsThatCannotWork) {
