@@ -5,6 +5,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
 #include <cstdlib>
 #include <iostream>
 #include <map>
@@ -234,6 +237,43 @@ TEST(DurableController, StopsWithAReasonWhenACameraReturnsOnlyNoise) {
     EXPECT_EQ(trials[i].stop_reason, "controller:unexplained_change");
     EXPECT_LE(trials[i].steps, 4);
   }
+}
+
+// Bad cases in a run: two changes at once, and a marker never seen again. The run finishes,
+// and each is named with what became of it.
+TEST(DurableScenario, NamesTwoChangesAtOnceAndAMarkerNeverSeenAgain) {
+  std::ifstream in(kDurable);
+  std::stringstream all;
+  all << in.rdbuf();
+  std::string text = all.str();
+  text = text.substr(0, text.find("events:"));
+  text.replace(text.find("trials: 40"), 10, "trials: 14");
+  text += "events:\n"
+          "  - {at: {trial: 3}, bump_camera: {camera: left, translation_mm: [15, -10, 5], rotation_deg: [1.0, -1.5, 0.5]}}\n"
+          "  - {at: {trial: 3}, refocus_camera: {camera: right, focal_pct: 6, principal_px: [5, -4]}}\n"
+          "  - {at: {trial: 8}, swap_marker: {ids: [3, 4, 5], offset: [0, 0, 5]}}\n";  // 5 m up: out of every view
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "dvs_durable_bad";
+  std::filesystem::create_directories(dir);
+  std::ofstream(dir / "durable_bad.yaml") << text;
+  RunOptions o;
+  visp::addVispControllers(o.controllers);
+  addCoreControllers(o.controllers);
+  o.views = false;
+  const RunResult r = runScenario(loadScenario((dir / "durable_bad.yaml").string()), o);
+  const VariantResult& v = r.variants.at(0);
+  ASSERT_EQ(v.changes.size(), 2u);
+  const ChangeResult &both = v.changes[0], &gone = v.changes[1];
+  EXPECT_EQ(both.kind, "camera_moved+camera_refocused");
+  EXPECT_EQ(both.expected_module, "full");
+  EXPECT_EQ(both.module_first, "full");  // neither camera module nor the arm explains both cameras
+  EXPECT_LE(both.ratioAfter(), 1.2);
+  EXPECT_EQ(both.outcome, "adapted (full)");
+  EXPECT_EQ(gone.kind, "marker_swapped");
+  EXPECT_EQ(gone.detected_after_frames, -1);
+  EXPECT_EQ(gone.converged_after, 0);
+  EXPECT_NE(gone.outcome.find("not detected"), std::string::npos) << gone.outcome;
+  EXPECT_NE(gone.outcome.find("target_not_visible x6"), std::string::npos) << gone.outcome;
+  std::filesystem::remove_all(dir);
 }
 
 TEST(DurableOptions, RefusesSettingsThatCannotWork) {
