@@ -1,12 +1,15 @@
 // dvs adapt: the online-adaptation experiment (the paper's Fig. 3a-c) from a file such as
-// scenarios/adaptation.yaml; writes DIR/adaptation.csv and DIR/summary.json.
+// scenarios/adaptation.yaml; writes DIR/adaptation.csv, DIR/summary.json and DIR/report.html.
 #include <cmath>
 #include <filesystem>
 #include <iostream>
 #include <map>
 #include <nlohmann/json.hpp>
+#include <sstream>
 
+#include "adapt_report.hpp"
 #include "commands.hpp"
+#include "report.hpp"
 #include "dvs/adaptation.hpp"
 #include "dvs/formats.hpp"
 
@@ -17,38 +20,6 @@ struct AdaptArgs {
   int seeds = 0;
   bool quiet = false;
 };
-
-// Per robot, change and sample count: mean, min and max ratio to the floor over the seeds.
-nlohmann::json summarize(const dvs::AdaptationResult& r) {
-  struct Acc {
-    double sum = 0, lo = HUGE_VAL, hi = -HUGE_VAL, secs = 0;
-    int n = 0, total = 0;
-  };
-  std::map<std::tuple<std::string, std::string, int>, Acc> acc;
-  for (const dvs::AdaptationRow& row : r.rows) {
-    Acc& a = acc[{row.robot, dvs::toString(row.change), row.new_samples}];
-    ++a.total;
-    if (!std::isfinite(row.ratio())) continue;
-    a.sum += row.ratio();
-    a.lo = std::min(a.lo, row.ratio());
-    a.hi = std::max(a.hi, row.ratio());
-    a.secs += row.refit_seconds;
-    ++a.n;
-  }
-  nlohmann::json out = nlohmann::json::array();
-  for (const auto& [k, a] : acc) {
-    nlohmann::json e = {{"robot", std::get<0>(k)}, {"change", std::get<1>(k)}, {"new_samples", std::get<2>(k)},
-                        {"seeds", a.total}, {"seeds_with_a_model", a.n}};
-    if (a.n) {
-      e["mean_ratio"] = a.sum / a.n;
-      e["min_ratio"] = a.lo;
-      e["max_ratio"] = a.hi;
-      e["mean_refit_ms"] = 1000 * a.secs / a.n;
-    }
-    out.push_back(e);
-  }
-  return out;
-}
 
 dvs::app::CommandRegistrar reg(
     "adapt",
@@ -69,9 +40,24 @@ dvs::app::CommandRegistrar reg(
         dvs::writeFileAtomic(a->out + "/adaptation.csv", r.csv());
         nlohmann::json s = {{"scenario", a->scenario}, {"seed", o.seed}, {"seeds", o.seeds},
                             {"train_samples", o.train_samples}, {"test_samples", o.test_samples},
-                            {"curves", summarize(r)}};
+                            {"curves", dvs::app::adaptationCurves(r)}};
         dvs::writeFileAtomic(a->out + "/summary.json", s.dump(2) + "\n");
-        if (!a->quiet) std::cerr << "wrote " << a->out << "/adaptation.csv (" << r.rows.size() << " rows)\n";
+        // the report: the curves with their spread over seeds
+        const std::string scratch = a->out + "/.work";
+        std::filesystem::create_directories(scratch);
+        std::ostringstream h;
+        h << "<!DOCTYPE html>\n<html><head><meta charset='utf-8'><title>DurableVS adaptation</title><style>"
+             "body{font-family:sans-serif;max-width:1250px;margin:2em auto}table{border-collapse:collapse}"
+             "td,th{border:1px solid #bbb;padding:3px 6px;text-align:right}th{background:#eee}"
+             "td:first-child,td:nth-child(2){text-align:left}</style></head><body>\n<h1>Online adaptation (Fig. 3a-c): "
+          << dvs::app::htmlEscape(a->scenario) << "</h1>\n"
+          << dvs::app::adaptationHtml(r, o, scratch) << "<p style='color:#777'>Written by <code>dvs adapt</code>; every "
+          << "refit is a row of adaptation.csv.</p></body></html>\n";
+        dvs::writeFileAtomic(a->out + "/report.html", h.str());
+        std::error_code ec;
+        std::filesystem::remove_all(scratch, ec);
+        if (!a->quiet)
+          std::cerr << "wrote " << a->out << "/{adaptation.csv,summary.json,report.html} (" << r.rows.size() << " rows)\n";
         return 0;
       };
     });

@@ -12,7 +12,9 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 
+#include "adapt_report.hpp"
 #include "bench.hpp"
+#include "dvs/adaptation.hpp"
 #include "dvs/formats.hpp"
 #include "dvs/paper.hpp"
 #include "plugins.hpp"
@@ -58,18 +60,7 @@ std::string num(double x, int p = 3) {
 
 json jnum(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
 
-std::string shellQuote(const std::string& s) {
-  std::string o = "'";
-  for (char c : s) o += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return o + "'";
-}
 
-std::string readFile(const std::string& p) {
-  std::ifstream f(p, std::ios::binary);
-  std::stringstream b;
-  b << f.rdbuf();
-  return b.str();
-}
 
 /// Mean and spread of one (environment, samples, method) over seeds.
 struct CellStats {
@@ -254,6 +245,8 @@ int runPaper(const std::string& path, const std::string& out_dir, const std::str
              const ScenarioRunner& run_scenario) {
   const auto t_run = std::chrono::steady_clock::now();
   const PaperSpec spec = loadPaperSpec(path);
+  // Fig. 3a-c's file is checked before any work starts
+  const AdaptationOptions adapt_options = spec.adaptation.empty() ? AdaptationOptions() : loadAdaptationSpec(spec.adaptation);
   fs::create_directories(out_dir);
   const std::string scratch = (fs::path(out_dir) / ".work").string();
   fs::create_directories(scratch);
@@ -354,10 +347,17 @@ int runPaper(const std::string& path, const std::string& out_dir, const std::str
     fig3d_html = h.str();
   }
   if (!spec.adaptation.empty()) {
-    if (!quiet) std::cerr << "  Fig. 3a-c: " << spec.adaptation << "\n";
-    const int rc = run_scenario(spec.adaptation, (fs::path(out_dir) / "fig3abc").string());
-    adapt_html = "<p>From <code>" + esc(spec.adaptation) + "</code> (exit " + std::to_string(rc) +
-                 "): <a href='fig3abc/report.html'>fig3abc/report.html</a>.</p>\n";
+    // Fig. 3a-c: the online-adaptation experiment (dvs adapt's), in this process
+    say("Fig. 3a-c: " + spec.adaptation);
+    const AdaptationOptions& ao = adapt_options;
+    const AdaptationResult ar = runAdaptation(ao, [&](const std::string& line) { say("  " + line); });
+    writeFileAtomic((fs::path(out_dir) / "fig3abc.csv").string(), ar.csv());
+    writeFileAtomic((fs::path(out_dir) / "fig3abc.json").string(),
+                    json({{"scenario", spec.adaptation}, {"seeds", ao.seeds}, {"curves", adaptationCurves(ar)}}).dump(1) + "\n");
+    adapt_html = "<p>From <code>" + esc(spec.adaptation) + "</code>; every refit is a row of fig3abc.csv "
+                 "(robot,change,seed,new_samples,test_mean_px,floor_px). The paper: a moved or added camera and a new "
+                 "marker served again from 2 new samples, changed links from about 25.</p>\n" +
+                 adaptationHtml(ar, ao, scratch);
   }
 
   // The report.
@@ -397,7 +397,7 @@ int runPaper(const std::string& path, const std::string& out_dir, const std::str
   std::error_code ec;
   fs::remove_all(scratch, ec);
   if (!quiet)
-    std::cerr << "dvs run: wrote " << out_dir << "/{table2,efficiency,table3,fig3d}.{csv,json} and report.html in "
+    std::cerr << "dvs run: wrote " << out_dir << "/{table2,efficiency,table3,fig3abc,fig3d}.{csv,json} and report.html in "
               << num(seconds, 0) << " s\n";
   return 0;
 }

@@ -30,12 +30,6 @@ double quantile(std::vector<double> v, double p) {
   return v[i] + (x - i) * (v[j] - v[i]);
 }
 
-std::string readFile(const std::string& path) {
-  std::ifstream f(path, std::ios::binary);
-  std::ostringstream os;
-  os << f.rdbuf();
-  return os.str();
-}
 
 std::string esc(const std::string& s) { return htmlEscape(s); }
 
@@ -46,11 +40,6 @@ std::string fmt(double x, int p = 2) {
   return os.str();
 }
 
-std::string shellQuote(const std::string& s) {
-  std::string o = "'";
-  for (char c : s) o += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return o + "'";
-}
 
 /// Error-vs-step curves of one variant: per controller median and quartile band (trials
 /// padded with their last finite error). Returns PNG bytes or "".
@@ -163,7 +152,8 @@ std::string plotTimeline(const VariantResult& v, const std::string& dir, const s
         break;
       }
     if (at < 0) continue;
-    plot << "set arrow " << ++k << " from " << at << ", graph 0 to " << at << ", graph 1 nohead dt 2 lc rgb '#aa3333'\n"
+    ++k;
+    plot << "set arrow " << k << " from " << at << ", graph 0 to " << at << ", graph 1 nohead dt 2 lc rgb '#aa3333'\n"
          << "set label " << k << " '" << c.kind << "' at " << at << ", graph 0.95 left offset 0.3,0 font ',8' tc rgb '#aa3333'\n";
   }
   std::string marks = dir + "/timeline_events_" + tag + ".dat";
@@ -205,9 +195,11 @@ std::string plotTrialFinals(const VariantResult& v, const std::string& dir, cons
        << "set termoption noenhanced\nset datafile missing 'nan'\nset logscale y\nset grid ytics\nset key outside right\nset xlabel 'trial'\n"
        << "set ylabel 'final error (px)'\nset title 'Final error of each trial; dashed: a change of the world (" << v.name << ")'\n";
   int k = 0;
-  for (const ChangeResult& c : v.changes)
-    plot << "set arrow " << ++k << " from " << c.trial - 0.5 << ", graph 0 to " << c.trial - 0.5
+  for (const ChangeResult& c : v.changes) {
+    ++k;
+    plot << "set arrow " << k << " from " << c.trial - 0.5 << ", graph 0 to " << c.trial - 0.5
          << ", graph 1 nohead dt 2 lc rgb '#aa3333'\n";
+  }
   plot << "plot ";
   for (std::size_t i = 0; i < v.stats.size(); ++i)
     plot << (i ? ", " : "") << "'" << data << "' index " << i << " using 1:2 with linespoints pt 7 ps 0.6 title '" << v.stats[i].name << "'";
@@ -266,6 +258,19 @@ std::string imgTag(const std::string& bytes, const std::string& mime, const std:
 }
 
 }  // namespace
+
+std::string readFile(const std::string& path) {
+  std::ifstream f(path, std::ios::binary);
+  std::ostringstream os;
+  os << f.rdbuf();
+  return os.str();
+}
+
+std::string shellQuote(const std::string& s) {
+  std::string o = "'";
+  for (char c : s) o += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return o + "'";
+}
 
 std::string htmlEscape(const std::string& s) {
   std::string o;

@@ -25,6 +25,12 @@ std::string makeGif(const std::vector<std::string>& png_frames, const std::strin
 
 std::string base64(const std::string& bytes);
 
+/// A string quoted for sh (for the gnuplot and ffmpeg command lines).
+std::string shellQuote(const std::string& s);
+
+/// The bytes of a file (empty when it cannot be read).
+std::string readFile(const std::string& path);
+
 /// Text made safe for HTML (&, <, >, and ' for attribute values).
 std::string htmlEscape(const std::string& s);
 

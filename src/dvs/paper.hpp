@@ -17,7 +17,7 @@
 //     efficiency: {environment: ur5, samples: [10, 20, 50, 100, 200], seeds: 1}   # optional
 //     table3: true                        # dvs bench's timings (the app measures them)
 //     fig3d: servo_vs_visp.yaml           # optional: a servo scenario run as Fig. 3d
-//     adaptation: some_scenario.yaml      # optional: Fig. 3a-c (online adaptation), when it exists
+//     adaptation: adaptation.yaml         # optional: Fig. 3a-c, a `dvs adapt` file (adaptation.hpp)
 //     net: {max_steps: 2000, patience: 200, learning_rates: [...], weight_decays: [...], validation_fraction: 0.2}
 //     learn: {max_iterations: 400}
 //     workers: 2                          # methods trained at once (threads); the numbers do not change

@@ -1,0 +1,156 @@
+#include "adapt_report.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <iomanip>
+#include <map>
+#include <set>
+#include <sstream>
+#include <tuple>
+
+#include "report.hpp"
+
+namespace dvs::app {
+namespace {
+
+struct Acc {
+  double sum = 0, lo = HUGE_VAL, hi = -HUGE_VAL, secs = 0;
+  int n = 0, total = 0;
+};
+using Key = std::tuple<std::string, std::string, int>;  // robot, change, new samples
+
+std::map<Key, Acc> accumulate(const AdaptationResult& r) {
+  std::map<Key, Acc> acc;
+  for (const AdaptationRow& row : r.rows) {
+    Acc& a = acc[{row.robot, toString(row.change), row.new_samples}];
+    ++a.total;
+    if (!std::isfinite(row.ratio())) continue;
+    a.sum += row.ratio();
+    a.lo = std::min(a.lo, row.ratio());
+    a.hi = std::max(a.hi, row.ratio());
+    a.secs += row.refit_seconds;
+    ++a.n;
+  }
+  return acc;
+}
+
+std::string fixed(double x, int p) {
+  if (!std::isfinite(x)) return "n/a";
+  std::ostringstream os;
+  os << std::fixed << std::setprecision(p) << x;
+  return os.str();
+}
+
+/// Issue 8's target for a change: (samples, ratio) pairs.
+std::vector<std::pair<int, double>> targets(const std::string& change) {
+  if (change == "camera_moved") return {{2, 1.2}, {10, 1.05}};
+  if (change == "camera_added" || change == "marker_swapped") return {{2, 1.5}, {5, 1.1}};
+  if (change == "kinematics_changed") return {{10, 1.2}};
+  return {};
+}
+
+}  // namespace
+
+nlohmann::json adaptationCurves(const AdaptationResult& r) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const auto& [k, a] : accumulate(r)) {
+    nlohmann::json e = {{"robot", std::get<0>(k)}, {"change", std::get<1>(k)}, {"new_samples", std::get<2>(k)},
+                        {"seeds", a.total}, {"seeds_with_a_model", a.n}};
+    if (a.n) {
+      e["mean_ratio"] = a.sum / a.n;
+      e["min_ratio"] = a.lo;
+      e["max_ratio"] = a.hi;
+      e["mean_refit_ms"] = 1000 * a.secs / a.n;
+    }
+    out.push_back(e);
+  }
+  return out;
+}
+
+std::string adaptationHtml(const AdaptationResult& r, const AdaptationOptions& o, const std::string& dir) {
+  const std::map<Key, Acc> acc = accumulate(r);
+  std::vector<std::string> robots, changes;
+  std::set<int> ns;
+  for (const auto& [k, a] : acc) {
+    if (std::find(robots.begin(), robots.end(), std::get<0>(k)) == robots.end()) robots.push_back(std::get<0>(k));
+    if (std::find(changes.begin(), changes.end(), std::get<1>(k)) == changes.end()) changes.push_back(std::get<1>(k));
+    ns.insert(std::get<2>(k));
+  }
+  // the changes in their usual order (camera moved, added, refocused, marker, kinematics)
+  auto order = [](const std::string& c) {
+    const std::vector<ChangeKind>& all = allChangeKinds();
+    for (std::size_t i = 0; i < all.size(); ++i)
+      if (toString(all[i]) == c) return i;
+    return all.size();
+  };
+  std::sort(changes.begin(), changes.end(), [&](const std::string& a, const std::string& b) { return order(a) < order(b); });
+  std::ostringstream h;
+  h << "<p>Learned from " << o.train_samples << " samples, the world changed, one module re-learned from n new samples; "
+    << "ratio of the mean error on " << o.test_samples << " held-out samples of the changed world to the true model's "
+    << "on the same samples (1 = the noise floor). Mean over " << o.seeds << " seeds; bars: min to max. Dashed red: "
+    << "issue 8's targets. n = 0: the old model (none for a new camera or marker).</p>\n";
+  const bool gnuplot = std::system("command -v gnuplot > /dev/null 2>&1") == 0;
+  if (gnuplot && !changes.empty()) {
+    const std::string data = dir + "/adaptation.dat", gp = dir + "/adaptation.gp", png = dir + "/adaptation.png";
+    {
+      std::ofstream f(data);
+      for (const std::string& c : changes)
+        for (const std::string& rb : robots) {
+          f << "# " << c << " " << rb << "\n";
+          for (int n : ns) {
+            const auto it = acc.find({rb, c, n});
+            if (it == acc.end() || it->second.n == 0) continue;
+            // samples shifted a little per robot, so that the bars do not overlap
+            const double x = std::max(0.0, n + 0.15 * (&rb - &robots[0]) - 0.07);
+            f << x << " " << it->second.sum / it->second.n << " " << it->second.lo << " " << it->second.hi << "\n";
+          }
+          f << "\n\n";
+        }
+    }
+    const int cols = 3, rows = (static_cast<int>(changes.size()) + cols - 1) / cols;
+    std::ofstream g(gp);
+    g << "set terminal pngcairo size 1200," << 330 * rows << " font 'sans,9'\nset output '" << png << "'\n"
+      << "set termoption noenhanced\nset multiplot layout " << rows << "," << cols << "\nset logscale y\n"
+      << "set yrange [0.9:20]\nset grid ytics\nset xlabel 'new samples'\nset ylabel 'ratio to the floor'\nset key top right\n";
+    int block = 0;
+    for (std::size_t ci = 0; ci < changes.size(); ++ci) {
+      g << "unset arrow\n";
+      int k = 0;
+      for (const auto& [n, ratio] : targets(changes[ci]))
+        g << "set arrow " << ++k << " from " << n - 0.8 << "," << ratio << " to " << n + 0.8 << "," << ratio
+          << " nohead lw 2 dt 2 lc rgb '#cc2222'\n";
+      g << "set title '" << changes[ci] << "'\nplot 1 with lines dt 2 lc rgb '#555555' notitle";
+      for (std::size_t ri = 0; ri < robots.size(); ++ri, ++block)
+        g << ", '" << data << "' index " << block << " using 1:2:3:4 with yerrorlines pt 7 ps 0.7 title '" << robots[ri] << "'";
+      g << "\n";
+    }
+    g << "unset multiplot\n";
+    g.close();
+    const std::string cmd = "gnuplot " + shellQuote(gp) + " > " + shellQuote(dir + "/adaptation_gnuplot.log") + " 2>&1";
+    const std::string bytes = std::system(cmd.c_str()) == 0 ? readFile(png) : std::string();
+    if (!bytes.empty()) h << "<img alt='adaptation curves' src='data:image/png;base64," << base64(bytes) << "'>\n";
+  } else if (!gnuplot) {
+    h << "<p><em>gnuplot is not installed: no figure (install gnuplot-nox); the numbers are below.</em></p>\n";
+  }
+  h << "<table><tr><th>robot</th><th>change</th>";
+  for (int n : ns) h << "<th>" << n << "</th>";
+  h << "</tr>\n";
+  for (const std::string& rb : robots)
+    for (const std::string& c : changes) {
+      h << "<tr><td>" << htmlEscape(rb) << "</td><td>" << htmlEscape(c) << "</td>";
+      for (int n : ns) {
+        const auto it = acc.find({rb, c, n});
+        if (it == acc.end() || it->second.n == 0) h << "<td>-</td>";
+        else
+          h << "<td>" << fixed(it->second.sum / it->second.n, 2) << " <small>(" << fixed(it->second.lo, 2) << "&ndash;"
+            << fixed(it->second.hi, 2) << ")</small></td>";
+      }
+      h << "</tr>\n";
+    }
+  h << "</table>\n";
+  return h.str();
+}
+
+}  // namespace dvs::app
