@@ -1,6 +1,7 @@
 #include "dvs/runner.hpp"
 
 #include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <limits>
 #include <cmath>
@@ -293,6 +294,26 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
       if (e.at != EventTime::AtTrial && e.kind != EventKind::BumpCamera)
         throw FormatError(path + ": '" + at + "': " + toString(e.kind) +
                           " happens during the task only (at: {trial: N}); before it, change the world itself");
+      if (e.kind == EventKind::BumpCamera || e.kind == EventKind::RefocusCamera) {
+        // a camera of the world, or one an earlier event adds
+        std::vector<std::string> names;
+        for (const CameraSpec& c : specs.back().cameras) names.push_back(c.name);
+        for (std::size_t ej = 0; ej < ei; ++ej)
+          if (events[ej].kind == EventKind::AddCamera) names.push_back(events[ej].new_camera.name);
+        bool known = std::find(names.begin(), names.end(), e.camera) != names.end();
+        if (!known && !e.camera.empty() && std::all_of(e.camera.begin(), e.camera.end(), ::isdigit))
+          known = e.camera.size() < 4 && std::stoi(e.camera) < static_cast<int>(names.size());
+        if (!known) {
+          std::string list;
+          for (const std::string& n : names) list += (list.empty() ? "" : ", ") + n;
+          throw FormatError(path + ": '" + at + "." + toString(e.kind) + ".camera': no camera '" + e.camera +
+                            "' (cameras: " + list + ")");
+        }
+      }
+      if (e.kind == EventKind::AddCamera)
+        for (const CameraSpec& c : specs.back().cameras)
+          if (c.name == e.new_camera.name)
+            throw FormatError(path + ": '" + at + ".add_camera.name': the world has a camera '" + c.name + "' already");
       if (e.kind == EventKind::ChangeKinematics)
         for (const auto& row : e.link_deltas)
           if (row[0] >= specs.back().robot.dof())
@@ -313,7 +334,26 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
     const std::uint64_t seed = sc.seed + 1000ull * vi;
     std::mt19937_64 rng(seed);
     report(o, RunProgress::Phase::Variant, var.name, 0, 0, sc.name + " / " + var.name + " (robot " + spec.robot.name + ")");
-    SimWorld sw = o.make_world(spec, seed);
+    const std::string world_key = var.world.IsMap() ? "variants[" + std::to_string(vi) + "].world" : std::string("world");
+    SimWorld sw;
+    try {
+      sw = o.make_world(spec, seed);
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(path + ": '" + world_key + "': " + e.what());
+    } catch (const std::runtime_error& e) {
+      throw std::runtime_error(path + ": '" + world_key + "': " + e.what());
+    }
+    // A change the world cannot make names its event.
+    auto applyEvent = [&](const EventSpec& e, int camera) {
+      const auto at = std::find_if(events.begin(), events.end(), [&](const EventSpec& x) { return &x == &e; });
+      const std::string key = "events[" + std::to_string(at - events.begin()) + "]";
+      try {
+        const EventSpec r = resolveEvent(e, sw.world->dof(), rng);
+        sw.apply(r, camera);
+      } catch (const std::exception& ex) {
+        throw std::invalid_argument(path + ": '" + key + "' (" + e.describe() + "): " + ex.what());
+      }
+    };
     run.backend = sw.backend;
     World& world = *sw.world;
     VariantResult vr;
@@ -331,7 +371,7 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
     auto apply = [&](EventTime when) {
       for (const EventSpec& e : events) {
         if (e.at != when) continue;
-        sw.apply(e, cameraIndex(sw.truth(), e.camera));
+        applyEvent(e, cameraIndex(sw.truth(), e.camera));
         vr.events.push_back(e.describe());
         report(o, RunProgress::Phase::Variant, var.name, 0, 0, "event: " + e.describe());
       }
@@ -435,13 +475,14 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
       for (const EventSpec& e : events) {
         if (e.at != EventTime::AtTrial || e.trial != k) continue;
         if (!vr.changes.empty() && vr.changes.back().trial != k) measureStretch(vr.changes.back());
-        const EventSpec r = resolveEvent(e, world.dof(), rng);
         const bool names_camera = e.kind == EventKind::BumpCamera || e.kind == EventKind::RefocusCamera;
-        sw.apply(r, names_camera ? cameraIndex(sw.truth(), e.camera) : -1);
+        applyEvent(e, names_camera ? cameraIndex(sw.truth(), e.camera) : -1);
         vr.events.push_back(e.describe());
         report(o, RunProgress::Phase::Variant, var.name, done, total, "event: " + e.describe());
         static const char* expected[] = {"camera_pose", "new_camera", "camera_intrinsics", "new_features", "kinematics"};
-        const std::string kind = toString(worldChangeOf(r, 0).kind);
+        static const char* kinds[] = {"camera_moved", "camera_added", "camera_refocused", "marker_swapped",
+                                      "kinematics_changed"};
+        const std::string kind = kinds[static_cast<int>(e.kind)];
         if (!vr.changes.empty() && vr.changes.back().trial == k) {
           // two changes at once: one change of the world for the controllers; no single
           // module explains it, a full re-learn does
