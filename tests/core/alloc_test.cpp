@@ -24,7 +24,19 @@ std::atomic<long> g_new_calls{0};
 std::atomic<long> g_malloc_calls{0};
 }  // namespace
 
-#if defined(__GLIBC__)
+#if defined(__SANITIZE_ADDRESS__)
+// Under AddressSanitizer (scripts/sanitize.sh), which owns malloc, interposing it would bypass
+// ASan and crash during its start-up: count through the allocator's hooks instead (every
+// malloc and every operator new below reaches them).
+extern "C" int __sanitizer_install_malloc_and_free_hooks(void (*malloc_hook)(const volatile void*, std::size_t),
+                                                         void (*free_hook)(const volatile void*));
+namespace {
+void countMalloc(const volatile void*, std::size_t) { g_malloc_calls.fetch_add(1, std::memory_order_relaxed); }
+void ignoreFree(const volatile void*) {}
+const int g_malloc_hooks = __sanitizer_install_malloc_and_free_hooks(countMalloc, ignoreFree);
+}  // namespace
+#define DVS_ALLOC_TEST_COUNTS_MALLOC 1
+#elif defined(__GLIBC__)
 extern "C" {
 void* __libc_malloc(std::size_t);
 void* __libc_calloc(std::size_t, std::size_t);
