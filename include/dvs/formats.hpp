@@ -62,7 +62,8 @@ Dataset readDataset(const std::string& path);
 /// back: a non-finite number, a count beyond the limits.
 void writeDataset(const std::string& path, const Dataset& d);
 
-/// Reads and validates a model file (limits as for datasets, unique camera names).
+/// Reads and validates a model file (limits as for datasets, unique camera names, finite
+/// focal lengths fx, fy > 0); a FormatError names the file and the key ("cameras[1].fx").
 Model readModel(const std::string& path);
 /// The features a learned model marks as not placed by training (extra key
 /// "unplaced_features": [j, ...]; empty when absent). Their positions predict nothing: evaluation

@@ -1,5 +1,6 @@
 #include "dvs/formats.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <cstdio>
@@ -7,6 +8,7 @@
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <unistd.h>
+#include <vector>
 
 namespace dvs {
 namespace {
@@ -79,6 +81,18 @@ Eigen::Matrix<double, N, 1> fixedVector(const json& v, const std::string& path, 
   return x;
 }
 
+// A focal length of camera `key` (pixels): finite and > 0, as the pinhole projection
+// u = fx X/Z + cx assumes; a mirrored or zero focal length is refused, naming the camera.
+double focalLength(const json& cam, const char* name, const std::string& path, const std::string& key,
+                   const std::string& cam_name) {
+  const json& v = member(cam, name, path, 0, key);
+  const std::string k = key + "." + name;
+  const double f = number(v, path, 0, k);
+  if (!(f > 0))
+    fail(path, 0, "\"" + k + "\" (camera \"" + cam_name + "\") must be > 0 (a focal length in pixels), got " + v.dump());
+  return f;
+}
+
 json parseJson(const std::string& text, const std::string& path, std::size_t line) {
   try {
     return json::parse(text);
@@ -87,6 +101,65 @@ json parseJson(const std::string& text, const std::string& path, std::size_t lin
   } catch (const json::exception& e) {  // e.g. a number too large for a double (1e999)
     fail(path, line, std::string("bad JSON value (not a finite number?): ") + e.what());
   }
+}
+
+// Where nlohmann stopped reading a text that is valid JSON syntax but holds a value it refuses
+// (a number beyond a double, 1e999): the byte offset and the key path of that value
+// ("cameras[1].fx"), so that the message can name the key and not only the file.
+class JsonLocator : public json::json_sax_t {
+ public:
+  std::size_t byte = 0;
+  std::string where;
+
+  bool null() override { return value(); }
+  bool boolean(bool) override { return value(); }
+  bool number_integer(number_integer_t) override { return value(); }
+  bool number_unsigned(number_unsigned_t) override { return value(); }
+  bool number_float(number_float_t, const string_t&) override { return value(); }
+  bool string(string_t&) override { return value(); }
+  bool binary(binary_t&) override { return value(); }
+  bool start_object(std::size_t) override { return push(false); }
+  bool key(string_t& k) override {
+    levels_.back().key = k;
+    return true;
+  }
+  bool end_object() override { return pop(); }
+  bool start_array(std::size_t) override { return push(true); }
+  bool end_array() override { return pop(); }
+  bool parse_error(std::size_t position, const std::string&, const json::exception&) override {
+    byte = position;
+    for (std::size_t i = 0; i < levels_.size(); ++i) {
+      const Level& l = levels_[i];
+      where += l.array ? "[" + std::to_string(l.index) + "]" : (i ? "." : "") + l.key;
+    }
+    return false;
+  }
+
+ private:
+  struct Level {
+    bool array;
+    std::size_t index = 0;
+    std::string key;
+  };
+  std::vector<Level> levels_;
+  bool value() {
+    if (!levels_.empty() && levels_.back().array) ++levels_.back().index;
+    return true;
+  }
+  bool push(bool array) {
+    levels_.push_back({array, 0, ""});
+    return true;
+  }
+  bool pop() {
+    levels_.pop_back();
+    return value();
+  }
+};
+
+std::size_t lineOfByte(const std::string& text, std::size_t byte) {
+  std::size_t line = 1;
+  for (std::size_t i = 0; i < std::min<std::size_t>(byte, text.size()); ++i) line += text[i] == '\n';
+  return line;
 }
 
 std::string jsonNumberArray(const double* x, int n) {
@@ -223,11 +296,12 @@ Model readModel(const std::string& path) {
     j = json::parse(text);
   } catch (const json::parse_error& e) {
     // nlohmann reports a byte position; turn it into a line number.
-    std::size_t line = 1;
-    for (std::size_t i = 0; i < std::min<std::size_t>(e.byte, text.size()); ++i) line += text[i] == '\n';
-    fail(path, line, std::string("malformed JSON: ") + e.what());
-  } catch (const json::exception& e) {
-    fail(path, 0, std::string("bad JSON value (not a finite number?): ") + e.what());
+    fail(path, lineOfByte(text, e.byte), std::string("malformed JSON: ") + e.what());
+  } catch (const json::exception& e) {  // e.g. a number too large for a double (1e999)
+    JsonLocator at;
+    json::sax_parse(text, &at);
+    fail(path, lineOfByte(text, at.byte),
+         (at.where.empty() ? "" : "\"" + at.where + "\": ") + "bad JSON value (not a finite number?): " + e.what());
   }
   if (!j.is_object()) fail(path, 0, "expected a JSON object");
   const json& f = member(j, "format", path, 0);
@@ -263,8 +337,8 @@ Model readModel(const std::string& path) {
     names.push_back(k.name);
     k.width = integer(member(o, "width", path, 0, key), path, 0, key + ".width", 1, kMaxImageSide);
     k.height = integer(member(o, "height", path, 0, key), path, 0, key + ".height", 1, kMaxImageSide);
-    k.fx = number(member(o, "fx", path, 0, key), path, 0, key + ".fx");
-    k.fy = number(member(o, "fy", path, 0, key), path, 0, key + ".fy");
+    k.fx = focalLength(o, "fx", path, key, k.name);
+    k.fy = focalLength(o, "fy", path, key, k.name);
     k.cx = number(member(o, "cx", path, 0, key), path, 0, key + ".cx");
     k.cy = number(member(o, "cy", path, 0, key), path, 0, key + ".cy");
     k.extrinsics = fixedVector<6>(member(o, "extrinsics", path, 0, key), path, 0, key + ".extrinsics");

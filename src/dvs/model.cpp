@@ -55,7 +55,7 @@ void Model::validate() const {
     if (!(std::isfinite(k.fx) && std::isfinite(k.fy) && std::isfinite(k.cx) && std::isfinite(k.cy)) ||
         !k.extrinsics.allFinite())
       throw std::invalid_argument(who + ": parameters are not finite");
-    if (k.fx == 0 || k.fy == 0) throw std::invalid_argument(who + ": focal length is zero");
+    if (!(k.fx > 0 && k.fy > 0)) throw std::invalid_argument(who + ": focal length must be > 0 (fx, fy)");
   }
 }
 

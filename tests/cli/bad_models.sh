@@ -2,7 +2,8 @@
 # Nothing is written that cannot be read back or that does not explain its own data (issue 12,
 # class 4): synth refuses a non-finite noise; learn refuses detections that do not move with
 # the joints; refit refuses to write a model that does not explain the new samples; each with
-# a message saying why, and no output file.
+# a message saying why, and no output file. A model whose camera has a focal length that is not
+# a finite number > 0 is refused when read, naming the file and the camera.
 # usage: bad_models.sh DVS_EXE SCRATCH_DIR SOURCE_DIR
 source "$(dirname "$0")/lib/expect.bash"
 source "$(dirname "$0")/lib/setup.bash" "$@"
@@ -29,5 +30,27 @@ refused refit_other "does not explain the new samples.* px" \
 # ... while a refit on samples of the same world is written
 run refit_same "$DVS" refit --model truth.json --data d.jsonl --camera 1 --out r.json --quiet
 [ "$rc" -eq 0 ] && [ -s r.json ] && ok || bad "refit_same: exit $rc: $(cat refit_same.log)"
+
+# focal lengths: truth.json (written by dump(1), one key per line) with the second camera's
+# fx or fy replaced; `dvs eval` reads the model and must refuse it, naming file, key and camera
+with_focal() {  # with_focal KEY VALUE: truth.json, the KEY line of cameras[1] set to VALUE
+  awk -v key="\"$1\":" -v val="$2" '$1 == key && ++seen == 2 { sub(/:.*/, ": " val ",") } { print }' truth.json
+}
+cam1=$(grep '"name"' truth.json | sed -n 2p | sed 's/.*: "\(.*\)".*/\1/')
+[ -n "$cam1" ] && ok || bad "truth.json: no second camera name"
+for c in "fx -26666" "fy 0" "fx -0.0" "fy -1e-300"; do
+  read -r key val <<<"$c"
+  f=focal_${key}_$val.json
+  with_focal "$key" "$val" >"$f"
+  grep -q "\"$key\": $val," "$f" && ok || bad "$f: the edit did not apply"
+  refused "focal_${key}_$val" "^dvs: error: $f: \"cameras\[1\]\.$key\" \(camera \"$cam1\"\) must be > 0.*, got ${val//./\\.}\$" \
+    "$DVS" eval --model "$f" --data d.jsonl
+done
+# a focal length beyond a double is refused by the JSON reader, which names the line and key
+with_focal fx 1e999 >focal_inf.json
+refused focal_inf "^dvs: error: focal_inf\.json:[0-9]+: \"cameras\[1\]\.fx\": .*1e999" "$DVS" eval --model focal_inf.json --data d.jsonl
+# the unedited model is read
+run focal_good "$DVS" eval --model truth.json --data d.jsonl
+[ "$rc" -eq 0 ] && ok || bad "focal_good: exit $rc: $(cat focal_good.log)"
 
 finish
