@@ -63,7 +63,9 @@ base | sed 's/  trials: 10/  trials: 2147483647/' >trials.yaml
 line=$(grep -n "trials:" trials.yaml | cut -d: -f1)
 refused run_trials "trials.yaml:$line: 'servo.trials' must be an integer in \[1, 10000\], got 2147483647" \
   "$DVS" run trials.yaml --out out_trials --world model --quiet
-base | sed 's/  max_steps: 150/  max_steps: 10000/; s/  trials: 10/  trials: 5000/' >steps.yaml
+# two controllers that need no plugin (a dvs without ViSP refuses learned-jacobian first)
+base | sed 's/  max_steps: 150/  max_steps: 10000/; s/  trials: 10/  trials: 10000/' |
+  sed 's/controllers: \[.*\]/controllers: [learned-inference, broyden]/' >steps.yaml
 refused run_steps "steps.yaml:.*trials x max_steps x controllers = 200000000 recorded steps" \
   "$DVS" run steps.yaml --out out_steps --world model --quiet
 base | sed 's/samples: 20/samples: 99999999999/' >samples.yaml
