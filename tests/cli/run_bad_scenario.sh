@@ -8,7 +8,12 @@ needs jq
 cp -r "$SRC/scenarios/robots" robots
 fails=0
 bad() { echo "FAIL: $*"; fails=$((fails + 1)); }
-base() { sed -e 's/samples: 50/samples: 30/' -e 's/trials: 10/trials: 2/' "$SRC/scenarios/quickstart.yaml"; }
+# controllers that need no plugin: a dvs without ViSP (scripts/sanitize.sh) would refuse the
+# quickstart's learned-jacobian before the key each case checks
+base() {
+  sed -e 's/samples: 50/samples: 30/' -e 's/trials: 10/trials: 2/' \
+    -e 's/controllers: \[.*\]/controllers: [learned-inference, broyden]/' "$SRC/scenarios/quickstart.yaml"
+}
 
 # expect_error NAME PATTERN...: dvs run NAME.yaml must fail, print every PATTERN, write nothing.
 expect_error() {
@@ -24,7 +29,7 @@ base | sed 's/  max_steps: 150/  max_stpes: 150/' > typo.yaml
 line=$(grep -n max_stpes typo.yaml | cut -d: -f1)
 expect_error typo "typo.yaml:$line:" "unknown key 'max_stpes'" "servo"
 
-base | sed 's/controllers: \[learned-jacobian,/controllers: [learned-jacobain,/' > controller.yaml
+base | sed 's/controllers: \[learned-inference,/controllers: [learned-jacobain,/' > controller.yaml
 expect_error controller "controller.yaml:" "unknown controller 'learned-jacobain'"
 
 base | sed 's/  gain: 3.0/  gain: fast/' > gain.yaml
