@@ -39,8 +39,9 @@ export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 #   (181 s), Learn.UrArmsReachTheFloorInEverySeed (173 s),
 #   Paper.RecordedEnvironmentGivesEveryCellWithItsFloor (116 s),
 #   Learn.AblationsRunAndTheFullMethodIsAtLeastAsGood (83 s), Adaptation.Fig3TargetsOnUr5 (65 s).
+#   bench_json (177 s): a speed measurement, whose timings mean nothing under the sanitizers.
 # The normal build's ctest runs every one of them.
-exclude='^(cli\.(collect_basic|collect_learn_ur5|detect_collected|urdf_robot|run_mujoco|learn_nn|paper_quick|run_small|bad_names|package_consumer)'
+exclude='^(cli\.(collect_basic|collect_learn_ur5|detect_collected|urdf_robot|run_mujoco|learn_nn|paper_quick|run_small|bad_names|package_consumer|bench_json)'
 exclude+='|Learn\.(RefusesAModelFarAboveTheNoiseLevel|UrArmsReachTheFloorInEverySeed|AblationsRunAndTheFullMethodIsAtLeastAsGood)'
 exclude+='|Paper\.RecordedEnvironmentGivesEveryCellWithItsFloor|Adaptation\.Fig3TargetsOnUr5)$'
 ctest --test-dir build-asan --output-on-failure -j "$jobs" -E "$exclude"
