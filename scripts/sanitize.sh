@@ -26,11 +26,9 @@ export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 # The subset: build-asan registers only the core unit tests (tests/core, gtest) and every
 # tests/cli/*.sh. The command-line tests below are left out, by name:
 #   needing a plugin that is not built here (they would only report SKIP):
-#     collect_basic, collect_learn_ur5, detect_collected, urdf_robot, run_mujoco (MuJoCo and
+#     collect_basic, collect_learn_ur5, detect_collected, urdf_robot, run_mujoco, durable_mujoco (MuJoCo and
 #     AprilTag), learn_nn (libtorch), paper_quick (MuJoCo and libtorch);
 #   run_small: its four controllers include learned-jacobian and calibrated-visp (ViSP);
-#   bad_names: its scenarios keep the quickstart's ViSP controllers and one runs dvs collect
-#     (MuJoCo), so a plugin-free dvs refuses them for that reason before the checked one;
 #   package_consumer: installs and builds examples/ against the installed package, a second
 #     build of its own (covered by the normal build's ctest).
 #   too slow under the sanitizers (wall time measured with -j2 on the shared 2-core machine,
@@ -41,7 +39,7 @@ export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 #   Learn.AblationsRunAndTheFullMethodIsAtLeastAsGood (83 s), Adaptation.Fig3TargetsOnUr5 (65 s).
 #   bench_json (177 s): a speed measurement, whose timings mean nothing under the sanitizers.
 # The normal build's ctest runs every one of them.
-exclude='^(cli\.(collect_basic|collect_learn_ur5|detect_collected|urdf_robot|run_mujoco|learn_nn|paper_quick|run_small|bad_names|package_consumer|bench_json)'
+exclude='^(cli\.(collect_basic|collect_learn_ur5|detect_collected|urdf_robot|run_mujoco|durable_mujoco|learn_nn|paper_quick|run_small|package_consumer|bench_json)'
 exclude+='|Learn\.(RefusesAModelFarAboveTheNoiseLevel|UrArmsReachTheFloorInEverySeed|AblationsRunAndTheFullMethodIsAtLeastAsGood)'
 exclude+='|Paper\.RecordedEnvironmentGivesEveryCellWithItsFloor|Adaptation\.Fig3TargetsOnUr5)$'
 ctest --test-dir build-asan --output-on-failure -j "$jobs" -E "$exclude"

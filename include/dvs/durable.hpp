@@ -34,7 +34,7 @@ const char* toString(DurableModule m);
 
 struct DurableOptions {
   ChangeDetectorOptions detector;
-  int camera_excitation = 6;       ///< frames since the change before a moved and a refocused camera are told apart
+  int camera_excitation = 10;       ///< frames since the change before a moved and a refocused camera are told apart
   int kinematics_excitation = 12;  ///< frames before a new structure and changed kinematics are told apart
   int full_excitation = 40;        ///< frames for a full re-learn
   double excitation_rad = 0.06;    ///< std of the excitation waypoints around the hold pose, per joint

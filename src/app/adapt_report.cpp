@@ -93,7 +93,7 @@ std::string adaptationHtml(const AdaptationResult& r, const AdaptationOptions& o
     << "issue 8's targets. n = 0: the old model (none for a new camera or marker).</p>\n";
   const bool gnuplot = std::system("command -v gnuplot > /dev/null 2>&1") == 0;
   if (gnuplot && !changes.empty()) {
-    const std::string data = dir + "/adaptation.dat", gp = dir + "/adaptation.gp", png = dir + "/adaptation.png";
+    const std::string data = dir + "/adaptation.dat", png = dir + "/adaptation.png";
     {
       std::ofstream f(data);
       for (const std::string& c : changes)
@@ -110,7 +110,7 @@ std::string adaptationHtml(const AdaptationResult& r, const AdaptationOptions& o
         }
     }
     const int cols = 3, rows = (static_cast<int>(changes.size()) + cols - 1) / cols;
-    std::ofstream g(gp);
+    std::ostringstream g;
     g << "set terminal pngcairo size 1200," << 330 * rows << " font 'sans,9'\nset output '" << png << "'\n"
       << "set termoption noenhanced\nset multiplot layout " << rows << "," << cols << "\nset logscale y\n"
       << "set yrange [0.9:20]\nset grid ytics\nset xlabel 'new samples'\nset ylabel 'ratio to the floor'\nset key top right\n";
@@ -127,9 +127,7 @@ std::string adaptationHtml(const AdaptationResult& r, const AdaptationOptions& o
       g << "\n";
     }
     g << "unset multiplot\n";
-    g.close();
-    const std::string cmd = "gnuplot " + shellQuote(gp) + " > " + shellQuote(dir + "/adaptation_gnuplot.log") + " 2>&1";
-    const std::string bytes = std::system(cmd.c_str()) == 0 ? readFile(png) : std::string();
+    const std::string bytes = runGnuplot(g.str(), dir, "adaptation");
     if (!bytes.empty()) h << "<img alt='adaptation curves' src='data:image/png;base64," << base64(bytes) << "'>\n";
   } else if (!gnuplot) {
     h << "<p><em>gnuplot is not installed: no figure (install gnuplot-nox); the numbers are below.</em></p>\n";

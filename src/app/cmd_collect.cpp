@@ -47,15 +47,16 @@ void makeDirs(const std::string& dir) {
 }
 
 int runCollect(const CollectArgs& a) {
-#ifndef DVS_MUJOCO_ENABLED
-  (void)a;
-  throw std::runtime_error("dvs was built without the MuJoCo plugin (MuJoCo, OSMesa, OpenCV or apriltag missing): collect is unavailable");
-#else
+  // the arguments and the scenario are checked first, with or without the simulator
   checkOutputPath(a.out, {a.scenario}, "--out");
   if (!a.truth_out.empty()) checkOutputPath(a.truth_out, {a.scenario}, "--truth-out");
   checkDistinctOutputs({{"--out", a.out}, {"--truth-out", a.truth_out}});
   if (!a.images.empty()) checkOutputFolder(a.images, {a.scenario}, "--images");
   const Scenario sc = loadScenario(a.scenario);
+#ifndef DVS_MUJOCO_ENABLED
+  (void)sc;
+  throw std::runtime_error("dvs was built without the MuJoCo plugin (MuJoCo, OSMesa, OpenCV or apriltag missing): collect is unavailable");
+#else
   // the options were range-checked by the parser: given means used, never a silent fallback
   const int n_samples = a.samples > 0 ? a.samples : sc.collect.samples;
   const unsigned seed = a.seed ? *a.seed : sc.seed;

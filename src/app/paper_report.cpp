@@ -191,10 +191,7 @@ std::string plotEfficiency(const std::vector<CellStats>& st, const std::vector<s
      << "plot " ;
   for (std::size_t i = 0; i < parts.size(); ++i) gp << (i ? ", \\\n  " : "") << parts[i];
   gp << "\n";
-  std::ofstream(dir + "/efficiency.gp") << gp.str();
-  const std::string cmd = "gnuplot " + shellQuote(dir + "/efficiency.gp") + " > " + shellQuote(dir + "/gnuplot.log") + " 2>&1";
-  if (std::system(cmd.c_str()) != 0) return {};
-  return readFile(dir + "/efficiency.png");
+  return runGnuplot(gp.str(), dir, "efficiency");
 }
 
 

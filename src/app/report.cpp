@@ -83,11 +83,7 @@ std::string plotCurves(const VariantResult& v, const std::string& dir, const std
   plot << "set arrow from graph 0, first 1 to graph 1, first 1 nohead dt 2 lc rgb '#555555'\nplot ";
   for (std::size_t i = 0; i < parts.size(); ++i) plot << (i ? ", \\\n  " : "") << parts[i];
   plot << "\n";
-  const std::string gp = dir + "/curves_" + tag + ".gp";
-  std::ofstream(gp) << plot.str();
-  const std::string cmd = "gnuplot " + shellQuote(gp) + " > " + shellQuote(dir + "/gnuplot.log") + " 2>&1";
-  if (std::system(cmd.c_str()) != 0) return {};
-  return readFile(dir + "/curves_" + tag + ".png");
+  return runGnuplot(plot.str(), dir, "curves_" + tag);
 }
 
 /// Final-error distribution per controller (box of quartiles drawn as candlesticks).
@@ -115,11 +111,7 @@ std::string plotFinals(const VariantResult& v, const std::string& dir, const std
        << v.name << ")'\nplot '" << data
        << "' using 1:3:2:6:5:xticlabels(7) with candlesticks whiskerbars lw 1.5 notitle, '' using 1:4:4:4:4 with "
           "candlesticks lt -1 lw 2 notitle\n";
-  const std::string gp = dir + "/finals_" + tag + ".gp";
-  std::ofstream(gp) << plot.str();
-  const std::string cmd = "gnuplot " + shellQuote(gp) + " >> " + shellQuote(dir + "/gnuplot.log") + " 2>&1";
-  if (std::system(cmd.c_str()) != 0) return {};
-  return readFile(dir + "/finals_" + tag + ".png");
+  return runGnuplot(plot.str(), dir, "finals_" + tag);
 }
 
 /// The durable controller's timeline: each camera's error per frame against the detector's
@@ -171,11 +163,7 @@ std::string plotTimeline(const VariantResult& v, const std::string& dir, const s
   plot << "unset label\nset title 'durable: error to the target it servoed to (trials one after another)'\nset xlabel 'frame'\n"
        << "set yrange [0.05:1000]\nplot '" << data << "' using 1:3 with lines lw 1 lc rgb '#1f5fa8' title 'task error', "
        << "1 with lines dt 2 lc rgb '#555555' title 'tolerance'\nunset multiplot\n";
-  const std::string gp = dir + "/timeline_" + tag + ".gp";
-  std::ofstream(gp) << plot.str();
-  const std::string cmd = "gnuplot " + shellQuote(gp) + " >> " + shellQuote(dir + "/gnuplot.log") + " 2>&1";
-  if (std::system(cmd.c_str()) != 0) return {};
-  return readFile(dir + "/timeline_" + tag + ".png");
+  return runGnuplot(plot.str(), dir, "timeline_" + tag);
 }
 
 /// Final error of every trial, trial after trial, one curve per controller, the changes marked.
@@ -204,11 +192,7 @@ std::string plotTrialFinals(const VariantResult& v, const std::string& dir, cons
   for (std::size_t i = 0; i < v.stats.size(); ++i)
     plot << (i ? ", " : "") << "'" << data << "' index " << i << " using 1:2 with linespoints pt 7 ps 0.6 title '" << v.stats[i].name << "'";
   plot << ", 1 with lines dt 2 lc rgb '#555555' title 'tolerance'\n";
-  const std::string gp = dir + "/trialfinals_" + tag + ".gp";
-  std::ofstream(gp) << plot.str();
-  const std::string cmd = "gnuplot " + shellQuote(gp) + " >> " + shellQuote(dir + "/gnuplot.log") + " 2>&1";
-  if (std::system(cmd.c_str()) != 0) return {};
-  return readFile(dir + "/trialfinals_" + tag + ".png");
+  return runGnuplot(plot.str(), dir, "trialfinals_" + tag);
 }
 
 /// The per-change table of a run with changes during the task.
@@ -270,6 +254,14 @@ std::string shellQuote(const std::string& s) {
   std::string o = "'";
   for (char c : s) o += c == '\'' ? std::string("'\\''") : std::string(1, c);
   return o + "'";
+}
+
+std::string runGnuplot(const std::string& script, const std::string& dir, const std::string& name) {
+  const std::string gp = dir + "/" + name + ".gp";
+  std::ofstream(gp) << script;
+  const std::string cmd = "gnuplot " + shellQuote(gp) + " >> " + shellQuote(dir + "/gnuplot.log") + " 2>&1";
+  if (std::system(cmd.c_str()) != 0) return {};
+  return readFile(dir + "/" + name + ".png");
 }
 
 std::string htmlEscape(const std::string& s) {

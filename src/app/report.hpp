@@ -28,6 +28,11 @@ std::string base64(const std::string& bytes);
 /// A string quoted for sh (for the gnuplot and ffmpeg command lines).
 std::string shellQuote(const std::string& s);
 
+/// Writes a gnuplot script to `dir`/`name`.gp and runs it (its output appended to
+/// `dir`/gnuplot.log); returns the bytes of the PNG it was told to write, `dir`/`name`.png
+/// (empty when gnuplot fails).
+std::string runGnuplot(const std::string& script, const std::string& dir, const std::string& name);
+
 /// The bytes of a file (empty when it cannot be read).
 std::string readFile(const std::string& path);
 

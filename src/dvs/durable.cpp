@@ -251,6 +251,26 @@ class Durable final : public DurableController {
       plan({next}, changed.empty() ? module_cameras_ : changed);
       return "";
     }
+    // Soon after a change, a camera drifting above the threshold is most often the refitted
+    // module seen from new poses: fit the same module again on every frame since the change,
+    // and keep it when it explains the frames that fired.
+    if (changed_ && !has_failed_ && !det_->newCamera() && !det_->newFeatures() &&
+        frame_ - change_frame_ < o_.max_frames_kept && !candidates_.empty()) {
+      const Dataset d = changeData();
+      const Choice ch = fitCandidates(d);
+      if (ch.chosen >= 0) {
+        const Fit& f = ch.fits[static_cast<std::size_t>(ch.chosen)];
+        Dataset recent = d;
+        const std::size_t keep = std::min<std::size_t>(recent.samples.size(), static_cast<std::size_t>(o_.detector.window));
+        recent.samples.erase(recent.samples.begin(), recent.samples.end() - static_cast<std::ptrdiff_t>(keep));
+        const double now = knownError(f.model, recent, changed);
+        if (f.residual <= 0.5 * det_->threshold() && now <= 0.5 * det_->threshold()) {
+          take(f, ch, d, "refined");
+          verify_until_ = frame_ + o_.verify_frames;
+          return "";
+        }
+      }
+    }
     // The change that could not be explained before, still there: stop again, at once.
     if (has_failed_ && changed == failed_cams_ && !det_->newCamera() && !det_->newFeatures())
       return fail(changed, "still unexplained: " + det_->describe());

@@ -7,7 +7,8 @@
 source "$(dirname "$0")/lib/expect.bash"
 source "$(dirname "$0")/lib/setup.bash" "$@"
 
-base() { sed -e 's/samples: 50/samples: 20/' "$SRC/scenarios/quickstart.yaml"; }
+# (controllers that need no plugin: the sanitizer build, scripts/sanitize.sh, has none)
+base() { sed -e 's/samples: 50/samples: 20/' -e 's/controllers: \[.*\]/controllers: [learned-inference, broyden]/' "$SRC/scenarios/quickstart.yaml"; }
 line_of() { grep -n -- "$1" "$2" | head -1 | cut -d: -f1; }
 # run_refused NAME PATTERN: dvs run NAME.yaml (model world) is refused and writes nothing
 run_refused() {

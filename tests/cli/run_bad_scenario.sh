@@ -50,6 +50,16 @@ expect_error variant "variant.yaml:$line:" "unknown key 'trails' in 'variants\[0
 base | sed 's/min_visible: 8/min_visible: 40/' > unreachable.yaml
 expect_error unreachable "unreachable.yaml: 'servo.targets.min_visible' is 40, more than the 12 features"
 
+# Changes during the task that cannot happen: refused before any work, naming the event.
+{ base; printf 'events:\n  - {at: {trial: 1}, refocus_camera: {camera: middle, focal_pct: 5}}\n'; } > refocus.yaml
+expect_error refocus "refocus.yaml: 'events\[0\].refocus_camera.camera': no camera 'middle'"
+{ base; printf 'events:\n  - {at: {trial: 5}, swap_marker: {ids: [4, 5, 6]}}\n'; } > late.yaml
+expect_error late "late.yaml: 'events\[0\].at.trial' is 5, but servo.trials is 2"
+{ base; printf 'events:\n  - {at: {trial: 1}, add_camera: {name: left, position: [1, 1, 1], look_at: [0, 0, 0.4]}}\n'; } > twice.yaml
+expect_error twice "twice.yaml: 'events\[0\].add_camera.name': the world has a camera 'left' already"
+{ base; printf 'events:\n  - {at: before_servo, swap_marker: {ids: [4, 5, 6]}}\n'; } > early.yaml
+expect_error early "early.yaml: 'events\[0\]': swap_marker happens during the task only"
+
 # Cameras that see nothing: learning cannot work and no target is visible; the run still
 # completes and says why in the summary.
 base | sed 's/look_at: \[0.419, -0.199, 0.335\]/look_at: [3, 3, 5]/' > blind.yaml

@@ -1,0 +1,69 @@
+// The durable controller (dvs/durable.hpp) with a servo of the core inside (the paper's
+// learned-inference), so that it is exercised without the ViSP plugin too (the sanitizer build
+// has no plugin): scenarios/durable.yaml shortened to 12 trials, a change every two trials, in
+// the model world. Each change must be named within 3 frames with the right module first; the
+// full checks (held-out ratios, convergence, the stale baselines) are in tests/visp.
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <iostream>
+#include <filesystem>
+#include <sstream>
+
+#include "dvs/durable.hpp"
+#include "dvs/runner.hpp"
+#include "dvs/scenario.hpp"
+
+namespace dvs {
+namespace {
+
+TEST(DurableWithACoreServo, NamesEveryChangeWithTheRightModule) {
+  std::ifstream in(std::string(DVS_SOURCE_DIR_FOR_TESTS) + "/scenarios/durable.yaml");
+  std::stringstream all;
+  all << in.rdbuf();
+  std::string text = all.str();
+  auto replace = [&](const std::string& a, const std::string& b) {
+    const std::size_t at = text.find(a);
+    ASSERT_NE(at, std::string::npos) << a;
+    text.replace(at, a.size(), b);
+  };
+  replace("trials: 40", "trials: 12");
+  replace("controllers: [durable, learned-jacobian, calibrated-visp, broyden]", "controllers: [durable-inference]");
+  for (const auto& [from, to] : {std::pair<const char*, const char*>{"{trial: 5}", "{trial: 2}"}, {"{trial: 12}", "{trial: 4}"},
+                                 {"{trial: 19}", "{trial: 6}"}, {"{trial: 26}", "{trial: 8}"}, {"{trial: 33}", "{trial: 10}"}})
+    replace(from, to);
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "dvs_durable_core_test";
+  std::filesystem::create_directories(dir);
+  std::ofstream(dir / "durable_short.yaml") << text;
+
+  RunOptions o;
+  addCoreControllers(o.controllers);
+  o.controllers.add({"durable-inference", "durable around learned-inference", ControllerModel::Learned,
+                     [](const ControllerContext& c) -> std::unique_ptr<Controller> {
+                       DurableOptions d;
+                       d.detector.noise_px = c.noise_px;
+                       d.learn.seed = c.seed;
+                       const double gain = c.gain;
+                       return makeDurableController(
+                           *c.learned, [gain](const Model& m) { return makeLearnedInferenceController(m, gain); }, d);
+                     },
+                     ""});
+  o.views = false;
+  const RunResult r = runScenario(loadScenario((dir / "durable_short.yaml").string()), o);
+  const VariantResult& v = r.variants.at(0);
+  EXPECT_EQ(v.durable_controller, "durable-inference");
+  ASSERT_EQ(v.changes.size(), 5u);
+  for (const ChangeResult& c : v.changes) {
+    SCOPED_TRACE(c.description);
+    EXPECT_GE(c.detected_after_frames, 1);
+    EXPECT_LE(c.detected_after_frames, 3);
+    EXPECT_EQ(c.module_first, c.expected_module);
+    EXPECT_TRUE(c.stopped.empty()) << c.stopped;
+  }
+  if (::testing::Test::HasFailure())
+    for (const DurableEvent& e : v.durable_log.events) std::cerr << e.frame << " " << e.what << " " << e.detail << "\n";
+  std::filesystem::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace dvs
