@@ -118,7 +118,8 @@ class Durable final : public DurableController {
   std::string step(const ControlInput& in, Eigen::VectorXd& qdot) override {
     ++frame_;
     const Eigen::VectorXd& q = *in.q;
-    cameras_ = *in.cameras;
+    // (copied only when the world's cameras change: a step allocates nothing for it otherwise)
+    if (in.cameras->size() != cameras_.size()) cameras_ = *in.cameras;
     features_ = in.current->features;
     Frame fr;
     fr.index = frame_;

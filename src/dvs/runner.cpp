@@ -480,9 +480,8 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
         vr.events.push_back(e.describe());
         report(o, RunProgress::Phase::Variant, var.name, done, total, "event: " + e.describe());
         static const char* expected[] = {"camera_pose", "new_camera", "camera_intrinsics", "new_features", "kinematics"};
-        static const char* kinds[] = {"camera_moved", "camera_added", "camera_refocused", "marker_swapped",
-                                      "kinematics_changed"};
-        const std::string kind = kinds[static_cast<int>(e.kind)];
+        // the change names of adaptation.csv (changeKindFromString takes the event names too)
+        const std::string kind = toString(changeKindFromString(toString(e.kind)));
         if (!vr.changes.empty() && vr.changes.back().trial == k) {
           // two changes at once: one change of the world for the controllers; no single
           // module explains it, a full re-learn does
