@@ -1,6 +1,8 @@
 # The paper's Fig. 3a-c: learn a model in one world, change the world, re-learn only the changed
 # module from a few new samples, and measure the reconstruction error on held-out samples of the
-# changed world next to the true model's error on the same samples (the noise floor).
+# changed world next to the true model's error on the same samples (the noise floor). Two curves:
+# the new samples babbled at random (the paper's measure), and planned by the system with the old
+# model from 40 babbled configurations (the most informative for the changed module first).
 #   dvs adapt scenarios/adaptation.yaml --out out/adaptation
 name: adaptation
 description: "Online adaptation after a moved, added or refocused camera, a new marker, changed links"
@@ -13,3 +15,5 @@ adaptation:
   train_samples: 50
   test_samples: 100
   world: {cameras: 2, features: 12, noise_px: 0.3, drop_rate: 0.05, babble_rad: 0.3}
+  sampling: [random, planned]
+  candidates: 40

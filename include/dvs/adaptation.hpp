@@ -18,6 +18,11 @@
 
 namespace dvs {
 
+/// How the n new samples are chosen: babbled at random (the paper's measure), or planned by
+/// the system from a set of babbled candidates with the old model (plan.hpp).
+enum class SampleChoice { Random, Planned };
+std::string toString(SampleChoice c);
+
 struct AdaptationOptions {
   std::vector<std::string> robots{"ur5", "xarm6"};
   std::vector<ChangeKind> changes = allChangeKinds();
@@ -29,6 +34,10 @@ struct AdaptationOptions {
   SynthOptions synth;            ///< the world (cameras, features, noise); robot and seed are set per run
   LearnOptions learn;            ///< for the first model and the refits
   RefitPrior prior;              ///< the refits' small-change prior
+  /// Random, planned or both: each adds a curve; planned samples are picked from
+  /// `candidates` babbled configurations of the changed world.
+  std::vector<SampleChoice> sampling{SampleChoice::Random};
+  int candidates = 40;
   bool from_true_model = false;  ///< refit the true first model instead of a learned one (a
                                  ///< check that isolates the refit from learning's own error)
   /// Returns an empty string when valid, else what is wrong.
@@ -44,20 +53,25 @@ struct AdaptationRow {
   ChangeKind change = ChangeKind::camera_moved;
   std::uint64_t seed = 0;
   int new_samples = 0;
+  SampleChoice sampling = SampleChoice::Random;
   double test_mean_px = 0, floor_px = 0;
   double refit_seconds = 0;
+  /// New features the samples saw once (refit's unplaced_features): their detections are left
+  /// out of test_mean_px and floor_px, as dvs eval reports such features apart.
+  int unplaced = 0;
   std::string note;
   double ratio() const { return test_mean_px / floor_px; }
 };
 
 struct AdaptationResult {
   std::vector<AdaptationRow> rows;
-  /// CSV text with the header robot,change,seed,new_samples,test_mean_px,floor_px ("nan"
-  /// where test_mean_px is NaN).
-  std::string csv() const;
-  /// Mean over seeds of test_mean_px / floor_px for (robot, change, n); NaN when no seed has a
-  /// number. Throws std::invalid_argument when no row matches.
-  double meanRatio(const std::string& robot, ChangeKind change, int new_samples) const;
+  /// CSV text of the rows of one sampling, with the header
+  /// robot,change,seed,new_samples,test_mean_px,floor_px ("nan" where test_mean_px is NaN).
+  std::string csv(SampleChoice sampling = SampleChoice::Random) const;
+  /// Mean over seeds of test_mean_px / floor_px for (robot, change, n, sampling); NaN when no
+  /// seed has a number. Throws std::invalid_argument when no row matches.
+  double meanRatio(const std::string& robot, ChangeKind change, int new_samples,
+                   SampleChoice sampling = SampleChoice::Random) const;
 };
 
 /// Reads an adaptation experiment file (scenarios/adaptation.yaml):
@@ -72,6 +86,8 @@ struct AdaptationResult {
 ///     train_samples: 50
 ///     test_samples: 100
 ///     world: {cameras: 2, features: 12, noise_px: 0.3, drop_rate: 0.05, babble_rad: 0.3}
+///     sampling: [random, planned]   # optional, default [random]
+///     candidates: 40                # optional: babbled configurations planned samples come from
 /// Unknown keys and bad values are FormatErrors "FILE:LINE: ... 'adaptation.key'".
 AdaptationOptions loadAdaptationSpec(const std::string& path);
 

@@ -57,8 +57,10 @@ struct RefitModules {
 /// on the 3-D points the model predicts, a new feature by linear triangulation from the cameras
 /// the model knows, then both are refined (pose and intrinsics, position) with the chosen
 /// modules. A new feature seen only once is put on its ray at the depth of the marker's other
-/// features and held near them by a prior of the marker's size. The returned model has d's cameras and features; cameras are matched by index, and
-/// the first m.numCameras() of d must carry the model's names and image sizes.
+/// features and held near them by a prior of the marker's size: a guess, which the summary
+/// lists in unplaced_features (as one that cannot be placed at all). The returned model has
+/// d's cameras and features; cameras are matched by index, and the first m.numCameras() of d
+/// must carry the model's names and image sizes.
 ///
 /// Throws std::invalid_argument when nothing is chosen and nothing is new, everything is (use
 /// learn()), d has fewer cameras or features than m or another dof, a camera's name or size

@@ -17,15 +17,16 @@ namespace {
 
 struct Acc {
   double sum = 0, lo = HUGE_VAL, hi = -HUGE_VAL, secs = 0;
-  int n = 0, total = 0;
+  int n = 0, total = 0, unplaced = 0;  // unplaced: seeds with new features seen once (judged apart)
 };
-using Key = std::tuple<std::string, std::string, int>;  // robot, change, new samples
+using Key = std::tuple<std::string, std::string, int, SampleChoice>;  // robot, change, new samples, sampling
 
 std::map<Key, Acc> accumulate(const AdaptationResult& r) {
   std::map<Key, Acc> acc;
   for (const AdaptationRow& row : r.rows) {
-    Acc& a = acc[{row.robot, toString(row.change), row.new_samples}];
+    Acc& a = acc[{row.robot, toString(row.change), row.new_samples, row.sampling}];
     ++a.total;
+    a.unplaced += row.unplaced > 0;
     if (!std::isfinite(row.ratio())) continue;
     a.sum += row.ratio();
     a.lo = std::min(a.lo, row.ratio());
@@ -56,8 +57,10 @@ std::vector<std::pair<int, double>> targets(const std::string& change) {
 nlohmann::json adaptationCurves(const AdaptationResult& r) {
   nlohmann::json out = nlohmann::json::array();
   for (const auto& [k, a] : accumulate(r)) {
-    nlohmann::json e = {{"robot", std::get<0>(k)}, {"change", std::get<1>(k)}, {"new_samples", std::get<2>(k)},
-                        {"seeds", a.total}, {"seeds_with_a_model", a.n}};
+    nlohmann::json e = {{"robot", std::get<0>(k)},       {"change", std::get<1>(k)},
+                        {"new_samples", std::get<2>(k)}, {"sampling", toString(std::get<3>(k))},
+                        {"seeds", a.total},              {"seeds_with_a_model", a.n},
+                        {"seeds_with_unplaced_features", a.unplaced}};
     if (a.n) {
       e["mean_ratio"] = a.sum / a.n;
       e["min_ratio"] = a.lo;
@@ -73,6 +76,7 @@ std::string adaptationHtml(const AdaptationResult& r, const AdaptationOptions& o
   const std::map<Key, Acc> acc = accumulate(r);
   std::vector<std::string> robots, changes;
   std::set<int> ns;
+  const std::vector<SampleChoice>& samplings = o.sampling;
   for (const auto& [k, a] : acc) {
     if (std::find(robots.begin(), robots.end(), std::get<0>(k)) == robots.end()) robots.push_back(std::get<0>(k));
     if (std::find(changes.begin(), changes.end(), std::get<1>(k)) == changes.end()) changes.push_back(std::get<1>(k));
@@ -90,40 +94,51 @@ std::string adaptationHtml(const AdaptationResult& r, const AdaptationOptions& o
   h << "<p>Learned from " << o.train_samples << " samples, the world changed, one module re-learned from n new samples; "
     << "ratio of the mean error on " << o.test_samples << " held-out samples of the changed world to the true model's "
     << "on the same samples (1 = the noise floor). Mean over " << o.seeds << " seeds; bars: min to max. Dashed red: "
-    << "issue 8's targets. n = 0: the old model (none for a new camera or marker).</p>\n";
+    << "issue 8's targets. n = 0 (the old model; none for a new camera or marker) is in the table only.";
+  if (samplings.size() > 1 || samplings[0] == SampleChoice::Planned)
+    h << " <b>random</b>: the n samples babbled at random (the paper's measure); <b>planned</b>: the n chosen by "
+      << "the system, with the old model alone, from " << o.candidates << " babbled configurations of the changed world "
+      << "(the most informative for the module first; a new camera spreads the marker).";
+  h << "</p>\n";
   const bool gnuplot = std::system("command -v gnuplot > /dev/null 2>&1") == 0;
   if (gnuplot && !changes.empty()) {
     const std::string data = dir + "/adaptation.dat", png = dir + "/adaptation.png";
     {
       std::ofstream f(data);
       for (const std::string& c : changes)
-        for (const std::string& rb : robots) {
-          f << "# " << c << " " << rb << "\n";
-          for (int n : ns) {
-            const auto it = acc.find({rb, c, n});
-            if (it == acc.end() || it->second.n == 0) continue;
-            // samples shifted a little per robot, so that the bars do not overlap
-            const double x = std::max(0.0, n + 0.15 * (&rb - &robots[0]) - 0.07);
-            f << x << " " << it->second.sum / it->second.n << " " << it->second.lo << " " << it->second.hi << "\n";
+        for (std::size_t ri = 0; ri < robots.size(); ++ri)
+          for (std::size_t si = 0; si < samplings.size(); ++si) {
+            f << "# " << c << " " << robots[ri] << " " << toString(samplings[si]) << "\n";
+            for (int n : ns) {
+              const auto it = acc.find({robots[ri], c, n, samplings[si]});
+              if (n == 0 || it == acc.end() || it->second.n == 0) continue;  // n = 0: in the table
+              // samples shifted a little per curve (log x), so that the bars do not overlap
+              const double x = n * (0.96 + 0.025 * static_cast<double>(ri * samplings.size() + si));
+              f << x << " " << it->second.sum / it->second.n << " " << it->second.lo << " " << it->second.hi << "\n";
+            }
+            f << "\n\n";
           }
-          f << "\n\n";
-        }
     }
     const int cols = 3, rows = (static_cast<int>(changes.size()) + cols - 1) / cols;
     std::ostringstream g;
     g << "set terminal pngcairo size 1200," << 330 * rows << " font 'sans,9'\nset output '" << png << "'\n"
       << "set termoption noenhanced\nset multiplot layout " << rows << "," << cols << "\nset logscale y\n"
-      << "set yrange [0.9:20]\nset grid ytics\nset xlabel 'new samples'\nset ylabel 'ratio to the floor'\nset key top right\n";
+      << "set yrange [0.97:3.2]\nset ytics (1, 1.1, 1.2, 1.5, 2, 3)\nset grid ytics\nset logscale x\n"
+      << "set xrange [0.8:32]\nset xtics (1, 2, 3, 5, 10, 15, 25)\nset xlabel 'new samples'\n"
+      << "set ylabel 'ratio to the floor'\nset key top right\n";
     int block = 0;
     for (std::size_t ci = 0; ci < changes.size(); ++ci) {
       g << "unset arrow\n";
       int k = 0;
       for (const auto& [n, ratio] : targets(changes[ci]))
-        g << "set arrow " << ++k << " from " << n - 0.8 << "," << ratio << " to " << n + 0.8 << "," << ratio
+        g << "set arrow " << ++k << " from " << n * 0.85 << "," << ratio << " to " << n * 1.15 << "," << ratio
           << " nohead lw 2 dt 2 lc rgb '#cc2222'\n";
       g << "set title '" << changes[ci] << "'\nplot 1 with lines dt 2 lc rgb '#555555' notitle";
-      for (std::size_t ri = 0; ri < robots.size(); ++ri, ++block)
-        g << ", '" << data << "' index " << block << " using 1:2:3:4 with yerrorlines pt 7 ps 0.7 title '" << robots[ri] << "'";
+      for (std::size_t ri = 0; ri < robots.size(); ++ri)
+        for (std::size_t si = 0; si < samplings.size(); ++si, ++block)
+          g << ", '" << data << "' index " << block << " using 1:2:3:4 with yerrorlines pt " << (si ? 6 : 7)
+            << " ps 0.7 lc " << ri + 1 << (si ? " dt 2" : "") << " title '" << robots[ri]
+            << (samplings.size() > 1 ? " " + toString(samplings[si]) : std::string()) << "'";
       g << "\n";
     }
     g << "unset multiplot\n";
@@ -132,22 +147,28 @@ std::string adaptationHtml(const AdaptationResult& r, const AdaptationOptions& o
   } else if (!gnuplot) {
     h << "<p><em>gnuplot is not installed: no figure (install gnuplot-nox); the numbers are below.</em></p>\n";
   }
-  h << "<table><tr><th>robot</th><th>change</th>";
+  h << "<table><tr><th>robot</th><th>change</th><th>samples</th>";
   for (int n : ns) h << "<th>" << n << "</th>";
   h << "</tr>\n";
   for (const std::string& rb : robots)
-    for (const std::string& c : changes) {
-      h << "<tr><td>" << htmlEscape(rb) << "</td><td>" << htmlEscape(c) << "</td>";
+    for (const std::string& c : changes)
+      for (SampleChoice sc : samplings) {
+      h << "<tr><td>" << htmlEscape(rb) << "</td><td>" << htmlEscape(c) << "</td><td style='text-align:left'>"
+        << toString(sc) << "</td>";
       for (int n : ns) {
-        const auto it = acc.find({rb, c, n});
+        const auto it = acc.find({rb, c, n, sc});
         if (it == acc.end() || it->second.n == 0) h << "<td>-</td>";
         else
           h << "<td>" << fixed(it->second.sum / it->second.n, 2) << " <small>(" << fixed(it->second.lo, 2) << "&ndash;"
-            << fixed(it->second.hi, 2) << ")</small></td>";
+            << fixed(it->second.hi, 2) << ")"
+            << (it->second.unplaced ? " &dagger;" + std::to_string(it->second.unplaced) : std::string())
+            << "</small></td>";
       }
       h << "</tr>\n";
     }
-  h << "</table>\n";
+  h << "</table>\n<p><small>&dagger;k: in k seeds some new features were seen only once in the n samples; the "
+       "refit marks them unplaced and, as <code>dvs eval</code> does, they are judged apart (left out of the ratio, "
+       "the floor on the same detections).</small></p>\n";
   return h.str();
 }
 

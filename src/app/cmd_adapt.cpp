@@ -1,5 +1,6 @@
 // dvs adapt: the online-adaptation experiment (the paper's Fig. 3a-c) from a file such as
 // scenarios/adaptation.yaml; writes DIR/adaptation.csv, DIR/summary.json and DIR/report.html.
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <iostream>
@@ -28,7 +29,10 @@ dvs::app::CommandRegistrar reg(
     [](CLI::App& app) {
       auto a = std::make_shared<AdaptArgs>();
       app.add_option("scenario", a->scenario, "experiment file, e.g. scenarios/adaptation.yaml")->required();
-      app.add_option("--out", a->out, "folder for adaptation.csv and summary.json")->required();
+      app.add_option("--out", a->out,
+                     "folder for adaptation.csv (random samples; adaptation_planned.csv for planned ones), "
+                     "summary.json and report.html")
+          ->required();
       app.add_option("--seeds", a->seeds, "override the number of seeds per robot");
       app.add_flag("--quiet", a->quiet, "print nothing");
       return [a]() {
@@ -37,7 +41,9 @@ dvs::app::CommandRegistrar reg(
         std::filesystem::create_directories(a->out);
         const dvs::AdaptationResult r =
             dvs::runAdaptation(o, [&](const std::string& line) { if (!a->quiet) std::cerr << line << "\n"; });
-        dvs::writeFileAtomic(a->out + "/adaptation.csv", r.csv());
+        dvs::writeFileAtomic(a->out + "/adaptation.csv", r.csv(dvs::SampleChoice::Random));
+        const bool planned = std::find(o.sampling.begin(), o.sampling.end(), dvs::SampleChoice::Planned) != o.sampling.end();
+        if (planned) dvs::writeFileAtomic(a->out + "/adaptation_planned.csv", r.csv(dvs::SampleChoice::Planned));
         nlohmann::json s = {{"scenario", a->scenario}, {"seed", o.seed}, {"seeds", o.seeds},
                             {"train_samples", o.train_samples}, {"test_samples", o.test_samples},
                             {"curves", dvs::app::adaptationCurves(r)}};
@@ -57,7 +63,8 @@ dvs::app::CommandRegistrar reg(
         std::error_code ec;
         std::filesystem::remove_all(scratch, ec);
         if (!a->quiet)
-          std::cerr << "wrote " << a->out << "/{adaptation.csv,summary.json,report.html} (" << r.rows.size() << " rows)\n";
+          std::cerr << "wrote " << a->out << "/{adaptation" << (planned ? ",adaptation_planned" : "")
+                    << ".csv,summary.json,report.html} (" << r.rows.size() << " rows)\n";
         return 0;
       };
     });

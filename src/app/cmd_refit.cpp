@@ -84,10 +84,19 @@ dvs::app::CommandRegistrar reg(
         extra["refit"] = {{"from", a->model}, {"dataset", a->data}, {"samples", d.samples.size()},
                           {"error_before_px", before}, {"new_cameras", out.numCameras() - m.numCameras()},
                           {"new_features", out.numFeatures() - m.numFeatures()}, {"error_after_px", s.train_mean_px}, {"rejected", s.rejected}};
+        // new features the samples do not place (seen once) are kept as guesses, marked unplaced
+        // as learn marks them: dvs eval reports them apart
+        std::vector<int> unplaced = dvs::readUnplacedFeatures(a->model);
+        unplaced.insert(unplaced.end(), s.unplaced_features.begin(), s.unplaced_features.end());
+        if (!unplaced.empty()) extra["unplaced_features"] = unplaced;
         dvs::writeModel(a->out, out, extra.dump());
         if (!a->quiet)
           std::cerr << "refit " << a->out << " from " << d.samples.size() << " samples: error on them " << before
-                    << " -> " << s.train_mean_px << " px (mean), " << s.rejected << " detections set aside\n";
+                    << " -> " << s.train_mean_px << " px (mean), " << s.rejected << " detections set aside"
+                    << (s.unplaced_features.empty() ? std::string()
+                                                    : ", " + std::to_string(s.unplaced_features.size()) +
+                                                          " new feature(s) seen once (marked unplaced)")
+                    << "\n";
         return 0;
       };
     });

@@ -1,5 +1,6 @@
 #include "dvs/adaptation.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <limits>
@@ -7,6 +8,7 @@
 #include <stdexcept>
 
 #include "dvs/evaluate.hpp"
+#include "dvs/plan.hpp"
 #include "dvs/scenario.hpp"
 #include "dvs/yaml_util.hpp"
 
@@ -22,7 +24,47 @@ Dataset firstSamples(const Dataset& d, int n) {
   return out;
 }
 
+// d without the detections of the listed features.
+Dataset withoutFeatures(const Dataset& d, const std::vector<int>& features) {
+  Dataset out = d;
+  for (Sample& s : out.samples)
+    s.obs.erase(std::remove_if(s.obs.begin(), s.obs.end(),
+                               [&](const Observation& o) {
+                                 return std::find(features.begin(), features.end(), o.feature) != features.end();
+                               }),
+                s.obs.end());
+  return out;
+}
+
+// The samples of d at the first n indices of `order`.
+Dataset orderedSamples(const Dataset& d, const std::vector<int>& order, int n) {
+  Dataset out = d;
+  out.samples.clear();
+  for (int i = 0; i < n && i < static_cast<int>(order.size()); ++i) out.samples.push_back(d.samples[order[i]]);
+  return out;
+}
+
+// The planned order of the candidates' samples, from the old model alone (plan.hpp): a new
+// marker's features are stood in for by the old ones, a new camera by the known ones. (Planning
+// each next sample with the model refitted on those before it did worse over 20 seeds: 1.16-1.20x
+// where this gives 1.05-1.12x from 5 samples.)
+std::vector<int> plannedOrder(const Model& old, const Dataset& cand, const RefitModules& which, ChangeKind k,
+                              int count) {
+  PlanTarget t;
+  t.modules = which;
+  if (k == ChangeKind::camera_added) {
+    for (int c = 0; c < old.numCameras(); ++c) t.modules.cameras.push_back(c);
+    t.modules.intrinsics = true;
+  }
+  if (k == ChangeKind::marker_swapped) t.modules.structure = true;
+  std::vector<Eigen::VectorXd> qs;
+  for (const Sample& smp : cand.samples) qs.push_back(smp.q);
+  return planSamples(old, qs, t, count);
+}
+
 }  // namespace
+
+std::string toString(SampleChoice c) { return c == SampleChoice::Planned ? "planned" : "random"; }
 
 std::string AdaptationOptions::validate() const {
   if (robots.empty()) return "no robot";
@@ -34,14 +76,21 @@ std::string AdaptationOptions::validate() const {
   if (train_samples < 1 || test_samples < 1) return "train_samples and test_samples must be at least 1";
   if (const std::string e = learn.validate(); !e.empty()) return "learn: " + e;
   if (const std::string e = prior.validate(); !e.empty()) return e;
+  if (sampling.empty()) return "no sampling";
+  if (candidates < 1) return "candidates must be at least 1";
+  for (SampleChoice c : sampling)
+    if (c == SampleChoice::Planned)
+      for (int n : new_samples)
+        if (n > candidates) return "new_samples must not exceed candidates when planned";
   return "";
 }
 
-std::string AdaptationResult::csv() const {
+std::string AdaptationResult::csv(SampleChoice sampling) const {
   std::ostringstream s;
   s.precision(6);
   s << "robot,change,seed,new_samples,test_mean_px,floor_px\n";
   for (const AdaptationRow& r : rows) {
+    if (r.sampling != sampling) continue;
     s << r.robot << ',' << toString(r.change) << ',' << r.seed << ',' << r.new_samples << ',';
     if (std::isfinite(r.test_mean_px)) s << r.test_mean_px;
     else s << "nan";
@@ -50,11 +99,12 @@ std::string AdaptationResult::csv() const {
   return s.str();
 }
 
-double AdaptationResult::meanRatio(const std::string& robot, ChangeKind change, int new_samples) const {
+double AdaptationResult::meanRatio(const std::string& robot, ChangeKind change, int new_samples,
+                                   SampleChoice sampling) const {
   double sum = 0;
   int n = 0, matched = 0;
   for (const AdaptationRow& r : rows) {
-    if (r.robot != robot || r.change != change || r.new_samples != new_samples) continue;
+    if (r.robot != robot || r.change != change || r.new_samples != new_samples || r.sampling != sampling) continue;
     ++matched;
     if (!std::isfinite(r.ratio())) continue;
     sum += r.ratio();
@@ -62,7 +112,7 @@ double AdaptationResult::meanRatio(const std::string& robot, ChangeKind change, 
   }
   if (matched == 0)
     throw std::invalid_argument("meanRatio: no row for " + robot + ", " + toString(change) + ", " +
-                                std::to_string(new_samples) + " samples");
+                                std::to_string(new_samples) + " " + toString(sampling) + " samples");
   return n ? sum / n : kNaN;
 }
 
@@ -75,7 +125,8 @@ AdaptationOptions loadAdaptationSpec(const std::string& path) {
   o.seed = static_cast<std::uint64_t>(yaml::optInt(root, top, "seed", 1, 0, 2147483647));
   const Ctx c{path, "adaptation"};
   const YAML::Node n = yaml::required(root, top, "adaptation");
-  yaml::requireMap(c, n, {"robots", "changes", "new_samples", "seeds", "train_samples", "test_samples", "world"});
+  yaml::requireMap(c, n, {"robots", "changes", "new_samples", "seeds", "train_samples", "test_samples", "world",
+                          "sampling", "candidates"});
   auto strings = [&](const char* key, std::vector<std::string>& out) {
     const YAML::Node v = n[key];
     if (!v.IsDefined()) return;
@@ -96,6 +147,18 @@ AdaptationOptions loadAdaptationSpec(const std::string& path) {
       }
     }
   }
+  std::vector<std::string> sampling;
+  strings("sampling", sampling);
+  if (!sampling.empty()) {
+    o.sampling.clear();
+    for (std::size_t i = 0; i < sampling.size(); ++i) {
+      if (sampling[i] != "random" && sampling[i] != "planned")
+        yaml::fail(c.key("sampling").index(i), n["sampling"][i],
+                   "unknown sampling '" + sampling[i] + "' (known: random, planned)");
+      o.sampling.push_back(sampling[i] == "planned" ? SampleChoice::Planned : SampleChoice::Random);
+    }
+  }
+  o.candidates = yaml::optInt(c, n, "candidates", o.candidates, 1, kMaxRunSamples);
   if (n["new_samples"].IsDefined()) {
     const Eigen::VectorXd v = yaml::asVector(c.key("new_samples"), n["new_samples"], -1);
     o.new_samples.clear();
@@ -172,30 +235,52 @@ AdaptationResult runAdaptation(const AdaptationOptions& o, const std::function<v
         const bool new_modules = k == ChangeKind::camera_added || k == ChangeKind::marker_swapped;
         RefitModules which = modulesFor(change);
         which.prior = o.prior;
-        for (int n : o.new_samples) {
-          AdaptationRow row;
-          row.robot = robot;
-          row.change = k;
-          row.seed = so.seed;
-          row.new_samples = n;
-          row.floor_px = floor;
-          row.test_mean_px = kNaN;
-          if (n == 0) {
-            if (new_modules) row.note = "the old model cannot predict the new " +
-                                        std::string(k == ChangeKind::camera_added ? "camera" : "marker");
-            else row.test_mean_px = evaluate(learned, test).overall.mean;
-          } else {
-            try {
-              LearnSummary sum;
-              const Model m = refit(learned, firstSamples(fresh, n), which, lo, &sum);
-              row.refit_seconds = sum.seconds;
-              row.test_mean_px = evaluate(m, test).overall.mean;
-            } catch (const std::invalid_argument& e) {
-              row.note = e.what();
-            }
-          }
-          res.rows.push_back(row);
+        // planned samples: the candidates are drawn after the others (the random curve and the
+        // held-out samples stay the same)
+        Dataset candidates;
+        std::vector<int> order;
+        if (std::find(o.sampling.begin(), o.sampling.end(), SampleChoice::Planned) != o.sampling.end()) {
+          candidates = synthDataset(changed, home, so, o.candidates, crng, present);
+          order = plannedOrder(learned, candidates, which, k, max_new);
         }
+        for (SampleChoice choice : o.sampling)
+          for (int n : o.new_samples) {
+            AdaptationRow row;
+            row.robot = robot;
+            row.change = k;
+            row.seed = so.seed;
+            row.new_samples = n;
+            row.sampling = choice;
+            row.floor_px = floor;
+            row.test_mean_px = kNaN;
+            if (n == 0) {
+              if (new_modules) row.note = "the old model cannot predict the new " +
+                                          std::string(k == ChangeKind::camera_added ? "camera" : "marker");
+              else row.test_mean_px = evaluate(learned, test).overall.mean;
+            } else {
+              try {
+                LearnSummary sum;
+                const Dataset d = choice == SampleChoice::Planned ? orderedSamples(candidates, order, n)
+                                                                  : firstSamples(fresh, n);
+                const Model m = refit(learned, d, which, lo, &sum);
+                row.refit_seconds = sum.seconds;
+                row.unplaced = static_cast<int>(sum.unplaced_features.size());
+                if (row.unplaced == 0) {
+                  row.test_mean_px = evaluate(m, test).overall.mean;
+                } else {
+                  // as dvs eval does: features the samples did not place are judged apart,
+                  // the floor on the same detections
+                  const Dataset placed = withoutFeatures(test, sum.unplaced_features);
+                  row.test_mean_px = evaluate(m, placed).overall.mean;
+                  row.floor_px = evaluate(changed, placed).overall.mean;
+                  row.note = std::to_string(row.unplaced) + " new feature(s) seen once, judged apart";
+                }
+              } catch (const std::invalid_argument& e) {
+                row.note = e.what();
+              }
+            }
+            res.rows.push_back(row);
+          }
       }
     }
   return res;

@@ -311,13 +311,15 @@ void placeNewModules(Observations& ob, Model& model, int old_cameras, int old_fe
         for (int e = 0; e < 3; ++e)
           weak.push_back({model.offsetFeature(j) + e, model.features(e, j), weak_noise_px / radius});
         sum.warnings.push_back("new feature " + std::to_string(j) +
-                               " is seen once: placed at the marker's depth, held near it");
+                               " is seen once: placed at the marker's depth as a guess, marked unplaced");
+        sum.unplaced_features.push_back(j);
         break;
       }
     if (placed[j]) continue;
     if (ob.per_feature[j] > 0)
       sum.warnings.push_back("new feature " + std::to_string(j) + " could not be placed (seen " +
                              std::to_string(ob.per_feature[j]) + " time(s)): left out");
+    sum.unplaced_features.push_back(j);
     for (std::size_t k = 0; k < d.samples.size(); ++k)
       for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a)
         if (d.samples[k].obs[a].feature == j) ob.active[ob.off[k] + a] = 0;

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # `dvs adapt` on a small experiment: adaptation.csv has the issue's header and one row per
 # (robot, change, seed, n); a refit from 5 samples comes near the floor; a bad key is named with
-# its line. `dvs refit` learns a camera the model never saw from a dataset with one more camera.
+# its line; planned samples go to adaptation_planned.csv with the same columns. `dvs refit` learns
+# a camera the model never saw from a dataset with one more camera.
 # usage: adapt_small.sh DVS_EXE SCRATCH_DIR SOURCE_DIR
 source "$(dirname "$0")/lib/setup.bash" "$@"
 needs jq
@@ -17,11 +18,15 @@ adaptation:
   seeds: 1
   train_samples: 40
   test_samples: 30
+  sampling: [random, planned]
 YAML
 timeout 300 "$DVS" adapt small.yaml --out out --quiet > adapt.log 2>&1 || { cat adapt.log; bad "dvs adapt failed"; exit 1; }
 head -1 out/adaptation.csv | grep -qx 'robot,change,seed,new_samples,test_mean_px,floor_px' || bad "csv header: $(head -1 out/adaptation.csv)"
 [ "$(($(wc -l < out/adaptation.csv) - 1))" -eq 4 ] || bad "expected 4 rows: $(cat out/adaptation.csv)"
 grep -q '^ur5,marker_swapped,3,0,nan,' out/adaptation.csv || bad "the old model cannot predict a new marker: nan expected"
+head -1 out/adaptation_planned.csv | grep -qx 'robot,change,seed,new_samples,test_mean_px,floor_px' || bad "planned csv header: $(head -1 out/adaptation_planned.csv)"
+[ "$(($(wc -l < out/adaptation_planned.csv) - 1))" -eq 4 ] || bad "expected 4 planned rows: $(cat out/adaptation_planned.csv)"
+[ "$(jq '[.curves[] | select(.sampling == "planned")] | length' out/summary.json)" = 4 ] || bad "summary.json has no planned curves"
 r=$(jq '[.curves[] | select(.new_samples == 5) | .mean_ratio] | max' out/summary.json)
 awk -v r="$r" 'BEGIN { exit !(r > 0.8 && r < 1.2) }' || bad "refit from 5 samples: ratio $r to the floor"
 
@@ -29,6 +34,9 @@ printf 'adaptation:\n  robots: [ur5]\n  sedes: 2\n' > typo.yaml
 "$DVS" adapt typo.yaml --out out2 > typo.log 2>&1 && bad "a misspelt key was accepted"
 grep -q "typo.yaml:3: unknown key 'sedes'" typo.log || bad "misspelt key not named with its line: $(cat typo.log)"
 [ -e out2/adaptation.csv ] && bad "a failed run wrote adaptation.csv"
+printf 'adaptation:\n  robots: [ur5]\n  sampling: [random, clever]\n' > sampling.yaml
+"$DVS" adapt sampling.yaml --out out3 > sampling.log 2>&1 && bad "an unknown sampling was accepted"
+grep -q "sampling.yaml:3:.*unknown sampling 'clever'" sampling.log || bad "unknown sampling not named with its line: $(cat sampling.log)"
 
 # a third camera the model has never seen: synth 3 cameras, learn from 2, refit with all 3
 "$DVS" synth --robot ur5 --cameras 3 --samples 45 --seed 5 --out all3.jsonl --truth-out truth3.json > synth.log 2>&1 || { cat synth.log; bad "synth failed"; }

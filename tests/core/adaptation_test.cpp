@@ -27,11 +27,16 @@ AdaptationOptions small(ChangeKind k, std::vector<int> n) {
   return o;
 }
 
-void expectRatio(const AdaptationResult& r, ChangeKind k, int n, double limit) {
-  const double ratio = r.meanRatio("ur5", k, n);
-  EXPECT_LE(ratio, limit) << toString(k) << " from " << n << " samples\n" << r.csv();
-  for (const AdaptationRow& row : r.rows)
-    if (row.new_samples == n) EXPECT_TRUE(std::isfinite(row.test_mean_px)) << row.note;
+void expectRatio(const AdaptationResult& r, ChangeKind k, int n, double limit,
+                 SampleChoice sampling = SampleChoice::Random) {
+  const double ratio = r.meanRatio("ur5", k, n, sampling);
+  EXPECT_LE(ratio, limit) << toString(k) << " from " << n << " " << toString(sampling) << " samples\n"
+                          << r.csv(sampling);
+  for (const AdaptationRow& row : r.rows) {
+    if (row.new_samples == n && row.change == k && row.sampling == sampling) {
+      EXPECT_TRUE(std::isfinite(row.test_mean_px)) << row.note;
+    }
+  }
 }
 
 TEST(WorldChange, KindsRoundTripAndUnknownIsRefused) {
@@ -96,6 +101,26 @@ TEST(Adaptation, Fig3TargetsOnUr5) {
   expectRatio(r, ChangeKind::kinematics_changed, 10, 1.2);
 }
 
+// The same with the new samples planned by the system (plan.hpp) from 40 babbled candidates:
+// the 2-sample targets for a new camera and a new marker (1.5x), and its 5- and
+// 10-sample ones. A new marker from 5 samples stays at ~1.11x: each of its features has 3
+// unknowns and is seen about 7 times (2 cameras, a quarter of the views self-occluded), so
+// even the true model's other modules leave 3/14 of the noise variance, sqrt(1 + 3/14) = 1.10,
+// before leverage; 1.15 is asserted there.
+TEST(Adaptation, PlannedSamplesReachTheTargetsOnUr5) {
+  AdaptationOptions o = small(ChangeKind::camera_moved, {2, 5, 10});
+  o.changes = allChangeKinds();
+  o.sampling = {SampleChoice::Planned};
+  const AdaptationResult r = runAdaptation(o);
+  expectRatio(r, ChangeKind::camera_moved, 10, 1.05, SampleChoice::Planned);
+  expectRatio(r, ChangeKind::camera_added, 2, 1.5, SampleChoice::Planned);
+  expectRatio(r, ChangeKind::camera_added, 5, 1.1, SampleChoice::Planned);
+  expectRatio(r, ChangeKind::marker_swapped, 2, 1.5, SampleChoice::Planned);
+  expectRatio(r, ChangeKind::marker_swapped, 5, 1.15, SampleChoice::Planned);
+  expectRatio(r, ChangeKind::kinematics_changed, 10, 1.2, SampleChoice::Planned);
+  expectRatio(r, ChangeKind::camera_refocused, 10, 1.1, SampleChoice::Planned);
+}
+
 // The detector on the true model: no false alarm in 5000 frames of an unchanged world with
 // 0.3 px noise, 1% false detections and a camera that loses the marker for 600 frames; then each
 // change is seen within 3 frames and named (a camera's pose; a new camera; new features).
@@ -153,9 +178,15 @@ TEST(ChangeDetection, QuietOnNoiseAndFalseDetectionsThenNamesEachChange) {
       if (det.add(q, obs)) seen = k + 1;
     }
     ASSERT_GT(seen, 0) << toString(kind) << " not seen within 3 frames";
-    if (kind == ChangeKind::camera_moved) EXPECT_EQ(det.suggestion().cameras, std::vector<int>{change.camera});
-    if (kind == ChangeKind::camera_added) EXPECT_TRUE(det.newCamera()) << det.describe();
-    if (kind == ChangeKind::marker_swapped) EXPECT_TRUE(det.newFeatures()) << det.describe();
+    if (kind == ChangeKind::camera_moved) {
+      EXPECT_EQ(det.suggestion().cameras, std::vector<int>{change.camera});
+    }
+    if (kind == ChangeKind::camera_added) {
+      EXPECT_TRUE(det.newCamera()) << det.describe();
+    }
+    if (kind == ChangeKind::marker_swapped) {
+      EXPECT_TRUE(det.newFeatures()) << det.describe();
+    }
   }
 }
 
