@@ -39,6 +39,9 @@ struct DurableOptions {
   int full_excitation = 40;        ///< frames for a full re-learn
   double excitation_rad = 0.06;    ///< std of the excitation waypoints around the hold pose, per joint
   double full_excitation_rad = 0.2;
+  /// Each excitation waypoint is the most informative for the module (plan.hpp, with the frames
+  /// already seen) of this many drawn around the hold pose; 1: the first drawn (random).
+  int excitation_candidates = 12;
   int refine_frames = 20;          ///< between trials, fit the chosen module again when this many new frames came
   int verify_frames = 10;          ///< frames after resuming during which a detection escalates
   int new_module_frames = 5;       ///< frames since the change before a new camera or new features are learned

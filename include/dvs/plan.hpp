@@ -35,7 +35,9 @@ struct PlanTarget {
 /// feature of the module in an image come last, in their given order. Deterministic.
 /// Throws std::invalid_argument when a candidate has the wrong size, the target names a camera
 /// or feature the model does not have, or chooses no module.
+/// `taken`: configurations already sampled for the module (their information is counted first,
+/// so that the plan adds what they lack).
 std::vector<int> planSamples(const Model& m, const std::vector<Eigen::VectorXd>& candidates, const PlanTarget& target,
-                             int count = -1);
+                             int count = -1, const std::vector<Eigen::VectorXd>& taken = {});
 
 }  // namespace dvs

@@ -11,11 +11,12 @@
 #include "dvs/plan.hpp"
 #include "dvs/scenario.hpp"
 #include "dvs/yaml_util.hpp"
+#include "util.hpp"
 
 namespace dvs {
+using detail::kNaN;
 namespace {
 
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 // The first n samples of d.
 Dataset firstSamples(const Dataset& d, int n) {

@@ -10,8 +10,12 @@
 #include <stdexcept>
 
 #include "dvs/evaluate.hpp"
+#include "dvs/plan.hpp"
+#include "util.hpp"
 
 namespace dvs {
+using detail::Clock;
+using detail::kNaN;
 
 const char* toString(DurableModule m) {
   switch (m) {
@@ -37,14 +41,12 @@ std::string DurableOptions::validate() const {
   if (new_module_frames < 1) return "new_module_frames must be at least 1";
   if (max_lost_frames < 1) return "max_lost_frames must be at least 1";
   if (max_frames_kept < full_excitation) return "max_frames_kept must hold a full re-learn's frames";
+  if (excitation_candidates < 1 || excitation_candidates > 1000) return "excitation_candidates must be in 1..1000";
   if (std::string e = prior.validate(); !e.empty()) return "prior: " + e;
   return learn.validate();
 }
 
 namespace {
-
-using Clock = std::chrono::steady_clock;
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 /// Mean pixel error of m over the (camera, feature) pairs of d it knows (NaN when none).
 double knownError(const Model& m, const Dataset& d) {
@@ -369,17 +371,53 @@ class Durable final : public DurableController {
       hold_seen_ = std::max<std::size_t>(seen_now, 4);
       const bool full = std::find(candidates_.begin(), candidates_.end(), DurableModule::Full) != candidates_.end();
       std::normal_distribution<double> g(0.0, full ? o_.full_excitation_rad : o_.excitation_rad);
-      Eigen::VectorXd w = hold_q_;
-      for (int i = 0; i < w.size(); ++i) w[i] += g(rng_);
-      if (in.limits && in.limits->lower.size() == w.size() && in.limits->upper.size() == w.size()) {
-        const Eigen::VectorXd margin = 0.05 * (in.limits->upper - in.limits->lower);
-        w = w.cwiseMax(in.limits->lower + margin).cwiseMin(in.limits->upper - margin);
+      std::vector<Eigen::VectorXd> drawn(static_cast<std::size_t>(o_.excitation_candidates), hold_q_);
+      for (Eigen::VectorXd& w : drawn) {
+        for (int i = 0; i < w.size(); ++i) w[i] += g(rng_);
+        if (in.limits && in.limits->lower.size() == w.size() && in.limits->upper.size() == w.size()) {
+          const Eigen::VectorXd margin = 0.05 * (in.limits->upper - in.limits->lower);
+          w = w.cwiseMax(in.limits->lower + margin).cwiseMin(in.limits->upper - margin);
+        }
       }
-      waypoints_.push_back(w);
+      waypoints_.push_back(drawn[static_cast<std::size_t>(plannedWaypoint(drawn))]);
     }
     // Every frame on the way is a sample too (the loop scales qdot to the velocity limits).
     qdot = (waypoints_.front() - q) / in.dt;
     return "";
+  }
+
+  /// The most informative of `drawn` for the widest module being fitted (plan.hpp), with the
+  /// frames since the change counted as taken; new cameras and features are planned through
+  /// the known ones. 0 when there is nothing to plan with.
+  int plannedWaypoint(const std::vector<Eigen::VectorXd>& drawn) const {
+    if (drawn.size() < 2) return 0;
+    PlanTarget t;
+    for (DurableModule m : candidates_) {
+      switch (m) {
+        case DurableModule::CameraIntrinsics: t.modules.intrinsics = true; [[fallthrough]];
+        case DurableModule::CameraPose: t.modules.cameras = cams_; break;
+        case DurableModule::NewCamera:
+          t.modules.cameras.clear();
+          for (int c = 0; c < base_.numCameras(); ++c) t.modules.cameras.push_back(c);
+          t.modules.intrinsics = true;
+          break;
+        case DurableModule::NewFeatures:
+        case DurableModule::Structure: t.modules.structure = true; break;
+        case DurableModule::Kinematics:
+        case DurableModule::Full:
+          t.modules.structure = true;
+          t.modules.kinematics = true;
+          break;
+      }
+    }
+    std::vector<Eigen::VectorXd> taken;
+    for (const Frame& f : frames_)
+      if (f.index >= change_frame_ && !f.s.obs.empty()) taken.push_back(f.s.q);
+    try {
+      return planSamples(base_, drawn, t, 1, taken).front();
+    } catch (const std::invalid_argument&) {
+      return 0;  // e.g. no camera named: the first drawn
+    }
   }
 
   /// The cameras whose observations judge a fit of module m: the module's cameras for a camera

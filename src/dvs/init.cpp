@@ -7,11 +7,12 @@
 #include <numeric>
 
 #include "dvs/lsq.hpp"
+#include "util.hpp"
 
 namespace dvs::init {
+using detail::kNaN;
 namespace {
 
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 // Pixels of one camera as a dense table: uv[k][j], seen[k][j].
 struct CameraTable {

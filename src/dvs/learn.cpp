@@ -16,14 +16,11 @@
 #include "dvs/fit.hpp"
 #include "dvs/init.hpp"
 #include "dvs/lsq.hpp"
+#include "util.hpp"
 
 namespace dvs {
 using namespace detail;
 namespace {
-
-using Clock = std::chrono::steady_clock;
-
-double secondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 // ---------------------------------------------------------------------------------------
 // One sample's end-effector pose [t, r] fitted to its pixels, cameras and structure fixed:

@@ -16,13 +16,14 @@
 
 #include "dvs/evaluate.hpp"
 #include "dvs/yaml_util.hpp"
+#include "util.hpp"
 
 namespace dvs {
+using detail::Clock;
+using detail::secondsSince;
 namespace {
 
 namespace fs = std::filesystem;
-using Clock = std::chrono::steady_clock;
-double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 std::string resolve(const std::string& scenario_path, const std::string& p) {
   if (p.empty() || fs::path(p).is_absolute()) return p;
@@ -262,7 +263,7 @@ PaperTables runPaperTables(const PaperSpec& spec, const PaperHooks& hooks) {
       os << env.name << ", seed " << seed << ": " << pool.samples.size() << " training + " << test.samples.size()
          << " held-out samples in " << std::fixed;
       os.precision(1);
-      os << since(t_collect) << " s; noise floor ";
+      os << secondsSince(t_collect) << " s; noise floor ";
       os.precision(3);
       os << floor_px << " px";
       say(os.str());
@@ -318,11 +319,11 @@ PaperTables runPaperTables(const PaperSpec& spec, const PaperHooks& hooks) {
         } catch (const std::exception& e) {
           cell.error = e.what();
         }
-        cell.seconds = since(t0);
+        cell.seconds = secondsSince(t0);
         char line[512];
         std::lock_guard<std::mutex> lock(say_mutex);
         ++done;
-        std::snprintf(line, sizeof line, "[%zu/%zu, %.0f s] %s n=%d seed %u %-12s %s", done, total_cells, since(t_run),
+        std::snprintf(line, sizeof line, "[%zu/%zu, %.0f s] %s n=%d seed %u %-12s %s", done, total_cells, secondsSince(t_run),
                       env.name.c_str(), n, seed, method.c_str(),
                       cell.error.empty() ? "" : ("failed: " + cell.error.substr(0, 120)).c_str());
         std::string text = line;
@@ -355,7 +356,7 @@ PaperTables runPaperTables(const PaperSpec& spec, const PaperHooks& hooks) {
       }
     }
   }
-  out.seconds = since(t_run);
+  out.seconds = secondsSince(t_run);
   return out;
 }
 

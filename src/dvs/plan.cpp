@@ -47,7 +47,7 @@ Eigen::MatrixXd moduleRows(const Model& m, Workspace& ws, const Eigen::VectorXd&
 // Greedy I-optimal order: each step adds the candidate that most reduces tr(I^-1 M), I the
 // information of the chosen candidates (plus a small ridge relative to M's diagonal, which
 // makes a module that one sample cannot determine comparable), M the mean information.
-std::vector<int> iOptimalOrder(const std::vector<Eigen::MatrixXd>& info, int count) {
+std::vector<int> iOptimalOrder(const std::vector<Eigen::MatrixXd>& info, const Eigen::MatrixXd& taken, int count) {
   const int K = static_cast<int>(info.size());
   const int p = static_cast<int>(info[0].rows());
   Eigen::MatrixXd M = Eigen::MatrixXd::Zero(p, p);
@@ -55,14 +55,15 @@ std::vector<int> iOptimalOrder(const std::vector<Eigen::MatrixXd>& info, int cou
   M /= K;
   Eigen::MatrixXd acc = Eigen::MatrixXd::Zero(p, p);
   for (int i = 0; i < p; ++i) acc(i, i) = 1e-3 * std::max(M(i, i), 1e-12);
+  acc += taken;
   std::vector<int> order;
   std::vector<char> used(K, 0);
   for (int k = 0; k < K; ++k)
     if (info[k].diagonal().sum() == 0) used[k] = 1;  // sees nothing of the module: last
   auto cost = [&](const Eigen::MatrixXd& I) { return Eigen::LDLT<Eigen::MatrixXd>(I).solve(M).trace(); };
-  // the first two together (every pair): one greedy step at a time picks a first sample that
-  // is best alone, rarely one of the best pair
-  if (count >= 2) {
+  // the first two together (every pair) when nothing is taken yet: one greedy step at a time
+  // picks a first sample that is best alone, rarely one of the best pair
+  if (count >= 2 && taken.isZero()) {
     int a0 = -1, b0 = -1;
     double best_f = std::numeric_limits<double>::infinity();
     for (int a = 0; a < K; ++a)
@@ -99,12 +100,15 @@ std::vector<int> iOptimalOrder(const std::vector<Eigen::MatrixXd>& info, int cou
 }  // namespace
 
 std::vector<int> planSamples(const Model& m, const std::vector<Eigen::VectorXd>& candidates, const PlanTarget& t,
-                             int count) {
-  for (std::size_t k = 0; k < candidates.size(); ++k)
-    if (candidates[k].size() != m.dof())
-      throw std::invalid_argument("planSamples: candidate " + std::to_string(k) + " has " +
-                                  std::to_string(candidates[k].size()) + " joints, the model " +
-                                  std::to_string(m.dof()));
+                             int count, const std::vector<Eigen::VectorXd>& taken) {
+  auto check = [&](const std::vector<Eigen::VectorXd>& qs, const char* what) {
+    for (std::size_t k = 0; k < qs.size(); ++k)
+      if (qs[k].size() != m.dof())
+        throw std::invalid_argument("planSamples: " + std::string(what) + " " + std::to_string(k) + " has " +
+                                    std::to_string(qs[k].size()) + " joints, the model " + std::to_string(m.dof()));
+  };
+  check(candidates, "candidate");
+  check(taken, "taken configuration");
   const RefitModules& w = t.modules;
   for (int c : w.cameras)
     if (c < 0 || c >= m.numCameras())
@@ -141,7 +145,12 @@ std::vector<int> planSamples(const Model& m, const std::vector<Eigen::VectorXd>&
       const Eigen::MatrixXd J = moduleRows(m, ws, candidates[k], pm, rows_of, seen);
       info[k] = J.transpose() * J;
     }
-    order = iOptimalOrder(info, count);
+    Eigen::MatrixXd before = Eigen::MatrixXd::Zero(pm.free, pm.free);
+    for (const Eigen::VectorXd& q : taken) {
+      const Eigen::MatrixXd J = moduleRows(m, ws, q, pm, rows_of, seen);
+      before += J.transpose() * J;
+    }
+    order = iOptimalOrder(info, before, count);
   }
   // candidates that see nothing of the module, in their given order
   std::vector<char> in(K, 0);

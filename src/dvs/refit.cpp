@@ -8,14 +8,11 @@
 #include <Eigen/SVD>
 
 #include "dvs/fit.hpp"
+#include "util.hpp"
 
 namespace dvs {
 using namespace detail;
 namespace {
-
-using Clock = std::chrono::steady_clock;
-
-double secondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 // The model with d's cameras and features: new cameras (beyond m's) start with the image
 // centre as principal point and no pose, new features at the origin of the end effector.

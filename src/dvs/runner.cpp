@@ -12,12 +12,13 @@
 #include "dvs/evaluate.hpp"
 #include "dvs/model_world.hpp"
 #include "dvs/yaml_util.hpp"
+#include "util.hpp"
 
 namespace dvs {
+using detail::Clock;
+using detail::secondsSince;
 namespace {
 
-using Clock = std::chrono::steady_clock;
-double since(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 
 double median(std::vector<double> v) {
   if (v.empty()) return std::nan("");
@@ -386,7 +387,7 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
     const Dataset train = collectBabble(world, bo, rng);
     bo.samples = learn_spec.test_samples;
     const Dataset test = collectBabble(world, bo, rng);
-    vr.collect_seconds = since(t0);
+    vr.collect_seconds = secondsSince(t0);
     vr.samples = static_cast<int>(train.samples.size());
     vr.test_samples = static_cast<int>(test.samples.size());
     report(o, RunProgress::Phase::Collected, var.name, vr.samples, sc.collect.samples,
@@ -403,7 +404,7 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
     } catch (const std::exception& e) {
       vr.learn_error = e.what();
     }
-    vr.learn_seconds = since(t0);
+    vr.learn_seconds = secondsSince(t0);
     vr.test_mean_px = vr.test_median_px = std::nan("");
     if (vr.learned_ok && !test.samples.empty()) {
       const Evaluation ev = evaluate(vr.learned, test);
@@ -565,7 +566,7 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
       return pos(a.controller) < pos(b.controller);
     });
     for (const std::string& cname : servo.controllers) vr.stats.push_back(summarizeTrials(cname, vr.trials));
-    vr.servo_seconds = since(t0);
+    vr.servo_seconds = secondsSince(t0);
     if (o.views) captureViews(world, setups, servo.controllers.front(), vr);
     std::ostringstream os;
     for (const ControllerStats& s : vr.stats) {
@@ -577,7 +578,7 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
     report(o, RunProgress::Phase::VariantDone, var.name, 0, 0, os.str());
     run.variants.push_back(std::move(vr));
   }
-  run.seconds = since(t_run);
+  run.seconds = secondsSince(t_run);
   return run;
 }
 

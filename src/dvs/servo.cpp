@@ -1,4 +1,5 @@
 #include "dvs/servo.hpp"
+#include "util.hpp"
 
 #include <algorithm>
 #include <chrono>
@@ -9,6 +10,8 @@
 
 
 namespace dvs {
+using detail::Clock;
+using detail::secondsSince;
 
 void FeatureTable::resize(int c, int m) {
   cameras = c;
@@ -69,8 +72,6 @@ void scaleToVelocityLimits(Eigen::VectorXd& qdot, const Eigen::VectorXd& vmax) {
 }
 
 namespace {
-using Clock = std::chrono::steady_clock;
-double secondsSince(Clock::time_point t0) { return std::chrono::duration<double>(Clock::now() - t0).count(); }
 }  // namespace
 
 TrialResult runServoTrial(World& world, Controller& controller, const Eigen::VectorXd& q_start,
