@@ -1,5 +1,7 @@
 // Readers and writers of the interchange formats (../shared/FORMATS.md):
-//   dataset "durablevs-dataset/1" (JSON Lines), model "durablevs-model/1" (JSON).
+//   dataset "durablevs-dataset/1" (JSON Lines), model "durablevs-model/1" (JSON), and
+//   "durablevs-model/2": format 1 with an optional "distortion": [k1, k2, p1, p2] per camera,
+//   written only when some camera has a lens distortion (a format-1 reader then refuses it).
 // Readers throw FormatError whose message names the file and line (and key) at fault.
 // Writers are atomic: they write a temporary file beside the target and rename it.
 #pragma once

@@ -50,6 +50,10 @@ struct LearnOptions {
   std::optional<double> focal_hint; ///< optional focal length hint (pixels), all cameras
   int max_iterations = 400;         ///< per stage
   int max_starts = 4;               ///< full fits tried (reflection / plane branches, cameras) before refusing
+  /// Lens distortion (Brown-Conrady k1, k2, p1, p2; model.hpp): Auto fits it for the cameras
+  /// whose residuals after the pinhole fit show its pattern (an F-test on the distortion's
+  /// Jacobian columns), On for every camera, Off never.
+  enum class Lens { Off, Auto, On } lens = Lens::Auto;
   /// Called while learning (see LearnProgress); empty: the learner reports nothing.
   std::function<void(const LearnProgress&)> progress;
   /// Returns an empty string when valid, else what is wrong.
@@ -76,6 +80,7 @@ struct LearnSummary {
                                                 ///< stage A's residuals; 0 without stage A
   int starts_tried = 0;                         ///< full fits run before one explained the data
   std::vector<int> unplaced_features;           ///< features training could not place (seen < 2 times)
+  std::vector<int> distorted_cameras;           ///< cameras given a lens distortion
 };
 
 /// Learns a model. The noise level of the detections is estimated from stage A (a free pose per

@@ -4,6 +4,13 @@
 //   M_j    = wTe(q) * F_j                             (rigid features on the end effector)
 //   [X Y Z]^T = ciTw * M_j,  u = fx X/Z + cx,  v = fy Y/Z + cy   (pinhole camera i)
 //
+// A camera may carry a Brown-Conrady lens distortion (OpenCV's k1, k2, p1, p2), applied to
+// the normalized coordinates x = X/Z, y = Y/Z before the intrinsics:
+//   r2 = x^2 + y^2,  s = 1 + k1 r2 + k2 r2^2,
+//   x' = x s + 2 p1 x y + p2 (r2 + 2 x^2),  y' = y s + p1 (r2 + 2 y^2) + 2 p2 x y,
+//   u = fx x' + cx,  v = fy y' + cy.
+// Zero distortion is the pinhole camera exactly (files: durablevs-model/2 only when distorted).
+//
 // A_i(q) = Rz(q + theta_offset_i) Tz(d_i) Tx(a_i) Rx(alpha_i) (standard DH). Pixels: u right,
 // v down, origin at the centre of the top-left pixel. Frames: w world, b robot base, e end
 // effector (flange), c camera (ViSP convention: x right, y down, z forward).
@@ -19,17 +26,19 @@
 
 namespace dvs {
 
-/// A pinhole camera without distortion. extrinsics = ciTw as [t, r].
+/// A pinhole camera, with an optional lens distortion. extrinsics = ciTw as [t, r].
 struct Camera {
   std::string name;
   int width = 0, height = 0;
   double fx = 0, fy = 0, cx = 0, cy = 0;
   Vec6 extrinsics = Vec6::Zero();
+  Eigen::Vector4d distortion = Eigen::Vector4d::Zero();  ///< [k1, k2, p1, p2]; zero: none
+  bool distorted() const { return !(distortion.array() == 0).all(); }
 };
 
 /// The learned (or true) model. Parameter vector layout (see offset functions):
 ///   base(6) | dh(4n, row-major [theta_offset, d, a, alpha]) | features(3m) |
-///   per camera: [fx, fy, cx, cy, tx, ty, tz, rx, ry, rz] (10c)
+///   per camera: [fx, fy, cx, cy, tx, ty, tz, rx, ry, rz, k1, k2, p1, p2] (14c)
 struct Model {
   Vec6 base = Vec6::Zero();                 ///< wTb as [t, r]
   Eigen::Matrix<double, Eigen::Dynamic, 4> dh;  ///< one row per joint
@@ -40,11 +49,12 @@ struct Model {
   int numFeatures() const { return static_cast<int>(features.cols()); }
   int numCameras() const { return static_cast<int>(cameras.size()); }
 
-  int numParams() const { return 6 + 4 * dof() + 3 * numFeatures() + 10 * numCameras(); }
+  int numParams() const { return 6 + 4 * dof() + 3 * numFeatures() + kCameraParams * numCameras(); }
+  static constexpr int kCameraParams = 14;  ///< intrinsics (4), extrinsics (6), distortion (4)
   static constexpr int offsetBase() { return 0; }
   int offsetDh(int joint) const { return 6 + 4 * joint; }
   int offsetFeature(int j) const { return 6 + 4 * dof() + 3 * j; }
-  int offsetCamera(int c) const { return 6 + 4 * dof() + 3 * numFeatures() + 10 * c; }
+  int offsetCamera(int c) const { return 6 + 4 * dof() + 3 * numFeatures() + kCameraParams * c; }
 
   Eigen::VectorXd toParams() const;
   /// Sets every parameter from x (size numParams()).
@@ -62,6 +72,7 @@ struct PixelJacobians {
   Mat23 dfeature;                                ///< w.r.t. this feature F_j
   Eigen::Matrix<double, 2, 4> dintrinsics;       ///< w.r.t. [fx, fy, cx, cy]
   Eigen::Matrix<double, 2, 6> dextrinsics;       ///< w.r.t. this camera's [t, r]
+  Eigen::Matrix<double, 2, 4> ddistortion;       ///< w.r.t. [k1, k2, p1, p2]
   void resize(int dof) {
     dq.resize(2, dof);
     ddh.resize(2, 4 * dof);
@@ -93,9 +104,11 @@ inline const Iso3& endEffector(const Workspace& ws) { return ws.frames.back(); }
 
 /// Projection of a world point by camera `c` with cached transform cTw. Returns false (and
 /// leaves outputs untouched) when the point is not in front of the camera (Z <= 1e-9).
-/// Optional outputs: d(uv)/d(p_w), d(uv)/d[fx fy cx cy]; X_c is the camera-frame point.
+/// Optional outputs: d(uv)/d(p_w), d(uv)/d[fx fy cx cy]; X_c is the camera-frame point;
+/// d(uv)/d[k1 k2 p1 p2].
 bool projectPoint(const Camera& c, const Iso3& cTw, const Vec3& p_w, Vec2& uv, Mat23* duv_dpw = nullptr,
-                  Eigen::Matrix<double, 2, 4>* duv_dintr = nullptr, Vec3* X_c = nullptr);
+                  Eigen::Matrix<double, 2, 4>* duv_dintr = nullptr, Vec3* X_c = nullptr,
+                  Eigen::Matrix<double, 2, 4>* duv_ddist = nullptr);
 
 /// Pixel of feature j in camera c after forward(); false when behind the camera.
 bool project(const Model& m, const Workspace& ws, int c, int j, Vec2& uv);

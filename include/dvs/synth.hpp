@@ -27,6 +27,7 @@ struct SynthOptions {
   bool marker_cube = false;        ///< features are 3 AprilTag-like faces of a cube (needs 12)
   bool planar = false;             ///< features lie in one plane (like a single tag's corners)
   double round_px = 0.0;           ///< if > 0, round pixels to this step (e.g. 1 = whole pixels)
+  Eigen::Vector4d distortion = Eigen::Vector4d::Zero();  ///< every camera's lens [k1, k2, p1, p2] (model.hpp)
   std::uint64_t seed = 1;
 };
 

@@ -24,7 +24,7 @@ struct EvalArgs {
 dvs::app::CommandRegistrar reg("eval", "Pixel error (mean, median, RMS) of a model on a dataset, overall and per camera",
                                [](CLI::App& app) {
   auto a = std::make_shared<EvalArgs>();
-  app.add_option("--model", a->model, "model file (durablevs-model/1) or trained network (durablevs-net/1)")->required();
+  app.add_option("--model", a->model, "model file (durablevs-model/1 or /2) or trained network (durablevs-net/1)")->required();
   app.add_option("--data", a->data, "dataset")->required();
   app.add_flag("--json", a->json, "print one JSON object");
   app.add_flag("--per-feature", a->per_feature, "also break the error down per feature");

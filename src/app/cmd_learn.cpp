@@ -78,6 +78,7 @@ struct LearnArgs {
   std::string data, out, method = "dvs";
   dvs::LearnOptions o;
   double focal = 0;
+  std::string lens = "auto";
   bool quiet = false;
 };
 
@@ -85,7 +86,7 @@ dvs::app::CommandRegistrar reg("learn", "Learn a model (kinematics, structure, c
                                [](CLI::App& app) {
   auto a = std::make_shared<LearnArgs>();
   app.add_option("--data", a->data, "dataset (durablevs-dataset/1, JSON Lines)")->required();
-  app.add_option("--out", a->out, "model file to write (durablevs-model/1; durablevs-net/1 for nn1..nn4)")->required();
+  app.add_option("--out", a->out, "model file to write (durablevs-model/1, or /2 with lens distortion; durablevs-net/1 for nn1..nn4)")->required();
   app.add_option("--method", a->method, "dvs (stages A, B, C) | nofull (A, B) | onlyfull (C alone) | nn1 | nn2 | nn3 | nn4 (the paper's "
                  "neural baselines: a network file, durablevs-net/1)")
       ->capture_default_str()
@@ -99,8 +100,16 @@ dvs::app::CommandRegistrar reg("learn", "Learn a model (kinematics, structure, c
   app.add_option("--max-iterations", a->o.max_iterations, "iteration budget per stage (x5 evaluations)")
       ->capture_default_str()
       ->check(CLI::Range(1, 100000));
+  app.add_option("--lens", a->lens,
+                 "lens distortion (Brown-Conrady k1, k2, p1, p2): auto fits it for the cameras whose pinhole residuals "
+                 "show its pattern, on for every camera, off never")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"auto", "on", "off"}));
   app.add_flag("--quiet", a->quiet, "no progress or summaries");
   return [a]() {
+    a->o.lens = a->lens == "on" ? dvs::LearnOptions::Lens::On
+                : a->lens == "off" ? dvs::LearnOptions::Lens::Off
+                                   : dvs::LearnOptions::Lens::Auto;
     dvs::checkOutputPath(a->out, {a->data});
     const dvs::Dataset d = dvs::readDataset(a->data);
     if (dvs::isNetMethod(a->method)) return learnNet(d, a->data, a->out, a->method, a->o.seed, a->quiet);
@@ -135,7 +144,11 @@ dvs::app::CommandRegistrar reg("learn", "Learn a model (kinematics, structure, c
     if (!a->quiet)
       std::cerr << "learned " << a->out << " from " << d.samples.size() << " samples in " << s.seconds << " s: "
                 << "training error " << s.train_mean_px << " px (mean), " << s.rejected << " of " << s.observations
-                << " observations rejected as outliers (in " << s.rejected_samples.size() << " samples)\n";
+                << " observations rejected as outliers (in " << s.rejected_samples.size() << " samples)"
+                << (s.distorted_cameras.empty() ? std::string()
+                                                : "; lens distortion fitted for " +
+                                                      std::to_string(s.distorted_cameras.size()) + " camera(s)")
+                << "\n";
     return 0;
   };
 });

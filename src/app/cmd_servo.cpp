@@ -361,7 +361,7 @@ CommandRegistrar reg(
     [](CLI::App& sub) -> std::function<int()> {
       sub.footer(kFooter);
       auto a = std::make_shared<ServoArgs>();
-      sub.add_option("--model,-m", a->model, "Learned model (durablevs-model/1)")->required();
+      sub.add_option("--model,-m", a->model, "Learned model (durablevs-model/1 or /2)")->required();
       sub.add_option("--target", a->target,
                      "Target as JSON: {\"obs\": [[camera, feature, u, v], ...]} (pixels), or {\"q\": [...]} (joints,\n"
                      "turned into pixels by the model); a dataset sample line will do")

@@ -13,6 +13,7 @@ struct SynthArgs {
   dvs::SynthOptions o;
   std::string out, truth_out, test_out;
   int test_samples = 0;
+  std::vector<double> lens;
   bool quiet = false;
 };
 
@@ -39,6 +40,10 @@ dvs::app::CommandRegistrar reg("synth", "Write a synthetic dataset (and its true
   app.add_option("--babble", a->o.babble_rad, "joint babbling std (rad)")->capture_default_str()->check(dvs::app::Finite & CLI::Range(0.0, 3.2));
   app.add_flag("--marker-cube", a->o.marker_cube, "features are 12 corners of tags on three faces of a cube");
   app.add_flag("--planar", a->o.planar, "features lie in one plane (a grid; 4 = the corners of one tag)");
+  app.add_option("--lens", a->lens, "every camera's lens distortion: K1,K2,P1,P2 (Brown-Conrady, OpenCV's)")
+      ->delimiter(',')
+      ->expected(4)
+      ->check(dvs::app::Finite);
   app.add_option("--round", a->o.round_px, "round pixels to this step (1 = whole pixels)")->capture_default_str()->check(dvs::app::Finite & CLI::Range(0.0, 100.0));
   dvs::app::addSeedOption(app, "--seed", a->o.seed, UINT64_MAX, "random seed (default 1)");
   app.add_flag("--quiet", a->quiet, "print nothing");
@@ -47,6 +52,7 @@ dvs::app::CommandRegistrar reg("synth", "Write a synthetic dataset (and its true
     if (!a->truth_out.empty()) dvs::checkOutputPath(a->truth_out, {}, "--truth-out");
     if (!a->test_out.empty()) dvs::checkOutputPath(a->test_out, {}, "--test-out");
     dvs::checkDistinctOutputs({{"--out", a->out}, {"--truth-out", a->truth_out}, {"--test-out", a->test_out}});
+    if (a->lens.size() == 4) a->o.distortion = Eigen::Vector4d(a->lens[0], a->lens[1], a->lens[2], a->lens[3]);
     std::mt19937_64 rng(a->o.seed);
     const dvs::Model truth = dvs::synthModel(a->o, rng);
     const Eigen::VectorXd home = dvs::synthHome(truth, a->o);

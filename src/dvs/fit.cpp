@@ -60,6 +60,11 @@ void ParamMap::freeCamera(const Model& m, int c, bool intrinsics, bool extrinsic
     if (index[m.offsetCamera(c) + a] < 0) index[m.offsetCamera(c) + a] = free++;
 }
 
+void ParamMap::freeDistortion(const Model& m, int c) {
+  for (int a = 10; a < 14; ++a)
+    if (index[m.offsetCamera(c) + a] < 0) index[m.offsetCamera(c) + a] = free++;
+}
+
 void StageC::evaluate(const Eigen::VectorXd& x, Accumulator& acc) const {
   Eigen::VectorXd full = full_;
   map_.scatter(x, full);
@@ -67,7 +72,7 @@ void StageC::evaluate(const Eigen::VectorXd& x, Accumulator& acc) const {
   if (m.numParams() != model_.numParams()) m = model_;
   m.fromParams(full);
   const int n = m.dof();
-  const int K = 6 + 4 * n + 3 + 10;
+  const int K = 6 + 4 * n + 3 + Model::kCameraParams;
   std::vector<double>& J = jb_;
   std::vector<int>& idx = ib_;
   J.resize(2 * K);
@@ -108,6 +113,10 @@ void StageC::evaluate(const Eigen::VectorXd& x, Accumulator& acc) const {
       for (int a = 0; a < 6; ++a, ++col) {
         Jm.col(col) = J_.dextrinsics.col(a);
         idx[col] = map_.index[oc + 4 + a];
+      }
+      for (int a = 0; a < 4; ++a, ++col) {
+        Jm.col(col) = J_.ddistortion.col(a);
+        idx[col] = map_.index[oc + 10 + a];
       }
       acc.add(r, 2, J.data(), idx.data(), K);
     }

@@ -305,8 +305,11 @@ Model readModel(const std::string& path) {
   }
   if (!j.is_object()) fail(path, 0, "expected a JSON object");
   const json& f = member(j, "format", path, 0);
-  if (!f.is_string() || f.get<std::string>() != "durablevs-model/1")
-    fail(path, 0, "\"format\" must be \"durablevs-model/1\", got " + f.dump());
+  // format 2 is format 1 with an optional lens distortion per camera; a reader of format 1
+  // refuses it by its name instead of reading distorted cameras as pinhole ones
+  if (!f.is_string() || (f.get<std::string>() != "durablevs-model/1" && f.get<std::string>() != "durablevs-model/2"))
+    fail(path, 0, "\"format\" must be \"durablevs-model/1\" or \"durablevs-model/2\", got " + f.dump());
+  const bool lenses = f.get<std::string>() == "durablevs-model/2";
   Model m;
   const int dof = integer(member(j, "dof", path, 0), path, 0, "dof", 1, kMaxDof);
   m.base = fixedVector<6>(member(j, "base", path, 0), path, 0, "base");
@@ -342,6 +345,11 @@ Model readModel(const std::string& path) {
     k.cx = number(member(o, "cx", path, 0, key), path, 0, key + ".cx");
     k.cy = number(member(o, "cy", path, 0, key), path, 0, key + ".cy");
     k.extrinsics = fixedVector<6>(member(o, "extrinsics", path, 0, key), path, 0, key + ".extrinsics");
+    if (o.contains("distortion")) {
+      if (!lenses)
+        fail(path, 0, "\"" + key + ".distortion\": a lens distortion needs \"format\": \"durablevs-model/2\"");
+      k.distortion = fixedVector<4>(o["distortion"], path, 0, key + ".distortion");
+    }
     m.cameras.push_back(k);
   }
   try {
@@ -365,7 +373,9 @@ void writeModel(const std::string& path, const Model& m, const std::string& extr
   }
   if (m.dof() > kMaxDof || m.numFeatures() > kMaxFeatures || m.numCameras() > kMaxCameras)
     throw std::invalid_argument(path + ": refusing to write a model larger than the readers accept");
-  j["format"] = "durablevs-model/1";
+  bool lenses = false;
+  for (const Camera& c : m.cameras) lenses = lenses || c.distorted();
+  j["format"] = lenses ? "durablevs-model/2" : "durablevs-model/1";
   j["dof"] = m.dof();
   j["base"] = std::vector<double>(m.base.data(), m.base.data() + 6);
   j["dh"] = json::array();
@@ -374,7 +384,7 @@ void writeModel(const std::string& path, const Model& m, const std::string& extr
   for (int k = 0; k < m.numFeatures(); ++k)
     j["features"].push_back({m.features(0, k), m.features(1, k), m.features(2, k)});
   j["cameras"] = json::array();
-  for (const Camera& c : m.cameras)
+  for (const Camera& c : m.cameras) {
     j["cameras"].push_back({{"name", c.name},
                             {"width", c.width},
                             {"height", c.height},
@@ -383,6 +393,8 @@ void writeModel(const std::string& path, const Model& m, const std::string& extr
                             {"cx", c.cx},
                             {"cy", c.cy},
                             {"extrinsics", std::vector<double>(c.extrinsics.data(), c.extrinsics.data() + 6)}});
+    if (c.distorted()) j["cameras"].back()["distortion"] = std::vector<double>(c.distortion.data(), c.distortion.data() + 4);
+  }
   writeFileAtomic(path, j.dump(1) + "\n");
 }
 

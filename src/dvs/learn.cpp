@@ -176,13 +176,14 @@ class StageA : public LsqProblem {
 
 // Stages B and C over the chain parametrisation of the kinematics (chain.hpp), well conditioned
 // for parallel and nearly parallel axes. Free vector: kinematics (4n) | structure (3m, in the
-// chain's end-effector frame) | per camera [fx fy cx cy t r] (the reference camera's pose fixed),
-// each part only when chosen. Residuals: pixels of the active observations (stage C), or, with
+// chain's end-effector frame) | per camera [fx fy cx cy t r] (the reference camera's pose fixed)
+// and, when chosen, its lens distortion [k1 k2 p1 p2]; each part only when chosen. Residuals: pixels of the active observations (stage C), or, with
 // targets, the stage-A feature positions of the given samples (stage B).
 class ChainProblem : public LsqProblem {
  public:
   struct Free {
     bool kinematics = true, structure = true, cameras = true;
+    std::vector<char> distortion;  ///< with cameras: per camera, its lens distortion too (empty: none)
   };
   ChainProblem(const Dataset& d, const std::vector<char>& active, const std::vector<std::size_t>& obs_offset,
                const Model& start, Free free, const Gauge& g, bool gauge_scale)
@@ -195,7 +196,7 @@ class ChainProblem : public LsqProblem {
     free_.cameras = false;
     setStart(start);
   }
-  int numParams() const override { return offC_ + (free_.cameras ? 10 * static_cast<int>(cams_.size()) : 0); }
+  int numParams() const override { return camOff_.empty() ? offC_ : camOff_.back(); }
   Eigen::VectorXd start() const {
     Eigen::VectorXd x = Eigen::VectorXd::Zero(numParams());
     if (free_.structure)
@@ -203,8 +204,9 @@ class ChainProblem : public LsqProblem {
     if (free_.cameras)
       for (std::size_t c = 0; c < cams_.size(); ++c) {
         const Camera& k = cams_[c];
-        x.segment<4>(offC_ + 10 * c) << k.fx, k.fy, k.cx, k.cy;
-        x.segment<6>(offC_ + 10 * c + 4) = k.extrinsics;
+        x.segment<4>(camOff_[c]) << k.fx, k.fy, k.cx, k.cy;
+        x.segment<6>(camOff_[c] + 4) = k.extrinsics;
+        if (lens(static_cast<int>(c))) x.segment<4>(camOff_[c] + 10) = k.distortion;
       }
     return x;
   }
@@ -223,7 +225,7 @@ class ChainProblem : public LsqProblem {
       cTw[c] = poseToIso(cams[c].extrinsics);
       camJl[c] = leftJacobianSO3(cams[c].extrinsics.tail<3>());
     }
-    const int K = 4 * n_ + 3 + 10;
+    const int K = 4 * n_ + 3 + 14;
     J_.resize(2 * K);
     Jp_.resize(3, 4 * n_);
     idx_.resize(K);
@@ -257,9 +259,9 @@ class ChainProblem : public LsqProblem {
         const Vec3 p = wTe * F.col(ob.feature);
         Vec2 uv;
         Mat23 G;
-        Eigen::Matrix<double, 2, 4> Di;
+        Eigen::Matrix<double, 2, 4> Di, Dd;
         Vec3 X;
-        if (!projectPoint(cams[c], cTw[c], p, uv, &G, &Di, &X)) {
+        if (!projectPoint(cams[c], cTw[c], p, uv, &G, &Di, &X, lens(c) ? &Dd : nullptr)) {
           const double r[2] = {1e3, 1e3};
           acc.add(r, 2, J_.data(), idx_.data(), 0);
           continue;
@@ -272,8 +274,9 @@ class ChainProblem : public LsqProblem {
         const Mat23 Gc = G * cTw[c].linear().transpose();
         Jm.middleCols<3>(4 * n_ + 7) = Gc;
         Jm.middleCols<3>(4 * n_ + 10) = -Gc * skew(X - cTw[c].translation()) * camJl[c];
+        if (lens(c)) Jm.middleCols<4>(4 * n_ + 13) = Dd;
         columnIndices(ob.feature, c);
-        acc.add(r, 2, J_.data(), idx_.data(), K);
+        acc.add(r, 2, J_.data(), idx_.data(), lens(c) ? K : K - 4);
       }
     }
     if (gauge_scale_ && free_.structure) addScaleGauge(F, offF_, g_, acc, gj_, gi_);
@@ -287,6 +290,12 @@ class ChainProblem : public LsqProblem {
     cams_ = m.cameras;
     offF_ = free_.kinematics ? 4 * n_ : 0;
     offC_ = offF_ + (free_.structure ? 3 * static_cast<int>(F_.cols()) : 0);
+    camOff_.assign(1, offC_);
+    if (free_.cameras)
+      for (std::size_t c = 0; c < cams_.size(); ++c) camOff_.push_back(camOff_.back() + (lens(static_cast<int>(c)) ? 14 : 10));
+  }
+  bool lens(int c) const {
+    return free_.cameras && c < static_cast<int>(free_.distortion.size()) && free_.distortion[c];
   }
   Eigen::Matrix3Xd features(const Eigen::VectorXd& x) const {
     if (!free_.structure) return F_;
@@ -298,12 +307,13 @@ class ChainProblem : public LsqProblem {
     std::vector<Camera> cams = cams_;
     if (!free_.cameras) return cams;
     for (std::size_t c = 0; c < cams.size(); ++c) {
-      const int o = offC_ + 10 * static_cast<int>(c);
+      const int o = camOff_[c];
       cams[c].fx = x[o];
       cams[c].fy = x[o + 1];
       cams[c].cx = x[o + 2];
       cams[c].cy = x[o + 3];
       if (static_cast<int>(c) != g_.ref_camera) cams[c].extrinsics = x.segment<6>(o + 4);
+      if (lens(static_cast<int>(c))) cams[c].distortion = x.segment<4>(o + 10);
     }
     return cams;
   }
@@ -313,8 +323,8 @@ class ChainProblem : public LsqProblem {
     for (int a = 0; a < 4 * n_; ++a) idx_[col++] = free_.kinematics ? a : -1;
     for (int a = 0; a < 3; ++a) idx_[col++] = free_.structure ? offF_ + 3 * j + a : -1;
     if (c < 0) return;
-    for (int a = 0; a < 10; ++a)
-      idx_[col++] = free_.cameras && !(c == g_.ref_camera && a >= 4) ? offC_ + 10 * c + a : -1;
+    for (int a = 0; a < (lens(c) ? 14 : 10); ++a)
+      idx_[col++] = free_.cameras && !(c == g_.ref_camera && a >= 4 && a < 10) ? camOff_[c] + a : -1;
   }
 
   const Dataset& d_;
@@ -327,6 +337,7 @@ class ChainProblem : public LsqProblem {
   bool gauge_scale_ = false;
   chain::Chain chain_;
   int n_ = 0, offF_ = 0, offC_ = 0;
+  std::vector<int> camOff_;  // start of each camera's entries (10, or 14 with its distortion), then the end
   Eigen::Matrix3Xd F_;
   std::vector<Camera> cams_;
   mutable chain::Frames fr_;
@@ -656,6 +667,37 @@ std::vector<double> stageAErrors(const Observations& ob, const Model& m, const s
   return e;
 }
 
+// Do the residuals of the pinhole fit `m` (at its optimum) hold a lens distortion? A score
+// test: the Gauss-Newton decrease of the cost that freeing every camera's distortion
+// [k1 k2 p1 p2] would bring, with every other parameter free to follow (g^T N^-1 g / 4 at m),
+// against the cost left per residual degree of freedom: an F statistic on (4 cameras,
+// residuals - parameters) degrees of freedom. Above 8 (never by chance at these counts) the
+// lens is there; a note goes to `notes`.
+bool lensPattern(const Dataset& d, const Observations& ob, const Model& m, const Gauge& g, double delta,
+                 std::vector<std::string>& notes) {
+  ChainProblem::Free free;
+  free.distortion.assign(m.numCameras(), 1);
+  ChainProblem C(d, ob.active, ob.off, m, free, g, true);
+  const Eigen::VectorXd x = C.start();
+  const int p = C.numParams();
+  Accumulator acc(p, delta, true);
+  C.evaluate(x, acc);
+  Eigen::MatrixXd N = acc.normal;
+  N.diagonal() += 1e-12 * (N.diagonal().cwiseAbs().array() + 1).matrix();
+  const double drop = 0.25 * acc.gradient.dot(N.ldlt().solve(acc.gradient));
+  const double residual_dofs = 2.0 * ob.numActive() - p;
+  if (!(residual_dofs > 10) || !(acc.cost > drop) || !(drop > 0)) return false;
+  const double F = (drop / (4.0 * m.numCameras())) / ((acc.cost - drop) / residual_dofs);
+  if (!(F > 8)) return false;
+  char buf[200];
+  std::snprintf(buf, sizeof buf,
+                "the pinhole fit leaves a lens pattern in the residuals (a distortion would take %.0f%% of their cost, "
+                "F = %.0f): every camera's distortion is fitted",
+                100 * drop / acc.cost, F);
+  notes.push_back(buf);
+  return true;
+}
+
 // Stages A, B, C and the outlier refits from one start; judges the result against the noise
 // level that stage A (a free pose per sample, so no kinematic error) leaves.
 void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Reporter& rep) {
@@ -753,12 +795,23 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
     }
     model = kin;
   }
+  ChainProblem::Free free;
+  if (o.lens == LearnOptions::Lens::On) free.distortion.assign(model.numCameras(), 1);
   if (o.method != LearnMethod::NoFull) {
     // ---- stage C: everything, joints -> pixels; then set outliers aside and refit
     {
-      ChainProblem C(d, ob.active, ob.off, model, ChainProblem::Free{}, g, true);
+      ChainProblem C(d, ob.active, ob.off, model, free, g, true);
       Eigen::VectorXd xc = C.start();
       at.stages.push_back(runStage("C", C, xc, o, delta, nobs, rep, {0, o.max_iterations / 4, -1}));
+      model = C.modelAt(xc);
+    }
+    // lenses the pinhole fit cannot explain: the cameras' distortion joins, and the refits
+    // below fit it too
+    if (o.lens == LearnOptions::Lens::Auto && lensPattern(d, ob, model, g, delta, at.warnings)) {
+      free.distortion.assign(model.numCameras(), 1);
+      ChainProblem C(d, ob.active, ob.off, model, free, g, true);
+      Eigen::VectorXd xc = C.start();
+      at.stages.push_back(runStage("C-lens", C, xc, o, delta, nobs, rep, {0, o.max_iterations / 4, -1}));
       model = C.modelAt(xc);
     }
     for (int round = 0; round < 2; ++round) {
@@ -766,7 +819,7 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
       const std::size_t changed = rejectOutliers(ob, model, o, &thr, &sigma);
       delta = std::max(0.3, 3.0 * sigma);
       if (changed == 0 && round > 0) break;
-      ChainProblem C(d, ob.active, ob.off, model, ChainProblem::Free{}, g, true);
+      ChainProblem C(d, ob.active, ob.off, model, free, g, true);
       Eigen::VectorXd xc = C.start();
       MinimizeOptions mo;
       mo.huber_delta = delta;
@@ -883,6 +936,8 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
       }
   for (int j = 0; j < d.features; ++j)
     if (ob.per_feature[j] < 2) sum.unplaced_features.push_back(j);
+  for (int c = 0; c < at.model.numCameras(); ++c)
+    if (at.model.cameras[c].distorted()) sum.distorted_cameras.push_back(c);
   sum.observations = ob.off.back();
   sum.rejected = sum.observations - at.ob.numActive();
   sum.train_mean_px = at.train_mean_px;

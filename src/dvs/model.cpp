@@ -18,6 +18,7 @@ Eigen::VectorXd Model::toParams() const {
     x[o + 2] = cam.cx;
     x[o + 3] = cam.cy;
     x.segment<6>(o + 4) = cam.extrinsics;
+    x.segment<4>(o + 10) = cam.distortion;
   }
   return x;
 }
@@ -35,6 +36,7 @@ void Model::fromParams(const Eigen::VectorXd& x) {
     cam.cx = x[o + 2];
     cam.cy = x[o + 3];
     cam.extrinsics = x.segment<6>(o + 4);
+    cam.distortion = x.segment<4>(o + 10);
   }
 }
 
@@ -53,7 +55,7 @@ void Model::validate() const {
     const std::string who = "camera " + std::to_string(c) + " (" + k.name + ")";
     if (k.width <= 0 || k.height <= 0) throw std::invalid_argument(who + ": width and height must be positive");
     if (!(std::isfinite(k.fx) && std::isfinite(k.fy) && std::isfinite(k.cx) && std::isfinite(k.cy)) ||
-        !k.extrinsics.allFinite())
+        !k.extrinsics.allFinite() || !k.distortion.allFinite())
       throw std::invalid_argument(who + ": parameters are not finite");
     if (!(k.fx > 0 && k.fy > 0)) throw std::invalid_argument(who + ": focal length must be > 0 (fx, fy)");
   }
@@ -92,18 +94,34 @@ void forward(const Model& m, const Eigen::Ref<const Eigen::VectorXd>& q, Workspa
 }
 
 bool projectPoint(const Camera& c, const Iso3& cTw, const Vec3& p_w, Vec2& uv, Mat23* duv_dpw,
-                  Eigen::Matrix<double, 2, 4>* duv_dintr, Vec3* X_c) {
+                  Eigen::Matrix<double, 2, 4>* duv_dintr, Vec3* X_c, Eigen::Matrix<double, 2, 4>* duv_ddist) {
   const Vec3 X = cTw * p_w;
   if (!(X.z() > 1e-9)) return false;
   const double iz = 1.0 / X.z();
   const double xn = X.x() * iz, yn = X.y() * iz;
-  uv << c.fx * xn + c.cx, c.fy * yn + c.cy;
-  if (duv_dpw) {
-    Mat23 dX;
-    dX << c.fx * iz, 0, -c.fx * xn * iz, 0, c.fy * iz, -c.fy * yn * iz;
-    *duv_dpw = dX * cTw.linear();
+  // lens distortion (model.hpp): (xd, yd) and D = d(xd, yd)/d(xn, yn)
+  double xd = xn, yd = yn;
+  Eigen::Matrix2d D = Eigen::Matrix2d::Identity();
+  const double k1 = c.distortion[0], k2 = c.distortion[1], p1 = c.distortion[2], p2 = c.distortion[3];
+  const double r2 = xn * xn + yn * yn;
+  if (c.distorted()) {
+    const double s = 1 + r2 * (k1 + k2 * r2), ds = k1 + 2 * k2 * r2;  // ds: d s / d r2
+    xd = xn * s + 2 * p1 * xn * yn + p2 * (r2 + 2 * xn * xn);
+    yd = yn * s + p1 * (r2 + 2 * yn * yn) + 2 * p2 * xn * yn;
+    D << s + 2 * xn * xn * ds + 2 * p1 * yn + 6 * p2 * xn, 2 * xn * yn * ds + 2 * p1 * xn + 2 * p2 * yn,
+        2 * xn * yn * ds + 2 * p1 * xn + 2 * p2 * yn, s + 2 * yn * yn * ds + 6 * p1 * yn + 2 * p2 * xn;
   }
-  if (duv_dintr) *duv_dintr << xn, 0, 1, 0, 0, yn, 0, 1;
+  uv << c.fx * xd + c.cx, c.fy * yd + c.cy;
+  if (duv_dpw) {
+    Mat23 dn;  // d(xn, yn)/dX
+    dn << iz, 0, -xn * iz, 0, iz, -yn * iz;
+    const Eigen::Matrix2d F = Eigen::Vector2d(c.fx, c.fy).asDiagonal() * D;
+    *duv_dpw = F * dn * cTw.linear();
+  }
+  if (duv_dintr) *duv_dintr << xd, 0, 1, 0, 0, yd, 0, 1;
+  if (duv_ddist)
+    *duv_ddist << c.fx * xn * r2, c.fx * xn * r2 * r2, c.fx * 2 * xn * yn, c.fx * (r2 + 2 * xn * xn),
+        c.fy * yn * r2, c.fy * yn * r2 * r2, c.fy * (r2 + 2 * yn * yn), c.fy * 2 * xn * yn;
   if (X_c) *X_c = X;
   return true;
 }
@@ -130,7 +148,7 @@ bool projectWithJacobians(const Model& m, const Workspace& ws, int c, int j, Vec
   Mat23 G;
   Vec3 X;
   const Vec3 p = ws.p_w.col(j);
-  if (!projectPoint(m.cameras[c], ws.cTw[c], p, uv, &G, &J.dintrinsics, &X)) return false;
+  if (!projectPoint(m.cameras[c], ws.cTw[c], p, uv, &G, &J.dintrinsics, &X, &J.ddistortion)) return false;
   if (J.dq.cols() != n) J.resize(n);
   for (int i = 0; i < n; ++i) {
     const Iso3& Fp = ws.frames[i];      // frame i-1: joint axis z, origin o

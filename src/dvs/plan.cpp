@@ -36,6 +36,7 @@ Eigen::MatrixXd moduleRows(const Model& m, Workspace& ws, const Eigen::VectorXd&
       for (int a = 0; a < 3; ++a) put(m.offsetFeature(j) + a, ws.J.dfeature.col(a));
       for (int a = 0; a < 4; ++a) put(m.offsetCamera(c) + a, ws.J.dintrinsics.col(a));
       for (int a = 0; a < 6; ++a) put(m.offsetCamera(c) + 4 + a, ws.J.dextrinsics.col(a));
+      for (int a = 0; a < 4; ++a) put(m.offsetCamera(c) + 10 + a, ws.J.ddistortion.col(a));
       rows.push_back(r);
     }
   }

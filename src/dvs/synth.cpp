@@ -129,6 +129,7 @@ Model synthModel(const SynthOptions& o, std::mt19937_64& rng) {
     cam.fy = cam.fx * (1.0 + 0.005 * U(rng));
     cam.cx = 0.5 * o.width + 0.02 * o.width * U(rng);
     cam.cy = 0.5 * o.height + 0.02 * o.height * U(rng);
+    cam.distortion = o.distortion;
     // distance so that ~2.5 radii of motion fill ~70% of the smaller image side
     const double dist = 2.5 * radius * cam.fx / (0.7 * std::min(o.width, o.height)) + 0.2;
     const double az = 2.0 * M_PI * c / o.cameras + 0.6 * U(rng) + 0.5;

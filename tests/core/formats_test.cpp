@@ -165,6 +165,31 @@ TEST_F(Formats, ModelRoundTrip) {
   EXPECT_EQ(files(), std::vector<std::string>{"m.json"});
 }
 
+// A camera with a lens makes the file durablevs-model/2 (a reader of format 1 refuses it by
+// name) and its distortion reads back exactly; a distortion in a format-1 file is refused with
+// its key, not read as a pinhole camera.
+TEST_F(Formats, DistortedModelIsFormat2) {
+  Model m = makeModel(ur5Dh(), 2, 4, 3);
+  m.cameras[1].distortion = Eigen::Vector4d(-0.21, 0.05, 0.0013, -0.0004);
+  writeModel(path("lens.json"), m);
+  const Model r = readModel(path("lens.json"));
+  EXPECT_EQ(r.toParams(), m.toParams());
+  EXPECT_FALSE(r.cameras[0].distorted());
+  std::ifstream in(path("lens.json"));
+  std::stringstream text;
+  text << in.rdbuf();
+  EXPECT_NE(text.str().find("\"durablevs-model/2\""), std::string::npos);
+  std::string v1 = text.str();
+  v1.replace(v1.find("durablevs-model/2"), 17, "durablevs-model/1");
+  std::ofstream(path("lens1.json")) << v1;
+  try {
+    readModel(path("lens1.json"));
+    FAIL() << "a distortion in a format-1 model was read";
+  } catch (const FormatError& e) {
+    EXPECT_NE(std::string(e.what()).find("cameras[1].distortion"), std::string::npos) << e.what();
+  }
+}
+
 // ---------------------------------------------------------------------------------------------
 // Bad datasets: each names the file and the line.
 

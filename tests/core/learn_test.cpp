@@ -375,6 +375,35 @@ TEST(Learn, AblationsRunAndTheFullMethodIsAtLeastAsGood) {
   EXPECT_TRUE(std::isfinite(onlyfull));
 }
 
+// Lenses (issue 11): a barrel lens of a few pixels at the image edges, 100 samples of a UR5 with
+// a marker cube. Auto mode sees the pattern in the pinhole residuals and fits every camera's
+// distortion, to within 1.1x the floor; the pinhole model (Off) stays well above it; and on
+// pinhole data Auto leaves the cameras pinhole.
+TEST(Learn, LensDistortionIsSeenAndFitted) {
+  for (std::uint64_t seed : {2, 3, 4}) {
+    SynthOptions o;
+    o.robot = "ur5";
+    o.marker_cube = true;
+    o.seed = seed;
+    o.distortion = Eigen::Vector4d(-0.25, 0.07, 0.001, -0.0008);
+    const Case c = makeCase(o, 100);
+    LearnSummary s;
+    const Model m = learn(c.train, quiet(), &s);
+    EXPECT_EQ(s.distorted_cameras.size(), 2u) << "seed " << seed;
+    EXPECT_LE(ratioToFloor(m, c), 1.10) << "seed " << seed;
+    LearnOptions off = quiet();
+    off.lens = LearnOptions::Lens::Off;
+    const Model pinhole = learn(c.train, off);
+    EXPECT_FALSE(pinhole.cameras[0].distorted());
+    EXPECT_GT(ratioToFloor(pinhole, c), 1.2) << "seed " << seed << ": the lens should show without distortion";
+    o.distortion.setZero();
+    const Case plain = makeCase(o, 100);
+    LearnSummary sp;
+    const Model mp = learn(plain.train, quiet(), &sp);
+    EXPECT_TRUE(sp.distorted_cameras.empty()) << "seed " << seed << ": a lens found in pinhole data";
+  }
+}
+
 TEST(Learn, SameSeedSameModel) {
   SynthOptions o;
   o.seed = 41;

@@ -85,6 +85,15 @@ std::vector<Case> allCases() {
     m.cameras[0].extrinsics = cameraAt(Vec3(3e-9, 0, -1e-9), Vec3(0, 0, 0.3), 2.5);
     add("ur5 tiny rotation vectors", m, randomJoints(6, 2.0, rng));
   }
+  // Lenses: Brown-Conrady distortion of a wide lens (barrel, a little decentring) and of a
+  // pincushion one.
+  for (int cams = 1; cams <= 3; cams += 2) {
+    Model m = makeModel(ur5Dh(), cams, 4, 700 + cams);
+    for (int c = 0; c < cams; ++c)
+      m.cameras[c].distortion = c % 2 ? Eigen::Vector4d(0.12, -0.05, -0.0007, 0.0011)
+                                      : Eigen::Vector4d(-0.28, 0.09, 0.0012, -0.0008);
+    add("ur5 distorted " + std::to_string(cams) + "cam", m, randomJoints(6, 2.5, rng));
+  }
   return cases;
 }
 
@@ -165,6 +174,10 @@ TEST(ModelJacobian, PixelJacobiansOfEveryBlock) {
             label + " dextrinsics",
             pixelOfBlock(m, k.q, c, j, [c](Model& mm, const Eigen::VectorXd& x) { mm.cameras[c].extrinsics = x; }),
             m.cameras[c].extrinsics, J.dextrinsics));
+        EXPECT_TRUE(jacobianMatches(
+            label + " ddistortion",
+            pixelOfBlock(m, k.q, c, j, [c](Model& mm, const Eigen::VectorXd& x) { mm.cameras[c].distortion = x; }),
+            m.cameras[c].distortion, J.ddistortion));
         ++checked;
       }
     }
@@ -192,6 +205,7 @@ TEST(ModelJacobian, FullParameterVector) {
         A.middleCols<3>(m.offsetFeature(j)) = J.dfeature;
         A.middleCols<4>(m.offsetCamera(c)) = J.dintrinsics;
         A.middleCols<6>(m.offsetCamera(c) + 4) = J.dextrinsics;
+        A.middleCols<4>(m.offsetCamera(c) + 10) = J.ddistortion;
         auto of_params = [&](const Eigen::VectorXd& x, Eigen::VectorXd& y) {
           Model mm = m;
           mm.fromParams(x);
@@ -361,8 +375,14 @@ Eigen::Matrix<T, 2, 1> pixelT(const Model& shape, const std::vector<T>& x, int c
   const int of = shape.offsetFeature(j), oc = shape.offsetCamera(c);
   Eigen::Matrix<T, 4, 1> F(x[of], x[of + 1], x[of + 2], T(1));
   const Eigen::Matrix<T, 4, 1> X = poseMatrix(&x[oc + 4]) * (wTe * F);
+  // Brown-Conrady, as OpenCV writes it
+  const T xn = X[0] / X[2], yn = X[1] / X[2], r2 = xn * xn + yn * yn;
+  const T k1 = x[oc + 10], k2 = x[oc + 11], p1 = x[oc + 12], p2 = x[oc + 13];
+  const T radial = T(1) + k1 * r2 + k2 * r2 * r2;
+  const T xd = xn * radial + T(2) * p1 * xn * yn + p2 * (r2 + T(2) * xn * xn);
+  const T yd = yn * radial + p1 * (r2 + T(2) * yn * yn) + T(2) * p2 * xn * yn;
   Eigen::Matrix<T, 2, 1> uv;
-  uv << x[oc] * X[0] / X[2] + x[oc + 2], x[oc + 1] * X[1] / X[2] + x[oc + 3];
+  uv << x[oc] * xd + x[oc + 2], x[oc + 1] * yd + x[oc + 3];
   return uv;
 }
 
@@ -399,6 +419,7 @@ TEST(ModelJacobian, AgreesWithEigenAutoDiff) {
         A.middleCols<3>(m.offsetFeature(j)) = J.dfeature;
         A.middleCols<4>(m.offsetCamera(c)) = J.dintrinsics;
         A.middleCols<6>(m.offsetCamera(c) + 4) = J.dextrinsics;
+        A.middleCols<4>(m.offsetCamera(c) + 10) = J.ddistortion;
         A.rightCols(n) = J.dq;
         // Both sides are exact derivatives evaluated in double: they differ by rounding only,
         // relative to the largest entry of each row (pixels per unit, ~1e3).
