@@ -39,4 +39,25 @@ ErrorStats evaluateKnown(const Model& m, const Dataset& d);
 /// Statistics of a list of distances.
 ErrorStats summarize(std::vector<double> errors);
 
+/// The residuals of one camera against the distance from its principal point: what a lens the
+/// model lacks leaves (a barrel lens pulls the detections inward, the more the farther out; a
+/// pinhole fit then bends the inner ones outward to compensate). The bins hold equal shares of
+/// the camera's observations, nearest the principal point first; `radial_px` is the mean of
+/// (observed - predicted) along the outward direction.
+struct RadialProfile {
+  struct Bin {
+    double from_px = 0, to_px = 0;  ///< distances from the principal point it spans
+    std::size_t count = 0;
+    double radial_px = 0;           ///< mean outward residual (negative: pulled inward)
+    double sem_px = 0;              ///< its standard error
+  };
+  std::vector<Bin> bins;
+  /// Some bin's mean radial residual is far from zero (4 standard errors and 0.05 px, with 10
+  /// observations or more): noise alone averages out in every bin, a missing lens does not.
+  bool lens_like = false;
+};
+
+/// Per camera of d, the radial profile of m's residuals (bins >= 2).
+std::vector<RadialProfile> radialProfiles(const Model& m, const Dataset& d, int bins = 4);
+
 }  // namespace dvs

@@ -64,6 +64,7 @@ struct CameraSpec {
   Vec3 up{0, 0, 1};
   double fovy = 30;
   int width = 640, height = 480;
+  Eigen::Vector4d distortion = Eigen::Vector4d::Zero();  ///< lens [k1, k2, p1, p2] (model.hpp); zero: pinhole
 };
 
 struct WorldSpec {

@@ -34,6 +34,7 @@ dvs::app::CommandRegistrar reg("eval", "Pixel error (mean, median, RMS) of a mod
     std::vector<std::string> names;
     std::vector<int> unplaced;
     dvs::ErrorStats ev_apart;
+    std::vector<dvs::RadialProfile> radial;  // a model's residuals against the distance from the principal point
     if (dvs::jsonFileFormat(a->model) == "durablevs-net/1") {
       const dvs::PixelNet net = dvs::readNet(a->model);
       dvs::checkCompatible(net, d, a->model, a->data);
@@ -55,6 +56,7 @@ dvs::app::CommandRegistrar reg("eval", "Pixel error (mean, median, RMS) of a mod
       }
       ev = dvs::evaluate(m, d);
       ev_apart = dvs::evaluate(m, apart).overall;
+      radial = dvs::radialProfiles(m, d);
     }
     for (const dvs::CameraInfo& c : d.cameras) names.push_back(c.name);
     const int cameras = d.numCameras();
@@ -69,6 +71,13 @@ dvs::app::CommandRegistrar reg("eval", "Pixel error (mean, median, RMS) of a mod
       }
       if (a->per_feature)
         for (const auto& s : ev.per_feature) j["features"].push_back(statsJson(s));
+      for (std::size_t c = 0; c < radial.size(); ++c) {
+        nlohmann::json bins = nlohmann::json::array();
+        for (const auto& b : radial[c].bins)
+          bins.push_back({{"from_px", b.from_px}, {"to_px", b.to_px}, {"count", b.count}, {"radial_px", b.radial_px},
+                          {"sem_px", b.sem_px}});
+        j["cameras"][c]["radial"] = {{"bins", bins}, {"lens_like", radial[c].lens_like}};
+      }
       std::cout << j.dump(1) << "\n";
     } else {
       std::printf("%-12s %8s %10s %10s %10s\n", "camera", "obs", "mean px", "median px", "rms px");
@@ -83,6 +92,16 @@ dvs::app::CommandRegistrar reg("eval", "Pixel error (mean, median, RMS) of a mod
         for (int f : unplaced) list += (list.empty() ? "" : ", ") + std::to_string(f);
         std::printf("not counted: %zu observations of feature(s) %s, which training could not place (mean %.4f px)\n",
                     ev_apart.count, list.c_str(), ev_apart.mean);
+      }
+      // a lens the model lacks: the residuals bend with the distance from the principal point
+      for (std::size_t c = 0; c < radial.size(); ++c) {
+        if (!radial[c].lens_like) continue;
+        std::printf("%s: the residuals have a radial pattern (mean outward residual by distance from the principal "
+                    "point:",
+                    names[c].c_str());
+        for (const auto& b : radial[c].bins)
+          std::printf(" %.0f-%.0f px %+.2f", b.from_px, b.to_px, b.radial_px);
+        std::printf("); a lens distortion the model lacks? learn with --lens on\n");
       }
       if (a->per_feature)
         for (std::size_t j = 0; j < ev.per_feature.size(); ++j) {

@@ -91,3 +91,52 @@ Evaluation evaluateErrors(const std::vector<double>& err, const Dataset& d) {
 }
 
 }  // namespace dvs
+
+namespace dvs {
+
+std::vector<RadialProfile> radialProfiles(const Model& m, const Dataset& d, int bins) {
+  if (bins < 2) throw std::invalid_argument("radialProfiles: at least 2 bins");
+  const int nc = std::min(m.numCameras(), d.numCameras());
+  std::vector<RadialProfile> out(d.numCameras());
+  std::vector<std::vector<std::pair<double, double>>> res(nc);  // (distance px, outward residual px)
+  Workspace ws(m);
+  for (const Sample& s : d.samples) {
+    bool moved = false;
+    for (const Observation& o : s.obs) {
+      if (o.camera >= nc || o.feature >= m.numFeatures()) continue;
+      if (!moved) forward(m, s.q, ws);
+      moved = true;
+      Vec2 uv;
+      if (!project(m, ws, o.camera, o.feature, uv)) continue;
+      const Camera& k = m.cameras[o.camera];
+      const Vec2 out_dir = uv - Vec2(k.cx, k.cy);
+      const double r = out_dir.norm();
+      if (!(r > 1e-9)) continue;
+      res[o.camera].emplace_back(r, (Vec2(o.u, o.v) - uv).dot(out_dir / r));
+    }
+  }
+  for (int c = 0; c < nc; ++c) {
+    auto& v = res[c];
+    std::sort(v.begin(), v.end());
+    RadialProfile& p = out[c];
+    for (int b = 0; b < bins; ++b) {
+      const std::size_t lo = v.size() * b / bins, hi = v.size() * (b + 1) / bins;
+      RadialProfile::Bin bin;
+      bin.count = hi - lo;
+      if (bin.count > 0) {
+        bin.from_px = v[lo].first;
+        bin.to_px = v[hi - 1].first;
+        double sum = 0, sq = 0;
+        for (std::size_t i = lo; i < hi; ++i) sum += v[i].second, sq += v[i].second * v[i].second;
+        bin.radial_px = sum / bin.count;
+        const double var = std::max(0.0, sq / bin.count - bin.radial_px * bin.radial_px);
+        bin.sem_px = bin.count > 1 ? std::sqrt(var / (bin.count - 1)) : HUGE_VAL;
+        if (bin.count >= 10 && std::abs(bin.radial_px) > std::max(0.05, 4 * bin.sem_px)) p.lens_like = true;
+      }
+      p.bins.push_back(bin);
+    }
+  }
+  return out;
+}
+
+}  // namespace dvs

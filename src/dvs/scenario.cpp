@@ -1,5 +1,7 @@
 #include "dvs/scenario.hpp"
 
+#include <cmath>
+
 #include <dlfcn.h>
 #include <sys/stat.h>
 #include <unistd.h>
@@ -73,7 +75,7 @@ std::string scenariosDirFor(const std::string& scenario_path) {
 CameraSpec parseCameraSpec(const YAML::Node& node, const std::string& file, const std::string& ctx_path) {
   using namespace yaml;
   const Ctx c{file, ctx_path};
-  requireMap(c, node, {"name", "position", "look_at", "up", "fovy", "width", "height"});
+  requireMap(c, node, {"name", "position", "look_at", "up", "fovy", "width", "height", "distortion"});
   CameraSpec s;
   s.name = asName(c.key("name"), required(c, node, "name"));
   s.position = asVec3(c.key("position"), required(c, node, "position"));
@@ -85,6 +87,13 @@ CameraSpec parseCameraSpec(const YAML::Node& node, const std::string& file, cons
   s.height = optInt(c, node, "height", s.height, 16, 4096);
   if (s.width < 16 || s.height < 16 || s.width > 4096 || s.height > 4096)
     fail(c, node, "'" + c.path + "': width and height must be in [16, 4096]");
+  if (node["distortion"]) {
+    s.distortion = asVector(c.key("distortion"), node["distortion"], 4);
+    // a lens that folds the image over itself inside its corners cannot be a camera's
+    const double r2 = std::pow(0.5 * std::hypot(s.width, s.height) / ((s.height / 2.0) / std::tan(s.fovy * M_PI / 360.0)), 2);
+    if (!(1 + r2 * (3 * s.distortion[0] + 5 * s.distortion[1] * r2) > 0.2))
+      fail(c, node["distortion"], "'" + c.key("distortion").path + "': a lens this strong folds the image inside its corners");
+  }
   try {
     (void)cameraPoseFromSpec(s);
   } catch (const std::invalid_argument& e) {
@@ -324,6 +333,7 @@ Camera cameraFromSpec(const CameraSpec& c) {
   cam.height = c.height;
   intrinsicsFromSpec(c, cam.fx, cam.fy, cam.cx, cam.cy);
   cam.extrinsics = isoToPose(cameraPoseFromSpec(c).inverse());
+  cam.distortion = c.distortion;
   return cam;
 }
 

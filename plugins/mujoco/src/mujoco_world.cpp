@@ -1,6 +1,7 @@
 #include "dvs_mujoco/mujoco_world.hpp"
 
 #include <GL/osmesa.h>
+#include <opencv2/imgproc.hpp>
 #include <mujoco/mujoco.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -101,6 +102,10 @@ struct MujocoWorld::Impl {
   // and the translation of the rendered image that puts the principal point at (cx, cy)
   std::vector<Eigen::Vector4d> K;
   std::vector<Vec2> shift;
+  // per camera with a lens: where each pixel of the distorted image comes from in the pinhole
+  // render (cv::remap's maps; empty until needed, cleared when the intrinsics change)
+  std::vector<cv::Mat> lens_x, lens_y;
+  Image lensed;
   Eigen::Matrix3Xd retired = Eigen::Matrix3Xd(3, 0);  // features of swapped-out markers, flange frame
   std::string xml;
 
@@ -146,6 +151,7 @@ struct MujocoWorld::Impl {
   void ensureGl(int w, int h);
   void forward();
   void render(int cam);
+  void distort(int cam);
   void markStale() { std::fill(image_fresh.begin(), image_fresh.end(), false); }
   void pushCamera(const CameraSpec& c) {
     wTc.push_back(cameraPoseFromSpec(c));
@@ -153,6 +159,8 @@ struct MujocoWorld::Impl {
     intrinsicsFromSpec(c, k[0], k[1], k[2], k[3]);
     K.push_back(k);
     shift.push_back(Vec2::Zero());
+    lens_x.emplace_back();
+    lens_y.emplace_back();
   }
   void syncCameraSpec(int i) {
     spec.cameras[i].position = wTc[i].translation();
@@ -388,7 +396,41 @@ void MujocoWorld::Impl::render(int cam) {
   for (int y = 0; y < c.height; ++y)  // MuJoCo's rows are bottom-up
     std::memcpy(img.rgb.data() + y * row, flip.data() + (c.height - 1 - y) * row, row);
   if (shifted) translateImage(img, shift[cam].x(), shift[cam].y(), images[cam]);
+  if (!(c.distortion.array() == 0).all()) distort(cam);
   image_fresh[cam] = true;
+}
+
+// The pinhole render (principal point at K's) as the lens of spec.cameras[cam] sees it: each
+// pixel (u, v) of the distorted image samples the render at the pinhole pixel whose
+// distortion lands on (u, v), found by the fixed-point inversion of model.hpp's distortion.
+void MujocoWorld::Impl::distort(int cam) {
+  const CameraSpec& c = spec.cameras[cam];
+  const Eigen::Vector4d& k = K[cam];
+  const double k1 = c.distortion[0], k2 = c.distortion[1], p1 = c.distortion[2], p2 = c.distortion[3];
+  if (lens_x[cam].empty()) {
+    lens_x[cam].create(c.height, c.width, CV_32FC1);
+    lens_y[cam].create(c.height, c.width, CV_32FC1);
+    for (int v = 0; v < c.height; ++v)
+      for (int u = 0; u < c.width; ++u) {
+        const double xd = (u - k[2]) / k[0], yd = (v - k[3]) / k[1];
+        double x = xd, y = yd;
+        for (int it = 0; it < 40; ++it) {
+          const double r2 = x * x + y * y, s = 1 + r2 * (k1 + k2 * r2);
+          x = (xd - 2 * p1 * x * y - p2 * (r2 + 2 * x * x)) / s;
+          y = (yd - p1 * (r2 + 2 * y * y) - 2 * p2 * x * y) / s;
+        }
+        lens_x[cam].at<float>(v, u) = static_cast<float>(k[0] * x + k[2]);
+        lens_y[cam].at<float>(v, u) = static_cast<float>(k[1] * y + k[3]);
+      }
+  }
+  Image& img = images[cam];
+  lensed.width = img.width;
+  lensed.height = img.height;
+  lensed.rgb.resize(img.rgb.size());
+  const cv::Mat src(img.height, img.width, CV_8UC3, img.rgb.data());
+  cv::Mat dst(img.height, img.width, CV_8UC3, lensed.rgb.data());
+  cv::remap(src, dst, lens_x[cam], lens_y[cam], cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0, 0, 0));
+  std::swap(img.rgb, lensed.rgb);
 }
 
 namespace {
@@ -571,6 +613,7 @@ Model MujocoWorld::truth() const {
     c.fy = I.K[i][1];
     c.cx = I.K[i][2];
     c.cy = I.K[i][3];
+    c.distortion = I.spec.cameras[i].distortion;
   }
   if (I.retired.cols() > 0) {
     Eigen::Matrix3Xd f(3, I.retired.cols() + mdl.features.cols());
@@ -676,6 +719,8 @@ void MujocoWorld::refocusCamera(int index, double focal_scale, const Vec2& princ
   if (!(fovy > 0 && fovy < 180)) throw std::invalid_argument("refocusCamera: the new fovy " + num(fovy) + " is not in (0, 180)");
   I.K[index] = k;
   I.shift[index] += principal_shift_px;
+  I.lens_x[index].release();  // the lens maps follow the new intrinsics
+  I.lens_y[index].release();
   c.fovy = fovy;
   I.m->cam_fovy[index] = fovy;
   I.markStale();
