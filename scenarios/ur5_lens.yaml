@@ -4,6 +4,7 @@
 #   dvs collect scenarios/ur5_lens.yaml --samples 100 --out lens.jsonl --truth-out lens_truth.json
 #   dvs learn --data lens.jsonl --out lens_model.json            # --lens auto finds and fits it
 #   dvs eval --model lens_model.json --data lens_test.jsonl
+#   dvs run scenarios/ur5_lens.yaml --out out/lens     # servo to joint targets through the lenses
 name: ur5_lens
 description: "UR5, two 640x480 cameras with barrel lenses, 3-tag marker cube"
 seed: 11
@@ -16,3 +17,17 @@ world:
     - {name: right, position: [1.779, 0.243, 1.052], look_at: [0.419, -0.199, 0.335], fovy: 30, width: 640, height: 480,
        distortion: [-0.17, 0.03, -0.0004, 0.0006]}
 collect: {samples: 100, babble_rad: 0.3}
+learn: {method: dvs, test_samples: 30, lens: auto}
+# Targets given as joints: each model predicts where the corners will be, lens and all.
+# calibrated-visp knows the lenses from its calibration (undistorting the detections) but has
+# 1% focal, 3 px, 5 mm, 0.5 deg calibration errors and nominal kinematics.
+servo:
+  trials: 20
+  controllers: [learned-jacobian, calibrated-visp]
+  tolerance_px: 1.0
+  settle_steps: 5
+  max_steps: 150
+  dt: 0.1
+  gain: 3.0
+  targets: {sigma_rad: 0.25, min_visible: 8, given_as: joints}
+  calibration: {kind: errors, focal_pct: 1, principal_px: 3, extrinsic_mm: 5, extrinsic_deg: 0.5, kinematics: nominal, marker: nominal}

@@ -1,7 +1,7 @@
 // The scenario runner's own sections (dvs run): learn, servo, events, variants. Parsed
 // strictly with dvs/yaml_util.hpp: errors are FormatErrors "FILE:LINE: ..." naming the key.
 //
-//   learn:  {method: dvs, max_iterations: 400, huber_px: 2, outlier_px: 6, test_samples: 20}
+//   learn:  {method: dvs, max_iterations: 400, huber_px: 2, outlier_px: 6, test_samples: 20, lens: auto}
 //   servo:
 //     trials: 10
 //     controllers: [learned-jacobian, calibrated-visp, learned-inference, broyden]

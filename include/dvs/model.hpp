@@ -110,6 +110,12 @@ bool projectPoint(const Camera& c, const Iso3& cTw, const Vec3& p_w, Vec2& uv, M
                   Eigen::Matrix<double, 2, 4>* duv_dintr = nullptr, Vec3* X_c = nullptr,
                   Eigen::Matrix<double, 2, 4>* duv_ddist = nullptr);
 
+/// The normalized pinhole coordinates (x, y) = (X/Z, Y/Z) of the ray that camera c's lens
+/// bends onto pixel (u, v): the inverse of the distortion, by fixed-point iteration (as
+/// OpenCV's undistortPoints; exact to ~1e-12 for lenses that do not fold the image). Without
+/// distortion, ((u - cx)/fx, (v - cy)/fy).
+Vec2 normalizedFromPixel(const Camera& c, double u, double v);
+
 /// Pixel of feature j in camera c after forward(); false when behind the camera.
 bool project(const Model& m, const Workspace& ws, int c, int j, Vec2& uv);
 

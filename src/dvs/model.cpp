@@ -126,6 +126,23 @@ bool projectPoint(const Camera& c, const Iso3& cTw, const Vec3& p_w, Vec2& uv, M
   return true;
 }
 
+Vec2 normalizedFromPixel(const Camera& c, double u, double v) {
+  const double xd = (u - c.cx) / c.fx, yd = (v - c.cy) / c.fy;
+  if (!c.distorted()) return Vec2(xd, yd);
+  const double k1 = c.distortion[0], k2 = c.distortion[1], p1 = c.distortion[2], p2 = c.distortion[3];
+  double x = xd, y = yd;
+  for (int it = 0; it < 50; ++it) {
+    const double r2 = x * x + y * y, s = 1 + r2 * (k1 + k2 * r2);
+    const double nx = (xd - 2 * p1 * x * y - p2 * (r2 + 2 * x * x)) / s;
+    const double ny = (yd - p1 * (r2 + 2 * y * y) - 2 * p2 * x * y) / s;
+    const bool done = std::abs(nx - x) + std::abs(ny - y) < 1e-14;
+    x = nx;
+    y = ny;
+    if (done) break;
+  }
+  return Vec2(x, y);
+}
+
 bool project(const Model& m, const Workspace& ws, int c, int j, Vec2& uv) {
   return projectPoint(m.cameras[c], ws.cTw[c], ws.p_w.col(j), uv);
 }

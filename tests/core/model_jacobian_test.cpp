@@ -217,6 +217,40 @@ TEST(ModelJacobian, FullParameterVector) {
   }
 }
 
+// normalizedFromPixel inverts a lens: every projected feature of the distorted cases, and a grid
+// over the whole image of a strong barrel lens, maps back to its ray (x, y) = (X/Z, Y/Z).
+TEST(Lens, NormalizedFromPixelInvertsTheDistortion) {
+  int checked = 0;
+  for (const Case& k : allCases()) {
+    const Model& m = k.model;
+    Workspace ws(m);
+    forward(m, k.q, ws);
+    for (int c = 0; c < m.numCameras(); ++c)
+      for (int j = 0; j < m.numFeatures(); ++j) {
+        Vec2 uv;
+        Vec3 X;
+        if (!projectPoint(m.cameras[c], ws.cTw[c], ws.p_w.col(j), uv, nullptr, nullptr, &X)) continue;
+        const Vec2 n = normalizedFromPixel(m.cameras[c], uv.x(), uv.y());
+        EXPECT_LT((n - Vec2(X.x() / X.z(), X.y() / X.z())).norm(), 1e-10) << caseLabel(k, c, j);
+        ++checked;
+      }
+  }
+  EXPECT_GT(checked, 100);
+  Camera cam;
+  cam.width = 640;
+  cam.height = 480;
+  cam.fx = cam.fy = 896;
+  cam.cx = 319.5;
+  cam.cy = 239.5;
+  cam.distortion = Eigen::Vector4d(-0.2, 0.05, 0.0008, -0.0005);
+  for (double x = -0.35; x <= 0.35; x += 0.05)
+    for (double y = -0.27; y <= 0.27; y += 0.05) {
+      Vec2 uv;
+      ASSERT_TRUE(projectPoint(cam, Iso3::Identity(), Vec3(x, y, 1), uv));
+      EXPECT_LT((normalizedFromPixel(cam, uv.x(), uv.y()) - Vec2(x, y)).norm(), 1e-10) << x << " " << y;
+    }
+}
+
 TEST(ModelJacobian, JointJacobianOnlyAgreesAndMatches) {
   for (const Case& k : allCases()) {
     const Model& m = k.model;

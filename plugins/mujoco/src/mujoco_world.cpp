@@ -406,21 +406,20 @@ void MujocoWorld::Impl::render(int cam) {
 void MujocoWorld::Impl::distort(int cam) {
   const CameraSpec& c = spec.cameras[cam];
   const Eigen::Vector4d& k = K[cam];
-  const double k1 = c.distortion[0], k2 = c.distortion[1], p1 = c.distortion[2], p2 = c.distortion[3];
   if (lens_x[cam].empty()) {
+    Camera lens;
+    lens.fx = k[0];
+    lens.fy = k[1];
+    lens.cx = k[2];
+    lens.cy = k[3];
+    lens.distortion = c.distortion;
     lens_x[cam].create(c.height, c.width, CV_32FC1);
     lens_y[cam].create(c.height, c.width, CV_32FC1);
     for (int v = 0; v < c.height; ++v)
       for (int u = 0; u < c.width; ++u) {
-        const double xd = (u - k[2]) / k[0], yd = (v - k[3]) / k[1];
-        double x = xd, y = yd;
-        for (int it = 0; it < 40; ++it) {
-          const double r2 = x * x + y * y, s = 1 + r2 * (k1 + k2 * r2);
-          x = (xd - 2 * p1 * x * y - p2 * (r2 + 2 * x * x)) / s;
-          y = (yd - p1 * (r2 + 2 * y * y) - 2 * p2 * x * y) / s;
-        }
-        lens_x[cam].at<float>(v, u) = static_cast<float>(k[0] * x + k[2]);
-        lens_y[cam].at<float>(v, u) = static_cast<float>(k[1] * y + k[3]);
+        const Vec2 n = normalizedFromPixel(lens, u, v);
+        lens_x[cam].at<float>(v, u) = static_cast<float>(k[0] * n.x() + k[2]);
+        lens_y[cam].at<float>(v, u) = static_cast<float>(k[1] * n.y() + k[3]);
       }
   }
   Image& img = images[cam];

@@ -233,8 +233,17 @@ class CalibratedVispController final : public VispStackedController {
         continue;
       }
       double x, y, xd, yd;
-      vpPixelMeterConversion::convertPoint(cam, cur.at(c, j).x(), cur.at(c, j).y(), x, y);
-      vpPixelMeterConversion::convertPoint(cam, tgt.at(c, j).x(), tgt.at(c, j).y(), xd, yd);
+      const Camera& calibrated = model_.cameras[static_cast<std::size_t>(c)];
+      if (calibrated.distorted()) {
+        // a calibrated lens: the detections undistorted with it (ViSP's own conversion knows
+        // only its one-coefficient radial model)
+        const Vec2 n = normalizedFromPixel(calibrated, cur.at(c, j).x(), cur.at(c, j).y());
+        const Vec2 nd = normalizedFromPixel(calibrated, tgt.at(c, j).x(), tgt.at(c, j).y());
+        x = n.x(), y = n.y(), xd = nd.x(), yd = nd.y();
+      } else {
+        vpPixelMeterConversion::convertPoint(cam, cur.at(c, j).x(), cur.at(c, j).y(), x, y);
+        vpPixelMeterConversion::convertPoint(cam, tgt.at(c, j).x(), tgt.at(c, j).y(), xd, yd);
+      }
       point_.buildFrom(x, y, X.z());
       const vpMatrix Lv = point_.interaction();  // 2 x 6, ViSP's own point interaction matrix
       Eigen::Matrix<double, 2, 6> Lpt;
