@@ -682,6 +682,7 @@ bool lensPattern(const Dataset& d, const Observations& ob, const Model& m, const
   const int p = C.numParams();
   Accumulator acc(p, delta, true);
   C.evaluate(x, acc);
+  acc.finish();
   Eigen::MatrixXd N = acc.normal;
   N.diagonal() += 1e-12 * (N.diagonal().cwiseAbs().array() + 1).matrix();
   const double drop = 0.25 * acc.gradient.dot(N.ldlt().solve(acc.gradient));

@@ -38,17 +38,24 @@ void Accumulator::add(const double* r, int d, const double* J, const int* idx, i
     for (int i = 0; i < d; ++i) g += Ja[i] * r[i];
     gradient[ia] += 2.0 * w * g;
     if (want_normal) {
+      // the lower triangle only (finish() mirrors it): half the scattered writes
       for (int b = 0; b <= a; ++b) {
         const int ib = idx[b];
         if (ib < 0) continue;
         const double* Jb = J + b * d;
         double h = 0;
         for (int i = 0; i < d; ++i) h += Ja[i] * Jb[i];
-        normal(ia, ib) += w * h;
-        if (ia != ib) normal(ib, ia) += w * h;
+        if (ia >= ib)
+          normal(ia, ib) += w * h;
+        else
+          normal(ib, ia) += w * h;
       }
     }
   }
+}
+
+void Accumulator::finish() {
+  if (want_normal) normal.triangularView<Eigen::StrictlyUpper>() = normal.transpose();
 }
 
 double evaluateCost(const LsqProblem& p, const Eigen::VectorXd& x, double delta) {
@@ -92,6 +99,7 @@ MinimizeResult minimizeLbfgs(const LsqProblem& p, Eigen::VectorXd& x, const Mini
   MinimizeResult res;
   Accumulator full(n, o.huber_delta, true);
   p.evaluate(x, full);
+  full.finish();
   res.cost_before = full.cost;
   if (n == 0) {
     res.cost_after = full.cost;
@@ -173,6 +181,7 @@ MinimizeResult minimizeLm(const LsqProblem& p, Eigen::VectorXd& x, const Minimiz
   MinimizeResult res;
   Accumulator acc(n, o.huber_delta, true);
   p.evaluate(x, acc);
+  acc.finish();
   res.cost_before = acc.cost;
   double cost = acc.cost;
   double lambda = 1e-4;
@@ -208,6 +217,7 @@ MinimizeResult minimizeLm(const LsqProblem& p, Eigen::VectorXd& x, const Minimiz
     if (!improved) break;
     acc.reset();
     p.evaluate(x, acc);
+    acc.finish();
   }
   res.cost_after = cost;
   res.iterations = std::min(it, o.max_iterations);

@@ -26,9 +26,11 @@ class Accumulator {
   /// entries with idx < 0 are skipped (fixed parameters). weight multiplies the block's cost.
   void add(const double* r, int d, const double* J_colmajor, const int* idx, int k, double weight = 1.0,
            bool robust = true);
+  /// Mirrors the lower triangle of `normal` into the upper one: call once every block is added.
+  void finish();
   double cost = 0;
   Eigen::VectorXd gradient;  ///< dC/dx
-  Eigen::MatrixXd normal;    ///< sum w J^T J (only when want_normal)
+  Eigen::MatrixXd normal;    ///< sum w J^T J (only when want_normal): its lower triangle until finish()
   double huber_delta;
   bool want_normal;
 };

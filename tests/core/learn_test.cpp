@@ -183,6 +183,11 @@ struct AccuracyCase {
   std::uint64_t seed;
 };
 
+void PrintTo(const AccuracyCase& a, std::ostream* os) {
+  *os << a.robot << " " << a.cameras << " cam " << a.features << " features noise " << a.noise << " px, "
+      << a.samples << " samples, seed " << a.seed;
+}
+
 class Accuracy : public ::testing::TestWithParam<AccuracyCase> {};
 
 TEST_P(Accuracy, LearnedModelIsNearTheNoiseFloor) {
@@ -287,6 +292,11 @@ struct ExactCase {
   int cameras;
   std::uint64_t seed;
 };
+
+// ctest lists a case by what it is, not by its bytes
+void PrintTo(const ExactCase& e, std::ostream* os) {
+  *os << e.robot << (e.marker_cube ? " cube " : " cloud ") << e.cameras << " cam seed " << e.seed;
+}
 
 class NoiseFree : public ::testing::TestWithParam<ExactCase> {};
 

@@ -18,7 +18,9 @@ TEST(Accumulator, HuberCostGradientAndNormalMatrix) {
   const double J[4] = {1, 0, 0, 2};   // column-major 2 x 2 (params 0 and 2)
   const int idx[2] = {0, 2};
   acc.add(r_in, 2, J, idx, 2);
+  acc.finish();
   EXPECT_DOUBLE_EQ(acc.cost, 2.0);
+  EXPECT_EQ(acc.normal, acc.normal.transpose()) << "finish() leaves a symmetric matrix";
   EXPECT_DOUBLE_EQ(acc.gradient[0], 2.0 * 1.0);  // 2 J^T r
   EXPECT_DOUBLE_EQ(acc.gradient[2], 2.0 * 2.0);
   EXPECT_DOUBLE_EQ(acc.normal(2, 2), 4.0);
