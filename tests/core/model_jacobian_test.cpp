@@ -4,6 +4,8 @@
 // forward-mode AutoDiff on a templated re-implementation of FORMATS.md's model.
 #include <gtest/gtest.h>
 
+#include <functional>
+
 #include <Eigen/Core>
 #include <unsupported/Eigen/AutoDiff>
 
@@ -127,6 +129,19 @@ Eigen::VectorXd flatDh(const Model& m) {
 
 Eigen::Vector4d intrinsicsOf(const Camera& k) { return {k.fx, k.fy, k.cx, k.cy}; }
 
+// Calls fn(case, workspace after forward(), camera, feature) for every pair of every case;
+// returns how many.
+int forEachPair(const std::function<void(const Case&, const Workspace&, int, int)>& fn) {
+  int n = 0;
+  for (const Case& k : allCases()) {
+    Workspace ws(k.model);
+    forward(k.model, k.q, ws);
+    for (int c = 0; c < k.model.numCameras(); ++c)
+      for (int j = 0; j < k.model.numFeatures(); ++j, ++n) fn(k, ws, c, j);
+  }
+  return n;
+}
+
 // ---------------------------------------------------------------------------------------------
 
 TEST(ModelJacobian, PixelJacobiansOfEveryBlock) {
@@ -220,22 +235,14 @@ TEST(ModelJacobian, FullParameterVector) {
 // normalizedFromPixel inverts a lens: every projected feature of the distorted cases, and a grid
 // over the whole image of a strong barrel lens, maps back to its ray (x, y) = (X/Z, Y/Z).
 TEST(Lens, NormalizedFromPixelInvertsTheDistortion) {
-  int checked = 0;
-  for (const Case& k : allCases()) {
-    const Model& m = k.model;
-    Workspace ws(m);
-    forward(m, k.q, ws);
-    for (int c = 0; c < m.numCameras(); ++c)
-      for (int j = 0; j < m.numFeatures(); ++j) {
-        Vec2 uv;
-        Vec3 X;
-        if (!projectPoint(m.cameras[c], ws.cTw[c], ws.p_w.col(j), uv, nullptr, nullptr, &X)) continue;
-        const Vec2 n = normalizedFromPixel(m.cameras[c], uv.x(), uv.y());
-        EXPECT_LT((n - Vec2(X.x() / X.z(), X.y() / X.z())).norm(), 1e-10) << caseLabel(k, c, j);
-        ++checked;
-      }
-  }
-  EXPECT_GT(checked, 100);
+  const int pairs = forEachPair([](const Case& k, const Workspace& ws, int c, int j) {
+    Vec2 uv;
+    Vec3 X;
+    if (!projectPoint(k.model.cameras[c], ws.cTw[c], ws.p_w.col(j), uv, nullptr, nullptr, &X)) return;
+    const Vec2 n = normalizedFromPixel(k.model.cameras[c], uv.x(), uv.y());
+    EXPECT_LT((n - Vec2(X.x() / X.z(), X.y() / X.z())).norm(), 1e-10) << caseLabel(k, c, j);
+  });
+  EXPECT_GT(pairs, 100);
   Camera cam;
   cam.width = 640;
   cam.height = 480;
