@@ -533,10 +533,33 @@ bool initialiseFromCamera(const Observations& ob, int c, const LearnOptions& o, 
       return false;
     }
   }
+  // The starts are told apart on at most kStartSamples of the solved samples (spread over the
+  // dataset): a start needs no more, and stages A-C then fit every sample.
+  constexpr std::size_t kStartSamples = 60;
+  std::vector<std::size_t> placed;  // samples each start's factorisation solved
+  for (auto& st : starts) {
+    init::Factorization& f = st.first;
+    const std::size_t n = f.samples.size();
+    placed.push_back(n);
+    if (n <= kStartSamples) continue;
+    init::Factorization sub = f;
+    sub.samples.clear(), sub.R.clear(), sub.s.clear(), sub.b.clear();
+    for (std::size_t i = 0; i < kStartSamples; ++i) {
+      const std::size_t k = i * n / kStartSamples;
+      sub.samples.push_back(f.samples[k]);
+      sub.R.push_back(f.R[k]);
+      sub.s.push_back(f.s[k]);
+      sub.b.push_back(f.b[k]);
+    }
+    f = sub;
+  }
+  std::vector<char> in_start(d.samples.size(), 0);
+  for (const auto& st : starts)
+    for (int k : st.first.samples) in_start[static_cast<std::size_t>(k)] = 1;
   std::vector<char> mine(ob.off.back(), 0);
   for (std::size_t k = 0; k < d.samples.size(); ++k)
     for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a)
-      mine[ob.off[k] + a] = ob.active[ob.off[k] + a] && d.samples[k].obs[a].camera == c;
+      mine[ob.off[k] + a] = in_start[k] && ob.active[ob.off[k] + a] && d.samples[k].obs[a].camera == c;
   std::vector<Start> mine_best;
   for (std::size_t b = 0; b < starts.size(); ++b) {
     const init::Factorization& fzb = starts[b].first;
@@ -575,9 +598,9 @@ bool initialiseFromCamera(const Observations& ob, int c, const LearnOptions& o, 
       const Model& model = best.model;
       char buf[256];
       std::snprintf(buf, sizeof buf,
-                    "init: camera %s: %zu samples placed (start error %.3f px); start f = %.1f px, start %zu "
-                    "-> cost %.4g px^2/obs, f = %.1f px",
-                    d.cameras[c].name.c_str(), fzb.samples.size(), fzb.residual_px, f0, b,
+                    "init: camera %s: %zu samples placed (start error %.3f px), %zu to choose the start; start f "
+                    "= %.1f px, start %zu -> cost %.4g px^2/obs, f = %.1f px",
+                    d.cameras[c].name.c_str(), placed[b], fzb.residual_px, fzb.samples.size(), f0, b,
                     r.cost_after / std::max<std::size_t>(1, std::count(mine.begin(), mine.end(), 1)),
                     model.cameras[c].fx);
       best.line = buf;
