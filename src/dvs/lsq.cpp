@@ -98,8 +98,7 @@ MinimizeResult minimizeLbfgs(const LsqProblem& p, Eigen::VectorXd& x, const Mini
   const int n = p.numParams();
   MinimizeResult res;
   Accumulator full(n, o.huber_delta, true);
-  p.evaluate(x, full);
-  full.finish();
+  p.evaluate(x, full);  // its diagonal only
   res.cost_before = full.cost;
   if (n == 0) {
     res.cost_after = full.cost;
@@ -150,8 +149,9 @@ MinimizeResult minimizeLbfgs(const LsqProblem& p, Eigen::VectorXd& x, const Mini
 
 namespace {
 
-// Solves A x = b for symmetric positive definite A; with s0 >= 0 the entries from s0 on form
-// independent blocks of bs (A's off-diagonal blocks between them are zero): Schur complement.
+// Solves A x = b for symmetric positive definite A, of which only the lower triangle is read
+// (Accumulator fills no more); with s0 >= 0 the entries from s0 on form independent blocks of
+// bs (A's off-diagonal blocks between them are zero): Schur complement.
 Eigen::VectorXd solveNormal(const Eigen::MatrixXd& A, const Eigen::VectorXd& b, int s0, int bs) {
   const int n = static_cast<int>(b.size());
   if (s0 < 0 || s0 >= n || bs < 1 || (n - s0) % bs != 0) return A.ldlt().solve(b);
@@ -165,8 +165,8 @@ Eigen::VectorXd solveNormal(const Eigen::MatrixXd& A, const Eigen::VectorXd& b, 
     const Eigen::LDLT<Eigen::MatrixXd> l(A.block(o, o, bs, bs));
     Y[k] = l.solve(A.block(o, 0, bs, s0));
     yb[k] = l.solve(b.segment(o, bs));
-    S.noalias() -= A.block(0, o, s0, bs) * Y[k];
-    r.noalias() -= A.block(0, o, s0, bs) * yb[k];
+    S.noalias() -= A.block(o, 0, bs, s0).transpose() * Y[k];
+    r.noalias() -= A.block(o, 0, bs, s0).transpose() * yb[k];
   }
   Eigen::VectorXd x(n);
   x.head(s0) = S.ldlt().solve(r);
@@ -180,8 +180,7 @@ MinimizeResult minimizeLm(const LsqProblem& p, Eigen::VectorXd& x, const Minimiz
   const int n = p.numParams();
   MinimizeResult res;
   Accumulator acc(n, o.huber_delta, true);
-  p.evaluate(x, acc);
-  acc.finish();
+  p.evaluate(x, acc);  // the lower triangle is all solveNormal reads
   res.cost_before = acc.cost;
   double cost = acc.cost;
   double lambda = 1e-4;
@@ -217,7 +216,6 @@ MinimizeResult minimizeLm(const LsqProblem& p, Eigen::VectorXd& x, const Minimiz
     if (!improved) break;
     acc.reset();
     p.evaluate(x, acc);
-    acc.finish();
   }
   res.cost_after = cost;
   res.iterations = std::min(it, o.max_iterations);
