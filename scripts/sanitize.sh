@@ -26,8 +26,8 @@ export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 # The subset: build-asan registers only the core unit tests (tests/core, gtest) and every
 # tests/cli/*.sh. The command-line tests below are left out, by name:
 #   needing a plugin that is not built here (they would only report SKIP):
-#     collect_basic, collect_learn_ur5, detect_collected, urdf_robot, run_mujoco, durable_mujoco (MuJoCo and
-#     AprilTag), learn_nn (libtorch), paper_quick (MuJoCo and libtorch);
+#     collect_basic, collect_learn_ur5, detect_collected, urdf_robot, run_mujoco, durable_mujoco, lens_mujoco
+#     (MuJoCo and AprilTag), learn_nn (libtorch), paper_quick (MuJoCo and libtorch);
 #   run_small: its four controllers include learned-jacobian and calibrated-visp (ViSP);
 #   package_consumer: installs and builds examples/ against the installed package, a second
 #     build of its own (covered by the normal build's ctest).
@@ -36,12 +36,14 @@ export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 #   tests already take through the same code): Learn.RefusesAModelFarAboveTheNoiseLevel
 #   (181 s), Learn.UrArmsReachTheFloorInEverySeed (173 s),
 #   Paper.RecordedEnvironmentGivesEveryCellWithItsFloor (116 s),
-#   Learn.AblationsRunAndTheFullMethodIsAtLeastAsGood (83 s), Adaptation.Fig3TargetsOnUr5 (65 s).
+#   Learn.AblationsRunAndTheFullMethodIsAtLeastAsGood (83 s), Adaptation.Fig3TargetsOnUr5 (65 s),
+#   Adaptation.PlannedSamplesReachTheTargetsOnUr5 (its twin with planned samples; Plan.* covers
+#   the planner itself).
 #   bench_json (177 s): a speed measurement, whose timings mean nothing under the sanitizers.
 # The normal build's ctest runs every one of them.
-exclude='^(cli\.(collect_basic|collect_learn_ur5|detect_collected|urdf_robot|run_mujoco|durable_mujoco|learn_nn|paper_quick|run_small|package_consumer|bench_json)'
+exclude='^(cli\.(collect_basic|collect_learn_ur5|detect_collected|urdf_robot|run_mujoco|durable_mujoco|lens_mujoco|learn_nn|paper_quick|run_small|package_consumer|bench_json)'
 exclude+='|Learn\.(RefusesAModelFarAboveTheNoiseLevel|UrArmsReachTheFloorInEverySeed|AblationsRunAndTheFullMethodIsAtLeastAsGood)'
-exclude+='|Paper\.RecordedEnvironmentGivesEveryCellWithItsFloor|Adaptation\.Fig3TargetsOnUr5)$'
+exclude+='|Paper\.RecordedEnvironmentGivesEveryCellWithItsFloor|Adaptation\.(Fig3TargetsOnUr5|PlannedSamplesReachTheTargetsOnUr5))$'
 ctest --test-dir build-asan --output-on-failure -j "$jobs" -E "$exclude"
 t2=$(date +%s)
 echo "sanitize: build $((t1 - t0)) s, tests $((t2 - t1)) s"
