@@ -38,6 +38,8 @@ struct AdaptationOptions {
   /// `candidates` babbled configurations of the changed world.
   std::vector<SampleChoice> sampling{SampleChoice::Random};
   int candidates = 40;
+  /// Whether `sampling` asks for planned samples.
+  bool plans() const;
   bool from_true_model = false;  ///< refit the true first model instead of a learned one (a
                                  ///< check that isolates the refit from learning's own error)
   /// Returns an empty string when valid, else what is wrong.

@@ -36,6 +36,10 @@ Evaluation evaluateErrors(const std::vector<double>& errors, const Dataset& d);
 /// are pairs predicted behind the camera). count is 0 when none is left.
 ErrorStats evaluateKnown(const Model& m, const Dataset& d);
 
+/// d without the detections of `features` (`apart`, when given, receives those): features a
+/// model could not place are judged apart this way.
+Dataset withoutFeatures(const Dataset& d, const std::vector<int>& features, Dataset* apart = nullptr);
+
 /// Statistics of a list of distances.
 ErrorStats summarize(std::vector<double> errors);
 

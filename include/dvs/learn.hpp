@@ -50,15 +50,19 @@ struct LearnOptions {
   std::optional<double> focal_hint; ///< optional focal length hint (pixels), all cameras
   int max_iterations = 400;         ///< per stage
   int max_starts = 4;               ///< full fits tried (reflection / plane branches, cameras) before refusing
-  /// Lens distortion (Brown-Conrady k1, k2, p1, p2; model.hpp): Auto fits it for the cameras
-  /// whose residuals after the pinhole fit show its pattern (an F-test on the distortion's
-  /// Jacobian columns), On for every camera, Off never.
+  /// Lens distortion (Brown-Conrady k1, k2, p1, p2; model.hpp): Auto fits every camera's when
+  /// the pinhole fit leaves its pattern in the residuals (a score test), On always, Off never.
   enum class Lens { Off, Auto, On } lens = Lens::Auto;
   /// Called while learning (see LearnProgress); empty: the learner reports nothing.
   std::function<void(const LearnProgress&)> progress;
   /// Returns an empty string when valid, else what is wrong.
   std::string validate() const;
 };
+
+/// "off", "auto", "on" (the names used in files and on the command line).
+const char* toString(LearnOptions::Lens l);
+/// Parses one of those names; false for anything else.
+bool parseLens(const std::string& s, LearnOptions::Lens* out);
 
 struct StageSummary {
   std::string name;

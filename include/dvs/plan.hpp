@@ -27,6 +27,8 @@ namespace dvs {
 struct PlanTarget {
   RefitModules modules;       ///< the modules to be re-learned (cameras, intrinsics, structure, kinematics)
   std::vector<int> features;  ///< the features that are seen, whose positions the structure frees (empty: all)
+  bool new_camera = false;    ///< a camera the model lacks: planned as every known camera, poses and intrinsics
+  bool new_features = false;  ///< a marker the model lacks: planned as the structure of the old features
 };
 
 /// The order in which to visit `candidates` (joint vectors of m.dof() entries): the first n of

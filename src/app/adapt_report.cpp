@@ -98,7 +98,7 @@ std::string adaptationHtml(const AdaptationResult& r, const AdaptationOptions& o
   if (samplings.size() > 1 || samplings[0] == SampleChoice::Planned)
     h << " <b>random</b>: the n samples babbled at random (the paper's measure); <b>planned</b>: the n chosen by "
       << "the system, with the old model alone, from " << o.candidates << " babbled configurations of the changed world "
-      << "(the most informative for the module first; a new camera spreads the marker).";
+      << "(the most informative for the module first; the known cameras and features stand in for new ones).";
   h << "</p>\n";
   const bool gnuplot = std::system("command -v gnuplot > /dev/null 2>&1") == 0;
   if (gnuplot && !changes.empty()) {

@@ -1,6 +1,5 @@
 // dvs adapt: the online-adaptation experiment (the paper's Fig. 3a-c) from a file such as
 // scenarios/adaptation.yaml; writes DIR/adaptation.csv, DIR/summary.json and DIR/report.html.
-#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <iostream>
@@ -42,7 +41,7 @@ dvs::app::CommandRegistrar reg(
         const dvs::AdaptationResult r =
             dvs::runAdaptation(o, [&](const std::string& line) { if (!a->quiet) std::cerr << line << "\n"; });
         dvs::writeFileAtomic(a->out + "/adaptation.csv", r.csv(dvs::SampleChoice::Random));
-        const bool planned = std::find(o.sampling.begin(), o.sampling.end(), dvs::SampleChoice::Planned) != o.sampling.end();
+        const bool planned = o.plans();
         if (planned) dvs::writeFileAtomic(a->out + "/adaptation_planned.csv", r.csv(dvs::SampleChoice::Planned));
         nlohmann::json s = {{"scenario", a->scenario}, {"seed", o.seed}, {"seeds", o.seeds},
                             {"train_samples", o.train_samples}, {"test_samples", o.test_samples},

@@ -44,16 +44,8 @@ dvs::app::CommandRegistrar reg("eval", "Pixel error (mean, median, RMS) of a mod
       dvs::checkCompatible(m, d, a->model, a->data);
       // features training could not place predict nothing: judged apart, not in the figures
       unplaced = dvs::readUnplacedFeatures(a->model);
-      dvs::Dataset apart = d;
-      for (std::size_t k = 0; k < d.samples.size(); ++k) {
-        auto& kept = d.samples[k].obs;
-        auto& out = apart.samples[k].obs;
-        out.clear();
-        std::vector<dvs::Observation> in;
-        for (const dvs::Observation& o : kept)
-          (std::find(unplaced.begin(), unplaced.end(), o.feature) != unplaced.end() ? out : in).push_back(o);
-        kept = in;
-      }
+      dvs::Dataset apart;
+      d = dvs::withoutFeatures(d, unplaced, &apart);
       ev = dvs::evaluate(m, d);
       ev_apart = dvs::evaluate(m, apart).overall;
       radial = dvs::radialProfiles(m, d);

@@ -107,9 +107,7 @@ dvs::app::CommandRegistrar reg("learn", "Learn a model (kinematics, structure, c
       ->check(CLI::IsMember({"auto", "on", "off"}));
   app.add_flag("--quiet", a->quiet, "no progress or summaries");
   return [a]() {
-    a->o.lens = a->lens == "on" ? dvs::LearnOptions::Lens::On
-                : a->lens == "off" ? dvs::LearnOptions::Lens::Off
-                                   : dvs::LearnOptions::Lens::Auto;
+    dvs::parseLens(a->lens, &a->o.lens);  // checked by CLI11 above
     dvs::checkOutputPath(a->out, {a->data});
     const dvs::Dataset d = dvs::readDataset(a->data);
     if (dvs::isNetMethod(a->method)) return learnNet(d, a->data, a->out, a->method, a->o.seed, a->quiet);

@@ -349,7 +349,7 @@ int runPaper(const std::string& path, const std::string& out_dir, const std::str
     const AdaptationOptions& ao = adapt_options;
     const AdaptationResult ar = runAdaptation(ao, [&](const std::string& line) { say("  " + line); });
     writeFileAtomic((fs::path(out_dir) / "fig3abc.csv").string(), ar.csv(SampleChoice::Random));
-    if (std::find(ao.sampling.begin(), ao.sampling.end(), SampleChoice::Planned) != ao.sampling.end())
+    if (ao.plans())
       writeFileAtomic((fs::path(out_dir) / "fig3abc_planned.csv").string(), ar.csv(SampleChoice::Planned));
     writeFileAtomic((fs::path(out_dir) / "fig3abc.json").string(),
                     json({{"scenario", spec.adaptation}, {"seeds", ao.seeds}, {"curves", adaptationCurves(ar)}}).dump(1) + "\n");

@@ -25,18 +25,6 @@ Dataset firstSamples(const Dataset& d, int n) {
   return out;
 }
 
-// d without the detections of the listed features.
-Dataset withoutFeatures(const Dataset& d, const std::vector<int>& features) {
-  Dataset out = d;
-  for (Sample& s : out.samples)
-    s.obs.erase(std::remove_if(s.obs.begin(), s.obs.end(),
-                               [&](const Observation& o) {
-                                 return std::find(features.begin(), features.end(), o.feature) != features.end();
-                               }),
-                s.obs.end());
-  return out;
-}
-
 // The samples of d at the first n indices of `order`.
 Dataset orderedSamples(const Dataset& d, const std::vector<int>& order, int n) {
   Dataset out = d;
@@ -53,11 +41,8 @@ std::vector<int> plannedOrder(const Model& old, const Dataset& cand, const Refit
                               int count) {
   PlanTarget t;
   t.modules = which;
-  if (k == ChangeKind::camera_added) {
-    for (int c = 0; c < old.numCameras(); ++c) t.modules.cameras.push_back(c);
-    t.modules.intrinsics = true;
-  }
-  if (k == ChangeKind::marker_swapped) t.modules.structure = true;
+  t.new_camera = k == ChangeKind::camera_added;
+  t.new_features = k == ChangeKind::marker_swapped;
   std::vector<Eigen::VectorXd> qs;
   for (const Sample& smp : cand.samples) qs.push_back(smp.q);
   return planSamples(old, qs, t, count);
@@ -66,6 +51,10 @@ std::vector<int> plannedOrder(const Model& old, const Dataset& cand, const Refit
 }  // namespace
 
 std::string toString(SampleChoice c) { return c == SampleChoice::Planned ? "planned" : "random"; }
+
+bool AdaptationOptions::plans() const {
+  return std::find(sampling.begin(), sampling.end(), SampleChoice::Planned) != sampling.end();
+}
 
 std::string AdaptationOptions::validate() const {
   if (robots.empty()) return "no robot";
@@ -240,7 +229,7 @@ AdaptationResult runAdaptation(const AdaptationOptions& o, const std::function<v
         // held-out samples stay the same)
         Dataset candidates;
         std::vector<int> order;
-        if (std::find(o.sampling.begin(), o.sampling.end(), SampleChoice::Planned) != o.sampling.end()) {
+        if (o.plans()) {
           candidates = synthDataset(changed, home, so, o.candidates, crng, present);
           order = plannedOrder(learned, candidates, which, k, max_new);
         }

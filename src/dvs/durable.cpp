@@ -387,28 +387,21 @@ class Durable final : public DurableController {
   }
 
   /// The most informative of `drawn` for the widest module being fitted (plan.hpp), with the
-  /// frames since the change counted as taken; new cameras and features are planned through
-  /// the known ones. 0 when there is nothing to plan with.
+  /// frames since the change counted as taken (modules the model lacks through planSamples'
+  /// stand-ins). 0 when there is nothing to plan with.
   int plannedWaypoint(const std::vector<Eigen::VectorXd>& drawn) const {
     if (drawn.size() < 2) return 0;
-    PlanTarget t;
+    PlanTarget t;  // every candidate module at once (a full re-learn planned as the kinematics')
     for (DurableModule m : candidates_) {
-      switch (m) {
-        case DurableModule::CameraIntrinsics: t.modules.intrinsics = true; [[fallthrough]];
-        case DurableModule::CameraPose: t.modules.cameras = cams_; break;
-        case DurableModule::NewCamera:
-          t.modules.cameras.clear();
-          for (int c = 0; c < base_.numCameras(); ++c) t.modules.cameras.push_back(c);
-          t.modules.intrinsics = true;
-          break;
-        case DurableModule::NewFeatures:
-        case DurableModule::Structure: t.modules.structure = true; break;
-        case DurableModule::Kinematics:
-        case DurableModule::Full:
-          t.modules.structure = true;
-          t.modules.kinematics = true;
-          break;
-      }
+      const RefitModules r = modulesOf(m == DurableModule::Full ? DurableModule::Kinematics : m, cams_);
+      for (int c : r.cameras)
+        if (std::find(t.modules.cameras.begin(), t.modules.cameras.end(), c) == t.modules.cameras.end())
+          t.modules.cameras.push_back(c);
+      t.modules.intrinsics |= r.intrinsics;
+      t.modules.structure |= r.structure;
+      t.modules.kinematics |= r.kinematics;
+      t.new_camera |= m == DurableModule::NewCamera;
+      t.new_features |= m == DurableModule::NewFeatures;
     }
     std::vector<Eigen::VectorXd> taken;
     for (const Frame& f : frames_)

@@ -90,9 +90,20 @@ Evaluation evaluateErrors(const std::vector<double>& err, const Dataset& d) {
   return ev;
 }
 
-}  // namespace dvs
-
-namespace dvs {
+Dataset withoutFeatures(const Dataset& d, const std::vector<int>& features, Dataset* apart) {
+  Dataset kept = d;
+  if (apart) *apart = d;
+  for (std::size_t k = 0; k < d.samples.size(); ++k) {
+    auto& in = kept.samples[k].obs;
+    in.clear();
+    if (apart) apart->samples[k].obs.clear();
+    for (const Observation& o : d.samples[k].obs) {
+      if (std::find(features.begin(), features.end(), o.feature) == features.end()) in.push_back(o);
+      else if (apart) apart->samples[k].obs.push_back(o);
+    }
+  }
+  return kept;
+}
 
 std::vector<RadialProfile> radialProfiles(const Model& m, const Dataset& d, int bins) {
   if (bins < 2) throw std::invalid_argument("radialProfiles: at least 2 bins");

@@ -66,9 +66,8 @@ LearnSpec parseLearnSpec(const YAML::Node& n, const std::string& file) {
   yaml::requireMap(c, n, {"method", "max_iterations", "huber_px", "outlier_px", "test_samples", "focal_hint", "lens"});
   if (n["lens"].IsDefined()) {
     const std::string l = yaml::asString(c.key("lens"), n["lens"]);
-    if (l != "auto" && l != "on" && l != "off")
+    if (!parseLens(l, &s.options.lens))
       yaml::fail(c.key("lens"), n["lens"], "'learn.lens' must be auto, on or off, got '" + l + "'");
-    s.options.lens = l == "on" ? LearnOptions::Lens::On : l == "off" ? LearnOptions::Lens::Off : LearnOptions::Lens::Auto;
   }
   if (n["method"].IsDefined()) {
     const std::string m = yaml::asString(c.key("method"), n["method"]);

@@ -60,11 +60,6 @@ void ParamMap::freeCamera(const Model& m, int c, bool intrinsics, bool extrinsic
     if (index[m.offsetCamera(c) + a] < 0) index[m.offsetCamera(c) + a] = free++;
 }
 
-void ParamMap::freeDistortion(const Model& m, int c) {
-  for (int a = 10; a < 14; ++a)
-    if (index[m.offsetCamera(c) + a] < 0) index[m.offsetCamera(c) + a] = free++;
-}
-
 void StageC::evaluate(const Eigen::VectorXd& x, Accumulator& acc) const {
   Eigen::VectorXd full = full_;
   map_.scatter(x, full);

@@ -50,8 +50,6 @@ struct ParamMap {
   void freeFeature(const Model& m, int j);
   /// Frees camera c's intrinsics (fx, fy, cx, cy) and/or extrinsics.
   void freeCamera(const Model& m, int c, bool intrinsics, bool extrinsics);
-  /// Frees camera c's lens distortion [k1, k2, p1, p2].
-  void freeDistortion(const Model& m, int c);
   Eigen::VectorXd gather(const Eigen::VectorXd& full) const {
     Eigen::VectorXd x(free);
     for (std::size_t i = 0; i < index.size(); ++i)

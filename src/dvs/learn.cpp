@@ -408,6 +408,24 @@ bool parseLearnMethod(const std::string& s, LearnMethod* out) {
   return false;
 }
 
+const char* toString(LearnOptions::Lens l) {
+  switch (l) {
+    case LearnOptions::Lens::Off: return "off";
+    case LearnOptions::Lens::Auto: return "auto";
+    case LearnOptions::Lens::On: return "on";
+  }
+  return "?";
+}
+
+bool parseLens(const std::string& s, LearnOptions::Lens* out) {
+  for (LearnOptions::Lens l : {LearnOptions::Lens::Off, LearnOptions::Lens::Auto, LearnOptions::Lens::On})
+    if (s == toString(l)) {
+      *out = l;
+      return true;
+    }
+  return false;
+}
+
 std::string LearnOptions::validate() const {
   if (!(huber_px > 0)) return "huber_px must be positive";
   if (!(outlier_px > 0)) return "outlier_px must be positive";

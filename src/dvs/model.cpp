@@ -93,54 +93,73 @@ void forward(const Model& m, const Eigen::Ref<const Eigen::VectorXd>& q, Workspa
   updateCameras(m, ws);
 }
 
+namespace {
+
+// The Brown-Conrady lens L = [k1, k2, p1, p2] at normalized (x, y) (model.hpp): the radial
+// factor s and the tangential offset t of the distorted point (x s + t_x, y s + t_y).
+void lensTerms(const Eigen::Vector4d& L, double x, double y, double& s, Vec2& t) {
+  const double r2 = x * x + y * y;
+  s = 1 + r2 * (L[0] + L[1] * r2);
+  t << 2 * L[2] * x * y + L[3] * (r2 + 2 * x * x), L[2] * (r2 + 2 * y * y) + 2 * L[3] * x * y;
+}
+
+}  // namespace
+
 bool projectPoint(const Camera& c, const Iso3& cTw, const Vec3& p_w, Vec2& uv, Mat23* duv_dpw,
                   Eigen::Matrix<double, 2, 4>* duv_dintr, Vec3* X_c, Eigen::Matrix<double, 2, 4>* duv_ddist) {
   const Vec3 X = cTw * p_w;
   if (!(X.z() > 1e-9)) return false;
   const double iz = 1.0 / X.z();
   const double xn = X.x() * iz, yn = X.y() * iz;
-  // lens distortion (model.hpp): (xd, yd) and D = d(xd, yd)/d(xn, yn)
+  const bool lens = c.distorted();
   double xd = xn, yd = yn;
-  Eigen::Matrix2d D = Eigen::Matrix2d::Identity();
-  const double k1 = c.distortion[0], k2 = c.distortion[1], p1 = c.distortion[2], p2 = c.distortion[3];
-  const double r2 = xn * xn + yn * yn;
-  if (c.distorted()) {
-    const double s = 1 + r2 * (k1 + k2 * r2), ds = k1 + 2 * k2 * r2;  // ds: d s / d r2
-    xd = xn * s + 2 * p1 * xn * yn + p2 * (r2 + 2 * xn * xn);
-    yd = yn * s + p1 * (r2 + 2 * yn * yn) + 2 * p2 * xn * yn;
-    D << s + 2 * xn * xn * ds + 2 * p1 * yn + 6 * p2 * xn, 2 * xn * yn * ds + 2 * p1 * xn + 2 * p2 * yn,
-        2 * xn * yn * ds + 2 * p1 * xn + 2 * p2 * yn, s + 2 * yn * yn * ds + 6 * p1 * yn + 2 * p2 * xn;
+  if (lens) {
+    double s;
+    Vec2 t;
+    lensTerms(c.distortion, xn, yn, s, t);
+    xd = xn * s + t.x();
+    yd = yn * s + t.y();
   }
   uv << c.fx * xd + c.cx, c.fy * yd + c.cy;
   if (duv_dpw) {
-    Mat23 dn;  // d(xn, yn)/dX
-    dn << iz, 0, -xn * iz, 0, iz, -yn * iz;
-    const Eigen::Matrix2d F = Eigen::Vector2d(c.fx, c.fy).asDiagonal() * D;
-    *duv_dpw = F * dn * cTw.linear();
+    Mat23 dX;  // d(uv)/dX: the pinhole's, through D = d(xd, yd)/d(xn, yn) with a lens
+    dX << c.fx * iz, 0, -c.fx * xn * iz, 0, c.fy * iz, -c.fy * yn * iz;
+    if (lens) {
+      const double k1 = c.distortion[0], k2 = c.distortion[1], p1 = c.distortion[2], p2 = c.distortion[3];
+      const double r2 = xn * xn + yn * yn, s = 1 + r2 * (k1 + k2 * r2), ds = k1 + 2 * k2 * r2;  // ds: ds/dr2
+      const double off = 2 * xn * yn * ds + 2 * p1 * xn + 2 * p2 * yn;
+      Eigen::Matrix2d D;
+      D << s + 2 * xn * xn * ds + 2 * p1 * yn + 6 * p2 * xn, off, off, s + 2 * yn * yn * ds + 6 * p1 * yn + 2 * p2 * xn;
+      Mat23 dn;  // d(xn, yn)/dX
+      dn << iz, 0, -xn * iz, 0, iz, -yn * iz;
+      dX = Eigen::Vector2d(c.fx, c.fy).asDiagonal() * D * dn;
+    }
+    *duv_dpw = dX * cTw.linear();
   }
   if (duv_dintr) *duv_dintr << xd, 0, 1, 0, 0, yd, 0, 1;
-  if (duv_ddist)
+  if (duv_ddist) {
+    const double r2 = xn * xn + yn * yn;
     *duv_ddist << c.fx * xn * r2, c.fx * xn * r2 * r2, c.fx * 2 * xn * yn, c.fx * (r2 + 2 * xn * xn),
         c.fy * yn * r2, c.fy * yn * r2 * r2, c.fy * (r2 + 2 * yn * yn), c.fy * 2 * xn * yn;
+  }
   if (X_c) *X_c = X;
   return true;
 }
 
 Vec2 normalizedFromPixel(const Camera& c, double u, double v) {
-  const double xd = (u - c.cx) / c.fx, yd = (v - c.cy) / c.fy;
-  if (!c.distorted()) return Vec2(xd, yd);
-  const double k1 = c.distortion[0], k2 = c.distortion[1], p1 = c.distortion[2], p2 = c.distortion[3];
-  double x = xd, y = yd;
+  const Vec2 d((u - c.cx) / c.fx, (v - c.cy) / c.fy);
+  if (!c.distorted()) return d;
+  Vec2 n = d;  // the fixed point of n = (d - t(n)) / s(n)
   for (int it = 0; it < 50; ++it) {
-    const double r2 = x * x + y * y, s = 1 + r2 * (k1 + k2 * r2);
-    const double nx = (xd - 2 * p1 * x * y - p2 * (r2 + 2 * x * x)) / s;
-    const double ny = (yd - p1 * (r2 + 2 * y * y) - 2 * p2 * x * y) / s;
-    const bool done = std::abs(nx - x) + std::abs(ny - y) < 1e-14;
-    x = nx;
-    y = ny;
+    double s;
+    Vec2 t;
+    lensTerms(c.distortion, n.x(), n.y(), s, t);
+    const Vec2 next = (d - t) / s;
+    const bool done = (next - n).cwiseAbs().sum() < 1e-14;
+    n = next;
     if (done) break;
   }
-  return Vec2(x, y);
+  return n;
 }
 
 bool project(const Model& m, const Workspace& ws, int c, int j, Vec2& uv) {

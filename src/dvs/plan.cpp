@@ -100,8 +100,15 @@ std::vector<int> iOptimalOrder(const std::vector<Eigen::MatrixXd>& info, const E
 
 }  // namespace
 
-std::vector<int> planSamples(const Model& m, const std::vector<Eigen::VectorXd>& candidates, const PlanTarget& t,
+std::vector<int> planSamples(const Model& m, const std::vector<Eigen::VectorXd>& candidates, const PlanTarget& target,
                              int count, const std::vector<Eigen::VectorXd>& taken) {
+  RefitModules w = target.modules;  // with the stand-ins of modules the model lacks
+  if (target.new_camera) {
+    for (int c = 0; c < m.numCameras(); ++c)
+      if (std::find(w.cameras.begin(), w.cameras.end(), c) == w.cameras.end()) w.cameras.push_back(c);
+    w.intrinsics = true;
+  }
+  if (target.new_features) w.structure = true;
   auto check = [&](const std::vector<Eigen::VectorXd>& qs, const char* what) {
     for (std::size_t k = 0; k < qs.size(); ++k)
       if (qs[k].size() != m.dof())
@@ -110,12 +117,11 @@ std::vector<int> planSamples(const Model& m, const std::vector<Eigen::VectorXd>&
   };
   check(candidates, "candidate");
   check(taken, "taken configuration");
-  const RefitModules& w = t.modules;
   for (int c : w.cameras)
     if (c < 0 || c >= m.numCameras())
       throw std::invalid_argument("planSamples: no camera " + std::to_string(c) + " in the model");
-  std::vector<char> seen(m.numFeatures(), t.features.empty());
-  for (int j : t.features) {
+  std::vector<char> seen(m.numFeatures(), target.features.empty());
+  for (int j : target.features) {
     if (j < 0 || j >= m.numFeatures())
       throw std::invalid_argument("planSamples: no feature " + std::to_string(j) + " in the model");
     seen[j] = 1;
