@@ -42,6 +42,11 @@ struct Sample {
   double t = 0;                      ///< optional time stamp ("t")
 };
 
+/// Whether a sample tells the learner enough to keep it when babbling: at least half of the
+/// `features` detected (by any camera) and at least min(4, features) detections. `dvs collect`,
+/// the scenario runner and `dvs synth --seen-only` keep a sample by this one rule.
+bool enoughDetections(const Sample& s, int features);
+
 struct CameraInfo {
   std::string name;
   int width = 0, height = 0;

@@ -26,6 +26,7 @@ struct SynthOptions {
   double feature_spread = 0.04;    ///< half-size of the feature cloud (metres)
   bool marker_cube = false;        ///< features are 3 AprilTag-like faces of a cube (needs 12)
   bool planar = false;             ///< features lie in one plane (like a single tag's corners)
+  bool seen_only = false;          ///< keep only samples with enoughDetections() (as dvs collect does)
   double round_px = 0.0;           ///< if > 0, round pixels to this step (e.g. 1 = whole pixels)
   Eigen::Vector4d distortion = Eigen::Vector4d::Zero();  ///< every camera's lens [k1, k2, p1, p2] (model.hpp)
   std::uint64_t seed = 1;
@@ -38,8 +39,9 @@ Model synthModel(const SynthOptions& o, std::mt19937_64& rng);
 Eigen::VectorXd synthHome(const Model& truth, const SynthOptions& o);
 
 /// Samples a dataset from `truth`: joints babbled around `home`, pixels with noise, drops and
-/// outliers. Only samples where the features are in front of every camera are kept; features
-/// outside an image are not observed, nor those with present[j] == 0 (`present` empty: all).
+/// outliers. Only samples where the features are in front of every camera are kept (and, with
+/// o.seen_only, only those with enoughDetections() of the present features); features outside
+/// an image are not observed, nor those with present[j] == 0 (`present` empty: all).
 Dataset synthDataset(const Model& truth, const Eigen::VectorXd& home, const SynthOptions& o, int samples,
                      std::mt19937_64& rng, const std::vector<char>& present = {});
 

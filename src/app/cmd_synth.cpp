@@ -44,6 +44,9 @@ dvs::app::CommandRegistrar reg("synth", "Write a synthetic dataset (and its true
       ->delimiter(',')
       ->expected(4)
       ->check(dvs::app::Finite);
+  app.add_flag("--seen-only", a->o.seen_only,
+               "keep only samples in which half the features or more are detected, as dvs collect does (--empty still "
+               "adds empty ones)");
   app.add_option("--round", a->o.round_px, "round pixels to this step (1 = whole pixels)")->capture_default_str()->check(dvs::app::Finite & CLI::Range(0.0, 100.0));
   dvs::app::addSeedOption(app, "--seed", a->o.seed, UINT64_MAX, "random seed (default 1)");
   app.add_flag("--quiet", a->quiet, "print nothing");

@@ -179,6 +179,17 @@ std::size_t Dataset::numObservations() const {
   return n;
 }
 
+bool enoughDetections(const Sample& s, int features) {
+  std::vector<char> seen(static_cast<std::size_t>(std::max(features, 0)), 0);
+  int distinct = 0;
+  for (const Observation& ob : s.obs)
+    if (ob.feature >= 0 && ob.feature < features && !seen[static_cast<std::size_t>(ob.feature)]) {
+      seen[static_cast<std::size_t>(ob.feature)] = 1;
+      ++distinct;
+    }
+  return features > 0 && 2 * distinct >= features && static_cast<int>(s.obs.size()) >= std::min(4, features);
+}
+
 Dataset readDataset(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw FormatError(path + ": cannot open dataset file");

@@ -5,7 +5,6 @@
 #include <chrono>
 #include <limits>
 #include <cmath>
-#include <set>
 #include <sstream>
 #include <stdexcept>
 
@@ -204,7 +203,6 @@ Dataset collectBabble(World& w, const BabbleOptions& o, std::mt19937_64& rng, Ba
   std::normal_distribution<double> gauss(0.0, 1.0);
   BabbleStats st;
   Eigen::VectorXd q(d.dof);
-  std::set<int> seen;
   while (static_cast<int>(d.samples.size()) < o.samples && st.attempts < max_attempts) {
     ++st.attempts;
     for (int i = 0; i < d.dof; ++i) {
@@ -222,9 +220,7 @@ Dataset collectBabble(World& w, const BabbleOptions& o, std::mt19937_64& rng, Ba
     Sample s;
     s.q = q;
     s.obs = w.observe();
-    seen.clear();
-    for (const Observation& ob : s.obs) seen.insert(ob.feature);
-    if (2 * static_cast<int>(seen.size()) < d.features || s.obs.size() < 4) {
+    if (!enoughDetections(s, d.features)) {
       ++st.too_few;
       continue;
     }

@@ -159,11 +159,13 @@ Dataset synthDataset(const Model& truth, const Eigen::VectorXd& home, const Synt
   for (int j = 0; j < truth.numFeatures(); ++j)
     normals[j] = o.marker_cube ? Vec3::Unit((j / 4) % 3) : o.planar ? Vec3(rotationFromVector(Vec3(0.5, 0.3, 0)) * Vec3::UnitZ()) : randomUnit(nrng);
   const double visible_cos = o.marker_cube ? 0.15 : -0.5;
+  const int wanted = present.empty() ? truth.numFeatures() : static_cast<int>(std::count(present.begin(), present.end(), 1));
   Workspace ws(truth);
   long long attempts = 0;  // 100 * samples overflows an int beyond 21 million samples
   while (static_cast<int>(d.samples.size()) < samples) {
     if (++attempts > 100LL * samples + 1000)
-      throw std::runtime_error("synth: could not place the features in front of the cameras");
+      throw std::runtime_error(o.seen_only ? "synth: too few babbled samples see enough of the features (seen_only)"
+                                           : "synth: could not place the features in front of the cameras");
     Sample s;
     s.q = home;
     for (int i = 0; i < s.q.size(); ++i) s.q[i] += o.babble_rad * N(rng);
@@ -203,6 +205,7 @@ Dataset synthDataset(const Model& truth, const Eigen::VectorXd& home, const Synt
         s.obs.push_back(ob);
       }
     }
+    if (o.seen_only && !empty && !enoughDetections(s, wanted)) continue;
     d.samples.push_back(std::move(s));
   }
   return d;

@@ -5,6 +5,7 @@
 #include <cmath>
 
 #include "dvs/evaluate.hpp"
+#include "dvs/formats.hpp"
 #include "dvs/synth.hpp"
 
 namespace dvs {
@@ -61,6 +62,31 @@ TEST(Synth, DropsAndOutliersAtTheirRates) {
   int far = 0;
   for (double e : observationErrors(truth, d)) far += e > 5.0;
   EXPECT_NEAR(static_cast<double>(far) / d.numObservations(), 0.05, 0.015);
+}
+
+// A single tag faces one way: most babbled samples miss it. seen_only keeps the samples that
+// dvs collect would keep (enoughDetections), and only those.
+TEST(Synth, SeenOnlyKeepsTheSamplesCollectWouldKeep) {
+  SynthOptions o;
+  o.cameras = 1;
+  o.features = 4;
+  o.planar = true;
+  o.seed = 3;
+  const Dataset all = make(o, 60);
+  std::size_t kept = 0;
+  for (const Sample& s : all.samples) kept += enoughDetections(s, all.features);
+  EXPECT_LT(kept, all.samples.size() / 2) << "this seed was chosen because the tag is mostly unseen";
+  o.seen_only = true;
+  const Dataset seen = make(o, 60);
+  ASSERT_EQ(seen.samples.size(), 60u);
+  for (const Sample& s : seen.samples) EXPECT_TRUE(enoughDetections(s, seen.features));
+  // the rule: half the features or more, and min(4, features) detections
+  Sample s;
+  s.obs = {{0, 0, 1, 1}, {0, 1, 2, 2}, {0, 0, 3, 3}};
+  EXPECT_FALSE(enoughDetections(s, 4));  // 3 detections
+  s.obs.push_back({0, 1, 4, 4});
+  EXPECT_TRUE(enoughDetections(s, 4));   // 2 of 4 features, 4 detections
+  EXPECT_FALSE(enoughDetections(s, 5));  // 2 of 5 features
 }
 
 TEST(Synth, NamedRobotsComeFromTheShippedTables) {
