@@ -81,7 +81,7 @@ struct LearnSummary {
   double seconds = 0;
   double train_mean_px = 0;                     ///< mean error on inlier training observations
   double noise_px = 0;                          ///< detection noise (per-axis sigma, px) estimated from
-                                                ///< stage A's residuals; 0 without stage A
+                                                ///< stage A's residuals (the lowest of the starts tried); 0 without stage A
   int starts_tried = 0;                         ///< full fits run before one explained the data
   std::vector<int> unplaced_features;           ///< features training could not place (seen < 2 times)
   std::vector<int> distorted_cameras;           ///< cameras given a lens distortion

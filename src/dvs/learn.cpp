@@ -669,7 +669,9 @@ struct Attempt {
   double train_mean_px = 0;       // mean error of the observations kept
   double score = HUGE_VAL;        // mean of min(error, 10 px) over every observation: lower is better
   std::size_t clean_rejected = 0; // set aside, yet explained by stage A
-  std::string verdict;            // empty: fits as well as the noise allows; else what is wrong
+  std::string verdict;            // empty: fits as well as the noise allows; else what is wrong (judge())
+  std::vector<double> errA;       // stage-A error per observation (empty: no stage A)
+  std::vector<int> countA;        // active observations per sample in stage A
   explicit Attempt(const Observations& o) : ob(o) {}
 };
 
@@ -849,12 +851,30 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
     }
     // lenses the pinhole fit cannot explain: the cameras' distortion joins, and the refits
     // below fit it too
-    if (o.lens == LearnOptions::Lens::Auto && lensPattern(d, ob, model, g, delta, at.warnings)) {
+    std::vector<std::string> lens_note;
+    if (o.lens == LearnOptions::Lens::Auto && lensPattern(d, ob, model, g, delta, lens_note)) {
       free.distortion.assign(model.numCameras(), 1);
       ChainProblem C(d, ob.active, ob.off, model, free, g, true);
       Eigen::VectorXd xc = C.start();
       at.stages.push_back(runStage("C-lens", C, xc, o, delta, nobs, rep, {0, o.max_iterations / 4, -1}));
       model = C.modelAt(xc);
+      // The lens may only have led the fit out of a poor pinhole minimum (its pattern was the
+      // misfit's): the pinhole fit again from there, and the lens stays only if that fit still
+      // leaves its pattern.
+      Model pinhole = model;
+      for (Camera& cam : pinhole.cameras) cam.distortion.setZero();
+      ChainProblem P(d, ob.active, ob.off, pinhole, ChainProblem::Free{}, g, true);
+      Eigen::VectorXd xp = P.start();
+      at.stages.push_back(runStage("C-pinhole", P, xp, o, delta, nobs, rep, {0, o.max_iterations / 4, -1}));
+      pinhole = P.modelAt(xp);
+      std::vector<std::string> again;
+      if (lensPattern(d, ob, pinhole, g, delta, again)) {
+        at.warnings.insert(at.warnings.end(), lens_note.begin(), lens_note.end());
+      } else {
+        model = pinhole;
+        free.distortion.clear();
+        rep.line("lens     not needed: the pinhole fit from the lens model leaves no lens pattern");
+      }
     }
     for (int round = 0; round < 2; ++round) {
       double thr, sigma;
@@ -881,7 +901,6 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
   const std::vector<double> err = ob.errors(model);
   double se = 0, sc = 0;
   std::size_t cnt = 0, all = 0;
-  const double thrA = std::max(o.outlier_px, 4.5 * 1.1774 * at.noise_px);
   for (std::size_t i = 0; i < err.size(); ++i) {
     const double e = std::isfinite(err[i]) ? err[i] : 1e3;
     sc += std::min(e, 10.0);
@@ -893,21 +912,44 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
   }
   at.train_mean_px = cnt ? se / cnt : 0;
   at.score = all ? sc / all : HUGE_VAL;
-  if (!errA.empty())
+  at.errA = std::move(errA);
+  at.countA = std::move(countA);
+}
+
+// The verdict on an attempt against `noise_px`, the lowest noise level that stage A of any
+// start reached (a stage A stuck in a poor minimum reads the noise too high, and would let its
+// own poor fit pass): empty when the attempt fits its training data as well as that noise
+// allows, else what is wrong.
+void judge(Attempt& at, const LearnOptions& o, double noise_px) {
+  const Observations& ob = at.ob;
+  const Dataset& d = ob.d;
+  at.verdict.clear();
+  at.clean_rejected = 0;
+  const double thrA = std::max(o.outlier_px, 4.5 * 1.1774 * noise_px);
+  if (!at.errA.empty())
     for (std::size_t k = 0; k < d.samples.size(); ++k)
       for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
         const std::size_t i = ob.off[k] + a;
         // a sample with few detections lets its free pose absorb a wrong one: not evidence
-        if (!ob.active[i] && ob.per_feature[d.samples[k].obs[a].feature] >= 2 && countA[k] >= 6 && errA[i] <= thrA)
+        if (!ob.active[i] && ob.per_feature[d.samples[k].obs[a].feature] >= 2 && at.countA[k] >= 6 &&
+            at.errA[i] <= thrA)
           ++at.clean_rejected;
       }
   char buf[300];
-  if (at.train_mean_px > 5.0) {
+  std::string invalid;
+  try {
+    at.model.validate();
+  } catch (const std::exception& e) {
+    invalid = e.what();
+  }
+  if (!invalid.empty()) {
+    at.verdict = "the fit left an invalid model (" + invalid + ")";
+  } else if (at.train_mean_px > 5.0) {
     std::snprintf(buf, sizeof buf, "the best fit explains its own training detections only to %.3f px (mean)",
                   at.train_mean_px);
     at.verdict = buf;
-  } else if (at.noise_px > 0 && o.method == LearnMethod::Dvs) {  // the ablations are worse by design
-    const double expect = 1.2533 * at.noise_px;  // mean error radius of Gaussian pixels
+  } else if (noise_px > 0 && o.method == LearnMethod::Dvs) {  // the ablations are worse by design
+    const double expect = 1.2533 * noise_px;  // mean error radius of Gaussian pixels
     const std::size_t allowed = std::max<std::size_t>(3, ob.off.back() / 200);
     if (at.train_mean_px > 1.5 * expect + 0.01) {
       std::snprintf(buf, sizeof buf,
@@ -941,6 +983,7 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
   // ---- the full fit from each start in turn (made camera by camera, as needed), until one
   // explains the data to its noise level
   std::optional<Attempt> best;
+  double noise_px = 0;  // the lowest noise level stage A reached in any start (0: none yet)
   int tried = 0;
   for (int c : order) {
     if (ob.per_camera[c] < 12 || tried >= o.max_starts) break;
@@ -952,6 +995,11 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
       rep.line(st.line);
       Attempt at(ob);
       fitFromStart(at, st, o, rep);
+      if (at.noise_px > 0 && (noise_px == 0 || at.noise_px < noise_px)) {
+        noise_px = at.noise_px;
+        if (best) judge(*best, o, noise_px);  // a lower noise level may show the best so far is poor
+      }
+      judge(at, o, noise_px);
       if (!at.verdict.empty()) rep.line("start " + std::to_string(tried) + " failed: " + at.verdict);
       const bool better = !best || (at.verdict.empty() && !best->verdict.empty()) ||
                           (at.verdict.empty() == best->verdict.empty() && at.score < best->score);
@@ -983,7 +1031,7 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
   sum.observations = ob.off.back();
   sum.rejected = sum.observations - at.ob.numActive();
   sum.train_mean_px = at.train_mean_px;
-  sum.noise_px = at.noise_px;
+  sum.noise_px = noise_px;
   sum.starts_tried = tried;
   sum.seconds = secondsSince(t0);
   for (const std::string& w : sum.warnings) rep.line("warning: " + w);

@@ -37,18 +37,26 @@ void Accumulator::add(const double* r, int d, const double* J, const int* idx, i
     double g = 0;
     for (int i = 0; i < d; ++i) g += Ja[i] * r[i];
     gradient[ia] += 2.0 * w * g;
-    if (want_normal) {
-      // the lower triangle only (finish() mirrors it): half the scattered writes
-      for (int b = 0; b <= a; ++b) {
-        const int ib = idx[b];
-        if (ib < 0) continue;
-        const double* Jb = J + b * d;
+  }
+  if (!want_normal) return;
+  // The lower triangle only (finish() mirrors it), a column of `normal` at a time: the rows of
+  // one column are contiguous in memory (column-major), where a row would stride the matrix.
+  for (int b = 0; b < k; ++b) {
+    const int ib = idx[b];
+    if (ib < 0) continue;
+    double* col = normal.data() + static_cast<std::ptrdiff_t>(ib) * normal.rows();
+    const double* Jb = J + b * d;
+    if (d == 2) {
+      const double b0 = w * Jb[0], b1 = w * Jb[1];
+      for (int a = 0; a < k; ++a)
+        if (idx[a] >= ib) col[idx[a]] += J[2 * a] * b0 + J[2 * a + 1] * b1;
+    } else {
+      for (int a = 0; a < k; ++a) {
+        if (idx[a] < ib) continue;  // the upper triangle, or a fixed parameter (idx < 0)
+        const double* Ja = J + a * d;
         double h = 0;
         for (int i = 0; i < d; ++i) h += Ja[i] * Jb[i];
-        if (ia >= ib)
-          normal(ia, ib) += w * h;
-        else
-          normal(ib, ia) += w * h;
+        col[idx[a]] += w * h;
       }
     }
   }
@@ -187,6 +195,8 @@ MinimizeResult minimizeLm(const LsqProblem& p, Eigen::VectorXd& x, const Minimiz
   Eigen::VectorXd xn(n);
   Eigen::MatrixXd A(n, n);
   int it = 0;
+  bool converged = false;
+  res.status = "lm: iteration budget spent";
   for (; it < o.max_iterations && n > 0; ++it) {
     const Eigen::VectorXd g = acc.gradient;  // = 2 J^T W r
     const Eigen::VectorXd d = acc.normal.diagonal();
@@ -207,19 +217,22 @@ MinimizeResult minimizeLm(const LsqProblem& p, Eigen::VectorXd& x, const Minimiz
         cost = c;
         lambda = std::max(lambda * 0.3, 1e-9);
         improved = true;
-        if (rel < o.ftol_rel || step.norm() < o.xtol_rel * (1e-12 + x.norm())) it = o.max_iterations;
+        converged = rel < o.ftol_rel || step.norm() < o.xtol_rel * (1e-12 + x.norm());
         break;
       }
       lambda *= 10;
     }
     if (o.progress) o.progress(it, cost);
-    if (!improved) break;
+    if (!improved || converged) {
+      ++it;  // this iteration counts
+      res.status = improved ? "lm: converged" : "lm: no decrease";
+      break;
+    }
     acc.reset();
     p.evaluate(x, acc);
   }
   res.cost_after = cost;
-  res.iterations = std::min(it, o.max_iterations);
-  res.status = "lm";
+  res.iterations = it;
   return res;
 }
 

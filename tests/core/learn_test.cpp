@@ -347,6 +347,72 @@ TEST(Learn, UrArmsReachTheFloorInEverySeed) {
   EXPECT_LE(worst, 1.10) << where;
 }
 
+// A single tag (its 4 corners, one plane) seen by one camera: each view's pose has two
+// solutions, and the kinematics choose them jointly. Samples are those that see the tag, as
+// dvs collect keeps them. 100 samples: the worst of three seeds within 1.10x the floor (over 16
+// seeds the learner was 1.01-1.05x).
+TEST(Learn, SingleTagOneCameraReachesTheFloor) {
+  double worst = 0;
+  std::uint64_t where = 0;
+  for (std::uint64_t seed : {4, 5, 8}) {
+    SynthOptions o;
+    o.robot = "ur5";
+    o.cameras = 1;
+    o.features = 4;
+    o.planar = true;
+    o.seen_only = true;
+    o.seed = seed;
+    const Case c = makeCase(o, 100);
+    LearnSummary sum;
+    const double r = ratioToFloor(learn(c.train, quiet(), &sum), c);
+    EXPECT_TRUE(sum.distorted_cameras.empty()) << "seed " << seed << ": a lens fitted to pinhole data";
+    if (r > worst) worst = r, where = seed;
+  }
+  EXPECT_LE(worst, 1.10) << "seed " << where;
+}
+
+// A lens can lead a fit out of a poor pinhole minimum (here the first start's stage C stalls at
+// 11 px^2/obs, and four lens coefficients take its misfit away): the pinhole fit is then run
+// again from there, and as it leaves no lens pattern the lens is dropped. Before that rule this
+// pinhole camera was written with k2 = -6.7.
+TEST(Learn, ALensThatOnlyLeavesAPoorMinimumIsDropped) {
+  SynthOptions o;
+  o.robot = "ur5";
+  o.cameras = 1;
+  o.features = 4;
+  o.planar = true;
+  o.seen_only = true;
+  o.seed = 8;
+  const Case c = makeCase(o, 50);
+  LearnSummary sum;
+  const Model m = learn(c.train, quiet(), &sum);
+  EXPECT_TRUE(sum.distorted_cameras.empty());
+  EXPECT_FALSE(m.cameras[0].distorted());
+  // 50 samples of 4 corners (about 45 parameters on 400 pixel coordinates): 1.15x at most
+  EXPECT_LE(ratioToFloor(m, c), 1.15);
+}
+
+// Stage A can stall too, and then reads the noise level too high: every start is judged
+// against the lowest noise level any start's stage A reached. Two cameras, one tag: the start
+// that was accepted before this rule wrote a model 6.7x the floor (training error 1.7 px against
+// a stage-A noise level of its own of 2 px); now the learner either reaches the floor or refuses.
+TEST(Learn, AStalledStageADoesNotPassAPoorFit) {
+  SynthOptions o;
+  o.robot = "ur5";
+  o.cameras = 2;
+  o.features = 4;
+  o.planar = true;
+  o.seen_only = true;
+  o.seed = 1;
+  const Case c = makeCase(o, 50);
+  try {
+    const Model m = learn(c.train, quiet());
+    EXPECT_LE(ratioToFloor(m, c), 1.15);
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("start"), std::string::npos) << e.what();
+  }
+}
+
 // Data no kinematic chain explains (a third of the samples carry another configuration's
 // joints): stage A still fits the pixels, so the learner knows the fit is poor, tries its other
 // starts and refuses, saying why, instead of writing a poor model.
