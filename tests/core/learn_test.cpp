@@ -394,8 +394,9 @@ TEST(Learn, ALensThatOnlyLeavesAPoorMinimumIsDropped) {
 
 // Stage A can stall too, and then reads the noise level too high: every start is judged
 // against the lowest noise level any start's stage A reached. Two cameras, one tag: the start
-// that was accepted before this rule wrote a model 6.7x the floor (training error 1.7 px against
-// a stage-A noise level of its own of 2 px); now the learner either reaches the floor or refuses.
+// that was accepted before this rule wrote a model 6.7x the floor (training error 1.7 px, under
+// the noise level its own stalled stage A read); now the learner either reaches the floor or
+// refuses.
 TEST(Learn, AStalledStageADoesNotPassAPoorFit) {
   SynthOptions o;
   o.robot = "ur5";
