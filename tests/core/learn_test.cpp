@@ -347,22 +347,27 @@ TEST(Learn, UrArmsReachTheFloorInEverySeed) {
   EXPECT_LE(worst, 1.10) << where;
 }
 
-// A single tag (its 4 corners, one plane) seen by one camera: each view's pose has two
-// solutions, and the kinematics choose them jointly. Samples are those that see the tag, as
-// dvs collect keeps them. 100 samples: the worst of three seeds within 1.10x the floor (over 16
-// seeds the learner was 1.01-1.05x).
+// A single tag (its 4 corners, one plane) on a UR5, in the samples that see it (as dvs collect
+// keeps them).
+SynthOptions singleTag(int cameras, std::uint64_t seed) {
+  SynthOptions o;
+  o.robot = "ur5";
+  o.cameras = cameras;
+  o.features = 4;
+  o.planar = true;
+  o.seen_only = true;
+  o.seed = seed;
+  return o;
+}
+
+// One camera: each view's pose has two solutions, and the kinematics choose them jointly.
+// 100 samples: the worst of three seeds within 1.10x the floor (over 16 seeds the learner was
+// 1.01-1.05x).
 TEST(Learn, SingleTagOneCameraReachesTheFloor) {
   double worst = 0;
   std::uint64_t where = 0;
   for (std::uint64_t seed : {4, 5, 8}) {
-    SynthOptions o;
-    o.robot = "ur5";
-    o.cameras = 1;
-    o.features = 4;
-    o.planar = true;
-    o.seen_only = true;
-    o.seed = seed;
-    const Case c = makeCase(o, 100);
+    const Case c = makeCase(singleTag(1, seed), 100);
     LearnSummary sum;
     const double r = ratioToFloor(learn(c.train, quiet(), &sum), c);
     EXPECT_TRUE(sum.distorted_cameras.empty()) << "seed " << seed << ": a lens fitted to pinhole data";
@@ -376,14 +381,7 @@ TEST(Learn, SingleTagOneCameraReachesTheFloor) {
 // again from there, and as it leaves no lens pattern the lens is dropped. Before that rule this
 // pinhole camera was written with k2 = -6.7.
 TEST(Learn, ALensThatOnlyLeavesAPoorMinimumIsDropped) {
-  SynthOptions o;
-  o.robot = "ur5";
-  o.cameras = 1;
-  o.features = 4;
-  o.planar = true;
-  o.seen_only = true;
-  o.seed = 8;
-  const Case c = makeCase(o, 50);
+  const Case c = makeCase(singleTag(1, 8), 50);
   LearnSummary sum;
   const Model m = learn(c.train, quiet(), &sum);
   EXPECT_TRUE(sum.distorted_cameras.empty());
@@ -398,14 +396,7 @@ TEST(Learn, ALensThatOnlyLeavesAPoorMinimumIsDropped) {
 // the noise level its own stalled stage A read); now the learner either reaches the floor or
 // refuses.
 TEST(Learn, AStalledStageADoesNotPassAPoorFit) {
-  SynthOptions o;
-  o.robot = "ur5";
-  o.cameras = 2;
-  o.features = 4;
-  o.planar = true;
-  o.seen_only = true;
-  o.seed = 1;
-  const Case c = makeCase(o, 50);
+  const Case c = makeCase(singleTag(2, 1), 50);
   try {
     const Model m = learn(c.train, quiet());
     EXPECT_LE(ratioToFloor(m, c), 1.15);
