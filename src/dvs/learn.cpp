@@ -361,6 +361,7 @@ StageSummary runStage(const std::string& name, const LsqProblem& p, Eigen::Vecto
   MinimizeOptions mo;
   mo.huber_delta = delta;
   mo.progress = [&](int it, double c) { rep.progress(name, it, c); };
+  mo.schur_start = plan.schur_start;  // the layout of the Gauss-Newton matrix (both minimisers)
   StageSummary s;
   s.name = name;
   s.cost_before = evaluateCost(p, x, delta);
@@ -373,7 +374,6 @@ StageSummary runStage(const std::string& name, const LsqProblem& p, Eigen::Vecto
   }
   if (plan.lm_iterations > 0) {
     MinimizeOptions lm = mo;
-    lm.schur_start = plan.schur_start;
     lm.max_iterations = plan.lm_iterations;
     lm.ftol_rel = 1e-10;  // a smaller relative decrease changes no pixel
     const MinimizeResult r2 = minimizeLm(p, x, lm);

@@ -1,20 +1,37 @@
 #include "dvs/lsq.hpp"
 
 #include <Eigen/Cholesky>
+#include <climits>
 #include <cmath>
+#include <stdexcept>
 #include <nlopt.hpp>
 
 namespace dvs {
 
-Accumulator::Accumulator(int n, double delta, bool want)
+Accumulator::Accumulator(int n, double delta, bool want, int bstart, int bsize)
     : gradient(Eigen::VectorXd::Zero(n)), huber_delta(delta), want_normal(want) {
-  if (want) normal = Eigen::MatrixXd::Zero(n, n);
+  if (want && bstart >= 0 && bstart < n && bsize >= 1 && (n - bstart) % bsize == 0) {
+    block_start = bstart;
+    block_size = bsize;
+    normal = Eigen::MatrixXd::Zero(n, bstart);
+    blocks = Eigen::MatrixXd::Zero(bsize, n - bstart);
+  } else if (want) {
+    normal = Eigen::MatrixXd::Zero(n, n);
+  }
 }
 
 void Accumulator::reset() {
   cost = 0;
   gradient.setZero();
-  if (want_normal) normal.setZero();
+  if (want_normal) {
+    normal.setZero();
+    blocks.setZero();
+  }
+}
+
+double Accumulator::diagonal(int i) const {
+  if (blocked() && i >= block_start) return blocks((i - block_start) % block_size, i - block_start);
+  return normal(i, i);
 }
 
 void Accumulator::add(const double* r, int d, const double* J, const int* idx, int k, double weight, bool robust) {
@@ -41,29 +58,49 @@ void Accumulator::add(const double* r, int d, const double* J, const int* idx, i
   if (!want_normal) return;
   // The lower triangle only (finish() mirrors it), a column of `normal` at a time: the rows of
   // one column are contiguous in memory (column-major), where a row would stride the matrix.
+  const std::ptrdiff_t rows = normal.rows();
   for (int b = 0; b < k; ++b) {
     const int ib = idx[b];
     if (ib < 0) continue;
-    double* col = normal.data() + static_cast<std::ptrdiff_t>(ib) * normal.rows();
-    const double* Jb = J + b * d;
-    if (d == 2) {
-      const double b0 = w * Jb[0], b1 = w * Jb[1];
-      for (int a = 0; a < k; ++a)
-        if (idx[a] >= ib) col[idx[a]] += J[2 * a] * b0 + J[2 * a + 1] * b1;
+    double* col;             // row ia of column ib is col[ia - shift]
+    int shift = 0, hi = INT_MAX;  // rows from ib (the lower triangle) up to hi are stored
+    if (!blocked() || ib < block_start) {
+      col = normal.data() + static_cast<std::ptrdiff_t>(ib) * rows;
     } else {
-      for (int a = 0; a < k; ++a) {
-        if (idx[a] < ib) continue;  // the upper triangle, or a fixed parameter (idx < 0)
-        const double* Ja = J + a * d;
-        double h = 0;
-        for (int i = 0; i < d; ++i) h += Ja[i] * Jb[i];
-        col[idx[a]] += w * h;
+      // a diagonal block: its column (ib - block_start) holds rows shift..shift+size-1
+      shift = block_start + (ib - block_start) / block_size * block_size;
+      col = blocks.data() + static_cast<std::ptrdiff_t>(ib - block_start) * block_size;
+      hi = shift + block_size;
+    }
+    const double* Jb = J + b * d;
+    for (int a = 0; a < k; ++a) {
+      const int ia = idx[a];
+      if (ia < ib) continue;  // the upper triangle, or a fixed parameter (idx < 0)
+      if (ia >= hi) throw std::logic_error("Accumulator: a residual couples two parameter blocks");
+      double h;
+      if (d == 2) {
+        h = J[2 * a] * Jb[0] + J[2 * a + 1] * Jb[1];
+      } else {
+        h = 0;
+        for (int i = 0; i < d; ++i) h += J[a * d + i] * Jb[i];
       }
+      col[ia - shift] += w * h;
     }
   }
 }
 
 void Accumulator::finish() {
-  if (want_normal) normal.triangularView<Eigen::StrictlyUpper>() = normal.transpose();
+  if (!want_normal) return;
+  if (!blocked()) {
+    normal.triangularView<Eigen::StrictlyUpper>() = normal.transpose();
+    return;
+  }
+  auto top = normal.topRows(block_start);
+  top.triangularView<Eigen::StrictlyUpper>() = top.transpose();
+  for (int c = 0; c < blocks.cols(); c += block_size) {
+    auto D = blocks.middleCols(c, block_size);
+    D.triangularView<Eigen::StrictlyUpper>() = D.transpose();
+  }
 }
 
 double evaluateCost(const LsqProblem& p, const Eigen::VectorXd& x, double delta) {
@@ -105,7 +142,7 @@ double lbfgsObjective(unsigned n, const double* y, double* grad, void* data) {
 MinimizeResult minimizeLbfgs(const LsqProblem& p, Eigen::VectorXd& x, const MinimizeOptions& o) {
   const int n = p.numParams();
   MinimizeResult res;
-  Accumulator full(n, o.huber_delta, true);
+  Accumulator full(n, o.huber_delta, true, o.schur_start, o.schur_block);
   p.evaluate(x, full);  // its diagonal only
   res.cost_before = full.cost;
   if (n == 0) {
@@ -115,9 +152,11 @@ MinimizeResult minimizeLbfgs(const LsqProblem& p, Eigen::VectorXd& x, const Mini
   // Jacobi scaling: y = x / scale with scale_i = 1/sqrt(H_ii) makes the problem's curvature
   // about 1 in every variable.
   Eigen::VectorXd scale(n);
-  const double hmax = full.normal.diagonal().maxCoeff();
+  Eigen::VectorXd hd(n);
+  for (int i = 0; i < n; ++i) hd[i] = full.diagonal(i);
+  const double hmax = hd.maxCoeff();
   for (int i = 0; i < n; ++i) {
-    const double h = full.normal(i, i);
+    const double h = hd[i];
     scale[i] = 1.0 / std::sqrt(std::max(h, 1e-12 * std::max(hmax, 1e-300)) + 1e-300);
   }
   Accumulator acc(n, o.huber_delta, false);
@@ -157,24 +196,33 @@ MinimizeResult minimizeLbfgs(const LsqProblem& p, Eigen::VectorXd& x, const Mini
 
 namespace {
 
-// Solves A x = b for symmetric positive definite A, of which only the lower triangle is read
-// (Accumulator fills no more); with s0 >= 0 the entries from s0 on form independent blocks of
-// bs (A's off-diagonal blocks between them are zero): Schur complement.
-Eigen::VectorXd solveNormal(const Eigen::MatrixXd& A, const Eigen::VectorXd& b, int s0, int bs) {
+// Solves (N + diag(damp)) x = b, N the Gauss-Newton matrix of `acc` (its lower triangle is all
+// that is read). When acc is blocked, by the Schur complement onto the parameters before the
+// blocks: O(blocks) instead of O(params^3).
+Eigen::VectorXd solveDamped(const Accumulator& acc, const Eigen::VectorXd& damp, const Eigen::VectorXd& b) {
   const int n = static_cast<int>(b.size());
-  if (s0 < 0 || s0 >= n || bs < 1 || (n - s0) % bs != 0) return A.ldlt().solve(b);
-  const int nb = (n - s0) / bs;
-  Eigen::MatrixXd S = A.topLeftCorner(s0, s0);
+  if (!acc.blocked()) {
+    Eigen::MatrixXd A = acc.normal;
+    A.diagonal() += damp;
+    return A.ldlt().solve(b);
+  }
+  const int s0 = acc.block_start, bs = acc.block_size, nb = (n - s0) / bs;
+  Eigen::MatrixXd S = acc.normal.topRows(s0);
+  S.diagonal() += damp.head(s0);
   Eigen::VectorXd r = b.head(s0);
-  std::vector<Eigen::MatrixXd> Y(nb);  // A_kk^-1 A_kc
-  std::vector<Eigen::VectorXd> yb(nb); // A_kk^-1 b_k
+  std::vector<Eigen::MatrixXd> Y(nb);  // D_k^-1 C_k
+  std::vector<Eigen::VectorXd> yb(nb); // D_k^-1 b_k
+  Eigen::MatrixXd D(bs, bs);
   for (int k = 0; k < nb; ++k) {
     const int o = s0 + k * bs;
-    const Eigen::LDLT<Eigen::MatrixXd> l(A.block(o, o, bs, bs));
-    Y[k] = l.solve(A.block(o, 0, bs, s0));
+    D = acc.blocks.middleCols(k * bs, bs);
+    D.diagonal() += damp.segment(o, bs);
+    const Eigen::LDLT<Eigen::MatrixXd> l(D);
+    const auto C = acc.normal.middleRows(o, bs);  // the block's rows of the first s0 columns
+    Y[k] = l.solve(C);
     yb[k] = l.solve(b.segment(o, bs));
-    S.noalias() -= A.block(o, 0, bs, s0).transpose() * Y[k];
-    r.noalias() -= A.block(o, 0, bs, s0).transpose() * yb[k];
+    S.noalias() -= C.transpose() * Y[k];
+    r.noalias() -= C.transpose() * yb[k];
   }
   Eigen::VectorXd x(n);
   x.head(s0) = S.ldlt().solve(r);
@@ -187,24 +235,23 @@ Eigen::VectorXd solveNormal(const Eigen::MatrixXd& A, const Eigen::VectorXd& b, 
 MinimizeResult minimizeLm(const LsqProblem& p, Eigen::VectorXd& x, const MinimizeOptions& o) {
   const int n = p.numParams();
   MinimizeResult res;
-  Accumulator acc(n, o.huber_delta, true);
-  p.evaluate(x, acc);  // the lower triangle is all solveNormal reads
+  Accumulator acc(n, o.huber_delta, true, o.schur_start, o.schur_block);
+  p.evaluate(x, acc);  // the lower triangle is all solveDamped reads
   res.cost_before = acc.cost;
   double cost = acc.cost;
   double lambda = 1e-4;
-  Eigen::VectorXd xn(n);
-  Eigen::MatrixXd A(n, n);
+  Eigen::VectorXd xn(n), d(n), damp(n);
   int it = 0;
   bool converged = false;
   res.status = "lm: iteration budget spent";
   for (; it < o.max_iterations && n > 0; ++it) {
     const Eigen::VectorXd g = acc.gradient;  // = 2 J^T W r
-    const Eigen::VectorXd d = acc.normal.diagonal();
+    for (int i = 0; i < n; ++i) d[i] = acc.diagonal(i);
+    const double dmax = n ? d.maxCoeff() : 0.0;
     bool improved = false;
     for (int tries = 0; tries < 12; ++tries) {
-      A = acc.normal;
-      for (int i = 0; i < n; ++i) A(i, i) += lambda * (d[i] + 1e-9 * (1.0 + d.maxCoeff()));
-      const Eigen::VectorXd step = -0.5 * solveNormal(A, g, o.schur_start, o.schur_block);
+      damp = lambda * (d.array() + 1e-9 * (1.0 + dmax)).matrix();
+      const Eigen::VectorXd step = -0.5 * solveDamped(acc, damp, g);
       if (!step.allFinite()) {
         lambda *= 10;
         continue;

@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <random>
+#include <stdexcept>
 
 #include "dvs/lsq.hpp"
 
@@ -124,6 +125,43 @@ class Blocks : public LsqProblem {
   int K_;
   std::vector<double> y_;
 };
+
+// Stored by blocks, the Gauss-Newton matrix holds the same entries as the dense one (the first
+// columns and the diagonal blocks; the rest is zero by the layout), and a residual that couples
+// two blocks is refused rather than dropped.
+TEST(Accumulator, BlockedMatrixHoldsTheDenseEntries) {
+  const Blocks p(4, 9);
+  const Eigen::VectorXd x = Eigen::VectorXd::Constant(p.numParams(), 0.2);
+  Accumulator dense(p.numParams(), 2.0, true), blocked(p.numParams(), 2.0, true, 2, 3);
+  ASSERT_FALSE(dense.blocked());
+  ASSERT_TRUE(blocked.blocked());
+  EXPECT_EQ(blocked.normal.cols(), 2);  // memory: the first columns and the blocks only
+  EXPECT_EQ(blocked.blocks.size(), 3 * 12);
+  p.evaluate(x, dense);
+  p.evaluate(x, blocked);
+  dense.finish();
+  blocked.finish();
+  EXPECT_EQ(blocked.cost, dense.cost);
+  EXPECT_EQ(blocked.gradient, dense.gradient);
+  const int n = p.numParams();
+  for (int i = 0; i < n; ++i) {
+    EXPECT_EQ(blocked.diagonal(i), dense.normal(i, i)) << i;
+    for (int j = 0; j < 2; ++j) EXPECT_EQ(blocked.normal(i, j), dense.normal(i, j)) << i << "," << j;
+  }
+  for (int k = 0; k < 4; ++k)
+    for (int a = 0; a < 3; ++a)
+      for (int b = 0; b < 3; ++b)
+        EXPECT_EQ(blocked.blocks(a, 3 * k + b), dense.normal(2 + 3 * k + a, 2 + 3 * k + b)) << k;
+  // everything the blocked layout leaves out is zero in the dense matrix
+  for (int i = 2; i < n; ++i)
+    for (int j = 2; j < n; ++j)
+      if ((i - 2) / 3 != (j - 2) / 3) EXPECT_EQ(dense.normal(i, j), 0.0);
+  const double r = 1.0, J[2] = {1.0, 1.0};
+  const int across[2] = {2, 5};  // parameters of blocks 0 and 1
+  EXPECT_THROW(blocked.add(&r, 1, J, across, 2), std::logic_error);
+  // a layout that does not split into whole blocks (12 = 14 - 2 entries in blocks of 5) is dense
+  EXPECT_FALSE(Accumulator(p.numParams(), 2.0, true, 2, 5).blocked());
+}
 
 TEST(Lsq, SchurComplementStepsAsTheDenseSolve) {
   const Blocks p(6, 3);
