@@ -966,6 +966,58 @@ void judge(Attempt& at, const LearnOptions& o, double noise_px) {
   }
 }
 
+// The start of the full fit from camera c's data alone: a model learned from them (one camera,
+// every other detection left out), the other cameras to be placed from it. False when camera
+// c's data alone do not determine a model.
+bool startFromCameraAlone(const Dataset& d, int c, const LearnOptions& o, Start& st) {
+  Dataset one;
+  one.dof = d.dof;
+  one.features = d.features;
+  one.cameras = {d.cameras[c]};
+  one.samples.reserve(d.samples.size());
+  for (const Sample& s : d.samples) {
+    Sample t;
+    t.q = s.q;
+    t.t = s.t;
+    for (const Observation& ob : s.obs)
+      if (ob.camera == c) t.obs.push_back({0, ob.feature, ob.u, ob.v});
+    one.samples.push_back(std::move(t));
+  }
+  LearnOptions alone = o;
+  alone.progress = nullptr;
+  Model m;
+  try {
+    m = learn(one, alone);
+  } catch (const std::invalid_argument&) {
+    return false;
+  }
+  st.model = m;
+  st.model.cameras.clear();
+  for (int k = 0; k < d.numCameras(); ++k) {
+    if (k == c) {
+      st.model.cameras.push_back(m.cameras[0]);
+      st.model.cameras.back().name = d.cameras[c].name;
+      continue;
+    }
+    Camera cam;
+    cam.name = d.cameras[k].name;
+    cam.width = d.cameras[k].width;
+    cam.height = d.cameras[k].height;
+    cam.fx = cam.fy = o.focal_hint ? *o.focal_hint : 1.2 * cam.width;
+    cam.cx = 0.5 * cam.width - 0.5;
+    cam.cy = 0.5 * cam.height - 0.5;
+    st.model.cameras.push_back(cam);
+  }
+  st.g = Gauge{};
+  st.g.ref_camera = c;
+  st.g.feature_ms = featureMs(st.model.features);
+  std::size_t nobs = 0;
+  for (const Sample& s : d.samples) nobs += s.obs.size();
+  st.g.weight = 10.0 * std::sqrt(static_cast<double>(nobs));
+  st.line = "init: camera " + d.cameras[c].name + " alone: a model learned from its own detections";
+  return true;
+}
+
 }  // namespace
 
 Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
@@ -985,29 +1037,43 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
   std::optional<Attempt> best;
   double noise_px = 0;  // the lowest noise level stage A reached in any start (0: none yet)
   int tried = 0;
+  auto attempt = [&](const Start& st) {
+    ++tried;
+    rep.line(st.line);
+    Attempt at(ob);
+    fitFromStart(at, st, o, rep);
+    if (at.noise_px > 0 && (noise_px == 0 || at.noise_px < noise_px)) {
+      noise_px = at.noise_px;
+      if (best) judge(*best, o, noise_px);  // a lower noise level may show the best so far is poor
+    }
+    judge(at, o, noise_px);
+    if (!at.verdict.empty()) rep.line("start " + std::to_string(tried) + " failed: " + at.verdict);
+    const bool better = !best || (at.verdict.empty() && !best->verdict.empty()) ||
+                        (at.verdict.empty() == best->verdict.empty() && at.score < best->score);
+    if (better) best.emplace(std::move(at));
+    return best->verdict.empty();
+  };
+  bool done = false;
   for (int c : order) {
     if (ob.per_camera[c] < 12 || tried >= o.max_starts) break;
     std::vector<Start> starts;
     if (!initialiseFromCamera(ob, c, o, o.huber_px, starts, why)) continue;
     for (const Start& st : starts) {
       if (tried >= o.max_starts) break;
-      ++tried;
-      rep.line(st.line);
-      Attempt at(ob);
-      fitFromStart(at, st, o, rep);
-      if (at.noise_px > 0 && (noise_px == 0 || at.noise_px < noise_px)) {
-        noise_px = at.noise_px;
-        if (best) judge(*best, o, noise_px);  // a lower noise level may show the best so far is poor
-      }
-      judge(at, o, noise_px);
-      if (!at.verdict.empty()) rep.line("start " + std::to_string(tried) + " failed: " + at.verdict);
-      const bool better = !best || (at.verdict.empty() && !best->verdict.empty()) ||
-                          (at.verdict.empty() == best->verdict.empty() && at.score < best->score);
-      if (better) best.emplace(std::move(at));
-      if (best->verdict.empty()) break;
+      if ((done = attempt(st))) break;
     }
-    if (best && best->verdict.empty()) break;
+    if (done) break;
   }
+  // With several cameras, a start from one camera's views places the others from that start,
+  // and a poor start misplaces them all (one tag seen by two cameras). Last, each camera's own
+  // data learn a model alone, and that model is the start of the full fit.
+  if (!done && d.numCameras() > 1 && o.method == LearnMethod::Dvs)
+    for (int c : order) {
+      if (ob.per_camera[c] < 12) break;
+      Start st;
+      if (!startFromCameraAlone(d, c, o, st)) continue;
+      if ((done = attempt(st))) break;
+    }
   if (!best) throw std::invalid_argument("could not initialise the model from the data: " + why);
   Attempt& at = *best;
   if (!at.verdict.empty())

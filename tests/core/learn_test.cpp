@@ -390,18 +390,18 @@ TEST(Learn, ALensThatOnlyLeavesAPoorMinimumIsDropped) {
   EXPECT_LE(ratioToFloor(m, c), 1.15);
 }
 
-// Stage A can stall too, and then reads the noise level too high: every start is judged
-// against the lowest noise level any start's stage A reached. Two cameras, one tag: the start
-// that was accepted before this rule wrote a model 6.7x the floor (training error 1.7 px, under
-// the noise level its own stalled stage A read); now the learner either reaches the floor or
-// refuses.
-TEST(Learn, AStalledStageADoesNotPassAPoorFit) {
-  const Case c = makeCase(singleTag(2, 1), 50);
-  try {
-    const Model m = learn(c.train, quiet());
-    EXPECT_LE(ratioToFloor(m, c), 1.15);
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("start"), std::string::npos) << e.what();
+// Two cameras, one tag, 50 samples. Two rules are needed, and these seeds fail without either:
+// - stage A can stall, and then reads the noise level too high: every start is judged against
+//   the lowest noise level any start's stage A reached (before that rule seed 1 was written
+//   6.7x the floor, exit 0, its training error 1.7 px under the level its own stage A read);
+// - a start from one camera's views places the other camera from that start, and a poor start
+//   misplaces it: when every such start fails, each camera's data alone learn a model, which
+//   starts the full fit (before that, both seeds were refused).
+// 50 samples of 4 corners: 1.15x the floor at most.
+TEST(Learn, SingleTagTwoCamerasReachTheFloor) {
+  for (std::uint64_t seed : {1, 7}) {
+    const Case c = makeCase(singleTag(2, seed), 50);
+    EXPECT_LE(ratioToFloor(learn(c.train, quiet()), c), 1.15) << "seed " << seed;
   }
 }
 
