@@ -14,6 +14,25 @@ double featureMs(const Eigen::Matrix3Xd& F) {
   return (F.colwise() - c).squaredNorm() / F.cols();
 }
 
+Gauge startGauge(const Model& m, int ref, std::size_t observations) {
+  Gauge g;
+  g.ref_camera = ref;
+  g.feature_ms = featureMs(m.features);
+  g.weight = 10.0 * std::sqrt(static_cast<double>(observations));
+  return g;
+}
+
+Camera guessCamera(const CameraInfo& ci, double focal) {
+  Camera cam;
+  cam.name = ci.name;
+  cam.width = ci.width;
+  cam.height = ci.height;
+  cam.fx = cam.fy = focal;
+  cam.cx = 0.5 * cam.width - 0.5;
+  cam.cy = 0.5 * cam.height - 0.5;
+  return cam;
+}
+
 // Adds the scale gauge residual w (ms(F) - ms0), F at x[off + 3j].
 void addScaleGauge(const Eigen::Matrix3Xd& F, int off, const Gauge& g, Accumulator& acc, std::vector<double>& Jbuf,
                    std::vector<int>& idx) {

@@ -33,6 +33,14 @@ bool dhFixedByGauge(int link, int entry, int dof);
 /// Mean squared radius of the columns of F about their centroid.
 double featureMs(const Eigen::Matrix3Xd& F);
 
+/// The gauge of a start: camera `ref` holds the world frame, the features of `m` their scale,
+/// weighted for `observations` residuals.
+Gauge startGauge(const Model& m, int ref, std::size_t observations);
+
+/// A pinhole camera for a camera nobody has placed yet: focal length `focal` (px), principal
+/// point at the image centre, no lens, identity extrinsics.
+Camera guessCamera(const CameraInfo& ci, double focal);
+
 /// Adds the scale gauge residual w (ms(F) - ms0), F at x[off + 3j] (off < 0: F is fixed).
 void addScaleGauge(const Eigen::Matrix3Xd& F, int off, const Gauge& g, Accumulator& acc, std::vector<double>& Jbuf,
                    std::vector<int>& idx);

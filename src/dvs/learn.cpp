@@ -504,6 +504,9 @@ void checkIdentifiable(Observations& ob, LearnSummary& sum) {
   }
 }
 
+// The focal length a camera not yet placed starts from: the hint, else 1.2 image widths.
+double defaultFocal(const CameraInfo& ci, const LearnOptions& o) { return o.focal_hint ? *o.focal_hint : 1.2 * ci.width; }
+
 // A start of the full fit: a model from one camera's views, its gauge, what it came from.
 struct Start {
   Model model;
@@ -587,20 +590,9 @@ bool initialiseFromCamera(const Observations& ob, int c, const LearnOptions& o, 
       init::PoeFit poe;
       if (!init::fitPoe(d, fzb, cx, cy, poe, &w, f0)) continue;
       Model cand = init::dhFromPoe(poe, fzb.F);
-      for (int k = 0; k < nc; ++k) {
-        Camera cam;
-        cam.name = d.cameras[k].name;
-        cam.width = d.cameras[k].width;
-        cam.height = d.cameras[k].height;
-        cam.fx = cam.fy = k == c ? f0 : (o.focal_hint ? *o.focal_hint : 1.2 * cam.width);
-        cam.cx = 0.5 * cam.width - 0.5;
-        cam.cy = 0.5 * cam.height - 0.5;
-        cand.cameras.push_back(cam);
-      }
-      Gauge gc;
-      gc.ref_camera = c;
-      gc.feature_ms = featureMs(cand.features);
-      gc.weight = 10.0 * std::sqrt(static_cast<double>(ob.off.back()));
+      for (int k = 0; k < nc; ++k)
+        cand.cameras.push_back(guessCamera(d.cameras[k], k == c ? f0 : defaultFocal(d.cameras[k], o)));
+      const Gauge gc = startGauge(cand, c, ob.off.back());
       ParamMap pm = ParamMap::make(cand, gc, true, true, false);
       for (int a = 0; a < 4; ++a) pm.index[cand.offsetCamera(c) + a] = pm.free++;
       StageC quick(d, mine, ob.off, cand, pm, gc, true);
@@ -993,27 +985,10 @@ bool startFromCameraAlone(const Dataset& d, int c, const LearnOptions& o, Start&
   }
   st.model = m;
   st.model.cameras.clear();
-  for (int k = 0; k < d.numCameras(); ++k) {
-    if (k == c) {
-      st.model.cameras.push_back(m.cameras[0]);
-      st.model.cameras.back().name = d.cameras[c].name;
-      continue;
-    }
-    Camera cam;
-    cam.name = d.cameras[k].name;
-    cam.width = d.cameras[k].width;
-    cam.height = d.cameras[k].height;
-    cam.fx = cam.fy = o.focal_hint ? *o.focal_hint : 1.2 * cam.width;
-    cam.cx = 0.5 * cam.width - 0.5;
-    cam.cy = 0.5 * cam.height - 0.5;
-    st.model.cameras.push_back(cam);
-  }
-  st.g = Gauge{};
-  st.g.ref_camera = c;
-  st.g.feature_ms = featureMs(st.model.features);
-  std::size_t nobs = 0;
-  for (const Sample& s : d.samples) nobs += s.obs.size();
-  st.g.weight = 10.0 * std::sqrt(static_cast<double>(nobs));
+  for (int k = 0; k < d.numCameras(); ++k)
+    st.model.cameras.push_back(k == c ? m.cameras[0] : guessCamera(d.cameras[k], defaultFocal(d.cameras[k], o)));
+  st.model.cameras[c].name = d.cameras[c].name;
+  st.g = startGauge(st.model, c, d.numObservations());
   st.line = "init: camera " + d.cameras[c].name + " alone: a model learned from its own detections";
   return true;
 }

@@ -34,16 +34,7 @@ Model extendedModel(const Model& m, const Dataset& d) {
                                   "); new cameras go after the model's");
   }
   Model out = m;
-  for (int c = m.numCameras(); c < d.numCameras(); ++c) {
-    Camera k;
-    k.name = d.cameras[c].name;
-    k.width = d.cameras[c].width;
-    k.height = d.cameras[c].height;
-    k.fx = k.fy = 1.2 * k.width;
-    k.cx = 0.5 * k.width - 0.5;
-    k.cy = 0.5 * k.height - 0.5;
-    out.cameras.push_back(k);
-  }
+  for (int c = m.numCameras(); c < d.numCameras(); ++c) out.cameras.push_back(guessCamera(d.cameras[c], 1.2 * d.cameras[c].width));
   out.features.conservativeResize(3, d.features);
   for (int j = m.numFeatures(); j < d.features; ++j) out.features.col(j).setZero();
   return out;
