@@ -15,6 +15,7 @@ using Vec3 = Eigen::Vector3d;
 using Vec6 = Eigen::Matrix<double, 6, 1>;
 using Mat3 = Eigen::Matrix3d;
 using Mat23 = Eigen::Matrix<double, 2, 3>;
+using Mat26 = Eigen::Matrix<double, 2, 6>;
 using Iso3 = Eigen::Isometry3d;
 
 /// Skew-symmetric matrix [w]x with [w]x v = w x v.
@@ -53,6 +54,22 @@ inline Mat3 leftJacobianSO3(const Vec3& r) {
     b = (th - std::sin(th)) / (th2 * th);
   }
   return Mat3::Identity() + a * K + b * K * K;
+}
+
+/// Jacobian of a pixel w.r.t. a pose [t, r] that moves a point x to y = R(r) x + t, from
+/// Gy = d(pixel)/dy, Rx = R(r) x and Jl = leftJacobianSO3(r): [Gy, -Gy [Rx]x Jl].
+inline Mat26 poseJacobian(const Mat23& Gy, const Vec3& Rx, const Mat3& Jl) {
+  Mat26 J;
+  J.leftCols<3>() = Gy;
+  J.rightCols<3>() = -Gy * skew(Rx) * Jl;
+  return J;
+}
+
+/// Jacobian of a pixel w.r.t. its camera's extrinsics cTw = [t, r] (Jl = leftJacobianSO3(r)),
+/// from G = d(pixel)/d(p_w) and X = cTw p_w, as projectPoint gives them: the camera moves the
+/// world point to X = R p_w + t, and d(pixel)/dX = G R^T.
+inline Mat26 cameraPoseJacobian(const Mat23& G, const Eigen::Isometry3d& cTw, const Vec3& X, const Mat3& Jl) {
+  return poseJacobian(G * cTw.linear().transpose(), X - cTw.translation(), Jl);
 }
 
 /// Transform of a file pose [t, r].

@@ -221,10 +221,7 @@ nlohmann::json measureBench(bool quick, std::uint64_t seed, bool talk) {
       if (!projectPoint(cam, cTw, p_w.col(ob.feature), uv, &G, &Gi, &X)) continue;
       const Vec2 r(uv[0] - ob.u, uv[1] - ob.v);
       const Mat23 dF = G * wTe.linear();
-      const Mat23 Gc = G * cTw.linear().transpose();
-      Eigen::Matrix<double, 2, 6> dE;
-      dE.leftCols<3>() = Gc;
-      dE.rightCols<3>() = -Gc * skew(X - cTw.translation()) * ws_at[s].camJl[ob.camera];
+      const Mat26 dE = cameraPoseJacobian(G, cTw, X, ws_at[s].camJl[ob.camera]);
       if (check) {
         PixelJacobians J;
         Vec2 uv2;

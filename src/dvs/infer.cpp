@@ -3,11 +3,68 @@
 #include <Eigen/Cholesky>
 #include <cmath>
 
+#include "dvs/lsq.hpp"
+
 namespace dvs {
 namespace {
 
-// Damped Gauss-Newton with a Huber weight per observation; `eval` fills r (2) and, when asked,
-// J (2 x p) for one observation and returns false if it is not usable. All scratch is in ws.
+// Robust Gauss-Newton of a few parameters (joints, a pose) on the shared Levenberg-Marquardt
+// loop; `eval` fills r (2) and, when asked, J (2 x p) for one observation and returns false if
+// it is not usable. All scratch is in ws: a servo loop that keeps ws allocates nothing.
+template <typename Eval>
+struct InferSteps {
+  InferSteps(int np, int n, const InferOptions& opt, InferWorkspace& w, Eval& e)
+      : p(np), nobs(n), o(opt), ws(w), eval(e) {}
+  int p, nobs;
+  const InferOptions& o;
+  InferWorkspace& ws;
+  Eval& eval;
+  int used = 0;  ///< usable observations at x
+  Vec2 r;
+
+  // Huber cost of the observations at xx; with build, H = sum w J^T J and g = sum w J^T r.
+  double costAt(const Eigen::VectorXd& xx, bool build, int& n_used) {
+    double c = 0;
+    n_used = 0;
+    if (build) {
+      ws.H.setZero();
+      ws.g.setZero();
+    }
+    for (int i = 0; i < nobs; ++i) {
+      if (!eval(xx, i, r, ws.J, build)) continue;
+      ++n_used;
+      const double w = huber(r.squaredNorm(), o.huber_px, c);
+      if (build)
+        for (int a = 0; a < p; ++a) {
+          ws.g[a] += w * (ws.J(0, a) * r[0] + ws.J(1, a) * r[1]);
+          for (int b = 0; b <= a; ++b) ws.H(a, b) += w * (ws.J(0, a) * ws.J(0, b) + ws.J(1, a) * ws.J(1, b));
+        }
+    }
+    if (build) ws.H.template triangularView<Eigen::StrictlyUpper>() = ws.H.transpose();
+    return c;
+  }
+  double linearize() { return costAt(ws.x, true, used); }
+  bool propose(double lambda) {
+    ws.A = ws.H;
+    ws.A.diagonal().array() += lambda * (ws.H.diagonal().array() + 1e-9);
+    ws.ldlt.compute(ws.A);
+    ws.step = ws.ldlt.solve(ws.g);
+    ws.step = -ws.step;
+    if (!ws.step.allFinite()) return false;
+    ws.xn = ws.x + ws.step;
+    return true;
+  }
+  // a step that loses observations (behind a camera) is refused
+  double trialCost() {
+    int n_used;
+    const double c = costAt(ws.xn, false, n_used);
+    return n_used >= used ? c : HUGE_VAL;
+  }
+  void accept() { ws.x = ws.xn; }
+  double stepNorm() const { return ws.step.norm(); }
+  double xNorm() const { return ws.x.norm(); }
+};
+
 template <typename Eval>
 void robustLm(int p, const Eigen::VectorXd& x0, int nobs, const InferOptions& o, InferWorkspace& ws,
               InferResult& res, Eval&& eval) {
@@ -17,70 +74,18 @@ void robustLm(int p, const Eigen::VectorXd& x0, int nobs, const InferOptions& o,
   ws.step.resize(p);
   ws.J.resize(2, p);
   ws.x = x0;
-  Vec2 r;
-  double lambda = 1e-3;
-  auto costAt = [&](const Eigen::VectorXd& xx, bool build, int& used) {
-    double c = 0;
-    used = 0;
-    if (build) {
-      ws.H.setZero();
-      ws.g.setZero();
-    }
-    for (int i = 0; i < nobs; ++i) {
-      if (!eval(xx, i, r, ws.J, build)) continue;
-      ++used;
-      const double e2 = r.squaredNorm();
-      const double d = o.huber_px;
-      double w = 1;
-      if (e2 > d * d) {
-        const double e = std::sqrt(e2);
-        c += 2 * d * e - d * d;
-        w = d / e;
-      } else {
-        c += e2;
-      }
-      if (build)
-        for (int a = 0; a < p; ++a) {
-          ws.g[a] += w * (ws.J(0, a) * r[0] + ws.J(1, a) * r[1]);
-          for (int b = 0; b <= a; ++b) ws.H(a, b) += w * (ws.J(0, a) * ws.J(0, b) + ws.J(1, a) * ws.J(1, b));
-        }
-    }
-    if (build) ws.H.template triangularView<Eigen::StrictlyUpper>() = ws.H.transpose();
-    return c;
-  };
-  int used = 0;
-  double cost = costAt(ws.x, true, used);
-  int it = 0;
-  for (; it < o.max_iterations; ++it) {
-    bool improved = false;
-    for (int t = 0; t < 10; ++t) {
-      ws.A = ws.H;
-      ws.A.diagonal().array() += lambda * (ws.H.diagonal().array() + 1e-9);
-      ws.ldlt.compute(ws.A);
-      ws.step = ws.ldlt.solve(ws.g);
-      ws.step = -ws.step;
-      if (!ws.step.allFinite()) {
-        lambda *= 10;
-        continue;
-      }
-      int u2;
-      ws.xn = ws.x + ws.step;
-      const double cn = costAt(ws.xn, false, u2);
-      if (cn < cost && u2 >= used) {
-        ws.x = ws.xn;
-        cost = cn;
-        lambda = std::max(lambda * 0.3, 1e-12);
-        improved = true;
-        break;
-      }
-      lambda *= 10;
-    }
-    if (!improved || ws.step.norm() < o.tolerance) break;
-    cost = costAt(ws.x, true, used);
-  }
+  InferSteps<Eval> steps(p, nobs, o, ws, eval);
+  LmSettings s;
+  s.max_iterations = o.max_iterations;
+  s.max_tries = 10;
+  s.lambda0 = 1e-3;
+  s.lambda_min = 1e-12;
+  s.xtol_abs = o.tolerance;
+  const LmOutcome out = levenbergMarquardt(steps, s, [](int, double) {});
   // mean pixel error at the result
   double se = 0;
-  used = 0;
+  int used = 0;
+  Vec2 r;
   for (int i = 0; i < nobs; ++i)
     if (eval(ws.x, i, r, ws.J, false)) {
       se += r.norm();
@@ -89,7 +94,7 @@ void robustLm(int p, const Eigen::VectorXd& x0, int nobs, const InferOptions& o,
   res.q = ws.x;
   res.used = used;
   res.mean_px = used ? se / used : HUGE_VAL;
-  res.iterations = it;
+  res.iterations = out.iterations;
   res.ok = used * 2 >= p && std::isfinite(res.mean_px);
 }
 
@@ -138,10 +143,7 @@ InferResult poseFromImage(const Model& m, const std::vector<Observation>& obs, c
     Vec2 uv;
     Mat23 G;
     if (!projectPoint(m.cameras[ob.camera], cTw[ob.camera], RF + pz.head<3>(), uv, &G)) return false;
-    if (jac) {
-      J.leftCols<3>() = G;
-      J.rightCols<3>() = -G * skew(RF) * leftJacobianSO3(pz.tail<3>());
-    }
+    if (jac) J = poseJacobian(G, RF, leftJacobianSO3(pz.tail<3>()));
     r << uv.x() - ob.u, uv.y() - ob.v;
     return true;
   };

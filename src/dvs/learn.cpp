@@ -49,9 +49,7 @@ class PoseProblem : public LsqProblem {
         continue;
       }
       const double r[2] = {uv.x() - ob.u, uv.y() - ob.v};
-      Eigen::Matrix<double, 2, 6> J;
-      J.leftCols<3>() = G;
-      J.rightCols<3>() = -G * skew(RF) * Jl;
+      const Mat26 J = poseJacobian(G, RF, Jl);
       acc.add(r, 2, J.data(), idx, 6);
     }
   }
@@ -144,12 +142,9 @@ class StageA : public LsqProblem {
         Eigen::Map<Eigen::Matrix<double, 2, 19>> Jm(J);
         int c = ob.camera;
         Jm.block<2, 4>(0, 0) = Di;
-        const Mat23 Gc = G * cTw[c].linear().transpose();
-        Jm.block<2, 3>(0, 4) = Gc;
-        Jm.block<2, 3>(0, 7) = -Gc * skew(X - cTw[c].translation()) * cJl[c];
+        Jm.block<2, 6>(0, 4) = cameraPoseJacobian(G, cTw[c], X, cJl[c]);
         Jm.block<2, 3>(0, 10) = G * T.linear();
-        Jm.block<2, 3>(0, 13) = G;
-        Jm.block<2, 3>(0, 16) = -G * skew(RF) * Jl;
+        Jm.block<2, 6>(0, 13) = poseJacobian(G, RF, Jl);
         for (int a = 0; a < 4; ++a) idx[a] = 10 * c + a;
         for (int a = 0; a < 6; ++a) idx[4 + a] = c == g_.ref_camera ? -1 : 10 * c + 4 + a;
         for (int a = 0; a < 3; ++a) idx[10 + a] = offF_ + 3 * ob.feature + a;
@@ -271,9 +266,7 @@ class ChainProblem : public LsqProblem {
         Jm.leftCols(4 * n_) = G * Jp_;
         Jm.middleCols<3>(4 * n_) = G * wTe.linear();
         Jm.middleCols<4>(4 * n_ + 3) = Di;
-        const Mat23 Gc = G * cTw[c].linear().transpose();
-        Jm.middleCols<3>(4 * n_ + 7) = Gc;
-        Jm.middleCols<3>(4 * n_ + 10) = -Gc * skew(X - cTw[c].translation()) * camJl[c];
+        Jm.middleCols<6>(4 * n_ + 7) = cameraPoseJacobian(G, cTw[c], X, camJl[c]);
         if (lens(c)) Jm.middleCols<4>(4 * n_ + 13) = Dd;
         columnIndices(ob.feature, c);
         acc.add(r, 2, J_.data(), idx_.data(), lens(c) ? K : K - 4);

@@ -37,15 +37,9 @@ double Accumulator::diagonal(int i) const {
 void Accumulator::add(const double* r, int d, const double* J, const int* idx, int k, double weight, bool robust) {
   double s = 0;
   for (int i = 0; i < d; ++i) s += r[i] * r[i];
-  double w = 1.0;  // rho'(s)
-  const double d2 = huber_delta * huber_delta;
-  if (robust && s > d2) {
-    const double e = std::sqrt(s);
-    cost += weight * (2.0 * huber_delta * e - d2);
-    w = huber_delta / e;
-  } else {
-    cost += weight * s;
-  }
+  double c = 0;
+  double w = robust ? huber(s, huber_delta, c) : (c = s, 1.0);  // rho'(s)
+  cost += weight * c;
   w *= weight;
   for (int a = 0; a < k; ++a) {
     const int ia = idx[a];
@@ -230,56 +224,74 @@ Eigen::VectorXd solveDamped(const Accumulator& acc, const Eigen::VectorXd& damp,
   return x;
 }
 
+
+// minimizeLm's side of the loop: the Gauss-Newton matrix of an LsqProblem in an Accumulator
+// (by blocks when the options say so), damped by its diagonal.
+struct ProblemSteps {
+  ProblemSteps(const LsqProblem& problem, Eigen::VectorXd& x0, const MinimizeOptions& o)
+      : p(problem), x(x0), delta(o.huber_delta), acc(problem.numParams(), o.huber_delta, true, o.schur_start, o.schur_block),
+        diag(problem.numParams()) {}
+  double linearize() {
+    acc.reset();
+    p.evaluate(x, acc);  // the lower triangle is all solveDamped reads
+    for (int i = 0; i < diag.size(); ++i) diag[i] = acc.diagonal(i);
+    dmax = diag.size() ? diag.maxCoeff() : 0.0;
+    if (linearizations++ == 0) cost_before = acc.cost;
+    return acc.cost;
+  }
+  bool propose(double lambda) {
+    const Eigen::VectorXd damp = lambda * (diag.array() + 1e-9 * (1.0 + dmax)).matrix();
+    step = -0.5 * solveDamped(acc, damp, acc.gradient);  // the gradient is 2 J^T W r
+    if (!step.allFinite()) return false;
+    trial = x + step;
+    return true;
+  }
+  double trialCost() const { return evaluateCost(p, trial, delta); }
+  void accept() { x = trial; }
+  double stepNorm() const { return step.norm(); }
+  double xNorm() const { return x.norm(); }
+
+  const LsqProblem& p;
+  Eigen::VectorXd& x;
+  double delta;
+  Accumulator acc;
+  Eigen::VectorXd diag, step, trial;
+  double dmax = 0;
+  int linearizations = 0;
+  double cost_before = 0;  ///< at the first linearization
+};
+
 }  // namespace
 
-MinimizeResult minimizeLm(const LsqProblem& p, Eigen::VectorXd& x, const MinimizeOptions& o) {
-  const int n = p.numParams();
-  MinimizeResult res;
-  Accumulator acc(n, o.huber_delta, true, o.schur_start, o.schur_block);
-  p.evaluate(x, acc);  // the lower triangle is all solveDamped reads
-  res.cost_before = acc.cost;
-  double cost = acc.cost;
-  double lambda = 1e-4;
-  Eigen::VectorXd xn(n), d(n), damp(n);
-  int it = 0;
-  bool converged = false;
-  res.status = "lm: iteration budget spent";
-  for (; it < o.max_iterations && n > 0; ++it) {
-    const Eigen::VectorXd g = acc.gradient;  // = 2 J^T W r
-    for (int i = 0; i < n; ++i) d[i] = acc.diagonal(i);
-    const double dmax = n ? d.maxCoeff() : 0.0;
-    bool improved = false;
-    for (int tries = 0; tries < 12; ++tries) {
-      damp = lambda * (d.array() + 1e-9 * (1.0 + dmax)).matrix();
-      const Eigen::VectorXd step = -0.5 * solveDamped(acc, damp, g);
-      if (!step.allFinite()) {
-        lambda *= 10;
-        continue;
-      }
-      xn = x + step;
-      const double c = evaluateCost(p, xn, o.huber_delta);
-      if (std::isfinite(c) && c < cost) {
-        const double rel = (cost - c) / std::max(cost, 1e-300);
-        x = xn;
-        cost = c;
-        lambda = std::max(lambda * 0.3, 1e-9);
-        improved = true;
-        converged = rel < o.ftol_rel || step.norm() < o.xtol_rel * (1e-12 + x.norm());
-        break;
-      }
-      lambda *= 10;
-    }
-    if (o.progress) o.progress(it, cost);
-    if (!improved || converged) {
-      ++it;  // this iteration counts
-      res.status = improved ? "lm: converged" : "lm: no decrease";
-      break;
-    }
-    acc.reset();
-    p.evaluate(x, acc);
+const char* toString(LmStop s) {
+  switch (s) {
+    case LmStop::Converged: return "lm: converged";
+    case LmStop::NoDecrease: return "lm: no decrease";
+    case LmStop::Budget: return "lm: iteration budget spent";
   }
-  res.cost_after = cost;
-  res.iterations = it;
+  return "lm: ?";
+}
+
+MinimizeResult minimizeLm(const LsqProblem& p, Eigen::VectorXd& x, const MinimizeOptions& o) {
+  MinimizeResult res;
+  ProblemSteps steps(p, x, o);
+  if (p.numParams() == 0) {
+    res.cost_before = res.cost_after = steps.linearize();
+    res.status = toString(LmStop::Budget);
+    return res;
+  }
+  LmSettings s;
+  s.max_iterations = o.max_iterations;
+  s.ftol_rel = o.ftol_rel;
+  s.xtol_rel = o.xtol_rel;
+  s.xtol_abs = o.xtol_rel * 1e-12;
+  const LmOutcome out = levenbergMarquardt(steps, s, [&](int it, double cost) {
+    if (o.progress) o.progress(it, cost);
+  });
+  res.cost_before = steps.cost_before;
+  res.cost_after = out.cost;
+  res.iterations = out.iterations;
+  res.status = toString(out.stop);
   return res;
 }
 

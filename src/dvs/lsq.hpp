@@ -7,8 +7,12 @@
 // so a block is one observation (its Euclidean pixel error is what the Huber loss sees).
 // Two minimisers share the problem: NLopt's L-BFGS on the analytic gradient (with Jacobi
 // scaling of the variables) and a Levenberg-Marquardt polish on the IRLS normal equations.
+// That polish and the allocation-free inference solvers (infer.cpp) run the one
+// Levenberg-Marquardt loop below, `levenbergMarquardt`, with the one robust weight `huber`.
 #pragma once
 
+#include <algorithm>
+#include <cmath>
 #include <functional>
 #include <string>
 #include <vector>
@@ -16,6 +20,88 @@
 #include <Eigen/Core>
 
 namespace dvs {
+
+/// The Huber loss of a residual block whose squared norm is s: adds rho(s) to cost and returns
+/// rho'(s), the block's weight in the Gauss-Newton equations (1 inside the threshold).
+inline double huber(double s, double delta, double& cost) {
+  if (s > delta * delta) {
+    const double e = std::sqrt(s);
+    cost += 2.0 * delta * e - delta * delta;
+    return delta / e;
+  }
+  cost += s;
+  return 1.0;
+}
+
+/// Why a Levenberg-Marquardt run stopped.
+enum class LmStop {
+  Converged,   ///< the last step lowered the cost by less than ftol_rel, or was shorter than xtol
+  NoDecrease,  ///< no damping in max_tries made a step that lowers the cost
+  Budget,      ///< max_iterations ran
+};
+
+const char* toString(LmStop s);
+
+struct LmSettings {
+  int max_iterations = 500;
+  int max_tries = 12;          ///< damping increases (x10 each) per iteration before giving up
+  double lambda0 = 1e-4;       ///< the first damping
+  double lambda_min = 1e-9;    ///< after a good step the damping shrinks (x0.3), down to this
+  double ftol_rel = 0;         ///< converged when a step lowers the cost by less than this fraction
+  double xtol_abs = 0, xtol_rel = 0;  ///< converged when |step| < xtol_abs + xtol_rel |x|
+};
+
+struct LmOutcome {
+  int iterations = 0;  ///< iterations run (the last one included)
+  double cost = 0;     ///< cost at the final x
+  LmStop stop = LmStop::Budget;
+};
+
+/// The Levenberg-Marquardt loop. `s` holds x and its linear algebra, and provides:
+///   double linearize()        the normal equations at x; returns the cost at x
+///   bool propose(double lam)  the step damped by lam, x + step kept as the trial; false when
+///                             the step is not finite
+///   double trialCost()        the cost at the trial (not finite, or +inf, to refuse it)
+///   void accept()             x = the trial
+///   double stepNorm(), xNorm()  |step| of the accepted trial, and |x|
+/// on_iteration(iteration, cost) is called after every iteration. Allocates nothing itself.
+template <class Steps, class OnIteration>
+LmOutcome levenbergMarquardt(Steps& s, const LmSettings& o, OnIteration&& on_iteration) {
+  LmOutcome out;
+  double cost = s.linearize();
+  double lambda = o.lambda0;
+  int it = 0;
+  for (; it < o.max_iterations; ++it) {
+    bool improved = false, converged = false;
+    for (int t = 0; t < o.max_tries; ++t) {
+      if (!s.propose(lambda)) {
+        lambda *= 10;
+        continue;
+      }
+      const double c = s.trialCost();
+      if (std::isfinite(c) && c < cost) {
+        const double rel = (cost - c) / std::max(cost, 1e-300);
+        s.accept();
+        cost = c;
+        lambda = std::max(lambda * 0.3, o.lambda_min);
+        improved = true;
+        converged = rel < o.ftol_rel || s.stepNorm() < o.xtol_abs + o.xtol_rel * s.xNorm();
+        break;
+      }
+      lambda *= 10;
+    }
+    on_iteration(it, cost);
+    if (!improved || converged) {
+      ++it;  // this iteration counts
+      out.stop = improved ? LmStop::Converged : LmStop::NoDecrease;
+      break;
+    }
+    s.linearize();  // the cost there is the accepted trial's
+  }
+  out.iterations = it;
+  out.cost = cost;
+  return out;
+}
 
 /// Collects robust cost, gradient and (optionally) the Gauss-Newton matrix.
 ///

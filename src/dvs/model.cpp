@@ -198,14 +198,9 @@ bool projectWithJacobians(const Model& m, const Workspace& ws, int c, int j, Vec
     J.ddh.col(4 * i + 2) = G * x;                                // a
     J.ddh.col(4 * i + 3) = G * x.cross(p - Fi.translation());    // alpha
   }
-  const Iso3& B = ws.frames[0];
-  J.dbase.leftCols<3>() = G;
-  J.dbase.rightCols<3>() = -G * skew(p - B.translation()) * ws.baseJl[0];
+  J.dbase = poseJacobian(G, p - ws.frames[0].translation(), ws.baseJl[0]);
   J.dfeature = G * ws.frames[n].linear();
-  // d(uv)/dX_c = G_c; G = G_c R_c  =>  G_c = G R_c^T.
-  const Mat23 Gc = G * ws.cTw[c].linear().transpose();
-  J.dextrinsics.leftCols<3>() = Gc;
-  J.dextrinsics.rightCols<3>() = -Gc * skew(X - ws.cTw[c].translation()) * ws.camJl[c];
+  J.dextrinsics = cameraPoseJacobian(G, ws.cTw[c], X, ws.camJl[c]);
   return true;
 }
 

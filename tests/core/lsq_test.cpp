@@ -3,6 +3,8 @@
 // is known: a circle fitted to noisy points, some of them wrong; Levenberg-Marquardt with the
 // Schur complement over independent parameter blocks takes the same steps as the dense solve.
 #include <gtest/gtest.h>
+#include <Eigen/Cholesky>
+
 
 #include <cmath>
 #include <random>
@@ -155,7 +157,9 @@ TEST(Accumulator, BlockedMatrixHoldsTheDenseEntries) {
   // everything the blocked layout leaves out is zero in the dense matrix
   for (int i = 2; i < n; ++i)
     for (int j = 2; j < n; ++j)
-      if ((i - 2) / 3 != (j - 2) / 3) EXPECT_EQ(dense.normal(i, j), 0.0);
+      if ((i - 2) / 3 != (j - 2) / 3) {
+        EXPECT_EQ(dense.normal(i, j), 0.0);
+      }
   const double r = 1.0, J[2] = {1.0, 1.0};
   const int across[2] = {2, 5};  // parameters of blocks 0 and 1
   EXPECT_THROW(blocked.add(&r, 1, J, across, 2), std::logic_error);
@@ -180,6 +184,66 @@ TEST(Lsq, SchurComplementStepsAsTheDenseSolve) {
   Eigen::VectorXd odd = x0;
   o.schur_block = 4;
   EXPECT_NEAR(minimizeLm(p, odd, o).cost_after, rd.cost_after, 1e-9 * (1 + rd.cost_after));
+}
+
+// The Rosenbrock valley, r = (10 (y - x^2), 1 - x), on the bare loop: its own normal
+// equations, as the inference solvers do.
+struct RosenbrockSteps {
+  Eigen::Vector2d x{-1.2, 1.0}, trial, step;
+  Eigen::Matrix2d N;
+  Eigen::Vector2d g;
+  bool refuse_all = false;
+  static Eigen::Vector2d residual(const Eigen::Vector2d& v) { return {10 * (v.y() - v.x() * v.x()), 1 - v.x()}; }
+  double linearize() {
+    const Eigen::Vector2d r = residual(x);
+    Eigen::Matrix2d J;
+    J << -20 * x.x(), 10, -1, 0;
+    N = J.transpose() * J;
+    g = J.transpose() * r;
+    return r.squaredNorm();
+  }
+  bool propose(double lambda) {
+    Eigen::Matrix2d A = N;
+    A.diagonal() += lambda * N.diagonal();
+    step = -A.ldlt().solve(g);
+    trial = x + step;
+    return step.allFinite();
+  }
+  double trialCost() const { return refuse_all ? HUGE_VAL : residual(trial).squaredNorm(); }
+  void accept() { x = trial; }
+  double stepNorm() const { return step.norm(); }
+  double xNorm() const { return x.norm(); }
+};
+
+TEST(LevenbergMarquardt, FindsTheMinimumAndSaysWhyItStopped) {
+  RosenbrockSteps s;
+  LmSettings o;
+  o.max_iterations = 200;
+  o.xtol_abs = 1e-12;
+  int calls = 0;
+  const LmOutcome out = levenbergMarquardt(s, o, [&](int, double) { ++calls; });
+  EXPECT_EQ(out.stop, LmStop::Converged);
+  EXPECT_NEAR(s.x.x(), 1.0, 1e-9);
+  EXPECT_NEAR(s.x.y(), 1.0, 1e-9);
+  EXPECT_LT(out.cost, 1e-20);
+  EXPECT_EQ(calls, out.iterations);  // one report per iteration run, the last one included
+  EXPECT_GT(out.iterations, 3);       // the valley is curved: no one-step answer from (-1.2, 1)
+
+  RosenbrockSteps budget;
+  o.max_iterations = 2;
+  const LmOutcome b = levenbergMarquardt(budget, o, [](int, double) {});
+  EXPECT_EQ(b.stop, LmStop::Budget);
+  EXPECT_EQ(b.iterations, 2);
+  EXPECT_LT(b.cost, 24.2);  // below the start, (-1.2, 1): 4.4^2 + 2.2^2 = 24.2
+
+  RosenbrockSteps refused;
+  refused.refuse_all = true;
+  o.max_iterations = 50;
+  const LmOutcome r = levenbergMarquardt(refused, o, [](int, double) {});
+  EXPECT_EQ(r.stop, LmStop::NoDecrease);
+  EXPECT_EQ(r.iterations, 1);
+  EXPECT_EQ(refused.x, Eigen::Vector2d(-1.2, 1.0));  // nothing accepted
+  EXPECT_STREQ(toString(LmStop::NoDecrease), "lm: no decrease");
 }
 
 }  // namespace
