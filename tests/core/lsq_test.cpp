@@ -3,9 +3,8 @@
 // is known: a circle fitted to noisy points, some of them wrong; Levenberg-Marquardt with the
 // Schur complement over independent parameter blocks takes the same steps as the dense solve.
 #include <gtest/gtest.h>
+
 #include <Eigen/Cholesky>
-
-
 #include <cmath>
 #include <random>
 #include <stdexcept>
