@@ -1,0 +1,186 @@
+#include "dvs/learn_stages.hpp"
+
+#include "util.hpp"
+
+namespace dvs {
+namespace detail {
+
+void PoseProblem::evaluate(const Eigen::VectorXd& x, Accumulator& acc) const {
+  const Vec6 pz = x;
+  const Iso3 T = poseToIso(pz);
+  const Mat3 Jl = leftJacobianSO3(pz.tail<3>());
+  const int idx[6] = {0, 1, 2, 3, 4, 5};
+  for (std::size_t o = 0; o < obs_.size(); ++o) {
+    if (!active_[off_ + o]) continue;
+    const Observation& ob = obs_[o];
+    const Vec3 RF = T.linear() * m_.features.col(ob.feature);
+    Vec2 uv;
+    Mat23 G;
+    if (!projectPoint(m_.cameras[ob.camera], cTw_[ob.camera], RF + T.translation(), uv, &G)) {
+      const double r[2] = {1e3, 1e3};
+      acc.add(r, 2, nullptr, idx, 0);
+      continue;
+    }
+    const double r[2] = {uv.x() - ob.u, uv.y() - ob.v};
+    const Mat26 J = poseJacobian(G, RF, Jl);
+    acc.add(r, 2, J.data(), idx, 6);
+  }
+}
+
+void StageA::evaluate(const Eigen::VectorXd& x, Accumulator& acc) const {
+  std::vector<Iso3> cTw(nc_);
+  std::vector<Mat3> cJl(nc_);
+  std::vector<Camera> cams(nc_);
+  for (int c = 0; c < nc_; ++c) {
+    cams[c].fx = x[10 * c];
+    cams[c].fy = x[10 * c + 1];
+    cams[c].cx = x[10 * c + 2];
+    cams[c].cy = x[10 * c + 3];
+    const Vec6 e = c == g_.ref_camera ? Vec6(shape_.cameras[c].extrinsics) : Vec6(x.segment<6>(10 * c + 4));
+    cTw[c] = poseToIso(e);
+    cJl[c] = leftJacobianSO3(e.tail<3>());
+  }
+  double J[2 * 19];
+  int idx[19];
+  for (std::size_t s = 0; s < samples_.size(); ++s) {
+    const int k = samples_[s];
+    const Vec6 pz = x.segment<6>(offP_ + 6 * s);
+    const Iso3 T = poseToIso(pz);
+    const Mat3 Jl = leftJacobianSO3(pz.tail<3>());
+    const auto& obs = d_.samples[k].obs;
+    for (std::size_t o = 0; o < obs.size(); ++o) {
+      if (!active_[off_[k] + o]) continue;
+      const Observation& ob = obs[o];
+      const Vec3 F = x.segment<3>(offF_ + 3 * ob.feature);
+      const Vec3 RF = T.linear() * F;
+      const Vec3 p = RF + T.translation();
+      Vec2 uv;
+      Mat23 G;
+      Eigen::Matrix<double, 2, 4> Di;
+      Vec3 X;
+      if (!projectPoint(cams[ob.camera], cTw[ob.camera], p, uv, &G, &Di, &X)) {
+        // behind the camera: a large constant cost (no gradient) keeps the optimiser away
+        const double r[2] = {1e3, 1e3};
+        acc.add(r, 2, J, idx, 0);
+        continue;
+      }
+      const double r[2] = {uv.x() - ob.u, uv.y() - ob.v};
+      Eigen::Map<Eigen::Matrix<double, 2, 19>> Jm(J);
+      int c = ob.camera;
+      Jm.block<2, 4>(0, 0) = Di;
+      Jm.block<2, 6>(0, 4) = cameraPoseJacobian(G, cTw[c], X, cJl[c]);
+      Jm.block<2, 3>(0, 10) = G * T.linear();
+      Jm.block<2, 6>(0, 13) = poseJacobian(G, RF, Jl);
+      for (int a = 0; a < 4; ++a) idx[a] = 10 * c + a;
+      for (int a = 0; a < 6; ++a) idx[4 + a] = c == g_.ref_camera ? -1 : 10 * c + 4 + a;
+      for (int a = 0; a < 3; ++a) idx[10 + a] = offF_ + 3 * ob.feature + a;
+      for (int a = 0; a < 6; ++a) idx[13 + a] = offP_ + 6 * static_cast<int>(s) + a;
+      acc.add(r, 2, J, idx, 19);
+    }
+  }
+  Eigen::Matrix3Xd F(3, m_);
+  for (int j = 0; j < m_; ++j) F.col(j) = x.segment<3>(offF_ + 3 * j);
+  addScaleGauge(F, offF_, g_, acc, jbuf_, ibuf_);
+}
+
+void ChainProblem::evaluate(const Eigen::VectorXd& x, Accumulator& acc) const {
+  kin_ = free_.kinematics ? Eigen::VectorXd(x.head(4 * n_)) : Eigen::VectorXd::Zero(4 * n_);
+  const Eigen::Matrix3Xd F = features(x);
+  const std::vector<Camera> cams = cameras(x);
+  const int nc = static_cast<int>(cams.size());
+  std::vector<Iso3> cTw(nc);
+  std::vector<Mat3> camJl(nc);
+  for (int c = 0; c < nc; ++c) {
+    cTw[c] = poseToIso(cams[c].extrinsics);
+    camJl[c] = leftJacobianSO3(cams[c].extrinsics.tail<3>());
+  }
+  const int K = 4 * n_ + 3 + 14;
+  J_.resize(2 * K);
+  Jp_.resize(3, 4 * n_);
+  idx_.resize(K);
+  if (targets_) {
+    Eigen::Matrix<double, 3, Eigen::Dynamic> J3(3, K);
+    for (std::size_t s = 0; s < samples_.size(); ++s) {
+      chain::forward(chain_, kin_.data(), d_.samples[samples_[s]].q, fr_);
+      const Iso3& wTe = fr_.W.back();
+      for (int j = 0; j < F.cols(); ++j) {
+        const Vec3 p = wTe * F.col(j);
+        const Vec3 r = p - (*targets_)[s].col(j);
+        chain::pointJacobian(fr_, p, Jp_);
+        J3.leftCols(4 * n_) = Jp_;
+        J3.middleCols<3>(4 * n_) = wTe.linear();
+        columnIndices(j, -1);
+        acc.add(r.data(), 3, J3.data(), idx_.data(), 4 * n_ + 3, 1.0, false);
+      }
+    }
+    return;
+  }
+  Eigen::Map<Eigen::Matrix<double, 2, Eigen::Dynamic>> Jm(J_.data(), 2, K);
+  for (std::size_t k = 0; k < d_.samples.size(); ++k) {
+    const auto& obs = d_.samples[k].obs;
+    if (obs.empty()) continue;
+    chain::forward(chain_, kin_.data(), d_.samples[k].q, fr_);
+    const Iso3& wTe = fr_.W.back();
+    for (std::size_t o = 0; o < obs.size(); ++o) {
+      if (!(*active_)[(*off_)[k] + o]) continue;
+      const Observation& ob = obs[o];
+      const int c = ob.camera;
+      const Vec3 p = wTe * F.col(ob.feature);
+      Vec2 uv;
+      Mat23 G;
+      Eigen::Matrix<double, 2, 4> Di, Dd;
+      Vec3 X;
+      if (!projectPoint(cams[c], cTw[c], p, uv, &G, &Di, &X, lens(c) ? &Dd : nullptr)) {
+        const double r[2] = {1e3, 1e3};
+        acc.add(r, 2, J_.data(), idx_.data(), 0);
+        continue;
+      }
+      const double r[2] = {uv.x() - ob.u, uv.y() - ob.v};
+      chain::pointJacobian(fr_, p, Jp_);
+      Jm.leftCols(4 * n_) = G * Jp_;
+      Jm.middleCols<3>(4 * n_) = G * wTe.linear();
+      Jm.middleCols<4>(4 * n_ + 3) = Di;
+      Jm.middleCols<6>(4 * n_ + 7) = cameraPoseJacobian(G, cTw[c], X, camJl[c]);
+      if (lens(c)) Jm.middleCols<4>(4 * n_ + 13) = Dd;
+      columnIndices(ob.feature, c);
+      acc.add(r, 2, J_.data(), idx_.data(), lens(c) ? K : K - 4);
+    }
+  }
+  if (gauge_scale_ && free_.structure) addScaleGauge(F, offF_, g_, acc, gj_, gi_);
+}
+
+StageSummary runStage(const std::string& name, const LsqProblem& p, Eigen::VectorXd& x, const LearnOptions& o,
+                      double delta, std::size_t nobs, const Reporter& rep, const StagePlan& plan) {
+  const auto t0 = Clock::now();
+  MinimizeOptions mo;
+  mo.huber_delta = delta;
+  mo.progress = [&](int it, double c) { rep.progress(name, it, c); };
+  mo.schur_start = plan.schur_start;  // the layout of the Gauss-Newton matrix (both minimisers)
+  StageSummary s;
+  s.name = name;
+  s.cost_before = evaluateCost(p, x, delta);
+  double after = s.cost_before;
+  if (plan.lbfgs_evaluations > 0) {
+    mo.max_iterations = plan.lbfgs_evaluations;
+    const MinimizeResult r1 = minimizeLbfgs(p, x, mo);
+    s.iterations = r1.iterations;
+    after = r1.cost_after;
+  }
+  if (plan.lm_iterations > 0) {
+    MinimizeOptions lm = mo;
+    lm.max_iterations = plan.lm_iterations;
+    lm.ftol_rel = 1e-10;  // a smaller relative decrease changes no pixel
+    const MinimizeResult r2 = minimizeLm(p, x, lm);
+    s.iterations += r2.iterations;
+    after = r2.cost_after;
+  }
+  const double per = nobs ? 1.0 / nobs : 1.0;
+  s.cost_before *= per;
+  s.cost_after = after * per;
+  s.seconds = secondsSince(t0);
+  rep.line(s.brief());
+  return s;
+}
+
+}  // namespace detail
+}  // namespace dvs
