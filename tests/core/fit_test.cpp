@@ -1,0 +1,140 @@
+// The pieces learn and refit share (src/dvs/fit.hpp): the gauge and the parameter map, stage
+// C's gradient, outlier rejection, a camera placed by resection from the model, and the
+// training summary.
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "dvs/fit.hpp"
+#include "dvs/synth.hpp"
+#include "jacobian_checker.hpp"
+
+namespace dvs {
+namespace {
+
+using namespace detail;
+
+Dataset make(SynthOptions o, int samples, Model& truth) {
+  std::mt19937_64 rng(o.seed);
+  truth = synthModel(o, rng);
+  return synthDataset(truth, synthHome(truth, o), o, samples, rng);
+}
+
+TEST(Fit, TheGaugeHoldsJointOnesOffsetsTheLastLinkAndTheReferenceCamera) {
+  SynthOptions o;
+  Model m;
+  std::mt19937_64 rng(1);
+  m = synthModel(o, rng);
+  const int n = m.dof();
+  int held = 0;
+  for (int i = 0; i < n; ++i)
+    for (int a = 0; a < 4; ++a) held += dhFixedByGauge(i, a, n);
+  EXPECT_EQ(held, 2 + 4);  // theta_offset and d of joint 1, the whole last link
+  const Gauge g = startGauge(m, 0, 400);
+  const ParamMap pm = ParamMap::make(m, g, true, true, true);
+  // free: base (6) + DH (4n - 6) + features (3M) + cameras (10 each, but the reference's pose)
+  const int expect = 6 + (4 * n - held) + 3 * m.numFeatures() + 10 * m.numCameras() - 6;
+  EXPECT_EQ(pm.free, expect);
+  const Eigen::VectorXd full = m.toParams();
+  Eigen::VectorXd back = Eigen::VectorXd::Zero(full.size());
+  pm.scatter(pm.gather(full), back);
+  for (int i = 0; i < full.size(); ++i) EXPECT_EQ(back[i], pm.index[i] >= 0 ? full[i] : 0.0) << i;
+  EXPECT_DOUBLE_EQ(g.feature_ms, featureMs(m.features));
+  EXPECT_DOUBLE_EQ(g.weight, 10.0 * std::sqrt(400.0));
+}
+
+TEST(Fit, StageCGradientIsTheDerivativeOfItsCost) {
+  SynthOptions o;
+  o.seed = 2;
+  o.noise_px = 0.5;
+  Model truth;
+  const Dataset d = make(o, 10, truth);
+  Observations ob(d);
+  const Gauge g = startGauge(truth, 0, ob.numActive());
+  const ParamMap pm = ParamMap::make(truth, g, true, true, true);
+  const StageC C(d, ob.active, ob.off, truth, pm, g, true);
+  const double delta = 1e9;  // plain squares: the derivative is smooth
+  const Eigen::VectorXd x = pm.gather(truth.toParams());
+  Accumulator acc(C.numParams(), delta, false);
+  C.evaluate(x, acc);
+  auto f = [&](const Eigen::VectorXd& y, Eigen::VectorXd& c) {
+    c.resize(1);
+    c[0] = evaluateCost(C, y, delta);
+    return std::isfinite(c[0]);
+  };
+  EXPECT_TRUE(test::jacobianMatches("stage C (fit.hpp)", f, x, Eigen::MatrixXd(acc.gradient.transpose())));
+  // modelAt(gather(model)) is the model
+  EXPECT_EQ(C.modelAt(x).toParams(), truth.toParams());
+}
+
+TEST(Fit, OutliersAreSetAsideAndAFeatureMostlyWrongStaysIn) {
+  SynthOptions o;
+  o.seed = 3;
+  o.noise_px = 0.3;
+  o.drop_rate = 0;
+  Model truth;
+  Dataset d = make(o, 40, truth);
+  // ten detections of scattered features 25 px off, and every detection of feature 5 3 px off
+  std::vector<std::size_t> wrong;
+  Observations ob0(d);
+  for (std::size_t k = 0; k < d.samples.size(); ++k)
+    for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
+      Observation& x = d.samples[k].obs[a];
+      if (x.feature == 5) x.u += 3.0;
+      else if (k % 4 == 0 && a == 0) {
+        x.u += 25.0;
+        wrong.push_back(ob0.off[k] + a);
+      }
+    }
+  ASSERT_EQ(wrong.size(), 10u);
+  Observations ob(d);
+  LearnOptions lo;
+  double thr = 0, sigma = 0;
+  const std::size_t changed = rejectOutliers(ob, truth, lo, &thr, &sigma);
+  EXPECT_EQ(changed, wrong.size());
+  for (std::size_t i : wrong) EXPECT_FALSE(ob.active[i]) << i;
+  EXPECT_EQ(ob.numActive(), d.numObservations() - wrong.size());  // feature 5's are all still in
+  EXPECT_NEAR(sigma, 0.3, 0.05);                                   // the median radius of the noise
+  EXPECT_NEAR(thr, std::max(lo.outlier_px, 4.5 * 1.1774 * sigma), 1e-12);
+
+  LearnSummary sum;
+  summarizeTraining(ob, truth, sum);
+  EXPECT_EQ(sum.observations, d.numObservations());
+  EXPECT_EQ(sum.rejected, wrong.size());
+  EXPECT_EQ(sum.rejected_samples.size(), wrong.size());  // one per sample
+  EXPECT_GT(sum.train_mean_px, 0.3);  // the noise (0.38 px mean) and feature 5's 3 px
+  EXPECT_LT(sum.train_mean_px, 1.0);
+}
+
+TEST(Fit, ACameraIsPlacedByResectionFromTheModel) {
+  SynthOptions o;
+  o.seed = 4;
+  o.noise_px = 0;
+  Model truth;
+  const Dataset d = make(o, 20, truth);
+  Observations ob(d);
+  Model m = truth;
+  m.cameras[1] = guessCamera(CameraInfo{truth.cameras[1].name, truth.cameras[1].width, truth.cameras[1].height}, 300);
+  EXPECT_DOUBLE_EQ(m.cameras[1].cx, 0.5 * truth.cameras[1].width - 0.5);
+  EXPECT_EQ(m.cameras[1].extrinsics, Vec6::Zero());
+  ASSERT_TRUE(resectFromModel(ob, 1, m));
+  // exact data: the camera comes back, its focal lengths made one (their mean)
+  const double f = 0.5 * (truth.cameras[1].fx + truth.cameras[1].fy);
+  ASSERT_NE(truth.cameras[1].fx, truth.cameras[1].fy);
+  EXPECT_NEAR(m.cameras[1].fx, f, 1e-6 * f);
+  EXPECT_EQ(m.cameras[1].fy, m.cameras[1].fx);
+  EXPECT_NEAR(m.cameras[1].cx, truth.cameras[1].cx, 1e-4);
+  EXPECT_LT((m.cameras[1].extrinsics - truth.cameras[1].extrinsics).norm(), 1e-7);
+  // too few points (one feature in one sample): the model is left as it was
+  Dataset few = d;
+  few.samples.resize(1);
+  const Observations obf(few);
+  std::vector<char> one(d.features, 0);
+  one[0] = 1;
+  m.cameras[1].fx = 123;
+  EXPECT_FALSE(resectFromModel(obf, 1, m, one));
+  EXPECT_EQ(m.cameras[1].fx, 123);
+}
+
+}  // namespace
+}  // namespace dvs
