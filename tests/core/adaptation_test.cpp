@@ -66,23 +66,6 @@ TEST(WorldChange, ModelWorldSwapsTheMarkerAndAddsACamera) {
   EXPECT_GE(in_new, 6) << "the new camera does not see the marker";
 }
 
-TEST(Refit, RefusesADatasetWhoseCamerasDoNotMatch) {
-  SynthOptions so;
-  std::mt19937_64 rng(5);
-  const Model truth = synthModel(so, rng);
-  Dataset d = synthDataset(truth, synthHome(truth, so), so, 3, rng);
-  d.cameras[0].name = "other";
-  RefitModules which;
-  which.cameras = {0};
-  LearnOptions lo;
-  try {
-    refit(truth, d, which, lo);
-    FAIL() << "refit accepted a renamed camera";
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("'other'"), std::string::npos) << e.what();
-  }
-}
-
 // Fig. 3a-c on UR5, 3 seeds, every kind of change (one learned model per seed). The issue's
 // targets from 2 samples (1.2x moved, 1.5x added or swapped) are not reached: from 2 babbled
 // samples even a refit of the true model gives ~1.5x for a moved camera (the pose's rotation

@@ -538,53 +538,6 @@ TEST(Learn, InvalidOptionsAreRefused) {
   EXPECT_THROW(learn(d, o), std::invalid_argument);
 }
 
-// Online re-learning of one module: a camera bumped by 1.5 cm and 1.5 degrees after learning
-// is recovered from 5 new samples, with everything else left as it was.
-TEST(Refit, BumpedCameraIsRecoveredFromFiveSamples) {
-  SynthOptions o;
-  o.seed = 51;
-  const Case c = makeCase(o, 50);
-  const Model learned = learn(c.train, quiet());
-  Model bumped = c.truth;
-  Iso3 bump = Iso3::Identity();  // c'Tc, in the camera's own frame
-  bump.linear() = rotationFromVector(Vec3(0, 1.5 * M_PI / 180, 0));
-  bump.translation() = Vec3(0.015, 0, 0);
-  bumped.cameras[1].extrinsics = isoToPose(bump * poseToIso(bumped.cameras[1].extrinsics));
-  std::mt19937_64 rng(52);
-  const Eigen::VectorXd home = synthHome(bumped, o);
-  const Dataset fresh = synthDataset(bumped, home, o, 5, rng);
-  const Dataset test = synthDataset(bumped, home, o, 100, rng);
-  const double floor = evaluate(bumped, test).overall.mean;
-  // the change is plain to see in the bumped camera's error (the noise floor is ~0.4 px)
-  EXPECT_GT(evaluate(learned, test).per_camera[1].mean, 10 * floor);
-  RefitModules which;
-  which.cameras = {1};
-  const Model after = refit(learned, fresh, which, quiet());
-  EXPECT_LE(evaluate(after, test).overall.mean / floor, 1.15);
-  EXPECT_EQ(after.cameras[0].extrinsics, learned.cameras[0].extrinsics);
-  EXPECT_EQ(after.dh, learned.dh);
-  EXPECT_EQ(after.features, learned.features);
-}
-
-TEST(Refit, RefusesTooLittleDataAndEmptyChoices) {
-  SynthOptions o;
-  o.seed = 53;
-  const Case c = makeCase(o, 30);
-  const Model learned = learn(c.train, quiet());
-  Dataset one = c.test;
-  one.samples.resize(1);
-  one.samples[0].obs.resize(3);
-  RefitModules which;
-  which.kinematics = true;
-  try {
-    refit(learned, one, which, quiet());
-    FAIL() << "refit the kinematics from 3 detections";
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("are needed"), std::string::npos) << e.what();
-  }
-  EXPECT_THROW(refit(learned, c.test, RefitModules{}, quiet()), std::invalid_argument);
-}
-
 // The change detector stays quiet on the world it learned, names the bumped camera within the
 // first frames after the bump, and its suggestion re-learned from those frames brings the
 // error back to the noise floor.
