@@ -16,6 +16,7 @@
 #include <memory>
 #include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "dvs/controllers.hpp"
@@ -80,7 +81,8 @@ struct ControllerStats {
   std::string name;
   int trials = 0, converged = 0;
   double success_rate = 0, median_final_px = 0, mean_final_px = 0, median_steps = 0, control_us_mean = 0;
-  std::map<std::string, int> reasons;  ///< stop reason -> count
+  /// (stop reason, its detail) -> count; toString(reason, detail) names them in files.
+  std::map<std::pair<StopReason, std::string>, int> reasons;
 };
 ControllerStats summarizeTrials(const std::string& name, const std::vector<TrialResult>& trials);
 

@@ -91,16 +91,37 @@ struct ServoOptions {
   std::string validate() const;  ///< empty when valid, else what is wrong
 };
 
-/// Outcome of one trial. stop_reason is one of: "converged", "step_limit",
-/// "features_lost" (fewer than min_features matched), "target_not_visible",
-/// "start_not_visible", "nan_command", "controller:<reason>", "stalled" (no progress for
-/// stall_steps steps while above the tolerance), "settled_off_target" (the
-/// controller reached what it was commanded, but that is not where the target is).
+/// Why a trial ended.
+enum class StopReason {
+  Converged,         ///< the error stayed under the tolerance for the settle steps
+  StepLimit,         ///< max_steps reached
+  FeaturesLost,      ///< fewer than min_features matched
+  TargetNotVisible,  ///< too few target features (or, in the runner, no target could be drawn)
+  StartNotVisible,   ///< too few features matched at the start (runner: no start could be drawn)
+  NanCommand,        ///< the controller commanded a NaN or a velocity of the wrong size
+  Controller,        ///< the controller could not command; its own reason is the trial's detail
+  Stalled,           ///< no progress for stall_steps steps while above the tolerance
+  SettledOffTarget,  ///< the controller reached what it was commanded, but the target is elsewhere
+  // set by the scenario runner (runner.hpp) for a trial that could not run:
+  UnknownController,  ///< the registry has no controller of that name
+  NoLearnedModel,     ///< the controller needs a learned model and learning failed
+  Error,              ///< the controller threw; the message is the trial's detail
+};
+/// The names of trials.csv and summary.json: "converged", "step_limit", "features_lost",
+/// "target_not_visible", "start_not_visible", "nan_command", "controller:<detail>", "stalled",
+/// "settled_off_target", "unknown_controller", "no_learned_model", "error:<detail>" (`detail`
+/// is used by Controller and Error only).
+std::string toString(StopReason r, const std::string& detail = {});
+
+/// Outcome of one trial.
 struct TrialResult {
   std::string controller;
   int trial = 0;
   bool converged = false;
-  std::string stop_reason;
+  StopReason stop_reason = StopReason::StepLimit;
+  /// StopReason::Controller: the controller's own reason (e.g. "unexplained_change");
+  /// StopReason::Error: what was thrown; empty otherwise.
+  std::string stop_detail;
   std::vector<double> error_px;   ///< mean feature error after 0, 1, 2, ... steps (index 0 = start)
   std::vector<int> matched;       ///< matched features at each recorded step
   std::vector<Eigen::VectorXd> q_path;  ///< joints at each recorded step (if record_joints)

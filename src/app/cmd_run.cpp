@@ -32,7 +32,7 @@ json variantJson(const VariantResult& v) {
   json jc = json::object();
   for (const ControllerStats& s : v.stats) {
     json reasons = json::object();
-    for (const auto& kv : s.reasons) reasons[kv.first] = kv.second;
+    for (const auto& [why, n] : s.reasons) reasons[toString(why.first, why.second)] = n;
     jc[s.name] = {{"trials", s.trials},
                   {"converged", s.converged},
                   {"success_rate", s.success_rate},
@@ -116,8 +116,8 @@ std::string trialsCsv(const RunResult& r) {
         const double e = i < t.error_px.size() ? t.error_px[i] : std::nan("");
         csv << v.name << "," << t.controller << "," << t.trial << "," << i << ",";
         if (std::isfinite(e)) csv << e;
-        csv << "," << (i < t.matched.size() ? t.matched[i] : 0) << "," << (t.converged ? 1 : 0) << "," << t.stop_reason
-            << "\n";
+        csv << "," << (i < t.matched.size() ? t.matched[i] : 0) << "," << (t.converged ? 1 : 0) << ","
+            << toString(t.stop_reason, t.stop_detail) << "\n";
       }
   return csv.str();
 }

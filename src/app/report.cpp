@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <fstream>
 #include <iomanip>
+#include <map>
 #include <sstream>
 
 #include <opencv2/core.hpp>
@@ -359,8 +360,10 @@ std::string renderReportHtml(const RunResult& r, const std::string& dir) {
     h << "<h3>Servo results</h3>\n<table><tr><th>controller</th><th>trials</th><th>converged</th><th>success rate</th>"
          "<th>median final px</th><th>mean final px</th><th>median steps</th><th>control step (us)</th><th>stop reasons</th></tr>\n";
     for (const ControllerStats& s : v.stats) {
+      std::map<std::string, int> named;  // in the order of their names
+      for (const auto& [why, n] : s.reasons) named[toString(why.first, why.second)] = n;
       std::string reasons;
-      for (const auto& kv : s.reasons) reasons += (reasons.empty() ? "" : ", ") + kv.first + " " + std::to_string(kv.second);
+      for (const auto& kv : named) reasons += (reasons.empty() ? "" : ", ") + kv.first + " " + std::to_string(kv.second);
       h << "<tr><td>" << esc(s.name) << "</td><td>" << s.trials << "</td><td>" << s.converged << "</td><td class='"
         << (s.success_rate >= 0.96 ? "ok" : "bad") << "'>" << fmt(100 * s.success_rate, 0) << "%</td><td>"
         << fmt(s.median_final_px, 3) << "</td><td>" << fmt(s.mean_final_px, 3) << "</td><td>" << fmt(s.median_steps, 0)

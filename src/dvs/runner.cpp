@@ -4,6 +4,7 @@
 #include <cctype>
 #include <chrono>
 #include <limits>
+#include <optional>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -30,7 +31,7 @@ double median(std::vector<double> v) {
 struct TrialSetup {
   Eigen::VectorXd q0, qt;
   std::vector<Observation> target;
-  std::string failure;  ///< set when no start/target could be drawn
+  std::optional<StopReason> failure;  ///< set when no start/target could be drawn
 };
 
 std::vector<TrialSetup> drawTrials(World& world, const TargetSpec& t, int n, std::mt19937_64& rng) {
@@ -38,17 +39,18 @@ std::vector<TrialSetup> drawTrials(World& world, const TargetSpec& t, int n, std
   for (TrialSetup& s : trials) {
     std::vector<Observation> start;
     if (!sampleVisibleConfiguration(world, world.home(), t.sigma_rad, t.min_visible, rng, s.qt, s.target))
-      s.failure = "target_not_visible";
+      s.failure = StopReason::TargetNotVisible;
     else if (!sampleVisibleConfiguration(world, world.home(), t.sigma_rad, t.min_visible, rng, s.q0, start))
-      s.failure = "start_not_visible";
+      s.failure = StopReason::StartNotVisible;
   }
   return trials;
 }
 
-TrialResult failedTrial(const std::string& controller, const std::string& reason) {
+TrialResult failedTrial(const std::string& controller, StopReason reason, const std::string& detail = {}) {
   TrialResult r;
   r.controller = controller;
   r.stop_reason = reason;
+  r.stop_detail = detail;
   r.final_px = std::nan("");
   return r;
 }
@@ -68,7 +70,7 @@ TrialResult runTrial(World& world, Controller& ctl, const ControllerInfo& info, 
     }
     return runServoTrial(world, ctl, t.q0, t.qt, t.target, so);
   } catch (const std::exception& e) {
-    return failedTrial(info.name, std::string("error:") + e.what());
+    return failedTrial(info.name, StopReason::Error, e.what());
   }
 }
 
@@ -105,7 +107,7 @@ void captureViews(World& world, const std::vector<TrialSetup>& setups, const std
   vr.view_camera = 0;
   vr.view_target = tr.target;
   vr.view_caption = "Camera '" + world.cameras()[0].name + "', controller " + shown->controller + ", trial " +
-                    std::to_string(shown->trial) + " (" + shown->stop_reason + ").";
+                    std::to_string(shown->trial) + " (" + toString(shown->stop_reason, shown->stop_detail) + ").";
   vr.view_start = view(shown->q_path.front(), "start");
   vr.view_goal = view(tr.qt, "target");
   vr.view_end = view(shown->q_path.back(), "end: " + px(shown->final_px, 3) + " px");
@@ -241,7 +243,7 @@ ControllerStats summarizeTrials(const std::string& name, const std::vector<Trial
     if (t.controller != name) continue;
     ++s.trials;
     s.converged += t.converged;
-    ++s.reasons[t.stop_reason];
+    ++s.reasons[{t.stop_reason, t.stop_detail}];
     if (std::isfinite(t.final_px)) finals.push_back(t.final_px);
     steps.push_back(t.steps);
     if (t.steps > 0) {
@@ -435,7 +437,7 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
     struct Slot {
       const ControllerInfo* info = nullptr;
       std::unique_ptr<Controller> ctl;
-      std::string why;
+      StopReason why = StopReason::UnknownController;  ///< when there is no ctl
     };
     std::vector<Slot> slots(servo.controllers.size());
     const DurableController* durable = nullptr;
@@ -443,8 +445,8 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
       Slot& sl = slots[ci];
       const std::string& cname = servo.controllers[ci];
       sl.info = o.controllers.find(cname);
-      if (!sl.info) sl.why = "unknown_controller";
-      else if (sl.info->model == ControllerModel::Learned && !vr.learned_ok) sl.why = "no_learned_model";
+      if (!sl.info) sl.why = StopReason::UnknownController;
+      else if (sl.info->model == ControllerModel::Learned && !vr.learned_ok) sl.why = StopReason::NoLearnedModel;
       else sl.ctl = o.controllers.make(cname, cc);
       if (!durable && sl.ctl)
         if (const auto* d = dynamic_cast<const DurableController*>(sl.ctl.get())) {
@@ -502,9 +504,9 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
         Slot& sl = slots[ci];
         const std::string& cname = servo.controllers[ci];
         const TrialSetup& setup = setups.back();
-        TrialResult r = !setup.failure.empty() ? failedTrial(cname, setup.failure)
-                        : !sl.ctl ? failedTrial(cname, sl.why)
-                                  : runTrial(world, *sl.ctl, *sl.info, setup, servo, so, cc.learned, calibrated);
+        TrialResult r = setup.failure ? failedTrial(cname, *setup.failure)
+                        : !sl.ctl     ? failedTrial(cname, sl.why)
+                                      : runTrial(world, *sl.ctl, *sl.info, setup, servo, so, cc.learned, calibrated);
         r.controller = cname;
         r.trial = k;
         vr.trials.push_back(std::move(r));
@@ -533,12 +535,12 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
           if (ev.what == "refit" || ev.what == "refined") ch.module = toString(ev.module);
         }
         const int next_trial = i + 1 < vr.changes.size() ? vr.changes[i + 1].trial : servo.trials;
-        std::map<std::string, int> reasons;
+        std::map<std::string, int> reasons;  // the file names of the stop reasons, for the outcome's words
         for (const TrialResult& t : vr.trials)
           if (t.controller == vr.durable_controller && t.trial >= ch.trial && t.trial < next_trial) {
             ++ch.trials_after;
             ch.converged_after += t.converged;
-            if (!t.converged) ++reasons[t.stop_reason];
+            if (!t.converged) ++reasons[toString(t.stop_reason, t.stop_detail)];
           }
         // what became of it, in a few words for the report
         if (ch.trials_after == 0) {

@@ -71,8 +71,23 @@ void scaleToVelocityLimits(Eigen::VectorXd& qdot, const Eigen::VectorXd& vmax) {
   qdot *= s;
 }
 
-namespace {
-}  // namespace
+std::string toString(StopReason r, const std::string& detail) {
+  switch (r) {
+    case StopReason::Converged: return "converged";
+    case StopReason::StepLimit: return "step_limit";
+    case StopReason::FeaturesLost: return "features_lost";
+    case StopReason::TargetNotVisible: return "target_not_visible";
+    case StopReason::StartNotVisible: return "start_not_visible";
+    case StopReason::NanCommand: return "nan_command";
+    case StopReason::Controller: return "controller:" + detail;
+    case StopReason::Stalled: return "stalled";
+    case StopReason::SettledOffTarget: return "settled_off_target";
+    case StopReason::UnknownController: return "unknown_controller";
+    case StopReason::NoLearnedModel: return "no_learned_model";
+    case StopReason::Error: return "error:" + detail;
+  }
+  return "?";
+}
 
 TrialResult runServoTrial(World& world, Controller& controller, const Eigen::VectorXd& q_start,
                           const Eigen::VectorXd& q_target, const std::vector<Observation>& target,
@@ -115,20 +130,22 @@ TrialResult runServoTrial(World& world, Controller& controller, const Eigen::Vec
   };
   record();
 
-  auto finish = [&](bool converged, std::string reason) {
+  auto finish = [&](StopReason reason, std::string detail = {}) {
+    bool converged = reason == StopReason::Converged;
     if (converged && own_target && !(err < o.tolerance_px)) {
       converged = false;
-      reason = "settled_off_target";
+      reason = StopReason::SettledOffTarget;
     }
     r.converged = converged;
-    r.stop_reason = std::move(reason);
+    r.stop_reason = reason;
+    r.stop_detail = std::move(detail);
     r.q_final = q;
     r.final_px = err;
     r.seconds = secondsSince(t0);
     return r;
   };
-  if (tgt.count() < o.min_features) return finish(false, "target_not_visible");
-  if (matched < o.min_features) return finish(false, "start_not_visible");
+  if (tgt.count() < o.min_features) return finish(StopReason::TargetNotVisible);
+  if (matched < o.min_features) return finish(StopReason::StartNotVisible);
 
   const std::vector<CameraInfo> cameras = world.cameras();
   ControlInput in;
@@ -152,7 +169,7 @@ TrialResult runServoTrial(World& world, Controller& controller, const Eigen::Vec
   };
   takeRetarget();
   // A controller that is re-learning may start without a target it can predict yet.
-  if (cmd.count() < o.min_features && !controller.adapting()) return finish(false, "target_not_visible");
+  if (cmd.count() < o.min_features && !controller.adapting()) return finish(StopReason::TargetNotVisible);
 
   Eigen::VectorXd qdot = Eigen::VectorXd::Zero(n);
   int under = settledError() < o.tolerance_px ? 1 : 0;
@@ -160,15 +177,15 @@ TrialResult runServoTrial(World& world, Controller& controller, const Eigen::Vec
   int since_best = 0;
   double control_seconds = 0;
   for (int step = 0; step < o.max_steps; ++step) {
-    if (under >= o.settle_steps) return finish(true, "converged");
+    if (under >= o.settle_steps) return finish(StopReason::Converged);
     qdot.setZero();
     const auto tc = Clock::now();
     const std::string why = controller.step(in, qdot);
     control_seconds += secondsSince(tc);
     r.steps = step + 1;
     r.control_us_mean = 1e6 * control_seconds / r.steps;
-    if (!why.empty()) return finish(false, "controller:" + why);
-    if (qdot.size() != n || !qdot.allFinite()) return finish(false, "nan_command");
+    if (!why.empty()) return finish(StopReason::Controller, why);
+    if (qdot.size() != n || !qdot.allFinite()) return finish(StopReason::NanCommand);
     takeRetarget();
     if (vmax.size() == n) scaleToVelocityLimits(qdot, vmax);
     q += o.dt * qdot;
@@ -179,7 +196,7 @@ TrialResult runServoTrial(World& world, Controller& controller, const Eigen::Vec
     err = meanFeatureError(cur, tgt, &matched);
     record();
     const bool adapting = controller.adapting();
-    if (matched < o.min_features && !adapting) return finish(false, "features_lost");
+    if (matched < o.min_features && !adapting) return finish(StopReason::FeaturesLost);
     const double e_cmd = settledError();
     under = !adapting && e_cmd < o.tolerance_px ? under + 1 : 0;
     if (adapting) {
@@ -189,11 +206,11 @@ TrialResult runServoTrial(World& world, Controller& controller, const Eigen::Vec
       best = e_cmd;
       since_best = 0;
     } else if (o.stall_steps > 0 && ++since_best >= o.stall_steps && under == 0) {
-      return finish(false, "stalled");
+      return finish(StopReason::Stalled);
     }
   }
-  if (under >= o.settle_steps) return finish(true, "converged");
-  return finish(false, "step_limit");
+  if (under >= o.settle_steps) return finish(StopReason::Converged);
+  return finish(StopReason::StepLimit);
 }
 
 std::vector<Observation> predictedObservations(const Model& m, const Eigen::VectorXd& q,

@@ -108,6 +108,25 @@ TEST(RunScenario, LearnsAndServosInTheModelWorldTheSameWayTwice) {
   for (std::size_t k = 0; k < v.trials.size(); ++k) EXPECT_EQ(again.variants[0].trials[k].error_px, v.trials[k].error_px);
 }
 
+// Stop reasons are counted by reason and detail: two reasons of the controller's own are two counts.
+TEST(SummarizeTrials, CountsStopReasonsWithTheirDetail) {
+  std::vector<TrialResult> ts(5);
+  for (TrialResult& t : ts) t.controller = "durable";
+  ts[0].stop_reason = StopReason::Converged;
+  ts[0].converged = true;
+  ts[1].stop_reason = ts[2].stop_reason = ts[3].stop_reason = StopReason::Controller;
+  ts[1].stop_detail = ts[2].stop_detail = "unexplained_change";
+  ts[3].stop_detail = "marker_lost";
+  ts[4].controller = "broyden";
+  const ControllerStats s = summarizeTrials("durable", ts);
+  EXPECT_EQ(s.trials, 4);
+  EXPECT_EQ(s.converged, 1);
+  const std::map<std::pair<StopReason, std::string>, int> expected{{{StopReason::Converged, ""}, 1},
+                                                                  {{StopReason::Controller, "unexplained_change"}, 2},
+                                                                  {{StopReason::Controller, "marker_lost"}, 1}};
+  EXPECT_EQ(s.reasons, expected);
+}
+
 TEST(RunScenario, RefusesAControllerThatIsNotRegisteredNamingTheLine) {
   const Scenario sc = loadScenario(writeScenario("unknown", "[broyden, warp-drive]"));
   try {

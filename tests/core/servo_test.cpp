@@ -88,25 +88,29 @@ TEST(Servo, StopReasons) {
   const int n = s.truth.dof();
 
   ConstantController nan(Eigen::VectorXd::Constant(n, std::numeric_limits<double>::quiet_NaN()));
-  EXPECT_EQ(runServoTrial(*s.world, nan, s.home, qt, target, o).stop_reason, "nan_command");
+  EXPECT_EQ(runServoTrial(*s.world, nan, s.home, qt, target, o).stop_reason, StopReason::NanCommand);
 
   ConstantController refuses(Eigen::VectorXd::Zero(n), "no_idea");
-  EXPECT_EQ(runServoTrial(*s.world, refuses, s.home, qt, target, o).stop_reason, "controller:no_idea");
+  const TrialResult refused = runServoTrial(*s.world, refuses, s.home, qt, target, o);
+  EXPECT_EQ(refused.stop_reason, StopReason::Controller);
+  EXPECT_EQ(refused.stop_detail, "no_idea");
+  EXPECT_EQ(toString(refused.stop_reason, refused.stop_detail), "controller:no_idea");
 
   ConstantController still(Eigen::VectorXd::Zero(n));
   TrialResult r = runServoTrial(*s.world, still, s.home, qt, target, o);
-  EXPECT_EQ(r.stop_reason, "step_limit");
+  EXPECT_EQ(r.stop_reason, StopReason::StepLimit);
+  EXPECT_EQ(r.stop_detail, "");
   EXPECT_FALSE(r.converged);
   EXPECT_EQ(r.error_px.size(), 21u);
 
-  EXPECT_EQ(runServoTrial(*s.world, still, s.home, qt, {}, o).stop_reason, "target_not_visible");
+  EXPECT_EQ(runServoTrial(*s.world, still, s.home, qt, {}, o).stop_reason, StopReason::TargetNotVisible);
 
   // No progress for stall_steps steps: stopped early.
   ServoOptions ostall = o;
   ostall.max_steps = 100;
   ostall.stall_steps = 30;
   r = runServoTrial(*s.world, still, s.home, qt, target, ostall);
-  EXPECT_EQ(r.stop_reason, "stalled");
+  EXPECT_EQ(r.stop_reason, StopReason::Stalled);
   EXPECT_EQ(r.steps, 30);
 
   // Standing at the target converges after settle_steps (noise 0.1 px << tolerance).
@@ -118,7 +122,7 @@ TEST(Servo, StopReasons) {
   BlindingWorld blind(*s.world, 4);
   o.max_steps = 100;
   r = runServoTrial(blind, still, s.home, qt, target, o);
-  EXPECT_EQ(r.stop_reason, "features_lost");
+  EXPECT_EQ(r.stop_reason, StopReason::FeaturesLost);
   EXPECT_EQ(r.steps, 4);  // observations 0..3 seen, the 5th (after step 4) is empty
   Eigen::VectorXd spin = Eigen::VectorXd::Zero(n);
   spin[0] = 100;
@@ -129,6 +133,22 @@ TEST(Servo, StopReasons) {
   r = runServoTrial(*s.world, away, s.home, qt, target, o);
   ASSERT_GE(r.q_path.size(), 2u);
   EXPECT_NEAR(r.q_path[1][0] - r.q_path[0][0], 0.1, 1e-12);
+}
+
+// The names trials.csv and summary.json show.
+TEST(Servo, StopReasonNames) {
+  EXPECT_EQ(toString(StopReason::Converged), "converged");
+  EXPECT_EQ(toString(StopReason::StepLimit), "step_limit");
+  EXPECT_EQ(toString(StopReason::FeaturesLost), "features_lost");
+  EXPECT_EQ(toString(StopReason::TargetNotVisible), "target_not_visible");
+  EXPECT_EQ(toString(StopReason::StartNotVisible), "start_not_visible");
+  EXPECT_EQ(toString(StopReason::NanCommand), "nan_command");
+  EXPECT_EQ(toString(StopReason::Controller, "unexplained_change"), "controller:unexplained_change");
+  EXPECT_EQ(toString(StopReason::Stalled), "stalled");
+  EXPECT_EQ(toString(StopReason::SettledOffTarget), "settled_off_target");
+  EXPECT_EQ(toString(StopReason::UnknownController), "unknown_controller");
+  EXPECT_EQ(toString(StopReason::NoLearnedModel), "no_learned_model");
+  EXPECT_EQ(toString(StopReason::Error, "bad joints"), "error:bad joints");
 }
 
 TEST(Servo, CommandedTargetsAreJudgedAgainstTheTrueTarget) {
@@ -147,7 +167,7 @@ TEST(Servo, CommandedTargetsAreJudgedAgainstTheTrueTarget) {
   EXPECT_TRUE(r.converged);
   r = runServoTrial(*s.world, still, qt, qt, shifted, o, &target);
   EXPECT_FALSE(r.converged);
-  EXPECT_EQ(r.stop_reason, "settled_off_target");
+  EXPECT_EQ(r.stop_reason, StopReason::SettledOffTarget);
   EXPECT_NEAR(r.final_px, 5.0, 0.5);
   // predictedObservations reproduces the (noise-free) pixels of the true model.
   const auto pred = predictedObservations(s.truth, qt, target);
@@ -187,7 +207,7 @@ TEST(Servo, LearnedInferenceWithTheTrueModelConverges) {
     ASSERT_TRUE(sampleVisibleConfiguration(*s.world, s.home, 0.2, 12, rng, qt, target));
     ASSERT_TRUE(sampleVisibleConfiguration(*s.world, s.home, 0.2, 12, rng, q0, start));
     const TrialResult r = runServoTrial(*s.world, *ctl, q0, qt, target, o);
-    EXPECT_TRUE(r.converged) << "trial " << t << ": " << r.stop_reason << " final " << r.final_px;
+    EXPECT_TRUE(r.converged) << "trial " << t << ": " << toString(r.stop_reason, r.stop_detail) << " final " << r.final_px;
     EXPECT_LT(r.final_px, 1.0);
     // With the true model, the joints end where the target was taken (noise 0.1 px).
     EXPECT_LT((r.q_final - qt).cwiseAbs().maxCoeff(), 0.01);

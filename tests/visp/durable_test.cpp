@@ -228,13 +228,15 @@ TEST(DurableController, StopsWithAReasonWhenACameraReturnsOnlyNoise) {
   bool failed = false;
   for (const DurableEvent& e : ctl->log().events) failed = failed || e.what == "failed";
   EXPECT_TRUE(failed);
-  EXPECT_EQ(trials.front().stop_reason, "controller:unexplained_change");
+  EXPECT_EQ(trials.front().stop_reason, StopReason::Controller);
+  EXPECT_EQ(trials.front().stop_detail, "unexplained_change");
   // a camera only: its pose and intrinsics are tried, never the arm or the marker
   for (const DurableEvent& e : ctl->log().events)
     EXPECT_TRUE(e.module == DurableModule::CameraPose || e.module == DurableModule::CameraIntrinsics) << e.what << " " << e.detail;
   // the change stays unexplained: the next trials stop at once, without a new excitation
   for (std::size_t i = 1; i < trials.size(); ++i) {
-    EXPECT_EQ(trials[i].stop_reason, "controller:unexplained_change");
+    EXPECT_EQ(trials[i].stop_reason, StopReason::Controller);
+    EXPECT_EQ(trials[i].stop_detail, "unexplained_change");
     EXPECT_LE(trials[i].steps, 4);
   }
 }

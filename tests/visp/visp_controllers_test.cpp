@@ -159,11 +159,11 @@ TEST(VispServo, StaleCalibrationMissesJointTargetsTheLearnedModelReaches) {
     const TrialResult b = runServoTrial(*s.world, *fresh, q0, qt, target, {}, &cmd_fresh);
     EXPECT_FALSE(a.converged);
     EXPECT_GT(a.final_px, 3.0) << "the stale calibration should leave it several pixels off";
-    EXPECT_TRUE(b.converged) << b.stop_reason;
+    EXPECT_TRUE(b.converged) << toString(b.stop_reason, b.stop_detail);
     EXPECT_LT(b.final_px, 1.0);
     // With pixel targets the same stale controller converges: IBVS closes the loop on the image.
     const TrialResult c = runServoTrial(*s.world, *stale, q0, qt, target, {});
-    EXPECT_TRUE(c.converged) << c.stop_reason;
+    EXPECT_TRUE(c.converged) << toString(c.stop_reason, c.stop_detail);
   }
 }
 
