@@ -70,11 +70,24 @@ struct DurableFrame {
   std::string state;              ///< servo, excite, probe
 };
 
+/// What the durable controller did.
+enum class DurableAction {
+  Detected,   ///< the detector fired on a new change; the module is the first candidate
+  Refit,      ///< a module re-learned from the frames since the change; the task resumes
+  Escalated,  ///< the module did not hold or nothing explained the frames yet: more frames, or the next module
+  Verified,   ///< no change seen in the frames after a refit
+  Refined,    ///< the chosen module fitted again on more frames since the change
+  Failed,     ///< nothing explains the change: the trial stops (unexplained_change)
+  Lost,       ///< no detection for max_lost_frames frames: the trial stops (marker_lost)
+};
+/// "detected", "refit", "escalated", "verified", "refined", "failed", "lost" (summary.json, the report)
+const char* toString(DurableAction a);
+
 /// Something the durable controller did.
 struct DurableEvent {
   long frame = 0;
   int trial = 0;
-  std::string what;  ///< detected, refit, escalated, verified, refined, failed, lost
+  DurableAction what = DurableAction::Detected;
   DurableModule module = DurableModule::CameraPose;
   std::vector<std::string> cameras;  ///< cameras of the module (camera modules)
   std::string detail;                ///< for a person

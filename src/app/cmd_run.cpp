@@ -74,7 +74,7 @@ json variantJson(const VariantResult& v) {
   for (const DurableEvent& e : v.durable_log.events)
     jdurable.push_back({{"frame", e.frame},
                         {"trial", e.trial},
-                        {"what", e.what},
+                        {"what", toString(e.what)},
                         {"module", toString(e.module)},
                         {"cameras", e.cameras},
                         {"samples", e.samples},

@@ -152,9 +152,10 @@ std::string plotTimeline(const VariantResult& v, const std::string& dir, const s
   std::string marks = dir + "/timeline_events_" + tag + ".dat";
   {
     std::ofstream f(marks);
+    using A = DurableAction;
     for (const DurableEvent& e : log.events)
-      if (e.what == "detected" || e.what == "refit" || e.what == "escalated" || e.what == "failed")
-        f << e.frame << " " << (e.what == "detected" ? 0 : e.what == "refit" ? 1 : 2) << "\n";
+      if (e.what == A::Detected || e.what == A::Refit || e.what == A::Escalated || e.what == A::Failed)
+        f << e.frame << " " << (e.what == A::Detected ? 0 : e.what == A::Refit ? 1 : 2) << "\n";
   }
   plot << "set title 'durable: median error per camera and frame, under the model it had (" << v.name << ")'\n"
        << "set ylabel 'px'\nset yrange [0.02:300]\nplot '" << data << "' using 1:2 with lines dt 3 lw 2 lc rgb '#555555' title 'threshold'";
@@ -228,7 +229,7 @@ void changesTable(std::ostringstream& h, const VariantResult& v) {
     for (const DurableEvent& e : v.durable_log.events) {
       std::string cams;
       for (const std::string& c : e.cameras) cams += (cams.empty() ? "" : ", ") + c;
-      h << "<tr><td>" << e.frame << "</td><td>" << e.trial << "</td><td>" << esc(e.what) << "</td><td>" << toString(e.module)
+      h << "<tr><td>" << e.frame << "</td><td>" << e.trial << "</td><td>" << toString(e.what) << "</td><td>" << toString(e.module)
         << "</td><td>" << esc(cams) << "</td><td>" << e.samples << "</td><td>" << fmt(e.before_px, 3) << "</td><td>"
         << fmt(e.after_px, 3) << "</td><td style='text-align:left'>" << esc(e.detail) << "</td></tr>\n";
     }

@@ -30,6 +30,19 @@ const char* toString(DurableModule m) {
   return "?";
 }
 
+const char* toString(DurableAction a) {
+  switch (a) {
+    case DurableAction::Detected: return "detected";
+    case DurableAction::Refit: return "refit";
+    case DurableAction::Escalated: return "escalated";
+    case DurableAction::Verified: return "verified";
+    case DurableAction::Refined: return "refined";
+    case DurableAction::Failed: return "failed";
+    case DurableAction::Lost: return "lost";
+  }
+  return "?";
+}
+
 std::string DurableOptions::validate() const {
   if (detector.window < 1) return "detector.window must be at least 1";
   if (camera_excitation < 1 || kinematics_excitation < 1 || full_excitation < 10)
@@ -138,7 +151,7 @@ class Durable final : public DurableController {
     // Nothing at all in view for a while: the marker is gone (or every camera is blind).
     if (in.current_obs->empty()) {
       if (++lost_ >= o_.max_lost_frames) {
-        event("lost", module_, {}, "no detection in " + std::to_string(lost_) + " frames");
+        event(DurableAction::Lost, module_, {}, "no detection in " + std::to_string(lost_) + " frames");
         lost_ = 0;
         state_ = State::Servo;
         return "marker_lost";
@@ -163,7 +176,7 @@ class Durable final : public DurableController {
     }
     if (fired) return onDetection(in, qdot);
     if (verify_until_ >= 0 && frame_ >= verify_until_) {
-      event("verified", module_, module_cameras_, "no change seen in the " + std::to_string(o_.verify_frames) +
+      event(DurableAction::Verified, module_, module_cameras_, "no change seen in the " + std::to_string(o_.verify_frames) +
                                                       " frames after the refit");
       verify_until_ = -1;
     }
@@ -201,7 +214,7 @@ class Durable final : public DurableController {
     log_.frames.push_back(std::move(f));
   }
 
-  DurableEvent& event(const std::string& what, DurableModule m, const std::vector<int>& cams, const std::string& detail) {
+  DurableEvent& event(DurableAction what, DurableModule m, const std::vector<int>& cams, const std::string& detail) {
     DurableEvent e;
     e.frame = frame_;
     e.trial = trial_;
@@ -217,7 +230,7 @@ class Durable final : public DurableController {
   /// Nothing explains the change: stop the trial with a reason, and remember the cameras so
   /// that the same unexplained change stops the next trials at once (no new excitation).
   std::string fail(const std::vector<int>& cams, const std::string& detail) {
-    event("failed", module_, cams, detail);
+    event(DurableAction::Failed, module_, cams, detail);
     failed_cams_ = cams;
     has_failed_ = true;
     state_ = State::Servo;
@@ -249,7 +262,7 @@ class Durable final : public DurableController {
       DurableModule next;
       if (!nextOf(module_, module_cameras_, next))
         return fail(changed, std::string(toString(module_)) + " does not hold and nothing is left to try: " + det_->describe());
-      event("escalated", next, changed.empty() ? module_cameras_ : changed,
+      event(DurableAction::Escalated, next, changed.empty() ? module_cameras_ : changed,
             std::string(toString(module_)) + " did not hold (" + det_->describe() + ")");
       plan({next}, changed.empty() ? module_cameras_ : changed);
       return "";
@@ -268,7 +281,7 @@ class Durable final : public DurableController {
         recent.samples.erase(recent.samples.begin(), recent.samples.end() - static_cast<std::ptrdiff_t>(keep));
         const double now = knownError(f.model, recent, changed);
         if (f.residual <= 0.5 * det_->threshold() && now <= 0.5 * det_->threshold()) {
-          take(f, ch, d, "refined");
+          take(f, ch, d, DurableAction::Refined);
           verify_until_ = frame_ + o_.verify_frames;
           return "";
         }
@@ -302,7 +315,7 @@ class Durable final : public DurableController {
         candidates = {DurableModule::Structure, DurableModule::Kinematics};
       }
     }
-    event("detected", candidates.front(), changed, det_->describe());
+    event(DurableAction::Detected, candidates.front(), changed, det_->describe());
     (void)in;
     plan(candidates, cams);
     return "";
@@ -505,7 +518,7 @@ class Durable final : public DurableController {
   }
 
   /// Adopts a fit: the new model, its detector and servo, the target predicted again.
-  void take(const Fit& f, const Choice& ch, const Dataset& d, const std::string& what) {
+  void take(const Fit& f, const Choice& ch, const Dataset& d, DurableAction what) {
     module_ = f.module;
     module_cameras_ = cams_;
     if (module_ == DurableModule::NewCamera)
@@ -533,7 +546,7 @@ class Durable final : public DurableController {
       if (!chosen && attempts_ < 3) {
         ++attempts_;
         need_ = distinctFrames() + 4;
-        event("escalated", candidates_.back(), cams_, "more frames: " + ch.why);
+        event(DurableAction::Escalated, candidates_.back(), cams_, "more frames: " + ch.why);
         return excite(in, qdot);
       }
       DurableModule next;
@@ -541,12 +554,12 @@ class Durable final : public DurableController {
         return fail(cams_.empty() ? det_->changedCameras() : cams_, "nothing explains the change: " + ch.why);
       std::ostringstream os;
       os << "not explained (accept " << accept << " px): " << ch.why;
-      event("escalated", next, cams_, os.str());
+      event(DurableAction::Escalated, next, cams_, os.str());
       const std::vector<int> cams = cams_;
       plan({next}, cams);
       return excite(in, qdot);
     }
-    take(*chosen, ch, d, "refit");
+    take(*chosen, ch, d, DurableAction::Refit);
     state_ = State::Servo;
     verify_until_ = frame_ + o_.verify_frames;
     return "";
@@ -563,7 +576,7 @@ class Durable final : public DurableController {
     if (ch.chosen < 0) return;
     const Fit& f = ch.fits[static_cast<std::size_t>(ch.chosen)];
     if (!(f.residual <= 0.5 * det_->threshold())) return;
-    take(f, ch, d, "refined");
+    take(f, ch, d, DurableAction::Refined);
   }
 
   /// A target given as joints, predicted again by the new model for the (camera, feature)

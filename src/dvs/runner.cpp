@@ -523,16 +523,17 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
         const long to = i + 1 < change_frame.size() ? change_frame[i + 1] : std::numeric_limits<long>::max();
         for (const DurableEvent& ev : vr.durable_log.events) {
           if (ev.frame < from || ev.frame >= to) continue;
-          if (ev.what == "detected" && ch.detected_after_frames < 0) ch.detected_after_frames = static_cast<int>(ev.frame - from + 1);
-          if (ev.what == "escalated") ++ch.escalations;
-          if (ev.what == "failed") ch.stopped = "unexplained_change";
-          if (ev.what == "lost") ch.stopped = "marker_lost";
-          if (ev.what == "refit") {
+          if (ev.what == DurableAction::Detected && ch.detected_after_frames < 0)
+            ch.detected_after_frames = static_cast<int>(ev.frame - from + 1);
+          if (ev.what == DurableAction::Escalated) ++ch.escalations;
+          if (ev.what == DurableAction::Failed) ch.stopped = "unexplained_change";
+          if (ev.what == DurableAction::Lost) ch.stopped = "marker_lost";
+          if (ev.what == DurableAction::Refit) {
             if (ch.refits++ == 0) ch.module_first = toString(ev.module);
             ch.samples_used += ev.samples;
             ch.refit_seconds += ev.seconds;
           }
-          if (ev.what == "refit" || ev.what == "refined") ch.module = toString(ev.module);
+          if (ev.what == DurableAction::Refit || ev.what == DurableAction::Refined) ch.module = toString(ev.module);
         }
         const int next_trial = i + 1 < vr.changes.size() ? vr.changes[i + 1].trial : servo.trials;
         std::map<std::string, int> reasons;  // the file names of the stop reasons, for the outcome's words

@@ -61,8 +61,19 @@ TEST(DurableWithACoreServo, NamesEveryChangeWithTheRightModule) {
     EXPECT_TRUE(c.stopped.empty()) << c.stopped;
   }
   if (::testing::Test::HasFailure())
-    for (const DurableEvent& e : v.durable_log.events) std::cerr << e.frame << " " << e.what << " " << e.detail << "\n";
+    for (const DurableEvent& e : v.durable_log.events) std::cerr << e.frame << " " << toString(e.what) << " " << e.detail << "\n";
   std::filesystem::remove_all(dir);
+}
+
+// The names summary.json and the report show for what the controller did.
+TEST(DurableAction, NamesOfTheLog) {
+  EXPECT_STREQ(toString(DurableAction::Detected), "detected");
+  EXPECT_STREQ(toString(DurableAction::Refit), "refit");
+  EXPECT_STREQ(toString(DurableAction::Escalated), "escalated");
+  EXPECT_STREQ(toString(DurableAction::Verified), "verified");
+  EXPECT_STREQ(toString(DurableAction::Refined), "refined");
+  EXPECT_STREQ(toString(DurableAction::Failed), "failed");
+  EXPECT_STREQ(toString(DurableAction::Lost), "lost");
 }
 
 }  // namespace

@@ -194,7 +194,7 @@ TEST(DurableController, NoFalseAlarmInFiveThousandFramesOfAnUnchangedWorld) {
   std::mt19937_64 rng(24);
   const std::vector<TrialResult> trials = servoFor(w, *ctl, rig.learned, 5000, rng);
   EXPECT_GE(ctl->log().frames.size(), 5000u);
-  for (const DurableEvent& e : ctl->log().events) ADD_FAILURE() << "frame " << e.frame << ": " << e.what << " " << e.detail;
+  for (const DurableEvent& e : ctl->log().events) ADD_FAILURE() << "frame " << e.frame << ": " << toString(e.what) << " " << e.detail;
   // The watchdog costs the task nothing: the same learned servo without it, in the same spoiled
   // world, converges as often (a false detection of 10-30 px among 24 features lifts the mean
   // error above 1 px for that frame, for both alike).
@@ -224,15 +224,15 @@ TEST(DurableController, StopsWithAReasonWhenACameraReturnsOnlyNoise) {
   const std::vector<TrialResult> trials = servoFor(w, *ctl, rig.learned, 300, rng);
   ASSERT_FALSE(trials.empty());
   if (std::getenv("DVS_DEBUG"))
-    for (const DurableEvent& e : ctl->log().events) std::cerr << e.frame << " " << e.what << " " << toString(e.module) << " " << e.seconds << " " << e.detail.substr(0, 200) << "\n";
+    for (const DurableEvent& e : ctl->log().events) std::cerr << e.frame << " " << toString(e.what) << " " << toString(e.module) << " " << e.seconds << " " << e.detail.substr(0, 200) << "\n";
   bool failed = false;
-  for (const DurableEvent& e : ctl->log().events) failed = failed || e.what == "failed";
+  for (const DurableEvent& e : ctl->log().events) failed = failed || e.what == DurableAction::Failed;
   EXPECT_TRUE(failed);
   EXPECT_EQ(trials.front().stop_reason, StopReason::Controller);
   EXPECT_EQ(trials.front().stop_detail, "unexplained_change");
   // a camera only: its pose and intrinsics are tried, never the arm or the marker
   for (const DurableEvent& e : ctl->log().events)
-    EXPECT_TRUE(e.module == DurableModule::CameraPose || e.module == DurableModule::CameraIntrinsics) << e.what << " " << e.detail;
+    EXPECT_TRUE(e.module == DurableModule::CameraPose || e.module == DurableModule::CameraIntrinsics) << toString(e.what) << " " << e.detail;
   // the change stays unexplained: the next trials stop at once, without a new excitation
   for (std::size_t i = 1; i < trials.size(); ++i) {
     EXPECT_EQ(trials[i].stop_reason, StopReason::Controller);
