@@ -24,6 +24,7 @@
 #include "dvs/learn.hpp"
 #include "dvs/refit.hpp"
 #include "dvs/servo.hpp"
+#include "dvs/world_change.hpp"
 
 namespace dvs {
 
@@ -31,6 +32,19 @@ namespace dvs {
 enum class DurableModule { CameraPose, CameraIntrinsics, NewCamera, NewFeatures, Structure, Kinematics, Full };
 /// "camera_pose", "camera_intrinsics", "new_camera", "new_features", "structure", "kinematics", "full"
 const char* toString(DurableModule m);
+/// The module a change of kind `k` calls for: camera_moved -> CameraPose, camera_added ->
+/// NewCamera, camera_refocused -> CameraIntrinsics, marker_swapped -> NewFeatures,
+/// kinematics_changed -> Kinematics.
+DurableModule expectedModule(ChangeKind k);
+
+/// A stop the durable controller makes itself (its step() returns the name as the reason).
+enum class DurableStop {
+  None,
+  UnexplainedChange,  ///< nothing explains the change (DurableAction::Failed)
+  MarkerLost,         ///< no detection for max_lost_frames frames (DurableAction::Lost)
+};
+/// "", "unexplained_change", "marker_lost"
+const char* toString(DurableStop s);
 
 struct DurableOptions {
   ChangeDetectorOptions detector;

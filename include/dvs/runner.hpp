@@ -14,6 +14,7 @@
 #include <functional>
 #include <map>
 #include <memory>
+#include <optional>
 #include <random>
 #include <string>
 #include <utility>
@@ -47,6 +48,8 @@ struct SimWorld {
 /// the camera it names (unused otherwise). A change_kinematics event must be resolved
 /// (resolveEvent). Throws std::invalid_argument.
 WorldChange worldChangeOf(const EventSpec& e, int camera);
+/// The kind of change of the world an event makes (bump_camera -> camera_moved, ...).
+ChangeKind changeKindOf(EventKind k);
 
 /// Builds the world of a spec; `seed` seeds its noise.
 using WorldFactory = std::function<SimWorld(const WorldSpec& spec, std::uint64_t seed)>;
@@ -87,21 +90,22 @@ struct ControllerStats {
 ControllerStats summarizeTrials(const std::string& name, const std::vector<TrialResult>& trials);
 
 /// One change of the world during the task (an event `at: {trial: N}`; several events before
-/// the same trial make one change, kinds joined by "+", whose expected module is "full"), and
-/// how the first durable controller of the scenario handled it, from the change to the next one.
+/// the same trial make one change of several kinds, whose expected module is Full), and how the
+/// first durable controller of the scenario handled it, from the change to the next one.
 struct ChangeResult {
-  std::string kind;             ///< camera_moved, camera_added, camera_refocused, marker_swapped, kinematics_changed
-  std::string description;      ///< EventSpec::describe()
-  int trial = 0;                ///< the trial before which it happened
-  std::string expected_module;  ///< what changed: camera_pose, new_camera, camera_intrinsics, new_features, kinematics
-  std::string controller;       ///< the durable controller watched (empty when the run has none)
+  std::vector<ChangeKind> kinds;  ///< the kind of each event, in the scenario's order
+  std::string description;        ///< EventSpec::describe()
+  int trial = 0;                  ///< the trial before which it happened
+  /// What changed: expectedModule() of its one kind, Full for several.
+  DurableModule expected_module = DurableModule::Full;
+  std::string controller;         ///< the durable controller watched (empty when the run has none)
   int detected_after_frames = -1;  ///< its frames from the change to the detection (1 = the first frame); -1 never
-  std::string module_first;     ///< the module of its first refit after the change ("" when none)
-  std::string module;           ///< the module of its last refit or refinement before the next change
+  std::optional<DurableModule> module_first;  ///< the module of its first refit after the change (none: no refit)
+  std::optional<DurableModule> module;        ///< the module of its last refit or refinement before the next change
   int refits = 0, escalations = 0;
-  int samples_used = 0;         ///< frames of the refits that resumed the task (not of the later refinements)
-  double refit_seconds = 0;     ///< wall time of those refits
-  std::string stopped;          ///< a stop it made in this stretch (unexplained_change, marker_lost), else empty
+  int samples_used = 0;           ///< frames of the refits that resumed the task (not of the later refinements)
+  double refit_seconds = 0;       ///< wall time of those refits
+  DurableStop stopped = DurableStop::None;  ///< a stop it made in this stretch
   int trials_after = 0, converged_after = 0;  ///< its trials in this stretch, and how many converged
   /// "adapted (module)", or what went wrong: "not detected", "not explained", "not resolved",
   /// a stop it made, and how the trials ended (e.g. "target_not_visible x6").
@@ -113,6 +117,8 @@ struct ChangeResult {
   double floor_px = std::nan(""), stale_px = std::nan(""), after_px = std::nan("");
   double ratioAfter() const { return after_px / floor_px; }
 };
+/// The kinds joined by "+" ("camera_moved", "camera_moved+camera_refocused"): summary.json's `kind`.
+std::string toString(const std::vector<ChangeKind>& kinds);
 
 /// One camera image with the detections in it.
 struct ViewFrame {

@@ -9,6 +9,7 @@
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <optional>
 #include <sstream>
 
 #include "commands.hpp"
@@ -27,6 +28,8 @@ namespace dvs::app {
 namespace {
 
 json num(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
+/// A module's name, "" for none.
+std::string name(const std::optional<DurableModule>& m) { return m ? toString(*m) : ""; }
 
 json variantJson(const VariantResult& v) {
   json jc = json::object();
@@ -48,20 +51,20 @@ json variantJson(const VariantResult& v) {
                        {"rms_px_after", s.rms_px_after}, {"iterations", s.iterations}, {"seconds", s.seconds}});
   json jchanges = json::array();
   for (const ChangeResult& c : v.changes)
-    jchanges.push_back({{"kind", c.kind},
+    jchanges.push_back({{"kind", toString(c.kinds)},
                         {"description", c.description},
                         {"trial", c.trial},
                         {"controller", c.controller},
                         {"detected_after_frames", c.detected_after_frames < 0 ? json(nullptr) : json(c.detected_after_frames)},
-                        {"expected_module", c.expected_module},
-                        {"module_first", c.module_first},
-                        {"module", c.module},
+                        {"expected_module", toString(c.expected_module)},
+                        {"module_first", name(c.module_first)},
+                        {"module", name(c.module)},
                         {"right_module_first", c.module_first == c.expected_module},
                         {"refits", c.refits},
                         {"escalations", c.escalations},
                         {"samples_used", c.samples_used},
                         {"refit_s", c.refit_seconds},
-                        {"stopped", c.stopped},
+                        {"stopped", toString(c.stopped)},
                         {"outcome", c.outcome},
                         {"trials_after", c.trials_after},
                         {"converged_after", c.converged_after},

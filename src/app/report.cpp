@@ -147,7 +147,8 @@ std::string plotTimeline(const VariantResult& v, const std::string& dir, const s
     if (at < 0) continue;
     ++k;
     plot << "set arrow " << k << " from " << at << ", graph 0 to " << at << ", graph 1 nohead dt 2 lc rgb '#aa3333'\n"
-         << "set label " << k << " '" << c.kind << "' at " << at << ", graph 0.95 left offset 0.3,0 font ',8' tc rgb '#aa3333'\n";
+         << "set label " << k << " '" << toString(c.kinds) << "' at " << at
+         << ", graph 0.95 left offset 0.3,0 font ',8' tc rgb '#aa3333'\n";
   }
   std::string marks = dir + "/timeline_events_" + tag + ".dat";
   {
@@ -212,8 +213,9 @@ void changesTable(std::ostringstream& h, const VariantResult& v) {
     const bool right = c.module_first == c.expected_module;
     h << "<tr><td>" << c.trial << "</td><td>" << esc(c.description) << "</td><td>"
       << (c.detected_after_frames < 0 ? std::string("never") : std::to_string(c.detected_after_frames)) << "</td><td class='"
-      << (right ? "ok" : "bad") << "'>" << esc(c.module_first.empty() ? "-" : c.module_first) << "</td><td>"
-      << esc(c.module.empty() ? "-" : c.module) << (c.stopped.empty() ? "" : " (stopped: " + esc(c.stopped) + ")")
+      << (right ? "ok" : "bad") << "'>" << (c.module_first ? toString(*c.module_first) : "-") << "</td><td>"
+      << (c.module ? toString(*c.module) : "-")
+      << (c.stopped == DurableStop::None ? "" : " (stopped: " + std::string(toString(c.stopped)) + ")")
       << "</td><td>" << c.refits << " / " << c.escalations << "</td><td>" << c.samples_used << "</td><td>"
       << fmt(1000 * c.refit_seconds, 1) << "</td><td>" << fmt(c.floor_px, 3) << "</td><td>" << fmt(c.stale_px, 2)
       << "</td><td>" << fmt(c.after_px, 3) << "</td><td class='" << (c.ratioAfter() <= 1.2 ? "ok" : "bad") << "'>"

@@ -30,6 +30,26 @@ const char* toString(DurableModule m) {
   return "?";
 }
 
+DurableModule expectedModule(ChangeKind k) {
+  switch (k) {
+    case ChangeKind::camera_moved: return DurableModule::CameraPose;
+    case ChangeKind::camera_added: return DurableModule::NewCamera;
+    case ChangeKind::camera_refocused: return DurableModule::CameraIntrinsics;
+    case ChangeKind::marker_swapped: return DurableModule::NewFeatures;
+    case ChangeKind::kinematics_changed: return DurableModule::Kinematics;
+  }
+  return DurableModule::Full;
+}
+
+const char* toString(DurableStop s) {
+  switch (s) {
+    case DurableStop::None: return "";
+    case DurableStop::UnexplainedChange: return "unexplained_change";
+    case DurableStop::MarkerLost: return "marker_lost";
+  }
+  return "?";
+}
+
 const char* toString(DurableAction a) {
   switch (a) {
     case DurableAction::Detected: return "detected";
@@ -154,7 +174,7 @@ class Durable final : public DurableController {
         event(DurableAction::Lost, module_, {}, "no detection in " + std::to_string(lost_) + " frames");
         lost_ = 0;
         state_ = State::Servo;
-        return "marker_lost";
+        return toString(DurableStop::MarkerLost);
       }
       if (state_ == State::Servo) return "";  // hold still and wait for the marker to come back
     } else {
@@ -234,7 +254,7 @@ class Durable final : public DurableController {
     failed_cams_ = cams;
     has_failed_ = true;
     state_ = State::Servo;
-    return "unexplained_change";
+    return toString(DurableStop::UnexplainedChange);
   }
 
   /// The rung after `m`, or false when there is none: a change seen by some cameras only is a

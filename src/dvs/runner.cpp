@@ -137,30 +137,43 @@ YAML::Node mergedWorld(const std::string& path, const YAML::Node& over) {
 
 }  // namespace
 
+ChangeKind changeKindOf(EventKind k) {
+  switch (k) {
+    case EventKind::BumpCamera: return ChangeKind::camera_moved;
+    case EventKind::AddCamera: return ChangeKind::camera_added;
+    case EventKind::RefocusCamera: return ChangeKind::camera_refocused;
+    case EventKind::SwapMarker: return ChangeKind::marker_swapped;
+    case EventKind::ChangeKinematics: return ChangeKind::kinematics_changed;
+  }
+  throw std::invalid_argument("an event of no known kind");
+}
+
+std::string toString(const std::vector<ChangeKind>& kinds) {
+  std::string s;
+  for (ChangeKind k : kinds) s += (s.empty() ? "" : "+") + toString(k);
+  return s;
+}
+
 WorldChange worldChangeOf(const EventSpec& e, int camera) {
   WorldChange w;
   w.camera = camera;
+  w.kind = changeKindOf(e.kind);
   switch (e.kind) {
     case EventKind::BumpCamera:
-      w.kind = ChangeKind::camera_moved;
       w.translation_m = e.translation_m;
       w.rotation_rad = e.rotation_rad;
       break;
     case EventKind::AddCamera:
-      w.kind = ChangeKind::camera_added;
       w.new_camera = cameraFromSpec(e.new_camera);
       break;
     case EventKind::RefocusCamera:
-      w.kind = ChangeKind::camera_refocused;
       w.focal_scale = e.focal_scale;
       w.principal_shift_px = e.principal_shift_px;
       break;
     case EventKind::SwapMarker:
-      w.kind = ChangeKind::marker_swapped;
       w.new_features = markerCorners(e.new_marker);
       break;
     case EventKind::ChangeKinematics:
-      w.kind = ChangeKind::kinematics_changed;
       if (e.dh_delta.rows() == 0) throw std::invalid_argument("change_kinematics: the event was not resolved for a robot");
       w.dh_delta = e.dh_delta;
       break;
@@ -478,23 +491,21 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
         applyEvent(e, names_camera ? cameraIndex(sw.truth(), e.camera) : -1);
         vr.events.push_back(e.describe());
         report(o, RunProgress::Phase::Variant, var.name, done, total, "event: " + e.describe());
-        static const char* expected[] = {"camera_pose", "new_camera", "camera_intrinsics", "new_features", "kinematics"};
-        // the change names of adaptation.csv (changeKindFromString takes the event names too)
-        const std::string kind = toString(changeKindFromString(toString(e.kind)));
+        const ChangeKind kind = changeKindOf(e.kind);
         if (!vr.changes.empty() && vr.changes.back().trial == k) {
           // two changes at once: one change of the world for the controllers; no single
           // module explains it, a full re-learn does
           ChangeResult& ch = vr.changes.back();
-          ch.kind += "+" + kind;
+          ch.kinds.push_back(kind);
           ch.description += "; " + e.describe();
-          ch.expected_module = "full";
+          ch.expected_module = DurableModule::Full;
           continue;
         }
         ChangeResult ch;
-        ch.kind = kind;
+        ch.kinds = {kind};
         ch.description = e.describe();
         ch.trial = k;
-        ch.expected_module = expected[static_cast<int>(e.kind)];
+        ch.expected_module = expectedModule(kind);
         ch.controller = vr.durable_controller;
         vr.changes.push_back(ch);
         change_frame.push_back(durable ? static_cast<long>(durable->log().frames.size()) : 0);
@@ -526,14 +537,14 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
           if (ev.what == DurableAction::Detected && ch.detected_after_frames < 0)
             ch.detected_after_frames = static_cast<int>(ev.frame - from + 1);
           if (ev.what == DurableAction::Escalated) ++ch.escalations;
-          if (ev.what == DurableAction::Failed) ch.stopped = "unexplained_change";
-          if (ev.what == DurableAction::Lost) ch.stopped = "marker_lost";
+          if (ev.what == DurableAction::Failed) ch.stopped = DurableStop::UnexplainedChange;
+          if (ev.what == DurableAction::Lost) ch.stopped = DurableStop::MarkerLost;
           if (ev.what == DurableAction::Refit) {
-            if (ch.refits++ == 0) ch.module_first = toString(ev.module);
+            if (ch.refits++ == 0) ch.module_first = ev.module;
             ch.samples_used += ev.samples;
             ch.refit_seconds += ev.seconds;
           }
-          if (ev.what == DurableAction::Refit || ev.what == DurableAction::Refined) ch.module = toString(ev.module);
+          if (ev.what == DurableAction::Refit || ev.what == DurableAction::Refined) ch.module = ev.module;
         }
         const int next_trial = i + 1 < vr.changes.size() ? vr.changes[i + 1].trial : servo.trials;
         std::map<std::string, int> reasons;  // the file names of the stop reasons, for the outcome's words
@@ -546,11 +557,11 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
         // what became of it, in a few words for the report
         if (ch.trials_after == 0) {
           ch.outcome = "no trial after it";
-        } else if (ch.refits > 0 && ch.stopped.empty() && ch.converged_after >= 0.95 * ch.trials_after) {
-          ch.outcome = "adapted (" + ch.module + ")";
+        } else if (ch.refits > 0 && ch.stopped == DurableStop::None && ch.converged_after >= 0.95 * ch.trials_after) {
+          ch.outcome = "adapted (" + std::string(toString(*ch.module)) + ")";  // a refit set the module
         } else {
           ch.outcome = ch.detected_after_frames < 0 ? "not detected" : ch.refits == 0 ? "not explained" : "not resolved";
-          if (!ch.stopped.empty()) ch.outcome += ", stopped: " + ch.stopped;
+          if (ch.stopped != DurableStop::None) ch.outcome += ", stopped: " + std::string(toString(ch.stopped));
           std::string rs;
           for (const auto& [why, n] : reasons) rs += (rs.empty() ? "" : ", ") + why + " x" + std::to_string(n);
           if (!rs.empty()) ch.outcome += "; trials ended " + rs;

@@ -58,11 +58,23 @@ TEST(DurableWithACoreServo, NamesEveryChangeWithTheRightModule) {
     EXPECT_GE(c.detected_after_frames, 1);
     EXPECT_LE(c.detected_after_frames, 3);
     EXPECT_EQ(c.module_first, c.expected_module);
-    EXPECT_TRUE(c.stopped.empty()) << c.stopped;
+    EXPECT_EQ(c.stopped, DurableStop::None) << toString(c.stopped);
   }
   if (::testing::Test::HasFailure())
     for (const DurableEvent& e : v.durable_log.events) std::cerr << e.frame << " " << toString(e.what) << " " << e.detail << "\n";
   std::filesystem::remove_all(dir);
+}
+
+// The module each kind of change calls for, and the names of the stops the controller makes.
+TEST(DurableModule, ExpectedForEachKindOfChange) {
+  EXPECT_EQ(expectedModule(ChangeKind::camera_moved), DurableModule::CameraPose);
+  EXPECT_EQ(expectedModule(ChangeKind::camera_added), DurableModule::NewCamera);
+  EXPECT_EQ(expectedModule(ChangeKind::camera_refocused), DurableModule::CameraIntrinsics);
+  EXPECT_EQ(expectedModule(ChangeKind::marker_swapped), DurableModule::NewFeatures);
+  EXPECT_EQ(expectedModule(ChangeKind::kinematics_changed), DurableModule::Kinematics);
+  EXPECT_STREQ(toString(DurableStop::None), "");
+  EXPECT_STREQ(toString(DurableStop::UnexplainedChange), "unexplained_change");
+  EXPECT_STREQ(toString(DurableStop::MarkerLost), "marker_lost");
 }
 
 // The names summary.json and the report show for what the controller did.

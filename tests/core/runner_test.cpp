@@ -127,6 +127,18 @@ TEST(SummarizeTrials, CountsStopReasonsWithTheirDetail) {
   EXPECT_EQ(s.reasons, expected);
 }
 
+// The kind of change each event makes, and the change kinds as summary.json names them.
+TEST(ChangeKindOf, EveryEventAndTheirNamesJoined) {
+  EXPECT_EQ(changeKindOf(EventKind::BumpCamera), ChangeKind::camera_moved);
+  EXPECT_EQ(changeKindOf(EventKind::AddCamera), ChangeKind::camera_added);
+  EXPECT_EQ(changeKindOf(EventKind::RefocusCamera), ChangeKind::camera_refocused);
+  EXPECT_EQ(changeKindOf(EventKind::SwapMarker), ChangeKind::marker_swapped);
+  EXPECT_EQ(changeKindOf(EventKind::ChangeKinematics), ChangeKind::kinematics_changed);
+  EXPECT_EQ(toString(std::vector<ChangeKind>{ChangeKind::camera_moved}), "camera_moved");
+  EXPECT_EQ(toString(std::vector<ChangeKind>{ChangeKind::camera_moved, ChangeKind::camera_refocused}),
+            "camera_moved+camera_refocused");
+}
+
 TEST(RunScenario, RefusesAControllerThatIsNotRegisteredNamingTheLine) {
   const Scenario sc = loadScenario(writeScenario("unknown", "[broyden, warp-drive]"));
   try {

@@ -42,19 +42,20 @@ TEST(DurableScenario, NamesEveryChangeWithinThreeFramesAndTheRightModuleFirst) {
   const VariantResult& v = result().variants.at(0);
   ASSERT_EQ(v.durable_controller, "durable");
   ASSERT_EQ(v.changes.size(), 5u);
-  const std::map<std::string, std::string> expected = {{"camera_moved", "camera_pose"},
-                                                       {"camera_added", "new_camera"},
-                                                       {"camera_refocused", "camera_intrinsics"},
-                                                       {"marker_swapped", "new_features"},
-                                                       {"kinematics_changed", "kinematics"}};
+  const std::map<ChangeKind, DurableModule> expected = {{ChangeKind::camera_moved, DurableModule::CameraPose},
+                                                        {ChangeKind::camera_added, DurableModule::NewCamera},
+                                                        {ChangeKind::camera_refocused, DurableModule::CameraIntrinsics},
+                                                        {ChangeKind::marker_swapped, DurableModule::NewFeatures},
+                                                        {ChangeKind::kinematics_changed, DurableModule::Kinematics}};
   for (const ChangeResult& c : v.changes) {
     SCOPED_TRACE(c.description);
-    EXPECT_EQ(c.expected_module, expected.at(c.kind));
+    ASSERT_EQ(c.kinds.size(), 1u);
+    EXPECT_EQ(c.expected_module, expected.at(c.kinds[0]));
     EXPECT_GE(c.detected_after_frames, 1);
     EXPECT_LE(c.detected_after_frames, 3);
     // 5 changes: the issue's 90% allows no miss
     EXPECT_EQ(c.module_first, c.expected_module);
-    EXPECT_TRUE(c.stopped.empty()) << c.stopped;
+    EXPECT_EQ(c.stopped, DurableStop::None) << toString(c.stopped);
   }
 }
 
@@ -67,7 +68,7 @@ TEST(DurableScenario, ReLearnsEachModuleNearTheFloorAndKeepsServoing) {
     ASSERT_TRUE(std::isfinite(c.floor_px) && c.floor_px > 0);
     // the refitted model on held-out samples of the changed world: issue 8's 1.2x (kinematics)
     // and 1.1x (the others, from 5 samples or more; the task gives it more)
-    EXPECT_LE(c.ratioAfter(), c.kind == "kinematics_changed" ? 1.2 : 1.1) << c.after_px << " px vs floor " << c.floor_px;
+    EXPECT_LE(c.ratioAfter(), c.kinds == std::vector<ChangeKind>{ChangeKind::kinematics_changed} ? 1.2 : 1.1) << c.after_px << " px vs floor " << c.floor_px;
     // the unadapted model is pixels off where it can still predict at all
     if (std::isfinite(c.stale_px)) EXPECT_GT(c.stale_px, 10 * c.floor_px);
     // at least 95% of the trials after each change converge under 1 px
@@ -265,12 +266,14 @@ TEST(DurableScenario, NamesTwoChangesAtOnceAndAMarkerNeverSeenAgain) {
   const VariantResult& v = r.variants.at(0);
   ASSERT_EQ(v.changes.size(), 2u);
   const ChangeResult &both = v.changes[0], &gone = v.changes[1];
-  EXPECT_EQ(both.kind, "camera_moved+camera_refocused");
-  EXPECT_EQ(both.expected_module, "full");
-  EXPECT_EQ(both.module_first, "full");  // neither camera module nor the arm explains both cameras
+  EXPECT_EQ(both.kinds, (std::vector<ChangeKind>{ChangeKind::camera_moved, ChangeKind::camera_refocused}));
+  EXPECT_EQ(toString(both.kinds), "camera_moved+camera_refocused");
+  EXPECT_EQ(both.expected_module, DurableModule::Full);
+  EXPECT_EQ(both.module_first, DurableModule::Full);  // neither camera module nor the arm explains both cameras
   EXPECT_LE(both.ratioAfter(), 1.2);
   EXPECT_EQ(both.outcome, "adapted (full)");
-  EXPECT_EQ(gone.kind, "marker_swapped");
+  EXPECT_EQ(gone.kinds, std::vector<ChangeKind>{ChangeKind::marker_swapped});
+  EXPECT_FALSE(gone.module_first.has_value());
   EXPECT_EQ(gone.detected_after_frames, -1);
   EXPECT_EQ(gone.converged_after, 0);
   EXPECT_NE(gone.outcome.find("not detected"), std::string::npos) << gone.outcome;
