@@ -1,6 +1,6 @@
 # The core library: Eigen, NLopt, JSON/YAML readers. No ViSP, MuJoCo or AprilTag here.
-# Public headers live in include/dvs/; internal ones (init, lsq, yaml_util, fit) beside the
-# sources in src/dvs/, reachable from inside this project only.
+# Public headers live in include/dvs/; internal ones (init, init_detail, lsq, yaml_util, fit)
+# beside the sources in src/dvs/, reachable from inside this project only.
 file(GLOB DVS_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/dvs/*.cpp)
 add_library(dvs_core ${DVS_CORE_SOURCES})
 add_library(DurableVS::core ALIAS dvs_core)

@@ -1,5 +1,6 @@
 // Initialisation of the learner from nothing but joints and pixels (internal to learn.cpp;
-// exposed for tests).
+// exposed for tests). This is the one interface; each algorithm has its own source,
+// named in the "----" line above its declarations.
 //
 // 1. factorizeCamera: the rigid feature set moving in front of one fixed camera is a
 //    structure-from-motion problem. Under weak perspective (the marker is small next to its
@@ -7,6 +8,7 @@
 //    factorisation with missing data (a complete block, then resection / intersection, then
 //    alternation) and the metric upgrade give the structure F, rotations R_k and scales s_k,
 //    up to the global Necker reflection: both branches are returned.
+//    For features in one plane, planarStart takes its place.
 // 2. fitPoe: the rotations R_k(q_k) are a product of exponentials of the joint axes; a linear
 //    fit of log(R_k R_r^T) against q_k - q_r then a Gauss-Newton refinement gives the axes.
 //    Given the axes, the object's positions t_k = [(b_k - c)/s_k, f/s_k] are linear in the
@@ -32,10 +34,14 @@ struct Factorization {
   double residual_px = 0;       ///< mean affine reprojection error
 };
 
+// ---- 1. affine factorisation: init_factorize.cpp
+
 /// Both reflection branches, with the views of camera `cam` (the structure is found from the
 /// views of every camera); false (with *why) when the data cannot be factorised (too few
 /// samples/features, planar or degenerate structure).
 bool factorizeCamera(const Dataset& d, int cam, Factorization out[2], std::string* why);
+
+// ---- the planar start: init_planar.cpp
 
 /// Start for features that lie in one plane (a single tag), where affine factorisation cannot
 /// recover the structure: with focal length `f` (principal point at the image centre), the
@@ -44,6 +50,8 @@ bool factorizeCamera(const Dataset& d, int cam, Factorization out[2], std::strin
 /// camera `cam` as a Factorization (rotations, and s = f/Z, b = the image of the object
 /// origin, so that fitPoe applies) and *cost, the mean reprojection error of the poses (px).
 bool planarStart(const Dataset& d, int cam, double f, Factorization& out, double* cost, std::string* why);
+
+// ---- 2. product of exponentials: init_poe.cpp
 
 struct PoeFit {
   Eigen::VectorXd q_ref;        ///< reference joints
@@ -61,11 +69,15 @@ struct PoeFit {
 bool fitPoe(const Dataset& d, const Factorization& f, double cx, double cy, PoeFit& out, std::string* why,
             double fixed_focal = 0);
 
+// ---- 3. DH extraction: init_dh.cpp
+
 /// Standard DH model (dh, base, features in the flange frame) equivalent to a PoE fit, in the
 /// camera's frame; theta_offset and d of the first joint and the whole last link are zero
 /// (they are absorbed by the base and the structure). Consecutive axes whose directions differ
 /// by less than parallel_tol (radians) are taken as parallel.
 Model dhFromPoe(const PoeFit& p, const Eigen::Matrix3Xd& F_object, double parallel_tol = 1e-6);
+
+// ---- 4. camera resection: init_resect.cpp
 
 /// Camera (intrinsics and cTw) from world points and their pixels, by normalised DLT and RQ
 /// decomposition; false when degenerate (fewer than 6 points or rank deficient).
