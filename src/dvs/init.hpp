@@ -51,6 +51,11 @@ bool factorizeCamera(const Dataset& d, int cam, Factorization out[2], std::strin
 /// origin, so that fitPoe applies) and *cost, the mean reprojection error of the poses (px).
 bool planarStart(const Dataset& d, int cam, double f, Factorization& out, double* cost, std::string* why);
 
+/// Homography H with uv ~ H [x y 1]^T from plane points P (x, y) and their pixels, by
+/// normalised DLT (Hartley); H is defined up to scale. false with fewer than 4 points or a
+/// non-finite result. planarStart's pose of each view comes from it.
+bool homographyDlt(const std::vector<Vec2>& P, const std::vector<Vec2>& uv, Mat3& H);
+
 // ---- 2. product of exponentials: init_poe.cpp
 
 struct PoeFit {

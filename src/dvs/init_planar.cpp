@@ -14,9 +14,7 @@ namespace dvs::init {
 using detail::fail;
 using detail::perpendicularTo;
 using dvs::detail::kNaN;
-namespace {
 
-// Homography H (image = H * plane point, plane points [x y 1]) by normalised DLT.
 bool homographyDlt(const std::vector<Vec2>& P, const std::vector<Vec2>& uv, Mat3& H) {
   const int n = static_cast<int>(P.size());
   if (n < 4) return false;
@@ -46,8 +44,6 @@ bool homographyDlt(const std::vector<Vec2>& P, const std::vector<Vec2>& uv, Mat3
   H = Tu.inverse() * Hn * Tp;
   return H.allFinite();
 }
-
-}  // namespace
 
 bool planarStart(const Dataset& d, int cam, double f, Factorization& out, double* cost, std::string* why) {
   const CameraInfo& ci = d.cameras[cam];
