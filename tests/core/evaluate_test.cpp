@@ -8,15 +8,10 @@
 
 #include "dvs/evaluate.hpp"
 #include "dvs/synth.hpp"
+#include "synth_case.hpp"
 
 namespace dvs {
 namespace {
-
-Dataset make(SynthOptions o, int samples, Model& truth) {
-  std::mt19937_64 rng(o.seed);
-  truth = synthModel(o, rng);
-  return synthDataset(truth, synthHome(truth, o), o, samples, rng);
-}
 
 TEST(Evaluate, SummaryOfKnownDistances) {
   const ErrorStats s = summarize({3.0, 1.0, 4.0, 2.0});
@@ -33,7 +28,7 @@ TEST(Evaluate, NoiseFreeDataUnderItsTrueModelIsExactAndNoiseIsMeasured) {
   o.seed = 2;
   o.noise_px = 0;
   Model truth;
-  const Dataset exact = make(o, 20, truth);
+  const Dataset exact = test::synthTraining(o, 20, truth);
   const Evaluation e = evaluate(truth, exact);
   EXPECT_EQ(e.overall.count, exact.numObservations());
   EXPECT_LT(e.overall.max, 1e-9);
@@ -69,7 +64,7 @@ TEST(Evaluate, GaussianNoiseGivesTheRayleighMean) {
   o.noise_px = 0.5;
   o.drop_rate = 0;
   Model truth;
-  const Dataset d = make(o, 200, truth);
+  const Dataset d = test::synthTraining(o, 200, truth);
   const ErrorStats s = evaluate(truth, d).overall;
   // |noise| of a 2D Gaussian of sigma per axis: mean sigma sqrt(pi/2), standard deviation
   // sigma sqrt(2 - pi/2); the mean of n of them within 4 standard errors
@@ -85,7 +80,7 @@ TEST(Evaluate, NewCamerasAndFeaturesAreLeftOutAndFeaturesJudgedApart) {
   o.noise_px = 0;
   o.cameras = 3;
   Model truth;
-  const Dataset d = make(o, 15, truth);
+  const Dataset d = test::synthTraining(o, 15, truth);
   Model old = truth;  // a model of the world before a camera and two features were added
   old.cameras.pop_back();
   old.features.conservativeResize(3, 10);
@@ -112,7 +107,7 @@ TEST(Evaluate, RadialProfileSeesAMissingLensAndNotNoise) {
   o.noise_px = 0.3;
   o.samples = 100;
   Model pinhole;
-  const Dataset plain = make(o, 100, pinhole);
+  const Dataset plain = test::synthTraining(o, 100, pinhole);
   for (const RadialProfile& p : radialProfiles(pinhole, plain)) {
     EXPECT_FALSE(p.lens_like);
     ASSERT_EQ(p.bins.size(), 4u);
@@ -120,7 +115,7 @@ TEST(Evaluate, RadialProfileSeesAMissingLensAndNotNoise) {
   }
   o.distortion = Eigen::Vector4d(-0.25, 0.07, 0, 0);  // a barrel lens the model lacks
   Model lens;
-  const Dataset bent = make(o, 100, lens);
+  const Dataset bent = test::synthTraining(o, 100, lens);
   Model no_lens = lens;
   for (Camera& c : no_lens.cameras) c.distortion.setZero();
   for (const RadialProfile& p : radialProfiles(no_lens, bent)) {

@@ -8,17 +8,12 @@
 #include "dvs/fit.hpp"
 #include "dvs/synth.hpp"
 #include "jacobian_checker.hpp"
+#include "synth_case.hpp"
 
 namespace dvs {
 namespace {
 
 using namespace detail;
-
-Dataset make(SynthOptions o, int samples, Model& truth) {
-  std::mt19937_64 rng(o.seed);
-  truth = synthModel(o, rng);
-  return synthDataset(truth, synthHome(truth, o), o, samples, rng);
-}
 
 TEST(Fit, TheGaugeHoldsJointOnesOffsetsTheLastLinkAndTheReferenceCamera) {
   SynthOptions o;
@@ -48,7 +43,7 @@ TEST(Fit, StageCGradientIsTheDerivativeOfItsCost) {
   o.seed = 2;
   o.noise_px = 0.5;
   Model truth;
-  const Dataset d = make(o, 10, truth);
+  const Dataset d = test::synthTraining(o, 10, truth);
   Observations ob(d);
   const Gauge g = startGauge(truth, 0, ob.numActive());
   const ParamMap pm = ParamMap::make(truth, g, true, true, true);
@@ -73,7 +68,7 @@ TEST(Fit, OutliersAreSetAsideAndAFeatureMostlyWrongStaysIn) {
   o.noise_px = 0.3;
   o.drop_rate = 0;
   Model truth;
-  Dataset d = make(o, 40, truth);
+  Dataset d = test::synthTraining(o, 40, truth);
   // ten detections of scattered features 25 px off, and every detection of feature 5 3 px off
   std::vector<std::size_t> wrong;
   Observations ob0(d);
@@ -111,7 +106,7 @@ TEST(Fit, ACameraIsPlacedByResectionFromTheModel) {
   o.seed = 4;
   o.noise_px = 0;
   Model truth;
-  const Dataset d = make(o, 20, truth);
+  const Dataset d = test::synthTraining(o, 20, truth);
   Observations ob(d);
   Model m = truth;
   m.cameras[1] = guessCamera(CameraInfo{truth.cameras[1].name, truth.cameras[1].width, truth.cameras[1].height}, 300);

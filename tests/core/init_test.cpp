@@ -12,16 +12,13 @@
 #include "dvs/init.hpp"
 #include "dvs/synth.hpp"
 #include "test_models.hpp"
+#include "synth_case.hpp"
 
 namespace dvs {
 namespace {
 
 // The synthesiser's training set for o (its first `samples` samples) and its true model.
-Dataset synthTraining(const SynthOptions& o, int samples, Model& truth) {
-  std::mt19937_64 rng(o.seed);
-  truth = synthModel(o, rng);
-  return synthDataset(truth, synthHome(truth, o), o, samples, rng);
-}
+using test::synthTraining;
 
 // A dataset shell: one camera of 640 x 480 and `dof` joints.
 Dataset oneCameraDataset(int dof, int features) {

@@ -9,6 +9,7 @@
 #include "dvs/learn_stages.hpp"
 #include "dvs/synth.hpp"
 #include "jacobian_checker.hpp"
+#include "synth_case.hpp"
 
 namespace dvs {
 namespace {
@@ -22,9 +23,7 @@ Dataset noiseFree(int samples, Model& truth, double noise_px = 0.0) {
   o.seed = 5;
   o.noise_px = noise_px;
   o.drop_rate = 0.0;
-  std::mt19937_64 rng(o.seed);
-  truth = synthModel(o, rng);
-  return synthDataset(truth, synthHome(truth, o), o, samples, rng);
+  return test::synthTraining(o, samples, truth);
 }
 
 // The cost of p as a function R^n -> R^1, and its accumulated gradient as a 1 x n Jacobian.

@@ -10,35 +10,18 @@
 #include "dvs/learn.hpp"
 #include "dvs/refit.hpp"
 #include "dvs/synth.hpp"
+#include "synth_case.hpp"
 
 namespace dvs {
 namespace {
 
-struct Case {
-  Model truth;
-  Dataset train, test;
-};
-
-Case makeCase(SynthOptions o, int train_samples) {
-  std::mt19937_64 rng(o.seed);
-  Case c;
-  c.truth = synthModel(o, rng);
-  const Eigen::VectorXd home = synthHome(c.truth, o);
-  c.train = synthDataset(c.truth, home, o, train_samples, rng);
-  SynthOptions t = o;
-  t.outlier_rate = 0;
-  c.test = synthDataset(c.truth, home, t, 100, rng);
-  return c;
-}
+using test::Case;
+using test::makeCase;
+using test::ratioToFloor;
 
 LearnOptions quiet() {
   LearnOptions o;
   return o;
-}
-
-// Test error of the learned model over the noise floor (the true model's error on the same set).
-double ratioToFloor(const Model& learned, const Case& c) {
-  return evaluate(learned, c.test).overall.mean / evaluate(c.truth, c.test).overall.mean;
 }
 
 // The accuracy targets of issue 2 on cases spanning its range (a few per ctest run; the

@@ -1,5 +1,5 @@
-// A synthetic case for the core tests: a true model, a training set and 100 held-out samples
-// from the same seed (dvs::synth), and a learned model's test error over the noise floor.
+// Synthetic cases for the core tests (dvs::synth): a true model with a training set, and
+// with 100 held-out samples from the same seed; a learned model's test error over the floor.
 #pragma once
 
 #include <random>
@@ -8,6 +8,14 @@
 #include "dvs/synth.hpp"
 
 namespace dvs::test {
+
+/// A training set of `samples` from o (its robot, cameras, features, noise), drawn from o.seed;
+/// truth receives the true model.
+inline Dataset synthTraining(const SynthOptions& o, int samples, Model& truth) {
+  std::mt19937_64 rng(o.seed);
+  truth = synthModel(o, rng);
+  return synthDataset(truth, synthHome(truth, o), o, samples, rng);
+}
 
 struct Case {
   Model truth;
