@@ -74,6 +74,15 @@ struct DurableOptions {
   std::string validate() const;
 };
 
+/// What the durable controller is doing in a frame.
+enum class DurableState {
+  Servo,   ///< the task (or holding still until the marker comes back)
+  Probe,   ///< holding still for a detector window: the target holds features the model cannot predict yet
+  Excite,  ///< the planned excitation after a detection, to refit the module
+};
+/// "servo", "probe", "excite"
+const char* toString(DurableState s);
+
 /// One frame as the durable controller saw it (the report's timeline).
 struct DurableFrame {
   long frame = 0;  ///< frames since the controller was made, over all its trials
@@ -81,7 +90,7 @@ struct DurableFrame {
   std::vector<double> camera_px;  ///< the frame's median error per camera of the model it had (NaN: unseen)
   double threshold_px = 0;        ///< the detector's threshold then
   double task_px = 0;             ///< mean error to the target it was servoing to (NaN while it had none)
-  std::string state;              ///< servo, excite, probe
+  DurableState state = DurableState::Servo;
 };
 
 /// What the durable controller did.

@@ -63,6 +63,15 @@ const char* toString(DurableAction a) {
   return "?";
 }
 
+const char* toString(DurableState s) {
+  switch (s) {
+    case DurableState::Servo: return "servo";
+    case DurableState::Probe: return "probe";
+    case DurableState::Excite: return "excite";
+  }
+  return "?";
+}
+
 std::string DurableOptions::validate() const {
   if (detector.window < 1) return "detector.window must be at least 1";
   if (camera_excitation < 1 || kinematics_excitation < 1 || full_excitation < 10)
@@ -208,7 +217,7 @@ class Durable final : public DurableController {
   }
 
  private:
-  enum class State { Servo, Probe, Excite };
+  using State = DurableState;
   struct Frame {
     long index = 0;
     Sample s;
@@ -230,7 +239,7 @@ class Durable final : public DurableController {
     f.camera_px = det_->frameErrors();
     f.threshold_px = det_->threshold();
     f.task_px = meanFeatureError(*in.current, *in.target);
-    f.state = state_ == State::Servo ? "servo" : state_ == State::Probe ? "probe" : "excite";
+    f.state = state_;
     log_.frames.push_back(std::move(f));
   }
 

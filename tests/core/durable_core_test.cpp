@@ -60,6 +60,22 @@ TEST(DurableWithACoreServo, NamesEveryChangeWithTheRightModule) {
     EXPECT_EQ(c.module_first, c.expected_module);
     EXPECT_EQ(c.stopped, DurableStop::None) << toString(c.stopped);
   }
+  // it excites only from a detection to the refit that resumes the task (the frame of the
+  // refit included: its state is recorded as the frame began)
+  long detected = -1;
+  std::size_t next = 0, excited = 0;
+  const std::vector<DurableEvent>& events = v.durable_log.events;
+  for (const DurableFrame& f : v.durable_log.frames) {
+    for (; next < events.size() && events[next].frame < f.frame; ++next) {
+      if (events[next].what == DurableAction::Detected) detected = events[next].frame;
+      if (events[next].what == DurableAction::Refit) detected = -1;
+    }
+    if (f.state == DurableState::Excite) {
+      ++excited;
+      EXPECT_GE(detected, 0) << "frame " << f.frame << " excites with no detection pending";
+    }
+  }
+  EXPECT_GE(excited, 5u * 5);  // a few frames for each of the five changes
   if (::testing::Test::HasFailure())
     for (const DurableEvent& e : v.durable_log.events) std::cerr << e.frame << " " << toString(e.what) << " " << e.detail << "\n";
   std::filesystem::remove_all(dir);
@@ -86,6 +102,7 @@ TEST(DurableAction, NamesOfTheLog) {
   EXPECT_STREQ(toString(DurableAction::Refined), "refined");
   EXPECT_STREQ(toString(DurableAction::Failed), "failed");
   EXPECT_STREQ(toString(DurableAction::Lost), "lost");
+  EXPECT_STREQ(toString(DurableState::Excite), "excite");
 }
 
 }  // namespace
