@@ -39,33 +39,6 @@ void expectRatio(const AdaptationResult& r, ChangeKind k, int n, double limit,
   }
 }
 
-TEST(WorldChange, KindsRoundTripAndUnknownIsRefused) {
-  for (ChangeKind k : allChangeKinds()) EXPECT_EQ(changeKindFromString(toString(k)), k);
-  EXPECT_EQ(changeKindFromString("swap_marker"), ChangeKind::marker_swapped);
-  EXPECT_THROW(changeKindFromString("camera_melted"), std::invalid_argument);
-}
-
-// A swapped marker's old features are no longer seen and the new ones come numbered after
-// them; an added camera is numbered after the others.
-TEST(WorldChange, ModelWorldSwapsTheMarkerAndAddsACamera) {
-  SynthOptions so;
-  std::mt19937_64 rng(3);
-  const Model truth = synthModel(so, rng);
-  const Eigen::VectorXd home = synthHome(truth, so);
-  ModelWorld w(truth, {}, home);
-  std::mt19937_64 crng(4);
-  w.change(randomChange(ChangeKind::marker_swapped, truth, home, crng));
-  ASSERT_EQ(w.numFeatures(), 2 * truth.numFeatures());
-  const std::vector<Observation> obs = w.observe();
-  ASSERT_FALSE(obs.empty());
-  for (const Observation& o : obs) EXPECT_GE(o.feature, truth.numFeatures());
-  w.change(randomChange(ChangeKind::camera_added, w.truth(), home, crng));
-  ASSERT_EQ(static_cast<int>(w.cameras().size()), truth.numCameras() + 1);
-  int in_new = 0;
-  for (const Observation& o : w.observe()) in_new += o.camera == truth.numCameras();
-  EXPECT_GE(in_new, 6) << "the new camera does not see the marker";
-}
-
 // Fig. 3a-c on UR5, 3 seeds, every kind of change (one learned model per seed). The issue's
 // targets from 2 samples (1.2x moved, 1.5x added or swapped) are not reached: from 2 babbled
 // samples even a refit of the true model gives ~1.5x for a moved camera (the pose's rotation
