@@ -1,5 +1,5 @@
 # Unit tests mirror the sources: tests/core for src/dvs, tests/<plugin> for each plugin,
-# tests/app for command-line and scenario regressions. One gtest executable per folder.
+# tests/cli for command-line and scenario regressions (shell scripts). One gtest executable per folder.
 find_package(GTest REQUIRED)
 include(GoogleTest)
 

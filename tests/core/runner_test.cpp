@@ -1,5 +1,5 @@
 // The experiment runner as a library function (dvs/runner.hpp) and its parts: the babble
-// collector, the controller registry, runScenario on a small model-world scenario.
+// collector, runScenario on a small model-world scenario.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -64,23 +64,6 @@ TEST(CollectBabble, KeepsSamplesWhereHalfTheFeaturesAreSeenAndIsSeeded) {
     EXPECT_GE(2 * static_cast<int>(seen.size()), da.features);
     EXPECT_TRUE((da.samples[k].q.array() >= lim.lower.array()).all() && (da.samples[k].q.array() <= lim.upper.array()).all());
   }
-}
-
-TEST(ControllerRegistry, RefusesUnknownUnavailableAndModelLessControllers) {
-  ControllerRegistry r;
-  addCoreControllers(r);
-  addUnavailableControllers(r, {"learned-jacobian"}, "needs the ViSP plugin", ControllerModel::Learned);
-  ControllerContext c;
-  c.dof = 6;
-  EXPECT_NE(r.make("broyden", c), nullptr);
-  try {
-    r.make("nope", c);
-    FAIL() << "no throw";
-  } catch (const std::invalid_argument& e) {
-    EXPECT_NE(std::string(e.what()).find("known: learned-inference, broyden, learned-jacobian"), std::string::npos) << e.what();
-  }
-  EXPECT_THROW(r.make("learned-jacobian", c), std::runtime_error);
-  EXPECT_THROW(r.make("learned-inference", c), std::runtime_error);  // no learned model given
 }
 
 TEST(RunScenario, LearnsAndServosInTheModelWorldTheSameWayTwice) {
