@@ -190,7 +190,9 @@ TEST(Servo, BroydenConvergesWithTheTrueWorld) {
     ASSERT_TRUE(sampleVisibleConfiguration(*s.world, qt, 0.1, 12, rng, q0, start));
     const TrialResult r = runServoTrial(*s.world, *ctl, q0, qt, target, o);
     converged += r.converged;
-    if (r.converged) EXPECT_LT(r.final_px, 1.0);
+    if (r.converged) {
+      EXPECT_LT(r.final_px, 1.0);
+    }
   }
   EXPECT_GE(converged, trials - 1);
 }

@@ -70,7 +70,9 @@ TEST(DurableScenario, ReLearnsEachModuleNearTheFloorAndKeepsServoing) {
     // and 1.1x (the others, from 5 samples or more; the task gives it more)
     EXPECT_LE(c.ratioAfter(), c.kinds == std::vector<ChangeKind>{ChangeKind::kinematics_changed} ? 1.2 : 1.1) << c.after_px << " px vs floor " << c.floor_px;
     // the unadapted model is pixels off where it can still predict at all
-    if (std::isfinite(c.stale_px)) EXPECT_GT(c.stale_px, 10 * c.floor_px);
+    if (std::isfinite(c.stale_px)) {
+      EXPECT_GT(c.stale_px, 10 * c.floor_px);
+    }
     // at least 95% of the trials after each change converge under 1 px
     ASSERT_GT(c.trials_after, 0);
     EXPECT_GE(c.converged_after, 0.95 * c.trials_after) << c.converged_after << "/" << c.trials_after;

@@ -232,7 +232,7 @@ class CalibratedVispController final : public VispStackedController {
         zeroRows(c, row);
         continue;
       }
-      double x, y, xd, yd;
+      double x = 0, y = 0, xd = 0, yd = 0;
       const Camera& calibrated = model_.cameras[static_cast<std::size_t>(c)];
       if (calibrated.distorted()) {
         // a calibrated lens: the detections undistorted with it (ViSP's own conversion knows
