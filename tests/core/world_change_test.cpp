@@ -59,8 +59,11 @@ TEST(WorldChange, RandomChangesHaveTheIssuesSizesAndAreApplied) {
     const Iso3 d = poseToIso(truth.cameras[moved.camera].extrinsics) * poseToIso(m.cameras[moved.camera].extrinsics).inverse();
     EXPECT_LT((d.translation() - moved.translation_m).norm(), 1e-12);
     EXPECT_NEAR(Eigen::AngleAxisd(d.linear()).angle(), moved.rotation_rad.norm(), 1e-9);
-    for (int c = 0; c < truth.numCameras(); ++c)
-      if (c != moved.camera) EXPECT_EQ(m.cameras[c].extrinsics, truth.cameras[c].extrinsics);
+    for (int c = 0; c < truth.numCameras(); ++c) {
+      if (c != moved.camera) {
+        EXPECT_EQ(m.cameras[c].extrinsics, truth.cameras[c].extrinsics);
+      }
+    }
 
     const WorldChange focus = randomChange(ChangeKind::camera_refocused, truth, home, a);
     EXPECT_GE(std::abs(focus.focal_scale - 1), 0.03 - 1e-12);
