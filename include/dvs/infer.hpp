@@ -21,6 +21,9 @@ struct InferResult {
   bool ok = false;           ///< converged with enough observations
 };
 
+// Observations of a camera or feature the model lacks (a camera added to the world, a new
+// marker's corners) are left out by every solver, like those predicted behind a camera.
+
 /// End-effector pose wTe ([t, r]) from the detections, by PnP on the learned structure and
 /// cameras (Levenberg-Marquardt from `wTe0`).
 InferResult poseFromImage(const Model& m, const std::vector<Observation>& obs, const Vec6& wTe0,

@@ -8,6 +8,12 @@
 namespace dvs {
 namespace {
 
+// Whether m has the observation's camera and feature (a camera added to the world, a new
+// marker's corners: not its business).
+bool knows(const Model& m, const Observation& o) {
+  return o.camera >= 0 && o.camera < m.numCameras() && o.feature >= 0 && o.feature < m.numFeatures();
+}
+
 // Robust Gauss-Newton of a few parameters (joints, a pose) on the shared Levenberg-Marquardt
 // loop; `eval` fills r (2) and, when asked, J (2 x p) for one observation and returns false if
 // it is not usable. All scratch is in ws: a servo loop that keeps ws allocates nothing.
@@ -111,6 +117,7 @@ void jointsFromImage(const Model& m, const std::vector<Observation>& obs, const 
       ws.last_valid = true;
     }
     const Observation& ob = obs[i];
+    if (!knows(m, ob)) return false;
     Vec2 uv;
     if (jac) {
       if (!projectWithJointJacobian(m, ws.model, ob.camera, ob.feature, uv, J)) return false;
@@ -137,6 +144,7 @@ InferResult poseFromImage(const Model& m, const std::vector<Observation>& obs, c
   for (int c = 0; c < m.numCameras(); ++c) cTw[c] = poseToIso(m.cameras[c].extrinsics);
   auto eval = [&](const Eigen::VectorXd& x, int i, Vec2& r, Eigen::Matrix<double, 2, Eigen::Dynamic>& J, bool jac) {
     const Observation& ob = obs[i];
+    if (!knows(m, ob)) return false;
     const Vec6 pz = x;
     const Mat3 R = rotationFromVector(pz.tail<3>());
     const Vec3 RF = R * m.features.col(ob.feature);

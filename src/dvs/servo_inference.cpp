@@ -23,12 +23,12 @@ class LearnedInferenceController final : public Controller {
     // bias common to both (the model's error near the target) cancels. The scratch is kept, so
     // a step allocates nothing once sized.
     if (first_) {
-      jointsFromImage(model_, known(*in.target_obs), *in.q, ws_, result_, io);
+      jointsFromImage(model_, *in.target_obs, *in.q, ws_, result_, io);
       if (!result_.ok || !result_.q.allFinite()) return "inference_failed_target";
       q_target_ = result_.q;
       first_ = false;
     }
-    jointsFromImage(model_, known(*in.current_obs), *in.q, ws_, result_, io);
+    jointsFromImage(model_, *in.current_obs, *in.q, ws_, result_, io);
     if (!result_.ok || !result_.q.allFinite()) return "inference_failed_current";
     q_current_ = result_.q;
     qdot = q_target_ - q_current_;
@@ -37,18 +37,7 @@ class LearnedInferenceController final : public Controller {
   }
 
  private:
-  /// The detections of cameras and features the model has (a camera added to the world, a new
-  /// marker's corners are not its business); the buffer keeps its capacity between steps.
-  const std::vector<Observation>& known(const std::vector<Observation>& obs) {
-    known_.clear();
-    for (const Observation& o : obs)
-      if (o.camera >= 0 && o.camera < model_.numCameras() && o.feature >= 0 && o.feature < model_.numFeatures())
-        known_.push_back(o);
-    return known_;
-  }
-
   Model model_;
-  std::vector<Observation> known_;
   double gain_;
   Eigen::VectorXd q_target_, q_current_;
   InferWorkspace ws_;

@@ -46,6 +46,30 @@ TEST(Infer, JointsFromExactPixelsAreExact) {
   }
 }
 
+// Detections of a camera or feature the model lacks (a camera added to the world, a new
+// marker) are left out: the answer is that of the known ones alone.
+TEST(Infer, ObservationsTheModelLacksAreLeftOut) {
+  Rig r;
+  std::mt19937_64 rng(3);
+  const Eigen::VectorXd q = r.home + test::randomJoints(6, 0.3, rng);
+  const Eigen::VectorXd q0 = q + test::randomJoints(6, 0.05, rng);
+  const std::vector<Observation> known = r.pixels(q, 0.3, rng);
+  std::vector<Observation> more = known;
+  more.insert(more.begin(), Observation{2, 0, 100.0, 100.0});  // a third camera
+  more.push_back(Observation{0, 12, 320.0, 240.0});           // a thirteenth feature
+  more.push_back(Observation{-1, 3, 1.0, 1.0});
+  const InferResult a = jointsFromImage(r.m, known, q0), b = jointsFromImage(r.m, more, q0);
+  ASSERT_TRUE(a.ok && b.ok);
+  EXPECT_EQ(b.used, a.used);
+  EXPECT_LT((a.q - b.q).cwiseAbs().maxCoeff(), 1e-12);
+  Workspace ws(r.m);
+  forward(r.m, q, ws);
+  const Vec6 pose = isoToPose(endEffector(ws));
+  const InferResult pa = poseFromImage(r.m, known, pose), pb = poseFromImage(r.m, more, pose);
+  EXPECT_EQ(pb.used, pa.used);
+  EXPECT_LT((pa.q - pb.q).cwiseAbs().maxCoeff(), 1e-12);
+}
+
 TEST(Infer, JointsFromNoisyPixelsAreWithinTheNoise) {
   Rig r;
   std::mt19937_64 rng(2);
