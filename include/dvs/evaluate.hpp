@@ -33,8 +33,9 @@ Evaluation evaluateErrors(const std::vector<double>& errors, const Dataset& d);
 
 /// Statistics over the observations of `d` whose camera and feature `m` has (a dataset of a
 /// changed world may hold a new camera or a new marker's features: those are not counted, nor
-/// are pairs predicted behind the camera). count is 0 when none is left.
-ErrorStats evaluateKnown(const Model& m, const Dataset& d);
+/// are pairs predicted behind the camera). count is 0 when none is left. With `cameras`
+/// given (indices), only their observations count.
+ErrorStats evaluateKnown(const Model& m, const Dataset& d, const std::vector<int>& cameras = {});
 
 /// d without the detections of `features` (`apart`, when given, receives those): features a
 /// model could not place are judged apart this way.

@@ -90,23 +90,11 @@ std::string DurableOptions::validate() const {
 
 namespace {
 
-/// Mean pixel error of m over the (camera, feature) pairs of d it knows (NaN when none).
-double knownError(const Model& m, const Dataset& d) {
-  const ErrorStats e = evaluateKnown(m, d);
+/// Mean pixel error of m over the (camera, feature) pairs of d it knows, of the cameras `cams`
+/// only when given (NaN when none).
+double knownError(const Model& m, const Dataset& d, const std::vector<int>& cams = {}) {
+  const ErrorStats e = evaluateKnown(m, d, cams);
   return e.count ? e.mean : kNaN;
-}
-
-/// The same over the observations of some cameras only (all when `cams` is empty).
-double knownError(const Model& m, const Dataset& d, const std::vector<int>& cams) {
-  if (cams.empty()) return knownError(m, d);
-  Dataset sub = d;
-  for (Sample& s : sub.samples)
-    s.obs.erase(std::remove_if(s.obs.begin(), s.obs.end(),
-                               [&](const Observation& o) {
-                                 return std::find(cams.begin(), cams.end(), o.camera) == cams.end();
-                               }),
-                s.obs.end());
-  return knownError(m, sub);
 }
 
 /// The next rung of the ladder after a module that did not hold.

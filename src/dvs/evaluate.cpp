@@ -42,7 +42,7 @@ std::vector<double> observationErrors(const Model& m, const Dataset& d) {
   return err;
 }
 
-ErrorStats evaluateKnown(const Model& m, const Dataset& d) {
+ErrorStats evaluateKnown(const Model& m, const Dataset& d, const std::vector<int>& cameras) {
   Workspace ws(m);
   std::vector<double> err;
   for (const Sample& s : d.samples) {
@@ -50,6 +50,7 @@ ErrorStats evaluateKnown(const Model& m, const Dataset& d) {
     forward(m, s.q, ws);
     for (const Observation& o : s.obs) {
       if (o.camera < 0 || o.camera >= m.numCameras() || o.feature < 0 || o.feature >= m.numFeatures()) continue;
+      if (!cameras.empty() && std::find(cameras.begin(), cameras.end(), o.camera) == cameras.end()) continue;
       Vec2 uv;
       if (project(m, ws, o.camera, o.feature, uv)) err.push_back(std::hypot(uv.x() - o.u, uv.y() - o.v));
     }

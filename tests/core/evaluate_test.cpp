@@ -90,6 +90,16 @@ TEST(Evaluate, NewCamerasAndFeaturesAreLeftOutAndFeaturesJudgedApart) {
     for (const Observation& x : s.obs) expect += x.camera < 2 && x.feature < 10;
   EXPECT_EQ(known.count, expect);
   EXPECT_LT(known.max, 1e-9);
+  // one camera's: its own observations of the features the model has
+  Model off = old;
+  off.cameras[1].cy -= 1.5;
+  const ErrorStats one = evaluateKnown(off, d, {1});
+  std::size_t of_one = 0;
+  for (const Sample& s : d.samples)
+    for (const Observation& x : s.obs) of_one += x.camera == 1 && x.feature < 10;
+  EXPECT_EQ(one.count, of_one);
+  EXPECT_NEAR(one.mean, 1.5, 1e-9);
+  EXPECT_LT(evaluateKnown(off, d, {0}).max, 1e-9);
 
   Dataset apart;
   const Dataset kept = withoutFeatures(d, {3, 11}, &apart);
