@@ -62,8 +62,8 @@ dvs::app::CommandRegistrar reg(
         std::error_code ec;
         std::filesystem::remove_all(scratch, ec);
         if (!a->quiet)
-          std::cerr << "wrote " << a->out << "/{adaptation" << (planned ? ",adaptation_planned" : "")
-                    << ".csv,summary.json,report.html} (" << r.rows.size() << " rows)\n";
+          std::cerr << "wrote " << a->out << "/{adaptation.csv" << (planned ? ",adaptation_planned.csv" : "")
+                    << ",summary.json,report.html} (" << r.rows.size() << " rows)\n";
         return 0;
       };
     });

@@ -9,7 +9,7 @@
 namespace {
 
 struct InferArgs {
-  std::string model, data, out, start = "previous";
+  std::string model, data, out, start = "mean";
 };
 
 dvs::app::CommandRegistrar reg("infer", "Infer the joints from the detections of every sample (joints from image)",
@@ -18,7 +18,9 @@ dvs::app::CommandRegistrar reg("infer", "Infer the joints from the detections of
   app.add_option("--model", a->model, "model file")->required();
   app.add_option("--data", a->data, "dataset (its recorded joints, if any, give the joint error)")->required();
   app.add_option("--out", a->out, "JSON Lines output: one line per sample")->required();
-  app.add_option("--start", a->start, "initial guess: previous (last solution, first from the mean joints) | mean")
+  app.add_option("--start", a->start, "initial guess: mean (the dataset's mean joints: independent samples, as babbling gives) | "
+                 "previous (the last solution, for consecutive frames of one motion; an arm has several joint "
+                 "solutions for one pose, and from a distant sample the previous one may lead to another)")
       ->capture_default_str()
       ->check(CLI::IsMember({"previous", "mean"}));
   return [a]() {
