@@ -368,7 +368,9 @@ TEST(Init, DhFromPoeReproducesThePoeKinematics) {
   p.omega.col(2) = p.omega.col(1);  // parallel axes, as on a UR5
   p.R_ref = rotationFromVector(Vec3(0.3, -0.2, 0.5));
   p.t_ref = Vec3(0.1, 0.2, 0.3);
-  Eigen::Matrix3Xd F = Eigen::Matrix3Xd::Random(3, 5) * 0.05;
+  std::uniform_real_distribution<double> U(-1.0, 1.0);
+  Eigen::Matrix3Xd F(3, 5);
+  for (int j = 0; j < F.cols(); ++j) F.col(j) = 0.05 * Vec3(U(rng), U(rng), U(rng));
   const Model m = init::dhFromPoe(p, F);
   Model mm = m;
   Camera cam;
@@ -377,7 +379,8 @@ TEST(Init, DhFromPoeReproducesThePoeKinematics) {
   mm.cameras.push_back(cam);
   Workspace ws(mm);
   for (int trial = 0; trial < 5; ++trial) {
-    Eigen::VectorXd q = p.q_ref + 0.4 * Eigen::VectorXd::Random(n);
+    Eigen::VectorXd q = p.q_ref;
+    for (int i = 0; i < n; ++i) q[i] += 0.4 * U(rng);
     Mat3 P = Mat3::Identity();
     Vec3 tau = Vec3::Zero();
     for (int i = 0; i < n; ++i) {
