@@ -691,19 +691,12 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
   // ---- summary
   sum.stages = at.stages;
   sum.warnings.insert(sum.warnings.end(), at.warnings.begin(), at.warnings.end());
-  for (std::size_t k = 0; k < d.samples.size(); ++k)
-    for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a)
-      if (!at.ob.active[at.ob.off[k] + a]) {
-        sum.rejected_samples.push_back(static_cast<int>(k));
-        break;
-      }
+  summarizeTraining(at.ob, at.model, sum);
+  sum.train_mean_px = at.train_mean_px;  // as the starts were judged (behind a camera: 1000 px)
   for (int j = 0; j < d.features; ++j)
     if (ob.per_feature[j] < 2) sum.unplaced_features.push_back(j);
   for (int c = 0; c < at.model.numCameras(); ++c)
     if (at.model.cameras[c].distorted()) sum.distorted_cameras.push_back(c);
-  sum.observations = ob.off.back();
-  sum.rejected = sum.observations - at.ob.numActive();
-  sum.train_mean_px = at.train_mean_px;
   sum.noise_px = noise_px;
   sum.starts_tried = tried;
   sum.seconds = secondsSince(t0);

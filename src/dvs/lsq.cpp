@@ -37,8 +37,11 @@ double Accumulator::diagonal(int i) const {
 void Accumulator::add(const double* r, int d, const double* J, const int* idx, int k, double weight, bool robust) {
   double s = 0;
   for (int i = 0; i < d; ++i) s += r[i] * r[i];
-  double c = 0;
-  double w = robust ? huber(s, huber_delta, c) : (c = s, 1.0);  // rho'(s)
+  double c = s, w = 1.0;  // rho(s), rho'(s)
+  if (robust) {
+    c = 0;
+    w = huber(s, huber_delta, c);
+  }
   cost += weight * c;
   w *= weight;
   for (int a = 0; a < k; ++a) {

@@ -7,7 +7,7 @@
 
 #include "dvs/fit.hpp"
 #include "dvs/synth.hpp"
-#include "jacobian_checker.hpp"
+#include "gradient_check.hpp"
 #include "synth_case.hpp"
 
 namespace dvs {
@@ -48,16 +48,8 @@ TEST(Fit, StageCGradientIsTheDerivativeOfItsCost) {
   const Gauge g = startGauge(truth, 0, ob.numActive());
   const ParamMap pm = ParamMap::make(truth, g, true, true, true);
   const StageC C(d, ob.active, ob.off, truth, pm, g, true);
-  const double delta = 1e9;  // plain squares: the derivative is smooth
   const Eigen::VectorXd x = pm.gather(truth.toParams());
-  Accumulator acc(C.numParams(), delta, false);
-  C.evaluate(x, acc);
-  auto f = [&](const Eigen::VectorXd& y, Eigen::VectorXd& c) {
-    c.resize(1);
-    c[0] = evaluateCost(C, y, delta);
-    return std::isfinite(c[0]);
-  };
-  EXPECT_TRUE(test::jacobianMatches("stage C (fit.hpp)", f, x, Eigen::MatrixXd(acc.gradient.transpose())));
+  EXPECT_TRUE(test::costGradientMatches("stage C (fit.hpp)", C, x));
   // modelAt(gather(model)) is the model
   EXPECT_EQ(C.modelAt(x).toParams(), truth.toParams());
 }

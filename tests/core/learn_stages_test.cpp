@@ -8,7 +8,7 @@
 
 #include "dvs/learn_stages.hpp"
 #include "dvs/synth.hpp"
-#include "jacobian_checker.hpp"
+#include "gradient_check.hpp"
 #include "synth_case.hpp"
 
 namespace dvs {
@@ -24,20 +24,6 @@ Dataset noiseFree(int samples, Model& truth, double noise_px = 0.0) {
   o.noise_px = noise_px;
   o.drop_rate = 0.0;
   return test::synthTraining(o, samples, truth);
-}
-
-// The cost of p as a function R^n -> R^1, and its accumulated gradient as a 1 x n Jacobian.
-// The Huber threshold is far above every residual: the cost is the plain sum of squares.
-::testing::AssertionResult gradientMatches(const std::string& what, const LsqProblem& p, const Eigen::VectorXd& x) {
-  const double delta = 1e9;
-  Accumulator acc(p.numParams(), delta, false);
-  p.evaluate(x, acc);
-  auto f = [&](const Eigen::VectorXd& y, Eigen::VectorXd& c) {
-    c.resize(1);
-    c[0] = evaluateCost(p, y, delta);
-    return std::isfinite(c[0]);
-  };
-  return test::jacobianMatches(what, f, x, Eigen::MatrixXd(acc.gradient.transpose()));
 }
 
 // Every camera intrinsic, extrinsic and feature moved a little: residuals of a few pixels.
@@ -84,7 +70,7 @@ TEST(LearnStages, StageAGradientIsTheDerivativeOfItsCost) {
   for (Vec6& p : poses) p.tail<3>() += Vec3(1e-3, -2e-3, 1e-3);
   const Eigen::VectorXd x = A.pack(start, poses);
   ASSERT_GT(evaluateCost(A, x, 1e9), 1.0);  // the start is off: the check sees real residuals
-  EXPECT_TRUE(gradientMatches("stage A", A, x));
+  EXPECT_TRUE(test::costGradientMatches("stage A", A, x));
 }
 
 TEST(LearnStages, PoseProblemGradientIsTheDerivativeOfItsCost) {
@@ -97,7 +83,7 @@ TEST(LearnStages, PoseProblemGradientIsTheDerivativeOfItsCost) {
   Eigen::VectorXd x = posesOf(truth, d, {1})[0];
   EXPECT_LT(evaluateCost(P, x, 1e9), 1e-16);  // noise-free: the true pose explains the pixels
   x += (Eigen::VectorXd(6) << 2e-3, -1e-3, 3e-3, 1e-2, -2e-2, 1e-2).finished();
-  EXPECT_TRUE(gradientMatches("pose", P, x));
+  EXPECT_TRUE(test::costGradientMatches("pose", P, x));
 }
 
 TEST(LearnStages, ChainProblemGradientsWithAndWithoutALens) {
@@ -108,11 +94,11 @@ TEST(LearnStages, ChainProblemGradientsWithAndWithoutALens) {
   const detail::Gauge g = detail::startGauge(start, 0, ob.numActive());
   ChainProblem::Free free;
   ChainProblem C(d, ob.active, ob.off, start, free, g, true);
-  EXPECT_TRUE(gradientMatches("stage C", C, C.start()));
+  EXPECT_TRUE(test::costGradientMatches("stage C", C, C.start()));
   free.distortion = {0, 1};  // camera 1's lens free, at zero distortion
   ChainProblem L(d, ob.active, ob.off, start, free, g, true);
   EXPECT_EQ(L.numParams(), C.numParams() + 4);
-  EXPECT_TRUE(gradientMatches("stage C with a lens", L, L.start()));
+  EXPECT_TRUE(test::costGradientMatches("stage C with a lens", L, L.start()));
 }
 
 TEST(LearnStages, ChainParametrisationGivesBackItsModel) {
