@@ -6,6 +6,7 @@
 // Writers are atomic: they write a temporary file beside the target and rename it.
 #pragma once
 
+#include <array>
 #include <stdexcept>
 #include <string>
 #include <vector>
@@ -52,15 +53,27 @@ struct CameraInfo {
   int width = 0, height = 0;
 };
 
+/// Four features that are the corners of one square tag, in order around it (an AprilTag's
+/// corners as its detector numbers them).
+using Square = std::array<int, 4>;
+
 struct Dataset {
   int dof = 0;
   int features = 0;
   std::vector<CameraInfo> cameras;
   std::vector<Sample> samples;
+  /// The features known to be the corners of square tags (optional header key "squares":
+  /// [[j0, j1, j2, j3], ...]; readers that do not know it ignore it). The learner and refit
+  /// keep each such quadruple a square of free size. A feature is in at most one square.
+  std::vector<Square> squares;
 
   int numCameras() const { return static_cast<int>(cameras.size()); }
   std::size_t numObservations() const;
 };
+
+/// What is wrong with `squares` for a dataset of `features` features (an index out of range,
+/// repeated within a square or in two squares), or an empty string.
+std::string checkSquares(const std::vector<Square>& squares, int features);
 
 /// Reads a dataset; every sample is checked (finite numbers, |q| <= kMaxJointRad, joint count,
 /// index ranges); the header's counts are bounded (kMax*), camera names are unique.

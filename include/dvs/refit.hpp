@@ -35,6 +35,10 @@ struct RefitPrior {
   /// spread) and the principal point near the image centre (this fraction of the width).
   double new_camera_aspect = 0.01;
   double new_camera_principal = 0.03;
+  /// The corners of a square tag (Dataset::squares) stay a square (of free pose and size) to
+  /// this fraction of its diagonal: a printed tag is square to a tenth of a millimetre. Applied
+  /// whenever one of its corners is free, with the prior or without it.
+  double square_tolerance = 1e-3;
   /// Returns an empty string when valid, else what is wrong.
   std::string validate() const;
 };

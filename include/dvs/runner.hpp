@@ -63,6 +63,7 @@ struct BabbleOptions {
   int samples = 50;
   double sigma_rad = 0.3;     ///< std of the Gaussian babble per joint around home
   int max_attempts = 0;       ///< draws before giving up (0: max(200, 40 * samples))
+  std::vector<Square> squares; ///< the world's features that are tag corners (the dataset's squares)
 };
 
 struct BabbleStats {

@@ -24,6 +24,7 @@
 #include <string>
 #include <vector>
 
+#include "dvs/formats.hpp"
 #include "dvs/model.hpp"
 #include "dvs/robot.hpp"
 
@@ -54,6 +55,8 @@ void markerFaceAxes(const std::string& face, Vec3& normal, Vec3& right, Vec3& up
 /// in the detector's order (tag bitmap bottom-left, bottom-right, top-right, top-left, seen
 /// from outside the cube).
 Eigen::Matrix3Xd markerCorners(const MarkerSpec& marker);
+/// The marker's tags as squares of features (Dataset::squares): {4k, 4k+1, 4k+2, 4k+3}.
+std::vector<Square> markerSquares(const MarkerSpec& marker);
 
 /// A fixed pinhole camera looking from `position` at `look_at` (world frame, metres), with
 /// `up` giving the image's up direction, vertical field of view `fovy` in degrees.

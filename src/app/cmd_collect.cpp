@@ -78,6 +78,7 @@ int runCollect(const CollectArgs& a) {
   BabbleOptions bo;
   bo.samples = n_samples;
   bo.sigma_rad = sigma;
+  bo.squares = markerSquares(sc.world.marker);
   BabbleStats st;
   std::vector<Image> imgs(nc);
   const std::vector<CameraInfo> cams = world.cameras();

@@ -16,6 +16,9 @@ dvs::Dataset knownPart(const dvs::Dataset& d, const dvs::Model& m) {
   dvs::Dataset out = d;
   out.features = std::min(d.features, m.numFeatures());
   out.cameras.resize(static_cast<std::size_t>(std::min(d.numCameras(), m.numCameras())));
+  out.squares.clear();
+  for (const dvs::Square& q : d.squares)
+    if (*std::max_element(q.begin(), q.end()) < out.features) out.squares.push_back(q);
   for (dvs::Sample& s : out.samples) {
     std::vector<dvs::Observation> keep;
     for (const dvs::Observation& o : s.obs)

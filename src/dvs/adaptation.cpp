@@ -159,12 +159,21 @@ AdaptationOptions loadAdaptationSpec(const std::string& path) {
   o.test_samples = yaml::optInt(c, n, "test_samples", o.test_samples, 0, kMaxRunSamples);
   if (const YAML::Node w = n["world"]; w.IsDefined()) {
     const Ctx cw = c.key("world");
-    yaml::requireMap(cw, w, {"cameras", "features", "noise_px", "drop_rate", "babble_rad"});
+    yaml::requireMap(cw, w, {"cameras", "features", "noise_px", "drop_rate", "babble_rad", "marker"});
     o.synth.cameras = yaml::optInt(cw, w, "cameras", o.synth.cameras, 1, 4);
     o.synth.features = yaml::optInt(cw, w, "features", o.synth.features, 1, 64);
     o.synth.noise_px = yaml::optDouble(cw, w, "noise_px", o.synth.noise_px);
     o.synth.drop_rate = yaml::optDouble(cw, w, "drop_rate", o.synth.drop_rate);
     o.synth.babble_rad = yaml::optDouble(cw, w, "babble_rad", o.synth.babble_rad);
+    if (const YAML::Node mk = w["marker"]; mk.IsDefined()) {
+      const std::string kind = yaml::asString(cw.key("marker"), mk);
+      if (kind != "cloud" && kind != "cube")
+        yaml::fail(cw.key("marker"), mk, "unknown marker '" + kind + "' (known: cloud, cube)");
+      o.synth.marker_cube = kind == "cube";
+      if (o.synth.marker_cube && o.synth.features != 12)
+        yaml::fail(cw.key("marker"), mk, "a marker cube has 12 features (its 3 tags' corners); 'features' says " +
+                                             std::to_string(o.synth.features));
+    }
   }
   if (const std::string e = o.validate(); !e.empty()) yaml::fail(c, n, "adaptation: " + e);
   return o;

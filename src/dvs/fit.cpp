@@ -19,6 +19,7 @@ Gauge startGauge(const Model& m, int ref, std::size_t observations) {
   g.ref_camera = ref;
   g.feature_ms = featureMs(m.features);
   g.weight = 10.0 * std::sqrt(static_cast<double>(observations));
+  g.square_weight = 1.0 / kSquareTolerance;
   return g;
 }
 
@@ -140,6 +141,7 @@ void StageC::evaluate(const Eigen::VectorXd& x, Accumulator& acc) const {
     // features are contiguous in the free vector when free
     addScaleGauge(m.features, off0, g_, acc, gj_, gi_);
   }
+
 }
 
 std::size_t rejectOutliers(Observations& ob, const Model& model, const LearnOptions& o, double* threshold,
@@ -217,6 +219,41 @@ void summarizeTraining(const Observations& ob, const Model& m, LearnSummary& sum
   sum.observations = ob.off.back();
   sum.rejected = sum.observations - ob.numActive();
   sum.train_mean_px = cnt ? se / cnt : HUGE_VAL;  // nothing predicted in front of a camera: no fit
+}
+
+Eigen::Matrix<double, 5, 1> squareShape(const Vec3 p[4]) {
+  const Vec3 d1 = p[0] - p[2], d2 = p[1] - p[3];
+  const double L2 = std::max(0.5 * (d1.squaredNorm() + d2.squaredNorm()), 1e-300);
+  Eigen::Matrix<double, 5, 1> g;
+  g.head<3>() = (p[0] - p[1] + p[2] - p[3]) / std::sqrt(L2);
+  g[3] = (d1.squaredNorm() - d2.squaredNorm()) / (2 * L2);
+  g[4] = d1.dot(d2) / L2;
+  return g;
+}
+
+void addSquareTerms(const std::vector<Square>& squares, const Eigen::Matrix3Xd& F, const std::vector<int>& first,
+                    double w, Accumulator& acc) {
+  for (const Square& q : squares) {
+    int idx[12];
+    Vec3 p[4];
+    bool free = false;
+    for (int c = 0; c < 4; ++c) {
+      p[c] = F.col(q[c]);
+      for (int a = 0; a < 3; ++a) idx[3 * c + a] = first[q[c]] >= 0 ? first[q[c]] + a : -1;
+      free = free || first[q[c]] >= 0;
+    }
+    if (!free) continue;
+    const Eigen::Matrix<double, 5, 1> r = w * squareShape(p);
+    const double h = 1e-6 * std::max(1e-12, (p[0] - p[2]).norm());
+    Eigen::Matrix<double, 5, 12> J;
+    for (int k = 0; k < 12; ++k) {
+      Vec3 pp[4] = {p[0], p[1], p[2], p[3]}, pm[4] = {p[0], p[1], p[2], p[3]};
+      pp[k / 3][k % 3] += h;
+      pm[k / 3][k % 3] -= h;
+      J.col(k) = w * (squareShape(pp) - squareShape(pm)) / (2 * h);
+    }
+    acc.add(r.data(), 5, J.data(), idx, 12, 1.0, false);
+  }
 }
 
 }  // namespace detail

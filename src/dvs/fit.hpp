@@ -24,7 +24,14 @@ struct Gauge {
   int ref_camera = 0;
   double feature_ms = 1.0;  // mean squared radius of F about its centroid
   double weight = 1.0;      // of the scale residual
+  // Not a gauge but held with it by every stage: the weight of the square-tag residuals
+  // (Dataset::squares, addSquareTerms), 0 for none. startGauge sets 1 / kSquareTolerance: a
+  // deviation of that fraction of the diagonal costs as much as a pixel.
+  double square_weight = 0.0;
 };
+
+/// How square a printed tag's corners are, as a fraction of its diagonal.
+inline constexpr double kSquareTolerance = 1e-3;
 
 /// True when entry `entry` (0 theta_offset, 1 d, 2 a, 3 alpha) of DH link `link` of a
 /// `dof`-joint model is held by the gauge (joint 1's theta_offset and d, the whole last link).
@@ -112,6 +119,18 @@ class StageC : public ModelProblem {
   mutable std::vector<double> jb_, gj_;
   mutable std::vector<int> ib_, gi_;
 };
+
+/// The shape of a square tag's corners p[0..3] (in order around it), dimensionless and zero
+/// exactly for a square of any size: the parallelogram p0 - p1 + p2 - p3 (3 entries), the
+/// difference of the diagonals' squared lengths and their dot product (one each), each over
+/// the mean squared diagonal (the parallelogram over its root).
+Eigen::Matrix<double, 5, 1> squareShape(const Vec3 p[4]);
+
+/// Adds, for every square of `squares` with a free corner, the residual w * squareShape of its
+/// corners (columns of F), not robust, with its Jacobian by central differences. Feature j's
+/// coordinates are x[first[j] .. first[j] + 2], or fixed when first[j] < 0.
+void addSquareTerms(const std::vector<Square>& squares, const Eigen::Matrix3Xd& F, const std::vector<int>& first,
+                    double w, Accumulator& acc);
 
 // Progress and stage summaries, handed to LearnOptions::progress (nothing when it is empty).
 class Reporter {

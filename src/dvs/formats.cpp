@@ -190,6 +190,22 @@ bool enoughDetections(const Sample& s, int features) {
   return features > 0 && 2 * distinct >= features && static_cast<int>(s.obs.size()) >= std::min(4, features);
 }
 
+std::string checkSquares(const std::vector<Square>& squares, int features) {
+  std::vector<int> owner(static_cast<std::size_t>(std::max(features, 0)), -1);
+  for (std::size_t k = 0; k < squares.size(); ++k)
+    for (int j : squares[k]) {
+      const std::string key = "squares[" + std::to_string(k) + "]";
+      if (j < 0 || j >= features)
+        return key + ": feature " + std::to_string(j) + " is not in 0.." + std::to_string(features - 1);
+      if (owner[j] == static_cast<int>(k)) return key + ": feature " + std::to_string(j) + " is named twice";
+      if (owner[j] >= 0)
+        return key + ": feature " + std::to_string(j) + " is already a corner of squares[" +
+               std::to_string(owner[j]) + "]";
+      owner[j] = static_cast<int>(k);
+    }
+  return "";
+}
+
 Dataset readDataset(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw FormatError(path + ": cannot open dataset file");
@@ -223,6 +239,18 @@ Dataset readDataset(const std::string& path) {
         ci.width = integer(member(cams[c], "width", path, line, key), path, line, key + ".width", 1, kMaxImageSide);
         ci.height = integer(member(cams[c], "height", path, line, key), path, line, key + ".height", 1, kMaxImageSide);
         d.cameras.push_back(ci);
+      }
+      if (auto sq = j.find("squares"); sq != j.end()) {
+        if (!sq->is_array()) fail(path, line, "\"squares\" must be an array of [j0, j1, j2, j3]");
+        for (std::size_t k = 0; k < sq->size(); ++k) {
+          const std::string key = "squares[" + std::to_string(k) + "]";
+          const json& e = (*sq)[k];
+          if (!e.is_array() || e.size() != 4) fail(path, line, "\"" + key + "\" must be [j0, j1, j2, j3]");
+          Square q;
+          for (int a = 0; a < 4; ++a) q[a] = integer(e[a], path, line, key, 0, d.features - 1, "feature index");
+          d.squares.push_back(q);
+        }
+        if (const std::string e = checkSquares(d.squares, d.features); !e.empty()) fail(path, line, e);
       }
       header = true;
       continue;
@@ -266,6 +294,8 @@ void writeDataset(const std::string& path, const Dataset& d) {
       d.numCameras() > kMaxCameras)
     throw std::invalid_argument(path + ": dataset shape out of range (dof " + std::to_string(d.dof) + ", features " +
                                 std::to_string(d.features) + ", cameras " + std::to_string(d.numCameras()) + ")");
+  if (const std::string e = checkSquares(d.squares, d.features); !e.empty())
+    throw std::invalid_argument(path + ": " + e);
   for (std::size_t k = 0; k < d.samples.size(); ++k) {
     const Sample& smp = d.samples[k];
     bool ok = smp.q.size() == d.dof && smp.q.allFinite() && smp.q.cwiseAbs().maxCoeff() <= kMaxJointRad;
@@ -281,7 +311,16 @@ void writeDataset(const std::string& path, const Dataset& d) {
   for (int c = 0; c < d.numCameras(); ++c)
     s << (c ? "," : "") << "{\"name\":" << json(d.cameras[c].name).dump() << ",\"width\":" << d.cameras[c].width
       << ",\"height\":" << d.cameras[c].height << "}";
-  s << "]}\n";
+  s << "]";
+  if (!d.squares.empty()) {
+    s << ",\"squares\":[";
+    for (std::size_t k = 0; k < d.squares.size(); ++k) {
+      const Square& q = d.squares[k];
+      s << (k ? "," : "") << "[" << q[0] << "," << q[1] << "," << q[2] << "," << q[3] << "]";
+    }
+    s << "]";
+  }
+  s << "}\n";
   for (const Sample& smp : d.samples) {
     s << "{\"q\":" << jsonNumberArray(smp.q.data(), static_cast<int>(smp.q.size()));
     if (smp.t != 0) s << ",\"t\":" << smp.t;

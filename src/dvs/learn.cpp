@@ -597,6 +597,7 @@ bool startFromCameraAlone(const Dataset& d, int c, const LearnOptions& o, Start&
   Dataset one;
   one.dof = d.dof;
   one.features = d.features;
+  one.squares = d.squares;
   one.cameras = {d.cameras[c]};
   one.samples.reserve(d.samples.size());
   for (const Sample& s : d.samples) {

@@ -147,6 +147,11 @@ void ChainProblem::evaluate(const Eigen::VectorXd& x, Accumulator& acc) const {
     }
   }
   if (gauge_scale_ && free_.structure) addScaleGauge(F, offF_, g_, acc, gj_, gi_);
+  if (g_.square_weight > 0 && free_.structure && !d_.squares.empty()) {
+    std::vector<int> first(F.cols());
+    for (int j = 0; j < F.cols(); ++j) first[j] = offF_ + 3 * j;
+    addSquareTerms(d_.squares, F, first, g_.square_weight, acc);
+  }
 }
 
 StageSummary runStage(const std::string& name, const LsqProblem& p, Eigen::VectorXd& x, const LearnOptions& o,

@@ -230,6 +230,7 @@ PaperTables runPaperTables(const PaperSpec& spec, const PaperHooks& hooks) {
         BabbleOptions bo;
         bo.samples = n;
         bo.sigma_rad = env.babble_rad;
+        bo.squares = markerSquares(env.world.marker);
         BabbleStats bs;
         Dataset d = collectBabble(*sw.world, bo, rng, &bs);
         if (static_cast<int>(d.samples.size()) < n)

@@ -114,14 +114,18 @@ struct AspectPrior {
 // MAP problem: the pixels of StageC plus the small-change prior (not robust: a Gaussian).
 class MapProblem : public LsqProblem {
  public:
-  MapProblem(const StageC& pixels, const ParamMap& pm, const Eigen::VectorXd& full0, std::vector<ScalarPrior> scalars,
-             std::vector<PosePrior> poses, std::vector<AspectPrior> aspects)
+  MapProblem(const StageC& pixels, const ParamMap& pm, const Model& start, std::vector<ScalarPrior> scalars,
+             std::vector<PosePrior> poses, std::vector<AspectPrior> aspects, const std::vector<Square>& squares,
+             double square_w)
       : pixels_(pixels),
         pm_(pm),
-        full0_(full0),
+        start_(start),
+        full0_(start.toParams()),
         scalars_(std::move(scalars)),
         poses_(std::move(poses)),
-        aspects_(std::move(aspects)) {}
+        aspects_(std::move(aspects)),
+        squares_(squares),
+        square_w_(square_w) {}
   int numParams() const override { return pixels_.numParams(); }
   void evaluate(const Eigen::VectorXd& x, Accumulator& acc) const override {
     pixels_.evaluate(x, acc);
@@ -155,15 +159,29 @@ class MapProblem : public LsqProblem {
       const double r = a.w * (fy / fx - 1), J[2] = {-a.w * fy / (fx * fx), a.w / fx};
       acc.add(&r, 1, J, idx, 2, 1.0, false);
     }
+    if (square_w_ > 0 && !squares_.empty()) {
+      const int m = start_.numFeatures();
+      Eigen::Matrix3Xd F(3, m);
+      std::vector<int> first(m);
+      for (int j = 0; j < m; ++j) {
+        const int o = start_.offsetFeature(j);
+        first[j] = pm_.index[o];
+        for (int a = 0; a < 3; ++a) F(a, j) = pm_.index[o + a] >= 0 ? x[pm_.index[o + a]] : full0_[o + a];
+      }
+      addSquareTerms(squares_, F, first, square_w_, acc);
+    }
   }
 
  private:
   const StageC& pixels_;
   const ParamMap& pm_;
+  const Model& start_;
   Eigen::VectorXd full0_;
   std::vector<ScalarPrior> scalars_;
   std::vector<PosePrior> poses_;
   std::vector<AspectPrior> aspects_;
+  const std::vector<Square>& squares_;
+  double square_w_;
 };
 
 // The prior's terms for the chosen modules of the old model m0 (inside the extended model m).
@@ -236,7 +254,8 @@ void priorTerms(const Model& m0, const Model& m, const Dataset& d, const RefitMo
 
 // Start values of the new features and cameras: features triangulated by the cameras the
 // model knows, then each new camera resected on the placed features, then the features only
-// a new camera sees; a feature seen once is put at the marker's depth on its ray, with a prior
+// a new camera sees, then the corner of a square tag whose three others are placed (the square
+// places it, seen or not); a feature seen once is put at the marker's depth on its ray, with a prior
 // (`weak`) of the marker's size around it. A feature that cannot be placed keeps its
 // observations out of the fit.
 void placeNewModules(Observations& ob, Model& model, int old_cameras, int old_features, double weak_noise_px,
@@ -271,6 +290,14 @@ void placeNewModules(Observations& ob, Model& model, int old_cameras, int old_fe
     usable[c] = 1;
   }
   if (d.numCameras() > old_cameras) triangulate();
+  // a corner of a square tag whose other three are placed completes the square
+  for (const Square& q : d.squares)
+    for (int c = 0; c < 4; ++c) {
+      const int j = q[c], prev = q[(c + 3) % 4], next = q[(c + 1) % 4], opp = q[(c + 2) % 4];
+      if (placed[j] || !placed[prev] || !placed[next] || !placed[opp]) continue;
+      model.features.col(j) = model.features.col(prev) + model.features.col(next) - model.features.col(opp);
+      placed[j] = 1;
+    }
   // the marker's size and the placed new features (old ones when none is new)
   std::vector<int> ref;
   for (int j = old_features; j < d.features; ++j)
@@ -321,7 +348,7 @@ std::string RefitPrior::validate() const {
   if (!enabled) return "";
   if (!(noise_px > 0)) return "prior noise_px must be positive";
   for (double v : {camera_shift, camera_turn_rad, focal, principal_px, feature_shift, link_length, link_angle_rad,
-                   new_camera_aspect, new_camera_principal})
+                   new_camera_aspect, new_camera_principal, square_tolerance})
     if (!(v > 0)) return "every prior spread must be positive";
   return "";
 }
@@ -358,11 +385,15 @@ Model refit(const Model& m0, const Dataset& d, const RefitModules& which, const 
     for (const Observation& x : s.obs)
       useful += which.structure || which.kinematics || x.camera >= c0 || x.feature >= f0 ||
                 std::find(which.cameras.begin(), which.cameras.end(), x.camera) != which.cameras.end();
-  // two residuals each: 1.5 times determined (a new feature seen twice has 4 for its 3)
-  const std::size_t need = static_cast<std::size_t>(std::ceil(0.75 * pm.free));
+  // two residuals each: 1.5 times determined (a new feature seen twice has 4 for its 3); a
+  // square tag whose corners are all free has 7 unknowns (pose and size), not 12
+  int unknowns = pm.free;
+  for (const Square& q : d.squares)
+    unknowns -= 5 * std::all_of(q.begin(), q.end(), [&](int j) { return pm.index[model.offsetFeature(j)] >= 0; });
+  const std::size_t need = static_cast<std::size_t>(std::ceil(0.75 * unknowns));
   if (useful < need)
     throw std::invalid_argument("refit: " + std::to_string(useful) + " useful detections for " +
-                                std::to_string(pm.free) + " parameters; at least " + std::to_string(need) +
+                                std::to_string(unknowns) + " unknowns; at least " + std::to_string(need) +
                                 " are needed");
   Reporter rep(o);
   LearnSummary sum;
@@ -373,6 +404,9 @@ Model refit(const Model& m0, const Dataset& d, const RefitModules& which, const 
   std::vector<AspectPrior> aspects;
   priorTerms(m0, model, d, which, scalars, poses, aspects);
   if (which.prior.enabled) scalars.insert(scalars.end(), weak.begin(), weak.end());
+  // the squares' weight, in units of the pixel noise as the prior's (0: not kept square)
+  const RefitPrior& rp = which.prior;
+  const double square_w = rp.noise_px > 0 && rp.square_tolerance > 0 ? rp.noise_px / rp.square_tolerance : 0.0;
   Gauge g;  // no scale residual: the fixed modules hold the gauge
   StageSummary st;
   st.name = "refit";
@@ -383,7 +417,7 @@ Model refit(const Model& m0, const Dataset& d, const RefitModules& which, const 
     ps.index.assign(model.numParams(), -1);
     for (int j = 0; j < d.features; ++j) ps.freeFeature(model, j);
     StageC C(d, ob.active, ob.off, model, ps, g, false);
-    MapProblem P(C, ps, model.toParams(), scalars, poses, aspects);
+    MapProblem P(C, ps, model, scalars, poses, aspects, d.squares, square_w);
     Eigen::VectorXd x = ps.gather(model.toParams());
     MinimizeOptions mo;
     mo.huber_delta = o.huber_px;
@@ -393,7 +427,7 @@ Model refit(const Model& m0, const Dataset& d, const RefitModules& which, const 
   }
   for (int round = 0; round < 3; ++round) {
     StageC C(d, ob.active, ob.off, model, pm, g, false);
-    MapProblem P(C, pm, model.toParams(), scalars, poses, aspects);
+    MapProblem P(C, pm, model, scalars, poses, aspects, d.squares, square_w);
     Eigen::VectorXd x = pm.gather(model.toParams());
     MinimizeOptions mo;
     mo.huber_delta = o.huber_px;

@@ -211,6 +211,7 @@ Dataset collectBabble(World& w, const BabbleOptions& o, std::mt19937_64& rng, Ba
   d.dof = w.dof();
   d.features = w.numFeatures();
   d.cameras = w.cameras();
+  d.squares = o.squares;
   const JointLimits lim = w.limits();
   const Eigen::VectorXd home = w.home();
   const bool limited = lim.lower.size() == home.size() && lim.upper.size() == home.size();
@@ -395,6 +396,7 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
     BabbleOptions bo;
     bo.samples = sc.collect.samples;
     bo.sigma_rad = sc.collect.babble_rad;
+    bo.squares = markerSquares(sc.world.marker);
     const Dataset train = collectBabble(world, bo, rng);
     bo.samples = learn_spec.test_samples;
     const Dataset test = collectBabble(world, bo, rng);
@@ -473,6 +475,7 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
       BabbleOptions hb;
       hb.samples = o.heldout_after_change;
       hb.sigma_rad = sc.collect.babble_rad;
+      hb.squares = markerSquares(sc.world.marker);
       const Dataset held = collectBabble(world, hb, rng);
       ch.heldout = static_cast<int>(held.samples.size());
       auto meanOf = [&](const Model& m) {

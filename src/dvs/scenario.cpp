@@ -296,6 +296,12 @@ void markerFaceAxes(const std::string& face, Vec3& n, Vec3& right, Vec3& up) {
   right = up.cross(n);  // seen from outside (looking along -n): right x up = n
 }
 
+std::vector<Square> markerSquares(const MarkerSpec& marker) {
+  std::vector<Square> out;
+  for (int k = 0; k < marker.numTags(); ++k) out.push_back({4 * k, 4 * k + 1, 4 * k + 2, 4 * k + 3});
+  return out;
+}
+
 Eigen::Matrix3Xd markerCorners(const MarkerSpec& marker) {
   Eigen::Matrix3Xd F(3, marker.numFeatures());
   const double h = marker.tag_size / 2;

@@ -37,6 +37,9 @@ grep -q "typo.yaml:3: unknown key 'sedes'" typo.log || bad "misspelt key not nam
 printf 'adaptation:\n  robots: [ur5]\n  sampling: [random, clever]\n' > sampling.yaml
 "$DVS" adapt sampling.yaml --out out3 > sampling.log 2>&1 && bad "an unknown sampling was accepted"
 grep -q "sampling.yaml:3:.*unknown sampling 'clever'" sampling.log || bad "unknown sampling not named with its line: $(cat sampling.log)"
+printf 'adaptation:\n  robots: [ur5]\n  world: {marker: ball}\n' > marker.yaml
+"$DVS" adapt marker.yaml --out out4 > marker.log 2>&1 && bad "an unknown marker was accepted"
+grep -q "marker.yaml:3:.*unknown marker 'ball' (known: cloud, cube)" marker.log || bad "unknown marker not named with its line: $(cat marker.log)"
 
 # a third camera the model has never seen: synth 3 cameras, learn from 2, refit with all 3
 "$DVS" synth --robot ur5 --cameras 3 --samples 45 --seed 5 --out all3.jsonl --truth-out truth3.json > synth.log 2>&1 || { cat synth.log; bad "synth failed"; }

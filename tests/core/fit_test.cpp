@@ -54,6 +54,51 @@ TEST(Fit, StageCGradientIsTheDerivativeOfItsCost) {
   EXPECT_EQ(C.modelAt(x).toParams(), truth.toParams());
 }
 
+// A square tag's shape residual is zero for a square of any size and pose, and not for a
+// rectangle, a rhombus, a bent square or corners out of order; its terms' gradient is the
+// derivative of their cost.
+TEST(Fit, SquareShapeIsZeroExactlyForSquares) {
+  const Mat3 R = rotationFromVector(Vec3(0.3, -1.1, 0.7));
+  const Vec3 t(0.2, -0.1, 0.5);
+  auto corners = [&](double sx, double sy, double bend, Vec3 p[4]) {
+    const double u[4] = {-1, 1, 1, -1}, v[4] = {-1, -1, 1, 1};
+    for (int c = 0; c < 4; ++c) p[c] = t + R * Vec3(sx * u[c], sy * v[c], c == 2 ? bend : 0.0);
+  };
+  Vec3 p[4];
+  for (double size : {0.001, 0.025, 3.0}) {
+    corners(size, size, 0, p);
+    EXPECT_LT(squareShape(p).norm(), 1e-12) << "a square of half-side " << size;
+  }
+  corners(0.025, 0.026, 0, p);
+  EXPECT_GT(squareShape(p).norm(), 0.02) << "a rectangle 4% longer than wide";
+  corners(0.025, 0.025, 0.001, p);
+  EXPECT_GT(squareShape(p).norm(), 0.01) << "one corner 1 mm out of the plane";
+  const double a = 0.05;  // a rhombus: sides equal, diagonals not
+  p[0] = Vec3(-a, 0, 0), p[1] = Vec3(0, -1.1 * a, 0), p[2] = Vec3(a, 0, 0), p[3] = Vec3(0, 1.1 * a, 0);
+  EXPECT_GT(squareShape(p).norm(), 0.05) << "a rhombus";
+  corners(0.025, 0.025, 0, p);
+  std::swap(p[1], p[2]);
+  EXPECT_GT(squareShape(p).norm(), 0.5) << "the corners not in order around the square";
+
+  // the terms as a problem of 4 free corners (12 parameters), two squares sharing no corner
+  struct Squares : LsqProblem {
+    std::vector<Square> sq{{0, 1, 2, 3}, {4, 5, 6, 7}};
+    int numParams() const override { return 24; }
+    void evaluate(const Eigen::VectorXd& x, Accumulator& acc) const override {
+      Eigen::Matrix3Xd F(3, 8);
+      std::vector<int> first(8);
+      for (int j = 0; j < 8; ++j) F.col(j) = x.segment<3>(3 * j), first[j] = 3 * j;
+      F.col(5) = Vec3(0.01, 0.02, 0.03), first[5] = -1;  // one corner fixed
+      addSquareTerms(sq, F, first, 300.0, acc);
+    }
+  } problem;
+  std::mt19937_64 rng(4);
+  std::normal_distribution<double> N(0, 0.05);
+  Eigen::VectorXd x(24);
+  for (int i = 0; i < 24; ++i) x[i] = N(rng);
+  EXPECT_TRUE(test::costGradientMatches("square terms", problem, x));
+}
+
 TEST(Fit, OutliersAreSetAsideAndAFeatureMostlyWrongStaysIn) {
   SynthOptions o;
   o.seed = 3;

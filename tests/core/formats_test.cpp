@@ -214,6 +214,41 @@ TEST_F(Formats, DatasetWrongJointCount) {
   EXPECT_TRUE(datasetFails(write("g.jsonl", std::string(kHeader) + "\n{\"q\":[0,\"a\"],\"obs\":[]}\n"), 2, "q[1]"));
 }
 
+// The corners of square tags: an optional header key, written only when there are some, read
+// back as written; a square naming a feature out of range, twice, or in two squares is refused
+// with the key that says so.
+TEST_F(Formats, DatasetSquaresRoundTripAndAreChecked) {
+  Dataset d;
+  d.dof = 2;
+  d.features = 8;
+  d.cameras = {{"a", 640, 480}};
+  d.samples.push_back({Eigen::Vector2d(0.1, 0.2), {{0, 5, 10, 20}}, 0});
+  writeDataset(path("plain.jsonl"), d);
+  EXPECT_TRUE(readDataset(path("plain.jsonl")).squares.empty());
+  {
+    std::ifstream in(path("plain.jsonl"));
+    std::string header;
+    std::getline(in, header);
+    EXPECT_EQ(header.find("squares"), std::string::npos) << header;
+  }
+  d.squares = {{0, 1, 2, 3}, {7, 6, 5, 4}};
+  writeDataset(path("tags.jsonl"), d);
+  const Dataset r = readDataset(path("tags.jsonl"));
+  ASSERT_EQ(r.squares.size(), 2u);
+  EXPECT_EQ(r.squares[0], (Square{0, 1, 2, 3}));
+  EXPECT_EQ(r.squares[1], (Square{7, 6, 5, 4}));
+
+  const std::string head = R"({"format":"durablevs-dataset/1","dof":2,"features":8,"cameras":[{"width":9,"height":9}],"squares":)";
+  EXPECT_TRUE(datasetFails(write("range.jsonl", head + "[[0,1,2,8]]}\n"), 1, "squares[0]"));
+  EXPECT_TRUE(datasetFails(write("twice.jsonl", head + "[[0,1,2,1]]}\n"), 1, "feature 1 is named twice"));
+  EXPECT_TRUE(datasetFails(write("shared.jsonl", head + "[[0,1,2,3],[4,5,6,3]]}\n"), 1, "already a corner of squares[0]"));
+  EXPECT_TRUE(datasetFails(write("three.jsonl", head + "[[0,1,2]]}\n"), 1, "squares[0]"));
+  EXPECT_TRUE(datasetFails(write("obj.jsonl", head + "{}}\n"), 1, "squares"));
+  d.squares = {{0, 1, 2, 9}};
+  EXPECT_THROW(writeDataset(path("bad.jsonl"), d), std::invalid_argument);
+  EXPECT_FALSE(std::filesystem::exists(path("bad.jsonl")));
+}
+
 TEST_F(Formats, DatasetIndexOutOfRange) {
   const std::string s = std::string(kHeader) + "\n{\"q\":[0,0],\"obs\":[[0,0,1,1]]}\n";
   EXPECT_TRUE(datasetFails(write("cam.jsonl", s + "{\"q\":[0,0],\"obs\":[[0,0,1,1],[2,0,1,1]]}\n"), 3, "camera index 2"));

@@ -2,12 +2,15 @@
 // new samples with everything else kept, and the data and choices it refuses.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <random>
 
 #include "dvs/evaluate.hpp"
 #include "dvs/learn.hpp"
 #include "dvs/refit.hpp"
 #include "dvs/synth.hpp"
+#include "dvs/world_change.hpp"
+#include "dvs/fit.hpp"
 #include "synth_case.hpp"
 
 namespace dvs {
@@ -42,6 +45,65 @@ TEST(Refit, BumpedCameraIsRecoveredFromFiveSamples) {
   EXPECT_EQ(after.cameras[0].extrinsics, learned.cameras[0].extrinsics);
   EXPECT_EQ(after.dh, learned.dh);
   EXPECT_EQ(after.features, learned.features);
+}
+
+// A new marker of three square tags (a marker cube's faces), refitted from 5 samples in which
+// one corner is never detected: its square places it (the other three fix the fourth), its
+// predictions are as good as its tag-mates', and every tag stays square. Without the squares
+// the same corner cannot be placed, and the refit says so.
+TEST(Refit, ACornerNeverSeenIsPlacedByItsSquare) {
+  SynthOptions o;
+  o.marker_cube = true;
+  o.seed = 61;
+  const Case c = makeCase(o, 50);
+  const Model learned = learn(c.train, LearnOptions());
+  std::mt19937_64 rng(62);
+  const Eigen::VectorXd home = synthHome(c.truth, o);
+  const WorldChange change = randomChange(ChangeKind::marker_swapped, c.truth, home, rng);
+  std::vector<char> present;
+  const Model changed = applyChange(c.truth, change, present);
+  Dataset fresh = synthDataset(changed, home, o, 5, rng, present);
+  const Dataset test = synthDataset(changed, home, o, 100, rng, present);
+  ASSERT_EQ(fresh.squares.size(), 6u) << "the old marker's 3 tags and the new one's";
+  // the new corner most often seen, taken out of the new samples
+  std::vector<int> seen(changed.numFeatures(), 0);
+  for (const Sample& smp : fresh.samples)
+    for (const Observation& ob : smp.obs) ++seen[ob.feature];
+  const int hidden = static_cast<int>(std::max_element(seen.begin() + 12, seen.end()) - seen.begin());
+  ASSERT_GT(seen[hidden], 3);
+  for (Sample& smp : fresh.samples)
+    smp.obs.erase(std::remove_if(smp.obs.begin(), smp.obs.end(), [&](const Observation& ob) { return ob.feature == hidden; }),
+                  smp.obs.end());
+  const Evaluation floor = evaluate(changed, test);
+  LearnSummary sum;
+  const Model m = refit(learned, fresh, RefitModules{}, LearnOptions(), &sum);
+  EXPECT_TRUE(std::find(sum.unplaced_features.begin(), sum.unplaced_features.end(), hidden) ==
+              sum.unplaced_features.end());
+  const Evaluation ev = evaluate(m, test);
+  ASSERT_GT(ev.per_feature[hidden].count, 20u);
+  const Square& tag = fresh.squares[(hidden - 12) / 4 + 3];
+  double mates = 0;
+  for (int j : tag) mates = std::max(mates, j == hidden ? 0.0 : ev.per_feature[j].mean / floor.per_feature[j].mean);
+  // the hidden corner is its three mates' parallelogram: its error is theirs, about
+  const double hidden_ratio = ev.per_feature[hidden].mean / floor.per_feature[hidden].mean;
+  EXPECT_LE(hidden_ratio, std::max(1.5, 1.5 * mates)) << "mates up to " << mates;
+  for (int t = 3; t < 6; ++t) {
+    Vec3 p[4];
+    for (int k = 0; k < 4; ++k) p[k] = m.features.col(fresh.squares[t][k]);
+    EXPECT_LT(detail::squareShape(p).norm(), 2e-3) << "new tag " << t - 3;  // measured 2e-4; loose 0.09-1.9
+  }
+  // the same samples without the squares: the hidden corner has no detection to place it
+  Dataset loose = fresh;
+  loose.squares.clear();
+  LearnSummary sum2;
+  const Model without = refit(learned, loose, RefitModules{}, LearnOptions(), &sum2);
+  const Dataset others = withoutFeatures(test, {hidden});
+  const double with_ratio = evaluate(m, others).overall.mean / evaluate(changed, others).overall.mean;
+  const double without_ratio = evaluate(without, others).overall.mean / evaluate(changed, others).overall.mean;
+  EXPECT_LE(with_ratio, 1.5);  // measured 1.25, and 2.5 without the squares
+  EXPECT_LT(with_ratio, without_ratio);
+  EXPECT_TRUE(std::find(sum2.unplaced_features.begin(), sum2.unplaced_features.end(), hidden) !=
+              sum2.unplaced_features.end());
 }
 
 TEST(Refit, RefusesTooLittleDataAndEmptyChoices) {
