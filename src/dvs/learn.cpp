@@ -478,26 +478,35 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
     std::vector<std::string> lens_note;
     if (o.lens == LearnOptions::Lens::Auto && lensPattern(d, ob, model, g, delta, lens_note)) {
       free.distortion.assign(model.numCameras(), 1);
-      ChainProblem C(d, ob.active, ob.off, model, free, g, true);
-      Eigen::VectorXd xc = C.start();
-      at.stages.push_back(runStage("C-lens", C, xc, o, delta, nobs, rep, {0, o.max_iterations / 4, -1}));
-      model = C.modelAt(xc);
       // The lens may only have led the fit out of a poor pinhole minimum (its pattern was the
       // misfit's): the pinhole fit again from there, and the lens stays only if that fit still
-      // leaves its pattern.
-      Model pinhole = model;
-      for (Camera& cam : pinhole.cameras) cam.distortion.setZero();
-      ChainProblem P(d, ob.active, ob.off, pinhole, ChainProblem::Free{}, g, true);
-      Eigen::VectorXd xp = P.start();
-      at.stages.push_back(runStage("C-pinhole", P, xp, o, delta, nobs, rep, {0, o.max_iterations / 4, -1}));
-      pinhole = P.modelAt(xp);
-      std::vector<std::string> again;
-      if (lensPattern(d, ob, pinhole, g, delta, again)) {
-        at.warnings.insert(at.warnings.end(), lens_note.begin(), lens_note.end());
-      } else {
+      // leaves its pattern. When that pinhole fit explains the data better than the lens fit it
+      // came from (which holds it), the lens fit was in a poorer minimum: the lens is fitted
+      // again from the pinhole fit, and judged again (one tag seen by two cameras: the first
+      // lens fit ended at 10x the pinhole cost, its model 2.3x the floor held out).
+      for (int round = 0; round < 2; ++round) {
+        ChainProblem C(d, ob.active, ob.off, model, free, g, true);
+        Eigen::VectorXd xc = C.start();
+        at.stages.push_back(runStage("C-lens", C, xc, o, delta, nobs, rep, {0, o.max_iterations / 4, -1}));
+        model = C.modelAt(xc);
+        Model pinhole = model;
+        for (Camera& cam : pinhole.cameras) cam.distortion.setZero();
+        ChainProblem P(d, ob.active, ob.off, pinhole, ChainProblem::Free{}, g, true);
+        Eigen::VectorXd xp = P.start();
+        at.stages.push_back(runStage("C-pinhole", P, xp, o, delta, nobs, rep, {0, o.max_iterations / 4, -1}));
+        pinhole = P.modelAt(xp);
+        std::vector<std::string> again;
+        if (!lensPattern(d, ob, pinhole, g, delta, again)) {
+          model = pinhole;
+          free.distortion.clear();
+          rep.line("lens     not needed: the pinhole fit from the lens model leaves no lens pattern");
+          break;
+        }
+        if (round == 1 || !(evaluateCost(P, xp, delta) < evaluateCost(C, xc, delta))) {
+          at.warnings.insert(at.warnings.end(), again.begin(), again.end());
+          break;
+        }
         model = pinhole;
-        free.distortion.clear();
-        rep.line("lens     not needed: the pinhole fit from the lens model leaves no lens pattern");
       }
     }
     for (int round = 0; round < 2; ++round) {

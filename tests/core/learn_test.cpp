@@ -2,11 +2,16 @@
 // noise floor, robustness and bad input (each initialisation step: init_test.cpp).
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
+#include <filesystem>
+
 #include <random>
 
 #include "dvs/adapt.hpp"
 #include "dvs/evaluate.hpp"
 #include "dvs/init.hpp"
+#include "dvs/formats.hpp"
 #include "dvs/learn.hpp"
 #include "dvs/refit.hpp"
 #include "dvs/synth.hpp"
@@ -255,6 +260,23 @@ TEST(Learn, SingleTagTwoCamerasReachTheFloor) {
     const Case c = makeCase(singleTag(2, seed), 50);
     EXPECT_LE(ratioToFloor(learn(c.train, quiet()), c), 1.15) << "seed " << seed;
   }
+}
+
+// The same tag and cameras as `dvs synth --planar --features 4 --cameras 2 --seen-only --seed 1`
+// writes them (pixels to 10 digits). The second start's lens fit ended at 10x the cost of the
+// pinhole fit made from it, and, as that pinhole fit still left a lens pattern, the lens model
+// was kept: a lens on both pinhole cameras and 2.3x the floor. A pinhole fit better than its
+// lens fit now sends the lens fit back to start from it, and the lens is judged again.
+TEST(Learn, ALensFitPoorerThanItsPinholeRefitStartsAgainFromIt) {
+  const Case c = makeCase(singleTag(2, 1), 50);
+  const std::string path = (std::filesystem::temp_directory_path() / ("dvs_lens_rescue_" + std::to_string(::getpid()) + ".jsonl")).string();
+  writeDataset(path, c.train);
+  const Dataset written = readDataset(path);
+  std::filesystem::remove(path);
+  LearnSummary sum;
+  const double r = ratioToFloor(learn(written, quiet(), &sum), c);
+  EXPECT_LE(r, 1.10);
+  EXPECT_TRUE(sum.distorted_cameras.empty()) << sum.distorted_cameras.size() << " camera(s) with a lens";
 }
 
 // Data no kinematic chain explains (a third of the samples carry another configuration's
