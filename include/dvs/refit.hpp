@@ -62,7 +62,9 @@ struct RefitModules {
 /// the model knows, then both are refined (pose and intrinsics, position) with the chosen
 /// modules. A new feature seen only once is put on its ray at the depth of the marker's other
 /// features and held near them by a prior of the marker's size: a guess, which the summary
-/// lists in unplaced_features (as one that cannot be placed at all). The returned model has
+/// lists in unplaced_features (as one that cannot be placed at all). The corners of a square tag
+/// (d.squares) stay a square; a corner whose three tag-mates are placed is placed by its
+/// square, seen or not. The returned model has
 /// d's cameras and features; cameras are matched by index, and the first m.numCameras() of d
 /// must carry the model's names and image sizes.
 ///
