@@ -366,6 +366,48 @@ bool lensPattern(const Dataset& d, const Observations& ob, const Model& m, const
   return true;
 }
 
+// Lenses the pinhole fit cannot explain (o.lens auto): when stage C's pinhole fit leaves a lens
+// pattern, every camera's distortion joins (free.distortion), and the refits after it fit it
+// too. `model` is the fit, the lens stages go to at.stages, and a lens that stays leaves its
+// note in at.warnings.
+void fitLensIfPatterned(Attempt& at, const Dataset& d, const Observations& ob, const Gauge& g, double delta,
+                        std::size_t nobs, const LearnOptions& o, const Reporter& rep, Model& model,
+                        ChainProblem::Free& free) {
+  std::vector<std::string> first;  // the note of the pattern that fires; the one that stays is kept
+  if (o.lens != LearnOptions::Lens::Auto || !lensPattern(d, ob, model, g, delta, first)) return;
+  free.distortion.assign(model.numCameras(), 1);
+  // The lens may only have led the fit out of a poor pinhole minimum (its pattern was the
+  // misfit's): the pinhole fit again from there, and the lens stays only if that fit still
+  // leaves its pattern. When that pinhole fit explains the data better than the lens fit it
+  // came from (which holds it), the lens fit was in a poorer minimum: the lens is fitted
+  // again from the pinhole fit, and judged again (one tag seen by two cameras: the first
+  // lens fit ended at 10x the pinhole cost, its model 2.3x the floor held out).
+  for (int round = 0; round < 2; ++round) {
+    ChainProblem C(d, ob.active, ob.off, model, free, g, true);
+    Eigen::VectorXd xc = C.start();
+    at.stages.push_back(runStage("C-lens", C, xc, o, delta, nobs, rep, {0, o.max_iterations / 4, -1}));
+    model = C.modelAt(xc);
+    Model pinhole = model;
+    for (Camera& cam : pinhole.cameras) cam.distortion.setZero();
+    ChainProblem P(d, ob.active, ob.off, pinhole, ChainProblem::Free{}, g, true);
+    Eigen::VectorXd xp = P.start();
+    at.stages.push_back(runStage("C-pinhole", P, xp, o, delta, nobs, rep, {0, o.max_iterations / 4, -1}));
+    pinhole = P.modelAt(xp);
+    std::vector<std::string> again;
+    if (!lensPattern(d, ob, pinhole, g, delta, again)) {
+      model = pinhole;
+      free.distortion.clear();
+      rep.line("lens     not needed: the pinhole fit from the lens model leaves no lens pattern");
+      break;
+    }
+    if (round == 1 || !(evaluateCost(P, xp, delta) < evaluateCost(C, xc, delta))) {
+      at.warnings.insert(at.warnings.end(), again.begin(), again.end());
+      break;
+    }
+    model = pinhole;
+  }
+}
+
 // Stages A, B, C and the outlier refits from one start; judges the result against the noise
 // level that stage A (a free pose per sample, so no kinematic error) leaves.
 void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Reporter& rep) {
@@ -473,42 +515,7 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
       at.stages.push_back(runStage("C", C, xc, o, delta, nobs, rep, {0, o.max_iterations / 4, -1}));
       model = C.modelAt(xc);
     }
-    // lenses the pinhole fit cannot explain: the cameras' distortion joins, and the refits
-    // below fit it too
-    std::vector<std::string> lens_note;
-    if (o.lens == LearnOptions::Lens::Auto && lensPattern(d, ob, model, g, delta, lens_note)) {
-      free.distortion.assign(model.numCameras(), 1);
-      // The lens may only have led the fit out of a poor pinhole minimum (its pattern was the
-      // misfit's): the pinhole fit again from there, and the lens stays only if that fit still
-      // leaves its pattern. When that pinhole fit explains the data better than the lens fit it
-      // came from (which holds it), the lens fit was in a poorer minimum: the lens is fitted
-      // again from the pinhole fit, and judged again (one tag seen by two cameras: the first
-      // lens fit ended at 10x the pinhole cost, its model 2.3x the floor held out).
-      for (int round = 0; round < 2; ++round) {
-        ChainProblem C(d, ob.active, ob.off, model, free, g, true);
-        Eigen::VectorXd xc = C.start();
-        at.stages.push_back(runStage("C-lens", C, xc, o, delta, nobs, rep, {0, o.max_iterations / 4, -1}));
-        model = C.modelAt(xc);
-        Model pinhole = model;
-        for (Camera& cam : pinhole.cameras) cam.distortion.setZero();
-        ChainProblem P(d, ob.active, ob.off, pinhole, ChainProblem::Free{}, g, true);
-        Eigen::VectorXd xp = P.start();
-        at.stages.push_back(runStage("C-pinhole", P, xp, o, delta, nobs, rep, {0, o.max_iterations / 4, -1}));
-        pinhole = P.modelAt(xp);
-        std::vector<std::string> again;
-        if (!lensPattern(d, ob, pinhole, g, delta, again)) {
-          model = pinhole;
-          free.distortion.clear();
-          rep.line("lens     not needed: the pinhole fit from the lens model leaves no lens pattern");
-          break;
-        }
-        if (round == 1 || !(evaluateCost(P, xp, delta) < evaluateCost(C, xc, delta))) {
-          at.warnings.insert(at.warnings.end(), again.begin(), again.end());
-          break;
-        }
-        model = pinhole;
-      }
-    }
+    fitLensIfPatterned(at, d, ob, g, delta, nobs, o, rep, model, free);
     for (int round = 0; round < 2; ++round) {
       double thr, sigma;
       const std::size_t changed = rejectOutliers(ob, model, o, &thr, &sigma);
