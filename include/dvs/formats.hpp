@@ -63,8 +63,9 @@ struct Dataset {
   std::vector<CameraInfo> cameras;
   std::vector<Sample> samples;
   /// The features known to be the corners of square tags (optional header key "squares":
-  /// [[j0, j1, j2, j3], ...]; readers that do not know it ignore it). The learner and refit
-  /// keep each such quadruple a square of free size. A feature is in at most one square.
+  /// [[j0, j1, j2, j3], ...]; readers that do not know it ignore it). The learner's stage C
+  /// and refit keep each such quadruple a square of free pose and size. A feature is in at
+  /// most one square.
   std::vector<Square> squares;
 
   int numCameras() const { return static_cast<int>(cameras.size()); }

@@ -141,7 +141,6 @@ void StageC::evaluate(const Eigen::VectorXd& x, Accumulator& acc) const {
     // features are contiguous in the free vector when free
     addScaleGauge(m.features, off0, g_, acc, gj_, gi_);
   }
-
 }
 
 std::size_t rejectOutliers(Observations& ob, const Model& model, const LearnOptions& o, double* threshold,

@@ -24,9 +24,10 @@ struct Gauge {
   int ref_camera = 0;
   double feature_ms = 1.0;  // mean squared radius of F about its centroid
   double weight = 1.0;      // of the scale residual
-  // Not a gauge but held with it by every stage: the weight of the square-tag residuals
-  // (Dataset::squares, addSquareTerms), 0 for none. startGauge sets 1 / kSquareTolerance: a
-  // deviation of that fraction of the diagonal costs as much as a pixel.
+  // Not a gauge but handed to the stages with it: the weight of the square-tag residuals
+  // (Dataset::squares, addSquareTerms) in stage C (ChainProblem), 0 for none. startGauge sets
+  // 1 / kSquareTolerance: a deviation of that fraction of the diagonal costs as much as a pixel.
+  // Stage A and StageC leave them out (a start's structure may be far from square).
   double square_weight = 0.0;
 };
 
