@@ -76,6 +76,10 @@ struct Dataset {
 /// repeated within a square or in two squares), or an empty string.
 std::string checkSquares(const std::vector<Square>& squares, int features);
 
+/// The squares of features numbered as the AprilTag detector numbers them: tag k's corners are
+/// features 4k .. 4k+3, for every whole tag among `features`.
+std::vector<Square> tagCornerSquares(int features);
+
 /// Reads a dataset; every sample is checked (finite numbers, |q| <= kMaxJointRad, joint count,
 /// index ranges); the header's counts are bounded (kMax*), camera names are unique.
 Dataset readDataset(const std::string& path);

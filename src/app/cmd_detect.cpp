@@ -121,7 +121,7 @@ int runDetect(const DetectArgs& a) {
   data.dof = log.dof;
   data.features = tags.features();
   // each tag's four corners, in the detector's order around it
-  for (int k = 0; 4 * k + 3 < data.features; ++k) data.squares.push_back({4 * k, 4 * k + 1, 4 * k + 2, 4 * k + 3});
+  data.squares = dvs::tagCornerSquares(data.features);
   int empty_frames = 0;
   std::vector<Observation> obs;
   for (std::size_t e = 0; e < log.size(); ++e) {

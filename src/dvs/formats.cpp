@@ -206,6 +206,12 @@ std::string checkSquares(const std::vector<Square>& squares, int features) {
   return "";
 }
 
+std::vector<Square> tagCornerSquares(int features) {
+  std::vector<Square> out;
+  for (int k = 0; 4 * k + 3 < features; ++k) out.push_back({4 * k, 4 * k + 1, 4 * k + 2, 4 * k + 3});
+  return out;
+}
+
 Dataset readDataset(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw FormatError(path + ": cannot open dataset file");

@@ -297,9 +297,7 @@ void markerFaceAxes(const std::string& face, Vec3& n, Vec3& right, Vec3& up) {
 }
 
 std::vector<Square> markerSquares(const MarkerSpec& marker) {
-  std::vector<Square> out;
-  for (int k = 0; k < marker.numTags(); ++k) out.push_back({4 * k, 4 * k + 1, 4 * k + 2, 4 * k + 3});
-  return out;
+  return tagCornerSquares(marker.numFeatures());
 }
 
 Eigen::Matrix3Xd markerCorners(const MarkerSpec& marker) {

@@ -154,7 +154,7 @@ Dataset synthDataset(const Model& truth, const Eigen::VectorXd& home, const Synt
   // the corners of the tags: each face of a marker cube (a swapped marker's after the old
   // one's), a single planar tag (its grid numbers the corners row by row)
   if (o.marker_cube)
-    for (int f = 0; 4 * f + 3 < truth.numFeatures(); ++f) d.squares.push_back({4 * f, 4 * f + 1, 4 * f + 2, 4 * f + 3});
+    d.squares = tagCornerSquares(truth.numFeatures());
   else if (o.planar && truth.numFeatures() == 4)
     d.squares.push_back({0, 1, 3, 2});
   std::normal_distribution<double> N(0.0, 1.0);
