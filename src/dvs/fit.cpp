@@ -100,8 +100,12 @@ void StageC::evaluate(const Eigen::VectorXd& x, Accumulator& acc) const {
       if (!active_[off_[k] + o]) continue;
       const Observation& ob = obs[o];
       Vec2 uv;
+      if (!acc.want_gradient) {  // the cost alone: the same pixels, no Jacobian
+        addPixelCost(acc, project(m, ws_, ob.camera, ob.feature, uv), uv, ob);
+        continue;
+      }
       if (!projectWithJacobians(m, ws_, ob.camera, ob.feature, uv, J_)) {
-        const double r[2] = {1e3, 1e3};
+        const double r[2] = {kBehindCameraPx, kBehindCameraPx};
         acc.add(r, 2, J.data(), idx.data(), 0);
         continue;
       }

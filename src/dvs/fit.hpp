@@ -49,6 +49,17 @@ Gauge startGauge(const Model& m, int ref, std::size_t observations);
 /// point at the image centre, no lens, identity extrinsics.
 Camera guessCamera(const CameraInfo& ci, double focal);
 
+/// The residual of a detection behind the camera: a large constant (no gradient) that keeps the
+/// optimiser away.
+inline constexpr double kBehindCameraPx = 1e3;
+
+/// The cost alone of detection `ob` (Accumulator::want_gradient false, a trial step's): its
+/// pixel residual from uv, or kBehindCameraPx on both axes when it was not `seen`.
+inline void addPixelCost(Accumulator& acc, bool seen, const Vec2& uv, const Observation& ob) {
+  const double r[2] = {seen ? uv.x() - ob.u : kBehindCameraPx, seen ? uv.y() - ob.v : kBehindCameraPx};
+  acc.add(r, 2, nullptr, nullptr, 0);
+}
+
 /// Adds the scale gauge residual w (ms(F) - ms0), F at x[off + 3j] (off < 0: F is fixed).
 void addScaleGauge(const Eigen::Matrix3Xd& F, int off, const Gauge& g, Accumulator& acc, std::vector<double>& Jbuf,
                    std::vector<int>& idx);

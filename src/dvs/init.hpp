@@ -71,8 +71,18 @@ struct PoeFit {
 
 /// Fits the product-of-exponentials kinematics to a factorisation; false if it fails.
 /// fixed_focal > 0 imposes the focal length instead of solving for it.
+/// fitPoeRotations then fitPoeTranslations.
 bool fitPoe(const Dataset& d, const Factorization& f, double cx, double cy, PoeFit& out, std::string* why,
             double fixed_focal = 0);
+
+/// The axes from the rotations alone: q_ref, omega, R_ref and moving. They do not depend on
+/// the focal length, so one fit serves every focal length tried on the same factorisation.
+bool fitPoeRotations(const Dataset& d, const Factorization& f, PoeFit& out, std::string* why);
+
+/// Given out's axes (fitPoeRotations on the same factorisation): the points on the axes,
+/// t_ref, the focal length (or fixed_focal > 0) and the residual.
+bool fitPoeTranslations(const Dataset& d, const Factorization& f, double cx, double cy, PoeFit& out,
+                        std::string* why, double fixed_focal = 0);
 
 // ---- 3. DH extraction: init_dh.cpp
 

@@ -17,14 +17,8 @@ namespace {
 
 Mat3 expSO3(const Vec3& w) { return rotationFromVector(w); }
 
-// Rotation of the PoE model at joints q: prod_i exp(omega_i (q_i - q_ref_i)) R_ref.
-Mat3 poeRotation(const Eigen::Matrix3Xd& omega, const Eigen::VectorXd& dq, const Mat3& R_ref) {
-  Mat3 P = Mat3::Identity();
-  for (int i = 0; i < dq.size(); ++i) P = P * expSO3(omega.col(i) * dq[i]);
-  return P * R_ref;
-}
-
-// Gauss-Newton on the rotation-only PoE with numeric derivatives (small problem).
+// Gauss-Newton on the rotation-only PoE, R_k = prod_i exp(omega_i (q_k,i - q_ref,i)) R_ref, with
+// numeric derivatives (small problem).
 class PoeRotationProblem : public LsqProblem {
  public:
   PoeRotationProblem(const std::vector<Eigen::VectorXd>& dq, const std::vector<Mat3>& R, int n)
@@ -35,32 +29,69 @@ class PoeRotationProblem : public LsqProblem {
     for (int i = 0; i < n_; ++i) om.col(i) = x.segment<3>(3 * i).normalized();
     Rref = expSO3(x.segment<3>(3 * n_)) * base_;
   }
-  Eigen::Matrix<double, 9, 1> residual(const Eigen::VectorXd& x, int k) const {
-    Eigen::Matrix3Xd om;
-    Mat3 Rref;
-    unpack(x, om, Rref);
-    const Mat3 E = poeRotation(om, dq_[k], Rref) - R_[k];
-    return Eigen::Map<const Eigen::Matrix<double, 9, 1>>(E.data());
-  }
+  // Central differences: a perturbation of x moves one axis or the reference rotation, so each
+  // sample's product keeps its factors before that axis, and every product is formed left to
+  // right as for the residual itself.
   void evaluate(const Eigen::VectorXd& x, Accumulator& acc) const override {
     const int P = numParams();
     std::vector<int> idx(P);
     std::iota(idx.begin(), idx.end(), 0);
+    Eigen::Matrix3Xd om;
+    Mat3 Rref;
+    unpack(x, om, Rref);
+    constexpr double h = 1e-6;
+    const int Pj = acc.want_gradient ? P : 0;  // the perturbations (none for the cost alone)
+    // per parameter a: the axis (a < 3n) or the reference rotation at x + h e_a and x - h e_a
+    std::vector<Vec3> om_p(Pj), om_m(Pj);
+    std::vector<Mat3> R_p(Pj), R_m(Pj);
+    Eigen::VectorXd xp = x;
+    for (int a = 0; a < Pj; ++a) {
+      xp[a] = x[a] + h;
+      if (a < 3 * n_) om_p[a] = xp.segment<3>(a / 3 * 3).normalized();
+      else R_p[a] = expSO3(xp.segment<3>(3 * n_)) * base_;
+      xp[a] = x[a] - h;
+      if (a < 3 * n_) om_m[a] = xp.segment<3>(a / 3 * 3).normalized();
+      else R_m[a] = expSO3(xp.segment<3>(3 * n_)) * base_;
+      xp[a] = x[a];
+    }
+    std::vector<Mat3> E(n_), pre(n_ + 1);  // pre[i]: the product of the factors before axis i
     Eigen::Matrix<double, 9, Eigen::Dynamic> J(9, P);
     for (std::size_t k = 0; k < dq_.size(); ++k) {
-      const Eigen::Matrix<double, 9, 1> r = residual(x, static_cast<int>(k));
-      // central differences: a small problem, used once per start
-      Eigen::VectorXd xp = x;
-      for (int a = 0; a < P; ++a) {
-        const double h = 1e-6;
-        xp[a] = x[a] + h;
-        const auto rp = residual(xp, static_cast<int>(k));
-        xp[a] = x[a] - h;
-        const auto rm = residual(xp, static_cast<int>(k));
-        xp[a] = x[a];
-        J.col(a) = (rp - rm) / (2 * h);
+      const Eigen::VectorXd& q = dq_[k];
+      pre[0] = Mat3::Identity();
+      for (int i = 0; i < n_; ++i) {
+        E[i] = expSO3(om.col(i) * q[i]);
+        pre[i + 1] = pre[i] * E[i];
       }
-      acc.add(r.data(), 9, J.data(), idx.data(), P, 1.0, false);
+      // each product is evaluated before its difference with R_k
+      const Mat3 PRk = pre[n_] * Rref;
+      const Mat3 res = PRk - R_[k];
+      if (!acc.want_gradient) {  // the cost alone
+        acc.add(res.data(), 9, nullptr, nullptr, 0, 1.0, false);
+        continue;
+      }
+      // the product with axis i's factor replaced by F
+      auto withAxis = [&](int i, const Mat3& F) {
+        Mat3 Pm = pre[i] * F;
+        for (int l = i + 1; l < n_; ++l) Pm = Pm * E[l];
+        const Mat3 PR = Pm * Rref;
+        return Mat3(PR - R_[k]);
+      };
+      for (int a = 0; a < P; ++a) {
+        Mat3 Ep, Em;
+        if (a < 3 * n_) {
+          const int i = a / 3;
+          Ep = withAxis(i, expSO3(om_p[a] * q[i]));
+          Em = withAxis(i, expSO3(om_m[a] * q[i]));
+        } else {
+          const Mat3 Pp = pre[n_] * R_p[a], Pm = pre[n_] * R_m[a];
+          Ep = Pp - R_[k];
+          Em = Pm - R_[k];
+        }
+        const Mat3 D = (Ep - Em) / (2 * h);
+        J.col(a) = Eigen::Map<const Eigen::Matrix<double, 9, 1>>(D.data());
+      }
+      acc.add(res.data(), 9, J.data(), idx.data(), P, 1.0, false);
     }
   }
   Mat3 base_ = Mat3::Identity();
@@ -73,8 +104,18 @@ class PoeRotationProblem : public LsqProblem {
 
 }  // namespace
 
-bool fitPoe(const Dataset& d, const Factorization& f, double cx, double cy, PoeFit& out, std::string* why,
-            double fixed_focal) {
+namespace {
+
+// dq_k = q_k - q_ref over the factorisation's samples
+std::vector<Eigen::VectorXd> jointOffsets(const Dataset& d, const Factorization& f, const Eigen::VectorXd& q_ref) {
+  std::vector<Eigen::VectorXd> dq(f.samples.size());
+  for (std::size_t a = 0; a < dq.size(); ++a) dq[a] = d.samples[f.samples[a]].q - q_ref;
+  return dq;
+}
+
+}  // namespace
+
+bool fitPoeRotations(const Dataset& d, const Factorization& f, PoeFit& out, std::string* why) {
   const int n = d.dof;
   const int K = static_cast<int>(f.samples.size());
   if (K < n + 2) return fail(why, "too few samples placed for the kinematics");
@@ -96,8 +137,7 @@ bool fitPoe(const Dataset& d, const Factorization& f, double cx, double cy, PoeF
     }
   }
   out.q_ref = d.samples[f.samples[r]].q;
-  std::vector<Eigen::VectorXd> dq(K);
-  for (int a = 0; a < K; ++a) dq[a] = d.samples[f.samples[a]].q - out.q_ref;
+  const std::vector<Eigen::VectorXd> dq = jointOffsets(d, f, out.q_ref);
   out.moving.assign(n, 0);
   std::vector<int> mov;
   for (int i = 0; i < n; ++i) {
@@ -131,6 +171,15 @@ bool fitPoe(const Dataset& d, const Factorization& f, double cx, double cy, PoeF
   mo.ftol_rel = 1e-12;
   minimizeLm(prob, x, mo);
   prob.unpack(x, out.omega, out.R_ref);
+  return true;
+}
+
+bool fitPoeTranslations(const Dataset& d, const Factorization& f, double cx, double cy, PoeFit& out,
+                        std::string* why, double fixed_focal) {
+  const int n = d.dof;
+  const int K = static_cast<int>(f.samples.size());
+  if (out.omega.cols() != n || out.q_ref.size() != n) return fail(why, "the joint axes are not fitted yet");
+  const std::vector<Eigen::VectorXd> dq = jointOffsets(d, f, out.q_ref);
   // translations: sum_i (P_{i-1} - P_i) p_i + P_n t_ref - e3 f / s_k = [(b_k - c)/s_k; 0]
   const int U = 3 * n + 3 + 1;
   Eigen::MatrixXd A = Eigen::MatrixXd::Zero(3 * K + n, U);
@@ -168,6 +217,11 @@ bool fitPoe(const Dataset& d, const Factorization& f, double cx, double cy, PoeF
   out.residual = std::sqrt(res.squaredNorm() / K) / std::max(spread, 1e-12);
   if (!(out.focal > 0) || !std::isfinite(out.focal)) return fail(why, "focal length from the kinematics is not positive");
   return true;
+}
+
+bool fitPoe(const Dataset& d, const Factorization& f, double cx, double cy, PoeFit& out, std::string* why,
+            double fixed_focal) {
+  return fitPoeRotations(d, f, out, why) && fitPoeTranslations(d, f, cx, cy, out, why, fixed_focal);
 }
 
 }  // namespace dvs::init

@@ -218,9 +218,11 @@ bool initialiseFromCamera(const Observations& ob, int c, const LearnOptions& o, 
     const init::Factorization& fzb = starts[b].first;
     const std::vector<double>& focals = starts[b].second;
     Start best;
+    init::PoeFit axes;  // the same for every focal length
+    if (!init::fitPoeRotations(d, fzb, axes, &w)) continue;
     for (double f0 : focals) {
-      init::PoeFit poe;
-      if (!init::fitPoe(d, fzb, cx, cy, poe, &w, f0)) continue;
+      init::PoeFit poe = axes;
+      if (!init::fitPoeTranslations(d, fzb, cx, cy, poe, &w, f0)) continue;
       Model cand = init::dhFromPoe(poe, fzb.F);
       for (int k = 0; k < nc; ++k)
         cand.cameras.push_back(guessCamera(d.cameras[k], k == c ? f0 : defaultFocal(d.cameras[k], o)));

@@ -17,7 +17,7 @@ void PoseProblem::evaluate(const Eigen::VectorXd& x, Accumulator& acc) const {
     Vec2 uv;
     Mat23 G;
     if (!projectPoint(m_.cameras[ob.camera], cTw_[ob.camera], RF + T.translation(), uv, &G)) {
-      const double r[2] = {1e3, 1e3};
+      const double r[2] = {kBehindCameraPx, kBehindCameraPx};
       acc.add(r, 2, nullptr, idx, 0);
       continue;
     }
@@ -55,12 +55,15 @@ void StageA::evaluate(const Eigen::VectorXd& x, Accumulator& acc) const {
       const Vec3 RF = T.linear() * F;
       const Vec3 p = RF + T.translation();
       Vec2 uv;
+      if (!acc.want_gradient) {  // the cost alone: the same pixels, no Jacobian
+        addPixelCost(acc, projectPoint(cams[ob.camera], cTw[ob.camera], p, uv), uv, ob);
+        continue;
+      }
       Mat23 G;
       Eigen::Matrix<double, 2, 4> Di;
       Vec3 X;
       if (!projectPoint(cams[ob.camera], cTw[ob.camera], p, uv, &G, &Di, &X)) {
-        // behind the camera: a large constant cost (no gradient) keeps the optimiser away
-        const double r[2] = {1e3, 1e3};
+        const double r[2] = {kBehindCameraPx, kBehindCameraPx};
         acc.add(r, 2, J, idx, 0);
         continue;
       }
@@ -106,6 +109,10 @@ void ChainProblem::evaluate(const Eigen::VectorXd& x, Accumulator& acc) const {
       for (int j = 0; j < F.cols(); ++j) {
         const Vec3 p = wTe * F.col(j);
         const Vec3 r = p - (*targets_)[s].col(j);
+        if (!acc.want_gradient) {
+          acc.add(r.data(), 3, nullptr, nullptr, 0, 1.0, false);
+          continue;
+        }
         chain::pointJacobian(fr_, p, Jp_);
         J3.leftCols(4 * n_) = Jp_;
         J3.middleCols<3>(4 * n_) = wTe.linear();
@@ -127,11 +134,15 @@ void ChainProblem::evaluate(const Eigen::VectorXd& x, Accumulator& acc) const {
       const int c = ob.camera;
       const Vec3 p = wTe * F.col(ob.feature);
       Vec2 uv;
+      if (!acc.want_gradient) {  // the cost alone: the same pixels, no Jacobian
+        addPixelCost(acc, projectPoint(cams[c], cTw[c], p, uv), uv, ob);
+        continue;
+      }
       Mat23 G;
       Eigen::Matrix<double, 2, 4> Di, Dd;
       Vec3 X;
       if (!projectPoint(cams[c], cTw[c], p, uv, &G, &Di, &X, lens(c) ? &Dd : nullptr)) {
-        const double r[2] = {1e3, 1e3};
+        const double r[2] = {kBehindCameraPx, kBehindCameraPx};
         acc.add(r, 2, J_.data(), idx_.data(), 0);
         continue;
       }

@@ -1,6 +1,7 @@
 #include "dvs/lsq.hpp"
 
 #include <Eigen/Cholesky>
+#include <algorithm>
 #include <climits>
 #include <cmath>
 #include <stdexcept>
@@ -43,6 +44,7 @@ void Accumulator::add(const double* r, int d, const double* J, const int* idx, i
     w = huber(s, huber_delta, c);
   }
   cost += weight * c;
+  if (!want_gradient) return;
   w *= weight;
   for (int a = 0; a < k; ++a) {
     const int ia = idx[a];
@@ -55,33 +57,56 @@ void Accumulator::add(const double* r, int d, const double* J, const int* idx, i
   if (!want_normal) return;
   // The lower triangle only (finish() mirrors it), a column of `normal` at a time: the rows of
   // one column are contiguous in memory (column-major), where a row would stride the matrix.
-  const std::ptrdiff_t rows = normal.rows();
-  for (int b = 0; b < k; ++b) {
-    const int ib = idx[b];
-    if (ib < 0) continue;
-    double* col;             // row ia of column ib is col[ia - shift]
+  // The free columns are taken in the order of their parameters, packed one residual row at a
+  // time: the rows of column ib's lower triangle are then the columns from ib's place on, and a
+  // run of consecutive parameters is a run of consecutive rows (a loop the compiler vectorises).
+  // Every entry still gets exactly its one product, so the sums are the same to the bit.
+  order_.clear();
+  for (int a = 0; a < k; ++a)
+    if (idx[a] >= 0) order_.push_back(a);
+  std::sort(order_.begin(), order_.end(), [idx](int a, int b) { return idx[a] < idx[b]; });
+  const std::size_t nk = order_.size();
+  rows_.resize(nk);
+  run_end_.resize(nk);
+  packed_.resize(static_cast<std::size_t>(d) * nk);
+  for (std::size_t p = 0; p < nk; ++p) {
+    rows_[p] = idx[order_[p]];
+    for (int i = 0; i < d; ++i) packed_[i * nk + p] = J[order_[p] * d + i];
+  }
+  for (std::size_t p = nk; p-- > 0;) {
+    if (p + 1 < nk && rows_[p + 1] == rows_[p])
+      throw std::logic_error("Accumulator: one parameter named twice in a residual's columns");
+    run_end_[p] = p + 1 < nk && rows_[p + 1] == rows_[p] + 1 ? run_end_[p + 1] : p;
+  }
+  const std::ptrdiff_t nrows = normal.rows();
+  const double* __restrict j0 = packed_.data();
+  const double* __restrict j1 = d > 1 ? packed_.data() + nk : nullptr;
+  for (std::size_t pb = 0; pb < nk; ++pb) {
+    const int ib = rows_[pb];
+    double* col;                  // row ia of column ib is col[ia - shift]
     int shift = 0, hi = INT_MAX;  // rows from ib (the lower triangle) up to hi are stored
     if (!blocked() || ib < block_start) {
-      col = normal.data() + static_cast<std::ptrdiff_t>(ib) * rows;
+      col = normal.data() + static_cast<std::ptrdiff_t>(ib) * nrows;
     } else {
       // a diagonal block: its column (ib - block_start) holds rows shift..shift+size-1
       shift = block_start + (ib - block_start) / block_size * block_size;
       col = blocks.data() + static_cast<std::ptrdiff_t>(ib - block_start) * block_size;
       hi = shift + block_size;
     }
-    const double* Jb = J + b * d;
-    for (int a = 0; a < k; ++a) {
-      const int ia = idx[a];
-      if (ia < ib) continue;  // the upper triangle, or a fixed parameter (idx < 0)
-      if (ia >= hi) throw std::logic_error("Accumulator: a residual couples two parameter blocks");
-      double h;
+    if (rows_[nk - 1] >= hi) throw std::logic_error("Accumulator: a residual couples two parameter blocks");
+    for (std::size_t p = pb; p < nk; p = run_end_[p] + 1) {
+      const std::size_t e = run_end_[p];
+      double* __restrict out = col + (rows_[p] - shift) - static_cast<std::ptrdiff_t>(p);  // out[t], t in p..e
       if (d == 2) {
-        h = J[2 * a] * Jb[0] + J[2 * a + 1] * Jb[1];
+        const double b0 = j0[pb], b1 = j1[pb];
+        for (std::size_t t = p; t <= e; ++t) out[t] += w * (j0[t] * b0 + j1[t] * b1);
       } else {
-        h = 0;
-        for (int i = 0; i < d; ++i) h += J[a * d + i] * Jb[i];
+        for (std::size_t t = p; t <= e; ++t) {
+          double h = 0;
+          for (int i = 0; i < d; ++i) h += packed_[i * nk + t] * packed_[i * nk + pb];
+          out[t] += w * h;
+        }
       }
-      col[ia - shift] += w * h;
     }
   }
 }
@@ -102,6 +127,7 @@ void Accumulator::finish() {
 
 double evaluateCost(const LsqProblem& p, const Eigen::VectorXd& x, double delta) {
   Accumulator acc(p.numParams(), delta, false);
+  acc.want_gradient = false;
   p.evaluate(x, acc);
   return acc.cost;
 }

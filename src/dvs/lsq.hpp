@@ -116,6 +116,7 @@ class Accumulator {
   void reset();
   /// Adds a block: residual r (d rows) and its Jacobian J (d x k) w.r.t. x[idx[0..k-1]];
   /// entries with idx < 0 are skipped (fixed parameters). weight multiplies the block's cost.
+  /// A parameter appears at most once in idx (std::logic_error otherwise).
   void add(const double* r, int d, const double* J_colmajor, const int* idx, int k, double weight = 1.0,
            bool robust = true);
   /// Mirrors the lower triangle of `normal` (and of each diagonal block) into the upper one:
@@ -131,7 +132,17 @@ class Accumulator {
   Eigen::MatrixXd blocks;    ///< when blocked(): the diagonal blocks past block_start, lower triangles
   double huber_delta;
   bool want_normal;
+  /// false: the cost alone (evaluateCost, a trial step's): add() reads neither J nor idx, and
+  /// a problem may skip computing them (add with k = 0).
+  bool want_gradient = true;
   int block_start = -1, block_size = 6;
+
+ private:
+  // add()'s scratch: its free columns in parameter order, their parameters, the last place
+  // of each place's run of consecutive parameters, and their Jacobian entries by residual row
+  std::vector<int> order_, rows_;
+  std::vector<std::size_t> run_end_;
+  std::vector<double> packed_;
 };
 
 class LsqProblem {

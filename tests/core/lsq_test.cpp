@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Cholesky>
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <stdexcept>
@@ -36,6 +37,63 @@ TEST(Accumulator, HuberCostGradientAndNormalMatrix) {
   acc.reset();
   acc.add(r_in, 2, J, fixed, 2);
   EXPECT_DOUBLE_EQ(acc.gradient[0], 0.0);
+}
+
+// Blocks of 1-3 residuals on random columns, in any order, some fixed: the accumulated
+// Gauss-Newton matrix and gradient are those of the stacked Jacobian, in the dense layout and
+// in the blocked one; the cost alone (evaluateCost's mode) reads no Jacobian.
+TEST(Accumulator, AnyColumnOrderGivesTheStackedNormalMatrix) {
+  const int n = 14, s0 = 5, bs = 3;  // parameters s0.. are in blocks of 3 (the blocked layout)
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> N(0, 1);
+  Accumulator dense(n, 10.0, true), blocked(n, 10.0, true, s0, bs), cost_only(n, 10.0, false);
+  cost_only.want_gradient = false;
+  ASSERT_TRUE(blocked.blocked());
+  Eigen::MatrixXd H = Eigen::MatrixXd::Zero(n, n);
+  Eigen::VectorXd g = Eigen::VectorXd::Zero(n);
+  double cost = 0;
+  for (int t = 0; t < 40; ++t) {
+    const int d = 1 + t % 3;
+    // columns: a few of the first s0 parameters and at most one block, shuffled, one fixed
+    std::vector<int> idx;
+    for (int a = 0; a < s0; ++a)
+      if (N(rng) > 0) idx.push_back(a);
+    const int b = s0 + bs * static_cast<int>((t * 7) % ((n - s0) / bs));
+    for (int a = 0; a < bs; ++a)
+      if (a != t % bs) idx.push_back(b + a);
+    idx.push_back(-1);
+    std::shuffle(idx.begin(), idx.end(), rng);
+    const int k = static_cast<int>(idx.size());
+    Eigen::MatrixXd J(d, k);
+    Eigen::VectorXd r(d);
+    for (int i = 0; i < d; ++i) r[i] = N(rng);
+    for (int a = 0; a < k; ++a)
+      for (int i = 0; i < d; ++i) J(i, a) = N(rng);
+    for (Accumulator* acc : {&dense, &blocked, &cost_only}) acc->add(r.data(), d, J.data(), idx.data(), k, 1.5, false);
+    Eigen::MatrixXd Jfull = Eigen::MatrixXd::Zero(d, n);
+    for (int a = 0; a < k; ++a)
+      if (idx[a] >= 0) Jfull.col(idx[a]) = J.col(a);
+    H += 1.5 * Jfull.transpose() * Jfull;
+    g += 2 * 1.5 * Jfull.transpose() * r;
+    cost += 1.5 * r.squaredNorm();
+  }
+  dense.finish();
+  blocked.finish();
+  const double tol = 1e-12 * (1 + H.norm());
+  EXPECT_LT((dense.normal - H).norm(), tol);
+  EXPECT_LT((dense.gradient - g).norm(), tol);
+  EXPECT_LT((blocked.normal - H.leftCols(s0)).norm(), tol);
+  for (int c = s0; c < n; c += bs)
+    EXPECT_LT((blocked.blocks.middleCols(c - s0, bs) - H.block(c, c, bs, bs)).norm(), tol) << "block at " << c;
+  EXPECT_NEAR(cost_only.cost, cost, 1e-12 * cost);
+  EXPECT_NEAR(dense.cost, cost, 1e-12 * cost);
+  EXPECT_EQ(cost_only.gradient.norm(), 0.0);
+  const double r2[2] = {1, 2}, J2[6] = {1, 2, 3, 4, 5, 6};
+  cost_only.add(r2, 2, nullptr, nullptr, 5, 1.0, false);  // reads neither J nor idx
+  // one parameter named twice, or two blocks coupled, is a caller's bug
+  const int twice[3] = {2, 0, 2}, coupled[3] = {0, s0, s0 + bs};
+  EXPECT_THROW(dense.add(r2, 2, J2, twice, 3), std::logic_error);
+  EXPECT_THROW(blocked.add(r2, 2, J2, coupled, 3), std::logic_error);
 }
 
 /// Points near a circle (centre x[0..1], radius x[2]); residual = distance to the circle.
