@@ -336,12 +336,15 @@ std::vector<double> stageAErrors(const Observations& ob, const Model& m, const s
   return e;
 }
 
+constexpr double kLensFloorPx = 1e-6;
+
 // Do the residuals of the pinhole fit `m` (at its optimum) hold a lens distortion? A score
 // test: the Gauss-Newton decrease of the cost that freeing every camera's distortion
 // [k1 k2 p1 p2] would bring, with every other parameter free to follow (g^T N^-1 g / 4 at m),
 // against the cost left per residual degree of freedom: an F statistic on (4 cameras,
 // residuals - parameters) degrees of freedom. Above 8 (never by chance at these counts) the
-// lens is there; a note goes to `notes`.
+// lens is there; a note goes to `notes`. Nor is a lens there whose fit would gain less than
+// kLensFloorPx (RMS per observation).
 bool lensPattern(const Dataset& d, const Observations& ob, const Model& m, const Gauge& g, double delta,
                  std::vector<std::string>& notes) {
   ChainProblem::Free free;
@@ -357,6 +360,10 @@ bool lensPattern(const Dataset& d, const Observations& ob, const Model& m, const
   const double drop = 0.25 * acc.gradient.dot(N.ldlt().solve(acc.gradient));
   const double residual_dofs = 2.0 * ob.numActive() - p;
   if (!(residual_dofs > 10) || !(acc.cost > drop) || !(drop > 0)) return false;
+  // A lens that would move the fit by less than a micro-pixel (RMS) is no lens: noise-free
+  // data fitted to rounding error leave a pattern that is the rounding's (a UR5 marker cube
+  // at 1e-15 px^2 per observation, F = 11).
+  if (!(drop > kLensFloorPx * kLensFloorPx * ob.numActive())) return false;
   const double F = (drop / (4.0 * m.numCameras())) / ((acc.cost - drop) / residual_dofs);
   if (!(F > 8)) return false;
   char buf[200];

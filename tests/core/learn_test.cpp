@@ -158,7 +158,7 @@ void PrintTo(const ExactCase& e, std::ostream* os) {
 class NoiseFree : public ::testing::TestWithParam<ExactCase> {};
 
 // Noise-free data of any serial arm is learned exactly (1e-3 px), on its training and on new
-// samples, with no detection set aside.
+// samples, with no detection set aside and no lens.
 TEST_P(NoiseFree, IsLearnedExactly) {
   const ExactCase& e = GetParam();
   SynthOptions o;
@@ -174,6 +174,8 @@ TEST_P(NoiseFree, IsLearnedExactly) {
   EXPECT_LE(s.train_mean_px, 1e-3) << e.robot << " seed " << e.seed;
   EXPECT_LE(evaluate(m, c.test).overall.mean, 1e-3) << e.robot << " seed " << e.seed;
   EXPECT_EQ(s.rejected, 0u);
+  // pinhole data: no lens is fitted to the rounding error of an exact fit
+  for (const Camera& cam : m.cameras) EXPECT_FALSE(cam.distorted()) << e.robot << " seed " << e.seed;
 }
 
 INSTANTIATE_TEST_SUITE_P(Issue7, NoiseFree,
