@@ -390,8 +390,12 @@ void fitLensIfPatterned(Attempt& at, const Dataset& d, const Observations& ob, c
   // leaves its pattern. When that pinhole fit explains the data better than the lens fit it
   // came from (which holds it), the lens fit was in a poorer minimum: the lens is fitted
   // again from the pinhole fit, and judged again (one tag seen by two cameras: the first
-  // lens fit ended at 10x the pinhole cost, its model 2.3x the floor held out).
-  for (int round = 0; round < 2; ++round) {
+  // lens fit ended at 10x the pinhole cost, its model 2.3x the floor held out). After
+  // kLensRounds such rounds the pinhole fit, the cheaper, is kept without a lens (one tag, one
+  // camera: the second pinhole fit was 15x cheaper than its lens fit, yet still on its way
+  // down, and the lens model kept from there ended 2.3x the floor).
+  constexpr int kLensRounds = 3;
+  for (int round = 0;; ++round) {
     ChainProblem C(d, ob.active, ob.off, model, free, g, true);
     Eigen::VectorXd xc = C.start();
     at.stages.push_back(runStage("C-lens", C, xc, o, delta, nobs, rep, {0, o.max_iterations / 4, -1}));
@@ -409,11 +413,16 @@ void fitLensIfPatterned(Attempt& at, const Dataset& d, const Observations& ob, c
       rep.line("lens     not needed: the pinhole fit from the lens model leaves no lens pattern");
       break;
     }
-    if (round == 1 || !(evaluateCost(P, xp, delta) < evaluateCost(C, xc, delta))) {
+    if (!(evaluateCost(P, xp, delta) < evaluateCost(C, xc, delta))) {
       at.warnings.insert(at.warnings.end(), again.begin(), again.end());
       break;
     }
     model = pinhole;
+    if (round + 1 == kLensRounds) {
+      free.distortion.clear();
+      rep.line("lens     not kept: every lens fit was poorer than the pinhole fit made from it");
+      break;
+    }
   }
 }
 
