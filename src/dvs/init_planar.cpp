@@ -1,5 +1,6 @@
 // The planar start (init.hpp, planarStart): features in one plane, a grid search over the
-// plane's normal in a reference view, every other view's pose from its homography.
+// plane's normal in a reference view, every other view's pose from its homography (the view's
+// homography from the reference view, found once, composed with the normal's plane).
 #include "dvs/init.hpp"
 
 #include <Eigen/Dense>
@@ -68,6 +69,35 @@ bool planarStart(const Dataset& d, int cam, double f, Factorization& out, double
     ray[j] = Vec3((uv.x() - cx) / f, (uv.y() - cy) / f, 1.0);
     inref[j] = 1;
   }
+  // Every view's homography from the reference view's pixels (of the features both see): a
+  // plane's pixels in two views are related by one homography whatever the plane's normal, so
+  // each normal tried below only composes it with the map from its plane to the reference view.
+  struct View {
+    std::vector<int> features;  // seen in this view and in the reference view
+    std::vector<Vec2> uv;
+    Mat3 H;                     // reference view's pixels -> this view's
+  };
+  std::vector<View> placeable;  // views with 4 such features and a homography
+  std::vector<int> placeable_sample;
+  {
+    std::vector<Vec2> uv_ref(m);
+    for (const auto& [j, uv] : views[ref]) uv_ref[j] = uv;
+    for (std::size_t k = 0; k < views.size(); ++k) {
+      View v;
+      std::vector<Vec2> from;
+      for (const auto& [j, u] : views[k])
+        if (inref[j]) {
+          v.features.push_back(j);
+          v.uv.push_back(u);
+          from.push_back(uv_ref[j]);
+        }
+      if (v.features.size() < 4 || !homographyDlt(from, v.uv, v.H)) continue;
+      placeable.push_back(std::move(v));
+      placeable_sample.push_back(static_cast<int>(k));
+    }
+  }
+  Mat3 K;
+  K << f, 0, cx, 0, f, cy, 0, 0, 1;
   // evaluates a plane normal n (camera-ref frame, plane n.X = 1): mean reprojection error of
   // the rigid poses of every view that sees >= 4 of the reference view's features
   auto evaluateNormal = [&](const Vec3& n, Factorization* fz) {
@@ -110,18 +140,19 @@ bool planarStart(const Dataset& d, int cam, double f, Factorization& out, double
           fz->known[j] = 1;
         }
     }
+    // plane point (x, y) -> X = c + rms (x e1 + y e2) -> the reference view's pixel K X
+    Mat3 plane_to_ref;
+    plane_to_ref << rms * e1, rms * e2, c;
+    plane_to_ref = K * plane_to_ref;
     Mat3 Kinv;
     Kinv << 1 / f, 0, -cx / f, 0, 1 / f, -cy / f, 0, 0, 1;
-    for (std::size_t k = 0; k < views.size(); ++k) {
-      std::vector<Vec2> P, uv;
-      for (const auto& [j, u] : views[k])
-        if (inref[j]) {
-          P.push_back(P2[j]);
-          uv.push_back(u);
-        }
-      if (P.size() < 4) continue;
-      Mat3 H;
-      if (!homographyDlt(P, uv, H)) continue;
+    std::vector<Vec2> P;
+    for (std::size_t v = 0; v < placeable.size(); ++v) {
+      const View& view = placeable[v];
+      const std::vector<Vec2>& uv = view.uv;
+      P.clear();
+      for (int j : view.features) P.push_back(P2[j]);
+      const Mat3 H = view.H * plane_to_ref;
       Mat3 G = Kinv * H;  // = lambda [r1 r2 t]
       const double lam = 0.5 * (G.col(0).norm() + G.col(1).norm());
       G /= lam;
@@ -146,7 +177,7 @@ bool planarStart(const Dataset& d, int cam, double f, Factorization& out, double
         ++nerr;
       }
       if (fz) {
-        fz->samples.push_back(static_cast<int>(k));
+        fz->samples.push_back(placeable_sample[v]);
         fz->R.push_back(R);
         fz->s.push_back(f / t.z());
         fz->b.push_back(Vec2(f * t.x() / t.z() + cx, f * t.y() / t.z() + cy));
