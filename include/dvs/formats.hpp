@@ -76,6 +76,11 @@ struct Dataset {
 /// repeated within a square or in two squares), or an empty string.
 std::string checkSquares(const std::vector<Square>& squares, int features);
 
+/// How square a printed tag's corners are, as a fraction of its diagonal (a tenth of a
+/// millimetre on a 10 cm tag): the learner's stage C and dvs::refit keep every square of a
+/// dataset square to this.
+inline constexpr double kTagSquareTolerance = 1e-3;
+
 /// The squares of features numbered as the AprilTag detector numbers them: tag k's corners are
 /// features 4k .. 4k+3, for every whole tag among `features`.
 std::vector<Square> tagCornerSquares(int features);

@@ -38,7 +38,7 @@ struct RefitPrior {
   /// The corners of a square tag (Dataset::squares) stay a square (of free pose and size) to
   /// this fraction of its diagonal: a printed tag is square to a tenth of a millimetre. Applied
   /// whenever one of its corners is free, with the prior or without it.
-  double square_tolerance = 1e-3;
+  double square_tolerance = kTagSquareTolerance;
   /// Returns an empty string when valid, else what is wrong.
   std::string validate() const;
 };

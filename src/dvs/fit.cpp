@@ -19,7 +19,6 @@ Gauge startGauge(const Model& m, int ref, std::size_t observations) {
   g.ref_camera = ref;
   g.feature_ms = featureMs(m.features);
   g.weight = 10.0 * std::sqrt(static_cast<double>(observations));
-  g.square_weight = 1.0 / kSquareTolerance;
   return g;
 }
 

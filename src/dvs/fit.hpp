@@ -24,15 +24,7 @@ struct Gauge {
   int ref_camera = 0;
   double feature_ms = 1.0;  // mean squared radius of F about its centroid
   double weight = 1.0;      // of the scale residual
-  // Not a gauge but handed to the stages with it: the weight of the square-tag residuals
-  // (Dataset::squares, addSquareTerms) in stage C (ChainProblem), 0 for none. startGauge sets
-  // 1 / kSquareTolerance: a deviation of that fraction of the diagonal costs as much as a pixel.
-  // Stage A and StageC leave them out (a start's structure may be far from square).
-  double square_weight = 0.0;
 };
-
-/// How square a printed tag's corners are, as a fraction of its diagonal.
-inline constexpr double kSquareTolerance = 1e-3;
 
 /// True when entry `entry` (0 theta_offset, 1 d, 2 a, 3 alpha) of DH link `link` of a
 /// `dof`-joint model is held by the gauge (joint 1's theta_offset and d, the whole last link).

@@ -158,10 +158,13 @@ void ChainProblem::evaluate(const Eigen::VectorXd& x, Accumulator& acc) const {
     }
   }
   if (gauge_scale_ && free_.structure) addScaleGauge(F, offF_, g_, acc, gj_, gi_);
-  if (g_.square_weight > 0 && free_.structure && !d_.squares.empty()) {
-    std::vector<int> first(F.cols());
-    for (int j = 0; j < F.cols(); ++j) first[j] = offF_ + 3 * j;
-    addSquareTerms(d_.squares, F, first, g_.square_weight, acc);
+  if (free_.structure && !d_.squares.empty()) {
+    // every square tag stays square: a deviation of kTagSquareTolerance of its diagonal costs
+    // as much as a pixel (stage A and StageC leave the squares out: a start's structure may be
+    // far from square)
+    square_first_.resize(F.cols());
+    for (int j = 0; j < F.cols(); ++j) square_first_[j] = offF_ + 3 * j;
+    addSquareTerms(d_.squares, F, square_first_, 1.0 / kTagSquareTolerance, acc);
   }
 }
 

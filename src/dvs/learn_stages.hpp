@@ -193,7 +193,7 @@ class ChainProblem : public LsqProblem {
   mutable Eigen::VectorXd kin_;
   mutable Eigen::Matrix<double, 3, Eigen::Dynamic> Jp_;
   mutable std::vector<double> J_, gj_;
-  mutable std::vector<int> idx_, gi_;
+  mutable std::vector<int> idx_, gi_, square_first_;
 };
 
 // How a stage minimises: L-BFGS for some evaluations (far from the minimum), then a
