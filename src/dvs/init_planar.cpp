@@ -73,17 +73,18 @@ bool planarStart(const Dataset& d, int cam, double f, Factorization& out, double
   // plane's pixels in two views are related by one homography whatever the plane's normal, so
   // each normal tried below only composes it with the map from its plane to the reference view.
   struct View {
+    int sample;                 // dataset sample index
     std::vector<int> features;  // seen in this view and in the reference view
     std::vector<Vec2> uv;
     Mat3 H;                     // reference view's pixels -> this view's
   };
   std::vector<View> placeable;  // views with 4 such features and a homography
-  std::vector<int> placeable_sample;
   {
     std::vector<Vec2> uv_ref(m);
     for (const auto& [j, uv] : views[ref]) uv_ref[j] = uv;
     for (std::size_t k = 0; k < views.size(); ++k) {
       View v;
+      v.sample = static_cast<int>(k);
       std::vector<Vec2> from;
       for (const auto& [j, u] : views[k])
         if (inref[j]) {
@@ -93,11 +94,11 @@ bool planarStart(const Dataset& d, int cam, double f, Factorization& out, double
         }
       if (v.features.size() < 4 || !homographyDlt(from, v.uv, v.H)) continue;
       placeable.push_back(std::move(v));
-      placeable_sample.push_back(static_cast<int>(k));
     }
   }
-  Mat3 K;
+  Mat3 K, Kinv;
   K << f, 0, cx, 0, f, cy, 0, 0, 1;
+  Kinv << 1 / f, 0, -cx / f, 0, 1 / f, -cy / f, 0, 0, 1;
   // evaluates a plane normal n (camera-ref frame, plane n.X = 1): mean reprojection error of
   // the rigid poses of every view that sees >= 4 of the reference view's features
   auto evaluateNormal = [&](const Vec3& n, Factorization* fz) {
@@ -144,11 +145,8 @@ bool planarStart(const Dataset& d, int cam, double f, Factorization& out, double
     Mat3 plane_to_ref;
     plane_to_ref << rms * e1, rms * e2, c;
     plane_to_ref = K * plane_to_ref;
-    Mat3 Kinv;
-    Kinv << 1 / f, 0, -cx / f, 0, 1 / f, -cy / f, 0, 0, 1;
     std::vector<Vec2> P;
-    for (std::size_t v = 0; v < placeable.size(); ++v) {
-      const View& view = placeable[v];
+    for (const View& view : placeable) {
       const std::vector<Vec2>& uv = view.uv;
       P.clear();
       for (int j : view.features) P.push_back(P2[j]);
@@ -177,7 +175,7 @@ bool planarStart(const Dataset& d, int cam, double f, Factorization& out, double
         ++nerr;
       }
       if (fz) {
-        fz->samples.push_back(placeable_sample[v]);
+        fz->samples.push_back(view.sample);
         fz->R.push_back(R);
         fz->s.push_back(f / t.z());
         fz->b.push_back(Vec2(f * t.x() / t.z() + cx, f * t.y() / t.z() + cy));
