@@ -37,12 +37,6 @@ std::map<Key, Acc> accumulate(const AdaptationResult& r) {
   return acc;
 }
 
-std::string fixed(double x, int p) {
-  if (!std::isfinite(x)) return "n/a";
-  std::ostringstream os;
-  os << std::fixed << std::setprecision(p) << x;
-  return os.str();
-}
 
 /// Issue 8's target for a change: (samples, ratio) pairs.
 std::vector<std::pair<int, double>> targets(const std::string& change) {
@@ -159,8 +153,8 @@ std::string adaptationHtml(const AdaptationResult& r, const AdaptationOptions& o
         const auto it = acc.find({rb, c, n, sc});
         if (it == acc.end() || it->second.n == 0) h << "<td>-</td>";
         else
-          h << "<td>" << fixed(it->second.sum / it->second.n, 2) << " <small>(" << fixed(it->second.lo, 2) << "&ndash;"
-            << fixed(it->second.hi, 2) << ")"
+          h << "<td>" << fixedText(it->second.sum / it->second.n, 2) << " <small>(" << fixedText(it->second.lo, 2) << "&ndash;"
+            << fixedText(it->second.hi, 2) << ")"
             << (it->second.unplaced ? " &dagger;" + std::to_string(it->second.unplaced) : std::string())
             << "</small></td>";
       }

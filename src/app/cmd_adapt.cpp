@@ -21,7 +21,7 @@ struct AdaptArgs {
   bool quiet = false;
 };
 
-dvs::app::CommandRegistrar reg(
+dvs::app::CommandRegistrar adapt_command(
     "adapt",
     "The online-adaptation experiment (Fig. 3a-c): learn, change the world, refit one module from 0, 1, 2, ... new "
     "samples",

@@ -447,7 +447,7 @@ int runBench(const BenchArgs& a) {
   return 0;
 }
 
-dvs::app::CommandRegistrar reg("bench", "Speed of each module (the paper's Table III) on a 6-DoF, 12-feature, 2-camera model",
+dvs::app::CommandRegistrar bench_command("bench", "Speed of each module (the paper's Table III) on a 6-DoF, 12-feature, 2-camera model",
                                [](CLI::App& app) {
                                  auto a = std::make_shared<BenchArgs>();
                                  app.add_flag("--json", a->json, "print one JSON object (seconds per query)");

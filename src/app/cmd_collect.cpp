@@ -34,7 +34,7 @@ struct CollectArgs {
   bool quiet = false;
 };
 
-
+#ifdef DVS_MUJOCO_ENABLED
 void makeDirs(const std::string& dir) {
   std::string cur;
   for (std::size_t i = 0; i <= dir.size(); ++i) {
@@ -45,6 +45,7 @@ void makeDirs(const std::string& dir) {
     if (i < dir.size()) cur += dir[i];
   }
 }
+#endif
 
 int runCollect(const CollectArgs& a) {
   // the arguments and the scenario are checked first, with or without the simulator
@@ -155,7 +156,7 @@ int runCollect(const CollectArgs& a) {
 #endif
 }
 
-CommandRegistrar reg("collect",
+CommandRegistrar collect_command("collect",
                      "Collect a dataset by random joint babbling in a simulated world (MuJoCo + AprilTag).\n"
                      "Keeps a sample when at least half of the features are detected by some camera. Exit status 3\n"
                      "when a camera never saw the marker (named on stderr), 2 on errors.",

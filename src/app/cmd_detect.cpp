@@ -209,7 +209,7 @@ int runDetect(const DetectArgs& a) {
   return 0;
 }
 
-constexpr const char* kFooter =
+constexpr const char* kDetectFooter =
     "Turn a real rig's recording into a dataset: AprilTag corners detected in each camera's images, each\n"
     "image matched to the joint state with the nearest time stamp (within --tolerance).\n"
     "Images: PNG or JPEG, one folder per camera; time stamps from FOLDER/stamps.csv ('file,t') or from the\n"
@@ -220,10 +220,10 @@ constexpr const char* kFooter =
     "the file and line, and nothing is written.\n"
     "Example: dvs detect --camera left=rec/left --camera right=rec/right --joints rec/joints.csv --ids 0,1,2 --out data.jsonl";
 
-CommandRegistrar reg(
+CommandRegistrar detect_command(
     "detect", "Turn a real rig's recording (images per camera, a joint log) into a dataset by AprilTag detection",
     [](CLI::App& sub) -> std::function<int()> {
-      sub.footer(kFooter);
+      sub.footer(kDetectFooter);
       auto a = std::make_shared<DetectArgs>();
       sub.add_option("--camera,-c", a->cameras, "A camera's image folder, NAME=FOLDER or FOLDER (name = folder name); repeat per camera")
           ->required();

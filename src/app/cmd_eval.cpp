@@ -21,7 +21,7 @@ struct EvalArgs {
   bool per_feature = false;
 };
 
-dvs::app::CommandRegistrar reg("eval", "Pixel error (mean, median, RMS) of a model on a dataset, overall and per camera",
+dvs::app::CommandRegistrar eval_command("eval", "Pixel error (mean, median, RMS) of a model on a dataset, overall and per camera",
                                [](CLI::App& app) {
   auto a = std::make_shared<EvalArgs>();
   app.add_option("--model", a->model, "model file (durablevs-model/1 or /2) or trained network (durablevs-net/1)")->required();

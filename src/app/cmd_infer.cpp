@@ -12,7 +12,7 @@ struct InferArgs {
   std::string model, data, out, start = "mean";
 };
 
-dvs::app::CommandRegistrar reg("infer", "Infer the joints from the detections of every sample (joints from image)",
+dvs::app::CommandRegistrar infer_command("infer", "Infer the joints from the detections of every sample (joints from image)",
                                [](CLI::App& app) {
   auto a = std::make_shared<InferArgs>();
   app.add_option("--model", a->model, "model file")->required();

@@ -82,7 +82,7 @@ struct LearnArgs {
   bool quiet = false;
 };
 
-dvs::app::CommandRegistrar reg("learn", "Learn a model (kinematics, structure, cameras) from a dataset, no calibration needed",
+dvs::app::CommandRegistrar learn_command("learn", "Learn a model (kinematics, structure, cameras) from a dataset, no calibration needed",
                                [](CLI::App& app) {
   auto a = std::make_shared<LearnArgs>();
   app.add_option("--data", a->data, "dataset (durablevs-dataset/1, JSON Lines)")->required();

@@ -34,7 +34,7 @@ struct RefitArgs {
   bool structure = false, kinematics = false, intrinsics = false, quiet = false;
 };
 
-dvs::app::CommandRegistrar reg(
+dvs::app::CommandRegistrar refit_command(
     "refit",
     "Re-learn only some modules of a model (a bumped camera, a new marker, changed links) from a few new samples",
     [](CLI::App& app) {

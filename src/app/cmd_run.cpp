@@ -27,7 +27,6 @@ using json = nlohmann::json;
 namespace dvs::app {
 namespace {
 
-json num(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
 /// A module's name, "" for none.
 std::string name(const std::optional<DurableModule>& m) { return m ? toString(*m) : ""; }
 
@@ -39,10 +38,10 @@ json variantJson(const VariantResult& v) {
     jc[s.name] = {{"trials", s.trials},
                   {"converged", s.converged},
                   {"success_rate", s.success_rate},
-                  {"median_final_px", num(s.median_final_px)},
-                  {"mean_final_px", num(s.mean_final_px)},
-                  {"median_steps", num(s.median_steps)},
-                  {"control_step_us", num(s.control_us_mean)},
+                  {"median_final_px", jsonNumber(s.median_final_px)},
+                  {"mean_final_px", jsonNumber(s.mean_final_px)},
+                  {"median_steps", jsonNumber(s.median_steps)},
+                  {"control_step_us", jsonNumber(s.control_us_mean)},
                   {"stop_reasons", reasons}};
   }
   json jstages = json::array();
@@ -69,10 +68,10 @@ json variantJson(const VariantResult& v) {
                         {"trials_after", c.trials_after},
                         {"converged_after", c.converged_after},
                         {"heldout_samples", c.heldout},
-                        {"floor_px", num(c.floor_px)},
-                        {"stale_px", num(c.stale_px)},
-                        {"after_px", num(c.after_px)},
-                        {"ratio_after", num(c.ratioAfter())}});
+                        {"floor_px", jsonNumber(c.floor_px)},
+                        {"stale_px", jsonNumber(c.stale_px)},
+                        {"after_px", jsonNumber(c.after_px)},
+                        {"ratio_after", jsonNumber(c.ratioAfter())}});
   json jdurable = json::array();
   for (const DurableEvent& e : v.durable_log.events)
     jdurable.push_back({{"frame", e.frame},
@@ -82,8 +81,8 @@ json variantJson(const VariantResult& v) {
                         {"cameras", e.cameras},
                         {"samples", e.samples},
                         {"seconds", e.seconds},
-                        {"before_px", num(e.before_px)},
-                        {"after_px", num(e.after_px)},
+                        {"before_px", jsonNumber(e.before_px)},
+                        {"after_px", jsonNumber(e.after_px)},
                         {"detail", e.detail}});
   return {{"name", v.name},
           {"robot", v.robot},
@@ -103,8 +102,8 @@ json variantJson(const VariantResult& v) {
             {"rejected", v.learn.rejected},
             {"train_mean_px", v.learn.train_mean_px},
             {"test_samples", v.test_samples},
-            {"test_mean_px", num(v.test_mean_px)},
-            {"test_median_px", num(v.test_median_px)},
+            {"test_mean_px", jsonNumber(v.test_mean_px)},
+            {"test_median_px", jsonNumber(v.test_median_px)},
             {"stages", jstages},
             {"warnings", v.learn.warnings}}},
           {"timings", {{"collect_s", v.collect_seconds}, {"learn_s", v.learn_seconds}, {"servo_s", v.servo_seconds}}}};
@@ -200,7 +199,7 @@ int runCommand(const std::string& path, const std::string& out_dir, const std::s
   return 0;
 }
 
-CommandRegistrar reg("run",
+CommandRegistrar run_command("run",
                      "Run a scenario: collect, learn, evaluate, servo with several controllers, and write "
                      "summary.json, trials.csv and report.html",
                      [](CLI::App& sub) {

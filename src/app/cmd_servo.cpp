@@ -19,6 +19,7 @@
 #include "commands.hpp"
 #include "dvs/formats.hpp"
 #include "dvs/live_servo.hpp"
+#include "report.hpp"
 #include "tag_input.hpp"
 
 namespace dvs::app {
@@ -212,7 +213,7 @@ void writeChangeEvent(const LiveCommand& c, const Model& m, const ChangeDetector
   e["cameras"] = json::array();
   for (int k : d.changedCameras()) e["cameras"].push_back(m.cameras[k].name);
   e["errors_px"] = json::array();
-  for (double x : d.cameraErrors()) e["errors_px"].push_back(std::isfinite(x) ? json(x) : json(nullptr));
+  for (double x : d.cameraErrors()) e["errors_px"].push_back(jsonNumber(x));
   const RefitModules r = d.suggestion();
   std::string refit = "dvs refit";
   for (int k : r.cameras) refit += " --camera " + m.cameras[k].name;
@@ -343,7 +344,7 @@ int runServo(const ServoArgs& a) {
   return 0;
 }
 
-constexpr const char* kFooter =
+constexpr const char* kServoFooter =
     "The live servo loop for a real robot: reads frames as JSON Lines on standard input and writes one\n"
     "joint-velocity command per frame as JSON Lines on standard output (flushed at once).\n"
     "Frame:   {\"t\": seconds, \"q\": [rad, ...], \"obs\": [[camera, feature, u, v], ...]}\n"
@@ -356,10 +357,10 @@ constexpr const char* kFooter =
     "Control: qdot = -gain (J^T J + damping^2 I)^-1 J^T (s - s*), J the model's feature Jacobian, then limited\n"
     "to --max-speed and --max-accel. Ends at the end of input (exit 0).";
 
-CommandRegistrar reg(
+CommandRegistrar servo_command(
     "servo", "The live servo loop for a real robot: frames as JSON Lines on stdin, joint-velocity commands on stdout",
     [](CLI::App& sub) -> std::function<int()> {
-      sub.footer(kFooter);
+      sub.footer(kServoFooter);
       auto a = std::make_shared<ServoArgs>();
       sub.add_option("--model,-m", a->model, "Learned model (durablevs-model/1 or /2)")->required();
       sub.add_option("--target", a->target,

@@ -17,7 +17,7 @@ struct SynthArgs {
   bool quiet = false;
 };
 
-dvs::app::CommandRegistrar reg("synth", "Write a synthetic dataset (and its true model) from a known robot, cameras and features",
+dvs::app::CommandRegistrar synth_command("synth", "Write a synthetic dataset (and its true model) from a known robot, cameras and features",
                                [](CLI::App& app) {
   auto a = std::make_shared<SynthArgs>();
   app.add_option("--out", a->out, "dataset to write (JSON Lines)")->required();

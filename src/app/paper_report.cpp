@@ -49,16 +49,6 @@ const PaperRange& paperRange(const std::string& method) {
   return kPaperTable2[1];
 }
 
-std::string esc(const std::string& s) { return htmlEscape(s); }
-
-std::string num(double x, int p = 3) {
-  if (!std::isfinite(x)) return std::isnan(x) ? "n/a" : "inf";
-  char b[64];
-  std::snprintf(b, sizeof b, "%.*f", p, x);
-  return b;
-}
-
-json jnum(double x) { return std::isfinite(x) ? json(x) : json(nullptr); }
 
 
 
@@ -143,15 +133,15 @@ json cellsJson(const std::vector<PaperCell>& cells, const std::vector<CellStats>
   json rows = json::array();
   for (const PaperCell& c : cells)
     rows.push_back({{"environment", c.environment}, {"samples", c.samples}, {"method", c.method}, {"seed", c.seed},
-                    {"test_mean_px", jnum(c.test_mean_px)}, {"floor_px", jnum(c.floor_px)},
-                    {"train_mean_px", jnum(c.train_mean_px)}, {"seconds", c.seconds}, {"error", c.error}});
+                    {"test_mean_px", jsonNumber(c.test_mean_px)}, {"floor_px", jsonNumber(c.floor_px)},
+                    {"train_mean_px", jsonNumber(c.train_mean_px)}, {"seconds", c.seconds}, {"error", c.error}});
   json agg = json::array();
   for (const CellStats& s : st) {
     const PaperRange& p = paperRange(s.method);
     agg.push_back({{"environment", s.environment}, {"samples", s.samples}, {"method", s.method}, {"seeds", s.seeds},
-                   {"failed", s.failed}, {"mean_px", jnum(s.mean)}, {"sd_px", jnum(s.sd)}, {"min_px", jnum(s.min)},
-                   {"max_px", jnum(s.max)}, {"floor_px", jnum(s.floor)},
-                   {"ratio_to_floor", jnum(s.mean / s.floor)}, {"paper_range_px", {p.lo, p.hi}}});
+                   {"failed", s.failed}, {"mean_px", jsonNumber(s.mean)}, {"sd_px", jsonNumber(s.sd)}, {"min_px", jsonNumber(s.min)},
+                   {"max_px", jsonNumber(s.max)}, {"floor_px", jsonNumber(s.floor)},
+                   {"ratio_to_floor", jsonNumber(s.mean / s.floor)}, {"paper_range_px", {p.lo, p.hi}}});
   }
   return {{"rows", rows}, {"summary", agg}, {"paper_source", kPaperSource}};
 }
@@ -198,7 +188,7 @@ std::string plotEfficiency(const std::vector<CellStats>& st, const std::vector<s
 std::string tableHtml(const std::vector<CellStats>& st, const PaperSpec& spec, bool with_paper) {
   std::ostringstream h;
   h << "<table><tr><th>environment</th><th>samples</th><th>noise floor (px)</th>";
-  for (const std::string& m : spec.methods) h << "<th>" << esc(m) << "</th>";
+  for (const std::string& m : spec.methods) h << "<th>" << htmlEscape(m) << "</th>";
   h << "</tr>\n";
   std::vector<std::pair<std::string, int>> keys;
   for (const CellStats& s : st)
@@ -208,7 +198,7 @@ std::string tableHtml(const std::vector<CellStats>& st, const PaperSpec& spec, b
     double floor = NAN;
     for (const CellStats& s : st)
       if (s.environment == k.first && s.samples == k.second) floor = s.floor;
-    h << "<tr><td>" << esc(k.first) << "</td><td>" << k.second << "</td><td>" << num(floor) << "</td>";
+    h << "<tr><td>" << htmlEscape(k.first) << "</td><td>" << k.second << "</td><td>" << fixedText(floor, 3) << "</td>";
     for (const std::string& m : spec.methods) {
       const CellStats* c = nullptr;
       for (const CellStats& s : st)
@@ -217,8 +207,8 @@ std::string tableHtml(const std::vector<CellStats>& st, const PaperSpec& spec, b
         h << "<td></td>";
         continue;
       }
-      h << "<td>" << num(c->mean) << (c->seeds > 1 ? " &plusmn; " + num(c->sd) : std::string());
-      if (std::isfinite(c->floor) && std::isfinite(c->mean)) h << "<br><small>x" << num(c->mean / c->floor, 2) << "</small>";
+      h << "<td>" << fixedText(c->mean, 3) << (c->seeds > 1 ? " &plusmn; " + fixedText(c->sd, 3) : std::string());
+      if (std::isfinite(c->floor) && std::isfinite(c->mean)) h << "<br><small>x" << fixedText(c->mean / c->floor, 2) << "</small>";
       if (c->failed) h << "<br><small>" << c->failed << " failed</small>";
       h << "</td>";
     }
@@ -228,7 +218,7 @@ std::string tableHtml(const std::vector<CellStats>& st, const PaperSpec& spec, b
     h << "<tr><td colspan='3'><em>paper (range, simulation)</em></td>";
     for (const std::string& m : spec.methods) {
       const PaperRange& p = paperRange(m);
-      h << "<td><em>" << num(p.lo, 2) << "&ndash;" << num(p.hi, 2) << "</em></td>";
+      h << "<td><em>" << fixedText(p.lo, 2) << "&ndash;" << fixedText(p.hi, 2) << "</em></td>";
     }
     h << "</tr>\n";
   }
@@ -297,7 +287,7 @@ int runPaper(const std::string& path, const std::string& out_dir, const std::str
       csv << "\n";
       rows.push_back({{"query", r.key}, {"label", r.label}, {"dvs_seconds", s},
                       {"paper_seconds", r.paper_seconds > 0 ? json(r.paper_seconds) : json(nullptr)}});
-      h << "<tr><td>" << esc(r.label) << "</td><td>" << humanSeconds(s) << "</td><td>"
+      h << "<tr><td>" << htmlEscape(r.label) << "</td><td>" << humanSeconds(s) << "</td><td>"
         << (r.paper_seconds > 0 ? humanSeconds(r.paper_seconds) : std::string()) << "</td></tr>\n";
     }
     h << "</table>\n";
@@ -315,7 +305,7 @@ int runPaper(const std::string& path, const std::string& out_dir, const std::str
     const int rc = run_scenario(spec.fig3d, dir);
     std::ostringstream csv, h;
     csv << "variant,controller,trials,converged,success_rate,median_final_px\n";
-    h << "<p>From <code>" << esc(spec.fig3d) << "</code>; full report: <a href='fig3d/report.html'>fig3d/report.html</a>.</p>\n"
+    h << "<p>From <code>" << htmlEscape(spec.fig3d) << "</code>; full report: <a href='fig3d/report.html'>fig3d/report.html</a>.</p>\n"
       << "<table><tr><th>variant</th><th>controller</th><th>converged</th><th>median final error (px)</th></tr>\n";
     json rows = json::array();
     if (rc == 0 && fs::exists(dir + "/summary.json")) {
@@ -330,9 +320,9 @@ int runPaper(const std::string& path, const std::string& out_dir, const std::str
           csv << "\n";
           rows.push_back({{"variant", v["name"]}, {"controller", it.key()}, {"trials", c["trials"]},
                           {"converged", c["converged"]}, {"success_rate", c["success_rate"]},
-                          {"median_final_px", jnum(med)}});
-          h << "<tr><td>" << esc(v["name"].get<std::string>()) << "</td><td>" << esc(it.key()) << "</td><td>"
-            << c["converged"].get<int>() << "/" << c["trials"].get<int>() << "</td><td>" << num(med) << "</td></tr>\n";
+                          {"median_final_px", jsonNumber(med)}});
+          h << "<tr><td>" << htmlEscape(v["name"].get<std::string>()) << "</td><td>" << htmlEscape(it.key()) << "</td><td>"
+            << c["converged"].get<int>() << "/" << c["trials"].get<int>() << "</td><td>" << fixedText(med, 3) << "</td></tr>\n";
         }
     } else {
       h << "<tr><td colspan='4'>the servo scenario failed (exit " << rc << ")</td></tr>\n";
@@ -353,7 +343,7 @@ int runPaper(const std::string& path, const std::string& out_dir, const std::str
       writeFileAtomic((fs::path(out_dir) / "fig3abc_planned.csv").string(), ar.csv(SampleChoice::Planned));
     writeFileAtomic((fs::path(out_dir) / "fig3abc.json").string(),
                     json({{"scenario", spec.adaptation}, {"seeds", ao.seeds}, {"curves", adaptationCurves(ar)}}).dump(1) + "\n");
-    adapt_html = "<p>From <code>" + esc(spec.adaptation) + "</code>; every refit is a row of fig3abc.csv "
+    adapt_html = "<p>From <code>" + htmlEscape(spec.adaptation) + "</code>; every refit is a row of fig3abc.csv "
                  "(robot,change,seed,new_samples,test_mean_px,floor_px). The paper: a moved or added camera and a new "
                  "marker served again from 2 new samples, changed links from about 25.</p>\n" +
                  adaptationHtml(ar, ao, scratch);
@@ -362,23 +352,23 @@ int runPaper(const std::string& path, const std::string& out_dir, const std::str
   // The report.
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_run).count();
   std::ostringstream h;
-  h << "<!doctype html><html><head><meta charset='utf-8'><title>" << esc(spec.name) << "</title><style>"
+  h << "<!doctype html><html><head><meta charset='utf-8'><title>" << htmlEscape(spec.name) << "</title><style>"
     << "body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}table{border-collapse:collapse;margin:1em 0}"
     << "td,th{border:1px solid #ccc;padding:4px 8px;text-align:right}th{background:#f4f4f4}td:first-child{text-align:left}"
-    << "small{color:#666}</style></head><body>\n<h1>" << esc(spec.name) << ": the paper's evaluation</h1>\n<p>"
-    << esc(spec.description) << "</p>\n<p>Scenario <code>" << esc(spec.path) << "</code>, seed " << spec.seed << " ("
-    << spec.seeds << " seeds), world " << esc(t.backend) << ", " << num(seconds, 0) << " s in all.</p>\n";
+    << "small{color:#666}</style></head><body>\n<h1>" << htmlEscape(spec.name) << ": the paper's evaluation</h1>\n<p>"
+    << htmlEscape(spec.description) << "</p>\n<p>Scenario <code>" << htmlEscape(spec.path) << "</code>, seed " << spec.seed << " ("
+    << spec.seeds << " seeds), world " << htmlEscape(t.backend) << ", " << fixedText(seconds, 0) << " s in all.</p>\n";
   h << "<h2>Table II: held-out reconstruction error (px)</h2>\n<p>Mean pixel distance between predicted and detected "
     << "features on " << spec.test_samples << " held-out samples, mean &plusmn; standard deviation over seeds; "
     << "<small>xR</small> is the ratio to the noise floor (the true model on the same samples). The last row: "
-    << esc(kPaperSource) << ".</p>\n"
+    << htmlEscape(kPaperSource) << ".</p>\n"
     << tableHtml(st2, spec, true);
   h << "<p>Ordering as measured (mean over seeds):</p><ul>\n";
   for (auto it = orderings.begin(); it != orderings.end(); ++it)
-    h << "<li>" << esc(it.key()) << ": " << esc(it.value().get<std::string>()) << "</li>\n";
+    h << "<li>" << htmlEscape(it.key()) << ": " << htmlEscape(it.value().get<std::string>()) << "</li>\n";
   h << "</ul>\n";
   if (!t.efficiency.empty()) {
-    h << "<h2>Data efficiency</h2>\n<p>Environment " << esc(spec.efficiency_environment) << ", "
+    h << "<h2>Data efficiency</h2>\n<p>Environment " << htmlEscape(spec.efficiency_environment) << ", "
       << spec.efficiency_seeds << " seed(s); a method that could not learn from so few samples has no point.</p>\n";
     if (!eff_png.empty())
       h << "<img alt='efficiency' src='data:image/png;base64," << base64(eff_png) << "'>\n";
@@ -397,7 +387,7 @@ int runPaper(const std::string& path, const std::string& out_dir, const std::str
   fs::remove_all(scratch, ec);
   if (!quiet)
     std::cerr << "dvs run: wrote " << out_dir << "/{table2,efficiency,table3,fig3abc,fig3d}.{csv,json} and report.html in "
-              << num(seconds, 0) << " s\n";
+              << fixedText(seconds, 0) << " s\n";
   return 0;
 }
 

@@ -31,17 +31,6 @@ double quantile(std::vector<double> v, double p) {
   return v[i] + (x - i) * (v[j] - v[i]);
 }
 
-
-std::string esc(const std::string& s) { return htmlEscape(s); }
-
-std::string fmt(double x, int p = 2) {
-  if (!std::isfinite(x)) return "n/a";
-  std::ostringstream os;
-  os << std::fixed << std::setprecision(p) << x;
-  return os.str();
-}
-
-
 /// Error-vs-step curves of one variant: per controller median and quartile band (trials
 /// padded with their last finite error). Returns PNG bytes or "".
 std::string plotCurves(const VariantResult& v, const std::string& dir, const std::string& tag) {
@@ -200,7 +189,7 @@ std::string plotTrialFinals(const VariantResult& v, const std::string& dir, cons
 
 /// The per-change table of a run with changes during the task.
 void changesTable(std::ostringstream& h, const VariantResult& v) {
-  h << "<h3>Changes during the task</h3>\n<p>How <code>" << esc(v.durable_controller.empty() ? "(no durable controller)" : v.durable_controller)
+  h << "<h3>Changes during the task</h3>\n<p>How <code>" << htmlEscape(v.durable_controller.empty() ? "(no durable controller)" : v.durable_controller)
     << "</code> handled each change: frames from the change until it was named, the module it re-learned first (green when "
        "it is the module that changed) and the one that held, the frames its refits used, their time, and the mean error on "
     << (v.changes.empty() ? 0 : v.changes.front().heldout)
@@ -211,16 +200,16 @@ void changesTable(std::ostringstream& h, const VariantResult& v) {
        "<th>unadapted px</th><th>durable px</th><th>ratio to floor</th><th>durable converged</th><th>outcome</th></tr>\n";
   for (const ChangeResult& c : v.changes) {
     const bool right = c.module_first == c.expected_module;
-    h << "<tr><td>" << c.trial << "</td><td>" << esc(c.description) << "</td><td>"
+    h << "<tr><td>" << c.trial << "</td><td>" << htmlEscape(c.description) << "</td><td>"
       << (c.detected_after_frames < 0 ? std::string("never") : std::to_string(c.detected_after_frames)) << "</td><td class='"
       << (right ? "ok" : "bad") << "'>" << (c.module_first ? toString(*c.module_first) : "-") << "</td><td>"
       << (c.module ? toString(*c.module) : "-")
       << (c.stopped == DurableStop::None ? "" : " (stopped: " + std::string(toString(c.stopped)) + ")")
       << "</td><td>" << c.refits << " / " << c.escalations << "</td><td>" << c.samples_used << "</td><td>"
-      << fmt(1000 * c.refit_seconds, 1) << "</td><td>" << fmt(c.floor_px, 3) << "</td><td>" << fmt(c.stale_px, 2)
-      << "</td><td>" << fmt(c.after_px, 3) << "</td><td class='" << (c.ratioAfter() <= 1.2 ? "ok" : "bad") << "'>"
-      << fmt(c.ratioAfter(), 2) << "</td><td>" << c.converged_after << " / " << c.trials_after << "</td><td class='"
-      << (c.outcome.rfind("adapted", 0) == 0 ? "ok" : "bad") << "' style='text-align:left'>" << esc(c.outcome)
+      << fixedText(1000 * c.refit_seconds, 1) << "</td><td>" << fixedText(c.floor_px, 3) << "</td><td>" << fixedText(c.stale_px, 2)
+      << "</td><td>" << fixedText(c.after_px, 3) << "</td><td class='" << (c.ratioAfter() <= 1.2 ? "ok" : "bad") << "'>"
+      << fixedText(c.ratioAfter(), 2) << "</td><td>" << c.converged_after << " / " << c.trials_after << "</td><td class='"
+      << (c.outcome.rfind("adapted", 0) == 0 ? "ok" : "bad") << "' style='text-align:left'>" << htmlEscape(c.outcome)
       << "</td></tr>\n";
   }
   h << "</table>\n";
@@ -232,16 +221,16 @@ void changesTable(std::ostringstream& h, const VariantResult& v) {
       std::string cams;
       for (const std::string& c : e.cameras) cams += (cams.empty() ? "" : ", ") + c;
       h << "<tr><td>" << e.frame << "</td><td>" << e.trial << "</td><td>" << toString(e.what) << "</td><td>" << toString(e.module)
-        << "</td><td>" << esc(cams) << "</td><td>" << e.samples << "</td><td>" << fmt(e.before_px, 3) << "</td><td>"
-        << fmt(e.after_px, 3) << "</td><td style='text-align:left'>" << esc(e.detail) << "</td></tr>\n";
+        << "</td><td>" << htmlEscape(cams) << "</td><td>" << e.samples << "</td><td>" << fixedText(e.before_px, 3) << "</td><td>"
+        << fixedText(e.after_px, 3) << "</td><td style='text-align:left'>" << htmlEscape(e.detail) << "</td></tr>\n";
     }
     h << "</table></details>\n";
   }
 }
 
 std::string imgTag(const std::string& bytes, const std::string& mime, const std::string& alt, int width = 0) {
-  if (bytes.empty()) return "<p><em>(" + esc(alt) + ": not available)</em></p>";
-  return "<img alt='" + esc(alt) + "' " + (width ? "width='" + std::to_string(width) + "' " : std::string()) +
+  if (bytes.empty()) return "<p><em>(" + htmlEscape(alt) + ": not available)</em></p>";
+  return "<img alt='" + htmlEscape(alt) + "' " + (width ? "width='" + std::to_string(width) + "' " : std::string()) +
          "src='data:" + mime + ";base64," + base64(bytes) + "'>";
 }
 
@@ -279,6 +268,16 @@ std::string htmlEscape(const std::string& s) {
   }
   return o;
 }
+
+std::string fixedText(double x, int digits) {
+  if (std::isnan(x)) return "n/a";
+  if (std::isinf(x)) return x > 0 ? "inf" : "-inf";
+  std::ostringstream os;
+  os << std::fixed << std::setprecision(digits) << x;
+  return os.str();
+}
+
+nlohmann::json jsonNumber(double x) { return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(nullptr); }
 
 std::string base64(const std::string& in) {
   static const char* t = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
@@ -341,25 +340,25 @@ std::string makeGif(const std::vector<std::string>& frames, const std::string& d
 std::string renderReportHtml(const RunResult& r, const std::string& dir) {
   const bool have_gnuplot = std::system("command -v gnuplot > /dev/null 2>&1") == 0;
   std::ostringstream h;
-  h << "<!DOCTYPE html>\n<html><head><meta charset='utf-8'><title>DurableVS run: " << esc(r.scenario)
+  h << "<!DOCTYPE html>\n<html><head><meta charset='utf-8'><title>DurableVS run: " << htmlEscape(r.scenario)
     << "</title>\n<style>body{font-family:sans-serif;max-width:1000px;margin:2em auto;color:#222}"
        "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:4px 8px;text-align:right}"
        "th{background:#eee}td:first-child{text-align:left}.ok{color:#1a7f1a}.bad{color:#b22}"
        "img{max-width:100%;border:1px solid #ccc}.views img{width:32%}code{background:#f4f4f4}</style></head><body>\n";
-  h << "<h1>DurableVS run: " << esc(r.scenario) << "</h1>\n";
-  if (!r.description.empty()) h << "<p>" << esc(r.description) << "</p>\n";
-  h << "<p>Seed <code>" << r.seed << "</code>, world <code>" << esc(r.backend) << "</code>, total time "
-    << fmt(r.seconds, 1) << " s. Converged = mean feature error below the tolerance for the settle steps.</p>\n";
+  h << "<h1>DurableVS run: " << htmlEscape(r.scenario) << "</h1>\n";
+  if (!r.description.empty()) h << "<p>" << htmlEscape(r.description) << "</p>\n";
+  h << "<p>Seed <code>" << r.seed << "</code>, world <code>" << htmlEscape(r.backend) << "</code>, total time "
+    << fixedText(r.seconds, 1) << " s. Converged = mean feature error below the tolerance for the settle steps.</p>\n";
   int vi = 0;
   for (const VariantResult& v : r.variants) {
     const std::string tag = std::to_string(vi++);
-    h << "<h2>" << esc(v.name) << " (robot " << esc(v.robot) << ")</h2>\n";
+    h << "<h2>" << htmlEscape(v.name) << " (robot " << htmlEscape(v.robot) << ")</h2>\n";
     if (!v.events.empty()) {
       h << "<p>World changes:</p><ul>";
-      for (const auto& e : v.events) h << "<li>" << esc(e) << "</li>";
+      for (const auto& e : v.events) h << "<li>" << htmlEscape(e) << "</li>";
       h << "</ul>\n";
     }
-    if (!v.calibration.empty()) h << "<p>Calibrated baseline: " << esc(v.calibration) << "</p>\n";
+    if (!v.calibration.empty()) h << "<p>Calibrated baseline: " << htmlEscape(v.calibration) << "</p>\n";
     h << "<h3>Servo results</h3>\n<table><tr><th>controller</th><th>trials</th><th>converged</th><th>success rate</th>"
          "<th>median final px</th><th>mean final px</th><th>median steps</th><th>control step (us)</th><th>stop reasons</th></tr>\n";
     for (const ControllerStats& s : v.stats) {
@@ -367,10 +366,10 @@ std::string renderReportHtml(const RunResult& r, const std::string& dir) {
       for (const auto& [why, n] : s.reasons) named[toString(why.first, why.second)] = n;
       std::string reasons;
       for (const auto& kv : named) reasons += (reasons.empty() ? "" : ", ") + kv.first + " " + std::to_string(kv.second);
-      h << "<tr><td>" << esc(s.name) << "</td><td>" << s.trials << "</td><td>" << s.converged << "</td><td class='"
-        << (s.success_rate >= 0.96 ? "ok" : "bad") << "'>" << fmt(100 * s.success_rate, 0) << "%</td><td>"
-        << fmt(s.median_final_px, 3) << "</td><td>" << fmt(s.mean_final_px, 3) << "</td><td>" << fmt(s.median_steps, 0)
-        << "</td><td>" << fmt(s.control_us_mean, 0) << "</td><td>" << esc(reasons) << "</td></tr>\n";
+      h << "<tr><td>" << htmlEscape(s.name) << "</td><td>" << s.trials << "</td><td>" << s.converged << "</td><td class='"
+        << (s.success_rate >= 0.96 ? "ok" : "bad") << "'>" << fixedText(100 * s.success_rate, 0) << "%</td><td>"
+        << fixedText(s.median_final_px, 3) << "</td><td>" << fixedText(s.mean_final_px, 3) << "</td><td>" << fixedText(s.median_steps, 0)
+        << "</td><td>" << fixedText(s.control_us_mean, 0) << "</td><td>" << htmlEscape(reasons) << "</td></tr>\n";
     }
     h << "</table>\n";
     if (!v.changes.empty()) {
@@ -386,14 +385,14 @@ std::string renderReportHtml(const RunResult& r, const std::string& dir) {
     } else {
       h << "<p><em>gnuplot is not installed: no plots (install gnuplot-nox).</em></p>\n";
     }
-    h << "<h3>Learning</h3>\n<p>" << v.samples << " samples collected in " << fmt(v.collect_seconds, 1)
-      << " s; learned in " << fmt(v.learn_seconds, 1) << " s; " << v.learn.rejected
-      << " observations rejected as outliers. Training mean error " << fmt(v.learn.train_mean_px, 3)
-      << " px; held-out reconstruction error mean " << fmt(v.test_mean_px, 3) << " px, median "
-      << fmt(v.test_median_px, 3) << " px. Servo trials took " << fmt(v.servo_seconds, 1) << " s.</p>\n<pre>";
-    if (!v.learned_ok) h << esc("learning failed: " + v.learn_error) << "\n";
-    for (const StageSummary& st : v.learn.stages) h << esc(st.brief()) << "\n";
-    for (const std::string& w : v.learn.warnings) h << esc("warning: " + w) << "\n";
+    h << "<h3>Learning</h3>\n<p>" << v.samples << " samples collected in " << fixedText(v.collect_seconds, 1)
+      << " s; learned in " << fixedText(v.learn_seconds, 1) << " s; " << v.learn.rejected
+      << " observations rejected as outliers. Training mean error " << fixedText(v.learn.train_mean_px, 3)
+      << " px; held-out reconstruction error mean " << fixedText(v.test_mean_px, 3) << " px, median "
+      << fixedText(v.test_median_px, 3) << " px. Servo trials took " << fixedText(v.servo_seconds, 1) << " s.</p>\n<pre>";
+    if (!v.learned_ok) h << htmlEscape("learning failed: " + v.learn_error) << "\n";
+    for (const StageSummary& st : v.learn.stages) h << htmlEscape(st.brief()) << "\n";
+    for (const std::string& w : v.learn.warnings) h << htmlEscape("warning: " + w) << "\n";
     h << "</pre>\n";
     auto png = [&](const ViewFrame& f) { return drawViewPng(f.image, f.detections, v.view_target, v.view_camera, f.caption); };
     const std::string png_start = png(v.view_start), png_target = png(v.view_goal), png_end = png(v.view_end);
@@ -402,7 +401,7 @@ std::string renderReportHtml(const RunResult& r, const std::string& dir) {
     for (int i = 0; i < 6 && !frames.empty(); ++i) frames.push_back(frames.back());  // linger on the end
     const std::string gif = frames.empty() ? std::string() : makeGif(frames, dir);
     if (!png_start.empty() || !gif.empty()) {
-      h << "<h3>One trial, seen by one camera</h3>\n<p>" << esc(v.view_caption)
+      h << "<h3>One trial, seen by one camera</h3>\n<p>" << htmlEscape(v.view_caption)
         << " Green circles: detections; red crosses: the target.</p>\n<div class='views'>"
         << imgTag(png_start, "image/png", "start") << " " << imgTag(png_target, "image/png", "target") << " "
         << imgTag(png_end, "image/png", "end") << "</div>\n";

@@ -4,6 +4,7 @@
 // view at start / target / end, and an animation of one trial (ffmpeg, animated GIF).
 #pragma once
 
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -38,5 +39,11 @@ std::string readFile(const std::string& path);
 
 /// Text made safe for HTML (&, <, >, and ' for attribute values).
 std::string htmlEscape(const std::string& s);
+
+/// x for a person, with `digits` digits after the point: "n/a" when x is NaN, "inf" or "-inf".
+std::string fixedText(double x, int digits = 2);
+
+/// x as a JSON number, or null when it is not finite (JSON has no NaN or infinity).
+nlohmann::json jsonNumber(double x);
 
 }  // namespace dvs::app

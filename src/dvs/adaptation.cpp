@@ -14,16 +14,9 @@
 #include "util.hpp"
 
 namespace dvs {
+using detail::firstSamples;
 using detail::kNaN;
 namespace {
-
-
-// The first n samples of d.
-Dataset firstSamples(const Dataset& d, int n) {
-  Dataset out = d;
-  out.samples.resize(static_cast<std::size_t>(std::min<int>(n, static_cast<int>(d.samples.size()))));
-  return out;
-}
 
 // The samples of d at the first n indices of `order`.
 Dataset orderedSamples(const Dataset& d, const std::vector<int>& order, int n) {

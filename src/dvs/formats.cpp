@@ -10,6 +10,8 @@
 #include <unistd.h>
 #include <vector>
 
+#include "util.hpp"
+
 namespace dvs {
 namespace {
 
@@ -177,6 +179,12 @@ std::size_t Dataset::numObservations() const {
   std::size_t n = 0;
   for (const Sample& s : samples) n += s.obs.size();
   return n;
+}
+
+Dataset detail::firstSamples(const Dataset& d, int n) {
+  Dataset out = d;
+  out.samples.resize(std::min(d.samples.size(), static_cast<std::size_t>(std::max(n, 0))));
+  return out;
 }
 
 bool enoughDetections(const Sample& s, int features) {

@@ -20,6 +20,7 @@
 
 namespace dvs {
 using detail::Clock;
+using detail::firstSamples;
 using detail::secondsSince;
 namespace {
 
@@ -75,12 +76,6 @@ LearnMethod learnerMethod(const std::string& m) {
   if (m == "dvs-nofull") return LearnMethod::NoFull;
   if (m == "dvs-onlyfull") return LearnMethod::OnlyFull;
   return LearnMethod::Dvs;
-}
-
-Dataset firstSamples(const Dataset& d, int n) {
-  Dataset out = d;
-  out.samples.resize(std::min<std::size_t>(d.samples.size(), static_cast<std::size_t>(n)));
-  return out;
 }
 
 double nan() { return std::nan(""); }

@@ -12,11 +12,11 @@
 namespace dvs {
 namespace {
 
-struct Rig {
+struct InferRig {
   Model m = test::makeModel(test::ur5Dh(), 2, 12, 21);
   Eigen::VectorXd home = (Eigen::VectorXd(6) << 0.1, -1.2, 1.4, -1.6, -1.5, 0.2).finished();
   std::vector<Observation> all;
-  Rig() {
+  InferRig() {
     for (int c = 0; c < 2; ++c)
       for (int j = 0; j < 12; ++j) all.push_back({c, j, 0, 0});
   }
@@ -33,7 +33,7 @@ struct Rig {
 };
 
 TEST(Infer, JointsFromExactPixelsAreExact) {
-  Rig r;
+  InferRig r;
   std::mt19937_64 rng(1);
   for (int k = 0; k < 5; ++k) {
     const Eigen::VectorXd q = r.home + test::randomJoints(6, 0.3, rng);
@@ -49,7 +49,7 @@ TEST(Infer, JointsFromExactPixelsAreExact) {
 // Detections of a camera or feature the model lacks (a camera added to the world, a new
 // marker) are left out: the answer is that of the known ones alone.
 TEST(Infer, ObservationsTheModelLacksAreLeftOut) {
-  Rig r;
+  InferRig r;
   std::mt19937_64 rng(3);
   const Eigen::VectorXd q = r.home + test::randomJoints(6, 0.3, rng);
   const Eigen::VectorXd q0 = q + test::randomJoints(6, 0.05, rng);
@@ -71,7 +71,7 @@ TEST(Infer, ObservationsTheModelLacksAreLeftOut) {
 }
 
 TEST(Infer, JointsFromNoisyPixelsAreWithinTheNoise) {
-  Rig r;
+  InferRig r;
   std::mt19937_64 rng(2);
   const Eigen::VectorXd q = r.home + test::randomJoints(6, 0.3, rng);
   const InferResult res = jointsFromImage(r.m, r.pixels(q, 0.3, rng), q + test::randomJoints(6, 0.05, rng));
@@ -83,7 +83,7 @@ TEST(Infer, JointsFromNoisyPixelsAreWithinTheNoise) {
 }
 
 TEST(Infer, PoseFromImageThenJointsFromPoseGiveTheConfiguration) {
-  Rig r;
+  InferRig r;
   std::mt19937_64 rng(3);
   const Eigen::VectorXd q = r.home + test::randomJoints(6, 0.3, rng);
   Workspace ws(r.m);
@@ -101,7 +101,7 @@ TEST(Infer, PoseFromImageThenJointsFromPoseGiveTheConfiguration) {
 }
 
 TEST(Infer, TooFewObservationsAreNotOk) {
-  Rig r;
+  InferRig r;
   std::mt19937_64 rng(4);
   std::vector<Observation> two = r.pixels(r.home, 0, rng);
   two.resize(2);  // 4 equations for 6 joints

@@ -17,12 +17,12 @@
 namespace dvs {
 namespace {
 
-struct World {
+struct PlanCase {
   SynthOptions so;
   Model truth;
   Eigen::VectorXd home;
   std::vector<Eigen::VectorXd> candidates;
-  explicit World(std::uint64_t seed, int n = 30) {
+  explicit PlanCase(std::uint64_t seed, int n = 30) {
     so.seed = seed;
     std::mt19937_64 rng(seed);
     truth = synthModel(so, rng);
@@ -32,7 +32,7 @@ struct World {
 };
 
 TEST(Plan, OrderIsADeterministicPermutation) {
-  const World w(3);
+  const PlanCase w(3);
   PlanTarget t;
   t.modules.cameras = {1};
   const std::vector<int> a = planSamples(w.truth, w.candidates, t);
@@ -54,7 +54,7 @@ TEST(Plan, OrderIsADeterministicPermutation) {
 }
 
 TEST(Plan, RefusesWhatItCannotPlanFor) {
-  const World w(4, 5);
+  const PlanCase w(4, 5);
   PlanTarget none;
   EXPECT_THROW(planSamples(w.truth, w.candidates, none), std::invalid_argument);
   PlanTarget bad_camera;
@@ -80,7 +80,7 @@ TEST(Plan, RefusesWhatItCannotPlanFor) {
 // Candidates where the module is in no image carry no information and keep their given order
 // after the others: here camera 0's principal point is moved so far that nothing is in its image.
 TEST(Plan, CandidatesThatSeeNothingComeLastInTheirOrder) {
-  const World w(5, 12);
+  const PlanCase w(5, 12);
   Model blind = w.truth;
   blind.cameras[0].cx += 1e5;
   PlanTarget t;
@@ -98,7 +98,7 @@ TEST(Plan, CandidatesThatSeeNothingComeLastInTheirOrder) {
 TEST(Plan, PlannedPairDeterminesAMovedCameraBetterThanBabbledPairs) {
   double planned = 0, babbled = 0;
   for (std::uint64_t seed = 21; seed < 29; ++seed) {
-    const World w(seed, 1);
+    const PlanCase w(seed, 1);
     std::mt19937_64 rng(seed + 100);
     const WorldChange ch = randomChange(ChangeKind::camera_moved, w.truth, w.home, rng);
     std::vector<char> present;
