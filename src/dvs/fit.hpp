@@ -136,6 +136,11 @@ Eigen::Matrix<double, 5, 1> squareShape(const Vec3 p[4]);
 void addSquareTerms(const std::vector<Square>& squares, const Eigen::Matrix3Xd& F, const std::vector<int>& first,
                     double w, Accumulator& acc);
 
+/// Places each corner of a square that is not placed (placed[j] == 0) while its three
+/// tag-mates are: at their parallelogram, the one point that keeps the square square. Marks it
+/// placed; returns how many corners it placed.
+int completeSquares(const std::vector<Square>& squares, Eigen::Matrix3Xd& F, std::vector<char>& placed);
+
 // Progress and stage summaries, handed to LearnOptions::progress (nothing when it is empty).
 class Reporter {
  public:

@@ -723,13 +723,22 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
                                 std::to_string(tried) +
                                 " start(s); collect more samples, or features seen together from more directions "
                                 "(a marker with tags on several faces)");
+  // A feature seen less than twice has no position of its own. A corner whose three tag-mates
+  // have one is placed by its square: the parallelogram where stage C's square terms drew it.
+  std::vector<char> placed(d.features, 0);
+  for (int j = 0; j < d.features; ++j) placed[j] = ob.per_feature[j] >= 2;
+  const std::vector<char> seen = placed;
+  completeSquares(d.squares, at.model.features, placed);
+  for (int j = 0; j < d.features; ++j)
+    if (placed[j] && !seen[j])
+      at.warnings.push_back("feature " + std::to_string(j) + " is placed by its tag's other three corners");
   // ---- summary
   sum.stages = at.stages;
   sum.warnings.insert(sum.warnings.end(), at.warnings.begin(), at.warnings.end());
   summarizeTraining(at.ob, at.model, sum);
   sum.train_mean_px = at.train_mean_px;  // as the starts were judged (behind a camera: 1000 px)
   for (int j = 0; j < d.features; ++j)
-    if (ob.per_feature[j] < 2) sum.unplaced_features.push_back(j);
+    if (!placed[j]) sum.unplaced_features.push_back(j);
   for (int c = 0; c < at.model.numCameras(); ++c)
     if (at.model.cameras[c].distorted()) sum.distorted_cameras.push_back(c);
   sum.noise_px = noise_px;

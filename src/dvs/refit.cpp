@@ -291,13 +291,7 @@ void placeNewModules(Observations& ob, Model& model, int old_cameras, int old_fe
   }
   if (d.numCameras() > old_cameras) triangulate();
   // a corner of a square tag whose other three are placed completes the square
-  for (const Square& q : d.squares)
-    for (int c = 0; c < 4; ++c) {
-      const int j = q[c], prev = q[(c + 3) % 4], next = q[(c + 1) % 4], opp = q[(c + 2) % 4];
-      if (placed[j] || !placed[prev] || !placed[next] || !placed[opp]) continue;
-      model.features.col(j) = model.features.col(prev) + model.features.col(next) - model.features.col(opp);
-      placed[j] = 1;
-    }
+  completeSquares(d.squares, model.features, placed);
   // the marker's size and the placed new features (old ones when none is new)
   std::vector<int> ref;
   for (int j = old_features; j < d.features; ++j)

@@ -4,6 +4,7 @@
 
 #include <unistd.h>
 
+#include <algorithm>
 #include <filesystem>
 
 #include <random>
@@ -400,6 +401,54 @@ TEST(Learn, EmptySamplesAndUnseenFeatureAreSurvivedAndReported) {
     smp.obs = obs;
   }
   EXPECT_LE(evaluate(m, t).overall.mean / evaluate(c.truth, t).overall.mean, 1.15);
+}
+
+// A tag corner seen once has no position of its own, but its three tag-mates fix it (a marker
+// cube: three square tags). The learner places it by its square and does not mark it unplaced;
+// its predictions are about as good as its mates'. Without the squares it stays unplaced.
+TEST(Learn, ACornerSeenOnceIsPlacedByItsSquare) {
+  SynthOptions o;
+  o.marker_cube = true;
+  o.seed = 44;
+  Case c = makeCase(o, 50);
+  ASSERT_EQ(c.train.squares.size(), 3u);
+  // the corner most often seen keeps only its first detection
+  std::vector<int> seen(c.train.features, 0);
+  for (const Sample& smp : c.train.samples)
+    for (const Observation& ob : smp.obs) ++seen[ob.feature];
+  const int hidden = static_cast<int>(std::max_element(seen.begin(), seen.end()) - seen.begin());
+  bool kept = false;
+  for (Sample& smp : c.train.samples)
+    smp.obs.erase(std::remove_if(smp.obs.begin(), smp.obs.end(),
+                                 [&](const Observation& ob) {
+                                   if (ob.feature != hidden) return false;
+                                   const bool drop = kept;
+                                   kept = true;
+                                   return drop;
+                                 }),
+                  smp.obs.end());
+  LearnSummary s;
+  const Model m = learn(c.train, quiet(), &s);
+  EXPECT_TRUE(s.unplaced_features.empty()) << s.unplaced_features.size() << " unplaced, first " << s.unplaced_features[0];
+  bool told = false;
+  for (const std::string& w : s.warnings) told = told || w.find("placed by its tag's other three corners") != std::string::npos;
+  EXPECT_TRUE(told);
+  const Evaluation ev = evaluate(m, c.test), floor = evaluate(c.truth, c.test);
+  ASSERT_GT(ev.per_feature[hidden].count, 20u);
+  double mates = 0;
+  for (int j : c.train.squares[hidden / 4])
+    if (j != hidden) mates = std::max(mates, ev.per_feature[j].mean / floor.per_feature[j].mean);
+  // the parallelogram of three corners each r x the floor, errors independent: sqrt(1 + 3 (r^2 - 1));
+  // measured 1.06 with mates up to 1.10 (bound 1.28)
+  const double bound = std::sqrt(1 + 3 * (mates * mates - 1));
+  EXPECT_LE(ev.per_feature[hidden].mean / floor.per_feature[hidden].mean, std::max(1.2, bound))
+      << "mates up to " << mates;
+  // without the squares nothing places it
+  Dataset loose = c.train;
+  loose.squares.clear();
+  LearnSummary s2;
+  learn(loose, quiet(), &s2);
+  EXPECT_EQ(s2.unplaced_features, std::vector<int>{hidden});
 }
 
 TEST(Learn, InvalidOptionsAreRefused) {
