@@ -14,9 +14,9 @@ san="-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=
 # CMake passes these flags to the link too.
 # A unity build (CMake's batches of 8 sources in one translation unit): Eigen's, the JSON
 # library's and gtest's templates are instantiated, instrumented and optimised once per batch
-# instead of once per source, which nearly halves this build. It needs every source's
-# file-local names (anonymous namespaces) to differ from those of the other sources; a clash
-# fails this build, and not the normal one.
+# instead of once per source: 480-608 s instead of 830-925 s on this 2-core machine. It needs
+# every source's file-local names (anonymous namespaces) to differ from those of the other
+# sources; a clash fails this build, and not the normal one.
 cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Asan -DCMAKE_UNITY_BUILD=ON \
   -DCMAKE_CXX_FLAGS_ASAN="-O2 -g1 $san" \
   -DDVS_WITH_MUJOCO=OFF -DDVS_WITH_APRILTAG=OFF -DDVS_WITH_VISP=OFF -DDVS_WITH_TORCH=OFF \
