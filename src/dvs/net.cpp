@@ -51,7 +51,7 @@ Eigen::VectorXd vec(const json& v, const std::string& path, const std::string& k
   return x;
 }
 
-int integer(const json& v, const std::string& path, const std::string& key) {
+int intField(const json& v, const std::string& path, const std::string& key) {
   if (!v.is_number_integer()) bad(path, key, "must be an integer");
   return v.get<int>();
 }
@@ -153,8 +153,8 @@ PixelNet readNet(const std::string& path) {
   const json& m = need(j, "method", path, "");
   if (!m.is_string()) bad(path, "method", "must be a string");
   n.method = m.get<std::string>();
-  n.dof = integer(need(j, "dof", path, ""), path, "dof");
-  n.features = integer(need(j, "features", path, ""), path, "features");
+  n.dof = intField(need(j, "dof", path, ""), path, "dof");
+  n.features = intField(need(j, "features", path, ""), path, "features");
   if (n.dof < 1 || n.dof > 64) bad(path, "dof", "must be between 1 and 64");
   if (n.features < 1 || n.features > 100000) bad(path, "features", "must be positive");
   const json& cams = need(j, "cameras", path, "");
@@ -165,8 +165,8 @@ PixelNet readNet(const std::string& path) {
     const json& nm = need(cams[c], "name", path, ctx);
     if (!nm.is_string()) bad(path, ctx + ".name", "must be a string");
     ci.name = nm.get<std::string>();
-    ci.width = integer(need(cams[c], "width", path, ctx), path, ctx + ".width");
-    ci.height = integer(need(cams[c], "height", path, ctx), path, ctx + ".height");
+    ci.width = intField(need(cams[c], "width", path, ctx), path, ctx + ".width");
+    ci.height = intField(need(cams[c], "height", path, ctx), path, ctx + ".height");
     n.cameras.push_back(ci);
   }
   const json& in = need(j, "input", path, "");

@@ -15,7 +15,7 @@ namespace {
 namespace fs = std::filesystem;
 using json = nlohmann::json;
 
-[[noreturn]] void fail(const std::string& path, int line, const std::string& msg) {
+[[noreturn]] void failAt(const std::string& path, int line, const std::string& msg) {
   throw FormatError(path + (line > 0 ? ":" + std::to_string(line) : std::string()) + ": " + msg);
 }
 
@@ -58,23 +58,23 @@ std::string fieldName(int column) { return column == 0 ? "t" : "q" + std::to_str
 void addEntry(JointLog& log, const JointLogOptions& o, int line, double t, Eigen::VectorXd q) {
   if (log.dof == 0) log.dof = static_cast<int>(q.size());
   if (q.size() != log.dof)
-    fail(log.path, line,
-         std::to_string(q.size()) + " joint angles, expected " + std::to_string(log.dof) +
-             (o.dof > 0 ? " (--dof)" : " (as on line " + std::to_string(log.line.front()) + ")"));
+    failAt(log.path, line,
+           std::to_string(q.size()) + " joint angles, expected " + std::to_string(log.dof) +
+               (o.dof > 0 ? " (--dof)" : " (as on line " + std::to_string(log.line.front()) + ")"));
   if (!log.t.empty()) {
     if (t <= log.t.back()) {
       std::ostringstream s;
       s.precision(12);
       s << "time stamp " << t << " is not after the previous one (" << log.t.back() << " on line " << log.line.back()
         << "): the log is out of order or repeats a stamp";
-      fail(log.path, line, s.str());
+      failAt(log.path, line, s.str());
     }
     if (o.max_gap > 0 && t - log.t.back() > o.max_gap) {
       std::ostringstream s;
       s.precision(6);
       s << "a gap of " << t - log.t.back() << " s after line " << log.line.back() << " (more than the allowed "
         << o.max_gap << " s): joint states are missing";
-      fail(log.path, line, s.str());
+      failAt(log.path, line, s.str());
     }
   }
   log.t.push_back(t);
@@ -98,16 +98,17 @@ void readCsvLog(std::istream& in, JointLog& log, const JointLogOptions& o) {
       continue;
     }
     first_row = false;
-    if (f.size() < 2) fail(log.path, line, "expected 't,q0,q1,...' (a time stamp and the joint angles)");
+    if (f.size() < 2) failAt(log.path, line, "expected 't,q0,q1,...' (a time stamp and the joint angles)");
     Eigen::VectorXd q(static_cast<int>(f.size()) - 1);
     double t = 0;
     for (std::size_t k = 0; k < f.size(); ++k) {
       if (f[k].empty())
-        fail(log.path, line, "column " + std::to_string(k + 1) + " (" + fieldName(static_cast<int>(k)) +
-                                 ") is empty: a gap in the log");
+        failAt(log.path, line, "column " + std::to_string(k + 1) + " (" + fieldName(static_cast<int>(k)) +
+                                   ") is empty: a gap in the log");
       if (!parseNumber(f[k], x))
-        fail(log.path, line, "column " + std::to_string(k + 1) + " (" + fieldName(static_cast<int>(k)) + "): '" + f[k] +
-                                 "' is not a finite number");
+        failAt(log.path, line,
+               "column " + std::to_string(k + 1) + " (" + fieldName(static_cast<int>(k)) + "): '" + f[k] +
+                   "' is not a finite number");
       if (k == 0)
         t = x;
       else
@@ -127,20 +128,20 @@ void readJsonLinesLog(std::istream& in, JointLog& log, const JointLogOptions& o)
     try {
       j = json::parse(text);
     } catch (const json::exception& e) {
-      fail(log.path, line, std::string("malformed JSON: ") + e.what());
+      failAt(log.path, line, std::string("malformed JSON: ") + e.what());
     }
-    if (!j.is_object()) fail(log.path, line, "expected an object {\"t\": seconds, \"q\": [radians, ...]}");
+    if (!j.is_object()) failAt(log.path, line, "expected an object {\"t\": seconds, \"q\": [radians, ...]}");
     const auto t = j.find("t");
-    if (t == j.end() || t->is_null()) fail(log.path, line, "missing \"t\" (a gap in the log?)");
-    if (!t->is_number() || !std::isfinite(t->get<double>())) fail(log.path, line, "\"t\" must be a finite number");
+    if (t == j.end() || t->is_null()) failAt(log.path, line, "missing \"t\" (a gap in the log?)");
+    if (!t->is_number() || !std::isfinite(t->get<double>())) failAt(log.path, line, "\"t\" must be a finite number");
     const auto q = j.find("q");
-    if (q == j.end() || !q->is_array()) fail(log.path, line, "missing \"q\" (an array of joint angles)");
+    if (q == j.end() || !q->is_array()) failAt(log.path, line, "missing \"q\" (an array of joint angles)");
     Eigen::VectorXd v(static_cast<int>(q->size()));
     for (std::size_t k = 0; k < q->size(); ++k) {
       const json& x = (*q)[k];
-      if (x.is_null()) fail(log.path, line, "\"q[" + std::to_string(k) + "]\" is null: a gap in the log");
+      if (x.is_null()) failAt(log.path, line, "\"q[" + std::to_string(k) + "]\" is null: a gap in the log");
       if (!x.is_number() || !std::isfinite(x.get<double>()))
-        fail(log.path, line, "\"q[" + std::to_string(k) + "]\" must be a finite number");
+        failAt(log.path, line, "\"q[" + std::to_string(k) + "]\" must be a finite number");
       v[static_cast<int>(k)] = x.get<double>();
     }
     addEntry(log, o, line, t->get<double>(), std::move(v));
@@ -212,10 +213,10 @@ std::vector<StampedImage> readImageStamps(const std::string& folder) {
         continue;
       }
       first_row = false;
-      if (f.size() != 2) fail(sp, line, "expected 'file,t' (an image file and its time in seconds)");
-      if (!numeric) fail(sp, line, "'" + f[1] + "' is not a finite number of seconds");
+      if (f.size() != 2) failAt(sp, line, "expected 'file,t' (an image file and its time in seconds)");
+      if (!numeric) failAt(sp, line, "'" + f[1] + "' is not a finite number of seconds");
       const std::string p = (fs::path(folder) / f[0]).string();
-      if (!fs::is_regular_file(p, ec)) fail(sp, line, "image '" + f[0] + "' does not exist in " + folder);
+      if (!fs::is_regular_file(p, ec)) failAt(sp, line, "image '" + f[0] + "' does not exist in " + folder);
       out.push_back({p, t});
     }
   } else {

@@ -14,8 +14,8 @@ namespace dvs {
 namespace {
 
 // the servo bench of tests/servo_rig.hpp with this file's seeds
-struct Rig : test::ServoRig {
-  explicit Rig(const std::string& robot, double noise = 0.1, std::uint64_t seed = 31) : ServoRig(robot, noise, seed, 9) {}
+struct VispRig : test::ServoRig {
+  explicit VispRig(const std::string& robot, double noise = 0.1, std::uint64_t seed = 31) : ServoRig(robot, noise, seed, 9) {}
 };
 
 Eigen::MatrixXd modelPixelJacobian(const Model& m, const Eigen::VectorXd& q) {
@@ -58,7 +58,7 @@ Eigen::MatrixXd finiteDifferencePixelJacobian(const Model& m, const Eigen::Vecto
 class VispJacobian : public ::testing::TestWithParam<std::string> {};
 
 TEST_P(VispJacobian, TaskJacobianEqualsTheModelsPixelJacobian) {
-  Rig s(GetParam());
+  VispRig s(GetParam());
   std::mt19937_64 rng(3);
   std::normal_distribution<double> N(0.0, 0.2);
   for (int rep = 0; rep < 3; ++rep) {
@@ -83,7 +83,7 @@ struct Outcome {
   double worst_final = 0;
 };
 
-Outcome servoTrials(Rig& s, Controller& ctl, int trials, std::uint64_t seed, ServoOptions o = {}) {
+Outcome servoTrials(VispRig& s, Controller& ctl, int trials, std::uint64_t seed, ServoOptions o = {}) {
   std::mt19937_64 rng(seed);
   Outcome out;
   for (int t = 0; t < trials; ++t) {
@@ -102,7 +102,7 @@ Outcome servoTrials(Rig& s, Controller& ctl, int trials, std::uint64_t seed, Ser
 class VispServo : public ::testing::TestWithParam<std::string> {};
 
 TEST_P(VispServo, LearnedJacobianWithTheTrueModelConverges) {
-  Rig s(GetParam());
+  VispRig s(GetParam());
   auto ctl = visp::makeLearnedJacobianController(s.truth, 3.0);
   const Outcome r = servoTrials(s, *ctl, 6, 7);
   EXPECT_EQ(r.converged, r.trials) << GetParam();
@@ -110,7 +110,7 @@ TEST_P(VispServo, LearnedJacobianWithTheTrueModelConverges) {
 }
 
 TEST_P(VispServo, CalibratedVispWithExactCalibrationConverges) {
-  Rig s(GetParam());
+  VispRig s(GetParam());
   auto ctl = visp::makeCalibratedVispController(s.truth, 3.0);
   const Outcome r = servoTrials(s, *ctl, 6, 7);
   EXPECT_EQ(r.converged, r.trials) << GetParam();
@@ -120,7 +120,7 @@ TEST_P(VispServo, CalibratedVispWithExactCalibrationConverges) {
 INSTANTIATE_TEST_SUITE_P(Robots, VispServo, ::testing::Values("ur5", "baxter"));
 
 TEST(VispServo, OneStepReducesTheErrorInTheRightDirection) {
-  Rig s("ur5", 0.0);
+  VispRig s("ur5", 0.0);
   auto ctl = visp::makeLearnedJacobianController(s.truth, 3.0);
   std::mt19937_64 rng(12);
   Eigen::VectorXd q0, qt;
@@ -139,7 +139,7 @@ TEST(VispServo, OneStepReducesTheErrorInTheRightDirection) {
 TEST(VispServo, StaleCalibrationMissesJointTargetsTheLearnedModelReaches) {
   // Calibrated on the original camera pose; camera 0 is then bumped by 15 mm / 1.5 deg. The
   // target is a configuration; each controller predicts its pixels with its own model.
-  Rig s("ur5");
+  VispRig s("ur5");
   const Model calibrated = s.truth;
   Model bumped = s.truth;
   bumped.cameras[0].extrinsics =
