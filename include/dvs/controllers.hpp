@@ -27,6 +27,9 @@ struct ControllerContext {
   double gain = 3.0;                  ///< lambda (1/s)
   double noise_px = 0.3;              ///< the learned model's usual error (its held-out mean): a change detector's scale
   std::uint64_t seed = 1;             ///< for controllers that draw (excitation motions)
+  /// The features are AprilTag corners numbered as the detector numbers them (tag k's are
+  /// 4k .. 4k+3, tagCornerSquares), new features too: re-learning keeps each tag square.
+  bool tag_corners = false;
 };
 
 struct ControllerInfo {

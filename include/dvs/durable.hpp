@@ -70,6 +70,10 @@ struct DurableOptions {
   int max_frames_kept = 200;       ///< frames kept for re-learning
   LearnOptions learn;              ///< the refits' robust loss; learn.seed seeds the excitation
   RefitPrior prior;
+  /// The features are AprilTag corners, tag k's at 4k .. 4k+3 (tagCornerSquares), and so are
+  /// a new marker's: every refit keeps each whole tag square (its 4 corners, 7 unknowns
+  /// instead of 12), as learning from a collected dataset does.
+  bool tag_corners = false;
   /// Returns an empty string when valid, else what is wrong.
   std::string validate() const;
 };

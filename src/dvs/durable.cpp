@@ -368,6 +368,7 @@ class Durable final : public DurableController {
     d.dof = model_.dof();
     d.features = std::max(features_, model_.numFeatures());
     d.cameras = cameras_;
+    if (o_.tag_corners) d.squares = tagCornerSquares(d.features);
     for (const Frame& f : frames_) {
       if (f.index < change_frame_ || f.s.obs.empty()) continue;
       d.samples.push_back(f.s);

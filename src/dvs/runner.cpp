@@ -449,6 +449,7 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
     cc.gain = servo.gain;
     cc.noise_px = std::isfinite(vr.test_mean_px) ? vr.test_mean_px : 0.3;
     cc.seed = seed;
+    cc.tag_corners = true;  // every world's marker is AprilTags, numbered as markerSquares says
     struct Slot {
       const ControllerInfo* info = nullptr;
       std::unique_ptr<Controller> ctl;

@@ -5,19 +5,32 @@
 // full checks (held-out ratios, convergence, the stale baselines) are in tests/visp.
 #include <gtest/gtest.h>
 
+#include <unistd.h>
+
+#include <algorithm>
 #include <fstream>
 #include <iostream>
 #include <filesystem>
 #include <sstream>
 
 #include "dvs/durable.hpp"
+#include "dvs/fit.hpp"
+#include "dvs/formats.hpp"
 #include "dvs/runner.hpp"
 #include "dvs/scenario.hpp"
 
 namespace dvs {
 namespace {
 
-TEST(DurableWithACoreServo, NamesEveryChangeWithTheRightModule) {
+struct ShortRun {
+  RunResult result;
+  Model last;  ///< the last model the durable controller servoed with
+};
+
+// scenarios/durable.yaml in 12 trials, with the durable controller around learned-inference;
+// `tag_corners` as the runner sets it (true) or not.
+ShortRun runShortDurable(bool tag_corners) {
+  ShortRun out;
   std::ifstream in(std::string(DVS_SOURCE_DIR_FOR_TESTS) + "/scenarios/durable.yaml");
   std::stringstream all;
   all << in.rdbuf();
@@ -32,25 +45,40 @@ TEST(DurableWithACoreServo, NamesEveryChangeWithTheRightModule) {
   for (const auto& [from, to] : {std::pair<const char*, const char*>{"{trial: 5}", "{trial: 2}"}, {"{trial: 12}", "{trial: 4}"},
                                  {"{trial: 19}", "{trial: 6}"}, {"{trial: 26}", "{trial: 8}"}, {"{trial: 33}", "{trial: 10}"}})
     replace(from, to);
-  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "dvs_durable_core_test";
+  // one folder per process and run: ctest runs the tests of this file side by side
+  const std::filesystem::path dir = std::filesystem::temp_directory_path() /
+                                    ("dvs_durable_core_test_" + std::to_string(::getpid()) + (tag_corners ? "_tags" : "_free"));
   std::filesystem::create_directories(dir);
   std::ofstream(dir / "durable_short.yaml") << text;
 
   RunOptions o;
   addCoreControllers(o.controllers);
+  Model* last = &out.last;
   o.controllers.add({"durable-inference", "durable around learned-inference", ControllerModel::Learned,
-                     [](const ControllerContext& c) -> std::unique_ptr<Controller> {
+                     [tag_corners, last](const ControllerContext& c) -> std::unique_ptr<Controller> {
                        DurableOptions d;
                        d.detector.noise_px = c.noise_px;
                        d.learn.seed = c.seed;
+                       d.tag_corners = tag_corners && c.tag_corners;
                        const double gain = c.gain;
                        return makeDurableController(
-                           *c.learned, [gain](const Model& m) { return makeLearnedInferenceController(m, gain); }, d);
+                           *c.learned,
+                           [gain, last](const Model& m) {
+                             *last = m;
+                             return makeLearnedInferenceController(m, gain);
+                           },
+                           d);
                      },
                      ""});
   o.views = false;
-  const RunResult r = runScenario(loadScenario((dir / "durable_short.yaml").string()), o);
-  const VariantResult& v = r.variants.at(0);
+  out.result = runScenario(loadScenario((dir / "durable_short.yaml").string()), o);
+  std::filesystem::remove_all(dir);
+  return out;
+}
+
+TEST(DurableWithACoreServo, NamesEveryChangeWithTheRightModule) {
+  const ShortRun run = runShortDurable(true);
+  const VariantResult& v = run.result.variants.at(0);
   EXPECT_EQ(v.durable_controller, "durable-inference");
   ASSERT_EQ(v.changes.size(), 5u);
   for (const ChangeResult& c : v.changes) {
@@ -78,7 +106,28 @@ TEST(DurableWithACoreServo, NamesEveryChangeWithTheRightModule) {
   EXPECT_GE(excited, 5u * 5);  // a few frames for each of the five changes
   if (::testing::Test::HasFailure())
     for (const DurableEvent& e : v.durable_log.events) std::cerr << e.frame << " " << toString(e.what) << " " << e.detail << "\n";
-  std::filesystem::remove_all(dir);
+}
+
+// The runner's markers are AprilTags (ControllerContext::tag_corners): the swapped marker's three
+// new tags are learned online as squares (kTagSquareTolerance of their diagonal), as dvs learn
+// keeps a collected dataset's tags. Without it the same frames leave them free points.
+TEST(DurableWithACoreServo, LearnsTheNewMarkersTagsAsSquares) {
+  auto shapes = [](const Model& m) {
+    std::vector<double> out;
+    for (int t = 3; t < 6; ++t) {
+      Vec3 p[4];
+      for (int k = 0; k < 4; ++k) p[k] = m.features.col(4 * t + k);
+      out.push_back(detail::squareShape(p).norm());
+    }
+    return out;
+  };
+  const ShortRun squares = runShortDurable(true), loose = runShortDurable(false);
+  ASSERT_EQ(squares.last.numFeatures(), 24) << "the old marker's 3 tags and the new one's";
+  ASSERT_EQ(loose.last.numFeatures(), 24);
+  // measured 0.4-0.8e-3 with the squares, 1.5-7.8e-3 without
+  const std::vector<double> kept = shapes(squares.last), free = shapes(loose.last);
+  for (int t = 0; t < 3; ++t) EXPECT_LT(kept[t], 2 * kTagSquareTolerance) << "new tag " << t;
+  EXPECT_GT(*std::max_element(free.begin(), free.end()), 2 * kTagSquareTolerance) << "the check cannot tell";
 }
 
 // The module each kind of change calls for, and the names of the stops the controller makes.

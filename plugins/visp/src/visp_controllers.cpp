@@ -357,6 +357,7 @@ void addVispControllers(ControllerRegistry& r) {
            DurableOptions o;
            o.detector.noise_px = std::isfinite(c.noise_px) && c.noise_px > 0 ? c.noise_px : 0.3;
            o.learn.seed = c.seed;
+           o.tag_corners = c.tag_corners;
            const double gain = c.gain;
            return makeDurableController(
                *c.learned, [gain](const Model& m) { return makeLearnedJacobianController(m, gain); }, o);
