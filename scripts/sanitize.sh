@@ -12,11 +12,11 @@ san="-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=
 # build type "Asan": -O2 with line tables only (-g1: file:line in the reports, a third less
 # compile time than -g), and without NDEBUG, so that Eigen's own bounds checks are on too;
 # CMake passes these flags to the link too.
-# A unity build (CMake's batches of 8 sources in one translation unit): Eigen's, the JSON
-# library's and gtest's templates are instantiated, instrumented and optimised once per batch
-# instead of once per source: 480-608 s instead of 830-925 s on this 2-core machine. It needs
-# every source's file-local names (anonymous namespaces) to differ from those of the other
-# sources; a clash fails this build, and not the normal one.
+# A unity build, as scripts/build.sh's (CMake's batches of 8 sources in one translation unit):
+# Eigen's, the JSON library's and gtest's templates are instantiated, instrumented and
+# optimised once per batch instead of once per source: 480-608 s instead of 830-925 s on this
+# 2-core machine. Every source's file-local names (anonymous namespaces) must differ from those
+# of the other sources.
 cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Asan -DCMAKE_UNITY_BUILD=ON \
   -DCMAKE_CXX_FLAGS_ASAN="-O2 -g1 $san" \
   -DDVS_WITH_MUJOCO=OFF -DDVS_WITH_APRILTAG=OFF -DDVS_WITH_VISP=OFF -DDVS_WITH_TORCH=OFF \

@@ -258,17 +258,14 @@ void addSquareTerms(const std::vector<Square>& squares, const Eigen::Matrix3Xd& 
   }
 }
 
-int completeSquares(const std::vector<Square>& squares, Eigen::Matrix3Xd& F, std::vector<char>& placed) {
-  int n = 0;
+void completeSquares(const std::vector<Square>& squares, Eigen::Matrix3Xd& F, std::vector<char>& placed) {
   for (const Square& q : squares)
     for (int c = 0; c < 4; ++c) {
       const int j = q[c], prev = q[(c + 3) % 4], next = q[(c + 1) % 4], opp = q[(c + 2) % 4];
       if (placed[j] || !placed[prev] || !placed[next] || !placed[opp]) continue;
       F.col(j) = F.col(prev) + F.col(next) - F.col(opp);
       placed[j] = 1;
-      ++n;
     }
-  return n;
 }
 
 }  // namespace detail

@@ -138,8 +138,8 @@ void addSquareTerms(const std::vector<Square>& squares, const Eigen::Matrix3Xd& 
 
 /// Places each corner of a square that is not placed (placed[j] == 0) while its three
 /// tag-mates are: at their parallelogram, the one point that keeps the square square. Marks it
-/// placed; returns how many corners it placed.
-int completeSquares(const std::vector<Square>& squares, Eigen::Matrix3Xd& F, std::vector<char>& placed);
+/// placed.
+void completeSquares(const std::vector<Square>& squares, Eigen::Matrix3Xd& F, std::vector<char>& placed);
 
 // Progress and stage summaries, handed to LearnOptions::progress (nothing when it is empty).
 class Reporter {

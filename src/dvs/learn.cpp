@@ -727,10 +727,9 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
   // have one is placed by its square: the parallelogram where stage C's square terms drew it.
   std::vector<char> placed(d.features, 0);
   for (int j = 0; j < d.features; ++j) placed[j] = ob.per_feature[j] >= 2;
-  const std::vector<char> seen = placed;
   completeSquares(d.squares, at.model.features, placed);
   for (int j = 0; j < d.features; ++j)
-    if (placed[j] && !seen[j])
+    if (placed[j] && ob.per_feature[j] < 2)
       at.warnings.push_back("feature " + std::to_string(j) + " is placed by its tag's other three corners");
   // ---- summary
   sum.stages = at.stages;
