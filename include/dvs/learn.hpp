@@ -11,6 +11,7 @@
 #pragma once
 
 #include <functional>
+#include <limits>
 #include <optional>
 #include <string>
 #include <vector>
@@ -85,6 +86,17 @@ struct LearnSummary {
   int starts_tried = 0;                         ///< full fits run before one explained the data
   std::vector<int> unplaced_features;           ///< features training could not place (seen < 2 times)
   std::vector<int> distorted_cameras;           ///< cameras given a lens distortion
+  /// The forecast of the model's mean error on new samples (from the training distribution of
+  /// configurations), over the detection noise's own: 1 is the noise floor. It is what the
+  /// training data can tell: each sample's detections predicted, to first order, by the fit to
+  /// the other samples (leave one sample out). NaN without stage C (the nofull ablation).
+  double expected_ratio = std::numeric_limits<double>::quiet_NaN();
+  /// Training detections the other samples cannot predict (left out of expected_ratio): a
+  /// direction of the model that only their own sample determines.
+  std::size_t unpredictable = 0;
+  /// About how many samples of the same kind would bring expected_ratio to 1.05 (its excess
+  /// shrinks as 1 / samples); the sample count when it is there already.
+  int samples_for_105 = 0;
 };
 
 /// Learns a model. The noise level of the detections is estimated from stage A (a free pose per

@@ -6,6 +6,7 @@
 #include "commands.hpp"
 #include "dvs/formats.hpp"
 #include "options.hpp"
+#include "report.hpp"
 #include "dvs/learn.hpp"
 #include "dvs/net.hpp"
 
@@ -126,6 +127,8 @@ dvs::app::CommandRegistrar learn_command("learn", "Learn a model (kinematics, st
                         {"train_mean_px", s.train_mean_px},
                         {"noise_px", s.noise_px},
                         {"starts_tried", s.starts_tried},
+                        {"expected_ratio", dvs::app::jsonNumber(s.expected_ratio)},
+                        {"samples_for_105", s.samples_for_105},
                         {"seconds", s.seconds},
                         {"warnings", s.warnings}};
     // features training could not place: dvs eval reports them apart

@@ -9,6 +9,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
 
 #include "dvs/chain.hpp"
@@ -298,7 +300,195 @@ struct Attempt {
   std::string verdict;            // empty: fits as well as the noise allows; else what is wrong (judge())
   std::vector<double> errA;       // stage-A error per observation (empty: no stage A)
   std::vector<int> countA;        // active observations per sample in stage A
+  // the last stage C's problem (when stage C ran): what the forecast of the held-out error reads
+  bool fitted_c = false;
+  Gauge g;
+  ChainProblem::Free free;
+  double delta = 0;
   explicit Attempt(const Observations& o) : ob(o) {}
+};
+
+// What the training data say about new samples: the forecast of the error a stage-C fit makes
+// on samples it has not seen, over the detection noise's own (a ratio to the noise floor).
+//
+// Each sample's detections are predicted by the fit to the other samples (leave one sample
+// out), to first order at the optimum. With N the Gauss-Newton matrix of the fit and J_s the
+// rows of sample s, H = J_s N^+ J_s^T is the sample's block of the hat matrix, and the
+// prediction without the sample errs with covariance sigma^2 H (I - H)^-1 (the Woodbury
+// identity). A detection with noise sigma per axis, predicted with an error of covariance
+// V = v sigma^2 I, is off by sqrt(1 + v) times the noise's mean radius; v is tr V / 2 sigma^2,
+// so the ratio needs no sigma. Detections the other samples cannot predict (a direction of
+// the model only their sample sees: H's eigenvalue ~1) are counted apart.
+//
+// The excess over the floor shrinks with the sample count n as A / (n - c): c is what the
+// model's parameters take before the data say anything (about 9 samples for an xArm 6 with 12
+// features and 2 cameras, whose forecasts from 12, 15, 20, 30 and 60 samples that law fits to
+// 3%). A and c come from two leave-one-out means, over every sample and over two thirds of
+// them: the forecast is for n samples (a leave-one-out mean is one for n - 1), and the samples
+// that would bring it to 1.05 follow.
+class HeldOutForecast {
+ public:
+  HeldOutForecast(const Observations& ob, const Model& m, const Gauge& g, const ChainProblem::Free& free, double delta)
+  {
+    const Dataset& d = ob.d;
+    ChainProblem C(d, ob.active, ob.off, m, free, g, true);
+    p_ = C.numParams();
+    // the pixel rows (the robust blocks: one per active detection, in sample order), dense,
+    // each times the square root of its Huber weight (as N holds it)
+    rows_.reserve(ob.numActive());
+    Accumulator acc(p_, delta, true);
+    acc.on_block = [&](const double* r, int dim, const double* J, const int* idx, int k, bool robust) {
+      if (!robust || dim != 2) return;
+      double unused = 0;
+      const double w = std::sqrt(huber(r[0] * r[0] + r[1] * r[1], delta, unused));
+      Eigen::Matrix<double, 2, Eigen::Dynamic> row = Eigen::Matrix<double, 2, Eigen::Dynamic>::Zero(2, p_);
+      for (int a = 0; a < k; ++a)
+        if (idx[a] >= 0) row.col(idx[a]) += w * Eigen::Map<const Eigen::Vector2d>(J + 2 * a);
+      rows_.push_back(std::move(row));  // k == 0: behind its camera, no information
+    };
+    C.evaluate(C.start(), acc);
+    acc.finish();
+    N_ = acc.normal;
+    first_.assign(d.samples.size() + 1, 0);
+    cnt_.assign(d.samples.size(), 0);
+    for (std::size_t k = 0; k < d.samples.size(); ++k) {
+      for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) cnt_[k] += ob.active[ob.off[k] + a];
+      first_[k + 1] = first_[k] + cnt_[k];
+    }
+    ok_ = rows_.size() == ob.numActive();  // else not the layout expected: no forecast
+  }
+
+  struct Result {
+    double ratio = std::numeric_limits<double>::quiet_NaN();  // the forecast for the samples' count
+    int samples_for_105 = 0;
+    std::size_t unpredictable = 0;
+  };
+
+  Result run() const {
+    Result res;
+    const std::size_t S = cnt_.size();
+    std::vector<char> all(S, 1), part(S, 1);
+    int n = 0, m = 0;
+    for (std::size_t k = 0; k < S; ++k) {
+      part[k] = k % 3 != 2;
+      n += cnt_[k] > 0;
+      m += cnt_[k] > 0 && part[k];
+    }
+    if (!ok_ || n < 3) return res;
+    const LeaveOneOut full = leaveOneOut(all);
+    res.unpredictable = full.unpredictable;
+    if (!(full.excess >= 0)) return res;
+    // the law A / (n - c) through both means (at n - 1 and m - 1 samples); c = 0 when the
+    // subset says nothing more
+    double c = 0;
+    const LeaveOneOut sub = m >= 3 ? leaveOneOut(part) : LeaveOneOut{};
+    const double e1 = full.excess, e2 = sub.excess;
+    if (e1 > 0 && e2 > e1) c = std::clamp(((m - 1) * e2 - (n - 1) * e1) / (e2 - e1), 0.0, m - 2.0);
+    const double A = e1 * (n - 1 - c);
+    res.ratio = 1 + A / (n - c);
+    res.samples_for_105 = A / (n - c) > 0.05 ? static_cast<int>(std::ceil(c + A / 0.05)) : n;
+    return res;
+  }
+
+ private:
+  struct LeaveOneOut {
+    double excess = std::numeric_limits<double>::quiet_NaN();  // mean sqrt(1 + v) - 1
+    std::size_t unpredictable = 0;
+  };
+
+  // The leave-one-out mean over the samples with in[k], each predicted by the fit to the others
+  // of them. With very many detections per sample every stride-th sample is predicted (the
+  // mean is as unbiased over a subset), to keep the work near 1e8 flops.
+  LeaveOneOut leaveOneOut(const std::vector<char>& in) const {
+    LeaveOneOut out;
+    const std::size_t S = cnt_.size();
+    Eigen::MatrixXd N = N_;
+    double work = 0;
+    for (std::size_t k = 0; k < S; ++k) {
+      const int r = 2 * cnt_[k];
+      if (!in[k]) {
+        for (int i = 0; i < cnt_[k]; ++i) N.noalias() -= rows_[first_[k] + i].transpose() * rows_[first_[k] + i];
+        continue;
+      }
+      work += double(r) * r * (r + p_);
+    }
+    // N^+ over the directions the fit determines (the scale gauge is in N through its own
+    // term), on N scaled to a unit diagonal: pixels per focal length and per metre differ by
+    // orders of magnitude that are no weakness of the fit. The gauge's null directions sit
+    // near 1e-19 of the largest eigenvalue, the weakest real ones near 1e-9.
+    Eigen::VectorXd D(p_);
+    for (int i = 0; i < p_; ++i) D[i] = N(i, i) > 0 ? 1.0 / std::sqrt(N(i, i)) : 0.0;
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(D.asDiagonal() * N * D.asDiagonal());
+    if (es.info() != Eigen::Success) return out;
+    const Eigen::VectorXd& ev = es.eigenvalues();
+    const double floor = 1e-12 * std::max(ev.maxCoeff(), 1e-300);
+    Eigen::VectorXd inv(p_);
+    for (int i = 0; i < p_; ++i) inv[i] = ev[i] > floor ? 1.0 / ev[i] : 0.0;
+    const Eigen::MatrixXd Ninv =
+        D.asDiagonal() * es.eigenvectors() * inv.asDiagonal() * es.eigenvectors().transpose() * D.asDiagonal();
+    const std::size_t stride = static_cast<std::size_t>(std::max(1.0, std::ceil(work / 1e8)));
+    double sum = 0;
+    std::size_t counted = 0, taken = 0;
+    for (std::size_t k = 0; k < S; ++k) {
+      const int r = 2 * cnt_[k];
+      if (!in[k] || r == 0 || taken++ % stride != 0) continue;
+      Eigen::MatrixXd Js(r, p_);
+      for (int i = 0; i < cnt_[k]; ++i) Js.middleRows(2 * i, 2) = rows_[first_[k] + i];
+      const Eigen::MatrixXd H = Js * Ninv * Js.transpose();
+      const Eigen::VectorXd v = excessOf(H);
+      for (int i = 0; i < cnt_[k]; ++i) {
+        if (!(v[i] < 1e4)) {  // beyond 100x the noise: not predicted
+          ++out.unpredictable;
+          continue;
+        }
+        sum += std::sqrt(1 + std::max(v[i], 0.0));
+        ++counted;
+      }
+    }
+    if (counted) out.excess = sum / counted - 1;
+    return out;
+  }
+
+  // v of each detection of a sample: half the trace of its 2x2 block of V = H (I - H)^-1, by
+  // LDLT for a large block, by H's eigenvalues for a small one (or a singular I - H, whose
+  // directions of eigenvalue 1 no other sample sees: +inf).
+  static Eigen::VectorXd excessOf(const Eigen::MatrixXd& H) {
+    const int r = static_cast<int>(H.rows());
+    Eigen::VectorXd v(r / 2);
+    if (r > 96) {
+      const Eigen::LDLT<Eigen::MatrixXd> L(Eigen::MatrixXd::Identity(r, r) - H);
+      if (L.info() == Eigen::Success && L.vectorD().minCoeff() > 1e-6) {
+        const Eigen::MatrixXd V = L.solve(H);
+        for (int i = 0; i < r / 2; ++i) v[i] = 0.5 * (V(2 * i, 2 * i) + V(2 * i + 1, 2 * i + 1));
+        return v;
+      }
+    }
+    Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> hs(H);
+    if (hs.info() != Eigen::Success) return Eigen::VectorXd::Constant(r / 2, HUGE_VAL);
+    const Eigen::MatrixXd& U = hs.eigenvectors();
+    const Eigen::VectorXd& h = hs.eigenvalues();
+    for (int i = 0; i < r / 2; ++i) {
+      double vi = 0;
+      for (int e = 0; e < r; ++e) {
+        const double load = U(2 * i, e) * U(2 * i, e) + U(2 * i + 1, e) * U(2 * i + 1, e);
+        if (load < 1e-12) continue;
+        if (h[e] > 1 - 1e-6) {
+          vi = HUGE_VAL;
+          break;
+        }
+        vi += load * std::max(h[e], 0.0) / (1 - h[e]);
+      }
+      v[i] = 0.5 * vi;
+    }
+    return v;
+  }
+
+  int p_ = 0;
+  bool ok_ = false;
+  std::vector<Eigen::Matrix<double, 2, Eigen::Dynamic>> rows_;
+  Eigen::MatrixXd N_;
+  std::vector<std::size_t> first_;
+  std::vector<int> cnt_;
 };
 
 // The rigid transform T that best maps the columns of `from` onto those of `to` (to ~ T from).
@@ -553,7 +743,11 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
                     r.cost_after / std::max<std::size_t>(1, nobs), secondsSince(t1));
       rep.line(buf);
     }
+    at.fitted_c = true;
   }
+  at.g = g;
+  at.free = free;
+  at.delta = delta;
   at.model = model;
   // ---- how well the model explains its own training data
   const std::vector<double> err = ob.errors(model);
@@ -741,6 +935,21 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
   for (int c = 0; c < at.model.numCameras(); ++c)
     if (at.model.cameras[c].distorted()) sum.distorted_cameras.push_back(c);
   sum.noise_px = noise_px;
+  if (at.fitted_c) {
+    const HeldOutForecast::Result f = HeldOutForecast(at.ob, at.model, at.g, at.free, at.delta).run();
+    sum.expected_ratio = f.ratio;
+    sum.unpredictable = f.unpredictable;
+    sum.samples_for_105 = f.samples_for_105;
+    if (std::isfinite(f.ratio)) {
+      const int n0 = static_cast<int>(d.samples.size());
+      std::string more;
+      if (f.samples_for_105 > n0) more = "; about " + std::to_string(f.samples_for_105) + " samples would give 1.05x";
+      char buf[300];
+      std::snprintf(buf, sizeof buf, "forecast on new samples: %.3fx the noise floor, from the information in these %d samples%s",
+                    f.ratio, n0, more.c_str());
+      rep.line(buf);
+    }
+  }
   sum.starts_tried = tried;
   sum.seconds = secondsSince(t0);
   for (const std::string& w : sum.warnings) rep.line("warning: " + w);

@@ -36,6 +36,7 @@ double Accumulator::diagonal(int i) const {
 }
 
 void Accumulator::add(const double* r, int d, const double* J, const int* idx, int k, double weight, bool robust) {
+  if (on_block) on_block(r, d, J, idx, k, robust);
   double s = 0;
   for (int i = 0; i < d; ++i) s += r[i] * r[i];
   double c = s, w = 1.0;  // rho(s), rho'(s)

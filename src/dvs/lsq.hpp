@@ -136,6 +136,10 @@ class Accumulator {
   /// a problem may skip computing them (add with k = 0).
   bool want_gradient = true;
   int block_start = -1, block_size = 6;
+  /// When set, add() first hands it each block as given (r, d, J, idx, k, robust), before any
+  /// weight: how a caller sees a problem's residual rows one by one (the learner's forecast of
+  /// its held-out error). Empty: nothing is called.
+  std::function<void(const double* r, int d, const double* J, const int* idx, int k, bool robust)> on_block;
 
  private:
   // add()'s scratch: its free columns in parameter order, their parameters, the last place

@@ -5,6 +5,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 
 #include <random>
@@ -311,13 +312,75 @@ TEST(Learn, AblationsRunAndTheFullMethodIsAtLeastAsGood) {
   LearnOptions lo = quiet();
   const double full = ratioToFloor(learn(c.train, lo), c);
   lo.method = LearnMethod::NoFull;
-  const double nofull = ratioToFloor(learn(c.train, lo), c);
+  LearnSummary nofull_sum;
+  const double nofull = ratioToFloor(learn(c.train, lo, &nofull_sum), c);
+  EXPECT_TRUE(std::isnan(nofull_sum.expected_ratio)) << "a forecast of a fit that is not stage C's";
   lo.method = LearnMethod::OnlyFull;
   const double onlyfull = ratioToFloor(learn(c.train, lo), c);
   EXPECT_LE(full, 1.10);
   // without stage C the kinematics are fitted to noisy poses: clearly worse than the floor
   EXPECT_GT(nofull, full);
   EXPECT_TRUE(std::isfinite(onlyfull));
+}
+
+// The forecast of the held-out error (LearnSummary::expected_ratio) is the error the learned
+// models make on new samples. 16 seeds of an xArm 6 from 30 samples (2 cameras, 12 features,
+// 0.3 px): each seed's measured ratio spreads by about 0.017 about its forecast (the draw of
+// the training noise), so the mean difference is known to 3 standard errors, about 0.013 (it
+// is 0.004: forecast 1.054, measured 1.057). A forecast on N unscaled dropped real directions
+// of the fit, and read 0.019 low here (1.038).
+TEST(Learn, ForecastsTheErrorOnNewSamples) {
+  constexpr int kSeeds = 16;
+  std::vector<double> diff;
+  double forecast = 0, measured = 0;
+  for (int k = 0; k < kSeeds; ++k) {
+    SynthOptions o;
+    o.robot = "xarm6";
+    o.seed = 300 + k;
+    const Case c = makeCase(o, 30);
+    LearnSummary sum;
+    const double r = ratioToFloor(learn(c.train, quiet(), &sum), c);
+    ASSERT_TRUE(std::isfinite(sum.expected_ratio)) << "seed " << o.seed;
+    EXPECT_EQ(sum.unpredictable, 0u) << "seed " << o.seed;
+    diff.push_back(r - sum.expected_ratio);
+    forecast += sum.expected_ratio / kSeeds;
+    measured += r / kSeeds;
+  }
+  double mean = 0, var = 0;
+  for (double x : diff) mean += x / kSeeds;
+  for (double x : diff) var += (x - mean) * (x - mean) / (kSeeds - 1);
+  const double se = std::sqrt(var / kSeeds);
+  EXPECT_LT(se, 0.006) << "the seeds disagree too much for the test to tell anything";
+  EXPECT_LE(std::abs(mean), 3 * se) << "forecast " << forecast << ", measured " << measured;
+  EXPECT_GT(forecast, 1.02);  // the case is one where the data limit the model
+}
+
+// The samples that forecast 1.05x: from 15 samples (forecast 1.16x) the learner says how many
+// would give 1.05x (31), and models learned from that many samples of other seeds are forecast
+// at 1.05x (a forecast spreads by about 0.004 over seeds: 3 of those) and measured there (4
+// seeds: their mean to 3 standard errors, plus 0.005 for the forecast's own bias, which the
+// test above bounds).
+TEST(Learn, SaysHowManySamplesWouldReachTheFloor) {
+  SynthOptions o;
+  o.robot = "xarm6";
+  o.seed = 5;
+  LearnSummary few;
+  learn(makeCase(o, 15).train, quiet(), &few);
+  EXPECT_GT(few.expected_ratio, 1.08);
+  ASSERT_GT(few.samples_for_105, 15);
+  ASSERT_LT(few.samples_for_105, 100);
+  std::vector<double> measured;
+  for (std::uint64_t seed : {5, 6, 7, 8}) {
+    o.seed = seed;
+    const Case c = makeCase(o, few.samples_for_105);
+    LearnSummary sum;
+    measured.push_back(ratioToFloor(learn(c.train, quiet(), &sum), c));
+    EXPECT_NEAR(sum.expected_ratio, 1.05, 0.012) << "seed " << seed << " from " << few.samples_for_105 << " samples";
+  }
+  double mean = 0, var = 0;
+  for (double x : measured) mean += x / measured.size();
+  for (double x : measured) var += (x - mean) * (x - mean) / (measured.size() - 1);
+  EXPECT_NEAR(mean, 1.05, 3 * std::sqrt(var / measured.size()) + 0.005) << few.samples_for_105 << " samples";
 }
 
 // Lenses (issue 11): a barrel lens of a few pixels at the image edges, 100 samples of a UR5 with
