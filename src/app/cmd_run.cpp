@@ -101,6 +101,8 @@ json variantJson(const VariantResult& v) {
             {"observations", v.learn.observations},
             {"rejected", v.learn.rejected},
             {"train_mean_px", v.learn.train_mean_px},
+            {"noise_px", v.learn.noise_px},
+            {"expected_ratio", jsonNumber(v.learn.expected_ratio)},
             {"test_samples", v.test_samples},
             {"test_mean_px", jsonNumber(v.test_mean_px)},
             {"test_median_px", jsonNumber(v.test_median_px)},

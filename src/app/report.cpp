@@ -389,7 +389,12 @@ std::string renderReportHtml(const RunResult& r, const std::string& dir) {
       << " s; learned in " << fixedText(v.learn_seconds, 1) << " s; " << v.learn.rejected
       << " observations rejected as outliers. Training mean error " << fixedText(v.learn.train_mean_px, 3)
       << " px; held-out reconstruction error mean " << fixedText(v.test_mean_px, 3) << " px, median "
-      << fixedText(v.test_median_px, 3) << " px. Servo trials took " << fixedText(v.servo_seconds, 1) << " s.</p>\n<pre>";
+      << fixedText(v.test_median_px, 3) << " px";
+    if (std::isfinite(v.learn.expected_ratio) && v.learn.noise_px > 0)
+      h << " (forecast from the training data alone: " << fixedText(v.learn.expected_ratio, 3)
+        << "x the detection noise's mean of " << fixedText(1.2533 * v.learn.noise_px, 3) << " px, "
+        << fixedText(1.2533 * v.learn.noise_px * v.learn.expected_ratio, 3) << " px)";
+    h << ". Servo trials took " << fixedText(v.servo_seconds, 1) << " s.</p>\n<pre>";
     if (!v.learned_ok) h << htmlEscape("learning failed: " + v.learn_error) << "\n";
     for (const StageSummary& st : v.learn.stages) h << htmlEscape(st.brief()) << "\n";
     for (const std::string& w : v.learn.warnings) h << htmlEscape("warning: " + w) << "\n";
