@@ -326,6 +326,9 @@ struct Attempt {
 // 3%). A and c come from two leave-one-out means, over every sample and over two thirds of
 // them: the forecast is for n samples (a leave-one-out mean is one for n - 1), and the samples
 // that would bring it to 1.05 follow.
+// A forecast above this is warned about (20 samples of most cases are forecast 1.07-1.21x).
+constexpr double kPoorForecast = 1.2;
+
 class HeldOutForecast {
  public:
   HeldOutForecast(const Observations& ob, const Model& m, const Gauge& g, const ChainProblem::Free& free, double delta)
@@ -948,6 +951,13 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
       std::snprintf(buf, sizeof buf, "forecast on new samples: %.3fx the noise floor, from the information in these %d samples%s",
                     f.ratio, n0, more.c_str());
       rep.line(buf);
+      if (f.ratio > kPoorForecast) {
+        std::snprintf(buf, sizeof buf,
+                      "the training data determine the model poorly: its forecast error on new samples is %.2fx the "
+                      "noise floor; about %d samples would give 1.05x",
+                      f.ratio, f.samples_for_105);
+        sum.warnings.push_back(buf);
+      }
     }
   }
   sum.starts_tried = tried;

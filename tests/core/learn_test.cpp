@@ -383,6 +383,29 @@ TEST(Learn, SaysHowManySamplesWouldReachTheFloor) {
   EXPECT_NEAR(mean, 1.05, 3 * std::sqrt(var / measured.size()) + 0.005) << few.samples_for_105 << " samples";
 }
 
+// A model the data determine poorly is written with a warning that says so and how many
+// samples would do: 12 samples of an xArm 6 are forecast 1.21-1.33x the floor over seeds 5-8
+// (measured 1.14-1.40x; seed 5: 1.30 and 1.19), 30 samples 1.05x (no warning).
+TEST(Learn, WarnsWhenTheDataDetermineTheModelPoorly) {
+  SynthOptions o;
+  o.robot = "xarm6";
+  o.seed = 5;
+  auto warned = [](const LearnSummary& s) {
+    return std::any_of(s.warnings.begin(), s.warnings.end(),
+                       [](const std::string& w) { return w.find("determine the model poorly") != std::string::npos; });
+  };
+  const Case few = makeCase(o, 12);
+  LearnSummary a;
+  const double r = ratioToFloor(learn(few.train, quiet(), &a), few);
+  EXPECT_GT(a.expected_ratio, 1.2);
+  EXPECT_GT(r, 1.1) << "the case is not one the data limit";
+  EXPECT_TRUE(warned(a));
+  LearnSummary b;
+  learn(makeCase(o, 30).train, quiet(), &b);
+  EXPECT_LT(b.expected_ratio, 1.1);
+  EXPECT_FALSE(warned(b));
+}
+
 // Lenses (issue 11): a barrel lens of a few pixels at the image edges, 100 samples of a UR5 with
 // a marker cube. Auto mode sees the pattern in the pinhole residuals and fits every camera's
 // distortion, to within 1.1x the floor; the pinhole model (Off) stays well above it; and on
