@@ -1,0 +1,35 @@
+#!/usr/bin/env bash
+# dvs learn forecasts its model's error on new samples, the model keeps it, and dvs eval shows
+# it beside the error it measures, and says so when the data are not like the training data.
+# usage: learn_forecast.sh DVS_EXE SCRATCH_DIR SOURCE_DIR
+source "$(dirname "$0")/lib/expect.bash"
+source "$(dirname "$0")/lib/setup.bash" "$@"
+needs python3
+
+"$DVS" synth --robot xarm6 --seed 5 --samples 30 --out train.jsonl --test-out test.jsonl --truth-out truth.json \
+  --quiet || { echo "dvs synth failed"; exit 1; }
+"$DVS" synth --robot xarm6 --seed 6 --samples 30 --out other.jsonl --test-out other_test.jsonl --quiet ||
+  { echo "dvs synth failed"; exit 1; }
+run learn "$DVS" learn --data train.jsonl --out model.json
+[ "$rc" -eq 0 ] && ok || bad "learn: exit $rc: $(tail -c 300 learn.log)"
+grep -qE "forecast on new samples: 1\.[0-9]+x the noise floor" learn.log && ok ||
+  bad "learn printed no forecast: $(tail -c 400 learn.log)"
+
+# the same world: the measured error is the forecast, to the spread of one seed about its
+# forecast (0.013-0.03 of the floor) and of a 100-sample mean (about 2%): within 10%
+run eval_same "$DVS" eval --model model.json --data test.jsonl --json
+python3 - eval_same.log <<'PY' && ok || bad "eval on the same world: $(head -c 400 eval_same.log)"
+import json, sys
+j = json.load(open(sys.argv[1]))
+f, m = j["forecast"], j["overall"]["mean"]
+print(f"forecast {f['mean_px']:.4f} px ({f['ratio']:.3f}x), measured {m:.4f} px")
+sys.exit(0 if 0.9 < m / f["mean_px"] < 1.1 and 1.0 < f["ratio"] < 1.2 and not f["far_above"] else 1)
+PY
+# another world (other cameras): far above the forecast, and said so
+run eval_other "$DVS" eval --model model.json --data other_test.jsonl
+[ "$rc" -eq 0 ] && grep -q "not like the training data" eval_other.log && ok ||
+  bad "eval on another world: exit $rc, no warning: $(head -c 400 eval_other.log)"
+# a model without a forecast (the true model) shows none
+run eval_truth "$DVS" eval --model truth.json --data test.jsonl
+[ "$rc" -eq 0 ] && ! grep -q "forecast" eval_truth.log && ok || bad "eval of the true model: $(head -c 300 eval_truth.log)"
+finish
