@@ -95,7 +95,8 @@ struct LearnSummary {
   /// direction of the model that only their own sample determines.
   std::size_t unpredictable = 0;
   /// About how many samples of the same kind would bring expected_ratio to 1.05 (its excess
-  /// shrinks as 1 / samples); the sample count when it is there already.
+  /// taken to shrink as A / (samples - c), both from the training data); the sample count when
+  /// it is there already.
   int samples_for_105 = 0;
 };
 

@@ -308,6 +308,9 @@ struct Attempt {
   explicit Attempt(const Observations& o) : ob(o) {}
 };
 
+// A forecast above this is warned about (20 samples of most cases are forecast 1.07-1.21x).
+constexpr double kPoorForecast = 1.2;
+
 // What the training data say about new samples: the forecast of the error a stage-C fit makes
 // on samples it has not seen, over the detection noise's own (a ratio to the noise floor).
 //
@@ -323,16 +326,13 @@ struct Attempt {
 // The excess over the floor shrinks with the sample count n as A / (n - c): c is what the
 // model's parameters take before the data say anything (about 9 samples for an xArm 6 with 12
 // features and 2 cameras, whose forecasts from 12, 15, 20, 30 and 60 samples that law fits to
-// 3%). A and c come from two leave-one-out means, over every sample and over two thirds of
+// 4%; about 12 for one tag and one camera, whose measured ratios from 33 to 100 samples it fits). A and c come from two leave-one-out means, over every sample and over two thirds of
 // them: the forecast is for n samples (a leave-one-out mean is one for n - 1), and the samples
 // that would bring it to 1.05 follow.
-// A forecast above this is warned about (20 samples of most cases are forecast 1.07-1.21x).
-constexpr double kPoorForecast = 1.2;
-
 class HeldOutForecast {
  public:
-  HeldOutForecast(const Observations& ob, const Model& m, const Gauge& g, const ChainProblem::Free& free, double delta)
-  {
+  HeldOutForecast(const Observations& ob, const Model& m, const Gauge& g, const ChainProblem::Free& free,
+                  double delta) {
     const Dataset& d = ob.d;
     ChainProblem C(d, ob.active, ob.off, m, free, g, true);
     p_ = C.numParams();
