@@ -389,7 +389,10 @@ class HeldOutForecast {
     if (e1 > 0 && e2 > e1) c = std::clamp(((m - 1) * e2 - (n - 1) * e1) / (e2 - e1), 0.0, m - 2.0);
     const double A = e1 * (n - 1 - c);
     res.ratio = 1 + A / (n - c);
-    res.samples_for_105 = A / (n - c) > 0.05 ? static_cast<int>(std::ceil(c + A / 0.05)) : n;
+    // samples with detections, counted as the dataset's samples (some of which see nothing)
+    const double per = static_cast<double>(S) / n;
+    res.samples_for_105 =
+        A / (n - c) > 0.05 ? static_cast<int>(std::ceil(per * (c + A / 0.05))) : static_cast<int>(S);
     return res;
   }
 

@@ -383,6 +383,26 @@ TEST(Learn, SaysHowManySamplesWouldReachTheFloor) {
   EXPECT_NEAR(mean, 1.05, 3 * std::sqrt(var / measured.size()) + 0.005) << few.samples_for_105 << " samples";
 }
 
+// Samples that see nothing inform nothing, but they are samples of the same kind: 10 empty
+// samples added to 15 leave the forecast as it was, and the samples it asks for grow by 25/15.
+TEST(Learn, SamplesThatSeeNothingCountInTheSamplesAskedFor) {
+  SynthOptions o;
+  o.robot = "xarm6";
+  o.seed = 5;
+  const Dataset d = makeCase(o, 15).train;
+  Dataset with_empty = d;
+  for (int k = 0; k < 10; ++k) {
+    Sample s;
+    s.q = d.samples[k].q;
+    with_empty.samples.push_back(s);
+  }
+  LearnSummary a, b;
+  learn(d, quiet(), &a);
+  learn(with_empty, quiet(), &b);
+  EXPECT_NEAR(b.expected_ratio, a.expected_ratio, 1e-6);
+  EXPECT_NEAR(b.samples_for_105, a.samples_for_105 * 25.0 / 15.0, 2.0);
+}
+
 // A model the data determine poorly is written with a warning that says so and how many
 // samples would do: 12 samples of an xArm 6 are forecast 1.21-1.33x the floor over seeds 5-8
 // (measured 1.14-1.40x; seed 5: 1.30 and 1.19), 30 samples 1.05x (no warning).
