@@ -128,6 +128,14 @@ struct ViewFrame {
   std::string caption;
 };
 
+/// One round of learning while collecting (scenario collect.up_to): the samples learned from,
+/// the forecast of the model's error on new samples, and the samples it asked for.
+struct CollectRound {
+  int samples = 0;
+  double expected_ratio = 0;  ///< NaN when learning failed or gave no forecast
+  int samples_for_105 = 0;
+};
+
 struct VariantResult {
   std::string name, robot, backend;
   std::uint64_t seed = 0;
@@ -140,6 +148,7 @@ struct VariantResult {
   Model learned;                    ///< valid when learned_ok
   LearnSummary learn;
   int samples = 0, test_samples = 0;
+  std::vector<CollectRound> collect_rounds;  ///< with collect.up_to: each round (the last is the model's)
   double test_mean_px = 0, test_median_px = 0;  ///< NaN without a model or test samples
   double collect_seconds = 0, learn_seconds = 0, servo_seconds = 0;
   // servoing

@@ -12,6 +12,8 @@
 //     cameras:
 //       - {name: left, position: [x, y, z], look_at: [x, y, z], up: [0, 0, 1], fovy: 30, width: 640, height: 480}
 //   collect: {samples: 50, babble_rad: 0.3}
+//   # or: collect {samples: 20, up_to: 150}: after the 20, more samples while the learner's
+//   # forecast asks for them (LearnSummary::samples_for_105), up to 150 in all (dvs run)
 //   learn: ...  servo: ...  events: ...  variants: ...   # kept raw, not validated here
 //
 // Unknown keys, wrong types, missing values and unknown robots are FormatErrors naming the
@@ -82,6 +84,10 @@ inline constexpr int kMaxRunSamples = 100000;
 struct CollectSpec {
   int samples = 50;
   double babble_rad = 0.3;  ///< standard deviation of the Gaussian babble per joint (radians)
+  /// When > 0 (>= samples): the runner learns from `samples`, then collects the samples the
+  /// learner's forecast says would bring its error to 1.05x the noise floor and learns again,
+  /// up to this many samples in all. 0: exactly `samples`.
+  int up_to = 0;
 };
 
 struct Scenario {

@@ -31,6 +31,10 @@ namespace {
 std::string name(const std::optional<DurableModule>& m) { return m ? toString(*m) : ""; }
 
 json variantJson(const VariantResult& v) {
+  json rounds = json::array();  // collect.up_to: the samples of each round, their forecast, what it asked for
+  for (const CollectRound& r : v.collect_rounds)
+    rounds.push_back(
+        {{"samples", r.samples}, {"expected_ratio", jsonNumber(r.expected_ratio)}, {"samples_for_105", r.samples_for_105}});
   json jc = json::object();
   for (const ControllerStats& s : v.stats) {
     json reasons = json::object();
@@ -103,6 +107,7 @@ json variantJson(const VariantResult& v) {
             {"train_mean_px", v.learn.train_mean_px},
             {"noise_px", v.learn.noise_px},
             {"expected_ratio", jsonNumber(v.learn.expected_ratio)},
+            {"collect_rounds", rounds},
             {"test_samples", v.test_samples},
             {"test_mean_px", jsonNumber(v.test_mean_px)},
             {"test_median_px", jsonNumber(v.test_median_px)},

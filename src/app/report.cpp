@@ -394,7 +394,17 @@ std::string renderReportHtml(const RunResult& r, const std::string& dir) {
       h << " (forecast from the training data alone: " << fixedText(v.learn.expected_ratio, 3)
         << "x the detection noise's mean of " << fixedText(1.2533 * v.learn.noise_px, 3) << " px, "
         << fixedText(1.2533 * v.learn.noise_px * v.learn.expected_ratio, 3) << " px)";
-    h << ". Servo trials took " << fixedText(v.servo_seconds, 1) << " s.</p>\n<pre>";
+    h << ". Servo trials took " << fixedText(v.servo_seconds, 1) << " s.";
+    if (!v.collect_rounds.empty()) {
+      h << " Collected until the forecast was 1.05x the noise floor:";
+      for (std::size_t k = 0; k < v.collect_rounds.size(); ++k) {
+        const CollectRound& c = v.collect_rounds[k];
+        h << (k ? "; " : " ") << c.samples << " samples, forecast " << fixedText(c.expected_ratio, 3) << "x";
+        if (c.samples_for_105 > c.samples) h << " (asked for " << c.samples_for_105 << ")";
+      }
+      h << ".";
+    }
+    h << "</p>\n<pre>";
     if (!v.learned_ok) h << htmlEscape("learning failed: " + v.learn_error) << "\n";
     for (const StageSummary& st : v.learn.stages) h << htmlEscape(st.brief()) << "\n";
     for (const std::string& w : v.learn.warnings) h << htmlEscape("warning: " + w) << "\n";

@@ -391,33 +391,64 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
     };
     apply(EventTime::AfterCalibration);
 
-    // Collect and learn.
+    // Collect and learn: collect.samples, and with collect.up_to, after learning from them, the
+    // samples the learner's forecast asks for (1.05x the noise floor), up to that many in all.
     auto t0 = Clock::now();
     BabbleOptions bo;
     bo.samples = sc.collect.samples;
     bo.sigma_rad = sc.collect.babble_rad;
     bo.squares = markerSquares(sc.world.marker);
-    const Dataset train = collectBabble(world, bo, rng);
-    bo.samples = learn_spec.test_samples;
-    const Dataset test = collectBabble(world, bo, rng);
+    Dataset train = collectBabble(world, bo, rng);
     vr.collect_seconds = secondsSince(t0);
-    vr.samples = static_cast<int>(train.samples.size());
-    vr.test_samples = static_cast<int>(test.samples.size());
-    report(o, RunProgress::Phase::Collected, var.name, vr.samples, sc.collect.samples,
-           "collected " + std::to_string(vr.samples) + " samples");
     LearnOptions lo = learn_spec.options;
     lo.seed = seed;
     vr.method = lo.method;
-    t0 = Clock::now();
+    std::size_t learned_on = 0;  // the samples of the last learning
+    bool learned_any = false;
     // A variant whose data cannot determine a model (a camera that sees nothing, too few
     // samples) is reported; the controllers that need no learned model still run.
-    try {
-      vr.learned = learn(train, lo, &vr.learn);
-      vr.learned_ok = true;
-    } catch (const std::exception& e) {
-      vr.learn_error = e.what();
+    auto learnFromTrain = [&]() {
+      const auto t1 = Clock::now();
+      vr.learned_ok = false;
+      vr.learn_error.clear();
+      vr.learn = LearnSummary{};
+      try {
+        vr.learned = learn(train, lo, &vr.learn);
+        vr.learned_ok = true;
+      } catch (const std::exception& e) {
+        vr.learn_error = e.what();
+      }
+      vr.learn_seconds += secondsSince(t1);
+      learned_on = train.samples.size();
+      learned_any = true;
+    };
+    constexpr int kCollectRounds = 4;
+    for (int round = 0; sc.collect.up_to > 0 && round < kCollectRounds; ++round) {
+      learnFromTrain();
+      vr.collect_rounds.push_back({static_cast<int>(train.samples.size()),
+                                   vr.learned_ok ? vr.learn.expected_ratio : std::nan(""),
+                                   vr.learned_ok ? vr.learn.samples_for_105 : 0});
+      const int want = std::min(sc.collect.up_to, vr.collect_rounds.back().samples_for_105);
+      if (!vr.learned_ok || want <= static_cast<int>(train.samples.size())) break;
+      char buf[200];
+      std::snprintf(buf, sizeof buf, "forecast %.3fx the noise floor from %zu samples: collecting %zu more",
+                    vr.learn.expected_ratio, train.samples.size(), want - train.samples.size());
+      report(o, RunProgress::Phase::Variant, var.name, 0, 0, buf);
+      const auto t1 = Clock::now();
+      bo.samples = want - static_cast<int>(train.samples.size());
+      Dataset more = collectBabble(world, bo, rng);
+      for (Sample& smp : more.samples) train.samples.push_back(std::move(smp));
+      vr.collect_seconds += secondsSince(t1);
     }
-    vr.learn_seconds = secondsSince(t0);
+    t0 = Clock::now();
+    bo.samples = learn_spec.test_samples;
+    const Dataset test = collectBabble(world, bo, rng);
+    vr.collect_seconds += secondsSince(t0);
+    vr.samples = static_cast<int>(train.samples.size());
+    vr.test_samples = static_cast<int>(test.samples.size());
+    report(o, RunProgress::Phase::Collected, var.name, vr.samples, std::max(sc.collect.samples, vr.samples),
+           "collected " + std::to_string(vr.samples) + " samples");
+    if (!learned_any || learned_on != train.samples.size()) learnFromTrain();
     vr.test_mean_px = vr.test_median_px = std::nan("");
     if (vr.learned_ok && !test.samples.empty()) {
       const Evaluation ev = evaluate(vr.learned, test);

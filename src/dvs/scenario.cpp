@@ -232,12 +232,16 @@ Scenario loadScenario(const std::string& path) {
   if (root["collect"]) {
     const Ctx cc = top.key("collect");
     const YAML::Node cn = root["collect"];
-    requireMap(cc, cn, {"samples", "babble_rad"});
+    requireMap(cc, cn, {"samples", "babble_rad", "up_to"});
     s.collect.samples = optInt(cc, cn, "samples", s.collect.samples, 1, kMaxRunSamples);
     if (s.collect.samples < 1) fail(cc, cn["samples"], "'collect.samples' must be at least 1");
     s.collect.babble_rad = optDouble(cc, cn, "babble_rad", s.collect.babble_rad);
     if (!(s.collect.babble_rad >= 0 && s.collect.babble_rad < 3.2))
       fail(cc, cn["babble_rad"], "'collect.babble_rad' must be in [0, 3.2) radians");
+    s.collect.up_to = optInt(cc, cn, "up_to", 0, 1, kMaxRunSamples);
+    if (cn["up_to"] && s.collect.up_to < s.collect.samples)
+      fail(cc, cn["up_to"], "'collect.up_to' must be at least 'collect.samples' (" + std::to_string(s.collect.samples) +
+                                "): it is the most samples collected in all");
   }
   // absent sections stay undefined (IsDefined() false); assigning a missing key would throw
   for (auto [key, dst] : {std::pair<const char*, YAML::Node*>{"learn", &s.learn}, {"servo", &s.servo},

@@ -19,7 +19,8 @@ namespace {
 namespace fs = std::filesystem;
 
 /// A scenario file in a fresh folder (robots resolve through dataDir(): the shipped tables).
-std::string writeScenario(const std::string& name, const std::string& servo_controllers) {
+std::string writeScenario(const std::string& name, const std::string& servo_controllers,
+                          const std::string& collect = "{samples: 30, babble_rad: 0.3}") {
   const fs::path dir = fs::temp_directory_path() / ("dvs_runner_test_" + name);
   fs::remove_all(dir);
   fs::create_directories(dir);
@@ -29,7 +30,7 @@ std::string writeScenario(const std::string& name, const std::string& servo_cont
                    << "  cameras:\n"
                    << "    - {name: left, position: [1.496, -0.634, 0.918], look_at: [0.419, -0.199, 0.335], fovy: 30}\n"
                    << "    - {name: right, position: [1.524, 0.160, 0.918], look_at: [0.419, -0.199, 0.335], fovy: 30}\n"
-                   << "collect: {samples: 30, babble_rad: 0.3}\nlearn: {test_samples: 20}\n"
+                   << "collect: " << collect << "\nlearn: {test_samples: 20}\n"
                    << "servo:\n  trials: 3\n  controllers: " << servo_controllers << "\n"
                    << "  settle_steps: 3\n  max_steps: 120\n  targets: {sigma_rad: 0.2, min_visible: 8}\n";
   return p.string();
@@ -89,6 +90,43 @@ TEST(RunScenario, LearnsAndServosInTheModelWorldTheSameWayTwice) {
   const RunResult again = runScenario(sc, coreOptions());
   ASSERT_EQ(again.variants[0].trials.size(), v.trials.size());
   for (std::size_t k = 0; k < v.trials.size(); ++k) EXPECT_EQ(again.variants[0].trials[k].error_px, v.trials[k].error_px);
+}
+
+// collect.up_to: learn from collect.samples, then collect what the forecast asks for (1.05x the
+// noise floor), up to up_to in all. From 15 samples of this world the forecast is 1.091x and
+// asks for 22, from those 1.054x and 23, and from 23 1.048x: a model learned from the samples
+// asked for is forecast at 1.05x (to 0.012, as Learn.SaysHowManySamplesWouldReachTheFloor
+// measures it). A limit below what is asked is kept.
+TEST(RunScenario, CollectsTheSamplesTheForecastAsksForUpToTheLimit) {
+  {
+    const Scenario sc = loadScenario(writeScenario("upto", "[broyden]", "{samples: 15, up_to: 120}"));
+    const RunResult r = runScenario(sc, coreOptions());
+    const VariantResult& v = r.variants.at(0);
+    ASSERT_TRUE(v.learned_ok) << v.learn_error;
+    ASSERT_GE(v.collect_rounds.size(), 2u);
+    EXPECT_EQ(v.collect_rounds[0].samples, 15);
+    EXPECT_GT(v.collect_rounds[0].expected_ratio, 1.05);
+    EXPECT_GT(v.samples, 15);
+    EXPECT_LE(v.samples, 120);
+    EXPECT_EQ(v.collect_rounds.back().samples, v.samples);
+    EXPECT_EQ(v.samples, v.collect_rounds[v.collect_rounds.size() - 2].samples_for_105);
+    EXPECT_LT(v.learn.expected_ratio, 1.05 + 0.012);
+    EXPECT_EQ(v.learn.expected_ratio, v.collect_rounds.back().expected_ratio);
+  }
+  {
+    const Scenario sc = loadScenario(writeScenario("upto_cap", "[broyden]", "{samples: 15, up_to: 17}"));
+    const VariantResult v = runScenario(sc, coreOptions()).variants.at(0);
+    ASSERT_TRUE(v.learned_ok) << v.learn_error;
+    EXPECT_EQ(v.samples, 17);
+    EXPECT_EQ(v.collect_rounds.size(), 2u);
+  }
+  try {
+    loadScenario(writeScenario("upto_bad", "[broyden]", "{samples: 30, up_to: 20}"));
+    ADD_FAILURE() << "up_to below samples was accepted";
+  } catch (const FormatError& e) {
+    EXPECT_NE(std::string(e.what()).find("collect.up_to"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("upto_bad.yaml:"), std::string::npos) << e.what();
+  }
 }
 
 // Stop reasons are counted by reason and detail: two reasons of the controller's own are two counts.
