@@ -430,12 +430,13 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
                                    vr.learned_ok ? vr.learn.samples_for_105 : 0});
       const int want = std::min(sc.collect.up_to, vr.collect_rounds.back().samples_for_105);
       if (!vr.learned_ok || want <= static_cast<int>(train.samples.size())) break;
+      const int have = static_cast<int>(train.samples.size());
       char buf[200];
-      std::snprintf(buf, sizeof buf, "forecast %.3fx the noise floor from %zu samples: collecting %zu more",
-                    vr.learn.expected_ratio, train.samples.size(), want - train.samples.size());
+      std::snprintf(buf, sizeof buf, "forecast %.3fx the noise floor from %d samples: collecting %d more",
+                    vr.learn.expected_ratio, have, want - have);
       report(o, RunProgress::Phase::Variant, var.name, 0, 0, buf);
       const auto t1 = Clock::now();
-      bo.samples = want - static_cast<int>(train.samples.size());
+      bo.samples = want - have;
       Dataset more = collectBabble(world, bo, rng);
       for (Sample& smp : more.samples) train.samples.push_back(std::move(smp));
       vr.collect_seconds += secondsSince(t1);
@@ -448,7 +449,12 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
     vr.test_samples = static_cast<int>(test.samples.size());
     report(o, RunProgress::Phase::Collected, var.name, vr.samples, std::max(sc.collect.samples, vr.samples),
            "collected " + std::to_string(vr.samples) + " samples");
-    if (!learned_any || learned_on != train.samples.size()) learnFromTrain();
+    if (!learned_any || learned_on != train.samples.size()) {
+      learnFromTrain();
+      if (sc.collect.up_to > 0)  // the rounds ran out with samples still to learn from
+        vr.collect_rounds.push_back({vr.samples, vr.learned_ok ? vr.learn.expected_ratio : std::nan(""),
+                                     vr.learned_ok ? vr.learn.samples_for_105 : 0});
+    }
     vr.test_mean_px = vr.test_median_px = std::nan("");
     if (vr.learned_ok && !test.samples.empty()) {
       const Evaluation ev = evaluate(vr.learned, test);
