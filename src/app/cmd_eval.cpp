@@ -125,8 +125,9 @@ dvs::app::CommandRegistrar eval_command("eval", "Pixel error (mean, median, RMS)
                     ev_apart.count, list.c_str(), ev_apart.mean);
       }
       // a lens the model lacks: the residuals bend with the distance from the principal point
+      // (not said when the error is far above the forecast: any misfit bends them then)
       for (std::size_t c = 0; c < radial.size(); ++c) {
-        if (!radial[c].lens_like) continue;
+        if (!radial[c].lens_like || unlike) continue;
         std::printf("%s: the residuals have a radial pattern (mean outward residual by distance from the principal "
                     "point:",
                     names[c].c_str());

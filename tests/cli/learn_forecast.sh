@@ -29,6 +29,8 @@ PY
 run eval_other "$DVS" eval --model model.json --data other_test.jsonl
 [ "$rc" -eq 0 ] && grep -q "not like the training data" eval_other.log && ok ||
   bad "eval on another world: exit $rc, no warning: $(head -c 400 eval_other.log)"
+# ... and no lens hint then: a misfit that large bends the residuals whatever the lens
+! grep -q "radial pattern" eval_other.log && ok || bad "eval on another world hints at a lens: $(cat eval_other.log)"
 # a model without a forecast (the true model) shows none
 run eval_truth "$DVS" eval --model truth.json --data test.jsonl
 [ "$rc" -eq 0 ] && ! grep -q "forecast" eval_truth.log && ok || bad "eval of the true model: $(head -c 300 eval_truth.log)"
