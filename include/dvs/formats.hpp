@@ -8,6 +8,8 @@
 
 #include <array>
 #include <stdexcept>
+#include <cmath>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -99,6 +101,16 @@ Model readModel(const std::string& path);
 /// "unplaced_features": [j, ...]; empty when absent). Their positions predict nothing: evaluation
 /// reports them apart. Throws FormatError naming the file and key when the list is malformed.
 std::vector<int> readUnplacedFeatures(const std::string& model_path);
+/// What `dvs learn` forecast for a model's error on new samples (extra keys
+/// "learned": {"expected_ratio", "noise_px"}): absent, or not numbers, leave it unknown.
+struct LearnedForecast {
+  double expected_ratio = std::numeric_limits<double>::quiet_NaN();  ///< over the noise floor
+  double noise_px = std::numeric_limits<double>::quiet_NaN();        ///< detection noise, sigma per axis
+  /// The forecast mean error (px): the mean radius of Gaussian pixels, 1.2533 sigma, times the ratio.
+  double meanPx() const { return 1.2533 * noise_px * expected_ratio; }
+  bool known() const { return std::isfinite(meanPx()) && noise_px > 0; }
+};
+LearnedForecast readLearnedForecast(const std::string& model_path);
 /// Writes a model atomically; refuses a model that fails Model::validate() or has a non-finite
 /// number (readModel would not read it back). `extra` (a JSON object as text, may be empty) is merged in.
 void writeModel(const std::string& path, const Model& m, const std::string& extra_json = "");

@@ -1,7 +1,5 @@
 // dvs eval: reconstruction error of a model on a dataset.
 #include <algorithm>
-#include <cmath>
-#include <fstream>
 #include <cstdio>
 #include <iostream>
 #include <nlohmann/json.hpp>
@@ -15,26 +13,6 @@ namespace {
 nlohmann::json statsJson(const dvs::ErrorStats& s) {
   return {{"count", s.count}, {"mean", s.mean}, {"median", s.median}, {"rms", s.rms}, {"max", s.max},
           {"behind_camera", s.behind}};
-}
-
-// What the learner forecast for new samples (dvs learn: learned.expected_ratio and noise_px),
-// as a mean error in px; NaN when the model does not carry it (another writer, the ablations).
-struct Forecast {
-  double ratio = std::nan(""), noise_px = std::nan("");
-  double meanPx() const { return 1.2533 * noise_px * ratio; }  // the mean radius of Gaussian pixels
-  bool known() const { return std::isfinite(meanPx()) && noise_px > 0; }
-};
-
-Forecast readForecast(const std::string& path) {
-  Forecast f;
-  std::ifstream in(path);
-  const nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
-  if (!j.is_object() || !j.contains("learned") || !j["learned"].is_object()) return f;
-  const nlohmann::json& l = j["learned"];
-  // extra keys: a reader ignores what it does not understand
-  if (l.contains("expected_ratio") && l["expected_ratio"].is_number()) f.ratio = l["expected_ratio"].get<double>();
-  if (l.contains("noise_px") && l["noise_px"].is_number()) f.noise_px = l["noise_px"].get<double>();
-  return f;
 }
 
 struct EvalArgs {
@@ -57,7 +35,7 @@ dvs::app::CommandRegistrar eval_command("eval", "Pixel error (mean, median, RMS)
     std::vector<int> unplaced;
     dvs::ErrorStats ev_apart;
     std::vector<dvs::RadialProfile> radial;  // a model's residuals against the distance from the principal point
-    Forecast forecast;
+    dvs::LearnedForecast forecast;  // what dvs learn forecast for new samples
     if (dvs::jsonFileFormat(a->model) == "durablevs-net/1") {
       const dvs::PixelNet net = dvs::readNet(a->model);
       dvs::checkCompatible(net, d, a->model, a->data);
@@ -72,7 +50,7 @@ dvs::app::CommandRegistrar eval_command("eval", "Pixel error (mean, median, RMS)
       ev = dvs::evaluate(m, d);
       ev_apart = dvs::evaluate(m, apart).overall;
       radial = dvs::radialProfiles(m, d);
-      forecast = readForecast(a->model);
+      forecast = dvs::readLearnedForecast(a->model);
     }
     // measured far above what the training data forecast: these detections are not like them
     const bool unlike = forecast.known() && ev.overall.count > 0 && ev.overall.mean > 1.5 * forecast.meanPx();
@@ -84,7 +62,7 @@ dvs::app::CommandRegistrar eval_command("eval", "Pixel error (mean, median, RMS)
       if (!unplaced.empty()) j["unplaced_features"] = {{"features", unplaced}, {"stats", statsJson(ev_apart)}};
       if (forecast.known())
         j["forecast"] = {{"mean_px", forecast.meanPx()},
-                         {"ratio", forecast.ratio},
+                         {"ratio", forecast.expected_ratio},
                          {"noise_px", forecast.noise_px},
                          {"far_above", unlike}};
       for (int c = 0; c < cameras; ++c) {
@@ -112,7 +90,7 @@ dvs::app::CommandRegistrar eval_command("eval", "Pixel error (mean, median, RMS)
                   ev.overall.rms);
       if (forecast.known()) {
         std::printf("forecast by training: %.4f px (%.3fx its detections' noise, sigma %.4f px per axis)\n",
-                    forecast.meanPx(), forecast.ratio, forecast.noise_px);
+                    forecast.meanPx(), forecast.expected_ratio, forecast.noise_px);
         if (unlike)
           std::printf("the error here is %.1fx that forecast: these detections are not like the training data's (a "
                       "changed world, noisier detections, or configurations far from those trained on)\n",

@@ -17,6 +17,7 @@
 #include <sstream>
 
 #include "commands.hpp"
+#include "options.hpp"
 #include "dvs/formats.hpp"
 #include "dvs/live_servo.hpp"
 #include "report.hpp"
@@ -31,7 +32,8 @@ struct ServoArgs {
   std::string model, target, family = "tag36h11", map;
   std::vector<int> ids;
   std::vector<double> max_speed{0.5}, max_accel{2.0};
-  double gain = 0.5, period = 0.1, timeout = 1.0, max_age = 0, tolerance = 1.0, noise_px = 0.3;
+  double gain = 0.5, period = 0.1, timeout = 1.0, max_age = 0, tolerance = 1.0;
+  double noise_px = 0;  ///< 0: the model's forecast error (dvs learn), else 0.3
   int min_features = 4;
   bool no_change = false, quiet = false;
 };
@@ -281,6 +283,13 @@ int runServo(const ServoArgs& a) {
   o.tolerance_px = a.tolerance;
   o.watch_changes = !a.no_change;
   o.change.noise_px = a.noise_px;
+  if (!(a.noise_px > 0)) {  // the model's usual error: what dvs learn forecast for it, or 0.3 px
+    const LearnedForecast f = readLearnedForecast(a.model);
+    o.change.noise_px = f.known() ? f.meanPx() : 0.3;
+    if (!a.quiet && !a.no_change)
+      std::cerr << "dvs servo: the change detector takes the model's usual error as " << o.change.noise_px << " px ("
+                << (f.known() ? "its forecast by dvs learn" : "no forecast in the model: the default") << ")\n";
+  }
   LiveServo servo(m, target, o);
   FrameReader reader(m, a);
   LineReader lines;
@@ -378,7 +387,10 @@ CommandRegistrar servo_command(
                      "Stop on frames older than this (s; \"t\" must then be the wall clock, seconds since 1970; default 0: no check)");
       sub.add_option("--min-features", a->min_features, "Stop when fewer features match the target (default 4)");
       sub.add_option("--tolerance", a->tolerance, "\"converged\" below this mean pixel error (default 1)");
-      sub.add_option("--noise-px", a->noise_px, "The model's usual pixel error, for the change detector (default 0.3)");
+      sub.add_option("--noise-px", a->noise_px,
+                     "The model's usual pixel error, for the change detector (default: the forecast dvs learn wrote in "
+                     "the model, else 0.3)")
+          ->check(dvs::app::Finite & CLI::PositiveNumber);
       sub.add_flag("--no-change-detector", a->no_change, "Do not watch for changes of the world");
       sub.add_option("--ids", a->ids, "Tag ids on the marker, for frames with images (as dvs detect)")->delimiter(',');
       sub.add_option("--family", a->family, "Tag family for frames with images (default tag36h11)");

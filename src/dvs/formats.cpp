@@ -476,6 +476,17 @@ std::vector<int> readUnplacedFeatures(const std::string& path) {
   return out;
 }
 
+LearnedForecast readLearnedForecast(const std::string& path) {
+  LearnedForecast f;
+  std::ifstream in(path);
+  const json j = json::parse(in, nullptr, false);
+  if (!j.is_object() || !j.contains("learned") || !j["learned"].is_object()) return f;
+  const json& l = j["learned"];
+  if (l.contains("expected_ratio") && l["expected_ratio"].is_number()) f.expected_ratio = l["expected_ratio"].get<double>();
+  if (l.contains("noise_px") && l["noise_px"].is_number()) f.noise_px = l["noise_px"].get<double>();
+  return f;
+}
+
 void checkCompatible(const Model& m, const Dataset& d, const std::string& model_path, const std::string& data_path) {
   if (m.dof() != d.dof)
     throw FormatError(data_path + ": dof " + std::to_string(d.dof) + " does not match the model's " +

@@ -484,7 +484,11 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
     cc.calibrated = &calibrated;
     cc.dof = world.dof();
     cc.gain = servo.gain;
-    cc.noise_px = std::isfinite(vr.test_mean_px) ? vr.test_mean_px : 0.3;
+    // the model's usual error: measured on the held-out samples, else forecast by the learner
+    const double forecast_px = vr.learned_ok ? 1.2533 * vr.learn.noise_px * vr.learn.expected_ratio : std::nan("");
+    cc.noise_px = std::isfinite(vr.test_mean_px) ? vr.test_mean_px
+                  : std::isfinite(forecast_px) && forecast_px > 0 ? forecast_px
+                                                                  : 0.3;
     cc.seed = seed;
     cc.tag_corners = true;  // every world's marker is AprilTags, numbered as markerSquares says
     struct Slot {

@@ -34,4 +34,12 @@ run eval_other "$DVS" eval --model model.json --data other_test.jsonl
 # a model without a forecast (the true model) shows none
 run eval_truth "$DVS" eval --model truth.json --data test.jsonl
 [ "$rc" -eq 0 ] && ! grep -q "forecast" eval_truth.log && ok || bad "eval of the true model: $(head -c 300 eval_truth.log)"
+# dvs servo's change detector takes the model's forecast error as its usual error, and says so
+python3 -c 'import json; print(json.dumps({"obs": [[0, j, 300 + 10 * (j % 2), 200 + 10 * (j // 2)] for j in range(4)]}))' >target.json
+run servo "$DVS" servo --model model.json --target target.json </dev/null
+want=$(python3 -c 'import json; print("%g" % json.load(open("eval_same.log"))["forecast"]["mean_px"])')
+[ "$rc" -eq 0 ] && grep -q "usual error as $want px (its forecast by dvs learn)" servo.log && ok ||
+  bad "servo: exit $rc, not the forecast $want px: $(cat servo.log)"
+run servo_truth "$DVS" servo --model truth.json --target target.json </dev/null
+[ "$rc" -eq 0 ] && grep -q "usual error as 0.3 px (no forecast" servo_truth.log && ok || bad "servo, true model: $(cat servo_truth.log)"
 finish
