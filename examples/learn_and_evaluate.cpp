@@ -29,7 +29,7 @@ int main(int argc, char** argv) {
     std::printf("%zu of %zu training observations set aside as outliers\n", summary.rejected, summary.observations);
     // What the training data can tell about new samples (the noise floor is 1).
     std::printf("forecast on new samples: %.3fx the noise floor (%.3f px)\n", summary.expected_ratio,
-                1.2533 * summary.noise_px * summary.expected_ratio);
+                summary.forecastMeanPx());
     if (summary.samples_for_105 > static_cast<int>(train.samples.size()))
       std::printf("  about %d samples would give 1.05x\n", summary.samples_for_105);
 

@@ -101,14 +101,19 @@ Model readModel(const std::string& path);
 /// "unplaced_features": [j, ...]; empty when absent). Their positions predict nothing: evaluation
 /// reports them apart. Throws FormatError naming the file and key when the list is malformed.
 std::vector<int> readUnplacedFeatures(const std::string& model_path);
+/// The mean error (px) that a forecast ratio over the noise floor stands for: the mean radius of
+/// Gaussian pixel noise of sigma `noise_px` per axis (1.2533 sigma) times `expected_ratio`; NaN
+/// when either is unknown (NaN, or noise_px <= 0).
+inline double forecastMeanPx(double noise_px, double expected_ratio) {
+  return noise_px > 0 ? 1.2533 * noise_px * expected_ratio : std::numeric_limits<double>::quiet_NaN();
+}
 /// What `dvs learn` forecast for a model's error on new samples (extra keys
 /// "learned": {"expected_ratio", "noise_px"}): absent, or not numbers, leave it unknown.
 struct LearnedForecast {
   double expected_ratio = std::numeric_limits<double>::quiet_NaN();  ///< over the noise floor
   double noise_px = std::numeric_limits<double>::quiet_NaN();        ///< detection noise, sigma per axis
-  /// The forecast mean error (px): the mean radius of Gaussian pixels, 1.2533 sigma, times the ratio.
-  double meanPx() const { return 1.2533 * noise_px * expected_ratio; }
-  bool known() const { return std::isfinite(meanPx()) && noise_px > 0; }
+  double meanPx() const { return forecastMeanPx(noise_px, expected_ratio); }
+  bool known() const { return std::isfinite(meanPx()); }
 };
 LearnedForecast readLearnedForecast(const std::string& model_path);
 /// Writes a model atomically; refuses a model that fails Model::validate() or has a non-finite

@@ -98,6 +98,8 @@ struct LearnSummary {
   /// taken to shrink as A / (samples - c), both from the training data); the sample count when
   /// it is there already.
   int samples_for_105 = 0;
+  /// The forecast as a mean error in px (forecastMeanPx); NaN without a forecast.
+  double forecastMeanPx() const { return dvs::forecastMeanPx(noise_px, expected_ratio); }
 };
 
 /// Learns a model. The noise level of the detections is estimated from stage A (a free pose per

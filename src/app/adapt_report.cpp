@@ -37,7 +37,6 @@ std::map<Key, Acc> accumulate(const AdaptationResult& r) {
   return acc;
 }
 
-
 /// Issue 8's target for a change: (samples, ratio) pairs.
 std::vector<std::pair<int, double>> targets(const std::string& change) {
   if (change == "camera_moved") return {{2, 1.2}, {10, 1.05}};

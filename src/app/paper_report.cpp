@@ -49,9 +49,6 @@ const PaperRange& paperRange(const std::string& method) {
   return kPaperTable2[1];
 }
 
-
-
-
 /// Mean and spread of one (environment, samples, method) over seeds.
 struct CellStats {
   std::string environment, method;
@@ -183,7 +180,6 @@ std::string plotEfficiency(const std::vector<CellStats>& st, const std::vector<s
   gp << "\n";
   return runGnuplot(gp.str(), dir, "efficiency");
 }
-
 
 std::string tableHtml(const std::vector<CellStats>& st, const PaperSpec& spec, bool with_paper) {
   std::ostringstream h;

@@ -390,10 +390,10 @@ std::string renderReportHtml(const RunResult& r, const std::string& dir) {
       << " observations rejected as outliers. Training mean error " << fixedText(v.learn.train_mean_px, 3)
       << " px; held-out reconstruction error mean " << fixedText(v.test_mean_px, 3) << " px, median "
       << fixedText(v.test_median_px, 3) << " px";
-    if (std::isfinite(v.learn.expected_ratio) && v.learn.noise_px > 0)
+    if (std::isfinite(v.learn.forecastMeanPx()))
       h << " (forecast from the training data alone: " << fixedText(v.learn.expected_ratio, 3)
-        << "x the detection noise's mean of " << fixedText(1.2533 * v.learn.noise_px, 3) << " px, "
-        << fixedText(1.2533 * v.learn.noise_px * v.learn.expected_ratio, 3) << " px)";
+        << "x the detection noise's mean of " << fixedText(forecastMeanPx(v.learn.noise_px, 1.0), 3) << " px, "
+        << fixedText(v.learn.forecastMeanPx(), 3) << " px)";
     h << ". Servo trials took " << fixedText(v.servo_seconds, 1) << " s.";
     if (!v.collect_rounds.empty()) {
       h << " Collected until the forecast was 1.05x the noise floor:";

@@ -326,7 +326,8 @@ constexpr double kPoorForecast = 1.2;
 // The excess over the floor shrinks with the sample count n as A / (n - c): c is what the
 // model's parameters take before the data say anything (about 9 samples for an xArm 6 with 12
 // features and 2 cameras, whose forecasts from 12, 15, 20, 30 and 60 samples that law fits to
-// 4%; about 12 for one tag and one camera, whose measured ratios from 33 to 100 samples it fits). A and c come from two leave-one-out means, over every sample and over two thirds of
+// 4%; about 12 for one tag and one camera, whose measured ratios from 33 to 100 samples it
+// fits). A and c come from two leave-one-out means, over every sample and over two thirds of
 // them: the forecast is for n samples (a leave-one-out mean is one for n - 1), and the samples
 // that would bring it to 1.05 follow.
 class HeldOutForecast {
@@ -807,7 +808,7 @@ void judge(Attempt& at, const LearnOptions& o, double noise_px) {
                   at.train_mean_px);
     at.verdict = buf;
   } else if (noise_px > 0 && o.method == LearnMethod::Dvs) {  // the ablations are worse by design
-    const double expect = 1.2533 * noise_px;  // mean error radius of Gaussian pixels
+    const double expect = forecastMeanPx(noise_px, 1.0);  // mean error radius of Gaussian pixels
     const std::size_t allowed = std::max<std::size_t>(3, ob.off.back() / 200);
     if (at.train_mean_px > 1.5 * expect + 0.01) {
       std::snprintf(buf, sizeof buf,

@@ -403,8 +403,7 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
     LearnOptions lo = learn_spec.options;
     lo.seed = seed;
     vr.method = lo.method;
-    std::size_t learned_on = 0;  // the samples of the last learning
-    bool learned_any = false;
+    std::optional<std::size_t> learned_on;  // the samples of the last learning (none yet)
     // A variant whose data cannot determine a model (a camera that sees nothing, too few
     // samples) is reported; the controllers that need no learned model still run.
     auto learnFromTrain = [&]() {
@@ -420,14 +419,16 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
       }
       vr.learn_seconds += secondsSince(t1);
       learned_on = train.samples.size();
-      learned_any = true;
+    };
+    auto recordRound = [&]() {
+      vr.collect_rounds.push_back({static_cast<int>(train.samples.size()),
+                                   vr.learned_ok ? vr.learn.expected_ratio : std::nan(""),
+                                   vr.learned_ok ? vr.learn.samples_for_105 : 0});
     };
     constexpr int kCollectRounds = 4;
     for (int round = 0; sc.collect.up_to > 0 && round < kCollectRounds; ++round) {
       learnFromTrain();
-      vr.collect_rounds.push_back({static_cast<int>(train.samples.size()),
-                                   vr.learned_ok ? vr.learn.expected_ratio : std::nan(""),
-                                   vr.learned_ok ? vr.learn.samples_for_105 : 0});
+      recordRound();
       const int want = std::min(sc.collect.up_to, vr.collect_rounds.back().samples_for_105);
       if (!vr.learned_ok || want <= static_cast<int>(train.samples.size())) break;
       const int have = static_cast<int>(train.samples.size());
@@ -449,11 +450,9 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
     vr.test_samples = static_cast<int>(test.samples.size());
     report(o, RunProgress::Phase::Collected, var.name, vr.samples, std::max(sc.collect.samples, vr.samples),
            "collected " + std::to_string(vr.samples) + " samples");
-    if (!learned_any || learned_on != train.samples.size()) {
+    if (learned_on != train.samples.size()) {
       learnFromTrain();
-      if (sc.collect.up_to > 0)  // the rounds ran out with samples still to learn from
-        vr.collect_rounds.push_back({vr.samples, vr.learned_ok ? vr.learn.expected_ratio : std::nan(""),
-                                     vr.learned_ok ? vr.learn.samples_for_105 : 0});
+      if (sc.collect.up_to > 0) recordRound();  // the rounds ran out with samples still to learn from
     }
     vr.test_mean_px = vr.test_median_px = std::nan("");
     if (vr.learned_ok && !test.samples.empty()) {
@@ -485,10 +484,8 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
     cc.dof = world.dof();
     cc.gain = servo.gain;
     // the model's usual error: measured on the held-out samples, else forecast by the learner
-    const double forecast_px = vr.learned_ok ? 1.2533 * vr.learn.noise_px * vr.learn.expected_ratio : std::nan("");
-    cc.noise_px = std::isfinite(vr.test_mean_px) ? vr.test_mean_px
-                  : std::isfinite(forecast_px) && forecast_px > 0 ? forecast_px
-                                                                  : 0.3;
+    const double forecast_px = vr.learned_ok ? vr.learn.forecastMeanPx() : std::nan("");
+    cc.noise_px = std::isfinite(vr.test_mean_px) ? vr.test_mean_px : std::isfinite(forecast_px) ? forecast_px : 0.3;
     cc.seed = seed;
     cc.tag_corners = true;  // every world's marker is AprilTags, numbered as markerSquares says
     struct Slot {

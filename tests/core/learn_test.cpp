@@ -9,6 +9,7 @@
 #include <filesystem>
 
 #include <random>
+#include <utility>
 
 #include "dvs/adapt.hpp"
 #include "dvs/evaluate.hpp"
@@ -29,6 +30,15 @@ using test::ratioToFloor;
 LearnOptions quiet() {
   LearnOptions o;
   return o;
+}
+
+/// The mean of x and its standard error (the sample standard deviation over sqrt(size)).
+std::pair<double, double> meanAndStandardError(const std::vector<double>& x) {
+  const double n = static_cast<double>(x.size());
+  double mean = 0, var = 0;
+  for (double v : x) mean += v / n;
+  for (double v : x) var += (v - mean) * (v - mean) / (n - 1);
+  return {mean, std::sqrt(var / n)};
 }
 
 // The accuracy targets of issue 2 on cases spanning its range (a few per ctest run; the
@@ -346,10 +356,7 @@ TEST(Learn, ForecastsTheErrorOnNewSamples) {
     forecast += sum.expected_ratio / kSeeds;
     measured += r / kSeeds;
   }
-  double mean = 0, var = 0;
-  for (double x : diff) mean += x / kSeeds;
-  for (double x : diff) var += (x - mean) * (x - mean) / (kSeeds - 1);
-  const double se = std::sqrt(var / kSeeds);
+  const auto [mean, se] = meanAndStandardError(diff);
   EXPECT_LT(se, 0.006) << "the seeds disagree too much for the test to tell anything";
   EXPECT_LE(std::abs(mean), 3 * se) << "forecast " << forecast << ", measured " << measured;
   EXPECT_GT(forecast, 1.02);  // the case is one where the data limit the model
@@ -377,10 +384,8 @@ TEST(Learn, SaysHowManySamplesWouldReachTheFloor) {
     measured.push_back(ratioToFloor(learn(c.train, quiet(), &sum), c));
     EXPECT_NEAR(sum.expected_ratio, 1.05, 0.012) << "seed " << seed << " from " << few.samples_for_105 << " samples";
   }
-  double mean = 0, var = 0;
-  for (double x : measured) mean += x / measured.size();
-  for (double x : measured) var += (x - mean) * (x - mean) / (measured.size() - 1);
-  EXPECT_NEAR(mean, 1.05, 3 * std::sqrt(var / measured.size()) + 0.005) << few.samples_for_105 << " samples";
+  const auto [mean, se] = meanAndStandardError(measured);
+  EXPECT_NEAR(mean, 1.05, 3 * se + 0.005) << few.samples_for_105 << " samples";
 }
 
 // Samples that see nothing inform nothing, but they are samples of the same kind: 10 empty
