@@ -44,11 +44,14 @@ export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 #   Learn.AblationsRunAndTheFullMethodIsAtLeastAsGood (83 s), Adaptation.Fig3TargetsOnUr5 (65 s),
 #   Adaptation.PlannedSamplesReachTheTargetsOnUr5 (its twin with planned samples; Plan.* covers
 #   the planner itself), Learn.ForecastsTheErrorOnNewSamples (16 learning runs; every learning
-#   run computes the forecast, and Learn.SaysHowManySamplesWouldReachTheFloor checks it).
+#   run computes the forecast, and Learn.SaysHowManySamplesWouldReachTheFloor checks it),
+#   Learn.AxesDrawnToTheArmsDesignPredictNewSamplesBetter (64 single-tag learning runs, 22 s in
+#   the normal build; every default learning run draws the axes, and Chain.* checks their
+#   geometry).
 #   bench_json (177 s): a speed measurement, whose timings mean nothing under the sanitizers.
 # The normal build's ctest runs every one of them.
 exclude='^(cli\.(collect_basic|collect_learn_ur5|detect_collected|urdf_robot|run_mujoco|durable_mujoco|lens_mujoco|learn_nn|paper_quick|run_small|package_consumer|bench_json)'
-exclude+='|Learn\.(RefusesAModelFarAboveTheNoiseLevel|UrArmsReachTheFloorInEverySeed|AblationsRunAndTheFullMethodIsAtLeastAsGood|SingleTagOneCameraReachesTheFloor|SingleTagTwoCamerasReachTheFloor|ForecastsTheErrorOnNewSamples)'
+exclude+='|Learn\.(RefusesAModelFarAboveTheNoiseLevel|UrArmsReachTheFloorInEverySeed|AblationsRunAndTheFullMethodIsAtLeastAsGood|SingleTagOneCameraReachesTheFloor|SingleTagTwoCamerasReachTheFloor|ForecastsTheErrorOnNewSamples|AxesDrawnToTheArmsDesignPredictNewSamplesBetter)'
 exclude+='|Paper\.RecordedEnvironmentGivesEveryCellWithItsFloor|Adaptation\.(Fig3TargetsOnUr5|PlannedSamplesReachTheTargetsOnUr5))$'
 ctest --test-dir build-asan --output-on-failure -j "$jobs" -E "$exclude"
 t2=$(date +%s)

@@ -54,6 +54,13 @@ struct LearnOptions {
   /// Lens distortion (Brown-Conrady k1, k2, p1, p2; model.hpp): Auto fits every camera's when
   /// the pinhole fit leaves its pattern in the residuals (a score test), On always, Off never.
   enum class Lens { Off, Auto, On } lens = Lens::Auto;
+  /// Arms are built with consecutive joint axes parallel or perpendicular (perpendicular ones
+  /// often meeting), to a manufacturing tolerance. Axes that the fit places within 3 of these
+  /// tolerances of such a geometry are drawn toward it by a Gaussian prior of this spread
+  /// (radians; the distance between meeting axes: axis_tolerance_length times the RMS radius of
+  /// the marker's motion over the samples). 0: every axis as the data alone place it.
+  double axis_tolerance_rad = 0.2 * 3.14159265358979323846 / 180;
+  double axis_tolerance_length = 0.01;
   /// Called while learning (see LearnProgress); empty: the learner reports nothing.
   std::function<void(const LearnProgress&)> progress;
   /// Returns an empty string when valid, else what is wrong.
@@ -86,6 +93,9 @@ struct LearnSummary {
   int starts_tried = 0;                         ///< full fits run before one explained the data
   std::vector<int> unplaced_features;           ///< features training could not place (seen < 2 times)
   std::vector<int> distorted_cameras;           ///< cameras given a lens distortion
+  /// Pairs of consecutive axes drawn toward the arm's design (LearnOptions::axis_tolerance_rad),
+  /// as "2-3 parallel", "1-2 perpendicular, intersecting" (joints 1-based).
+  std::vector<std::string> axes;
   /// The forecast of the model's mean error on new samples (from the training distribution of
   /// configurations), over the detection noise's own: 1 is the noise floor. It is what the
   /// training data can tell: each sample's detections predicted, to first order, by the fit to

@@ -1,4 +1,5 @@
 // dvs learn: the staged learning of section III from a dataset file.
+#include <cmath>
 #include <cstdio>
 #include <iostream>
 #include <nlohmann/json.hpp>
@@ -80,6 +81,7 @@ struct LearnArgs {
   dvs::LearnOptions o;
   double focal = 0;
   std::string lens = "auto";
+  double axis_tolerance_deg = 0.2;
   bool quiet = false;
 };
 
@@ -106,9 +108,16 @@ dvs::app::CommandRegistrar learn_command("learn", "Learn a model (kinematics, st
                  "show its pattern, on for every camera, off never")
       ->capture_default_str()
       ->check(CLI::IsMember({"auto", "on", "off"}));
+  app.add_option("--axis-tolerance", a->axis_tolerance_deg,
+                 "degrees: consecutive joint axes that the fit places within 3 times this of parallel or "
+                 "perpendicular (and meeting) are drawn toward that design by a prior of this spread; 0: every axis "
+                 "as the data alone place it")
+      ->capture_default_str()
+      ->check(dvs::app::Finite & CLI::Range(0.0, 10.0));
   app.add_flag("--quiet", a->quiet, "no progress or summaries");
   return [a]() {
     dvs::parseLens(a->lens, &a->o.lens);  // checked by CLI11 above
+    a->o.axis_tolerance_rad = a->axis_tolerance_deg * M_PI / 180;
     dvs::checkOutputPath(a->out, {a->data});
     const dvs::Dataset d = dvs::readDataset(a->data);
     if (dvs::isNetMethod(a->method)) return learnNet(d, a->data, a->out, a->method, a->o.seed, a->quiet);
@@ -129,6 +138,7 @@ dvs::app::CommandRegistrar learn_command("learn", "Learn a model (kinematics, st
                         {"starts_tried", s.starts_tried},
                         {"expected_ratio", dvs::app::jsonNumber(s.expected_ratio)},
                         {"samples_for_105", s.samples_for_105},
+                        {"axes", s.axes},
                         {"seconds", s.seconds},
                         {"warnings", s.warnings}};
     // features training could not place: dvs eval reports them apart

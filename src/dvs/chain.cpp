@@ -13,6 +13,8 @@ Vec6 fullPose(const double* x) {
 
 }  // namespace
 
+Iso3 perturbation(const double* x) { return poseToIso(fullPose(x)); }
+
 Chain fromDh(const Model& m) {
   Chain c;
   c.base = poseToIso(m.base);
@@ -80,6 +82,48 @@ Model toDh(const Chain& c, const Eigen::Matrix3Xd& features_e, const std::vector
   Model m = init::dhFromPoe(p, features_e, 1e-9);
   m.cameras = cams;
   return m;
+}
+
+std::string toString(const AxisGeometry& g) {
+  const std::string pair = std::to_string(g.link) + "-" + std::to_string(g.link + 1);
+  switch (g.kind) {
+    case AxisGeometry::Parallel: return pair + " parallel";
+    case AxisGeometry::Perpendicular: return pair + " perpendicular";
+    case AxisGeometry::Intersecting: return pair + " perpendicular, intersecting";
+  }
+  return pair;
+}
+
+int axisResiduals(AxisGeometry::Kind kind, const Iso3& T, double r[2]) {
+  const Vec3 z = T.linear().col(2);
+  if (kind == AxisGeometry::Parallel) {
+    r[0] = z.x();
+    r[1] = z.y();
+    return 2;
+  }
+  r[0] = z.z();
+  if (kind == AxisGeometry::Perpendicular) return 1;
+  const Vec3 across = Vec3::UnitZ().cross(z);
+  r[1] = across.norm() > 1e-12 ? T.translation().dot(across.normalized()) : 0.0;
+  return 2;
+}
+
+std::vector<AxisGeometry> nearCanonicalAxes(const Chain& c, double angle_rad, double dist) {
+  std::vector<AxisGeometry> out;
+  for (int b = 1; b < c.dof(); ++b) {
+    const Iso3& L = c.link[b - 1];
+    const Vec3 z = L.linear().col(2);
+    const double across = std::hypot(z.x(), z.y());  // sin of the angle between the axes
+    if (across < std::sin(angle_rad)) {
+      out.push_back({AxisGeometry::Parallel, b});
+      continue;
+    }
+    if (std::abs(z.z()) >= std::sin(angle_rad)) continue;
+    const Vec3 nrm = Vec3::UnitZ().cross(z).normalized();
+    const bool meet = std::abs(L.translation().dot(nrm)) < dist;
+    out.push_back({meet ? AxisGeometry::Intersecting : AxisGeometry::Perpendicular, b});
+  }
+  return out;
 }
 
 }  // namespace dvs::chain

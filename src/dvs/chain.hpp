@@ -17,6 +17,7 @@
 // (toDh: the joint axes at q = 0 as lines, their common normals), predicting the same pixels.
 #pragma once
 
+#include <string>
 #include <vector>
 
 #include "dvs/model.hpp"
@@ -37,6 +38,9 @@ struct Frames {
   std::vector<Iso3> W;      ///< W[0] = B P(x_0), W[i] = frame after link i (W[n] = wTe)
 };
 
+/// P(x) of one block: poseToIso([x0, x1, 0, x2, x3, 0]).
+Iso3 perturbation(const double* x);
+
 /// The chain of a DH model (exact): B = base, L_i = A_i(q_i = 0), x = 0.
 Chain fromDh(const Model& m);
 
@@ -48,6 +52,30 @@ void pointJacobian(const Frames& f, const Vec3& p_w, Eigen::Ref<Eigen::Matrix<do
 
 /// The chain with x folded into its links (a new start at x = 0).
 Chain fold(const Chain& c, const double* x);
+
+/// A geometry of two consecutive joint axes, as arms are built: parallel, or perpendicular and
+/// often meeting. `link` is the chain's block between them: axis `link` (1-based) and axis
+/// `link + 1`.
+struct AxisGeometry {
+  enum Kind {
+    Parallel,       ///< the same direction, or the opposite (DH alpha 0 or 180 degrees)
+    Perpendicular,  ///< alpha +-90 degrees
+    Intersecting,   ///< perpendicular, and the axes meet (DH a = 0 as well)
+  } kind = Parallel;
+  int link = 1;
+};
+/// "2-3 parallel", "1-2 perpendicular", "4-5 perpendicular, intersecting" (joints 1-based).
+std::string toString(const AxisGeometry& g);
+
+/// How far link T (a block's link with its perturbation) is from geometry `kind`: the next
+/// axis' direction across the axis before (2 residuals, Parallel) or along it (1); for
+/// Intersecting also the distance between the axes (2nd). Returns the count.
+int axisResiduals(AxisGeometry::Kind kind, const Iso3& T, double r[2]);
+
+/// The geometries of `c`'s consecutive axes at x = 0 within `angle_rad` of parallel or
+/// perpendicular; perpendicular ones as Intersecting when the axes also pass within `dist` of
+/// each other.
+std::vector<AxisGeometry> nearCanonicalAxes(const Chain& c, double angle_rad, double dist);
 
 /// A DH model with the same end-effector motion: base, dh and the features given in the
 /// chain's end-effector frame re-expressed in the DH flange frame; cameras copied from `cams`.

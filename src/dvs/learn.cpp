@@ -66,6 +66,10 @@ std::string LearnOptions::validate() const {
   if (focal_hint && !(*focal_hint > 0)) return "the focal length hint must be positive";
   if (max_iterations < 1) return "max_iterations must be at least 1";
   if (max_starts < 1) return "max_starts must be at least 1";
+  if (!(axis_tolerance_rad >= 0) || !std::isfinite(axis_tolerance_rad))
+    return "axis_tolerance_rad must be 0 (off) or positive";
+  if (axis_tolerance_rad > 0 && !(axis_tolerance_length > 0 && std::isfinite(axis_tolerance_length)))
+    return "axis_tolerance_length must be positive";
   return "";
 }
 
@@ -825,6 +829,71 @@ void judge(Attempt& at, const LearnOptions& o, double noise_px) {
   }
 }
 
+// Arms are built with consecutive joint axes parallel or perpendicular, and perpendicular ones
+// often meeting (the UR family: 2-3-4 parallel, the others perpendicular and meeting), to a
+// manufacturing tolerance (a tenth or two of a degree, a millimetre or two: the robots'
+// `deviation` in scenarios/robots). The pairs of axes that the fit places within
+// kAxisGate tolerances of such a geometry are drawn toward it by a Gaussian prior of that
+// tolerance (LearnOptions::axis_tolerance_rad, axis_tolerance_length), and the fit is made
+// again: the directions the data determine poorly (an axis' tilt seen by one tag) keep to the
+// design, the others to the data. An axis farther off than the gate is the data's alone (a
+// prior there would pull a real offset toward the design). Lengths are in units of the marker's
+// motion (the RMS distance of the features' centroid from its mean over the samples that
+// detected anything).
+constexpr double kAxisGate = 3.0;
+void drawAxesToDesign(Attempt& at, const LearnOptions& o, const Reporter& rep) {
+  if (!at.fitted_c || !at.free.kinematics || !(o.axis_tolerance_rad > 0) || !(at.noise_px > 0)) return;
+  const auto t0 = Clock::now();
+  const Dataset& d = at.ob.d;
+  Workspace ws(at.model);
+  std::vector<Vec3> centres;
+  for (const Sample& smp : d.samples) {
+    if (smp.obs.empty()) continue;  // the motion the detections saw
+    forward(at.model, smp.q, ws);
+    centres.push_back(ws.p_w.rowwise().mean());
+  }
+  if (centres.empty()) return;
+  Vec3 mean = Vec3::Zero();
+  for (const Vec3& c : centres) mean += c;
+  mean /= static_cast<double>(centres.size());
+  double ms = 0;
+  for (const Vec3& c : centres) ms += (c - mean).squaredNorm();
+  const double length = o.axis_tolerance_length * std::sqrt(ms / static_cast<double>(centres.size()));
+  if (!(length > 0)) return;
+  const std::vector<chain::AxisGeometry> near =
+      chain::nearCanonicalAxes(chain::fromDh(at.model), kAxisGate * o.axis_tolerance_rad, kAxisGate * length);
+  if (near.empty()) return;
+  ChainProblem::Free free = at.free;
+  free.axis_priors.clear();
+  for (const chain::AxisGeometry& g : near)
+    free.axis_priors.push_back({g, at.noise_px / o.axis_tolerance_rad, at.noise_px / length});
+  const ChainProblem C(d, at.ob.active, at.ob.off, at.model, free, at.g, true);
+  Eigen::VectorXd x = C.start();
+  MinimizeOptions mo;
+  mo.huber_delta = at.delta;
+  mo.max_iterations = 40;
+  const MinimizeResult r = minimizeLm(C, x, mo);
+  at.model = C.modelAt(x);
+  at.free = free;
+  std::string list;
+  for (const chain::AxisGeometry& g : near) list += (list.empty() ? "" : "; ") + chain::toString(g);
+  const std::size_t nobs = std::max<std::size_t>(1, at.ob.numActive());
+  char buf[600];
+  std::snprintf(buf, sizeof buf, "axes     drawn to the arm's design (%.2g deg): %s; cost %.4g -> %.4g, %.2f s",
+                o.axis_tolerance_rad * 180 / M_PI, list.c_str(), r.cost_before / nobs, r.cost_after / nobs,
+                secondsSince(t0));
+  rep.line(buf);
+  const std::vector<double> err = at.ob.errors(at.model);
+  double se = 0;
+  std::size_t cnt = 0;
+  for (std::size_t i = 0; i < err.size(); ++i)
+    if (at.ob.active[i]) {
+      se += std::isfinite(err[i]) ? err[i] : 1e3;
+      ++cnt;
+    }
+  at.train_mean_px = cnt ? se / cnt : 0;
+}
+
 // The start of the full fit from camera c's data alone: a model learned from them (one camera,
 // every other detection left out), the other cameras to be placed from it. False when camera
 // c's data alone do not determine a model.
@@ -924,6 +993,8 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
                                 std::to_string(tried) +
                                 " start(s); collect more samples, or features seen together from more directions "
                                 "(a marker with tags on several faces)");
+  drawAxesToDesign(at, o, rep);
+  for (const ChainProblem::Free::AxisPrior& p : at.free.axis_priors) sum.axes.push_back(chain::toString(p.geometry));
   // A feature seen less than twice has no position of its own. A corner whose three tag-mates
   // have one is placed by its square: the parallelogram where stage C's square terms drew it.
   std::vector<char> placed(d.features, 0);

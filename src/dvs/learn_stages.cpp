@@ -86,6 +86,32 @@ void StageA::evaluate(const Eigen::VectorXd& x, Accumulator& acc) const {
   addScaleGauge(F, offF_, g_, acc, jbuf_, ibuf_);
 }
 
+void ChainProblem::addAxisPrior(const Free::AxisPrior& p, Accumulator& acc) const {
+  // a function of its block's 4 entries alone (the link between the two axes): their columns by
+  // central differences, on a handful of 4x4 transforms
+  const int b = p.geometry.link;
+  auto residuals = [&](const double* xb, double* r) {
+    const int k = chain::axisResiduals(p.geometry.kind, chain_.link[b - 1] * chain::perturbation(xb), r);
+    for (int i = 0; i < k; ++i) r[i] *= i == 1 && p.geometry.kind == chain::AxisGeometry::Intersecting ? p.w_length : p.w_angle;
+    return k;
+  };
+  double r[2], rp[2], rm[2], J[8];
+  const int k = residuals(kin_.data() + 4 * b, r);
+  int idx[4];
+  for (int a = 0; a < 4; ++a) {
+    idx[a] = 4 * b + a;
+    double xp[4], xm[4];
+    for (int e = 0; e < 4; ++e) xp[e] = xm[e] = kin_[4 * b + e];
+    const double h = 1e-7;
+    xp[a] += h;
+    xm[a] -= h;
+    residuals(xp, rp);
+    residuals(xm, rm);
+    for (int i = 0; i < k; ++i) J[a * k + i] = (rp[i] - rm[i]) / (2 * h);
+  }
+  acc.add(r, k, J, idx, 4, 1.0, false);
+}
+
 void ChainProblem::evaluate(const Eigen::VectorXd& x, Accumulator& acc) const {
   kin_ = free_.kinematics ? Eigen::VectorXd(x.head(4 * n_)) : Eigen::VectorXd::Zero(4 * n_);
   const Eigen::Matrix3Xd F = features(x);
@@ -158,6 +184,8 @@ void ChainProblem::evaluate(const Eigen::VectorXd& x, Accumulator& acc) const {
     }
   }
   if (gauge_scale_ && free_.structure) addScaleGauge(F, offF_, g_, acc, gj_, gi_);
+  if (free_.kinematics)
+    for (const Free::AxisPrior& p : free_.axis_priors) addAxisPrior(p, acc);
   if (free_.structure && !d_.squares.empty()) {
     // every square tag stays square: a deviation of kTagSquareTolerance of its diagonal costs
     // as much as a pixel (stage A and StageC leave the squares out: a start's structure may be

@@ -99,6 +99,14 @@ class ChainProblem : public LsqProblem {
   struct Free {
     bool kinematics = true, structure = true, cameras = true;
     std::vector<char> distortion;  ///< with cameras: per camera, its lens distortion too (empty: none)
+    /// With kinematics: pairs of consecutive axes drawn toward a geometry by a Gaussian prior,
+    /// of spreads 1 / w_angle (radians) and 1 / w_length (the model's length unit) in units of
+    /// the pixel noise: the arm's design, within its manufacturing tolerance.
+    struct AxisPrior {
+      chain::AxisGeometry geometry;
+      double w_angle = 0, w_length = 0;
+    };
+    std::vector<AxisPrior> axis_priors;
   };
   ChainProblem(const Dataset& d, const std::vector<char>& active, const std::vector<std::size_t>& obs_offset,
                const Model& start, Free free, const Gauge& g, bool gauge_scale)
@@ -132,6 +140,7 @@ class ChainProblem : public LsqProblem {
   void evaluate(const Eigen::VectorXd& x, Accumulator& acc) const override;
 
  private:
+  void addAxisPrior(const Free::AxisPrior& p, Accumulator& acc) const;
   void setStart(const Model& m) {
     chain_ = chain::fromDh(m);
     n_ = m.dof();

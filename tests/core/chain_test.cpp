@@ -157,5 +157,48 @@ TEST(Chain, BackToDhPredictsTheSamePixels) {
   }
 }
 
+// The geometries of consecutive axes the learner draws a model toward (learn.cpp,
+// drawAxesToDesign): a UR5's are its design exactly, with zero residual; tilting axis 3 by 0.3
+// degrees leaves a residual of that angle, and a gate of 0.1 degree no longer counts the pair
+// parallel; moving axis 5 off axis 4 by 2 mm leaves that distance. Axes 0.3 rad off every design
+// (a random arm's) are none.
+TEST(Chain, AxisGeometriesOfAUr5AreItsDesign) {
+  const Model m = test::makeModel(test::ur5Dh(), 1, 4, 1);
+  const chain::Chain c = chain::fromDh(m);
+  const std::vector<chain::AxisGeometry> g = chain::nearCanonicalAxes(c, 1e-3, 1e-4);
+  using K = chain::AxisGeometry;
+  const std::vector<std::pair<K::Kind, int>> want = {
+      {K::Intersecting, 1}, {K::Parallel, 2}, {K::Parallel, 3}, {K::Intersecting, 4}, {K::Intersecting, 5}};
+  ASSERT_EQ(g.size(), want.size());
+  for (std::size_t i = 0; i < g.size(); ++i) {
+    EXPECT_EQ(g[i].kind, want[i].first) << chain::toString(g[i]);
+    EXPECT_EQ(g[i].link, want[i].second) << chain::toString(g[i]);
+    double r[2];
+    const int k = chain::axisResiduals(g[i].kind, c.link[g[i].link - 1], r);
+    for (int a = 0; a < k; ++a) EXPECT_NEAR(r[a], 0.0, 1e-12) << chain::toString(g[i]);
+  }
+  EXPECT_EQ(chain::toString(g[0]), "1-2 perpendicular, intersecting");
+  EXPECT_EQ(chain::toString(g[1]), "2-3 parallel");
+
+  const double tilt = 0.3 * M_PI / 180;
+  Eigen::Matrix<double, Eigen::Dynamic, 4> dh = test::ur5Dh();
+  dh(2, 3) += tilt;   // axis 4 off parallel to axis 3
+  dh(3, 2) += 0.002;  // axis 5 2 mm off axis 4
+  const chain::Chain t = chain::fromDh(test::makeModel(dh, 1, 4, 1));
+  double r[2];
+  chain::axisResiduals(K::Parallel, t.link[2], r);
+  EXPECT_NEAR(std::hypot(r[0], r[1]), std::sin(tilt), 1e-12);
+  EXPECT_EQ(chain::axisResiduals(K::Intersecting, t.link[3], r), 2);
+  EXPECT_NEAR(std::abs(r[1]), 0.002, 1e-12);
+  bool parallel34 = false;
+  for (const chain::AxisGeometry& a : chain::nearCanonicalAxes(t, 0.1 * M_PI / 180, 1e-3))
+    parallel34 |= a.link == 3 && a.kind == K::Parallel;
+  EXPECT_FALSE(parallel34);
+
+  Eigen::Matrix<double, Eigen::Dynamic, 4> off = test::ur5Dh();
+  for (int i = 0; i < 5; ++i) off(i, 3) += 0.3;
+  EXPECT_TRUE(chain::nearCanonicalAxes(chain::fromDh(test::makeModel(off, 1, 4, 1)), 0.05, 1e-3).empty());
+}
+
 }  // namespace
 }  // namespace dvs

@@ -17,6 +17,7 @@
 #include "dvs/formats.hpp"
 #include "dvs/learn.hpp"
 #include "dvs/refit.hpp"
+#include "dvs/robot.hpp"
 #include "dvs/synth.hpp"
 #include "synth_case.hpp"
 
@@ -360,6 +361,46 @@ TEST(Learn, ForecastsTheErrorOnNewSamples) {
   EXPECT_LT(se, 0.006) << "the seeds disagree too much for the test to tell anything";
   EXPECT_LE(std::abs(mean), 3 * se) << "forecast " << forecast << ", measured " << measured;
   EXPECT_GT(forecast, 1.02);  // the case is one where the data limit the model
+}
+
+// The arm's design (LearnOptions::axis_tolerance_rad): a UR5's consecutive axes are parallel
+// (2-3-4) or perpendicular and meeting (the others), and one tag seen by one camera determines
+// their tilts poorly. Drawn toward that design within 0.2 degrees, the models of 16 seeds (50
+// samples) predict new samples better than with every axis the data's alone: paired, the
+// ratio to the floor falls by 0.011, 5 standard errors (1.062 -> 1.051; the worst seed 1.110 ->
+// 1.091). A real arm is off its design by its manufacturing tolerance: with the robot file's
+// deviations (0.1-0.2 degrees, 1-3 mm) as the true arm, the fall is 0.009, 3.3 standard errors.
+// Each is asserted to 2 standard errors.
+TEST(Learn, AxesDrawnToTheArmsDesignPredictNewSamplesBetter) {
+  const RobotDescription ur5 = loadRobot(std::string(DVS_SOURCE_DIR_FOR_TESTS) + "/scenarios/robots/ur5.yaml");
+  for (const bool deviated : {false, true}) {
+    std::vector<double> diff;
+    double with = 0, without = 0;
+    for (std::uint64_t seed = 1; seed <= 16; ++seed) {
+      const SynthOptions o = singleTag(1, seed);
+      std::mt19937_64 rng(o.seed);
+      Case c;
+      c.truth = synthModel(o, rng);
+      if (deviated) c.truth.dh = ur5.dhTrue();
+      const Eigen::VectorXd home = synthHome(c.truth, o);
+      c.train = synthDataset(c.truth, home, o, 50, rng);
+      c.test = synthDataset(c.truth, home, o, 100, rng);
+      LearnSummary sum;
+      const double r = ratioToFloor(learn(c.train, quiet(), &sum), c);
+      if (!deviated) EXPECT_EQ(sum.axes.size(), 5u) << "seed " << seed;
+      LearnOptions free = quiet();
+      free.axis_tolerance_rad = 0;
+      LearnSummary fs;
+      const double r0 = ratioToFloor(learn(c.train, free, &fs), c);
+      EXPECT_TRUE(fs.axes.empty());
+      diff.push_back(r - r0);
+      with += r / 16;
+      without += r0 / 16;
+    }
+    const auto [mean, se] = meanAndStandardError(diff);
+    EXPECT_LT(mean, -2 * se) << (deviated ? "deviated" : "datasheet") << " arm: with the design " << with
+                             << ", without " << without;
+  }
 }
 
 // The samples that forecast 1.05x: from 15 samples (forecast 1.16x) the learner says how many
