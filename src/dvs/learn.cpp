@@ -299,6 +299,8 @@ struct Attempt {
   std::vector<std::string> warnings;
   double noise_px = 0;            // per-axis sigma estimated from the stage-A residuals (0: no stage A)
   double train_mean_px = 0;       // mean error of the observations kept
+  std::vector<double> camera_mean_px;  // the same per camera (NaN: none kept)
+  std::vector<std::size_t> camera_kept;  // observations kept per camera
   double score = HUGE_VAL;        // mean of min(error, 10 px) over every observation: lower is better
   std::size_t clean_rejected = 0; // set aside, yet explained by stage A
   std::string verdict;            // empty: fits as well as the noise allows; else what is wrong (judge())
@@ -310,10 +312,42 @@ struct Attempt {
   ChainProblem::Free free;
   double delta = 0;
   explicit Attempt(const Observations& o) : ob(o) {}
+  // train_mean_px, camera_mean_px, camera_kept and score of `model` (a detection behind its
+  // camera counts 1000 px)
+  void judgeTraining() {
+    const std::vector<double> err = ob.errors(model);
+    const int nc = ob.d.numCameras();
+    std::vector<double> sum(nc, 0.0);
+    camera_kept.assign(nc, 0);
+    double se = 0, sc = 0;
+    std::size_t cnt = 0, all = 0;
+    for (std::size_t k = 0; k < ob.d.samples.size(); ++k)
+      for (std::size_t a = 0; a < ob.d.samples[k].obs.size(); ++a) {
+        const std::size_t i = ob.off[k] + a;
+        const double e = std::isfinite(err[i]) ? err[i] : 1e3;
+        sc += std::min(e, 10.0);
+        ++all;
+        if (!ob.active[i]) continue;
+        se += e;
+        ++cnt;
+        const int c = ob.d.samples[k].obs[a].camera;
+        sum[c] += e;
+        ++camera_kept[c];
+      }
+    train_mean_px = cnt ? se / cnt : 0;
+    score = all ? sc / all : HUGE_VAL;
+    camera_mean_px.assign(nc, std::numeric_limits<double>::quiet_NaN());
+    for (int c = 0; c < nc; ++c)
+      if (camera_kept[c]) camera_mean_px[c] = sum[c] / camera_kept[c];
+  }
 };
 
 // A forecast above this is warned about (20 samples of most cases are forecast 1.07-1.21x).
 constexpr double kPoorForecast = 1.2;
+// One camera's leave-one-out mean above this is warned about (it reads a little above the
+// forecast for the sample count: the mean over n - 1 samples): 1.5x, well clear of what the
+// cameras of the shipped cases read at 20 samples and more.
+constexpr double kPoorCameraForecast = 1.5;
 
 // What the training data say about new samples: the forecast of the error a stage-C fit makes
 // on samples it has not seen, over the detection noise's own (a ratio to the noise floor).
@@ -360,14 +394,22 @@ class HeldOutForecast {
     first_.assign(d.samples.size() + 1, 0);
     cnt_.assign(d.samples.size(), 0);
     for (std::size_t k = 0; k < d.samples.size(); ++k) {
-      for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) cnt_[k] += ob.active[ob.off[k] + a];
+      for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a)
+        if (ob.active[ob.off[k] + a]) {
+          ++cnt_[k];
+          cam_.push_back(d.samples[k].obs[a].camera);
+        }
       first_[k + 1] = first_[k] + cnt_[k];
     }
+    cameras_ = d.numCameras();
     ok_ = rows_.size() == ob.numActive();  // else not the layout expected: no forecast
   }
 
   struct Result {
     double ratio = std::numeric_limits<double>::quiet_NaN();  // the forecast for the samples' count
+    // per camera, its detections' leave-one-out mean (1 + excess; NaN: none): a camera the
+    // training data determine poorly stands out here, where the overall mean can hide it
+    std::vector<double> camera_ratio;
     int samples_for_105 = 0;
     std::size_t unpredictable = 0;
   };
@@ -385,6 +427,7 @@ class HeldOutForecast {
     if (!ok_ || n < 3) return res;
     const LeaveOneOut full = leaveOneOut(all);
     res.unpredictable = full.unpredictable;
+    for (const double e : full.camera_excess) res.camera_ratio.push_back(1 + e);
     if (!(full.excess >= 0)) return res;
     // the law A / (n - c) through both means (at n - 1 and m - 1 samples); c = 0 when the
     // subset says nothing more
@@ -404,6 +447,7 @@ class HeldOutForecast {
  private:
   struct LeaveOneOut {
     double excess = std::numeric_limits<double>::quiet_NaN();  // mean sqrt(1 + v) - 1
+    std::vector<double> camera_excess;                         // the same per camera
     std::size_t unpredictable = 0;
   };
 
@@ -440,6 +484,8 @@ class HeldOutForecast {
     const std::size_t stride = static_cast<std::size_t>(std::max(1.0, std::ceil(work / 1e8)));
     double sum = 0;
     std::size_t counted = 0, taken = 0;
+    std::vector<double> csum(cameras_, 0.0);
+    std::vector<std::size_t> ccount(cameras_, 0);
     for (std::size_t k = 0; k < S; ++k) {
       const int r = 2 * cnt_[k];
       if (!in[k] || r == 0 || taken++ % stride != 0) continue;
@@ -452,11 +498,16 @@ class HeldOutForecast {
           ++out.unpredictable;
           continue;
         }
-        sum += std::sqrt(1 + std::max(v[i], 0.0));
+        const double e = std::sqrt(1 + std::max(v[i], 0.0));
+        sum += e;
         ++counted;
+        csum[cam_[first_[k] + i]] += e;
+        ++ccount[cam_[first_[k] + i]];
       }
     }
     if (counted) out.excess = sum / counted - 1;
+    for (int c = 0; c < cameras_; ++c)
+      out.camera_excess.push_back(ccount[c] ? csum[c] / ccount[c] - 1 : std::numeric_limits<double>::quiet_NaN());
     return out;
   }
 
@@ -494,8 +545,9 @@ class HeldOutForecast {
     return v;
   }
 
-  int p_ = 0;
+  int p_ = 0, cameras_ = 0;
   bool ok_ = false;
+  std::vector<int> cam_;  // the camera of each row pair
   std::vector<Eigen::Matrix<double, 2, Eigen::Dynamic>> rows_;
   Eigen::MatrixXd N_;
   std::vector<std::size_t> first_;
@@ -761,20 +813,7 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
   at.delta = delta;
   at.model = model;
   // ---- how well the model explains its own training data
-  const std::vector<double> err = ob.errors(model);
-  double se = 0, sc = 0;
-  std::size_t cnt = 0, all = 0;
-  for (std::size_t i = 0; i < err.size(); ++i) {
-    const double e = std::isfinite(err[i]) ? err[i] : 1e3;
-    sc += std::min(e, 10.0);
-    ++all;
-    if (ob.active[i]) {
-      se += e;
-      ++cnt;
-    }
-  }
-  at.train_mean_px = cnt ? se / cnt : 0;
-  at.score = all ? sc / all : HUGE_VAL;
+  at.judgeTraining();
   at.errA = std::move(errA);
   at.countA = std::move(countA);
 }
@@ -783,6 +822,20 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
 // start reached (a stage A stuck in a poor minimum reads the noise too high, and would let its
 // own poor fit pass): empty when the attempt fits its training data as well as that noise
 // allows, else what is wrong.
+// A camera whose kept training detections the fit explains far worse than the noise allows
+// (over 1.5x its mean error radius, from at least kJudgedDetections of them: their mean is then
+// known to about 15%), the first of them; -1 when none. The overall mean can hide it: a camera
+// that sees the marker in 5 of 50 samples is a tenth of the detections (one tag, two cameras:
+// its training error 1.42 px against 0.38 px for the other camera, its error on new samples
+// 6.4 px, the model written with exit 0 before this rule).
+constexpr std::size_t kJudgedDetections = 12;
+int poorCamera(const Attempt& at, double expect) {
+  for (std::size_t c = 0; c < at.camera_mean_px.size(); ++c)
+    if (at.camera_kept[c] >= kJudgedDetections && at.camera_mean_px[c] > 1.5 * expect + 0.01)
+      return static_cast<int>(c);
+  return -1;
+}
+
 void judge(Attempt& at, const LearnOptions& o, double noise_px) {
   const Observations& ob = at.ob;
   const Dataset& d = ob.d;
@@ -819,6 +872,12 @@ void judge(Attempt& at, const LearnOptions& o, double noise_px) {
                     "training error %.3f px (mean) is far above the noise level of the detections (%.3f px, from "
                     "stage A)",
                     at.train_mean_px, expect);
+      at.verdict = buf;
+    } else if (const int c = poorCamera(at, expect); c >= 0) {
+      std::snprintf(buf, sizeof buf,
+                    "camera %s's training error %.3f px (mean, %zu detections) is far above the noise level of the "
+                    "detections (%.3f px, from stage A)",
+                    d.cameras[c].name.c_str(), at.camera_mean_px[c], at.camera_kept[c], expect);
       at.verdict = buf;
     } else if (at.clean_rejected > allowed) {
       std::snprintf(buf, sizeof buf,
@@ -883,15 +942,7 @@ void drawAxesToDesign(Attempt& at, const LearnOptions& o, const Reporter& rep) {
                 o.axis_tolerance_rad * 180 / M_PI, list.c_str(), r.cost_before / nobs, r.cost_after / nobs,
                 secondsSince(t0));
   rep.line(buf);
-  const std::vector<double> err = at.ob.errors(at.model);
-  double se = 0;
-  std::size_t cnt = 0;
-  for (std::size_t i = 0; i < err.size(); ++i)
-    if (at.ob.active[i]) {
-      se += std::isfinite(err[i]) ? err[i] : 1e3;
-      ++cnt;
-    }
-  at.train_mean_px = cnt ? se / cnt : 0;
+  at.judgeTraining();
 }
 
 // The start of the full fit from camera c's data alone: a model learned from them (one camera,
@@ -1026,6 +1077,18 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
       std::snprintf(buf, sizeof buf, "forecast on new samples: %.3fx the noise floor, from the information in these %d samples%s",
                     f.ratio, n0, more.c_str());
       rep.line(buf);
+      for (std::size_t c = 0; c < f.camera_ratio.size(); ++c) {
+        // one camera's own leave-one-out mean, when the whole is not warned about already
+        if (!(f.camera_ratio[c] > kPoorCameraForecast) || f.ratio > kPoorForecast || d.numCameras() < 2) continue;
+        int seen = 0;
+        for (const Sample& smp : d.samples)
+          seen += std::any_of(smp.obs.begin(), smp.obs.end(), [&](const Observation& ob) { return ob.camera == static_cast<int>(c); });
+        std::snprintf(buf, sizeof buf,
+                      "the training data determine camera %s poorly: its forecast error on new samples is %.2fx the "
+                      "noise floor (it detected the marker in %d of %zu samples); collect samples it sees",
+                      d.cameras[c].name.c_str(), f.camera_ratio[c], seen, d.samples.size());
+        sum.warnings.push_back(buf);
+      }
       if (f.ratio > kPoorForecast) {
         std::snprintf(buf, sizeof buf,
                       "the training data determine the model poorly: its forecast error on new samples is %.2fx the "

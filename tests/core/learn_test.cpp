@@ -232,6 +232,21 @@ SynthOptions singleTag(int cameras, std::uint64_t seed) {
   return o;
 }
 
+// A single-tag case of `samples` (100 held out): the UR5 of its datasheet, or with `deviated`
+// the true arm of scenarios/robots/ur5.yaml (the datasheet plus each link's deviation).
+Case singleTagCase(int cameras, std::uint64_t seed, int samples, bool deviated) {
+  const SynthOptions o = singleTag(cameras, seed);
+  std::mt19937_64 rng(o.seed);
+  Case c;
+  c.truth = synthModel(o, rng);
+  if (deviated)
+    c.truth.dh = loadRobot(std::string(DVS_SOURCE_DIR_FOR_TESTS) + "/scenarios/robots/ur5.yaml").dhTrue();
+  const Eigen::VectorXd home = synthHome(c.truth, o);
+  c.train = synthDataset(c.truth, home, o, samples, rng);
+  c.test = synthDataset(c.truth, home, o, 100, rng);
+  return c;
+}
+
 // One camera: each view's pose has two solutions, and the kinematics choose them jointly.
 // 100 samples: the worst of three seeds within 1.10x the floor (over 16 seeds the learner was
 // 1.01-1.05x).
@@ -372,19 +387,11 @@ TEST(Learn, ForecastsTheErrorOnNewSamples) {
 // deviations (0.1-0.2 degrees, 1-3 mm) as the true arm, the fall is 0.009, 3.3 standard errors.
 // Each is asserted to 2 standard errors.
 TEST(Learn, AxesDrawnToTheArmsDesignPredictNewSamplesBetter) {
-  const RobotDescription ur5 = loadRobot(std::string(DVS_SOURCE_DIR_FOR_TESTS) + "/scenarios/robots/ur5.yaml");
   for (const bool deviated : {false, true}) {
     std::vector<double> diff;
     double with = 0, without = 0;
     for (std::uint64_t seed = 1; seed <= 16; ++seed) {
-      const SynthOptions o = singleTag(1, seed);
-      std::mt19937_64 rng(o.seed);
-      Case c;
-      c.truth = synthModel(o, rng);
-      if (deviated) c.truth.dh = ur5.dhTrue();
-      const Eigen::VectorXd home = synthHome(c.truth, o);
-      c.train = synthDataset(c.truth, home, o, 50, rng);
-      c.test = synthDataset(c.truth, home, o, 100, rng);
+      const Case c = singleTagCase(1, seed, 50, deviated);
       LearnSummary sum;
       const double r = ratioToFloor(learn(c.train, quiet(), &sum), c);
       if (!deviated) EXPECT_EQ(sum.axes.size(), 5u) << "seed " << seed;
@@ -401,6 +408,46 @@ TEST(Learn, AxesDrawnToTheArmsDesignPredictNewSamplesBetter) {
     EXPECT_LT(mean, -2 * se) << (deviated ? "deviated" : "datasheet") << " arm: with the design " << with
                              << ", without " << without;
   }
+}
+
+// Never a silent poor camera. One tag, two cameras, the deviated UR5, seed 10: camera 0 sees the
+// tag in 5 of the 50 samples, and the overall mean hides it. Judged by that mean alone, the
+// model was written 4.4x the floor on new samples (camera 0 at 6.2 px), exit 0, with no word
+// about camera 0's data. Now:
+// - a start whose fit explains one camera's training detections far worse than the noise level
+//   fails, as one that explains all of them so (dvs learn on this dataset written to a file,
+//   its pixels rounded to 1e-7 px: every start from camera 1's views fails so, and the start
+//   from camera 1's model alone gives 1.3x);
+// - the learner forecasts each camera's error on new samples apart (its detections' leave-one-
+//   out mean), and warns about a camera above 1.5x the floor, saying how many samples saw the
+//   marker (here the fit passes with 4 of camera 0's 20 detections set aside: 2.7x).
+TEST(Learn, APoorlyDeterminedCameraIsNeverSilent) {
+  const Case c = singleTagCase(2, 10, 50, true);
+  LearnSummary sum;
+  const Model m = learn(c.train, quiet(), &sum);
+  const bool warned = std::any_of(sum.warnings.begin(), sum.warnings.end(), [](const std::string& w) {
+    return w.find("determine camera cam0 poorly") != std::string::npos && w.find("in 5 of 50 samples") != std::string::npos;
+  });
+  const double r = ratioToFloor(m, c);
+  EXPECT_TRUE(r < 1.5 || warned) << r << "x the floor, and no warning about camera cam0";
+  EXPECT_TRUE(warned);  // this seed's path: the fit passes, the forecast sees the camera
+}
+
+// The per-camera forecast does not cry wolf: a UR5 with a marker cube (50 samples) and with 12
+// features from 20 samples, seeds 1-4, two cameras that see the marker in most samples: nothing
+// is warned about a camera.
+TEST(Learn, WellSeenCamerasAreNotWarnedAbout) {
+  for (const int samples : {50, 20})
+    for (std::uint64_t seed = 1; seed <= 4; ++seed) {
+      SynthOptions o;
+      o.robot = "ur5";
+      o.marker_cube = samples == 50;
+      o.seed = seed;
+      LearnSummary sum;
+      learn(makeCase(o, samples).train, quiet(), &sum);
+      for (const std::string& w : sum.warnings)
+        EXPECT_EQ(w.find("determine camera"), std::string::npos) << samples << " samples, seed " << seed << ": " << w;
+    }
 }
 
 // The samples that forecast 1.05x: from 15 samples (forecast 1.16x) the learner says how many
