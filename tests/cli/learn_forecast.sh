@@ -15,6 +15,20 @@ run learn "$DVS" learn --data train.jsonl --out model.json
 grep -qE "forecast on new samples: 1\.[0-9]+x the noise floor" learn.log && ok ||
   bad "learn printed no forecast: $(tail -c 400 learn.log)"
 
+# the axes drawn to the arm's design: printed, listed in the model (an xArm 6: 2-3 parallel, the
+# others perpendicular), none with --axis-tolerance 0, and a tolerance out of range refused
+grep -q "axes     drawn to the arm's design (0.2 deg): .*2-3 parallel" learn.log && ok ||
+  bad "learn printed no axes drawn to the design: $(grep axes learn.log)"
+python3 -c 'import json, sys; a = json.load(open("model.json"))["learned"]["axes"]; print(a); sys.exit(0 if "2-3 parallel" in a else 1)' &&
+  ok || bad "model.json lists no learned.axes with 2-3 parallel"
+run learn_free "$DVS" learn --data train.jsonl --out free.json --axis-tolerance 0
+[ "$rc" -eq 0 ] && ! grep -q "drawn to the arm" learn_free.log &&
+  python3 -c 'import json, sys; sys.exit(0 if json.load(open("free.json"))["learned"]["axes"] == [] else 1)' && ok ||
+  bad "learn --axis-tolerance 0: exit $rc: $(grep axes learn_free.log)"
+run learn_bad "$DVS" learn --data train.jsonl --out bad.json --axis-tolerance -1
+[ "$rc" -ne 0 ] && [ ! -e bad.json ] && grep -q -- "--axis-tolerance" learn_bad.log && ok ||
+  bad "learn --axis-tolerance -1: exit $rc: $(cat learn_bad.log)"
+
 # the same world: the measured error is the forecast, to the spread of one seed about its
 # forecast (0.013-0.03 of the floor) and of a 100-sample mean (about 2%): within 10%
 run eval_same "$DVS" eval --model model.json --data test.jsonl --json
