@@ -818,16 +818,13 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
   at.countA = std::move(countA);
 }
 
-// The verdict on an attempt against `noise_px`, the lowest noise level that stage A of any
-// start reached (a stage A stuck in a poor minimum reads the noise too high, and would let its
-// own poor fit pass): empty when the attempt fits its training data as well as that noise
-// allows, else what is wrong.
 // A camera whose kept training detections the fit explains far worse than the noise allows
 // (over 1.5x its mean error radius, from at least kJudgedDetections of them: their mean is then
 // known to about 15%), the first of them; -1 when none. The overall mean can hide it: a camera
-// that sees the marker in 5 of 50 samples is a tenth of the detections (one tag, two cameras:
-// its training error 1.42 px against 0.38 px for the other camera, its error on new samples
-// 6.4 px, the model written with exit 0 before this rule).
+// that sees the marker in 5 of 50 samples has a tenth of the detections (one tag, two cameras:
+// a start explained that camera's 16 kept detections to 0.86 px against a noise level of
+// 0.54 px, and the other camera's to the noise; judged by the overall mean, such a model was
+// written 4x the floor on new samples, that camera at 6 px).
 constexpr std::size_t kJudgedDetections = 12;
 int poorCamera(const Attempt& at, double expect) {
   for (std::size_t c = 0; c < at.camera_mean_px.size(); ++c)
@@ -836,6 +833,10 @@ int poorCamera(const Attempt& at, double expect) {
   return -1;
 }
 
+// The verdict on an attempt against `noise_px`, the lowest noise level that stage A of any
+// start reached (a stage A stuck in a poor minimum reads the noise too high, and would let its
+// own poor fit pass): empty when the attempt fits its training data as well as that noise
+// allows, else what is wrong.
 void judge(Attempt& at, const LearnOptions& o, double noise_px) {
   const Observations& ob = at.ob;
   const Dataset& d = ob.d;

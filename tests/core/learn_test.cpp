@@ -353,7 +353,8 @@ TEST(Learn, AblationsRunAndTheFullMethodIsAtLeastAsGood) {
 // models make on new samples. 16 seeds of an xArm 6 from 30 samples (2 cameras, 12 features,
 // 0.3 px): each seed's measured ratio spreads by about 0.017 about its forecast (the draw of
 // the training noise), so the mean difference is known to 3 standard errors, about 0.013 (it
-// is 0.004: forecast 1.054, measured 1.057). A forecast on N unscaled dropped real directions
+// is 0.003: forecast 1.052, measured 1.055; 1.054 and 1.057 before the axes were drawn to the
+// design). A forecast on N unscaled dropped real directions
 // of the fit, and read 0.019 low here (1.038).
 TEST(Learn, ForecastsTheErrorOnNewSamples) {
   constexpr int kSeeds = 16;
@@ -450,8 +451,8 @@ TEST(Learn, WellSeenCamerasAreNotWarnedAbout) {
     }
 }
 
-// The samples that forecast 1.05x: from 15 samples (forecast 1.16x) the learner says how many
-// would give 1.05x (31), and models learned from that many samples of other seeds are forecast
+// The samples that forecast 1.05x: from 15 samples (forecast 1.14x) the learner says how many
+// would give 1.05x (29; 1.16x and 31 before the axes were drawn to the design), and models learned from that many samples of other seeds are forecast
 // at 1.05x (a forecast spreads by about 0.004 over seeds: 3 of those) and measured there (4
 // seeds: their mean to 3 standard errors, plus 0.005 for the forecast's own bias, which the
 // test above bounds).
@@ -497,8 +498,9 @@ TEST(Learn, SamplesThatSeeNothingCountInTheSamplesAskedFor) {
 }
 
 // A model the data determine poorly is written with a warning that says so and how many
-// samples would do: 12 samples of an xArm 6 are forecast 1.21-1.33x the floor over seeds 5-8
-// (measured 1.14-1.40x; seed 5: 1.30 and 1.19), 30 samples 1.05x (no warning).
+// samples would do: 12 samples of an xArm 6 are forecast 1.15-1.25x the floor over seeds 5-8
+// (measured 1.13-1.27x; seed 5: 1.25 and 1.15; 1.21-1.33x and 1.14-1.40x before the axes were
+// drawn to the arm's design), 30 samples 1.05x (no warning).
 TEST(Learn, WarnsWhenTheDataDetermineTheModelPoorly) {
   SynthOptions o;
   o.robot = "xarm6";
