@@ -61,6 +61,12 @@ int runCollect(const CollectArgs& a) {
   // the options were range-checked by the parser: given means used, never a silent fallback
   const int n_samples = a.samples > 0 ? a.samples : sc.collect.samples;
   const unsigned seed = a.seed ? *a.seed : sc.seed;
+  if (sc.collect.up_to > 0 && a.samples <= 0 && !a.quiet)
+    std::fprintf(stderr,
+                 "dvs collect: the scenario's collect.up_to (%d) is for dvs run, which learns between rounds and "
+                 "collects what the forecast asks for; collecting collect.samples (%d) here (dvs learn then says how "
+                 "many samples would give 1.05x)\n",
+                 sc.collect.up_to, n_samples);
   const double sigma = a.babble >= 0 ? a.babble : sc.collect.babble_rad;
   if (!a.images.empty()) makeDirs(a.images);
 

@@ -81,5 +81,15 @@ if [ $rc -ne 0 ]; then
   [ "$(grep -c . gl.log)" -eq 1 ] || bad "broken GL driver: more than one line: $(cat gl.log)"
 fi
 
+# collect.up_to is the runner's (it learns between rounds): dvs collect says so, and collects
+# collect.samples
+sed 's/^collect: {samples: 50, babble_rad: 0.3}/collect: {samples: 3, babble_rad: 0.3, up_to: 60}/' \
+  "$SRC/scenarios/ur5.yaml" >upto.yaml
+grep -q "up_to: 60" upto.yaml || bad "test setup: no up_to in upto.yaml"
+"$DVS" collect upto.yaml --seed 3 --out upto.jsonl >upto.log 2>&1 || bad "collect with up_to: $(cat upto.log)"
+[ "$(wc -l <upto.jsonl)" -eq 4 ] || bad "collect with up_to: expected header + 3 samples"
+grep -q "collect.up_to (60) is for dvs run" upto.log && grep -q "collecting collect.samples (3)" upto.log ||
+  bad "collect with up_to said nothing of it: $(cat upto.log)"
+
 [ $failed -eq 0 ] && echo "collect_basic: all checks passed"
 exit $((failed > 0))

@@ -395,7 +395,9 @@ TEST(Learn, AxesDrawnToTheArmsDesignPredictNewSamplesBetter) {
       const Case c = singleTagCase(1, seed, 50, deviated);
       LearnSummary sum;
       const double r = ratioToFloor(learn(c.train, quiet(), &sum), c);
-      if (!deviated) EXPECT_EQ(sum.axes.size(), 5u) << "seed " << seed;
+      if (!deviated) {
+        EXPECT_EQ(sum.axes.size(), 5u) << "seed " << seed;
+      }
       LearnOptions free = quiet();
       free.axis_tolerance_rad = 0;
       LearnSummary fs;
