@@ -314,7 +314,7 @@ struct Attempt {
   explicit Attempt(const Observations& o) : ob(o) {}
   // train_mean_px, camera_mean_px, camera_kept and score of `model` (a detection behind its
   // camera counts 1000 px)
-  void judgeTraining() {
+  void measureTraining() {
     const std::vector<double> err = ob.errors(model);
     const int nc = ob.d.numCameras();
     std::vector<double> sum(nc, 0.0);
@@ -813,7 +813,7 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
   at.delta = delta;
   at.model = model;
   // ---- how well the model explains its own training data
-  at.judgeTraining();
+  at.measureTraining();
   at.errA = std::move(errA);
   at.countA = std::move(countA);
 }
@@ -906,25 +906,20 @@ void drawAxesToDesign(Attempt& at, const LearnOptions& o, const Reporter& rep) {
   const auto t0 = Clock::now();
   const Dataset& d = at.ob.d;
   Workspace ws(at.model);
-  std::vector<Vec3> centres;
+  Eigen::Matrix3Xd centres(3, d.samples.size());
+  int seen = 0;
   for (const Sample& smp : d.samples) {
     if (smp.obs.empty()) continue;  // the motion the detections saw
     forward(at.model, smp.q, ws);
-    centres.push_back(ws.p_w.rowwise().mean());
+    centres.col(seen++) = ws.p_w.rowwise().mean();
   }
-  if (centres.empty()) return;
-  Vec3 mean = Vec3::Zero();
-  for (const Vec3& c : centres) mean += c;
-  mean /= static_cast<double>(centres.size());
-  double ms = 0;
-  for (const Vec3& c : centres) ms += (c - mean).squaredNorm();
-  const double length = o.axis_tolerance_length * std::sqrt(ms / static_cast<double>(centres.size()));
+  if (seen == 0) return;
+  const double length = o.axis_tolerance_length * std::sqrt(featureMs(centres.leftCols(seen)));
   if (!(length > 0)) return;
   const std::vector<chain::AxisGeometry> near =
       chain::nearCanonicalAxes(chain::fromDh(at.model), kAxisGate * o.axis_tolerance_rad, kAxisGate * length);
   if (near.empty()) return;
   ChainProblem::Free free = at.free;
-  free.axis_priors.clear();
   for (const chain::AxisGeometry& g : near)
     free.axis_priors.push_back({g, at.noise_px / o.axis_tolerance_rad, at.noise_px / length});
   const ChainProblem C(d, at.ob.active, at.ob.off, at.model, free, at.g, true);
@@ -943,7 +938,7 @@ void drawAxesToDesign(Attempt& at, const LearnOptions& o, const Reporter& rep) {
                 o.axis_tolerance_rad * 180 / M_PI, list.c_str(), r.cost_before / nobs, r.cost_after / nobs,
                 secondsSince(t0));
   rep.line(buf);
-  at.judgeTraining();
+  at.measureTraining();
 }
 
 // The start of the full fit from camera c's data alone: a model learned from them (one camera,
