@@ -108,12 +108,20 @@ inline double forecastMeanPx(double noise_px, double expected_ratio) {
   return noise_px > 0 ? 1.2533 * noise_px * expected_ratio : std::numeric_limits<double>::quiet_NaN();
 }
 /// What `dvs learn` forecast for a model's error on new samples (extra keys
-/// "learned": {"expected_ratio", "noise_px"}): absent, or not numbers, leave it unknown.
+/// "learned": {"expected_ratio", "noise_px", "train_mean_px"}): absent, or not numbers, leave it
+/// unknown.
 struct LearnedForecast {
   double expected_ratio = std::numeric_limits<double>::quiet_NaN();  ///< over the noise floor
   double noise_px = std::numeric_limits<double>::quiet_NaN();        ///< detection noise, sigma per axis
+  double train_mean_px = std::numeric_limits<double>::quiet_NaN();   ///< mean error on its training detections
   double meanPx() const { return forecastMeanPx(noise_px, expected_ratio); }
   bool known() const { return std::isfinite(meanPx()); }
+  /// The error the model usually makes: the forecast, or its training error when that is
+  /// higher (a model that lacks something its data hold, such as a lens, errs so everywhere,
+  /// which the forecast from the data's information does not count). NaN when not known().
+  double usualPx() const {
+    return known() && std::isfinite(train_mean_px) ? std::max(meanPx(), train_mean_px) : meanPx();
+  }
 };
 LearnedForecast readLearnedForecast(const std::string& model_path);
 /// Writes a model atomically; refuses a model that fails Model::validate() or has a non-finite

@@ -52,8 +52,9 @@ dvs::app::CommandRegistrar eval_command("eval", "Pixel error (mean, median, RMS)
       radial = dvs::radialProfiles(m, d);
       forecast = dvs::readLearnedForecast(a->model);
     }
-    // measured far above what the training data forecast: these detections are not like them
-    const bool unlike = forecast.known() && ev.overall.count > 0 && ev.overall.mean > 1.5 * forecast.meanPx();
+    // measured far above what the training data forecast, and above the model's error on them:
+    // these detections are not like them
+    const bool unlike = forecast.known() && ev.overall.count > 0 && ev.overall.mean > 1.5 * forecast.usualPx();
     for (const dvs::CameraInfo& c : d.cameras) names.push_back(c.name);
     const int cameras = d.numCameras();
     if (a->json) {
@@ -64,6 +65,8 @@ dvs::app::CommandRegistrar eval_command("eval", "Pixel error (mean, median, RMS)
         j["forecast"] = {{"mean_px", forecast.meanPx()},
                          {"ratio", forecast.expected_ratio},
                          {"noise_px", forecast.noise_px},
+                         {"train_mean_px", std::isfinite(forecast.train_mean_px) ? nlohmann::json(forecast.train_mean_px)
+                                                                                 : nlohmann::json(nullptr)},
                          {"far_above", unlike}};
       for (int c = 0; c < cameras; ++c) {
         auto s = statsJson(ev.per_camera[c]);
@@ -91,10 +94,15 @@ dvs::app::CommandRegistrar eval_command("eval", "Pixel error (mean, median, RMS)
       if (forecast.known()) {
         std::printf("forecast by training: %.4f px (%.3fx its detections' noise, sigma %.4f px per axis)\n",
                     forecast.meanPx(), forecast.expected_ratio, forecast.noise_px);
+        if (forecast.usualPx() > forecast.meanPx())
+          std::printf("its error on its own training detections: %.4f px (mean), above that forecast: the model lacks "
+                      "something its data hold everywhere (a lens?)\n",
+                      forecast.train_mean_px);
         if (unlike)
-          std::printf("the error here is %.1fx that forecast: these detections are not like the training data's (a "
+          std::printf("the error here is %.1fx that %s: these detections are not like the training data's (a "
                       "changed world, noisier detections, or configurations far from those trained on)\n",
-                      ev.overall.mean / forecast.meanPx());
+                      ev.overall.mean / forecast.usualPx(),
+                      forecast.usualPx() > forecast.meanPx() ? "training error" : "forecast");
       }
       if (!unplaced.empty()) {
         std::string list;

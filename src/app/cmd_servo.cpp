@@ -285,10 +285,13 @@ int runServo(const ServoArgs& a) {
   o.change.noise_px = a.noise_px;
   if (!(a.noise_px > 0)) {  // the model's usual error: what dvs learn forecast for it, or 0.3 px
     const LearnedForecast f = readLearnedForecast(a.model);
-    o.change.noise_px = f.known() ? f.meanPx() : 0.3;
+    o.change.noise_px = f.known() ? f.usualPx() : 0.3;
     if (!a.quiet && !a.no_change)
       std::cerr << "dvs servo: the change detector takes the model's usual error as " << o.change.noise_px << " px ("
-                << (f.known() ? "its forecast by dvs learn" : "no forecast in the model: the default") << ")\n";
+                << (!f.known()                   ? "no forecast in the model: the default"
+                    : f.usualPx() > f.meanPx() ? "its training error, above its forecast by dvs learn"
+                                               : "its forecast by dvs learn")
+                << ")\n";
   }
   LiveServo servo(m, target, o);
   FrameReader reader(m, a);

@@ -484,6 +484,7 @@ LearnedForecast readLearnedForecast(const std::string& path) {
   const json& l = j["learned"];
   if (l.contains("expected_ratio") && l["expected_ratio"].is_number()) f.expected_ratio = l["expected_ratio"].get<double>();
   if (l.contains("noise_px") && l["noise_px"].is_number()) f.noise_px = l["noise_px"].get<double>();
+  if (l.contains("train_mean_px") && l["train_mean_px"].is_number()) f.train_mean_px = l["train_mean_px"].get<double>();
   return f;
 }
 

@@ -679,6 +679,57 @@ void fitLensIfPatterned(Attempt& at, const Dataset& d, const Observations& ob, c
   }
 }
 
+// The per-axis noise level that stage A's errors `errA` (over the observations `active`) show:
+// their median radius (1.1774 sigma for Gaussian pixels), corrected for the residual degrees
+// of freedom that stage A's `params` take (gauge: 7). 0 when no error applies.
+double stageANoise(const std::vector<double>& errA, const std::vector<char>& active, int params) {
+  std::vector<double> res;
+  for (std::size_t i = 0; i < errA.size(); ++i)
+    if (active[i] && std::isfinite(errA[i])) res.push_back(errA[i]);
+  if (res.empty()) return 0;
+  std::nth_element(res.begin(), res.begin() + res.size() / 2, res.end());
+  const double dofs = 2.0 * res.size();
+  const double left = std::max(1.0, dofs - params + 7);
+  return res[res.size() / 2] / 1.1774 * std::sqrt(dofs / left);
+}
+
+// Stage A once more, from the full fit `model`: its cameras and structure, and each sample's
+// pose where the kinematics place it. Stage A's parameters contain every full fit's, so this
+// stage A can only explain the data better than the full fit does, and the first stage A
+// should explain them better still. When this one explains them better (the first stuck in a
+// poorer minimum, as in 6 of 54 marker-cube datasets of three arms: an xArm 6 at 1 px read the
+// noise 2.6x too high, which would have let a poor full fit pass the judge and drawn the axes
+// 2.6x too hard), its errors and noise level are the attempt's.
+void checkStageA(Attempt& at, const Observations& ob, const std::vector<int>& samples,
+                 const std::vector<char>& active, const Gauge& g, const LearnOptions& o, double delta,
+                 std::size_t nobs, const Reporter& rep, const Model& model, std::vector<double>& errA) {
+  const Dataset& d = ob.d;
+  std::vector<Vec6> poses;
+  Workspace ws(model);
+  for (int k : samples) {
+    forward(model, d.samples[k].q, ws);
+    poses.push_back(isoToPose(endEffector(ws)));
+  }
+  Model m = model;
+  StageA A(d, active, ob.off, samples, g, m);
+  Eigen::VectorXd xa = A.pack(m, poses);
+  at.stages.push_back(
+      runStage("A-check", A, xa, o, delta, nobs, rep, {0, o.max_iterations / 16, A.posesOffset()}));
+  A.unpack(xa, m, poses);
+  try {  // a fit that left an invalid model (a camera's focal length <= 0) reads no noise level
+    model.validate();
+    m.validate();
+  } catch (const std::exception&) {
+    return;
+  }
+  std::vector<double> e = stageAErrors(ob, m, samples, poses);
+  const double noise = stageANoise(e, active, A.numParams());
+  if (noise > 0 && (!(at.noise_px > 0) || noise < at.noise_px)) {
+    at.noise_px = noise;
+    errA = std::move(e);
+  }
+}
+
 // Stages A, B, C and the outlier refits from one start; judges the result against the noise
 // level that stage A (a free pose per sample, so no kinematic error) leaves.
 void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Reporter& rep) {
@@ -693,6 +744,8 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
   const std::size_t nobs = ob.numActive();
   std::vector<double> errA;  // stage-A error per observation
   std::vector<int> countA;   // active observations per sample in stage A
+  std::vector<int> samplesA; // the samples stage A posed
+  std::vector<char> activeA; // the observations stage A fitted
   if (o.method != LearnMethod::OnlyFull) {
     // ---- stage A: cameras, structure, a pose per sample (samples with >= 3 detections)
     std::vector<int> samples;
@@ -763,18 +816,10 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
       kin = stageB("B-repose");
     }
     errA = stageAErrors(ob, model, samples, poses);
-    // noise level: median error radius (1.1774 sigma for Gaussian pixels), corrected for the
-    // residual degrees of freedom that stage A's parameters take
-    std::vector<double> res;
-    for (std::size_t i = 0; i < errA.size(); ++i)
-      if (ob.active[i] && std::isfinite(errA[i])) res.push_back(errA[i]);
-    if (!res.empty()) {
-      std::nth_element(res.begin(), res.begin() + res.size() / 2, res.end());
-      const double dofs = 2.0 * res.size();
-      const double left = std::max(1.0, dofs - A.numParams() + 7);
-      at.noise_px = res[res.size() / 2] / 1.1774 * std::sqrt(dofs / left);
-    }
+    at.noise_px = stageANoise(errA, ob.active, A.numParams());
     model = kin;
+    samplesA = std::move(samples);
+    activeA = ob.active;
   }
   ChainProblem::Free free;
   if (o.lens == LearnOptions::Lens::On) free.distortion.assign(model.numCameras(), 1);
@@ -807,6 +852,7 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
       rep.line(buf);
     }
     at.fitted_c = true;
+    if (!samplesA.empty()) checkStageA(at, ob, samplesA, activeA, g, o, delta, nobs, rep, model, errA);
   }
   at.g = g;
   at.free = free;
@@ -830,6 +876,20 @@ int poorCamera(const Attempt& at, double expect) {
   for (std::size_t c = 0; c < at.camera_mean_px.size(); ++c)
     if (at.camera_kept[c] >= kJudgedDetections && at.camera_mean_px[c] > 1.5 * expect + 0.01)
       return static_cast<int>(c);
+  return -1;
+}
+
+// A camera that watches a robot's workspace sees it in a field of view of some degrees: a focal
+// length over kMaxFocalWidths image widths (under 3 degrees) is a fit that lost the
+// perspective of its views, not a camera (one tag seen by two cameras: a start whose focal
+// length went to 51 widths read the noise 27x too high in its stage A, and its model was 40x
+// the floor). The first such camera of m, -1 when none.
+constexpr double kMaxFocalWidths = 20;
+int implausibleFocal(const Model& m) {
+  for (int c = 0; c < m.numCameras(); ++c) {
+    const Camera& k = m.cameras[c];
+    if (k.width > 0 && std::max(k.fx, k.fy) > kMaxFocalWidths * k.width) return c;
+  }
   return -1;
 }
 
@@ -861,6 +921,14 @@ void judge(Attempt& at, const LearnOptions& o, double noise_px) {
   }
   if (!invalid.empty()) {
     at.verdict = "the fit left an invalid model (" + invalid + ")";
+  } else if (const int c = implausibleFocal(at.model); c >= 0) {
+    const Camera& k = at.model.cameras[c];
+    const double f = std::max(k.fx, k.fy);
+    std::snprintf(buf, sizeof buf,
+                  "camera %s's focal length went to %.0f px, %.0fx its image width (a field of view of %.1f degrees): "
+                  "the fit lost the perspective of the views",
+                  d.cameras[c].name.c_str(), f, f / k.width, 2 * std::atan(0.5 * k.width / f) * 180 / M_PI);
+    at.verdict = buf;
   } else if (at.train_mean_px > 5.0) {
     std::snprintf(buf, sizeof buf, "the best fit explains its own training detections only to %.3f px (mean)",
                   at.train_mean_px);

@@ -37,6 +37,10 @@ awk -v a="$with" -v f="$floor" 'BEGIN { exit !(a <= 1.1 * f) }' || bad "with the
 awk -v a="$with" -v b="$without" 'BEGIN { exit !(b >= 1.2 * a) }' || bad "without the lens ($without px) is not clearly worse than with it ($with px)"
 "$DVS" eval --model off.json --data test.jsonl > off_eval.txt 2>&1
 grep -q "radial pattern" off_eval.txt || bad "eval of the pinhole model shows no radial pattern: $(cat off_eval.txt)"
+# its forecast counts the information in its data, not what it lacks: its training error says that
+grep -q "its error on its own training detections: .* above that forecast" off_eval.txt ||
+  bad "eval of the pinhole model does not say its training error is above its forecast: $(cat off_eval.txt)"
+grep -q "not like the training data" off_eval.txt && bad "eval of the pinhole model calls the test data unlike its training data: $(cat off_eval.txt)"
 "$DVS" eval --model auto.json --data test.jsonl > auto_eval.txt 2>&1
 grep -q "radial pattern" auto_eval.txt && bad "eval of the model with the lens still shows a radial pattern: $(cat auto_eval.txt)"
 [ "$("$DVS" eval --model off.json --data test.jsonl --json | jq '[.cameras[].radial.lens_like] | all')" = "true" ] \

@@ -331,6 +331,89 @@ TEST(Learn, RefusesAModelFarAboveTheNoiseLevel) {
   }
 }
 
+// The noise level the learner reads from its stage A is the detections' noise, even where the
+// first stage A ends in a poorer minimum. These datasets (marker cubes of 50 samples) read it
+// 1.3-1.9x too high from the first stage A alone, which judged the full fit against a lenient
+// level. Over the 54 marker-cube datasets of three arms x three noise levels x six seeds, a
+// stage A at its minimum reads 0.90-1.03x (the median of some 600 error radii is known to about
+// 3%; the correction for stage A's parameters is first order): 0.8-1.2x is far outside both.
+TEST(Learn, ReadsTheNoiseLevelEvenWhenTheFirstStageAIsStuck) {
+  struct Stuck {
+    const char* robot;
+    double noise;
+    std::uint64_t seed;
+  };
+  for (const Stuck& s : {Stuck{"xarm6", 0.1, 6}, Stuck{"baxter", 0.3, 1}, Stuck{"ur5", 0.3, 3}}) {
+    SynthOptions o;
+    o.robot = s.robot;
+    o.marker_cube = true;
+    o.noise_px = s.noise;
+    o.seed = s.seed;
+    const Case c = makeCase(o, 50);
+    LearnSummary sum;
+    const double r = ratioToFloor(learn(c.train, quiet(), &sum), c);
+    const std::string where = std::string(s.robot) + " " + std::to_string(s.noise) + " px seed " + std::to_string(s.seed);
+    EXPECT_GT(sum.noise_px / s.noise, 0.8) << where;
+    EXPECT_LT(sum.noise_px / s.noise, 1.2) << where;
+    EXPECT_LE(r, 1.10) << where;
+  }
+}
+
+// A poor model is refused or warned about, never written silently, even where the first stage
+// A is stuck: a single tag on an xArm 6, one camera, 1 px, seen in 31 of 50 samples, as
+// `dvs synth --robot xarm6 --planar --features 4 --cameras 1 --noise 1 --seed 4` writes it
+// (pixels to 10 digits). Judged against the noise level of its first stage A alone (1.8x the
+// detections'), a model 3.9x the floor on new samples passed, forecast at 1.12x, with no warning.
+TEST(Learn, AStuckStageADoesNotLetAPoorModelPass) {
+  SynthOptions o;
+  o.robot = "xarm6";
+  o.cameras = 1;
+  o.features = 4;
+  o.planar = true;
+  o.noise_px = 1.0;
+  o.seed = 4;
+  const Case c = makeCase(o, 50);
+  const std::string path = (std::filesystem::temp_directory_path() / ("dvs_stuck_a_" + std::to_string(::getpid()) + ".jsonl")).string();
+  writeDataset(path, c.train);
+  const Dataset written = readDataset(path);
+  std::filesystem::remove(path);
+  LearnSummary sum;
+  Model m;
+  try {
+    m = learn(written, quiet(), &sum);
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("noise level"), std::string::npos) << e.what();
+    return;
+  }
+  const double r = ratioToFloor(m, c);
+  EXPECT_TRUE(r <= 1.2 || !sum.warnings.empty()) << "a model " << r << "x the floor, forecast " << sum.expected_ratio
+                                                 << "x, written without a warning";
+}
+
+// A start whose camera loses the perspective of its views (the focal length runs off to tens of
+// image widths: nearly parallel rays, which a single tag's views allow) is a failed start. One
+// tag, two cameras, an xArm 6, seen in 45-49 of 50 samples: such starts read the noise 7-27x
+// too high in stage A and passed, and the models written were 14x and 40x the floor, forecast
+// at 1.04x. Every start from the views of a camera does so here; the start from one camera's
+// model alone does not.
+TEST(Learn, AStartThatLostThePerspectiveIsAFailedStart) {
+  for (double noise : {0.1, 0.3}) {
+    SynthOptions o;
+    o.robot = "xarm6";
+    o.features = 4;
+    o.planar = true;
+    o.noise_px = noise;
+    o.seed = 6;
+    const Case c = makeCase(o, 50);
+    LearnSummary sum;
+    const Model m = learn(c.train, quiet(), &sum);
+    EXPECT_LE(ratioToFloor(m, c), 1.10) << noise << " px";
+    EXPECT_GT(sum.noise_px / noise, 0.8) << noise << " px";
+    EXPECT_LT(sum.noise_px / noise, 1.2) << noise << " px";
+    for (const Camera& k : m.cameras) EXPECT_LT(k.fx, 5.0 * k.width) << noise << " px";
+  }
+}
+
 TEST(Learn, AblationsRunAndTheFullMethodIsAtLeastAsGood) {
   SynthOptions o;
   o.seed = 31;
