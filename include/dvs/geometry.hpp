@@ -18,6 +18,12 @@ using Mat23 = Eigen::Matrix<double, 2, 3>;
 using Mat26 = Eigen::Matrix<double, 2, 6>;
 using Iso3 = Eigen::Isometry3d;
 
+/// Angles are radians inside; files, options and people say degrees.
+constexpr double kPi = 3.14159265358979323846;
+constexpr double kRadPerDeg = kPi / 180;
+constexpr double degToRad(double deg) { return deg * kRadPerDeg; }
+constexpr double radToDeg(double rad) { return rad / kRadPerDeg; }
+
 /// Skew-symmetric matrix [w]x with [w]x v = w x v.
 inline Mat3 skew(const Vec3& w) {
   Mat3 s;

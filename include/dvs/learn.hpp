@@ -59,7 +59,7 @@ struct LearnOptions {
   /// tolerances of such a geometry are drawn toward it by a Gaussian prior of this spread
   /// (radians; the distance between meeting axes: axis_tolerance_length times the RMS radius of
   /// the marker's motion over the samples). 0: every axis as the data alone place it.
-  double axis_tolerance_rad = 0.2 * 3.14159265358979323846 / 180;
+  double axis_tolerance_rad = degToRad(0.2);
   double axis_tolerance_length = 0.01;
   /// Called while learning (see LearnProgress); empty: the learner reports nothing.
   std::function<void(const LearnProgress&)> progress;

@@ -117,7 +117,7 @@ dvs::app::CommandRegistrar learn_command("learn", "Learn a model (kinematics, st
   app.add_flag("--quiet", a->quiet, "no progress or summaries");
   return [a]() {
     dvs::parseLens(a->lens, &a->o.lens);  // checked by CLI11 above
-    a->o.axis_tolerance_rad = a->axis_tolerance_deg * M_PI / 180;
+    a->o.axis_tolerance_rad = dvs::degToRad(a->axis_tolerance_deg);
     dvs::checkOutputPath(a->out, {a->data});
     const dvs::Dataset d = dvs::readDataset(a->data);
     if (dvs::isNetMethod(a->method)) return learnNet(d, a->data, a->out, a->method, a->o.seed, a->quiet);

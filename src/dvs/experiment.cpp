@@ -178,7 +178,7 @@ std::string EventSpec::describe() const {
   switch (kind) {
     case EventKind::BumpCamera:
       os << "bump camera '" << camera << "' by " << 1000 * translation_m.norm() << " mm, "
-         << rotation_rad.norm() * 180 / M_PI << " deg";
+         << radToDeg(rotation_rad.norm()) << " deg";
       break;
     case EventKind::AddCamera:
       os << "add camera '" << new_camera.name << "' (" << new_camera.width << "x" << new_camera.height << ", fovy "
@@ -263,7 +263,7 @@ std::vector<EventSpec> parseEvents(const YAML::Node& n, const std::string& file)
         yaml::requireMap(cb, b, {"camera", "translation_mm", "rotation_deg"});
         ev.camera = yaml::asString(cb.key("camera"), yaml::required(cb, b, "camera"));
         if (b["translation_mm"].IsDefined()) ev.translation_m = 1e-3 * yaml::asVec3(cb.key("translation_mm"), b["translation_mm"]);
-        if (b["rotation_deg"].IsDefined()) ev.rotation_rad = M_PI / 180 * yaml::asVec3(cb.key("rotation_deg"), b["rotation_deg"]);
+        if (b["rotation_deg"].IsDefined()) ev.rotation_rad = kRadPerDeg * yaml::asVec3(cb.key("rotation_deg"), b["rotation_deg"]);
         break;
       case EventKind::AddCamera:
         ev.new_camera = parseCameraSpec(b, file, cb.path);
@@ -294,8 +294,8 @@ std::vector<EventSpec> parseEvents(const YAML::Node& n, const std::string& file)
             yaml::requireMap(cl, ls[k], {"link", "theta_deg", "d_mm", "a_mm", "alpha_deg"});
             Eigen::Matrix<double, 5, 1> row;
             row << yaml::asInt(cl.key("link"), yaml::required(cl, ls[k], "link"), 0, kMaxDof - 1),
-                M_PI / 180 * yaml::optDouble(cl, ls[k], "theta_deg", 0), 1e-3 * yaml::optDouble(cl, ls[k], "d_mm", 0),
-                1e-3 * yaml::optDouble(cl, ls[k], "a_mm", 0), M_PI / 180 * yaml::optDouble(cl, ls[k], "alpha_deg", 0);
+                degToRad(yaml::optDouble(cl, ls[k], "theta_deg", 0)), 1e-3 * yaml::optDouble(cl, ls[k], "d_mm", 0),
+                1e-3 * yaml::optDouble(cl, ls[k], "a_mm", 0), degToRad(yaml::optDouble(cl, ls[k], "alpha_deg", 0));
             if (!(row.tail<4>().cwiseAbs().maxCoeff() <= 1))
               yaml::fail(cl, ls[k], "'" + cl.path + "': a change of more than 1 m or 1 rad is not a link change");
             ev.link_deltas.push_back(row);
@@ -388,7 +388,7 @@ Model calibratedModel(const Model& truth, const Model& nominal, const Calibratio
     const double a = 2 * M_PI * std::uniform_real_distribution<double>(0, 1)(rng);
     cam.cx += c.principal_px * std::cos(a);
     cam.cy += c.principal_px * std::sin(a);
-    const Vec3 t = 1e-3 * c.extrinsic_mm * unit(), r = c.extrinsic_deg * M_PI / 180 * unit();
+    const Vec3 t = 1e-3 * c.extrinsic_mm * unit(), r = degToRad(c.extrinsic_deg) * unit();
     // The error is a wrong camera pose: expressed in the camera's frame, as a bump.
     Iso3 d = Iso3::Identity();
     d.linear() = rotationFromVector(r);

@@ -927,7 +927,7 @@ void judge(Attempt& at, const LearnOptions& o, double noise_px) {
     std::snprintf(buf, sizeof buf,
                   "camera %s's focal length went to %.0f px, %.0fx its image width (a field of view of %.1f degrees): "
                   "the fit lost the perspective of the views",
-                  d.cameras[c].name.c_str(), f, f / k.width, 2 * std::atan(0.5 * k.width / f) * 180 / M_PI);
+                  d.cameras[c].name.c_str(), f, f / k.width, radToDeg(2 * std::atan(0.5 * k.width / f)));
     at.verdict = buf;
   } else if (at.train_mean_px > 5.0) {
     std::snprintf(buf, sizeof buf, "the best fit explains its own training detections only to %.3f px (mean)",
@@ -1003,7 +1003,7 @@ void drawAxesToDesign(Attempt& at, const LearnOptions& o, const Reporter& rep) {
   const std::size_t nobs = std::max<std::size_t>(1, at.ob.numActive());
   char buf[600];
   std::snprintf(buf, sizeof buf, "axes     drawn to the arm's design (%.2g deg): %s; cost %.4g -> %.4g, %.2f s",
-                o.axis_tolerance_rad * 180 / M_PI, list.c_str(), r.cost_before / nobs, r.cost_after / nobs,
+                radToDeg(o.axis_tolerance_rad), list.c_str(), r.cost_before / nobs, r.cost_after / nobs,
                 secondsSince(t0));
   rep.line(buf);
   at.measureTraining();

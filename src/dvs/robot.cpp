@@ -7,7 +7,7 @@
 namespace dvs {
 namespace {
 
-constexpr double kDeg = M_PI / 180.0;
+constexpr double kDeg = kRadPerDeg;
 
 bool isFile(const std::string& p) {
   struct stat st {};

@@ -90,7 +90,7 @@ CameraSpec parseCameraSpec(const YAML::Node& node, const std::string& file, cons
   if (node["distortion"]) {
     s.distortion = asVector(c.key("distortion"), node["distortion"], 4);
     // a lens that folds the image over itself inside its corners cannot be a camera's
-    const double r2 = std::pow(0.5 * std::hypot(s.width, s.height) / ((s.height / 2.0) / std::tan(s.fovy * M_PI / 360.0)), 2);
+    const double r2 = std::pow(0.5 * std::hypot(s.width, s.height) / ((s.height / 2.0) / std::tan(degToRad(s.fovy) / 2)), 2);
     if (!(1 + r2 * (3 * s.distortion[0] + 5 * s.distortion[1] * r2) > 0.2))
       fail(c, node["distortion"], "'" + c.key("distortion").path + "': a lens this strong folds the image inside its corners");
   }
@@ -151,7 +151,7 @@ MarkerSpec parseMarkerSpec(const YAML::Node& node, const std::string& file, cons
 /// (FILE relative to the scenario's folder; base as in a robot file: XYZ Euler angles).
 RobotDescription parseUrdfRobot(const YAML::Node& rn, const yaml::Ctx& c, const std::string& file) {
   using namespace yaml;
-  constexpr double kDeg = M_PI / 180.0;
+  constexpr double kDeg = kRadPerDeg;
   requireMap(c, rn, {"urdf", "flange", "home_deg", "base"});
   const Ctx uc = c.key("urdf");
   const YAML::Node un = required(c, rn, "urdf");
@@ -269,7 +269,7 @@ Iso3 cameraPoseFromSpec(const CameraSpec& c) {
 }
 
 void intrinsicsFromSpec(const CameraSpec& c, double& fx, double& fy, double& cx, double& cy) {
-  fy = (c.height / 2.0) / std::tan(c.fovy * M_PI / 360.0);
+  fy = (c.height / 2.0) / std::tan(degToRad(c.fovy) / 2);
   fx = fy;
   cx = c.width / 2.0 - 0.5;
   cy = c.height / 2.0 - 0.5;

@@ -61,7 +61,7 @@ std::string WorldChange::describe() const {
   switch (kind) {
     case ChangeKind::camera_moved:
       s << ": camera " << camera << " by " << 1000 * translation_m.norm() << " mm, "
-        << rotation_rad.norm() * 180 / M_PI << " deg";
+        << radToDeg(rotation_rad.norm()) << " deg";
       break;
     case ChangeKind::camera_added: s << ": " << new_camera.name; break;
     case ChangeKind::camera_refocused:
@@ -135,7 +135,7 @@ WorldChange randomChange(ChangeKind k, const Model& truth, const Eigen::VectorXd
     case ChangeKind::camera_moved:
       c.camera = std::uniform_int_distribution<int>(0, truth.numCameras() - 1)(rng);
       c.translation_m = uniform(rng, 0.01, 0.03) * randomDirection(rng);
-      c.rotation_rad = uniform(rng, 1.0, 3.0) * M_PI / 180 * randomDirection(rng);
+      c.rotation_rad = degToRad(uniform(rng, 1.0, 3.0)) * randomDirection(rng);
       break;
     case ChangeKind::camera_added: {
       const Camera& c0 = truth.cameras[0];
@@ -147,7 +147,7 @@ WorldChange randomChange(ChangeKind k, const Model& truth, const Eigen::VectorXd
       n.cx = 0.5 * n.width + uniform(rng, -0.02, 0.02) * n.width;
       n.cy = 0.5 * n.height + uniform(rng, -0.02, 0.02) * n.height;
       const Vec3 eye0 = poseToIso(c0.extrinsics).inverse().translation();
-      const double turn = randomSign(rng) * uniform(rng, 40, 80) * M_PI / 180;
+      const double turn = randomSign(rng) * degToRad(uniform(rng, 40, 80));
       const Vec3 eye = target + rotationFromVector(turn * Vec3::UnitZ()) * (eye0 - target) * f;
       n.extrinsics = lookAtExtrinsics(eye, target, -Vec3::UnitZ());
       c.new_camera = n;

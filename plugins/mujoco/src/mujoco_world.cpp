@@ -714,7 +714,7 @@ void MujocoWorld::refocusCamera(int index, double focal_scale, const Vec2& princ
   k[1] *= focal_scale;
   k[2] += principal_shift_px.x();
   k[3] += principal_shift_px.y();
-  const double fovy = 2 * std::atan((c.height / 2.0) / k[1]) * 180 / M_PI;
+  const double fovy = dvs::radToDeg(2 * std::atan((c.height / 2.0) / k[1]));
   if (!(fovy > 0 && fovy < 180)) throw std::invalid_argument("refocusCamera: the new fovy " + num(fovy) + " is not in (0, 180)");
   I.K[index] = k;
   I.shift[index] += principal_shift_px;
