@@ -46,23 +46,17 @@ bool homographyDlt(const std::vector<Vec2>& P, const std::vector<Vec2>& uv, Mat3
   return H.allFinite();
 }
 
-bool planarStart(const Dataset& d, int cam, double f, Factorization& out, double* cost, std::string* why) {
+namespace {
+
+using Views = std::vector<std::vector<std::pair<int, Vec2>>>;  // per sample: (feature, pixel)
+
+// The planar start from the reference view `ref` of `views` (camera `cam` of d); `best` is the
+// mean reprojection error of the views it places.
+bool planarStartFrom(const Dataset& d, int cam, double f, const Views& views, int ref, Factorization& out,
+                     double& best, std::string* why) {
   const CameraInfo& ci = d.cameras[cam];
   const double cx = 0.5 * ci.width - 0.5, cy = 0.5 * ci.height - 0.5;
   const int m = d.features;
-  // the reference view: the sample of this camera that sees most features
-  std::vector<std::vector<std::pair<int, Vec2>>> views(d.samples.size());
-  int ref = -1;
-  std::size_t most = 0;
-  for (std::size_t k = 0; k < d.samples.size(); ++k) {
-    for (const Observation& o : d.samples[k].obs)
-      if (o.camera == cam) views[k].emplace_back(o.feature, Vec2(o.u, o.v));
-    if (views[k].size() > most) {
-      most = views[k].size();
-      ref = static_cast<int>(k);
-    }
-  }
-  if (ref < 0 || most < 4) return fail(why, "no view sees 4 features");
   std::vector<Vec3> ray(m, Vec3::Zero());
   std::vector<char> inref(m, 0);
   for (const auto& [j, uv] : views[ref]) {
@@ -187,9 +181,9 @@ bool planarStart(const Dataset& d, int cam, double f, Factorization& out, double
   // grid over the hemisphere facing the camera (normals with n.z < 0 after the plane at n.X = 1
   // is in front: n points from the camera to the plane, n.z > 0), then a local refinement
   Vec3 best_n = Vec3::UnitZ();
-  double best = HUGE_VAL;
+  best = HUGE_VAL;
   for (int a = 0; a <= 18; ++a) {
-    const double th = a * (80.0 / 18.0) * M_PI / 180;
+    const double th = degToRad(a * (80.0 / 18.0));
     const int nphi = a == 0 ? 1 : 36;
     for (int b = 0; b < nphi; ++b) {
       const double ph = b * 2 * M_PI / nphi;
@@ -201,7 +195,7 @@ bool planarStart(const Dataset& d, int cam, double f, Factorization& out, double
       }
     }
   }
-  for (double step = 2.0 * M_PI / 180; step > 0.01 * M_PI / 180; step *= 0.5) {
+  for (double step = degToRad(2.0); step > degToRad(0.01); step *= 0.5) {
     bool moved = true;
     while (moved) {
       moved = false;
@@ -221,8 +215,55 @@ bool planarStart(const Dataset& d, int cam, double f, Factorization& out, double
   if (!std::isfinite(best)) return fail(why, "no plane explains the views");
   evaluateNormal(best_n, &out);
   out.residual_px = best;
-  if (cost) *cost = best;
   if (out.samples.size() < 4) return fail(why, "fewer than 4 views could be placed on the plane");
+  return true;
+}
+
+}  // namespace
+
+bool planarStart(const Dataset& d, int cam, double f, Factorization& out, double* cost, std::string* why) {
+  // Reference views: the first sample of this camera that sees most features, and the
+  // kPlanarReferences - 1 of those whose features spread widest in the image. The plane's
+  // normal is read from the reference view's rays, and a view with little perspective reads it
+  // poorly (one tag, one camera, seed 12: the first view's start was 63 px off, and three of
+  // its four focal lengths' fits lost the perspective); the start that places the views best is
+  // kept.
+  constexpr std::size_t kPlanarReferences = 3;
+  Views views(d.samples.size());
+  std::size_t most = 0;
+  for (std::size_t k = 0; k < d.samples.size(); ++k) {
+    for (const Observation& o : d.samples[k].obs)
+      if (o.camera == cam) views[k].emplace_back(o.feature, Vec2(o.u, o.v));
+    most = std::max(most, views[k].size());
+  }
+  if (most < 4) return fail(why, "no view sees 4 features");
+  std::vector<std::pair<double, int>> wide;  // (-spread, sample) of the views that see most
+  int first = -1;
+  for (std::size_t k = 0; k < views.size(); ++k) {
+    if (views[k].size() != most) continue;
+    if (first < 0) first = static_cast<int>(k);
+    Vec2 c = Vec2::Zero();
+    for (const auto& [j, uv] : views[k]) c += uv;
+    c /= static_cast<double>(most);
+    double spread = 0;
+    for (const auto& [j, uv] : views[k]) spread += (uv - c).squaredNorm();
+    if (static_cast<int>(k) != first) wide.emplace_back(-spread, static_cast<int>(k));
+  }
+  std::sort(wide.begin(), wide.end());
+  std::vector<int> refs{first};
+  for (std::size_t i = 0; i < wide.size() && refs.size() < kPlanarReferences; ++i) refs.push_back(wide[i].second);
+  double best = HUGE_VAL;
+  bool found = false;
+  for (int ref : refs) {
+    Factorization fz;
+    double e = HUGE_VAL;
+    if (!planarStartFrom(d, cam, f, views, ref, fz, e, why) || !(e < best)) continue;
+    best = e;
+    out = std::move(fz);
+    found = true;
+  }
+  if (!found) return false;
+  if (cost) *cost = best;
   return true;
 }
 

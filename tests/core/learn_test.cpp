@@ -263,6 +263,21 @@ TEST(Learn, SingleTagOneCameraReachesTheFloor) {
   EXPECT_LE(worst, 1.10) << "seed " << where;
 }
 
+// The planar start reads the tag's plane from a reference view, and a view with little
+// perspective reads it poorly. Taken from the first view that sees the tag, seeds 8, 12 and 13
+// of 16 (one camera, 50 samples, the UR5 of its datasheet) needed a second, fourth and third start, and
+// seed 12's success flipped with a one-ulp change of the search's angles. From the best of
+// three reference views, every seed is learned from its first start, within 1.10x the floor.
+TEST(Learn, SingleTagIsLearnedFromTheFirstStart) {
+  for (std::uint64_t seed : {8, 12, 13}) {
+    const Case c = singleTagCase(1, seed, 50, false);
+    LearnSummary sum;
+    const double r = ratioToFloor(learn(c.train, quiet(), &sum), c);
+    EXPECT_EQ(sum.starts_tried, 1) << "seed " << seed;
+    EXPECT_LE(r, 1.10) << "seed " << seed;
+  }
+}
+
 // A lens can lead a fit out of a poor pinhole minimum (here the first start's stage C stalls at
 // 11 px^2/obs, and four lens coefficients take its misfit away): the pinhole fit is then run
 // again from there, and as it leaves no lens pattern the lens is dropped. Before that rule this
