@@ -6,6 +6,7 @@
 // Writers are atomic: they write a temporary file beside the target and rename it.
 #pragma once
 
+#include <algorithm>
 #include <array>
 #include <stdexcept>
 #include <cmath>

@@ -45,8 +45,9 @@ bool factorizeCamera(const Dataset& d, int cam, Factorization out[2], std::strin
 
 /// Start for features that lie in one plane (a single tag), where affine factorisation cannot
 /// recover the structure: with focal length `f` (principal point at the image centre), the
-/// plane's normal in the view of camera `cam` that sees most features is searched on a grid;
-/// the right normal makes every other view's homography a rigid pose. Returns the views of
+/// plane's normal in a reference view of camera `cam` (one that sees most features: the first,
+/// and the two whose features spread widest, the best start kept) is searched on a grid; the
+/// right normal makes every other view's homography a rigid pose. Returns the views of
 /// camera `cam` as a Factorization (rotations, and s = f/Z, b = the image of the object
 /// origin, so that fitPoe applies) and *cost, the mean reprojection error of the poses (px).
 bool planarStart(const Dataset& d, int cam, double f, Factorization& out, double* cost, std::string* why);

@@ -314,10 +314,7 @@ TEST(Learn, SingleTagTwoCamerasReachTheFloor) {
 // lens fit now sends the lens fit back to start from it, and the lens is judged again.
 TEST(Learn, ALensFitPoorerThanItsPinholeRefitStartsAgainFromIt) {
   const Case c = makeCase(singleTag(2, 1), 50);
-  const std::string path = (std::filesystem::temp_directory_path() / ("dvs_lens_rescue_" + std::to_string(::getpid()) + ".jsonl")).string();
-  writeDataset(path, c.train);
-  const Dataset written = readDataset(path);
-  std::filesystem::remove(path);
+  const Dataset written = test::asWritten(c.train, "lens_rescue");
   LearnSummary sum;
   const double r = ratioToFloor(learn(written, quiet(), &sum), c);
   EXPECT_LE(r, 1.10);
@@ -388,10 +385,7 @@ TEST(Learn, AStuckStageADoesNotLetAPoorModelPass) {
   o.noise_px = 1.0;
   o.seed = 4;
   const Case c = makeCase(o, 50);
-  const std::string path = (std::filesystem::temp_directory_path() / ("dvs_stuck_a_" + std::to_string(::getpid()) + ".jsonl")).string();
-  writeDataset(path, c.train);
-  const Dataset written = readDataset(path);
-  std::filesystem::remove(path);
+  const Dataset written = test::asWritten(c.train, "stuck_a");
   LearnSummary sum;
   Model m;
   try {

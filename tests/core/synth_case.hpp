@@ -2,9 +2,13 @@
 // with 100 held-out samples from the same seed; a learned model's test error over the floor.
 #pragma once
 
+#include <filesystem>
 #include <random>
+#include <string>
+#include <unistd.h>
 
 #include "dvs/evaluate.hpp"
+#include "dvs/formats.hpp"
 #include "dvs/synth.hpp"
 
 namespace dvs::test {
@@ -15,6 +19,17 @@ inline Dataset synthTraining(const SynthOptions& o, int samples, Model& truth) {
   std::mt19937_64 rng(o.seed);
   truth = synthModel(o, rng);
   return synthDataset(truth, synthHome(truth, o), o, samples, rng);
+}
+
+/// d as `dvs learn` reads it after `dvs synth` wrote it (pixels to 10 digits): written to a
+/// scratch file named after `name` and read back.
+inline Dataset asWritten(const Dataset& d, const std::string& name) {
+  const std::string path =
+      (std::filesystem::temp_directory_path() / ("dvs_" + name + "_" + std::to_string(::getpid()) + ".jsonl")).string();
+  writeDataset(path, d);
+  Dataset back = readDataset(path);
+  std::filesystem::remove(path);
+  return back;
 }
 
 struct Case {
