@@ -1,5 +1,4 @@
 // dvs learn: the staged learning of section III from a dataset file.
-#include <cmath>
 #include <cstdio>
 #include <iostream>
 #include <nlohmann/json.hpp>

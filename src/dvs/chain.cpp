@@ -112,16 +112,15 @@ std::vector<AxisGeometry> nearCanonicalAxes(const Chain& c, double angle_rad, do
   std::vector<AxisGeometry> out;
   for (int b = 1; b < c.dof(); ++b) {
     const Iso3& L = c.link[b - 1];
-    const Vec3 z = L.linear().col(2);
-    const double across = std::hypot(z.x(), z.y());  // sin of the angle between the axes
-    if (across < std::sin(angle_rad)) {
+    double r[2];
+    axisResiduals(AxisGeometry::Parallel, L, r);
+    if (std::hypot(r[0], r[1]) < std::sin(angle_rad)) {  // sin of the angle between the axes
       out.push_back({AxisGeometry::Parallel, b});
       continue;
     }
-    if (std::abs(z.z()) >= std::sin(angle_rad)) continue;
-    const Vec3 nrm = Vec3::UnitZ().cross(z).normalized();
-    const bool meet = std::abs(L.translation().dot(nrm)) < dist;
-    out.push_back({meet ? AxisGeometry::Intersecting : AxisGeometry::Perpendicular, b});
+    axisResiduals(AxisGeometry::Intersecting, L, r);  // cos of that angle; the axes' distance
+    if (std::abs(r[0]) >= std::sin(angle_rad)) continue;
+    out.push_back({std::abs(r[1]) < dist ? AxisGeometry::Intersecting : AxisGeometry::Perpendicular, b});
   }
   return out;
 }

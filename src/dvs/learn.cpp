@@ -679,6 +679,18 @@ void fitLensIfPatterned(Attempt& at, const Dataset& d, const Observations& ob, c
   }
 }
 
+// Each of the samples' end-effector pose where model's kinematics place it.
+std::vector<Vec6> kinematicPoses(const Model& model, const Dataset& d, const std::vector<int>& samples) {
+  std::vector<Vec6> poses;
+  poses.reserve(samples.size());
+  Workspace ws(model);
+  for (int k : samples) {
+    forward(model, d.samples[k].q, ws);
+    poses.push_back(isoToPose(endEffector(ws)));
+  }
+  return poses;
+}
+
 // The per-axis noise level that stage A's errors `errA` (over the observations `active`) show:
 // their median radius (1.1774 sigma for Gaussian pixels), corrected for the residual degrees
 // of freedom that stage A's `params` take (gauge: 7). 0 when no error applies.
@@ -703,25 +715,25 @@ double stageANoise(const std::vector<double>& errA, const std::vector<char>& act
 void checkStageA(Attempt& at, const Observations& ob, const std::vector<int>& samples,
                  const std::vector<char>& active, const Gauge& g, const LearnOptions& o, double delta,
                  std::size_t nobs, const Reporter& rep, const Model& model, std::vector<double>& errA) {
+  // a fit that left an invalid model (a camera's focal length <= 0) reads no noise level
+  auto valid = [](const Model& x) {
+    try {
+      x.validate();
+      return true;
+    } catch (const std::exception&) {
+      return false;
+    }
+  };
+  if (!valid(model)) return;
   const Dataset& d = ob.d;
-  std::vector<Vec6> poses;
-  Workspace ws(model);
-  for (int k : samples) {
-    forward(model, d.samples[k].q, ws);
-    poses.push_back(isoToPose(endEffector(ws)));
-  }
+  std::vector<Vec6> poses = kinematicPoses(model, d, samples);
   Model m = model;
   StageA A(d, active, ob.off, samples, g, m);
   Eigen::VectorXd xa = A.pack(m, poses);
   at.stages.push_back(
       runStage("A-check", A, xa, o, delta, nobs, rep, {0, o.max_iterations / 16, A.posesOffset()}));
   A.unpack(xa, m, poses);
-  try {  // a fit that left an invalid model (a camera's focal length <= 0) reads no noise level
-    model.validate();
-    m.validate();
-  } catch (const std::exception&) {
-    return;
-  }
+  if (!valid(m)) return;
   std::vector<double> e = stageAErrors(ob, m, samples, poses);
   const double noise = stageANoise(e, active, A.numParams());
   if (noise > 0 && (!(at.noise_px > 0) || noise < at.noise_px)) {
@@ -749,18 +761,14 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
   if (o.method != LearnMethod::OnlyFull) {
     // ---- stage A: cameras, structure, a pose per sample (samples with >= 3 detections)
     std::vector<int> samples;
-    std::vector<Vec6> poses;
-    Workspace ws(model);
     countA.assign(d.samples.size(), 0);
     for (std::size_t k = 0; k < d.samples.size(); ++k) {
       int cnt = 0;
       for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) cnt += ob.active[ob.off[k] + a];
       countA[k] = cnt;
-      if (cnt < 3) continue;
-      samples.push_back(static_cast<int>(k));
-      forward(model, d.samples[k].q, ws);
-      poses.push_back(isoToPose(endEffector(ws)));
+      if (cnt >= 3) samples.push_back(static_cast<int>(k));
     }
+    std::vector<Vec6> poses = kinematicPoses(model, d, samples);
     StageA A(d, ob.active, ob.off, samples, g, model);
     Eigen::VectorXd xa = A.pack(model, poses);
     // Levenberg-Marquardt with the poses eliminated (Schur complement): each pose is its own block
@@ -865,16 +873,16 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
 }
 
 // A camera whose kept training detections the fit explains far worse than the noise allows
-// (over 1.5x its mean error radius, from at least kJudgedDetections of them: their mean is then
-// known to about 15%), the first of them; -1 when none. The overall mean can hide it: a camera
+// (a mean above `far`, judge()'s bound for every detection, from at least kJudgedDetections of
+// them: their mean is then known to about 15%), the first of them; -1 when none. The overall mean can hide it: a camera
 // that sees the marker in 5 of 50 samples has a tenth of the detections (one tag, two cameras:
 // a start explained that camera's 16 kept detections to 0.86 px against a noise level of
 // 0.54 px, and the other camera's to the noise; judged by the overall mean, such a model was
 // written 4x the floor on new samples, that camera at 6 px).
 constexpr std::size_t kJudgedDetections = 12;
-int poorCamera(const Attempt& at, double expect) {
+int poorCamera(const Attempt& at, double far) {
   for (std::size_t c = 0; c < at.camera_mean_px.size(); ++c)
-    if (at.camera_kept[c] >= kJudgedDetections && at.camera_mean_px[c] > 1.5 * expect + 0.01)
+    if (at.camera_kept[c] >= kJudgedDetections && at.camera_mean_px[c] > far)
       return static_cast<int>(c);
   return -1;
 }
@@ -935,14 +943,15 @@ void judge(Attempt& at, const LearnOptions& o, double noise_px) {
     at.verdict = buf;
   } else if (noise_px > 0 && o.method == LearnMethod::Dvs) {  // the ablations are worse by design
     const double expect = forecastMeanPx(noise_px, 1.0);  // mean error radius of Gaussian pixels
+    const double far = 1.5 * expect + 0.01;  // far above that noise level
     const std::size_t allowed = std::max<std::size_t>(3, ob.off.back() / 200);
-    if (at.train_mean_px > 1.5 * expect + 0.01) {
+    if (at.train_mean_px > far) {
       std::snprintf(buf, sizeof buf,
                     "training error %.3f px (mean) is far above the noise level of the detections (%.3f px, from "
                     "stage A)",
                     at.train_mean_px, expect);
       at.verdict = buf;
-    } else if (const int c = poorCamera(at, expect); c >= 0) {
+    } else if (const int c = poorCamera(at, far); c >= 0) {
       std::snprintf(buf, sizeof buf,
                     "camera %s's training error %.3f px (mean, %zu detections) is far above the noise level of the "
                     "detections (%.3f px, from stage A)",
