@@ -115,7 +115,14 @@ struct LearnedForecast {
   double expected_ratio = std::numeric_limits<double>::quiet_NaN();  ///< over the noise floor
   double noise_px = std::numeric_limits<double>::quiet_NaN();        ///< detection noise, sigma per axis
   double train_mean_px = std::numeric_limits<double>::quiet_NaN();   ///< mean error on its training detections
+  std::vector<double> camera_expected_ratio;  ///< per camera (NaN: none); empty when not in the file
   double meanPx() const { return forecastMeanPx(noise_px, expected_ratio); }
+  /// Camera c's own forecast as a mean error in px; NaN when not known.
+  double cameraMeanPx(int c) const {
+    return c >= 0 && c < static_cast<int>(camera_expected_ratio.size())
+               ? forecastMeanPx(noise_px, camera_expected_ratio[c])
+               : std::numeric_limits<double>::quiet_NaN();
+  }
   bool known() const { return std::isfinite(meanPx()); }
   /// The error the model usually makes: the forecast, or its training error when that is
   /// higher (a model that lacks something its data hold, such as a lens, errs so everywhere,

@@ -101,6 +101,10 @@ struct LearnSummary {
   /// training data can tell: each sample's detections predicted, to first order, by the fit to
   /// the other samples (leave one sample out). NaN without stage C (the nofull ablation).
   double expected_ratio = std::numeric_limits<double>::quiet_NaN();
+  /// The same forecast for each camera's detections (by the same law over the samples in which
+  /// it detects something; NaN: none): a camera that sees the marker in few samples stands out
+  /// here, where the overall forecast hides it. Empty without a forecast.
+  std::vector<double> camera_expected_ratio;
   /// Training detections the other samples cannot predict (left out of expected_ratio): a
   /// direction of the model that only their own sample determines.
   std::size_t unpredictable = 0;

@@ -71,6 +71,7 @@ dvs::app::CommandRegistrar eval_command("eval", "Pixel error (mean, median, RMS)
       for (int c = 0; c < cameras; ++c) {
         auto s = statsJson(ev.per_camera[c]);
         s["name"] = names[c];
+        if (std::isfinite(forecast.cameraMeanPx(c))) s["forecast_mean_px"] = forecast.cameraMeanPx(c);
         j["cameras"].push_back(s);
       }
       if (a->per_feature)
@@ -84,19 +85,32 @@ dvs::app::CommandRegistrar eval_command("eval", "Pixel error (mean, median, RMS)
       }
       std::cout << j.dump(1) << "\n";
     } else {
-      std::printf("%-12s %8s %10s %10s %10s\n", "camera", "obs", "mean px", "median px", "rms px");
+      // the forecast beside the mean, per camera, when the model file has one
+      const bool per_camera_forecast = forecast.known() && forecast.camera_expected_ratio.size() == static_cast<std::size_t>(cameras);
+      const auto forecastCell = [](double px) {
+        char b[32];
+        if (std::isfinite(px))
+          std::snprintf(b, sizeof b, " %11.4f", px);
+        else
+          std::snprintf(b, sizeof b, " %11s", "-");
+        return std::string(b);
+      };
+      std::printf("%-12s %8s %10s %10s %10s%s\n", "camera", "obs", "mean px", "median px", "rms px",
+                  per_camera_forecast ? " forecast px" : "");
       for (int c = 0; c < cameras; ++c) {
         const auto& s = ev.per_camera[c];
-        std::printf("%-12s %8zu %10.4f %10.4f %10.4f\n", names[c].c_str(), s.count, s.mean, s.median, s.rms);
+        std::printf("%-12s %8zu %10.4f %10.4f %10.4f%s\n", names[c].c_str(), s.count, s.mean, s.median, s.rms,
+                    per_camera_forecast ? forecastCell(forecast.cameraMeanPx(c)).c_str() : "");
       }
-      std::printf("%-12s %8zu %10.4f %10.4f %10.4f\n", "all", ev.overall.count, ev.overall.mean, ev.overall.median,
-                  ev.overall.rms);
+      std::printf("%-12s %8zu %10.4f %10.4f %10.4f%s\n", "all", ev.overall.count, ev.overall.mean, ev.overall.median,
+                  ev.overall.rms, per_camera_forecast ? forecastCell(forecast.meanPx()).c_str() : "");
       if (forecast.known()) {
         std::printf("forecast by training: %.4f px (%.3fx its detections' noise, sigma %.4f px per axis)\n",
                     forecast.meanPx(), forecast.expected_ratio, forecast.noise_px);
         if (forecast.usualPx() > forecast.meanPx())
-          std::printf("its error on its own training detections: %.4f px (mean), above that forecast: the model lacks "
-                      "something its data hold everywhere (a lens?)\n",
+          std::printf("its error on its own training detections: %.4f px (mean), above that forecast, is its usual "
+                      "error here: the model lacks something its data hold everywhere (a lens?), or the noise level "
+                      "read from them is low (a few detections per view, as of one tag)\n",
                       forecast.train_mean_px);
         if (unlike)
           std::printf("the error here is %.1fx that %s: these detections are not like the training data's (a "

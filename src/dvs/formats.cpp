@@ -485,6 +485,9 @@ LearnedForecast readLearnedForecast(const std::string& path) {
   if (l.contains("expected_ratio") && l["expected_ratio"].is_number()) f.expected_ratio = l["expected_ratio"].get<double>();
   if (l.contains("noise_px") && l["noise_px"].is_number()) f.noise_px = l["noise_px"].get<double>();
   if (l.contains("train_mean_px") && l["train_mean_px"].is_number()) f.train_mean_px = l["train_mean_px"].get<double>();
+  if (l.contains("camera_expected_ratio") && l["camera_expected_ratio"].is_array())
+    for (const json& v : l["camera_expected_ratio"])
+      f.camera_expected_ratio.push_back(v.is_number() ? v.get<double>() : std::numeric_limits<double>::quiet_NaN());
   return f;
 }
 

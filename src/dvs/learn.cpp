@@ -344,10 +344,12 @@ struct Attempt {
 
 // A forecast above this is warned about (20 samples of most cases are forecast 1.07-1.21x).
 constexpr double kPoorForecast = 1.2;
-// One camera's leave-one-out mean above this is warned about (it reads a little above the
-// forecast for the sample count: the mean over n - 1 samples): 1.5x, well clear of what the
-// cameras of the shipped cases read at 20 samples and more.
-constexpr double kPoorCameraForecast = 1.5;
+// One camera's own forecast above this is warned about. A camera's forecast rests on its own
+// samples, and a few of them spread it: a UR5's second camera sees the marker cube in 12-18 of
+// 50 samples (seeds 1-4), forecast 1.09-1.20x and measured 1.10-1.20x on 100 new samples, which
+// is that camera's usual lot, not a poor one; one tag seen by a camera in 6 of 50 samples is
+// forecast 1.35x, measured 1.30x.
+constexpr double kPoorCameraForecast = 1.25;
 
 // What the training data say about new samples: the forecast of the error a stage-C fit makes
 // on samples it has not seen, over the detection noise's own (a ratio to the noise floor).
@@ -393,23 +395,26 @@ class HeldOutForecast {
     N_ = acc.normal;
     first_.assign(d.samples.size() + 1, 0);
     cnt_.assign(d.samples.size(), 0);
+    cameras_ = d.numCameras();
+    seen_.assign(d.samples.size() * cameras_, 0);
     for (std::size_t k = 0; k < d.samples.size(); ++k) {
       for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a)
         if (ob.active[ob.off[k] + a]) {
           ++cnt_[k];
           cam_.push_back(d.samples[k].obs[a].camera);
+          seen_[k * cameras_ + d.samples[k].obs[a].camera] = 1;
         }
       first_[k + 1] = first_[k] + cnt_[k];
     }
-    cameras_ = d.numCameras();
     ok_ = rows_.size() == ob.numActive();  // else not the layout expected: no forecast
   }
 
   struct Result {
     double ratio = std::numeric_limits<double>::quiet_NaN();  // the forecast for the samples' count
-    // per camera, its detections' leave-one-out mean (1 + excess; NaN: none): a camera the
-    // training data determine poorly stands out here, where the overall mean can hide it
+    // per camera, the same forecast for its detections (NaN: none): a camera the training data
+    // determine poorly stands out here, where the overall mean can hide it
     std::vector<double> camera_ratio;
+    std::vector<int> camera_seen_for_105;  // per camera, samples it detects in that would give 1.05x (0: not known)
     int samples_for_105 = 0;
     std::size_t unpredictable = 0;
   };
@@ -427,24 +432,53 @@ class HeldOutForecast {
     if (!ok_ || n < 3) return res;
     const LeaveOneOut full = leaveOneOut(all);
     res.unpredictable = full.unpredictable;
-    for (const double e : full.camera_excess) res.camera_ratio.push_back(1 + e);
     if (!(full.excess >= 0)) return res;
-    // the law A / (n - c) through both means (at n - 1 and m - 1 samples); c = 0 when the
-    // subset says nothing more
-    double c = 0;
     const LeaveOneOut sub = m >= 3 ? leaveOneOut(part) : LeaveOneOut{};
-    const double e1 = full.excess, e2 = sub.excess;
-    if (e1 > 0 && e2 > e1) c = std::clamp(((m - 1) * e2 - (n - 1) * e1) / (e2 - e1), 0.0, m - 2.0);
-    const double A = e1 * (n - 1 - c);
-    res.ratio = 1 + A / (n - c);
+    const Law law = Law::through(full.excess, n, sub.excess, m);
+    res.ratio = 1 + law.excessAt(n);
     // samples with detections, counted as the dataset's samples (some of which see nothing)
     const double per = static_cast<double>(S) / n;
-    res.samples_for_105 =
-        A / (n - c) > 0.05 ? static_cast<int>(std::ceil(per * (c + A / 0.05))) : static_cast<int>(S);
+    res.samples_for_105 = law.excessAt(n) > 0.05 ? static_cast<int>(std::ceil(per * (law.c + law.A / 0.05)))
+                                                 : static_cast<int>(S);
+    // each camera by the same law, over the samples in which it detects something: a camera
+    // that sees the marker in few of them gains much from each, which its leave-one-out mean
+    // (over one sample fewer of its own) overstates
+    if (full.camera_excess.size() != static_cast<std::size_t>(cameras_)) return res;
+    for (int cam = 0; cam < cameras_; ++cam) {
+      int nc = 0, mc = 0;
+      for (std::size_t k = 0; k < S; ++k)
+        if (seen_[k * cameras_ + cam]) {
+          ++nc;
+          mc += part[k];
+        }
+      const double e1 = full.camera_excess[cam];
+      if (!(e1 >= 0) || nc < 2) {  // no detections (NaN), or too few samples for the law
+        res.camera_ratio.push_back(1 + e1);
+        res.camera_seen_for_105.push_back(0);
+        continue;
+      }
+      const double e2 = sub.camera_excess.size() == full.camera_excess.size() ? sub.camera_excess[cam] : std::nan("");
+      const Law cl = Law::through(e1, nc, mc >= 3 ? e2 : std::nan(""), mc);
+      res.camera_ratio.push_back(1 + cl.excessAt(nc));
+      res.camera_seen_for_105.push_back(cl.excessAt(nc) > 0.05 ? static_cast<int>(std::ceil(cl.c + cl.A / 0.05)) : nc);
+    }
     return res;
   }
 
  private:
+  // The excess over the floor as A / (n - c), through two leave-one-out means: e1 over n
+  // samples (a mean for n - 1 of them) and e2 over m of them (c = 0 when e2 says nothing more).
+  struct Law {
+    double A = 0, c = 0;
+    static Law through(double e1, int n, double e2, int m) {
+      Law l;
+      if (e1 > 0 && e2 > e1) l.c = std::clamp(((m - 1) * e2 - (n - 1) * e1) / (e2 - e1), 0.0, m - 2.0);
+      l.A = e1 * (n - 1 - l.c);
+      return l;
+    }
+    double excessAt(int n) const { return A / (n - c); }
+  };
+
   struct LeaveOneOut {
     double excess = std::numeric_limits<double>::quiet_NaN();  // mean sqrt(1 + v) - 1
     std::vector<double> camera_excess;                         // the same per camera
@@ -547,7 +581,8 @@ class HeldOutForecast {
 
   int p_ = 0, cameras_ = 0;
   bool ok_ = false;
-  std::vector<int> cam_;  // the camera of each row pair
+  std::vector<int> cam_;     // the camera of each row pair
+  std::vector<char> seen_;  // sample k has an active detection of camera c: [k * cameras_ + c]
   std::vector<Eigen::Matrix<double, 2, Eigen::Dynamic>> rows_;
   Eigen::MatrixXd N_;
   std::vector<std::size_t> first_;
@@ -1146,20 +1181,35 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
       const int n0 = static_cast<int>(d.samples.size());
       std::string more;
       if (f.samples_for_105 > n0) more = "; about " + std::to_string(f.samples_for_105) + " samples would give 1.05x";
-      char buf[300];
+      char buf[512];
       std::snprintf(buf, sizeof buf, "forecast on new samples: %.3fx the noise floor, from the information in these %d samples%s",
                     f.ratio, n0, more.c_str());
       rep.line(buf);
-      for (std::size_t c = 0; c < f.camera_ratio.size(); ++c) {
-        // one camera's own leave-one-out mean, when the whole is not warned about already
-        if (!(f.camera_ratio[c] > kPoorCameraForecast) || f.ratio > kPoorForecast || d.numCameras() < 2) continue;
-        int seen = 0;
-        for (const Sample& smp : d.samples)
-          seen += std::any_of(smp.obs.begin(), smp.obs.end(), [&](const Observation& ob) { return ob.camera == static_cast<int>(c); });
+      sum.camera_expected_ratio = f.camera_ratio;
+      std::vector<int> seen(d.numCameras(), 0);  // samples in which each camera detected the marker
+      for (const Sample& smp : d.samples)
+        for (int c = 0; c < d.numCameras(); ++c)
+          seen[c] += std::any_of(smp.obs.begin(), smp.obs.end(), [&](const Observation& ob) { return ob.camera == c; });
+      if (d.numCameras() > 1 && f.camera_ratio.size() == seen.size()) {
+        std::string line = "forecast per camera:";
+        for (std::size_t c = 0; c < seen.size(); ++c) {
+          std::snprintf(buf, sizeof buf, "%s %s %.3fx (marker in %d of %d samples)", c ? "," : "",
+                        d.cameras[c].name.c_str(), f.camera_ratio[c], seen[c], n0);
+          line += buf;
+        }
+        rep.line(line);
+      }
+      for (std::size_t c = 0; c < f.camera_ratio.size() && d.numCameras() > 1; ++c) {
+        // one camera's own forecast, when the whole is not warned about already
+        if (!(f.camera_ratio[c] > kPoorCameraForecast) || f.ratio > kPoorForecast) continue;
+        const std::string more = f.camera_seen_for_105[c] > seen[c]
+                                     ? "; about " + std::to_string(f.camera_seen_for_105[c]) +
+                                           " samples in which it detects the marker would give 1.05x"
+                                     : "; collect samples it sees";
         std::snprintf(buf, sizeof buf,
                       "the training data determine camera %s poorly: its forecast error on new samples is %.2fx the "
-                      "noise floor (it detected the marker in %d of %zu samples); collect samples it sees",
-                      d.cameras[c].name.c_str(), f.camera_ratio[c], seen, d.samples.size());
+                      "noise floor (it detected the marker in %d of %zu samples)%s",
+                      d.cameras[c].name.c_str(), f.camera_ratio[c], seen[c], d.samples.size(), more.c_str());
         sum.warnings.push_back(buf);
       }
       if (f.ratio > kPoorForecast) {

@@ -39,6 +39,28 @@ f, m = j["forecast"], j["overall"]["mean"]
 print(f"forecast {f['mean_px']:.4f} px ({f['ratio']:.3f}x), measured {m:.4f} px")
 sys.exit(0 if 0.9 < m / f["mean_px"] < 1.1 and 1.0 < f["ratio"] < 1.2 and not f["far_above"] else 1)
 PY
+# ... and each camera's own forecast beside its error, to the same 10% (each camera has half the
+# detections: a 100-sample mean's spread of about 3%)
+python3 - eval_same.log <<'PY' && ok || bad "eval per camera on the same world: $(head -c 600 eval_same.log)"
+import json, sys
+cams = json.load(open(sys.argv[1]))["cameras"]
+for c in cams:
+    print(f"{c['name']}: forecast {c['forecast_mean_px']:.4f} px, measured {c['mean']:.4f} px")
+sys.exit(0 if len(cams) == 2 and all(0.9 < c["mean"] / c["forecast_mean_px"] < 1.1 for c in cams) else 1)
+PY
+run eval_table "$DVS" eval --model model.json --data test.jsonl
+grep -qE "^camera .* forecast px$" eval_table.log && grep -qE "^cam1 +[0-9]+( +[0-9.]+){4}$" eval_table.log && ok ||
+  bad "eval's table has no forecast column: $(head -c 400 eval_table.log)"
+# one tag, two cameras, seed 10: camera 0 sees it in 6 of the 50 samples; the overall forecast
+# (1.10x) hides it, its own (1.35x) does not, and learn says how many samples would do
+"$DVS" synth --planar --features 4 --seen-only --seed 10 --out tag.jsonl --quiet || { echo "dvs synth failed"; exit 1; }
+run learn_tag "$DVS" learn --data tag.jsonl --out tag_model.json
+[ "$rc" -eq 0 ] && grep -qE "forecast per camera: cam0 1\.[0-9]+x \(marker in 6 of 50 samples\), cam1" learn_tag.log &&
+  grep -qE "warning: the training data determine camera cam0 poorly: .*in 6 of 50 samples\); about [0-9]+ samples in which it detects the marker would give 1.05x" learn_tag.log &&
+  ! grep -q "determine camera cam1" learn_tag.log && ok ||
+  bad "learn, one tag: exit $rc, no warning about camera cam0: $(grep -E 'forecast|warning' learn_tag.log)"
+python3 -c 'import json, sys; r = json.load(open("tag_model.json"))["learned"]["camera_expected_ratio"]; print(r); sys.exit(0 if len(r) == 2 and r[0] > 1.25 > r[1] else 1)' &&
+  ok || bad "tag_model.json: no learned.camera_expected_ratio with camera 0 above 1.25"
 # another world (other cameras): far above the forecast, and said so
 run eval_other "$DVS" eval --model model.json --data other_test.jsonl
 [ "$rc" -eq 0 ] && grep -q "not like the training data" eval_other.log && ok ||

@@ -513,19 +513,60 @@ TEST(Learn, AxesDrawnToTheArmsDesignPredictNewSamplesBetter) {
 //   fails, as one that explains all of them so (dvs learn on this dataset written to a file,
 //   its pixels rounded to 1e-7 px: every start from camera 1's views fails so, and the start
 //   from camera 1's model alone gives 1.3x);
-// - the learner forecasts each camera's error on new samples apart (its detections' leave-one-
-//   out mean), and warns about a camera above 1.5x the floor, saying how many samples saw the
-//   marker (here the fit passes with 4 of camera 0's 20 detections set aside: 2.7x).
+// - the learner forecasts each camera's error on new samples apart, and warns about a camera
+//   forecast above 1.25x the floor, saying how many samples saw the marker and how many would
+//   do (here the fit passes with 4 of camera 0's 20 detections set aside: 2.7x).
+// The datasheet arm of the same seed (camera 0 sees the tag in 6 samples) is 1.10x overall and
+// its camera 0 1.30x on new samples: forecast 1.35x, it is warned about too (the camera's
+// leave-one-out mean, 1.46, was under the 1.5x that warned before).
 TEST(Learn, APoorlyDeterminedCameraIsNeverSilent) {
-  const Case c = singleTagCase(2, 10, 50, true);
-  LearnSummary sum;
-  const Model m = learn(c.train, quiet(), &sum);
-  const bool warned = std::any_of(sum.warnings.begin(), sum.warnings.end(), [](const std::string& w) {
-    return w.find("determine camera cam0 poorly") != std::string::npos && w.find("in 5 of 50 samples") != std::string::npos;
-  });
-  const double r = ratioToFloor(m, c);
-  EXPECT_TRUE(r < 1.5 || warned) << r << "x the floor, and no warning about camera cam0";
-  EXPECT_TRUE(warned);  // this seed's path: the fit passes, the forecast sees the camera
+  for (const bool deviated : {true, false}) {
+    const Case c = singleTagCase(2, 10, 50, deviated);
+    LearnSummary sum;
+    const Model m = learn(c.train, quiet(), &sum);
+    const std::string seen = deviated ? "in 5 of 50 samples" : "in 6 of 50 samples";
+    const bool warned = std::any_of(sum.warnings.begin(), sum.warnings.end(), [&](const std::string& w) {
+      return w.find("determine camera cam0 poorly") != std::string::npos && w.find(seen) != std::string::npos &&
+             w.find("samples in which it detects the marker would give 1.05x") != std::string::npos;
+    });
+    const Evaluation learned = evaluate(m, c.test), truth = evaluate(c.truth, c.test);
+    const double r0 = learned.per_camera[0].mean / truth.per_camera[0].mean;
+    EXPECT_TRUE(r0 < 1.25 || warned) << (deviated ? "deviated" : "datasheet") << " arm: camera cam0 " << r0
+                                     << "x the floor on new samples, and no warning about it";
+    EXPECT_TRUE(warned) << (deviated ? "deviated" : "datasheet");  // this seed's path: the forecast sees the camera
+  }
+}
+
+// Each camera's forecast (LearnSummary::camera_expected_ratio) is the error its detections of
+// new samples have. One tag, two cameras, seeds 1-16, 50 samples: each camera's measured ratio
+// on 100 new samples, less its forecast, averages -0.003 over the 32 pairs (standard error
+// 0.009), and is asserted within 3 standard errors of 0. The forecasts spread about the
+// measured ratios by less than the overall forecast does (mean squared difference 0.0027
+// against 0.0048): camera 0 sees the tag in few samples in some seeds (seed 10: 6 samples,
+// forecast 1.35x, measured 1.30x, the overall forecast 1.10x). Its leave-one-out mean, the
+// camera's figure before (a mean over 5 of its samples, not 6), read 1.46 there.
+TEST(Learn, ForecastsEachCamerasErrorOnNewSamples) {
+  std::vector<double> diff;
+  double own = 0, overall = 0;  // squared differences of the measured ratios from each forecast
+  for (std::uint64_t seed = 1; seed <= 16; ++seed) {
+    const Case c = singleTagCase(2, seed, 50, false);
+    LearnSummary sum;
+    const Model m = learn(c.train, quiet(), &sum);
+    ASSERT_EQ(sum.camera_expected_ratio.size(), 2u) << "seed " << seed;
+    const Evaluation learned = evaluate(m, c.test), truth = evaluate(c.truth, c.test);
+    for (int cam = 0; cam < 2; ++cam) {
+      const double r = learned.per_camera[cam].mean / truth.per_camera[cam].mean;
+      const double f = sum.camera_expected_ratio[cam];
+      ASSERT_TRUE(std::isfinite(f)) << "seed " << seed << ", camera " << cam;
+      diff.push_back(r - f);
+      own += (r - f) * (r - f);
+      overall += (r - sum.expected_ratio) * (r - sum.expected_ratio);
+    }
+  }
+  const auto [mean, se] = meanAndStandardError(diff);
+  EXPECT_LT(se, 0.02) << "the seeds disagree too much for the test to tell anything";
+  EXPECT_LE(std::abs(mean), 3 * se);
+  EXPECT_LT(own, overall) << "each camera's own forecast tells its error no better than the overall one";
 }
 
 // The per-camera forecast does not cry wolf: a UR5 with a marker cube (50 samples) and with 12
