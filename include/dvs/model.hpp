@@ -64,6 +64,21 @@ struct Model {
   void validate() const;
 };
 
+/// A camera with both focal lengths negative is upside down: turned half a turn about its
+/// optical axis (camera-frame X, Y -> -X, -Y), with both focal lengths and the lens's
+/// tangential terms p1, p2 negated, it predicts every pixel as before, as a valid camera. Turns
+/// c so and returns true; false (c unchanged) for any other camera (one negative focal length
+/// is a mirror image, which no camera makes).
+bool turnUpright(Camera& c);
+
+/// A model whose every camera has exactly one negative focal length sees a mirror image of
+/// its world: the model of that world's reflection (through the xy plane of every frame: DH
+/// rows (theta, -d, a, -alpha), features and base reflected, each camera's image axis of the
+/// negative focal length reflected with it) predicts every pixel as before, with positive
+/// focal lengths. Reflects m so and returns true; false (m unchanged) when some camera is not
+/// a mirror (then no reflection makes every camera valid).
+bool reflectMirroredModel(Model& m);
+
 /// Jacobians of one predicted pixel (u, v).
 struct PixelJacobians {
   Eigen::Matrix<double, 2, Eigen::Dynamic> dq;   ///< w.r.t. the joints (2 x n)

@@ -740,6 +740,20 @@ double stageANoise(const std::vector<double>& errA, const std::vector<char>& act
   return res[res.size() / 2] / 1.1774 * std::sqrt(dofs / left);
 }
 
+// A fit can end with a camera upside down (both focal lengths negative) when its start did:
+// one tag at 1 px noise, UR5 seed 2, whose planar start's focal search gave -175 px, and whose
+// stage C then explained the data to the noise with that camera, which Model::validate refuses.
+// Such cameras are turned upright (turnUpright: the same pixels). A fit can also end in the
+// mirror image of the world, every camera with one negative focal length (the same tag, seed
+// 7): the model is then reflected (reflectMirroredModel: the same pixels). A mirror in some
+// cameras only stays invalid.
+void uprightCameras(Model& m, const Reporter& rep) {
+  for (Camera& k : m.cameras)
+    if (turnUpright(k)) rep.line("camera   " + k.name + " was upside down (both focal lengths negative): turned upright");
+  if (reflectMirroredModel(m))
+    rep.line("model    the fit was the world's mirror image (each camera with one negative focal length): reflected");
+}
+
 // Stage A once more, from the full fit `model`: its cameras and structure, and each sample's
 // pose where the kinematics place it. Stage A's parameters contain every full fit's, so this
 // stage A can only explain the data better than the full fit does, and the first stage A
@@ -874,6 +888,7 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
       at.stages.push_back(runStage("C", C, xc, o, delta, nobs, rep, {0, o.max_iterations / 4, -1}));
       model = C.modelAt(xc);
     }
+    uprightCameras(model, rep);
     fitLensIfPatterned(at, d, ob, g, delta, nobs, o, rep, model, free);
     for (int round = 0; round < 2; ++round) {
       double thr, sigma;

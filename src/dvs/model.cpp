@@ -61,6 +61,47 @@ void Model::validate() const {
   }
 }
 
+bool turnUpright(Camera& c) {
+  if (!(c.fx < 0 && c.fy < 0)) return false;
+  c.fx = -c.fx;
+  c.fy = -c.fy;
+  c.distortion.tail<2>() = -c.distortion.tail<2>();
+  Iso3 half_turn = Iso3::Identity();
+  half_turn.linear() = Eigen::AngleAxisd(kPi, Vec3::UnitZ()).toRotationMatrix();
+  c.extrinsics = isoToPose(half_turn * poseToIso(c.extrinsics));
+  return true;
+}
+
+bool reflectMirroredModel(Model& m) {
+  if (m.cameras.empty()) return false;
+  for (const Camera& c : m.cameras)
+    if (!((c.fx < 0) != (c.fy < 0))) return false;
+  // the world, every link frame and the end effector's reflected through their xy plane (S);
+  // a camera's frame through the plane of its positive focal length's axis (C = diag(-1, 1, 1)
+  // for a negative fx): then C E S maps the reflected world to the reflected camera frame
+  const Mat3 S = Eigen::Vector3d(1, 1, -1).asDiagonal();
+  auto reflect = [](const Mat3& left, const Vec6& pose, const Mat3& right) {
+    const Iso3 T = poseToIso(pose);
+    Iso3 R = Iso3::Identity();
+    R.linear() = left * T.linear() * right;
+    R.translation() = left * T.translation();
+    return isoToPose(R);
+  };
+  m.base = reflect(S, m.base, S);
+  m.dh.col(1) = -m.dh.col(1);
+  m.dh.col(3) = -m.dh.col(3);
+  m.features = S * m.features;
+  for (Camera& c : m.cameras) {
+    const bool x = c.fx < 0;
+    const Mat3 C = Eigen::Vector3d(x ? -1 : 1, x ? 1 : -1, 1).asDiagonal();
+    c.extrinsics = reflect(C, c.extrinsics, S);
+    (x ? c.fx : c.fy) *= -1;
+    // the lens's tangential term of the reflected image axis changes sign: p2 with x, p1 with y
+    c.distortion[x ? 3 : 2] *= -1;
+  }
+  return true;
+}
+
 void Workspace::resize(const Model& m) {
   frames.assign(m.dof() + 1, Iso3::Identity());
   cTw.assign(m.numCameras(), Iso3::Identity());

@@ -278,6 +278,25 @@ TEST(Learn, SingleTagIsLearnedFromTheFirstStart) {
   }
 }
 
+// A fit can end with its camera upside down (both focal lengths negative) when its start did:
+// one tag, one camera, 1 px noise, UR5 seed 2, whose first start fails and whose second start's
+// focal search gave -175 px; its stage C explained the data to the noise with that camera, and
+// the learner refused it as invalid. Turned upright (the same pixels), it is learned to 1.03x.
+// Seed 7's fits end in the mirror image of the world (fx < 0 < fy), and both of its starts were
+// refused so; reflected (the same pixels), it is learned to 1.06x.
+TEST(Learn, AFitThatEndsUpsideDownOrMirroredIsMadeValid) {
+  for (const std::uint64_t seed : {2, 7}) {
+    SynthOptions o = singleTag(1, seed);
+    o.noise_px = 1.0;
+    const Case c = makeCase(o, 50);
+    LearnSummary sum;
+    Model m;
+    ASSERT_NO_THROW(m = learn(c.train, quiet(), &sum)) << "seed " << seed;
+    EXPECT_NO_THROW(m.validate()) << "seed " << seed;
+    EXPECT_LE(ratioToFloor(m, c), 1.10) << "seed " << seed;
+  }
+}
+
 // A lens can lead a fit out of a poor pinhole minimum (here the first start's stage C stalls at
 // 11 px^2/obs, and four lens coefficients take its misfit away): the pinhole fit is then run
 // again from there, and as it leaves no lens pattern the lens is dropped. Before that rule this

@@ -373,6 +373,131 @@ TEST(ModelJacobian, BehindTheCamera) {
   EXPECT_TRUE((dq.array() == 5.0).all());
 }
 
+// An upside-down camera (both focal lengths negative, as a fit can leave one) turned upright
+// predicts the same pixels, lens included: half a turn about the optical axis, the focal
+// lengths and the tangential terms negated. A camera with one negative focal length is a
+// mirror and is left as it is; so is a valid camera.
+TEST(Model, AnUpsideDownCameraTurnedUprightPredictsTheSamePixels) {
+  Model m = makeModel(ur5Dh(), 2, 6, 7);
+  m.cameras[1].distortion << -0.2, 0.05, 0.003, -0.002;
+  std::mt19937_64 rng(11);
+  const std::vector<Eigen::VectorXd> qs = {randomJoints(6, 0.3, rng), randomJoints(6, 0.3, rng)};
+  // the upside-down twin of each camera: the same pixels, with negative focal lengths
+  Model down = m;
+  for (Camera& k : down.cameras) {
+    k.fx = -k.fx;
+    k.fy = -k.fy;
+    k.distortion.tail<2>() = -k.distortion.tail<2>();
+    k.extrinsics = isoToPose(Iso3(Eigen::AngleAxisd(M_PI, Vec3::UnitZ())) * poseToIso(k.extrinsics));
+  }
+  Model up = down;
+  for (Camera& k : up.cameras) EXPECT_TRUE(turnUpright(k));
+  EXPECT_NO_THROW(up.validate());
+  Workspace wm(m), wd(down), wu(up);
+  int compared = 0;
+  for (const Eigen::VectorXd& q : qs) {
+    forward(m, q, wm);
+    forward(down, q, wd);
+    forward(up, q, wu);
+    for (int c = 0; c < m.numCameras(); ++c)
+      for (int j = 0; j < m.numFeatures(); ++j) {
+        Vec2 a, b, u;
+        const bool seen = project(m, wm, c, j, a);
+        EXPECT_EQ(project(down, wd, c, j, b), seen);
+        EXPECT_EQ(project(up, wu, c, j, u), seen);
+        if (!seen) continue;
+        ++compared;
+        EXPECT_LT((b - a).norm(), 1e-9) << "the upside-down twin, camera " << c << " feature " << j;
+        EXPECT_LT((u - a).norm(), 1e-9) << "turned upright, camera " << c << " feature " << j;
+      }
+  }
+  EXPECT_GT(compared, 12);
+  Camera mirror = m.cameras[0];
+  mirror.fx = -mirror.fx;
+  const Camera before = mirror;
+  EXPECT_FALSE(turnUpright(mirror));
+  EXPECT_EQ(mirror.extrinsics, before.extrinsics);
+  EXPECT_EQ(mirror.fx, before.fx);
+  Camera valid = m.cameras[0];
+  EXPECT_FALSE(turnUpright(valid));
+  EXPECT_EQ(valid.extrinsics, m.cameras[0].extrinsics);
+}
+
+// A model of the world's mirror image (every camera with one negative focal length, as a fit
+// can end) reflected predicts the same pixels, lens included, with valid cameras. The mirror
+// twin is built here from the model: every frame reflected through its xy plane (with
+// S = diag(1, 1, -1), S A(q) S is the DH transform of (theta, -d, a, -alpha) at the same q), and
+// camera 0's image x and camera 1's image y reflected with it. The twin predicts the model's
+// pixels, and so does the twin reflected. A model with a valid camera and a mirrored one is
+// left as it is.
+TEST(Model, AMirroredModelReflectedPredictsTheSamePixels) {
+  for (const int cams : {1, 2}) {
+    Model m = makeModel(ur5Dh(), cams, 6, 17 + cams);
+    m.cameras[0].distortion << -0.2, 0.05, 0.003, -0.002;
+    // the mirror twin: the world reflected through every frame's xy plane, seen by cameras
+    // whose image x (camera 0) or y (camera 1) is reflected with it
+    const Mat3 S = Eigen::Vector3d(1, 1, -1).asDiagonal();
+    Model twin = m;
+    {
+      Iso3 b = poseToIso(m.base);
+      Iso3 r = Iso3::Identity();
+      r.linear() = S * b.linear() * S;
+      r.translation() = S * b.translation();
+      twin.base = isoToPose(r);
+    }
+    for (int i = 0; i < m.dof(); ++i) {
+      twin.dh(i, 1) = -m.dh(i, 1);
+      twin.dh(i, 3) = -m.dh(i, 3);
+    }
+    twin.features = S * m.features;
+    for (int c = 0; c < cams; ++c) {
+      Camera& k = twin.cameras[c];
+      const Mat3 C = c == 0 ? Mat3(Eigen::Vector3d(-1, 1, 1).asDiagonal()) : Mat3(Eigen::Vector3d(1, -1, 1).asDiagonal());
+      const Iso3 e = poseToIso(m.cameras[c].extrinsics);
+      Iso3 r = Iso3::Identity();
+      r.linear() = C * e.linear() * S;
+      r.translation() = C * e.translation();
+      k.extrinsics = isoToPose(r);
+      if (c == 0) {
+        k.fx = -k.fx;
+        k.distortion[3] = -k.distortion[3];
+      } else {
+        k.fy = -k.fy;
+        k.distortion[2] = -k.distortion[2];
+      }
+    }
+    Model back = twin;
+    ASSERT_TRUE(reflectMirroredModel(back)) << cams << " cameras";
+    EXPECT_NO_THROW(back.validate());
+    std::mt19937_64 rng(5);
+    Workspace wm(m), wt(twin), wb(back);
+    int compared = 0;
+    for (int trial = 0; trial < 3; ++trial) {
+      const Eigen::VectorXd q = randomJoints(6, 0.3, rng);
+      forward(m, q, wm);
+      forward(twin, q, wt);
+      forward(back, q, wb);
+      for (int c = 0; c < cams; ++c)
+        for (int j = 0; j < m.numFeatures(); ++j) {
+          Vec2 a, t, b;
+          const bool seen = project(m, wm, c, j, a);
+          EXPECT_EQ(project(twin, wt, c, j, t), seen);
+          EXPECT_EQ(project(back, wb, c, j, b), seen);
+          if (!seen) continue;
+          ++compared;
+          EXPECT_LT((t - a).norm(), 1e-9) << "the mirror twin, camera " << c << " feature " << j;
+          EXPECT_LT((b - a).norm(), 1e-9) << "reflected back, camera " << c << " feature " << j;
+        }
+    }
+    EXPECT_GT(compared, 6 * cams);
+  }
+  Model mixed = makeModel(ur5Dh(), 2, 4, 3);
+  mixed.cameras[1].fx = -mixed.cameras[1].fx;
+  const Model before = mixed;
+  EXPECT_FALSE(reflectMirroredModel(mixed));
+  EXPECT_EQ(mixed.toParams(), before.toParams());
+}
+
 // ---------------------------------------------------------------------------------------------
 // Independent check with Eigen's AutoDiff: the model of FORMATS.md written again, generically
 // in the scalar, from the parameter vector layout of model.hpp.
