@@ -77,8 +77,9 @@ bool reflectMirroredModel(Model& m) {
   for (const Camera& c : m.cameras)
     if (!((c.fx < 0) != (c.fy < 0))) return false;
   // the world, every link frame and the end effector's reflected through their xy plane (S);
-  // a camera's frame through the plane of its positive focal length's axis (C = diag(-1, 1, 1)
-  // for a negative fx): then C E S maps the reflected world to the reflected camera frame
+  // a camera's frame through the plane of its optical axis and the image axis of its positive
+  // focal length (C = diag(-1, 1, 1) for a negative fx): C E S maps the reflected world to the
+  // reflected camera frame
   const Mat3 S = Eigen::Vector3d(1, 1, -1).asDiagonal();
   auto reflect = [](const Mat3& left, const Vec6& pose, const Mat3& right) {
     const Iso3 T = poseToIso(pose);

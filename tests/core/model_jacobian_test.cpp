@@ -373,6 +373,33 @@ TEST(ModelJacobian, BehindTheCamera) {
   EXPECT_TRUE((dq.array() == 5.0).all());
 }
 
+// Every detection that `ref` predicts at the joints qs, each of `others` (named) predicts too,
+// at the same pixel to 1e-9 px, and none that `ref` does not; returns the pixels compared.
+int expectSamePixels(const Model& ref, const std::vector<std::pair<std::string, const Model*>>& others,
+                     const std::vector<Eigen::VectorXd>& qs) {
+  Workspace wr(ref);
+  std::vector<Workspace> wo;
+  for (const auto& o : others) wo.emplace_back(*o.second);
+  int compared = 0;
+  for (const Eigen::VectorXd& q : qs) {
+    forward(ref, q, wr);
+    for (std::size_t k = 0; k < others.size(); ++k) forward(*others[k].second, q, wo[k]);
+    for (int c = 0; c < ref.numCameras(); ++c)
+      for (int j = 0; j < ref.numFeatures(); ++j) {
+        Vec2 a, b;
+        const bool seen = project(ref, wr, c, j, a);
+        for (std::size_t k = 0; k < others.size(); ++k) {
+          EXPECT_EQ(project(*others[k].second, wo[k], c, j, b), seen) << others[k].first << ", camera " << c;
+          if (seen) {
+            EXPECT_LT((b - a).norm(), 1e-9) << others[k].first << ", camera " << c << " feature " << j;
+          }
+        }
+        compared += seen;
+      }
+  }
+  return compared;
+}
+
 // An upside-down camera (both focal lengths negative, as a fit can leave one) turned upright
 // predicts the same pixels, lens included: half a turn about the optical axis, the focal
 // lengths and the tangential terms negated. A camera with one negative focal length is a
@@ -393,25 +420,7 @@ TEST(Model, AnUpsideDownCameraTurnedUprightPredictsTheSamePixels) {
   Model up = down;
   for (Camera& k : up.cameras) EXPECT_TRUE(turnUpright(k));
   EXPECT_NO_THROW(up.validate());
-  Workspace wm(m), wd(down), wu(up);
-  int compared = 0;
-  for (const Eigen::VectorXd& q : qs) {
-    forward(m, q, wm);
-    forward(down, q, wd);
-    forward(up, q, wu);
-    for (int c = 0; c < m.numCameras(); ++c)
-      for (int j = 0; j < m.numFeatures(); ++j) {
-        Vec2 a, b, u;
-        const bool seen = project(m, wm, c, j, a);
-        EXPECT_EQ(project(down, wd, c, j, b), seen);
-        EXPECT_EQ(project(up, wu, c, j, u), seen);
-        if (!seen) continue;
-        ++compared;
-        EXPECT_LT((b - a).norm(), 1e-9) << "the upside-down twin, camera " << c << " feature " << j;
-        EXPECT_LT((u - a).norm(), 1e-9) << "turned upright, camera " << c << " feature " << j;
-      }
-  }
-  EXPECT_GT(compared, 12);
+  EXPECT_GT(expectSamePixels(m, {{"the upside-down twin", &down}, {"turned upright", &up}}, qs), 12);
   Camera mirror = m.cameras[0];
   mirror.fx = -mirror.fx;
   const Camera before = mirror;
@@ -470,26 +479,9 @@ TEST(Model, AMirroredModelReflectedPredictsTheSamePixels) {
     ASSERT_TRUE(reflectMirroredModel(back)) << cams << " cameras";
     EXPECT_NO_THROW(back.validate());
     std::mt19937_64 rng(5);
-    Workspace wm(m), wt(twin), wb(back);
-    int compared = 0;
-    for (int trial = 0; trial < 3; ++trial) {
-      const Eigen::VectorXd q = randomJoints(6, 0.3, rng);
-      forward(m, q, wm);
-      forward(twin, q, wt);
-      forward(back, q, wb);
-      for (int c = 0; c < cams; ++c)
-        for (int j = 0; j < m.numFeatures(); ++j) {
-          Vec2 a, t, b;
-          const bool seen = project(m, wm, c, j, a);
-          EXPECT_EQ(project(twin, wt, c, j, t), seen);
-          EXPECT_EQ(project(back, wb, c, j, b), seen);
-          if (!seen) continue;
-          ++compared;
-          EXPECT_LT((t - a).norm(), 1e-9) << "the mirror twin, camera " << c << " feature " << j;
-          EXPECT_LT((b - a).norm(), 1e-9) << "reflected back, camera " << c << " feature " << j;
-        }
-    }
-    EXPECT_GT(compared, 6 * cams);
+    const std::vector<Eigen::VectorXd> qs = {randomJoints(6, 0.3, rng), randomJoints(6, 0.3, rng),
+                                             randomJoints(6, 0.3, rng)};
+    EXPECT_GT(expectSamePixels(m, {{"the mirror twin", &twin}, {"reflected", &back}}, qs), 6 * cams);
   }
   Model mixed = makeModel(ur5Dh(), 2, 4, 3);
   mixed.cameras[1].fx = -mixed.cameras[1].fx;
