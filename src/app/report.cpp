@@ -393,7 +393,15 @@ std::string renderReportHtml(const RunResult& r, const std::string& dir) {
     if (std::isfinite(v.learn.forecastMeanPx()))
       h << " (forecast from the training data alone: " << fixedText(v.learn.expected_ratio, 3)
         << "x the detection noise's mean of " << fixedText(forecastMeanPx(v.learn.noise_px, 1.0), 3) << " px, "
-        << fixedText(v.learn.forecastMeanPx(), 3) << " px)";
+        << fixedText(v.learn.forecastMeanPx(), 3) << " px";
+    if (std::isfinite(v.learn.forecastMeanPx()) && v.learn.camera_expected_ratio.size() > 1 &&
+        v.learn.camera_expected_ratio.size() == v.learned.cameras.size()) {
+      h << "; per camera:";  // the whole can hide a camera that sees the marker in few samples
+      for (std::size_t c = 0; c < v.learned.cameras.size(); ++c)
+        h << (c ? ", " : " ") << htmlEscape(v.learned.cameras[c].name) << " "
+          << fixedText(v.learn.camera_expected_ratio[c], 3) << "x";
+    }
+    if (std::isfinite(v.learn.forecastMeanPx())) h << ")";
     h << ". Servo trials took " << fixedText(v.servo_seconds, 1) << " s.";
     if (!v.collect_rounds.empty()) {
       h << " Collected until the forecast was 1.05x the noise floor:";

@@ -32,6 +32,9 @@ check '.controllers["learned-inference"].success_rate >= 0.75' "learned-inferenc
 check '.controllers["broyden"].success_rate >= 0.75' "broyden converges" '.controllers["broyden"]'
 check '.variants[0].learning.test_mean_px < 0.5' "learned model reconstructs held-out pixels" '.variants[0].learning'
 check '.seed == 7 and (.variants[0].learning.stages | length) >= 1' "seed and learning stages recorded" '.variants[0].learning.stages'
+# the forecast per camera beside the whole's, both cameras well seen (40 samples, 0.15 px)
+check '(.variants[0].learning.camera_expected_ratio | length) == 2 and ([.variants[0].learning.camera_expected_ratio[] | (. > 1 and . < 1.2)] | all)' \
+  "each camera's forecast recorded" '.variants[0].learning'
 check '.controllers["learned-jacobian"].control_step_us > 0' "control step time recorded (speed is dvs bench's business, not a test's)" '.controllers["learned-jacobian"]'
 
 # trials.csv: a header and one row per step; every trial's last row has its stop reason.
@@ -47,6 +50,7 @@ grep -q "src='data:image/gif;base64," "$R" || bad "report has no embedded GIF an
 [ "$(grep -o "src='data:image/png" "$R" | wc -l)" -ge 5 ] || bad "report has fewer than 5 images (2 plots + 3 views)"
 grep -Eq "(src|href)=['\"](http|file|/)" "$R" && bad "report refers to external files"
 grep -q "learned-jacobian" "$R" || bad "report lacks the controller table"
+grep -Eq "per camera: left 1\.[0-9]{3}x, right 1\.[0-9]{3}x\)" "$R" || bad "report lacks the forecast per camera"
 
 # Same seed, same numbers.
 timeout 300 "$DVS" run small.yaml --out out2 --world model --quiet > run2.log 2>&1 || bad "second run failed"
