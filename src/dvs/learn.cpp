@@ -151,6 +151,7 @@ struct Start {
   Gauge g;
   std::string line;
   double cost = HUGE_VAL;  // after the brief refinement on the camera's pixels
+  bool pixel_weighted_b = false;  // stage B weighs each view's target errors as its pixels tell them
 };
 
 // The initial models from camera c alone: factorisation, then candidates over both reflection
@@ -754,6 +755,34 @@ void uprightCameras(Model& m, const Reporter& rep) {
     rep.line("model    the fit was the world's mirror image (each camera with one negative focal length): reflected");
 }
 
+// Per sample, the weights that turn its stage-B target errors (metres in the world) into about
+// the pixels they move: in the frame of the camera with most of the sample's detections, a
+// sideways error by f / Z, an error in depth by f rho / Z^2 (rho the features' RMS radius about
+// their centroid: depth moves a feature that far off the view's centre by rho / Z of it). A
+// view of one small tag tells its depth far less well than its sideways position, and stage B
+// unweighted fits the kinematics to those depths as if it knew them.
+std::vector<Mat3> pixelWeights(const Observations& ob, const std::vector<int>& samples, const std::vector<Vec6>& poses,
+                               const Model& m) {
+  const Dataset& d = ob.d;
+  const Vec3 centroid = m.features.rowwise().mean();
+  const double rho = std::sqrt(featureMs(m.features));
+  std::vector<Mat3> w(samples.size(), Mat3::Identity());
+  for (std::size_t s = 0; s < samples.size(); ++s) {
+    const int k = samples[s];
+    std::vector<int> per(m.numCameras(), 0);
+    for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a)
+      if (ob.active[ob.off[k] + a]) ++per[d.samples[k].obs[a].camera];
+    const int c = static_cast<int>(std::max_element(per.begin(), per.end()) - per.begin());
+    const Camera& cam = m.cameras[c];
+    const Iso3 cTw = poseToIso(cam.extrinsics);
+    const double Z = (cTw * (poseToIso(poses[s]) * centroid)).z();
+    if (!(Z > 0)) continue;
+    const double f = 0.5 * (std::abs(cam.fx) + std::abs(cam.fy));
+    w[s] = Eigen::Vector3d(f / Z, f / Z, f * rho / (Z * Z)).asDiagonal() * cTw.linear();
+  }
+  return w;
+}
+
 // Stage A once more, from the full fit `model`: its cameras and structure, and each sample's
 // pose where the kinematics place it. Stage A's parameters contain every full fit's, so this
 // stage A can only explain the data better than the full fit does, and the first stage A
@@ -825,9 +854,11 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
     A.unpack(xa, model, poses);
     // ---- stage B: kinematics to the stage-A poses (targets: the features they place)
     std::vector<Eigen::Matrix3Xd> targets(samples.size());
+    std::vector<Mat3> weights;
     auto stageB = [&](const char* name) {
       for (std::size_t s = 0; s < samples.size(); ++s) targets[s] = poseToIso(poses[s]) * model.features;
-      ChainProblem B(d, samples, targets, model);
+      if (st.pixel_weighted_b) weights = pixelWeights(ob, samples, poses, model);
+      ChainProblem B(d, samples, targets, model, st.pixel_weighted_b ? &weights : nullptr);
       Eigen::VectorXd xb = B.start();
       at.stages.push_back(runStage(name, B, xb, o, 1e9, samples.size() * d.features, rep, {0, o.max_iterations / 4, -1}));
       return B.modelAt(xb);
@@ -1160,6 +1191,19 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
       if (!startFromCameraAlone(d, c, o, st)) continue;
       if ((done = attempt(st))) break;
     }
+  // Last, the first camera's starts again with stage B weighing each view's target errors as its
+  // pixels tell them (pixelWeights): one tag at 1 px, whose views' depths are noisy enough that
+  // the unweighted stage B starts stage C some 40 px off.
+  if (!done && o.method == LearnMethod::Dvs && !order.empty() && ob.per_camera[order[0]] >= 12) {
+    std::vector<Start> starts;
+    std::string unused;
+    if (initialiseFromCamera(ob, order[0], o, o.huber_px, starts, unused))
+      for (Start& st : starts) {
+        st.pixel_weighted_b = true;
+        st.line += "; stage B weighed by the pixels";
+        if ((done = attempt(st))) break;
+      }
+  }
   if (!best) throw std::invalid_argument("could not initialise the model from the data: " + why);
   Attempt& at = *best;
   if (!at.verdict.empty())

@@ -134,7 +134,8 @@ void ChainProblem::evaluate(const Eigen::VectorXd& x, Accumulator& acc) const {
       const Iso3& wTe = fr_.W.back();
       for (int j = 0; j < F.cols(); ++j) {
         const Vec3 p = wTe * F.col(j);
-        const Vec3 r = p - (*targets_)[s].col(j);
+        Vec3 r = p - (*targets_)[s].col(j);
+        if (weights_) r = (*weights_)[s] * r;
         if (!acc.want_gradient) {
           acc.add(r.data(), 3, nullptr, nullptr, 0, 1.0, false);
           continue;
@@ -142,6 +143,7 @@ void ChainProblem::evaluate(const Eigen::VectorXd& x, Accumulator& acc) const {
         chain::pointJacobian(fr_, p, Jp_);
         J3.leftCols(4 * n_) = Jp_;
         J3.middleCols<3>(4 * n_) = wTe.linear();
+        if (weights_) J3.leftCols(4 * n_ + 3) = (*weights_)[s] * J3.leftCols(4 * n_ + 3);
         columnIndices(j, -1);
         acc.add(r.data(), 3, J3.data(), idx_.data(), 4 * n_ + 3, 1.0, false);
       }

@@ -113,9 +113,11 @@ class ChainProblem : public LsqProblem {
       : d_(d), active_(&active), off_(&obs_offset), free_(free), g_(g), gauge_scale_(gauge_scale) {
     setStart(start);
   }
+  /// With `weights` (per sample, a 3x3 matrix W: the residual of a target is W r), the targets'
+  /// errors are weighed so (e.g. in pixels: what each view's detections tell of each direction).
   ChainProblem(const Dataset& d, const std::vector<int>& samples, const std::vector<Eigen::Matrix3Xd>& targets,
-               const Model& start)
-      : d_(d), samples_(samples), targets_(&targets) {
+               const Model& start, const std::vector<Mat3>* weights = nullptr)
+      : d_(d), samples_(samples), targets_(&targets), weights_(weights) {
     free_.cameras = false;
     setStart(start);
   }
@@ -190,6 +192,7 @@ class ChainProblem : public LsqProblem {
   const std::vector<std::size_t>* off_ = nullptr;
   std::vector<int> samples_;
   const std::vector<Eigen::Matrix3Xd>* targets_ = nullptr;
+  const std::vector<Mat3>* weights_ = nullptr;  // with targets: per sample (null: none)
   Free free_;
   Gauge g_;
   bool gauge_scale_ = false;

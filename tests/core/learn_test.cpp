@@ -297,6 +297,27 @@ TEST(Learn, AFitThatEndsUpsideDownOrMirroredIsMadeValid) {
   }
 }
 
+// When every start fails, the first camera's starts are tried again with stage B weighing each
+// view's target errors as its pixels tell them (sideways by f / Z, in depth by f rho / Z^2).
+// One tag, one camera, 1 px noise: each view's depth from 4 corners is noisy, and stage B
+// unweighted fitted the kinematics to those depths as if known; stage C then started some 40 px
+// off and its focal length ran away (UR5 seed 6: to 24 and 71 image widths; xArm 6 seed 3: a
+// training error 3.3x the noise level). Both were refused; they are learned to 1.035x and
+// 1.042x from the third start, the first weighted one.
+TEST(Learn, AStageBWeighedByThePixelsLearnsNoisyViewsOfOneTag) {
+  for (const auto& [robot, seed] : {std::pair{"ur5", 6}, std::pair{"xarm6", 3}}) {
+    SynthOptions o = singleTag(1, seed);
+    o.robot = robot;
+    o.noise_px = 1.0;
+    const Case c = makeCase(o, 50);
+    LearnSummary sum;
+    Model m;
+    ASSERT_NO_THROW(m = learn(c.train, quiet(), &sum)) << robot << " seed " << seed;
+    EXPECT_EQ(sum.starts_tried, 3) << robot << " seed " << seed << ": this case's path (the two unweighted starts fail)";
+    EXPECT_LE(ratioToFloor(m, c), 1.10) << robot << " seed " << seed;
+  }
+}
+
 // A lens can lead a fit out of a poor pinhole minimum (here the first start's stage C stalls at
 // 11 px^2/obs, and four lens coefficients take its misfit away): the pinhole fit is then run
 // again from there, and as it leaves no lens pattern the lens is dropped. Before that rule this
