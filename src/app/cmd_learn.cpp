@@ -141,7 +141,8 @@ dvs::app::CommandRegistrar learn_command("learn", "Learn a model (kinematics, st
                         {"seconds", s.seconds},
                         {"warnings", s.warnings}};
     // each camera's own forecast (null: no detections to forecast), which dvs eval shows per camera
-    for (const double r : s.camera_expected_ratio) extra["learned"]["camera_expected_ratio"].push_back(dvs::app::jsonNumber(r));
+    if (!s.camera_expected_ratio.empty())
+      extra["learned"]["camera_expected_ratio"] = dvs::app::jsonNumbers(s.camera_expected_ratio);
     // features training could not place: dvs eval reports them apart
     if (!s.unplaced_features.empty()) extra["unplaced_features"] = s.unplaced_features;
     extra["gauge"] = "world = frame of the reference camera; features have unit RMS radius; joint 1 theta/d and the "

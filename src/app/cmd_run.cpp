@@ -88,8 +88,6 @@ json variantJson(const VariantResult& v) {
                         {"before_px", jsonNumber(e.before_px)},
                         {"after_px", jsonNumber(e.after_px)},
                         {"detail", e.detail}});
-  json camera_ratios = json::array();  // each camera's own forecast (null: none)
-  for (const double r : v.learn.camera_expected_ratio) camera_ratios.push_back(jsonNumber(r));
   return {{"name", v.name},
           {"robot", v.robot},
           {"changes", jchanges},
@@ -109,7 +107,7 @@ json variantJson(const VariantResult& v) {
             {"train_mean_px", v.learn.train_mean_px},
             {"noise_px", v.learn.noise_px},
             {"expected_ratio", jsonNumber(v.learn.expected_ratio)},
-            {"camera_expected_ratio", camera_ratios},
+            {"camera_expected_ratio", jsonNumbers(v.learn.camera_expected_ratio)},  // null: none
             {"collect_rounds", rounds},
             {"test_samples", v.test_samples},
             {"test_mean_px", jsonNumber(v.test_mean_px)},

@@ -279,6 +279,12 @@ std::string fixedText(double x, int digits) {
 
 nlohmann::json jsonNumber(double x) { return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(nullptr); }
 
+nlohmann::json jsonNumbers(const std::vector<double>& xs) {
+  nlohmann::json a = nlohmann::json::array();
+  for (const double x : xs) a.push_back(jsonNumber(x));
+  return a;
+}
+
 std::string base64(const std::string& in) {
   static const char* t = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
   std::string out;
@@ -390,18 +396,17 @@ std::string renderReportHtml(const RunResult& r, const std::string& dir) {
       << " observations rejected as outliers. Training mean error " << fixedText(v.learn.train_mean_px, 3)
       << " px; held-out reconstruction error mean " << fixedText(v.test_mean_px, 3) << " px, median "
       << fixedText(v.test_median_px, 3) << " px";
-    if (std::isfinite(v.learn.forecastMeanPx()))
+    if (std::isfinite(v.learn.forecastMeanPx())) {
       h << " (forecast from the training data alone: " << fixedText(v.learn.expected_ratio, 3)
         << "x the detection noise's mean of " << fixedText(forecastMeanPx(v.learn.noise_px, 1.0), 3) << " px, "
         << fixedText(v.learn.forecastMeanPx(), 3) << " px";
-    if (std::isfinite(v.learn.forecastMeanPx()) && v.learn.camera_expected_ratio.size() > 1 &&
-        v.learn.camera_expected_ratio.size() == v.learned.cameras.size()) {
-      h << "; per camera:";  // the whole can hide a camera that sees the marker in few samples
-      for (std::size_t c = 0; c < v.learned.cameras.size(); ++c)
-        h << (c ? ", " : " ") << htmlEscape(v.learned.cameras[c].name) << " "
-          << fixedText(v.learn.camera_expected_ratio[c], 3) << "x";
+      // per camera: the whole can hide a camera that sees the marker in few samples
+      const std::vector<double>& cr = v.learn.camera_expected_ratio;
+      if (cr.size() > 1 && cr.size() == v.learned.cameras.size())
+        for (std::size_t c = 0; c < cr.size(); ++c)
+          h << (c ? ", " : "; per camera: ") << htmlEscape(v.learned.cameras[c].name) << " " << fixedText(cr[c], 3) << "x";
+      h << ")";
     }
-    if (std::isfinite(v.learn.forecastMeanPx())) h << ")";
     h << ". Servo trials took " << fixedText(v.servo_seconds, 1) << " s.";
     if (!v.collect_rounds.empty()) {
       h << " Collected until the forecast was 1.05x the noise floor:";

@@ -45,5 +45,7 @@ std::string fixedText(double x, int digits = 2);
 
 /// x as a JSON number, or null when it is not finite (JSON has no NaN or infinity).
 nlohmann::json jsonNumber(double x);
+/// A JSON array of jsonNumber(x) for each x.
+nlohmann::json jsonNumbers(const std::vector<double>& xs);
 
 }  // namespace dvs::app

@@ -439,8 +439,8 @@ class HeldOutForecast {
     res.ratio = 1 + law.excessAt(n);
     // samples with detections, counted as the dataset's samples (some of which see nothing)
     const double per = static_cast<double>(S) / n;
-    res.samples_for_105 = law.excessAt(n) > 0.05 ? static_cast<int>(std::ceil(per * (law.c + law.A / 0.05)))
-                                                 : static_cast<int>(S);
+    res.samples_for_105 =
+        law.excessAt(n) > 0.05 ? static_cast<int>(std::ceil(per * law.samplesFor105())) : static_cast<int>(S);
     // each camera by the same law, over the samples in which it detects something: a camera
     // that sees the marker in few of them gains much from each, which its leave-one-out mean
     // (over one sample fewer of its own) overstates
@@ -461,7 +461,7 @@ class HeldOutForecast {
       const double e2 = sub.camera_excess.size() == full.camera_excess.size() ? sub.camera_excess[cam] : std::nan("");
       const Law cl = Law::through(e1, nc, mc >= 3 ? e2 : std::nan(""), mc);
       res.camera_ratio.push_back(1 + cl.excessAt(nc));
-      res.camera_seen_for_105.push_back(cl.excessAt(nc) > 0.05 ? static_cast<int>(std::ceil(cl.c + cl.A / 0.05)) : nc);
+      res.camera_seen_for_105.push_back(cl.excessAt(nc) > 0.05 ? static_cast<int>(std::ceil(cl.samplesFor105())) : nc);
     }
     return res;
   }
@@ -478,6 +478,8 @@ class HeldOutForecast {
       return l;
     }
     double excessAt(int n) const { return A / (n - c); }
+    // the samples (counted as n is) at which the excess is 0.05
+    double samplesFor105() const { return c + A / 0.05; }
   };
 
   struct LeaveOneOut {
@@ -748,7 +750,7 @@ double stageANoise(const std::vector<double>& errA, const std::vector<char>& act
 // mirror image of the world, every camera with one negative focal length (the same tag, seed
 // 7): the model is then reflected (reflectMirroredModel: the same pixels). A mirror in some
 // cameras only stays invalid.
-void uprightCameras(Model& m, const Reporter& rep) {
+void uprightModel(Model& m, const Reporter& rep) {
   for (Camera& k : m.cameras)
     if (turnUpright(k)) rep.line("camera   " + k.name + " was upside down (both focal lengths negative): turned upright");
   if (reflectMirroredModel(m))
@@ -919,7 +921,7 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
       at.stages.push_back(runStage("C", C, xc, o, delta, nobs, rep, {0, o.max_iterations / 4, -1}));
       model = C.modelAt(xc);
     }
-    uprightCameras(model, rep);
+    uprightModel(model, rep);
     fitLensIfPatterned(at, d, ob, g, delta, nobs, o, rep, model, free);
     for (int round = 0; round < 2; ++round) {
       double thr, sigma;

@@ -128,7 +128,7 @@ void ChainProblem::evaluate(const Eigen::VectorXd& x, Accumulator& acc) const {
   Jp_.resize(3, 4 * n_);
   idx_.resize(K);
   if (targets_) {
-    Eigen::Matrix<double, 3, Eigen::Dynamic> J3(3, K);
+    Eigen::Matrix<double, 3, Eigen::Dynamic> J3(3, K), J3w(3, weights_ ? K : 0);
     for (std::size_t s = 0; s < samples_.size(); ++s) {
       chain::forward(chain_, kin_.data(), d_.samples[samples_[s]].q, fr_);
       const Iso3& wTe = fr_.W.back();
@@ -143,8 +143,12 @@ void ChainProblem::evaluate(const Eigen::VectorXd& x, Accumulator& acc) const {
         chain::pointJacobian(fr_, p, Jp_);
         J3.leftCols(4 * n_) = Jp_;
         J3.middleCols<3>(4 * n_) = wTe.linear();
-        if (weights_) J3.leftCols(4 * n_ + 3) = (*weights_)[s] * J3.leftCols(4 * n_ + 3);
         columnIndices(j, -1);
+        if (weights_) {
+          J3w.leftCols(4 * n_ + 3).noalias() = (*weights_)[s] * J3.leftCols(4 * n_ + 3);
+          acc.add(r.data(), 3, J3w.data(), idx_.data(), 4 * n_ + 3, 1.0, false);
+          continue;
+        }
         acc.add(r.data(), 3, J3.data(), idx_.data(), 4 * n_ + 3, 1.0, false);
       }
     }

@@ -278,6 +278,14 @@ TEST(Learn, SingleTagIsLearnedFromTheFirstStart) {
   }
 }
 
+// One tag, one camera, 1 px noise: robot, seed; 50 samples.
+Case noisySingleTagCase(const char* robot, std::uint64_t seed) {
+  SynthOptions o = singleTag(1, seed);
+  o.robot = robot;
+  o.noise_px = 1.0;
+  return makeCase(o, 50);
+}
+
 // A fit can end with its camera upside down (both focal lengths negative) when its start did:
 // one tag, one camera, 1 px noise, UR5 seed 2, whose first start fails and whose second start's
 // focal search gave -175 px; its stage C explained the data to the noise with that camera, and
@@ -286,9 +294,7 @@ TEST(Learn, SingleTagIsLearnedFromTheFirstStart) {
 // refused so; reflected (the same pixels), it is learned to 1.06x.
 TEST(Learn, AFitThatEndsUpsideDownOrMirroredIsMadeValid) {
   for (const std::uint64_t seed : {2, 7}) {
-    SynthOptions o = singleTag(1, seed);
-    o.noise_px = 1.0;
-    const Case c = makeCase(o, 50);
+    const Case c = noisySingleTagCase("ur5", seed);
     LearnSummary sum;
     Model m;
     ASSERT_NO_THROW(m = learn(c.train, quiet(), &sum)) << "seed " << seed;
@@ -306,10 +312,7 @@ TEST(Learn, AFitThatEndsUpsideDownOrMirroredIsMadeValid) {
 // 1.042x from the third start, the first weighted one.
 TEST(Learn, AStageBWeighedByThePixelsLearnsNoisyViewsOfOneTag) {
   for (const auto& [robot, seed] : {std::pair{"ur5", 6}, std::pair{"xarm6", 3}}) {
-    SynthOptions o = singleTag(1, seed);
-    o.robot = robot;
-    o.noise_px = 1.0;
-    const Case c = makeCase(o, 50);
+    const Case c = noisySingleTagCase(robot, seed);
     LearnSummary sum;
     Model m;
     ASSERT_NO_THROW(m = learn(c.train, quiet(), &sum)) << robot << " seed " << seed;
