@@ -1132,6 +1132,11 @@ bool startFromCameraAlone(const Dataset& d, int c, const LearnOptions& o, Start&
   for (int k = 0; k < d.numCameras(); ++k)
     st.model.cameras.push_back(k == c ? m.cameras[0] : guessCamera(d.cameras[k], defaultFocal(d.cameras[k], o)));
   st.model.cameras[c].name = d.cameras[c].name;
+  // A lens the camera's data alone took is not the joint fit's to keep unfreed: held at that
+  // value, it would stand in the joint fit's place of a pinhole or of a lens of its own (the
+  // joint fit's own test decides; xArm 6, marker cube, 1 px, seed 6: a tangential distortion of
+  // 0.06 held, for a principal point 70 px off, 1.15x the floor). With --lens on it is free.
+  if (o.lens != LearnOptions::Lens::On) st.model.cameras[c].distortion.setZero();
   st.g = startGauge(st.model, c, d.numObservations());
   st.line = "init: camera " + d.cameras[c].name + " alone: a model learned from its own detections";
   return true;

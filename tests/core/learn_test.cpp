@@ -728,6 +728,26 @@ TEST(Learn, LensDistortionIsSeenAndFitted) {
   }
 }
 
+// When every start from the views fails, each camera's data alone learn a model that starts the
+// full fit. A lens that camera's fit alone took was carried into that start and held there,
+// unfreed: xArm 6, marker cube, 1 px, seed 6, whose camera 1 alone took k1 0.69 and a
+// tangential distortion of 0.06-0.08 (traded for a principal point 70 px off its true place).
+// The pinhole camera was written with that lens, 1.15x the floor (camera 1 at 1.21x), and no
+// warning. The start now leaves the lens to the full fit's own test: pinhole, 1.07x.
+TEST(Learn, ALensOfOneCamerasDataAloneIsLeftToTheFullFit) {
+  SynthOptions o;
+  o.robot = "xarm6";
+  o.marker_cube = true;
+  o.noise_px = 1.0;
+  o.seed = 6;
+  const Case c = makeCase(o, 50);
+  LearnSummary s;
+  const Model m = learn(c.train, quiet(), &s);
+  EXPECT_TRUE(s.distorted_cameras.empty()) << s.distorted_cameras.size() << " camera(s) with a lens";
+  // 50 samples, 2 cameras, 12 corners: the forecast is 1.07x
+  EXPECT_LE(ratioToFloor(m, c), 1.10);
+}
+
 TEST(Learn, SameSeedSameModel) {
   SynthOptions o;
   o.seed = 41;
