@@ -49,11 +49,13 @@ export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 #   the normal build; every default learning run draws the axes, and Chain.* checks their
 #   geometry), Learn.ForecastsEachCamerasErrorOnNewSamples (16 two-camera single-tag learning
 #   runs, 176 s; every learning run computes each camera's forecast, and
-#   Learn.APoorlyDeterminedCameraIsNeverSilent checks it).
+#   Learn.APoorlyDeterminedCameraIsNeverSilent checks it),
+#   Learn.CamerasDrawnToHowCamerasAreMadePredictNewSamplesBetter (17 single-tag learning runs;
+#   every default learning run draws the cameras, and the CLI regressions check it).
 #   bench_json (177 s): a speed measurement, whose timings mean nothing under the sanitizers.
 # The normal build's ctest runs every one of them.
 exclude='^(cli\.(collect_basic|collect_learn_ur5|detect_collected|urdf_robot|run_mujoco|durable_mujoco|lens_mujoco|learn_nn|paper_quick|run_small|package_consumer|bench_json)'
-exclude+='|Learn\.(RefusesAModelFarAboveTheNoiseLevel|UrArmsReachTheFloorInEverySeed|AblationsRunAndTheFullMethodIsAtLeastAsGood|SingleTagOneCameraReachesTheFloor|SingleTagTwoCamerasReachTheFloor|ForecastsTheErrorOnNewSamples|ForecastsEachCamerasErrorOnNewSamples|AxesDrawnToTheArmsDesignPredictNewSamplesBetter)'
+exclude+='|Learn\.(RefusesAModelFarAboveTheNoiseLevel|UrArmsReachTheFloorInEverySeed|AblationsRunAndTheFullMethodIsAtLeastAsGood|SingleTagOneCameraReachesTheFloor|SingleTagTwoCamerasReachTheFloor|ForecastsTheErrorOnNewSamples|ForecastsEachCamerasErrorOnNewSamples|AxesDrawnToTheArmsDesignPredictNewSamplesBetter|CamerasDrawnToHowCamerasAreMadePredictNewSamplesBetter)'
 exclude+='|Paper\.RecordedEnvironmentGivesEveryCellWithItsFloor|Adaptation\.(Fig3TargetsOnUr5|PlannedSamplesReachTheTargetsOnUr5))$'
 ctest --test-dir build-asan --output-on-failure -j "$jobs" -E "$exclude"
 t2=$(date +%s)

@@ -61,6 +61,15 @@ struct LearnOptions {
   /// the marker's motion over the samples). 0: every axis as the data alone place it.
   double axis_tolerance_rad = degToRad(0.2);
   double axis_tolerance_length = 0.01;
+  /// Cameras are made with square pixels, the principal point near the image centre and lenses
+  /// with next to no tangential distortion. The final fit draws every camera toward that by
+  /// Gaussian priors of these spreads: fy / fx - 1; the principal point's distance from the
+  /// centre, per axis, as a fraction of the image width; p1 and p2 of a fitted lens. What the
+  /// data determine stays theirs; what they barely tell (a principal point traded for the
+  /// camera's turn, or for a tangential distortion) keeps to the design. 0: no such prior.
+  double camera_aspect_tolerance = 0.01;
+  double camera_principal_tolerance = 0.03;
+  double lens_tangential_tolerance = 0.01;
   /// Called while learning (see LearnProgress); empty: the learner reports nothing.
   std::function<void(const LearnProgress&)> progress;
   /// Returns an empty string when valid, else what is wrong.

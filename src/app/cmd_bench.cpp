@@ -352,7 +352,7 @@ nlohmann::json measureBench(bool quick, std::uint64_t seed, bool talk) {
     const Dataset test = synthDataset(m, home, lo, 100, lrng);
     LearnOptions opts;
     opts.seed = a.seed;
-    const int reps = a.quick || count > 50 ? 1 : 3;
+    const int reps = a.quick ? 1 : 3;  // the median of 3: one run of learn_200 varies by 10-20% here
     std::vector<double> t;
     double learned_px = 0;
     for (int r = 0; r < reps; ++r) {

@@ -81,6 +81,7 @@ struct LearnArgs {
   double focal = 0;
   std::string lens = "auto";
   double axis_tolerance_deg = 0.2;
+  bool no_camera_prior = false;
   bool quiet = false;
 };
 
@@ -113,10 +114,17 @@ dvs::app::CommandRegistrar learn_command("learn", "Learn a model (kinematics, st
                  "as the data alone place it")
       ->capture_default_str()
       ->check(dvs::app::Finite & CLI::Range(0.0, 10.0));
+  app.add_flag("--no-camera-prior", a->no_camera_prior,
+               "fit every camera's intrinsics as the data alone place them; by default the final fit draws them "
+               "toward how cameras are made (square pixels to 1%, the principal point at the image centre to 3% of "
+               "the width, a lens's tangential distortion to 0.01): leave that out for a camera that is not so, e.g. "
+               "an image cropped off its centre");
   app.add_flag("--quiet", a->quiet, "no progress or summaries");
   return [a]() {
     dvs::parseLens(a->lens, &a->o.lens);  // checked by CLI11 above
     a->o.axis_tolerance_rad = dvs::degToRad(a->axis_tolerance_deg);
+    if (a->no_camera_prior)
+      a->o.camera_aspect_tolerance = a->o.camera_principal_tolerance = a->o.lens_tangential_tolerance = 0;
     dvs::checkOutputPath(a->out, {a->data});
     const dvs::Dataset d = dvs::readDataset(a->data);
     if (dvs::isNetMethod(a->method)) return learnNet(d, a->data, a->out, a->method, a->o.seed, a->quiet);
@@ -138,6 +146,10 @@ dvs::app::CommandRegistrar learn_command("learn", "Learn a model (kinematics, st
                         {"expected_ratio", dvs::app::jsonNumber(s.expected_ratio)},
                         {"samples_for_105", s.samples_for_105},
                         {"axes", s.axes},
+                        {"camera_prior",
+                         {{"aspect", a->o.camera_aspect_tolerance},
+                          {"principal", a->o.camera_principal_tolerance},
+                          {"tangential", a->o.lens_tangential_tolerance}}},
                         {"seconds", s.seconds},
                         {"warnings", s.warnings}};
     // each camera's own forecast (null: no detections to forecast), which dvs eval shows per camera

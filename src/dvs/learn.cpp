@@ -70,6 +70,10 @@ std::string LearnOptions::validate() const {
     return "axis_tolerance_rad must be 0 (off) or positive";
   if (axis_tolerance_rad > 0 && !(axis_tolerance_length > 0 && std::isfinite(axis_tolerance_length)))
     return "axis_tolerance_length must be positive";
+  for (double v : {camera_aspect_tolerance, camera_principal_tolerance, lens_tangential_tolerance})
+    if (!(v >= 0) || !std::isfinite(v))
+      return "camera_aspect_tolerance, camera_principal_tolerance and lens_tangential_tolerance must be 0 (off) or "
+             "positive";
   return "";
 }
 
@@ -1061,9 +1065,9 @@ void judge(Attempt& at, const LearnOptions& o, double noise_px) {
 // motion (the RMS distance of the features' centroid from its mean over the samples that
 // detected anything).
 constexpr double kAxisGate = 3.0;
-void drawAxesToDesign(Attempt& at, const LearnOptions& o, const Reporter& rep) {
-  if (!at.fitted_c || !at.free.kinematics || !(o.axis_tolerance_rad > 0) || !(at.noise_px > 0)) return;
-  const auto t0 = Clock::now();
+std::vector<ChainProblem::Free::AxisPrior> axesNearDesign(const Attempt& at, const LearnOptions& o) {
+  std::vector<ChainProblem::Free::AxisPrior> priors;
+  if (!at.free.kinematics || !(o.axis_tolerance_rad > 0)) return priors;
   const Dataset& d = at.ob.d;
   Workspace ws(at.model);
   Eigen::Matrix3Xd centres(3, d.samples.size());
@@ -1073,31 +1077,72 @@ void drawAxesToDesign(Attempt& at, const LearnOptions& o, const Reporter& rep) {
     forward(at.model, smp.q, ws);
     centres.col(seen++) = ws.p_w.rowwise().mean();
   }
-  if (seen == 0) return;
+  if (seen == 0) return priors;
   const double length = o.axis_tolerance_length * std::sqrt(featureMs(centres.leftCols(seen)));
-  if (!(length > 0)) return;
-  const std::vector<chain::AxisGeometry> near =
-      chain::nearCanonicalAxes(chain::fromDh(at.model), kAxisGate * o.axis_tolerance_rad, kAxisGate * length);
-  if (near.empty()) return;
+  if (!(length > 0)) return priors;
+  for (const chain::AxisGeometry& g :
+       chain::nearCanonicalAxes(chain::fromDh(at.model), kAxisGate * o.axis_tolerance_rad, kAxisGate * length))
+    priors.push_back({g, at.noise_px / o.axis_tolerance_rad, at.noise_px / length});
+  return priors;
+}
+
+// The fit made again with the arm's axes drawn to its design (above) and every camera drawn to
+// how cameras are made (LearnOptions::camera_aspect_tolerance and the two after it).
+void drawToDesign(Attempt& at, const LearnOptions& o, const Reporter& rep) {
+  if (!at.fitted_c || !(at.noise_px > 0)) return;
+  const auto t0 = Clock::now();
   ChainProblem::Free free = at.free;
-  for (const chain::AxisGeometry& g : near)
-    free.axis_priors.push_back({g, at.noise_px / o.axis_tolerance_rad, at.noise_px / length});
-  const ChainProblem C(d, at.ob.active, at.ob.off, at.model, free, at.g, true);
+  const std::vector<ChainProblem::Free::AxisPrior> axes = axesNearDesign(at, o);
+  free.axis_priors.insert(free.axis_priors.end(), axes.begin(), axes.end());
+  if (free.cameras)
+    free.camera_prior = {o.camera_aspect_tolerance, o.camera_principal_tolerance, o.lens_tangential_tolerance,
+                         at.noise_px};
+  const bool lens = std::any_of(free.distortion.begin(), free.distortion.end(), [](char c) { return c != 0; });
+  const ChainProblem::Free::CameraPrior& p = free.camera_prior;
+  const bool cameras = p.noise_px > 0 && (p.aspect > 0 || p.principal > 0 || (p.tangential > 0 && lens));
+  if (axes.empty() && !cameras) return;
+  const ChainProblem C(at.ob.d, at.ob.active, at.ob.off, at.model, free, at.g, true);
   Eigen::VectorXd x = C.start();
   MinimizeOptions mo;
   mo.huber_delta = at.delta;
   mo.max_iterations = 40;
+  mo.ftol_rel = 1e-10;  // as the stages' polish: a smaller relative decrease changes no pixel
   const MinimizeResult r = minimizeLm(C, x, mo);
   at.model = C.modelAt(x);
   at.free = free;
-  std::string list;
-  for (const chain::AxisGeometry& g : near) list += (list.empty() ? "" : "; ") + chain::toString(g);
+  std::vector<std::string> lines;
+  if (!axes.empty()) {
+    std::string list;
+    for (const ChainProblem::Free::AxisPrior& a : axes) list += (list.empty() ? "" : "; ") + chain::toString(a.geometry);
+    char buf[600];
+    std::snprintf(buf, sizeof buf, "axes     drawn to the arm's design (%.2g deg): %s", radToDeg(o.axis_tolerance_rad),
+                  list.c_str());
+    lines.push_back(buf);
+  }
+  if (cameras) {
+    std::string what;
+    char buf[160];
+    if (p.aspect > 0) {
+      std::snprintf(buf, sizeof buf, "square pixels (%.2g%%)", 100 * p.aspect);
+      what += buf;
+    }
+    if (p.principal > 0) {
+      std::snprintf(buf, sizeof buf, "%sthe principal point at the centre (%.2g%% of the width)", what.empty() ? "" : ", ",
+                    100 * p.principal);
+      what += buf;
+    }
+    if (p.tangential > 0 && lens) {
+      std::snprintf(buf, sizeof buf, "%sno tangential distortion (%.2g)", what.empty() ? "" : ", ", p.tangential);
+      what += buf;
+    }
+    lines.push_back("cameras  drawn to how cameras are made: " + what);
+  }
   const std::size_t nobs = std::max<std::size_t>(1, at.ob.numActive());
-  char buf[600];
-  std::snprintf(buf, sizeof buf, "axes     drawn to the arm's design (%.2g deg): %s; cost %.4g -> %.4g, %.2f s",
-                radToDeg(o.axis_tolerance_rad), list.c_str(), r.cost_before / nobs, r.cost_after / nobs,
-                secondsSince(t0));
-  rep.line(buf);
+  char buf[120];
+  std::snprintf(buf, sizeof buf, "; cost %.4g -> %.4g, %d iterations, %.2f s", r.cost_before / nobs,
+                r.cost_after / nobs, r.iterations, secondsSince(t0));
+  lines.back() += buf;
+  for (const std::string& l : lines) rep.line(l);
   at.measureTraining();
 }
 
@@ -1218,7 +1263,7 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
                                 std::to_string(tried) +
                                 " start(s); collect more samples, or features seen together from more directions "
                                 "(a marker with tags on several faces)");
-  drawAxesToDesign(at, o, rep);
+  drawToDesign(at, o, rep);
   for (const ChainProblem::Free::AxisPrior& p : at.free.axis_priors) sum.axes.push_back(chain::toString(p.geometry));
   // A feature seen less than twice has no position of its own. A corner whose three tag-mates
   // have one is placed by its square: the parallelogram where stage C's square terms drew it.

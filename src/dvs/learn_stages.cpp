@@ -112,6 +112,28 @@ void ChainProblem::addAxisPrior(const Free::AxisPrior& p, Accumulator& acc) cons
   acc.add(r, k, J, idx, 4, 1.0, false);
 }
 
+void ChainProblem::addCameraPrior(int c, const Camera& k, Accumulator& acc) const {
+  const Free::CameraPrior& p = free_.camera_prior;
+  const int o = camOff_[c];
+  if (p.aspect > 0) {
+    const double w = p.noise_px / p.aspect;
+    const double r = w * (k.fy / k.fx - 1);
+    const double J[2] = {-w * k.fy / (k.fx * k.fx), w / k.fx};
+    const int idx[2] = {o, o + 1};
+    acc.add(&r, 1, J, idx, 2, 1.0, false);
+  }
+  // a 2-vector of independent residuals on two entries (a diagonal Jacobian)
+  auto pair = [&](double w, double a, double b, int first) {
+    const double r[2] = {w * a, w * b};
+    const double J[4] = {w, 0, 0, w};
+    const int idx[2] = {first, first + 1};
+    acc.add(r, 2, J, idx, 2, 1.0, false);
+  };
+  if (p.principal > 0)
+    pair(p.noise_px / (p.principal * k.width), k.cx - (0.5 * k.width - 0.5), k.cy - (0.5 * k.height - 0.5), o + 2);
+  if (p.tangential > 0 && lens(c)) pair(p.noise_px / p.tangential, k.distortion[2], k.distortion[3], o + 12);
+}
+
 void ChainProblem::evaluate(const Eigen::VectorXd& x, Accumulator& acc) const {
   kin_ = free_.kinematics ? Eigen::VectorXd(x.head(4 * n_)) : Eigen::VectorXd::Zero(4 * n_);
   const Eigen::Matrix3Xd F = features(x);
@@ -192,6 +214,8 @@ void ChainProblem::evaluate(const Eigen::VectorXd& x, Accumulator& acc) const {
   if (gauge_scale_ && free_.structure) addScaleGauge(F, offF_, g_, acc, gj_, gi_);
   if (free_.kinematics)
     for (const Free::AxisPrior& p : free_.axis_priors) addAxisPrior(p, acc);
+  if (free_.cameras && free_.camera_prior.any())
+    for (int c = 0; c < nc; ++c) addCameraPrior(c, cams[c], acc);
   if (free_.structure && !d_.squares.empty()) {
     // every square tag stays square: a deviation of kTagSquareTolerance of its diagonal costs
     // as much as a pixel (stage A and StageC leave the squares out: a start's structure may be

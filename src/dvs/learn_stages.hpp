@@ -107,6 +107,14 @@ class ChainProblem : public LsqProblem {
       double w_angle = 0, w_length = 0;
     };
     std::vector<AxisPrior> axis_priors;
+    /// With cameras: every camera drawn toward how cameras are made, by Gaussian priors of these
+    /// spreads (0: none), weighed by the pixel noise `noise_px`: square pixels (fy / fx - 1), the
+    /// principal point at the image centre (a fraction of the width), no tangential lens
+    /// distortion (p1, p2, for a camera with its lens).
+    struct CameraPrior {
+      double aspect = 0, principal = 0, tangential = 0, noise_px = 0;
+      bool any() const { return noise_px > 0 && (aspect > 0 || principal > 0 || tangential > 0); }
+    } camera_prior;
   };
   ChainProblem(const Dataset& d, const std::vector<char>& active, const std::vector<std::size_t>& obs_offset,
                const Model& start, Free free, const Gauge& g, bool gauge_scale)
@@ -143,6 +151,7 @@ class ChainProblem : public LsqProblem {
 
  private:
   void addAxisPrior(const Free::AxisPrior& p, Accumulator& acc) const;
+  void addCameraPrior(int c, const Camera& k, Accumulator& acc) const;
   void setStart(const Model& m) {
     chain_ = chain::fromDh(m);
     n_ = m.dof();

@@ -29,6 +29,16 @@ run learn_bad "$DVS" learn --data train.jsonl --out bad.json --axis-tolerance -1
 [ "$rc" -ne 0 ] && [ ! -e bad.json ] && grep -q -- "--axis-tolerance" learn_bad.log && ok ||
   bad "learn --axis-tolerance -1: exit $rc: $(cat learn_bad.log)"
 
+# the cameras drawn to how cameras are made: printed, the spreads kept in the model, none with
+# --no-camera-prior (the learned.camera_prior spreads all 0)
+grep -q "cameras  drawn to how cameras are made: square pixels (1%), the principal point at the centre (3% of the width)" learn.log &&
+  python3 -c 'import json, sys; p = json.load(open("model.json"))["learned"]["camera_prior"]; print(p); sys.exit(0 if p == {"aspect": 0.01, "principal": 0.03, "tangential": 0.01} else 1)' &&
+  ok || bad "learn printed or kept no camera prior: $(grep cameras learn.log)"
+run learn_nocam "$DVS" learn --data train.jsonl --out nocam.json --no-camera-prior
+[ "$rc" -eq 0 ] && ! grep -q "how cameras are made" learn_nocam.log &&
+  python3 -c 'import json, sys; p = json.load(open("nocam.json"))["learned"]["camera_prior"]; sys.exit(0 if set(p.values()) == {0} else 1)' &&
+  ok || bad "learn --no-camera-prior: exit $rc: $(grep cameras learn_nocam.log)"
+
 # the same world: the measured error is the forecast, to the spread of one seed about its
 # forecast (0.013-0.03 of the floor) and of a 100-sample mean (about 2%): within 10%
 run eval_same "$DVS" eval --model model.json --data test.jsonl --json

@@ -548,6 +548,31 @@ TEST(Learn, AxesDrawnToTheArmsDesignPredictNewSamplesBetter) {
   }
 }
 
+// Cameras are made with square pixels, a centred principal point and next to no tangential
+// distortion, and the final fit draws them there (LearnOptions::camera_aspect_tolerance and the
+// two after it). The data of one tag at 1 px barely tell a principal point from the camera's
+// turn, and that direction's noise costs on new samples.
+// - UR5, one tag, one camera, 1 px, seeds 1-8, paired with and without the prior (in memory,
+//   2026-12-19): -0.0029, 4.2 standard errors;
+// - Baxter, one tag, two cameras, 1 px, seed 5: camera 0's principal point 770 px off its true
+//   place, traded for its turn and a lens, 1.28x the floor; drawn to the design, 1.10x.
+TEST(Learn, CamerasDrawnToHowCamerasAreMadePredictNewSamplesBetter) {
+  LearnOptions free = quiet();
+  free.camera_aspect_tolerance = free.camera_principal_tolerance = free.lens_tangential_tolerance = 0;
+  std::vector<double> diff;
+  for (std::uint64_t seed = 1; seed <= 8; ++seed) {
+    const Case c = noisySingleTagCase("ur5", seed);
+    diff.push_back(ratioToFloor(learn(c.train, quiet()), c) - ratioToFloor(learn(c.train, free), c));
+  }
+  const auto [mean, se] = meanAndStandardError(diff);
+  EXPECT_LT(mean, -2 * se) << "paired, 8 seeds";
+  SynthOptions o = singleTag(2, 5);
+  o.robot = "baxter";
+  o.noise_px = 1.0;
+  const Case c = makeCase(o, 50);
+  EXPECT_LE(ratioToFloor(learn(c.train, quiet()), c), 1.12);
+}
+
 // Never a silent poor camera. One tag, two cameras, the deviated UR5, seed 10: camera 0 sees the
 // tag in 5 of the 50 samples, and the overall mean hides it. Judged by that mean alone, the
 // model was written 4.4x the floor on new samples (camera 0 at 6.2 px), exit 0, with no word
@@ -733,7 +758,8 @@ TEST(Learn, LensDistortionIsSeenAndFitted) {
 // unfreed: xArm 6, marker cube, 1 px, seed 6, whose camera 1 alone took k1 0.69 and a
 // tangential distortion of 0.06-0.08 (traded for a principal point 70 px off its true place).
 // The pinhole camera was written with that lens, 1.15x the floor (camera 1 at 1.21x), and no
-// warning. The start now leaves the lens to the full fit's own test: pinhole, 1.07x.
+// warning. The start now leaves the lens to the full fit's own test: pinhole, 1.07x (1.06x with
+// the cameras drawn to how cameras are made).
 TEST(Learn, ALensOfOneCamerasDataAloneIsLeftToTheFullFit) {
   SynthOptions o;
   o.robot = "xarm6";
@@ -854,6 +880,11 @@ TEST(Learn, InvalidOptionsAreRefused) {
   LearnOptions o = quiet();
   o.huber_px = 0;
   EXPECT_NE(o.validate(), "");
+  for (double v : {-0.01, std::nan("")}) {
+    LearnOptions c = quiet();
+    c.camera_principal_tolerance = v;
+    EXPECT_NE(c.validate(), "") << v;
+  }
   LearnMethod m = LearnMethod::Dvs;
   EXPECT_FALSE(parseLearnMethod("magic", &m));
   EXPECT_TRUE(parseLearnMethod("onlyfull", &m));
