@@ -272,13 +272,17 @@ bool initialiseFromCamera(const Observations& ob, int c, const LearnOptions& o, 
 }
 
 // Every camera but the reference: DLT resection on the features the model predicts, then
-// that camera alone refined against the model.
-void placeOtherCameras(const Observations& ob, const Gauge& g, double delta, Model& model, LearnSummary& sum) {
+// that camera alone refined against the model. A camera resection cannot place keeps its guess
+// for the fit to place; a fit that explains its detections poorly fails (judge), so it is a
+// line of the start, not a warning about the model (one tag, xArm 6, 0.3 px, seed 7: warned
+// so, and learned to 1.05x).
+void placeOtherCameras(const Observations& ob, const Gauge& g, double delta, Model& model, const Reporter& rep) {
   const Dataset& d = ob.d;
   for (int c = 0; c < d.numCameras(); ++c) {
     if (c == g.ref_camera) continue;
     if (!resectFromModel(ob, c, model))
-      sum.warnings.push_back("camera " + d.cameras[c].name + " could not be placed from its detections");
+      rep.line("init: camera " + d.cameras[c].name +
+               " could not be placed from its detections by resection: its guess starts the fit");
     ParamMap pm;
     pm.index.assign(model.numParams(), -1);
     for (int a = 0; a < 10; ++a) pm.index[model.offsetCamera(c) + a] = pm.free++;
@@ -834,9 +838,7 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
   Model model = st.model;
   const Gauge& g = st.g;
   double delta = o.huber_px;
-  LearnSummary tmp;
-  placeOtherCameras(ob, g, delta, model, tmp);
-  at.warnings = tmp.warnings;
+  placeOtherCameras(ob, g, delta, model, rep);
   const std::size_t nobs = ob.numActive();
   std::vector<double> errA;  // stage-A error per observation
   std::vector<int> countA;   // active observations per sample in stage A

@@ -774,6 +774,28 @@ TEST(Learn, ALensOfOneCamerasDataAloneIsLeftToTheFullFit) {
   EXPECT_LE(ratioToFloor(m, c), 1.10);
 }
 
+// A start may fail to place a camera by resection (its guess then starts the fit), and that was
+// a warning in the summary even when the fit placed the camera well: one tag, two cameras,
+// xArm 6, 0.3 px, seed 7 was learned to 1.05x with "camera cam0 could not be placed from its
+// detections". It is a line of the start now; a fit that leaves a camera poor is judged so.
+TEST(Learn, ACameraTheStartCouldNotPlaceIsNoWarningAboutAGoodModel) {
+  SynthOptions o = singleTag(2, 7);
+  o.robot = "xarm6";
+  const Case c = makeCase(o, 50);
+  LearnSummary s;
+  std::vector<std::string> lines;
+  LearnOptions lo = quiet();
+  lo.progress = [&](const LearnProgress& p) {
+    if (!p.message.empty()) lines.push_back(p.message);
+  };
+  const Model m = learn(c.train, lo, &s);
+  EXPECT_TRUE(std::any_of(lines.begin(), lines.end(),
+                          [](const std::string& l) { return l.find("could not be placed") != std::string::npos; }))
+      << "this case's path: a start that could not place a camera";
+  EXPECT_TRUE(s.warnings.empty()) << s.warnings.front();
+  EXPECT_LE(ratioToFloor(m, c), 1.10);
+}
+
 TEST(Learn, SameSeedSameModel) {
   SynthOptions o;
   o.seed = 41;
