@@ -570,6 +570,8 @@ TEST(Learn, CamerasDrawnToHowCamerasAreMadePredictNewSamplesBetter) {
   o.robot = "baxter";
   o.noise_px = 1.0;
   const Case c = makeCase(o, 50);
+  // 1.12: the forecast of such a model (1.07-1.13) and a seed's spread about it (0.025 for one
+  // tag and two cameras at 1 px, over 23 seeds of the three arms)
   EXPECT_LE(ratioToFloor(learn(c.train, quiet()), c), 1.12);
 }
 
