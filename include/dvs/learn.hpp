@@ -42,6 +42,12 @@ struct LearnProgress {
   std::string message;  ///< a finished stage or a notice, one line; empty for an iteration
 };
 
+/// How cameras are made, to what spreads: fy / fx - 1 (square pixels); the principal point's
+/// distance from the image centre, per axis, as a fraction of the width. Learning's camera prior
+/// (LearnOptions) and the refit's prior on a new camera (RefitPrior) both take these.
+inline constexpr double kCameraAspectTolerance = 0.01;
+inline constexpr double kCameraPrincipalTolerance = 0.03;
+
 struct LearnOptions {
   LearnMethod method = LearnMethod::Dvs;
   std::uint64_t seed = 1;
@@ -67,8 +73,8 @@ struct LearnOptions {
   /// centre, per axis, as a fraction of the image width; p1 and p2 of a fitted lens. What the
   /// data determine stays theirs; what they barely tell (a principal point traded for the
   /// camera's turn, or for a tangential distortion) keeps to the design. 0: no such prior.
-  double camera_aspect_tolerance = 0.01;
-  double camera_principal_tolerance = 0.03;
+  double camera_aspect_tolerance = kCameraAspectTolerance;
+  double camera_principal_tolerance = kCameraPrincipalTolerance;
   double lens_tangential_tolerance = 0.01;
   /// Called while learning (see LearnProgress); empty: the learner reports nothing.
   std::function<void(const LearnProgress&)> progress;

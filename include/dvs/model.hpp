@@ -36,6 +36,10 @@ struct Camera {
   bool distorted() const { return !(distortion.array() == 0).all(); }
 };
 
+/// The centre of an image of width x height pixels, pixel centres at integer coordinates:
+/// where a camera's principal point usually is.
+inline Vec2 imageCentre(int width, int height) { return Vec2(0.5 * width - 0.5, 0.5 * height - 0.5); }
+
 /// The learned (or true) model. Parameter vector layout (see offset functions):
 ///   base(6) | dh(4n, row-major [theta_offset, d, a, alpha]) | features(3m) |
 ///   per camera: [fx, fy, cx, cy, tx, ty, tz, rx, ry, rz, k1, k2, p1, p2] (14c)

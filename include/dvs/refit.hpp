@@ -33,8 +33,8 @@ struct RefitPrior {
   double link_angle_rad = 0.003; ///< DH theta_offset, alpha and the base orientation
   /// A new camera, what cameras usually are: square pixels (fy/fx = 1 with this relative
   /// spread) and the principal point near the image centre (this fraction of the width).
-  double new_camera_aspect = 0.01;
-  double new_camera_principal = 0.03;
+  double new_camera_aspect = kCameraAspectTolerance;
+  double new_camera_principal = kCameraPrincipalTolerance;
   /// The corners of a square tag (Dataset::squares) stay a square (of free pose and size) to
   /// this fraction of its diagonal: a printed tag is square to a tenth of a millimetre. Applied
   /// whenever one of its corners is free, with the prior or without it.

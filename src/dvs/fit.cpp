@@ -28,8 +28,9 @@ Camera guessCamera(const CameraInfo& ci, double focal) {
   cam.width = ci.width;
   cam.height = ci.height;
   cam.fx = cam.fy = focal;
-  cam.cx = 0.5 * cam.width - 0.5;
-  cam.cy = 0.5 * cam.height - 0.5;
+  const Vec2 centre = imageCentre(cam.width, cam.height);
+  cam.cx = centre.x();
+  cam.cy = centre.y();
   return cam;
 }
 

@@ -55,7 +55,8 @@ using Views = std::vector<std::vector<std::pair<int, Vec2>>>;  // per sample: (f
 bool planarStartFrom(const Dataset& d, int cam, double f, const Views& views, int ref, Factorization& out,
                      double& best, std::string* why) {
   const CameraInfo& ci = d.cameras[cam];
-  const double cx = 0.5 * ci.width - 0.5, cy = 0.5 * ci.height - 0.5;
+  const Vec2 centre = imageCentre(ci.width, ci.height);
+  const double cx = centre.x(), cy = centre.y();
   const int m = d.features;
   std::vector<Vec3> ray(m, Vec3::Zero());
   std::vector<char> inref(m, 0);

@@ -167,7 +167,8 @@ bool initialiseFromCamera(const Observations& ob, int c, const LearnOptions& o, 
                           std::string& why) {
   const Dataset& d = ob.d;
   const int nc = d.numCameras();
-  const double cx = 0.5 * d.cameras[c].width - 0.5, cy = 0.5 * d.cameras[c].height - 0.5;
+  const Vec2 centre = imageCentre(d.cameras[c].width, d.cameras[c].height);
+  const double cx = centre.x(), cy = centre.y();
   const double W = d.cameras[c].width;
   std::vector<double> grid;
   if (o.focal_hint) grid.push_back(*o.focal_hint);
@@ -1122,22 +1123,18 @@ void drawToDesign(Attempt& at, const LearnOptions& o, const Reporter& rep) {
     lines.push_back(buf);
   }
   if (cameras) {
-    std::string what;
-    char buf[160];
-    if (p.aspect > 0) {
-      std::snprintf(buf, sizeof buf, "square pixels (%.2g%%)", 100 * p.aspect);
-      what += buf;
-    }
-    if (p.principal > 0) {
-      std::snprintf(buf, sizeof buf, "%sthe principal point at the centre (%.2g%% of the width)", what.empty() ? "" : ", ",
-                    100 * p.principal);
-      what += buf;
-    }
-    if (p.tangential > 0 && lens) {
-      std::snprintf(buf, sizeof buf, "%sno tangential distortion (%.2g)", what.empty() ? "" : ", ", p.tangential);
-      what += buf;
-    }
-    lines.push_back("cameras  drawn to how cameras are made: " + what);
+    auto text = [](const char* format, double v) {
+      char buf[96];
+      std::snprintf(buf, sizeof buf, format, v);
+      return std::string(buf);
+    };
+    std::vector<std::string> what;
+    if (p.aspect > 0) what.push_back(text("square pixels (%.2g%%)", 100 * p.aspect));
+    if (p.principal > 0) what.push_back(text("the principal point at the centre (%.2g%% of the width)", 100 * p.principal));
+    if (p.tangential > 0 && lens) what.push_back(text("no tangential distortion (%.2g)", p.tangential));
+    std::string list;
+    for (const std::string& w : what) list += (list.empty() ? "" : ", ") + w;
+    lines.push_back("cameras  drawn to how cameras are made: " + list);
   }
   const std::size_t nobs = std::max<std::size_t>(1, at.ob.numActive());
   char buf[120];

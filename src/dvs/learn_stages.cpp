@@ -129,8 +129,10 @@ void ChainProblem::addCameraPrior(int c, const Camera& k, Accumulator& acc) cons
     const int idx[2] = {first, first + 1};
     acc.add(r, 2, J, idx, 2, 1.0, false);
   };
-  if (p.principal > 0)
-    pair(p.noise_px / (p.principal * k.width), k.cx - (0.5 * k.width - 0.5), k.cy - (0.5 * k.height - 0.5), o + 2);
+  if (p.principal > 0) {
+    const Vec2 centre = imageCentre(k.width, k.height);
+    pair(p.noise_px / (p.principal * k.width), k.cx - centre.x(), k.cy - centre.y(), o + 2);
+  }
   if (p.tangential > 0 && lens(c)) pair(p.noise_px / p.tangential, k.distortion[2], k.distortion[3], o + 12);
 }
 

@@ -225,8 +225,9 @@ void priorTerms(const Model& m0, const Model& m, const Dataset& d, const RefitMo
     const Camera& k = m.cameras[c];
     const int o = m.offsetCamera(c);
     aspects.push_back({o, s / p.new_camera_aspect});
-    scalars.push_back({o + 2, 0.5 * k.width - 0.5, s / (p.new_camera_principal * k.width)});
-    scalars.push_back({o + 3, 0.5 * k.height - 0.5, s / (p.new_camera_principal * k.width)});
+    const Vec2 centre = imageCentre(k.width, k.height);
+    scalars.push_back({o + 2, centre.x(), s / (p.new_camera_principal * k.width)});
+    scalars.push_back({o + 3, centre.y(), s / (p.new_camera_principal * k.width)});
   }
   if (which.structure && m0.numFeatures() > 0) {
     const double radius = std::sqrt(featureMs(m0.features));
