@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -61,6 +62,9 @@ struct AdaptationRow {
   /// New features the samples saw once (refit's unplaced_features): their detections are left
   /// out of test_mean_px and floor_px, as dvs eval reports such features apart.
   int unplaced = 0;
+  /// What the refit forecast of its ratio (refit()'s RefitForecast, at the candidates'
+  /// configurations of the changed world, with the learned model's own forecast); NaN without.
+  double forecast_ratio = std::numeric_limits<double>::quiet_NaN();
   std::string note;
   double ratio() const { return test_mean_px / floor_px; }
 };

@@ -11,6 +11,8 @@
 
 #include <vector>
 
+#include <Eigen/Core>
+
 #include "dvs/formats.hpp"
 #include "dvs/learn.hpp"
 
@@ -52,6 +54,17 @@ struct RefitModules {
   RefitPrior prior;           ///< how far the chosen modules may have moved
 };
 
+/// Where refit() forecasts the refitted model's error on new samples (as learn() does for a
+/// model it learns): the joint configurations the task goes to (the frames it saw before the
+/// change, or babbled configurations like the training samples').
+struct RefitForecast {
+  std::vector<Eigen::VectorXd> at;  ///< empty: no forecast
+  /// The old model's own forecast over the floor (its LearnSummary::expected_ratio, a model
+  /// file's learned.expected_ratio; 1 when not known): what the modules that stay fixed err by,
+  /// to which the refitted module's uncertainty adds.
+  double model_ratio = 1;
+};
+
 /// Online re-learning of one module: re-fits only the chosen modules of `m` to the samples of
 /// `d`, starting from m, with learn()'s robust loss and outlier rejection and the small-change
 /// prior of `which.prior`; the model's gauge is kept by the modules that stay fixed.
@@ -72,7 +85,14 @@ struct RefitModules {
 /// learn()), d has fewer cameras or features than m or another dof, a camera's name or size
 /// differs, a new camera sees fewer than 6 placed features, or d has too few observations for
 /// the chosen parameters (the message says how many are needed).
+///
+/// With `forecast.at`, summary->expected_ratio and camera_expected_ratio forecast the refitted
+/// model's mean error at those configurations over the noise floor: the free parameters'
+/// covariance from the fit's information (its pixels and the prior), carried to each detection
+/// the model predicts there, sqrt(model_ratio^2 + v) for a detection whose variance per axis is
+/// v times the noise's (first order; the prior's noise_px taken as the detections' noise).
+/// Features the samples could not place are left out of it, as evaluation leaves them out.
 Model refit(const Model& m, const Dataset& d, const RefitModules& which, const LearnOptions& o,
-            LearnSummary* summary = nullptr);
+            LearnSummary* summary = nullptr, const RefitForecast& forecast = {});
 
 }  // namespace dvs

@@ -18,6 +18,8 @@ namespace {
 struct Acc {
   double sum = 0, lo = HUGE_VAL, hi = -HUGE_VAL, secs = 0;
   int n = 0, total = 0, unplaced = 0;  // unplaced: seeds with new features seen once (judged apart)
+  double forecast = 0;  // the refits' forecasts, over the fn seeds that have one and a ratio
+  int fn = 0;
 };
 using Key = std::tuple<std::string, std::string, int, SampleChoice>;  // robot, change, new samples, sampling
 
@@ -33,6 +35,10 @@ std::map<Key, Acc> accumulate(const AdaptationResult& r) {
     a.hi = std::max(a.hi, row.ratio());
     a.secs += row.refit_seconds;
     ++a.n;
+    if (std::isfinite(row.forecast_ratio)) {
+      a.forecast += row.forecast_ratio;
+      ++a.fn;
+    }
   }
   return acc;
 }
@@ -60,6 +66,7 @@ nlohmann::json adaptationCurves(const AdaptationResult& r) {
       e["max_ratio"] = a.hi;
       e["mean_refit_ms"] = 1000 * a.secs / a.n;
     }
+    if (a.fn) e["mean_forecast_ratio"] = a.forecast / a.fn;
     out.push_back(e);
   }
   return out;
@@ -154,12 +161,15 @@ std::string adaptationHtml(const AdaptationResult& r, const AdaptationOptions& o
         else
           h << "<td>" << fixedText(it->second.sum / it->second.n, 2) << " <small>(" << fixedText(it->second.lo, 2) << "&ndash;"
             << fixedText(it->second.hi, 2) << ")"
+            << (it->second.fn ? "<br>forecast " + fixedText(it->second.forecast / it->second.fn, 2) : std::string())
             << (it->second.unplaced ? " &dagger;" + std::to_string(it->second.unplaced) : std::string())
             << "</small></td>";
       }
       h << "</tr>\n";
     }
-  h << "</table>\n<p><small>&dagger;k: in k seeds some new features were seen only once in the n samples; the "
+  h << "</table>\n<p><small>forecast: what the refits forecast of their ratio, from their samples' information "
+       "and the small-change prior, at the candidates' configurations (first order; the seeds' mean). "
+       "&dagger;k: in k seeds some new features were seen only once in the n samples; the "
        "refit marks them unplaced and, as <code>dvs eval</code> does, they are judged apart (left out of the ratio, "
        "the floor on the same detections).</small></p>\n";
   return h.str();

@@ -207,7 +207,9 @@ AdaptationResult runAdaptation(const AdaptationOptions& o, const std::function<v
       LearnOptions lo = o.learn;
       lo.seed = so.seed;
       const auto t0 = std::chrono::steady_clock::now();
-      const Model learned = o.from_true_model ? truth : learn(train, lo);
+      LearnSummary first;
+      const Model learned = o.from_true_model ? truth : learn(train, lo, &first);
+      const double learned_ratio = o.from_true_model ? 1.0 : first.expected_ratio;
       if (progress) {
         std::ostringstream line;
         line.precision(3);
@@ -229,12 +231,14 @@ AdaptationResult runAdaptation(const AdaptationOptions& o, const std::function<v
         which.prior = o.prior;
         // planned samples: the candidates are drawn after the others (the random curve and the
         // held-out samples stay the same)
-        Dataset candidates;
+        // (drawn for the random curve too: the refits' forecasts are made at their
+        // configurations, where the task goes)
+        const Dataset candidates = synthDataset(changed, home, so, o.candidates, crng, present);
         std::vector<int> order;
-        if (o.plans()) {
-          candidates = synthDataset(changed, home, so, o.candidates, crng, present);
-          order = plannedOrder(learned, candidates, which, k, max_new);
-        }
+        if (o.plans()) order = plannedOrder(learned, candidates, which, k, max_new);
+        RefitForecast where;
+        where.model_ratio = learned_ratio;
+        for (const Sample& c : candidates.samples) where.at.push_back(c.q);
         for (SampleChoice choice : o.sampling)
           for (int n : o.new_samples) {
             AdaptationRow row;
@@ -254,8 +258,9 @@ AdaptationResult runAdaptation(const AdaptationOptions& o, const std::function<v
                 LearnSummary sum;
                 const Dataset d = choice == SampleChoice::Planned ? orderedSamples(candidates, order, n)
                                                                   : firstSamples(fresh, n);
-                const Model m = refit(learned, d, which, lo, &sum);
+                const Model m = refit(learned, d, which, lo, &sum, where);
                 row.refit_seconds = sum.seconds;
+                row.forecast_ratio = sum.expected_ratio;
                 row.unplaced = static_cast<int>(sum.unplaced_features.size());
                 if (row.unplaced == 0) {
                   row.test_mean_px = evaluate(m, test).overall.mean;

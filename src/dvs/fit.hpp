@@ -81,6 +81,14 @@ struct ParamMap {
   }
 };
 
+// The rows (two per pixel the model predicts inside an image) of d(pixels)/d(free parameters)
+// at joints q, for the cameras with rows_of[c] and the features with seen[j]; `cameras`, when
+// given, gets each pixel's camera (one entry per two rows). What the planner weighs a
+// candidate configuration by, and what a refit's forecast predicts the error of.
+Eigen::MatrixXd pixelRows(const Model& m, Workspace& ws, const Eigen::VectorXd& q, const ParamMap& pm,
+                          const std::vector<char>& rows_of, const std::vector<char>& seen,
+                          std::vector<int>* cameras = nullptr);
+
 // A problem over the free entries (ParamMap) of a model's parameter vector.
 class ModelProblem : public LsqProblem {
  public:

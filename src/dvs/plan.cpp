@@ -12,39 +12,6 @@ namespace dvs {
 using namespace detail;
 namespace {
 
-// The rows (two per pixel the model predicts inside an image) of d(pixels)/d(free parameters)
-// at joints q, for the cameras with rows_of[c] and the features with seen[j].
-Eigen::MatrixXd moduleRows(const Model& m, Workspace& ws, const Eigen::VectorXd& q, const ParamMap& pm,
-                           const std::vector<char>& rows_of, const std::vector<char>& seen) {
-  forward(m, q, ws);
-  const int n = m.dof();
-  std::vector<Eigen::Matrix<double, 2, Eigen::Dynamic>> rows;
-  for (int c = 0; c < m.numCameras(); ++c) {
-    if (!rows_of[c]) continue;
-    const Camera& cam = m.cameras[c];
-    for (int j = 0; j < m.numFeatures(); ++j) {
-      if (!seen[j]) continue;
-      Vec2 uv;
-      if (!projectWithJacobians(m, ws, c, j, uv, ws.J)) continue;
-      if (uv.x() < 0 || uv.y() < 0 || uv.x() > cam.width - 1 || uv.y() > cam.height - 1) continue;
-      Eigen::Matrix<double, 2, Eigen::Dynamic> r = Eigen::Matrix<double, 2, Eigen::Dynamic>::Zero(2, pm.free);
-      auto put = [&](int full, const Eigen::Ref<const Eigen::Vector2d>& col) {
-        if (pm.index[full] >= 0) r.col(pm.index[full]) += col;
-      };
-      for (int a = 0; a < 6; ++a) put(Model::offsetBase() + a, ws.J.dbase.col(a));
-      for (int i = 0; i < 4 * n; ++i) put(m.offsetDh(0) + i, ws.J.ddh.col(i));
-      for (int a = 0; a < 3; ++a) put(m.offsetFeature(j) + a, ws.J.dfeature.col(a));
-      for (int a = 0; a < 4; ++a) put(m.offsetCamera(c) + a, ws.J.dintrinsics.col(a));
-      for (int a = 0; a < 6; ++a) put(m.offsetCamera(c) + 4 + a, ws.J.dextrinsics.col(a));
-      for (int a = 0; a < 4; ++a) put(m.offsetCamera(c) + 10 + a, ws.J.ddistortion.col(a));
-      rows.push_back(r);
-    }
-  }
-  Eigen::MatrixXd J(2 * rows.size(), pm.free);
-  for (std::size_t i = 0; i < rows.size(); ++i) J.middleRows(2 * i, 2) = rows[i];
-  return J;
-}
-
 // Greedy I-optimal order: each step adds the candidate that most reduces tr(I^-1 M), I the
 // information of the chosen candidates (plus a small ridge relative to M's diagonal, which
 // makes a module that one sample cannot determine comparable), M the mean information.
@@ -149,12 +116,12 @@ std::vector<int> planSamples(const Model& m, const std::vector<Eigen::VectorXd>&
     Workspace ws(m);
     std::vector<Eigen::MatrixXd> info(K);
     for (int k = 0; k < K; ++k) {
-      const Eigen::MatrixXd J = moduleRows(m, ws, candidates[k], pm, rows_of, seen);
+      const Eigen::MatrixXd J = pixelRows(m, ws, candidates[k], pm, rows_of, seen);
       info[k] = J.transpose() * J;
     }
     Eigen::MatrixXd before = Eigen::MatrixXd::Zero(pm.free, pm.free);
     for (const Eigen::VectorXd& q : taken) {
-      const Eigen::MatrixXd J = moduleRows(m, ws, q, pm, rows_of, seen);
+      const Eigen::MatrixXd J = pixelRows(m, ws, q, pm, rows_of, seen);
       before += J.transpose() * J;
     }
     order = iOptimalOrder(info, before, count);

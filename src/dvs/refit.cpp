@@ -3,8 +3,10 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <stdexcept>
 
+#include <Eigen/Cholesky>
 #include <Eigen/SVD>
 
 #include "dvs/fit.hpp"
@@ -337,6 +339,55 @@ void placeNewModules(Observations& ob, Model& model, int old_cameras, int old_fe
   }
 }
 
+// The forecast of RefitForecast: the free parameters' covariance over the noise's, N^-1 (N the
+// fit's information at its end: Huber-weighted pixels and the prior, both in units of the
+// prior's noise), carried to each detection the model predicts at f.at.
+void forecastRefit(const LsqProblem& P, const Eigen::VectorXd& x, const Model& model, const ParamMap& pm,
+                   const std::vector<int>& unplaced, const RefitForecast& f, double huber_px, LearnSummary& sum) {
+  Accumulator acc(P.numParams(), huber_px, true);
+  P.evaluate(x, acc);
+  acc.finish();
+  Eigen::MatrixXd N = acc.normal;
+  // a direction nothing informs (none should be left: every free parameter has a prior or
+  // enough detections) would otherwise make the forecast infinite
+  const double ridge = 1e-12 * std::max(1e-300, N.diagonal().maxCoeff());
+  N.diagonal().array() += ridge;
+  const Eigen::LDLT<Eigen::MatrixXd> ldlt(N);
+  if (ldlt.info() != Eigen::Success) return;
+  std::vector<char> rows_of(model.numCameras(), 1), seen(model.numFeatures(), 1);
+  for (int j : unplaced)
+    if (j >= 0 && j < model.numFeatures()) seen[j] = 0;
+  const double r0 = std::isfinite(f.model_ratio) && f.model_ratio >= 1 ? f.model_ratio : 1.0;
+  std::vector<double> total(model.numCameras(), 0.0);
+  std::vector<std::size_t> count(model.numCameras(), 0);
+  Workspace ws(model);
+  std::vector<int> cams;
+  for (const Eigen::VectorXd& q : f.at) {
+    if (q.size() != model.dof()) throw std::invalid_argument("refit: a forecast configuration has " +
+                                                             std::to_string(q.size()) + " joints, the model " +
+                                                             std::to_string(model.dof()));
+    cams.clear();
+    const Eigen::MatrixXd J = pixelRows(model, ws, q, pm, rows_of, seen, &cams);
+    if (J.rows() == 0) continue;
+    const Eigen::MatrixXd S = ldlt.solve(J.transpose());  // N^-1 J^T
+    for (std::size_t i = 0; i < cams.size(); ++i) {
+      const int r = static_cast<int>(2 * i);
+      const double v = 0.5 * (J.row(r).dot(S.col(r)) + J.row(r + 1).dot(S.col(r + 1)));
+      total[cams[i]] += std::sqrt(r0 * r0 + std::max(0.0, v));
+      ++count[cams[i]];
+    }
+  }
+  double all = 0;
+  std::size_t n = 0;
+  sum.camera_expected_ratio.assign(model.numCameras(), std::numeric_limits<double>::quiet_NaN());
+  for (int c = 0; c < model.numCameras(); ++c) {
+    if (count[c]) sum.camera_expected_ratio[c] = total[c] / count[c];
+    all += total[c];
+    n += count[c];
+  }
+  sum.expected_ratio = n ? all / n : std::numeric_limits<double>::quiet_NaN();
+}
+
 }  // namespace
 
 std::string RefitPrior::validate() const {
@@ -349,7 +400,7 @@ std::string RefitPrior::validate() const {
 }
 
 Model refit(const Model& m0, const Dataset& d, const RefitModules& which, const LearnOptions& o,
-            LearnSummary* summary) {
+            LearnSummary* summary, const RefitForecast& forecast) {
   const auto t0 = Clock::now();
   if (const std::string e = o.validate(); !e.empty()) throw std::invalid_argument(e);
   if (const std::string e = which.prior.validate(); !e.empty()) throw std::invalid_argument("refit: " + e);
@@ -434,6 +485,11 @@ Model refit(const Model& m0, const Dataset& d, const RefitModules& which, const 
     st.iterations += r.iterations;
     double thr, sigma;
     if (rejectOutliers(ob, model, o, &thr, &sigma) == 0) break;
+  }
+  if (!forecast.at.empty()) {
+    StageC C(d, ob.active, ob.off, model, pm, g, false);
+    MapProblem P(C, pm, model, scalars, poses, aspects, d.squares, square_w);
+    forecastRefit(P, pm.gather(model.toParams()), model, pm, sum.unplaced_features, forecast, o.huber_px, sum);
   }
   st.seconds = secondsSince(t0);
   rep.line(st.brief());

@@ -80,6 +80,51 @@ TEST(Adaptation, PlannedSamplesReachTheTargetsOnUr5) {
 // The detector on the true model: no false alarm in 5000 frames of an unchanged world with
 // 0.3 px noise, 1% false detections and a camera that loses the marker for 600 frames; then each
 // change is seen within 3 frames and named (a camera's pose; a new camera; new features).
+// A refit forecasts its own error on new samples (refit()'s RefitForecast, at babbled
+// configurations of the changed world, with the learned model's own forecast): over 8 UR5
+// seeds, where the samples determine the module (a camera's pose, a new camera, a refocused
+// camera from 3, 5 and 10 samples; the links from 10), the measured ratio less the forecast
+// averages zero within three standard errors of these paired differences, over them all and
+// over the refits from 10 samples alone (where the learned model's own error is most of it: a
+// forecast that leaves it out is 0.02 low, 3.5 standard errors). Where the samples do not
+// determine the module (the links from 3 samples: 30 parameters, 3 views) the first-order
+// forecast is low (about 10x where 50-120x is measured), but it says so: far above the floor.
+TEST(Adaptation, ARefitForecastsItsErrorOnNewSamples) {
+  AdaptationOptions o = small(ChangeKind::camera_moved, {3, 5, 10});
+  o.changes = {ChangeKind::camera_moved, ChangeKind::camera_added, ChangeKind::camera_refocused,
+               ChangeKind::kinematics_changed};
+  o.seeds = 8;
+  const AdaptationResult r = runAdaptation(o);
+  // measured less forecast, its mean over the rows of `which` and that mean's standard error
+  auto paired = [&](auto which, const char* what) {
+    std::vector<double> diff;
+    for (const AdaptationRow& row : r.rows) {
+      if (!which(row)) continue;
+      EXPECT_TRUE(std::isfinite(row.ratio()) && std::isfinite(row.forecast_ratio))
+          << toString(row.change) << " from " << row.new_samples << ": " << row.note;
+      EXPECT_GE(row.forecast_ratio, 1.0);
+      diff.push_back(row.ratio() - row.forecast_ratio);
+    }
+    double mean = 0, ss = 0;
+    for (double d : diff) mean += d / diff.size();
+    for (double d : diff) ss += (d - mean) * (d - mean);
+    const double se = std::sqrt(ss / (diff.size() - 1) / diff.size());
+    EXPECT_LE(std::abs(mean), 3 * se) << what << ": measured less forecast " << mean << " (standard error " << se
+                                      << ", " << diff.size() << " refits)";
+    return diff.size();
+  };
+  const auto determined = [](const AdaptationRow& row) {
+    return row.change != ChangeKind::kinematics_changed || row.new_samples >= 10;
+  };
+  EXPECT_EQ(paired(determined, "every determined refit"), 8u * 3 * 3 + 8u);
+  EXPECT_EQ(paired([](const AdaptationRow& row) { return row.new_samples == 10; }, "from 10 samples"), 8u * 4);
+  for (const AdaptationRow& row : r.rows)
+    if (row.change == ChangeKind::kinematics_changed && row.new_samples == 3 && std::isfinite(row.ratio())) {
+      EXPECT_GT(row.forecast_ratio, 2.0) << "seed " << row.seed << ": measured " << row.ratio();
+      EXPECT_GT(row.ratio(), 2.0) << "seed " << row.seed;
+    }
+}
+
 TEST(ChangeDetection, QuietOnNoiseAndFalseDetectionsThenNamesEachChange) {
   SynthOptions so;
   std::mt19937_64 rng(9);
