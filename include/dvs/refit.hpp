@@ -91,7 +91,8 @@ struct RefitForecast {
 /// covariance from the fit's information (its pixels and the prior), carried to each detection
 /// the model predicts there, sqrt(model_ratio^2 + v) for a detection whose variance per axis is
 /// v times the noise's (first order; the prior's noise_px taken as the detections' noise).
-/// Features the samples could not place are left out of it, as evaluation leaves them out.
+/// It covers the features d's samples see (a marker swapped away is in the model still, not in
+/// the world); features they could not place are left out, as evaluation leaves them out.
 Model refit(const Model& m, const Dataset& d, const RefitModules& which, const LearnOptions& o,
             LearnSummary* summary = nullptr, const RefitForecast& forecast = {});
 

@@ -341,9 +341,11 @@ void placeNewModules(Observations& ob, Model& model, int old_cameras, int old_fe
 
 // The forecast of RefitForecast: the free parameters' covariance over the noise's, N^-1 (N the
 // fit's information at its end: Huber-weighted pixels and the prior, both in units of the
-// prior's noise), carried to each detection the model predicts at f.at.
-void forecastRefit(const LsqProblem& P, const Eigen::VectorXd& x, const Model& model, const ParamMap& pm,
-                   const std::vector<int>& unplaced, const RefitForecast& f, double huber_px, LearnSummary& sum) {
+// prior's noise), carried to each detection the model predicts at f.at of the features the
+// samples see.
+void forecastRefit(const LsqProblem& P, const Eigen::VectorXd& x, const Observations& ob, const Model& model,
+                   const ParamMap& pm, const std::vector<int>& unplaced, const RefitForecast& f, double huber_px,
+                   LearnSummary& sum) {
   Accumulator acc(P.numParams(), huber_px, true);
   P.evaluate(x, acc);
   acc.finish();
@@ -354,7 +356,11 @@ void forecastRefit(const LsqProblem& P, const Eigen::VectorXd& x, const Model& m
   N.diagonal().array() += ridge;
   const Eigen::LDLT<Eigen::MatrixXd> ldlt(N);
   if (ldlt.info() != Eigen::Success) return;
-  std::vector<char> rows_of(model.numCameras(), 1), seen(model.numFeatures(), 1);
+  // the features the samples see: a marker swapped away is in the model still, but no longer
+  // in the world
+  std::vector<char> rows_of(model.numCameras(), 1), seen(model.numFeatures(), 0);
+  for (int j = 0; j < model.numFeatures() && j < static_cast<int>(ob.per_feature.size()); ++j)
+    seen[j] = ob.per_feature[j] > 0;
   for (int j : unplaced)
     if (j >= 0 && j < model.numFeatures()) seen[j] = 0;
   const double r0 = std::isfinite(f.model_ratio) && f.model_ratio >= 1 ? f.model_ratio : 1.0;
@@ -489,7 +495,7 @@ Model refit(const Model& m0, const Dataset& d, const RefitModules& which, const 
   if (!forecast.at.empty()) {
     StageC C(d, ob.active, ob.off, model, pm, g, false);
     MapProblem P(C, pm, model, scalars, poses, aspects, d.squares, square_w);
-    forecastRefit(P, pm.gather(model.toParams()), model, pm, sum.unplaced_features, forecast, o.huber_px, sum);
+    forecastRefit(P, pm.gather(model.toParams()), ob, model, pm, sum.unplaced_features, forecast, o.huber_px, sum);
   }
   st.seconds = secondsSince(t0);
   rep.line(st.brief());
