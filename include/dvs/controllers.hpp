@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <limits>
 #include <memory>
 #include <string>
 #include <vector>
@@ -27,6 +28,9 @@ struct ControllerContext {
   double gain = 3.0;                  ///< lambda (1/s)
   double noise_px = 0.3;              ///< the learned model's usual error (its held-out mean): a change detector's scale
   std::uint64_t seed = 1;             ///< for controllers that draw (excitation motions)
+  /// The learned model's forecast error over the noise floor (dvs learn's expected_ratio); NaN
+  /// when not known.
+  double learned_ratio = std::numeric_limits<double>::quiet_NaN();
   /// The features are AprilTag corners numbered as the detector numbers them (tag k's are
   /// 4k .. 4k+3, tagCornerSquares), new features too: re-learning keeps each tag square.
   bool tag_corners = false;

@@ -4,7 +4,9 @@
 // module with refit() (refit.hpp) from the frames it has seen since the change; where those
 // frames cannot tell two modules apart (a moved camera from a refocused one, a new tool from
 // changed links) it first moves the robot through a few excitation waypoints near where it
-// stopped, keeping the marker in view, and fits both. It then resumes the task and watches
+// stopped, keeping the marker in view, and fits both. A refit whose forecast error on the
+// poses the task went to (refit()'s RefitForecast) is well above the model's own takes more
+// excitation frames first: the frames do not determine the module yet. It then resumes the task and watches
 // the next frames: a detection there escalates to the next module (camera pose, + intrinsics,
 // structure, kinematics, a full re-learn). Between trials, the task's own frames since the
 // change are more data: the same choice is fitted again on all of them. A change it cannot explain stops the trial with the
@@ -68,6 +70,15 @@ struct DurableOptions {
   double structure_margin = 1.05;
   int max_lost_frames = 20;        ///< frames without any known or new feature before stopping (marker_lost)
   int max_frames_kept = 200;       ///< frames kept for re-learning
+  /// The learned model's own forecast error over the noise floor (dvs learn's expected_ratio; 1
+  /// when not known): what a refit's forecast adds to.
+  double model_ratio = 1;
+  /// A refit resumes the task when its forecast on the configurations the task went to
+  /// (refit()'s RefitForecast) is within this factor of the model's own forecast before the
+  /// change; above it, the samples do not determine the module yet, and it takes more
+  /// excitation frames first (as many as the forecast says, up to max_excitation_frames).
+  double forecast_margin = 1.1;
+  int max_excitation_frames = 30;  ///< frames since the change beyond which a refit resumes, forecast or not
   LearnOptions learn;              ///< the refits' robust loss; learn.seed seeds the excitation
   RefitPrior prior;
   /// The features are AprilTag corners, tag k's at 4k .. 4k+3 (tagCornerSquares), and so are
@@ -122,6 +133,9 @@ struct DurableEvent {
   double seconds = 0;                ///< refit: wall time of the fits
   double before_px = std::numeric_limits<double>::quiet_NaN();  ///< refit: those frames' mean error, old model (known pairs)
   double after_px = std::numeric_limits<double>::quiet_NaN();   ///< refit: the same, new model
+  /// refit: the new model's forecast mean error over the noise floor at the configurations the
+  /// task went to (refit()'s RefitForecast; a full re-learn's own forecast); NaN: none
+  double forecast_ratio = std::numeric_limits<double>::quiet_NaN();
 };
 
 struct DurableLog {

@@ -117,6 +117,9 @@ struct ChangeResult {
   int heldout = 0;
   double floor_px = std::nan(""), stale_px = std::nan(""), after_px = std::nan("");
   double ratioAfter() const { return after_px / floor_px; }
+  /// What the last refit or refinement of the stretch forecast of ratioAfter() (at the
+  /// configurations the task went to before the change; DurableEvent::forecast_ratio)
+  double forecast_ratio = std::nan("");
 };
 /// The kinds joined by "+" ("camera_moved", "camera_moved+camera_refocused"): summary.json's `kind`.
 std::string toString(const std::vector<ChangeKind>& kinds);

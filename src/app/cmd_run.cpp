@@ -75,7 +75,8 @@ json variantJson(const VariantResult& v) {
                         {"floor_px", jsonNumber(c.floor_px)},
                         {"stale_px", jsonNumber(c.stale_px)},
                         {"after_px", jsonNumber(c.after_px)},
-                        {"ratio_after", jsonNumber(c.ratioAfter())}});
+                        {"ratio_after", jsonNumber(c.ratioAfter())},
+                        {"forecast_ratio", jsonNumber(c.forecast_ratio)}});
   json jdurable = json::array();
   for (const DurableEvent& e : v.durable_log.events)
     jdurable.push_back({{"frame", e.frame},
@@ -87,6 +88,7 @@ json variantJson(const VariantResult& v) {
                         {"seconds", e.seconds},
                         {"before_px", jsonNumber(e.before_px)},
                         {"after_px", jsonNumber(e.after_px)},
+                        {"forecast_ratio", jsonNumber(e.forecast_ratio)},
                         {"detail", e.detail}});
   return {{"name", v.name},
           {"robot", v.robot},

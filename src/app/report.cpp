@@ -195,9 +195,9 @@ void changesTable(std::ostringstream& h, const VariantResult& v) {
     << (v.changes.empty() ? 0 : v.changes.front().heldout)
     << " held-out samples of the changed world, drawn at the end of the change's stretch of trials: the true model (the "
        "floor), the learned model without adaptation (on the cameras and features it knows), and the durable controller's "
-       "model.</p>\n<table><tr><th>before trial</th><th>change</th><th>named after (frames)</th><th>module first</th>"
+       "model, with the ratio its last refit forecast (on the poses the task went to before the change).</p>\n<table><tr><th>before trial</th><th>change</th><th>named after (frames)</th><th>module first</th>"
        "<th>module held</th><th>refits / escalations</th><th>frames used</th><th>refit time (ms)</th><th>floor px</th>"
-       "<th>unadapted px</th><th>durable px</th><th>ratio to floor</th><th>durable converged</th><th>outcome</th></tr>\n";
+       "<th>unadapted px</th><th>durable px</th><th>ratio to floor</th><th>forecast</th><th>durable converged</th><th>outcome</th></tr>\n";
   for (const ChangeResult& c : v.changes) {
     const bool right = c.module_first == c.expected_module;
     h << "<tr><td>" << c.trial << "</td><td>" << htmlEscape(c.description) << "</td><td>"
@@ -208,7 +208,7 @@ void changesTable(std::ostringstream& h, const VariantResult& v) {
       << "</td><td>" << c.refits << " / " << c.escalations << "</td><td>" << c.samples_used << "</td><td>"
       << fixedText(1000 * c.refit_seconds, 1) << "</td><td>" << fixedText(c.floor_px, 3) << "</td><td>" << fixedText(c.stale_px, 2)
       << "</td><td>" << fixedText(c.after_px, 3) << "</td><td class='" << (c.ratioAfter() <= 1.2 ? "ok" : "bad") << "'>"
-      << fixedText(c.ratioAfter(), 2) << "</td><td>" << c.converged_after << " / " << c.trials_after << "</td><td class='"
+      << fixedText(c.ratioAfter(), 2) << "</td><td>" << fixedText(c.forecast_ratio, 2) << "</td><td>" << c.converged_after << " / " << c.trials_after << "</td><td class='"
       << (c.outcome.rfind("adapted", 0) == 0 ? "ok" : "bad") << "' style='text-align:left'>" << htmlEscape(c.outcome)
       << "</td></tr>\n";
   }

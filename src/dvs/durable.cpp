@@ -84,6 +84,10 @@ std::string DurableOptions::validate() const {
   if (max_lost_frames < 1) return "max_lost_frames must be at least 1";
   if (max_frames_kept < full_excitation) return "max_frames_kept must hold a full re-learn's frames";
   if (excitation_candidates < 1 || excitation_candidates > 1000) return "excitation_candidates must be in 1..1000";
+  if (!(model_ratio >= 1)) return "model_ratio must be at least 1 (a forecast over the noise floor)";
+  if (!(forecast_margin > 1)) return "forecast_margin must be above 1";
+  if (max_excitation_frames < 1 || max_excitation_frames > max_frames_kept)
+    return "max_excitation_frames must be in 1..max_frames_kept";
   if (std::string e = prior.validate(); !e.empty()) return "prior: " + e;
   return learn.validate();
 }
@@ -118,6 +122,7 @@ class Durable final : public DurableController {
     if (!make_inner_) throw std::invalid_argument("durable controller: no inner servo factory");
     if (const std::string e = o.validate(); !e.empty()) throw std::invalid_argument("durable controller: " + e);
     adopt(learned);
+    model_ratio_ = o.model_ratio;
   }
 
   std::string name() const override { return "durable"; }
@@ -312,6 +317,7 @@ class Durable final : public DurableController {
     verify_until_ = -1;
     has_failed_ = false;
     base_ = model_;
+    base_ratio_ = model_ratio_;
     changed_ = true;
     fitted_frames_ = 0;
     change_frame_ = frame_;
@@ -387,6 +393,22 @@ class Durable final : public DurableController {
       last = &f.s.q;
     }
     return n;
+  }
+
+  /// Where the task goes, for the refits' forecasts: the distinct configurations of the kept
+  /// frames before the change (all kept frames when none is), at most 60, evenly spread.
+  std::vector<Eigen::VectorXd> taskConfigurations() const {
+    std::vector<Eigen::VectorXd> before, since;
+    for (const Frame& f : frames_) {
+      std::vector<Eigen::VectorXd>& into = f.index < change_frame_ ? before : since;
+      if (into.empty() || (f.s.q - into.back()).norm() > 1e-3) into.push_back(f.s.q);
+    }
+    const std::vector<Eigen::VectorXd>& from = before.empty() ? since : before;
+    const std::size_t keep = 60;
+    if (from.size() <= keep) return from;
+    std::vector<Eigen::VectorXd> out;
+    for (std::size_t i = 0; i < keep; ++i) out.push_back(from[i * from.size() / keep]);
+    return out;
   }
 
   std::string excite(const ControlInput& in, Eigen::VectorXd& qdot) {
@@ -485,6 +507,7 @@ class Durable final : public DurableController {
     Model model;
     double residual = kNaN;
     std::string error;
+    double forecast = kNaN;  ///< its forecast over the floor at the task's configurations
   };
   struct Choice {
     std::vector<Fit> fits;
@@ -498,17 +521,22 @@ class Durable final : public DurableController {
   Choice fitCandidates(const Dataset& d) const {
     Choice ch;
     const auto t0 = Clock::now();
+    RefitForecast where;
+    where.at = taskConfigurations();
+    where.model_ratio = base_ratio_;
     for (DurableModule m : candidates_) {
       Fit f{m, Model(), kNaN, ""};
       try {
+        LearnSummary sum;
         if (m == DurableModule::Full) {
-          f.model = learn(d, o_.learn);
+          f.model = learn(d, o_.learn, &sum);
         } else {
           std::vector<int> cams = cams_;
           if ((m == DurableModule::CameraPose || m == DurableModule::CameraIntrinsics) && cams.empty())
             for (int c = 0; c < base_.numCameras(); ++c) cams.push_back(c);
-          f.model = refit(base_, d, modulesOf(m, cams), o_.learn);
+          f.model = refit(base_, d, modulesOf(m, cams), o_.learn, &sum, where);
         }
+        f.forecast = sum.expected_ratio;
         // judged on the cameras it changed (another camera's own error is not this module's)
         f.residual = knownError(f.model, d, judgedCameras(m, f.model));
         if (!std::isfinite(f.residual)) f.error = "no prediction";
@@ -546,6 +574,8 @@ class Durable final : public DurableController {
     e.seconds = ch.seconds;
     e.before_px = knownError(base_, d, judgedCameras(module_, f.model));
     e.after_px = f.residual;
+    e.forecast_ratio = f.forecast;
+    if (std::isfinite(f.forecast)) model_ratio_ = std::max(1.0, f.forecast);
     adopt(f.model);
     fitted_frames_ = static_cast<int>(d.samples.size());
     predictTarget(d);
@@ -575,6 +605,22 @@ class Durable final : public DurableController {
       event(DurableAction::Escalated, next, cams_, os.str());
       const std::vector<int> cams = cams_;
       plan({next}, cams);
+      return excite(in, qdot);
+    }
+    // Explained, but not yet determined: the forecast on where the task goes says how many
+    // frames would bring it within the margin (a module's variance falls as 1 / frames).
+    const int have = distinctFrames();
+    const double limit = o_.forecast_margin * base_ratio_;
+    if (chosen->forecast > limit && have < o_.max_excitation_frames) {
+      const double now = chosen->forecast * chosen->forecast - base_ratio_ * base_ratio_;
+      const double want = limit * limit - base_ratio_ * base_ratio_;
+      const int more = static_cast<int>(std::ceil(have * now / want)) - have;
+      need_ = std::min(o_.max_excitation_frames, have + std::max(1, more));
+      std::ostringstream os;
+      os.precision(3);
+      os << "more frames: " << toString(chosen->module) << " from " << have << " frames is forecast at " << chosen->forecast
+         << "x the floor on the task's poses, above " << limit << "x; " << need_ << " frames";
+      event(DurableAction::Escalated, chosen->module, cams_, os.str());
       return excite(in, qdot);
     }
     take(*chosen, ch, d, DurableAction::Refit);
@@ -639,6 +685,8 @@ class Durable final : public DurableController {
   std::vector<Eigen::VectorXd> waypoints_;
   // the last refit
   Model base_;               ///< the model before the change being handled
+  double model_ratio_ = 1;   ///< the forecast of the model servoed with (learned, then each refit's)
+  double base_ratio_ = 1;    ///< base_'s
   bool changed_ = false;     ///< a change has been handled (base_ is set)
   int fitted_frames_ = 0;    ///< frames the last fit used
   DurableModule module_ = DurableModule::CameraPose;

@@ -487,6 +487,7 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
     const double forecast_px = vr.learned_ok ? vr.learn.forecastMeanPx() : std::nan("");
     cc.noise_px = std::isfinite(vr.test_mean_px) ? vr.test_mean_px : std::isfinite(forecast_px) ? forecast_px : 0.3;
     cc.seed = seed;
+    cc.learned_ratio = vr.learned_ok ? vr.learn.expected_ratio : std::nan("");
     cc.tag_corners = true;  // every world's marker is AprilTags, numbered as markerSquares says
     struct Slot {
       const ControllerInfo* info = nullptr;
@@ -586,7 +587,10 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
             ch.samples_used += ev.samples;
             ch.refit_seconds += ev.seconds;
           }
-          if (ev.what == DurableAction::Refit || ev.what == DurableAction::Refined) ch.module = ev.module;
+          if (ev.what == DurableAction::Refit || ev.what == DurableAction::Refined) {
+            ch.module = ev.module;
+            ch.forecast_ratio = ev.forecast_ratio;
+          }
         }
         const int next_trial = i + 1 < vr.changes.size() ? vr.changes[i + 1].trial : servo.trials;
         std::map<std::string, int> reasons;  // the file names of the stop reasons, for the outcome's words

@@ -8,6 +8,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <fstream>
 #include <iostream>
 #include <filesystem>
@@ -60,6 +61,7 @@ ShortRun runShortDurable(bool tag_corners) {
                        d.detector.noise_px = c.noise_px;
                        d.learn.seed = c.seed;
                        d.tag_corners = tag_corners && c.tag_corners;
+                       if (c.learned_ratio >= 1) d.model_ratio = c.learned_ratio;
                        const double gain = c.gain;
                        return makeDurableController(
                            *c.learned,
@@ -106,6 +108,42 @@ TEST(DurableWithACoreServo, NamesEveryChangeWithTheRightModule) {
   EXPECT_GE(excited, 5u * 5);  // a few frames for each of the five changes
   if (::testing::Test::HasFailure())
     for (const DurableEvent& e : v.durable_log.events) std::cerr << e.frame << " " << toString(e.what) << " " << e.detail << "\n";
+}
+
+// A refit resumes the task only when its forecast on the poses the task went to is within
+// DurableOptions::forecast_margin of the model's own forecast (or its frames reached
+// max_excitation_frames); a new camera from its first 5 frames is forecast above that (about
+// 1.2x: 5 frames near one pose) and takes more frames first, which the log says.
+TEST(DurableWithACoreServo, ResumesWhenTheRefitIsForecastNearTheModelsOwnError) {
+  const ShortRun run = runShortDurable(true);
+  const VariantResult& v = run.result.variants.at(0);
+  const DurableOptions defaults;
+  ASSERT_TRUE(v.learned_ok);
+  const double learned = v.learn.expected_ratio;
+  ASSERT_GE(learned, 1.0);
+  double model_ratio = learned;  // the forecast of the model the controller servoed with
+  int more_frames = 0, refits = 0;
+  for (const DurableEvent& e : v.durable_log.events) {
+    SCOPED_TRACE(std::to_string(e.frame) + " " + toString(e.what) + " " + e.detail);
+    if (e.what == DurableAction::Detected) continue;
+    if (e.what == DurableAction::Escalated && e.detail.rfind("more frames: ", 0) == 0 &&
+        e.detail.find("is forecast at") != std::string::npos) {
+      ++more_frames;
+      if (e.module == DurableModule::NewCamera) EXPECT_NE(e.detail.find("from 5 frames"), std::string::npos);
+    }
+    if (e.what != DurableAction::Refit) {
+      if (e.what == DurableAction::Refined && std::isfinite(e.forecast_ratio)) model_ratio = e.forecast_ratio;
+      continue;
+    }
+    ++refits;
+    ASSERT_TRUE(std::isfinite(e.forecast_ratio));
+    EXPECT_GE(e.forecast_ratio, 1.0);
+    if (e.samples < defaults.max_excitation_frames)
+      EXPECT_LE(e.forecast_ratio, defaults.forecast_margin * std::max(1.0, model_ratio) + 1e-9);
+    model_ratio = e.forecast_ratio;
+  }
+  EXPECT_EQ(refits, 5);
+  EXPECT_GE(more_frames, 1) << "the new camera from 5 frames";
 }
 
 // The runner's markers are AprilTags (ControllerContext::tag_corners): the swapped marker's three

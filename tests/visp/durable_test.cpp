@@ -69,6 +69,10 @@ TEST(DurableScenario, ReLearnsEachModuleNearTheFloorAndKeepsServoing) {
     // the refitted model on held-out samples of the changed world: issue 8's 1.2x (kinematics)
     // and 1.1x (the others, from 5 samples or more; the task gives it more)
     EXPECT_LE(c.ratioAfter(), c.kinds == std::vector<ChangeKind>{ChangeKind::kinematics_changed} ? 1.2 : 1.1) << c.after_px << " px vs floor " << c.floor_px;
+    // the durable controller said so itself: its last refit's forecast (on the poses the task
+    // went to before the change) is the measured ratio to within half the 1.1x target's
+    // excess (measured 1.007-1.043, forecast 1.016-1.029; 30 held-out samples)
+    EXPECT_NEAR(c.forecast_ratio, c.ratioAfter(), 0.05);
     // the unadapted model is pixels off where it can still predict at all
     if (std::isfinite(c.stale_px)) {
       EXPECT_GT(c.stale_px, 10 * c.floor_px);
@@ -290,6 +294,15 @@ TEST(DurableOptions, RefusesSettingsThatCannotWork) {
   EXPECT_NE(o.validate(), "");
   o = DurableOptions();
   o.excitation_rad = 0;
+  EXPECT_NE(o.validate(), "");
+  o = DurableOptions();
+  o.forecast_margin = 1;  // no refit's forecast is ever within it
+  EXPECT_NE(o.validate(), "");
+  o = DurableOptions();
+  o.max_excitation_frames = o.max_frames_kept + 1;  // frames it would not keep
+  EXPECT_NE(o.validate(), "");
+  o = DurableOptions();
+  o.model_ratio = 0.9;  // below the noise floor
   EXPECT_NE(o.validate(), "");
   Model m;
   EXPECT_THROW(makeDurableController(m, ServoFactory(), DurableOptions()), std::invalid_argument);

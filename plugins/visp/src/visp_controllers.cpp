@@ -358,6 +358,7 @@ void addVispControllers(ControllerRegistry& r) {
            o.detector.noise_px = std::isfinite(c.noise_px) && c.noise_px > 0 ? c.noise_px : 0.3;
            o.learn.seed = c.seed;
            o.tag_corners = c.tag_corners;
+           if (c.learned_ratio >= 1) o.model_ratio = c.learned_ratio;
            const double gain = c.gain;
            return makeDurableController(
                *c.learned, [gain](const Model& m) { return makeLearnedJacobianController(m, gain); }, o);
