@@ -2,6 +2,7 @@
 #include <algorithm>
 #include <cmath>
 #include <iostream>
+#include <sstream>
 #include <nlohmann/json.hpp>
 
 #include "commands.hpp"
@@ -29,7 +30,7 @@ dvs::Dataset knownPart(const dvs::Dataset& d, const dvs::Model& m) {
 }
 
 struct RefitArgs {
-  std::string model, data, out;
+  std::string model, data, out, forecast_at;
   std::vector<std::string> cameras;
   bool structure = false, kinematics = false, intrinsics = false, quiet = false;
 };
@@ -49,6 +50,10 @@ dvs::app::CommandRegistrar refit_command(
       app.add_flag("--intrinsics", a->intrinsics, "with --camera: also its intrinsics (a new or refocused camera)");
       app.add_flag("--structure", a->structure, "re-learn the features on the end effector (a new marker or tool)");
       app.add_flag("--kinematics", a->kinematics, "re-learn the base and the DH table (changed links)");
+      app.add_option("--forecast-at", a->forecast_at,
+                     "a dataset whose joint configurations stand for where the robot goes (e.g. the training "
+                     "samples): forecast the updated model's error on new samples there, print it, and keep it in "
+                     "the model (learned.expected_ratio, as dvs learn does) for dvs servo and dvs eval");
       app.add_flag("--quiet", a->quiet, "print nothing");
       return [a]() {
         dvs::checkOutputPath(a->out, {a->model, a->data});
@@ -71,10 +76,22 @@ dvs::app::CommandRegistrar refit_command(
           throw dvs::FormatError(a->data + ": dof " + std::to_string(d.dof) + " does not match the model's " +
                                  std::to_string(m.dof()) + " (" + a->model + ")");
         const double before = dvs::evaluate(m, knownPart(d, m)).overall.mean;
+        // where the forecast is made, over the model's own forecast (1: not known)
+        dvs::RefitForecast where;
+        const dvs::LearnedForecast had = dvs::readLearnedForecast(a->model);
+        if (!a->forecast_at.empty()) {
+          const dvs::Dataset at = dvs::readDataset(a->forecast_at);
+          if (at.dof != m.dof())
+            throw dvs::FormatError(a->forecast_at + ": dof " + std::to_string(at.dof) + " does not match the model's " +
+                                   std::to_string(m.dof()) + " (" + a->model + ")");
+          if (at.samples.empty()) throw dvs::FormatError(a->forecast_at + ": no samples: no configurations to forecast at");
+          for (const dvs::Sample& x : at.samples) where.at.push_back(x.q);
+          if (had.expected_ratio >= 1) where.model_ratio = had.expected_ratio;
+        }
         dvs::LearnSummary s;
         dvs::Model out;
         try {
-          out = dvs::refit(m, d, which, o, &s);
+          out = dvs::refit(m, d, which, o, &s, where);
         } catch (const std::invalid_argument& e) {
           throw std::invalid_argument(a->data + ": " + e.what());
         }
@@ -92,6 +109,16 @@ dvs::app::CommandRegistrar refit_command(
         std::vector<int> unplaced = dvs::readUnplacedFeatures(a->model);
         unplaced.insert(unplaced.end(), s.unplaced_features.begin(), s.unplaced_features.end());
         if (!unplaced.empty()) extra["unplaced_features"] = unplaced;
+        const bool forecast = std::isfinite(s.expected_ratio);
+        if (forecast) {
+          // as dvs learn keeps its forecast; the noise level is the old model's (the refit does
+          // not estimate one)
+          nlohmann::json cams = nlohmann::json::array();
+          for (double r : s.camera_expected_ratio) cams.push_back(std::isfinite(r) ? nlohmann::json(r) : nlohmann::json(nullptr));
+          extra["learned"] = {{"expected_ratio", s.expected_ratio}, {"camera_expected_ratio", cams},
+                              {"train_mean_px", s.train_mean_px}, {"forecast_at", a->forecast_at}};
+          if (std::isfinite(had.noise_px)) extra["learned"]["noise_px"] = had.noise_px;
+        }
         dvs::writeModel(a->out, out, extra.dump());
         if (!a->quiet)
           std::cerr << "refit " << a->out << " from " << d.samples.size() << " samples: error on them " << before
@@ -100,6 +127,24 @@ dvs::app::CommandRegistrar refit_command(
                                                     : ", " + std::to_string(s.unplaced_features.size()) +
                                                           " new feature(s) seen once (marked unplaced)")
                     << "\n";
+        if (!a->quiet && forecast) {
+          std::ostringstream line;
+          line.precision(4);
+          line << "forecast on new samples at the " << where.at.size() << " configurations of " << a->forecast_at << ": "
+               << s.expected_ratio << "x the noise floor (";
+          if (had.expected_ratio >= 1) line << "the model's own: " << had.expected_ratio << "x";
+          else line << "the model has no forecast of its own: taken as 1x";
+          line << "); per camera:";
+          for (std::size_t c = 0; c < s.camera_expected_ratio.size(); ++c) {
+            line << " " << out.cameras[c].name << " ";
+            if (std::isfinite(s.camera_expected_ratio[c])) line << s.camera_expected_ratio[c] << "x";
+            else line << "- (sees nothing there)";
+          }
+          if (s.expected_ratio > 1.2)
+            line << "\nwarning: the new samples determine the module poorly: its forecast error on new samples is "
+                 << s.expected_ratio << "x the noise floor; more samples of the changed world would lower it";
+          std::cerr << line.str() << "\n";
+        }
         return 0;
       };
     });

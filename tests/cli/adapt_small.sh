@@ -62,6 +62,25 @@ PY
 [ "$(jq '.cameras | length' three.json)" = 3 ] || bad "the refitted model does not have 3 cameras"
 [ "$(jq '.refit.new_cameras' three.json)" = 1 ] || bad "refit.new_cameras is not 1"
 "$DVS" eval --model three.json --data new.jsonl > eval.txt 2>&1 || bad "eval of the refitted model failed"
+# the refit's forecast where the robot goes (the training samples' configurations): the new
+# camera, from 5 samples, is forecast worse than the two the model knew; from 2 samples, worse
+# still, and warned about
+"$DVS" refit --model two.json --data new.jsonl --out three_fc.json --forecast-at two.jsonl > fc.log 2>&1 || { cat fc.log; bad "refit --forecast-at failed"; }
+grep -q "forecast on new samples at the 40 configurations of two.jsonl" fc.log || bad "no forecast printed: $(cat fc.log)"
+jq -e '.learned.expected_ratio >= 1 and (.learned.camera_expected_ratio | length) == 3 and
+       .learned.camera_expected_ratio[2] > .learned.camera_expected_ratio[0] and
+       .learned.camera_expected_ratio[2] > .learned.camera_expected_ratio[1]' three_fc.json > /dev/null ||
+  bad "the forecast kept in the model: $(jq -c .learned three_fc.json)"
+python3 - <<'PY' || bad "could not cut the new samples to 2"
+lines = open("new.jsonl").read().splitlines()
+open("new2.jsonl", "w").write("\n".join(lines[:3]) + "\n")
+PY
+"$DVS" refit --model two.json --data new2.jsonl --out three_2.json --forecast-at two.jsonl > fc2.log 2>&1 || { cat fc2.log; bad "refit from 2 samples failed"; }
+grep -q "warning: the new samples determine the module poorly" fc2.log || bad "2 samples of a new camera not warned about: $(cat fc2.log)"
+jq -e ".learned.camera_expected_ratio[2] > $(jq .learned.camera_expected_ratio[2] three_fc.json)" three_2.json > /dev/null ||
+  bad "2 samples forecast no worse than 5: $(jq -c .learned three_2.json)"
+"$DVS" refit --model two.json --data new.jsonl --out bad_fc.json --forecast-at truth3.json > badfc.log 2>&1 && bad "a model file was taken as configurations"
+[ -e bad_fc.json ] && bad "a failed refit wrote its model"
 
 [ $fails -eq 0 ] && echo "adapt_small: all checks passed"
 exit $((fails > 0))
