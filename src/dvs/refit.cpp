@@ -369,9 +369,6 @@ void forecastRefit(const LsqProblem& P, const Eigen::VectorXd& x, const Observat
   Workspace ws(model);
   std::vector<int> cams;
   for (const Eigen::VectorXd& q : f.at) {
-    if (q.size() != model.dof()) throw std::invalid_argument("refit: a forecast configuration has " +
-                                                             std::to_string(q.size()) + " joints, the model " +
-                                                             std::to_string(model.dof()));
     cams.clear();
     const Eigen::MatrixXd J = pixelRows(model, ws, q, pm, rows_of, seen, &cams);
     if (J.rows() == 0) continue;
@@ -410,6 +407,10 @@ Model refit(const Model& m0, const Dataset& d, const RefitModules& which, const 
   const auto t0 = Clock::now();
   if (const std::string e = o.validate(); !e.empty()) throw std::invalid_argument(e);
   if (const std::string e = which.prior.validate(); !e.empty()) throw std::invalid_argument("refit: " + e);
+  for (const Eigen::VectorXd& q : forecast.at)
+    if (q.size() != m0.dof())
+      throw std::invalid_argument("refit: a forecast configuration has " + std::to_string(q.size()) +
+                                  " joints, the model " + std::to_string(m0.dof()));
   Model model = extendedModel(m0, d);
   const int c0 = m0.numCameras(), f0 = m0.numFeatures();
   const bool anything_new = d.numCameras() > c0 || d.features > f0;

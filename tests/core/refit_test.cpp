@@ -123,6 +123,17 @@ TEST(Refit, RefusesTooLittleDataAndEmptyChoices) {
     EXPECT_NE(std::string(e.what()).find("are needed"), std::string::npos) << e.what();
   }
   EXPECT_THROW(refit(learned, c.test, RefitModules{}, LearnOptions()), std::invalid_argument);
+  // a forecast asked at configurations of another arm
+  RefitModules cam;
+  cam.cameras = {0};
+  RefitForecast at;
+  at.at = {Eigen::VectorXd::Zero(learned.dof() + 1)};
+  try {
+    refit(learned, c.test, cam, LearnOptions(), nullptr, at);
+    FAIL() << "a forecast at configurations of the wrong size";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("forecast configuration has 7 joints"), std::string::npos) << e.what();
+  }
 }
 
 TEST(Refit, RefusesADatasetWhoseCamerasDoNotMatch) {
