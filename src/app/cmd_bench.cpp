@@ -23,6 +23,8 @@
 //   refit_structure_5        dvs::refit of a new marker (12 new features) from 5 frames
 //   refit_kinematics_10      dvs::refit of changed links + a tool adapter (kinematics and
 //                            structure) from 10 frames
+//   refit_kinematics_10_forecast  the same with its forecast at 60 configurations, as the
+//                            durable controller refits (RefitForecast)
 //   servo_control_step       (with the ViSP plugin) one learned-jacobian vpServo step
 //   observe_ur5_two_cameras  (with the MuJoCo plugin) render + AprilTag detection, 2 cameras
 #include <algorithm>
@@ -115,6 +117,7 @@ const Row kRows[] = {
     {"refit_camera_pose_2", "refit camera pose, 2 frames", -1, 5e-3},
     {"refit_structure_5", "refit new marker, 5 frames", -1, 20e-3},
     {"refit_kinematics_10", "refit kinematics, 10 frames", -1, 0.2},
+    {"refit_kinematics_10_forecast", "refit kinematics + forecast", -1, 0.2},
     {"servo_control_step", "servo control step (ViSP)", -1, -1},
     {"observe_ur5_two_cameras", "render + detect, 2 cameras", -1, -1},
 };
@@ -380,15 +383,25 @@ nlohmann::json measureBench(bool quick, std::uint64_t seed, bool talk) {
     if (kind == ChangeKind::camera_moved) which.cameras = {change.camera};
     if (kind == ChangeKind::kinematics_changed) which.kinematics = which.structure = true;
     LearnOptions opts;
-    std::vector<double> t;
-    for (int r = 0; r < (a.quick ? 3 : 21); ++r) {
-      const auto s = Clock::now();
-      const Model fixed = refit(m, fresh, which, opts);
-      t.push_back(std::chrono::duration<double>(Clock::now() - s).count());
-      sink += fixed.cameras[0].fx;
+    // the durable controller's refits also forecast their error where the task went (60 poses)
+    RefitForecast where;
+    if (kind == ChangeKind::kinematics_changed) {
+      const Dataset poses = synthDataset(m, home, o, 60, crng);
+      for (const Sample& x : poses.samples) where.at.push_back(x.q);
     }
-    std::nth_element(t.begin(), t.begin() + t.size() / 2, t.end());
-    record(key, t[t.size() / 2]);
+    for (const bool forecast : {false, true}) {
+      if (forecast && where.at.empty()) continue;
+      std::vector<double> t;
+      for (int r = 0; r < (a.quick ? 3 : 21); ++r) {
+        LearnSummary sum;
+        const auto s = Clock::now();
+        const Model fixed = refit(m, fresh, which, opts, &sum, forecast ? where : RefitForecast{});
+        t.push_back(std::chrono::duration<double>(Clock::now() - s).count());
+        sink += fixed.cameras[0].fx + (forecast ? sum.expected_ratio : 0.0);
+      }
+      std::nth_element(t.begin(), t.begin() + t.size() / 2, t.end());
+      record((forecast ? std::string(key) + "_forecast" : std::string(key)).c_str(), t[t.size() / 2]);
+    }
   }
 #ifdef DVS_VISP_ENABLED
   record("servo_control_step", dvs::visp::benchControlStepSeconds(m, home, a.quick ? 200 : 2000));
