@@ -56,7 +56,7 @@ dvs::app::CommandRegistrar refit_command(
                      "the model (learned.expected_ratio, as dvs learn does) for dvs servo and dvs eval");
       app.add_flag("--quiet", a->quiet, "print nothing");
       return [a]() {
-        dvs::checkOutputPath(a->out, {a->model, a->data});
+        dvs::checkOutputPath(a->out, {a->model, a->data, a->forecast_at});
         const dvs::Model m = dvs::readModel(a->model);
         const dvs::Dataset d = dvs::readDataset(a->data);
         dvs::RefitModules which;

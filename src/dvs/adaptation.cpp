@@ -229,10 +229,9 @@ AdaptationResult runAdaptation(const AdaptationOptions& o, const std::function<v
         const bool new_modules = k == ChangeKind::camera_added || k == ChangeKind::marker_swapped;
         RefitModules which = modulesFor(change);
         which.prior = o.prior;
-        // planned samples: the candidates are drawn after the others (the random curve and the
-        // held-out samples stay the same)
-        // (drawn for the random curve too: the refits' forecasts are made at their
-        // configurations, where the task goes)
+        // the candidates, drawn after the others (the random curve and the held-out samples stay
+        // the same): planned samples come from them, and every refit's forecast is made at
+        // their configurations (where the task goes)
         const Dataset candidates = synthDataset(changed, home, so, o.candidates, crng, present);
         std::vector<int> order;
         if (o.plans()) order = plannedOrder(learned, candidates, which, k, max_new);
