@@ -144,6 +144,42 @@ std::string adaptationHtml(const AdaptationResult& r, const AdaptationOptions& o
     g << "unset multiplot\n";
     const std::string bytes = runGnuplot(g.str(), dir, "adaptation");
     if (!bytes.empty()) h << "<img alt='adaptation curves' src='data:image/png;base64," << base64(bytes) << "'>\n";
+    // the refits' forecasts against what was measured, every cell a point (seeds' means)
+    const std::string fdata = dir + "/adaptation_forecast.dat";
+    bool any = false;
+    {
+      std::ofstream f(fdata);
+      for (const std::string& c : changes) {
+        f << "# " << c << "\n";
+        for (const auto& [k, a] : acc)
+          if (std::get<1>(k) == c && std::get<2>(k) > 0 && a.n > 0 && a.fn > 0) {
+            f << a.forecast / a.fn << " " << a.sum / a.n << "\n";
+            any = true;
+          }
+        f << "\n\n";
+      }
+    }
+    if (any) {
+      std::ostringstream fg;
+      fg << "set terminal pngcairo size 560,480 font 'sans,9'\nset output '" << dir << "/adaptation_forecast.png'\n"
+         << "set termoption noenhanced\nset logscale xy\nset xrange [0.98:4]\nset yrange [0.98:4]\n"
+         << "set xtics (1, 1.1, 1.2, 1.5, 2, 3)\nset ytics (1, 1.1, 1.2, 1.5, 2, 3)\nset grid\nset size square\n"
+         << "set xlabel 'forecast by the refit (ratio to the floor)'\nset ylabel 'measured on held-out samples'\n"
+         << "set title 'each cell of the table (the mean over its seeds)'\nset key top left\n"
+         << "plot x with lines dt 2 lc rgb '#555555' title 'measured = forecast'";
+      for (std::size_t ci = 0; ci < changes.size(); ++ci)
+        fg << ", '" << fdata << "' index " << ci << " using 1:2 with points pt 7 ps 0.8 lc " << ci + 1 << " title '"
+           << changes[ci] << "'";
+      fg << "\n";
+      const std::string fbytes = runGnuplot(fg.str(), dir, "adaptation_forecast");
+      if (!fbytes.empty())
+        h << "<p>What each refit forecast of its own error (from its samples' information and the small-change prior, "
+             "at the candidates' configurations), against the error measured on the held-out samples; points above "
+             "the line: worse than forecast. Cells beyond the axes (a module its samples do not determine, forecast "
+             "far above the floor but below what is measured) are left out.</p>\n<img alt='forecast against "
+             "measured' src='data:image/png;base64,"
+          << base64(fbytes) << "'>\n";
+    }
   } else if (!gnuplot) {
     h << "<p><em>gnuplot is not installed: no figure (install gnuplot-nox); the numbers are below.</em></p>\n";
   }
