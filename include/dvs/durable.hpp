@@ -78,7 +78,7 @@ struct DurableOptions {
   /// change; above it, the samples do not determine the module yet, and it takes more
   /// excitation frames first (as many as the forecast says, up to max_excitation_frames).
   double forecast_margin = 1.1;
-  int max_excitation_frames = 30;  ///< frames since the change beyond which a refit resumes, forecast or not
+  int max_excitation_frames = 30;  ///< frames since the change beyond which a refit resumes, forecast or not (its event says so)
   LearnOptions learn;              ///< the refits' robust loss; learn.seed seeds the excitation
   RefitPrior prior;
   /// The features are AprilTag corners, tag k's at 4k .. 4k+3 (tagCornerSquares), and so are

@@ -624,6 +624,13 @@ class Durable final : public DurableController {
       return excite(in, qdot);
     }
     take(*chosen, ch, d, DurableAction::Refit);
+    if (chosen->forecast > limit) {  // at the frame cap: it resumes, and says how well it knows the module
+      std::ostringstream os;
+      os.precision(3);
+      os << "; resumed at the cap of " << o_.max_excitation_frames << " frames with a forecast of " << chosen->forecast
+         << "x the floor, above " << limit << "x: the refinements between trials take it further";
+      log_.events.back().detail += os.str();
+    }
     state_ = State::Servo;
     verify_until_ = frame_ + o_.verify_frames;
     return "";

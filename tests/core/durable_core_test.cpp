@@ -30,7 +30,7 @@ struct ShortRun {
 
 // scenarios/durable.yaml in 12 trials, with the durable controller around learned-inference;
 // `tag_corners` as the runner sets it (true) or not.
-ShortRun runShortDurable(bool tag_corners) {
+ShortRun runShortDurable(bool tag_corners, int max_excitation_frames = DurableOptions().max_excitation_frames) {
   ShortRun out;
   std::ifstream in(std::string(DVS_SOURCE_DIR_FOR_TESTS) + "/scenarios/durable.yaml");
   std::stringstream all;
@@ -56,12 +56,13 @@ ShortRun runShortDurable(bool tag_corners) {
   addCoreControllers(o.controllers);
   Model* last = &out.last;
   o.controllers.add({"durable-inference", "durable around learned-inference", ControllerModel::Learned,
-                     [tag_corners, last](const ControllerContext& c) -> std::unique_ptr<Controller> {
+                     [tag_corners, last, max_excitation_frames](const ControllerContext& c) -> std::unique_ptr<Controller> {
                        DurableOptions d;
                        d.detector.noise_px = c.noise_px;
                        d.learn.seed = c.seed;
                        d.tag_corners = tag_corners && c.tag_corners;
                        if (c.learned_ratio >= 1) d.model_ratio = c.learned_ratio;
+                       d.max_excitation_frames = max_excitation_frames;
                        const double gain = c.gain;
                        return makeDurableController(
                            *c.learned,
@@ -113,7 +114,8 @@ TEST(DurableWithACoreServo, NamesEveryChangeWithTheRightModule) {
 // A refit resumes the task only when its forecast on the poses the task went to is within
 // DurableOptions::forecast_margin of the model's own forecast (or its frames reached
 // max_excitation_frames); a new camera from its first 5 frames is forecast above that (about
-// 1.2x: 5 frames near one pose) and takes more frames first, which the log says.
+// 1.2x: 5 frames near one pose) and takes more frames first, which the log says. A refit that
+// reaches the cap resumes with what it has, and says so.
 TEST(DurableWithACoreServo, ResumesWhenTheRefitIsForecastNearTheModelsOwnError) {
   const ShortRun run = runShortDurable(true);
   const VariantResult& v = run.result.variants.at(0);
@@ -144,6 +146,17 @@ TEST(DurableWithACoreServo, ResumesWhenTheRefitIsForecastNearTheModelsOwnError) 
   }
   EXPECT_EQ(refits, 5);
   EXPECT_GE(more_frames, 1) << "the new camera from 5 frames";
+
+  // with a cap of 6 frames, the links' refit (12 excitation frames, forecast about 1.3x)
+  // resumes at once, and says how well it knows them
+  const ShortRun capped = runShortDurable(true, 6);
+  int said = 0;
+  for (const DurableEvent& e : capped.result.variants.at(0).durable_log.events)
+    if (e.what == DurableAction::Refit && e.detail.find("resumed at the cap of 6 frames with a forecast of") != std::string::npos) {
+      ++said;
+      EXPECT_GT(e.forecast_ratio, DurableOptions().forecast_margin) << e.detail;
+    }
+  EXPECT_GE(said, 1);
 }
 
 // The runner's markers are AprilTags (ControllerContext::tag_corners): the swapped marker's three
