@@ -1,6 +1,8 @@
 // dvs refit: online re-learning of one module of a model from a few new samples.
 #include <algorithm>
 #include <cmath>
+#include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <sstream>
 #include <nlohmann/json.hpp>
@@ -29,6 +31,22 @@ dvs::Dataset knownPart(const dvs::Dataset& d, const dvs::Model& m) {
   return out;
 }
 
+// The samples the model was learned from, as `dvs learn` recorded them (learned.dataset), when
+// that file can be found: as written, else beside the model. Empty otherwise.
+std::string trainingDataset(const std::string& model_path) {
+  std::ifstream in(model_path);
+  const nlohmann::json j = nlohmann::json::parse(in, nullptr, false);
+  if (j.is_discarded() || !j.is_object() || !j.contains("learned") || !j["learned"].is_object()) return "";
+  const nlohmann::json& l = j["learned"];
+  if (!l.contains("dataset") || !l["dataset"].is_string()) return "";
+  const std::filesystem::path p = l["dataset"].get<std::string>();
+  std::error_code ec;
+  if (std::filesystem::is_regular_file(p, ec)) return p.string();
+  const std::filesystem::path beside = std::filesystem::path(model_path).parent_path() / p;
+  if (p.is_relative() && std::filesystem::is_regular_file(beside, ec)) return beside.string();
+  return "";
+}
+
 struct RefitArgs {
   std::string model, data, out, forecast_at;
   std::vector<std::string> cameras;
@@ -53,10 +71,17 @@ dvs::app::CommandRegistrar refit_command(
       app.add_option("--forecast-at", a->forecast_at,
                      "a dataset whose joint configurations stand for where the robot goes (e.g. the training "
                      "samples): forecast the updated model's error on new samples there, print it, and keep it in "
-                     "the model (learned.expected_ratio, as dvs learn does) for dvs servo and dvs eval");
+                     "the model (learned.expected_ratio, as dvs learn does) for dvs servo and dvs eval. Default: "
+                     "the samples the model was learned from (its learned.dataset), when that file is found");
       app.add_flag("--quiet", a->quiet, "print nothing");
       return [a]() {
-        dvs::checkOutputPath(a->out, {a->model, a->data, a->forecast_at});
+        // where the forecast is made: as asked, else the model's training samples when found
+        std::string forecast_at = a->forecast_at, forecast_why;
+        if (forecast_at.empty()) {
+          forecast_at = trainingDataset(a->model);
+          forecast_why = " (the samples the model was learned from)";
+        }
+        dvs::checkOutputPath(a->out, {a->model, a->data, forecast_at});
         const dvs::Model m = dvs::readModel(a->model);
         const dvs::Dataset d = dvs::readDataset(a->data);
         dvs::RefitModules which;
@@ -76,17 +101,28 @@ dvs::app::CommandRegistrar refit_command(
           throw dvs::FormatError(a->data + ": dof " + std::to_string(d.dof) + " does not match the model's " +
                                  std::to_string(m.dof()) + " (" + a->model + ")");
         const double before = dvs::evaluate(m, knownPart(d, m)).overall.mean;
-        // where the forecast is made, over the model's own forecast (1: not known)
+        // the forecast's configurations, over the model's own forecast (1: not known)
         dvs::RefitForecast where;
         const dvs::LearnedForecast had = dvs::readLearnedForecast(a->model);
-        if (!a->forecast_at.empty()) {
-          const dvs::Dataset at = dvs::readDataset(a->forecast_at);
-          if (at.dof != m.dof())
-            throw dvs::FormatError(a->forecast_at + ": dof " + std::to_string(at.dof) + " does not match the model's " +
-                                   std::to_string(m.dof()) + " (" + a->model + ")");
-          if (at.samples.empty()) throw dvs::FormatError(a->forecast_at + ": no samples: no configurations to forecast at");
-          for (const dvs::Sample& x : at.samples) where.at.push_back(x.q);
-          if (had.expected_ratio >= 1) where.model_ratio = had.expected_ratio;
+        if (!forecast_at.empty()) {
+          try {
+            const dvs::Dataset at = dvs::readDataset(forecast_at);
+            if (at.dof != m.dof())
+              throw dvs::FormatError(forecast_at + ": dof " + std::to_string(at.dof) + " does not match the model's " +
+                                     std::to_string(m.dof()) + " (" + a->model + ")");
+            if (at.samples.empty()) throw dvs::FormatError(forecast_at + ": no samples: no configurations to forecast at");
+            for (const dvs::Sample& x : at.samples) where.at.push_back(x.q);
+            if (had.expected_ratio >= 1) where.model_ratio = had.expected_ratio;
+          } catch (const std::exception& e) {
+            if (!a->forecast_at.empty()) throw;  // asked for: an error
+            if (!a->quiet)
+              std::cerr << "dvs refit: no forecast: the model's training samples " << forecast_at
+                        << " cannot be read (" << e.what() << "); give --forecast-at\n";
+            forecast_at.clear();
+          }
+        } else if (!a->quiet) {
+          std::cerr << "dvs refit: no forecast of the updated model's error: the model names no training samples "
+                       "that can be found; give --forecast-at DATASET (e.g. those samples)\n";
         }
         dvs::LearnSummary s;
         dvs::Model out;
@@ -116,7 +152,7 @@ dvs::app::CommandRegistrar refit_command(
           nlohmann::json cams = nlohmann::json::array();
           for (double r : s.camera_expected_ratio) cams.push_back(std::isfinite(r) ? nlohmann::json(r) : nlohmann::json(nullptr));
           extra["learned"] = {{"expected_ratio", s.expected_ratio}, {"camera_expected_ratio", cams},
-                              {"train_mean_px", s.train_mean_px}, {"forecast_at", a->forecast_at}};
+                              {"train_mean_px", s.train_mean_px}, {"forecast_at", forecast_at}};
           if (std::isfinite(had.noise_px)) extra["learned"]["noise_px"] = had.noise_px;
         }
         dvs::writeModel(a->out, out, extra.dump());
@@ -130,7 +166,7 @@ dvs::app::CommandRegistrar refit_command(
         if (!a->quiet && forecast) {
           std::ostringstream line;
           line.precision(4);
-          line << "forecast on new samples at the " << where.at.size() << " configurations of " << a->forecast_at << ": "
+          line << "forecast on new samples at the " << where.at.size() << " configurations of " << forecast_at << forecast_why << ": "
                << s.expected_ratio << "x the noise floor (";
           if (had.expected_ratio >= 1) line << "the model's own: " << had.expected_ratio << "x";
           else line << "the model has no forecast of its own: taken as 1x";

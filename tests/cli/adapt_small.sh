@@ -79,6 +79,18 @@ PY
 grep -q "warning: the new samples determine the module poorly" fc2.log || bad "2 samples of a new camera not warned about: $(cat fc2.log)"
 jq -e ".learned.camera_expected_ratio[2] > $(jq .learned.camera_expected_ratio[2] three_fc.json)" three_2.json > /dev/null ||
   bad "2 samples forecast no worse than 5: $(jq -c .learned three_2.json)"
+# without --forecast-at: at the samples the model was learned from (its learned.dataset), found
+# beside the model when not in the working directory; the same forecast as asked for by name
+"$DVS" refit --model two.json --data new.jsonl --out three_auto.json > auto.log 2>&1 || { cat auto.log; bad "refit without --forecast-at failed"; }
+grep -q "configurations of two.jsonl (the samples the model was learned from)" auto.log || bad "no default forecast: $(cat auto.log)"
+[ "$(jq .learned.expected_ratio three_auto.json)" = "$(jq .learned.expected_ratio three_fc.json)" ] ||
+  bad "default forecast $(jq .learned.expected_ratio three_auto.json), asked for $(jq .learned.expected_ratio three_fc.json)"
+mkdir -p elsewhere && (cd elsewhere && "$DVS" refit --model ../two.json --data ../new.jsonl --out auto.json > auto.log 2>&1) ||
+  bad "refit from another directory failed"
+jq -e '.learned.expected_ratio >= 1' elsewhere/auto.json > /dev/null || bad "the training samples beside the model were not found"
+jq 'del(.learned.dataset)' two.json > nodata.json
+"$DVS" refit --model nodata.json --data new.jsonl --out nodata_fit.json > nodata.log 2>&1 || bad "refit of a model naming no samples failed"
+grep -q "no forecast of the updated model's error: .*give --forecast-at" nodata.log || bad "no forecast not said: $(cat nodata.log)"
 "$DVS" refit --model two.json --data new.jsonl --out bad_fc.json --forecast-at truth3.json > badfc.log 2>&1 && bad "a model file was taken as configurations"
 [ -e bad_fc.json ] && bad "a failed refit wrote its model"
 
