@@ -143,6 +143,43 @@ TrialResult runServoTrial(World& world, Controller& controller, const Eigen::Vec
                           const Eigen::VectorXd& q_target, const std::vector<Observation>& target,
                           const ServoOptions& o, const std::vector<Observation>* commanded = nullptr);
 
+/// One trial of the servo loop that can pause between control steps and resume, so that the
+/// world can change during the task: the scenario runner takes every controller's trial to the
+/// same step, changes the world once, and resumes each (`at: {trial: N, step: K}`).
+/// runServoTrial() is one ServoTrial run to its end. The trial keeps copies of its arguments;
+/// the world and the controller must outlive it.
+class ServoTrial {
+ public:
+  /// Moves the world to q_start, observes, and resets the controller (arguments as
+  /// runServoTrial's). A trial that cannot start is finished at once. Throws
+  /// std::invalid_argument for invalid options.
+  ServoTrial(World& world, Controller& controller, const Eigen::VectorXd& q_start, const Eigen::VectorXd& q_target,
+             const std::vector<Observation>& target, const ServoOptions& o,
+             const std::vector<Observation>* commanded = nullptr);
+  ~ServoTrial();
+  ServoTrial(ServoTrial&&) noexcept;
+  ServoTrial& operator=(ServoTrial&&) noexcept;
+
+  /// Takes control steps until the trial ends or `steps` steps have been taken in all.
+  /// Exceptions of the controller pass through (the trial is then left unfinished).
+  void runUntil(int steps);
+  bool finished() const;
+  int steps() const;  ///< control steps taken so far
+  /// The world changed while the trial was paused (its cameras and features may be others
+  /// now): the robot is put back where this trial left it and observed again (that frame
+  /// replaces the last one recorded), and the error is measured against `target`, the goal's
+  /// detections in the changed world, from then on. A target given as pixels is commanded as
+  /// those new pixels; pixels the controller's own model predicted (`commanded`) stay as they
+  /// were until the controller retargets. Stalling is counted afresh.
+  void worldChanged(const std::vector<Observation>& target);
+  /// The outcome; complete once finished().
+  const TrialResult& result() const;
+
+ private:
+  struct State;
+  std::unique_ptr<State> s_;
+};
+
 /// The pixels `m` predicts at joints q for the (camera, feature) pairs present in `like`
 /// (pairs predicted behind a camera are left out).
 std::vector<Observation> predictedObservations(const Model& m, const Eigen::VectorXd& q,

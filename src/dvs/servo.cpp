@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <limits>
+#include <stdexcept>
 
 #include <Eigen/SVD>
 
@@ -89,48 +90,34 @@ std::string toString(StopReason r, const std::string& detail) {
   return "?";
 }
 
-TrialResult runServoTrial(World& world, Controller& controller, const Eigen::VectorXd& q_start,
-                          const Eigen::VectorXd& q_target, const std::vector<Observation>& target,
-                          const ServoOptions& o, const std::vector<Observation>* commanded) {
-  if (const std::string e = o.validate(); !e.empty()) throw std::invalid_argument("servo options: " + e);
-  const auto t0 = Clock::now();
+struct ServoTrial::State {
+  State(World& w, Controller& c, const ServoOptions& opt) : world(w), controller(c), o(opt) {}
+  World& world;
+  Controller& controller;
+  ServoOptions o;
+  Clock::time_point t0 = Clock::now();
   TrialResult r;
-  r.controller = controller.name();
-  r.q_start = q_start;
-  r.q_target = q_target;
-
-  const int n = world.dof();
-  const int C = static_cast<int>(world.cameras().size());
-  const int M = world.numFeatures();
-  const JointLimits lim = world.limits();
-  Eigen::VectorXd vmax;
-  if (lim.max_velocity.size() == n) vmax = o.velocity_scale * lim.max_velocity;
-
+  bool done = false;
+  int n = 0;
+  JointLimits lim;
+  Eigen::VectorXd vmax, q, qdot, q_target;
+  std::vector<CameraInfo> cameras;
   FeatureTable cur, tgt, cmd;
-  cur.resize(C, M);
-  tgt.resize(C, M);
-  tgt.fill(target);
-  cmd.resize(C, M);
-  cmd.fill(commanded ? *commanded : target);
-  const std::vector<Observation>& cmd_obs = commanded ? *commanded : target;
+  std::vector<Observation> obs, target, cmd_now;
+  bool model_commanded = false;  ///< the commanded pixels are a model's prediction, not `target`
+  bool own_target = false;       ///< the controller servos to pixels other than `target`
+  int matched = 0, under = 0, since_best = 0, step = 0;
+  double err = 0, best = 0, control_seconds = 0;
+  ControlInput in;
 
-  Eigen::VectorXd q = q_start;
-  world.setJoints(q);
-  std::vector<Observation> obs = world.observe();
-  cur.fill(obs);
-  int matched = 0;
-  double err = meanFeatureError(cur, tgt, &matched);
-  // The stop test looks at what the controller was asked to reach (it cannot see more).
-  bool own_target = commanded != nullptr;  // the controller servos to pixels other than `target`
-  auto settledError = [&] { return own_target ? meanFeatureError(cur, cmd) : err; };
-  auto record = [&] {
+  /// The stop test looks at what the controller was asked to reach (it cannot see more).
+  double settledError() const { return own_target ? meanFeatureError(cur, cmd) : err; }
+  void record() {
     r.error_px.push_back(err);
     r.matched.push_back(matched);
     if (o.record_joints) r.q_path.push_back(q);
-  };
-  record();
-
-  auto finish = [&](StopReason reason, std::string detail = {}) {
+  }
+  void finish(StopReason reason, std::string detail = {}) {
     bool converged = reason == StopReason::Converged;
     if (converged && own_target && !(err < o.tolerance_px)) {
       converged = false;
@@ -142,47 +129,37 @@ TrialResult runServoTrial(World& world, Controller& controller, const Eigen::Vec
     r.q_final = q;
     r.final_px = err;
     r.seconds = secondsSince(t0);
-    return r;
-  };
-  if (tgt.count() < o.min_features) return finish(StopReason::TargetNotVisible);
-  if (matched < o.min_features) return finish(StopReason::StartNotVisible);
-
-  const std::vector<CameraInfo> cameras = world.cameras();
-  ControlInput in;
-  in.q = &q;
-  in.current = &cur;
-  in.target = &cmd;
-  in.current_obs = &obs;
-  std::vector<Observation> cmd_now = cmd_obs;
-  in.target_obs = &cmd_now;
-  in.dt = o.dt;
-  in.target_q = commanded ? &q_target : nullptr;
-  in.cameras = &cameras;
-  in.limits = &lim;
-  controller.reset(in);
-  auto takeRetarget = [&] {
+    done = true;
+  }
+  void takeRetarget() {
     if (const std::vector<Observation>* re = controller.retarget()) {
       cmd_now = *re;
       cmd.fill(cmd_now);
       own_target = true;
     }
-  };
-  takeRetarget();
-  // A controller that is re-learning may start without a target it can predict yet.
-  if (cmd.count() < o.min_features && !controller.adapting()) return finish(StopReason::TargetNotVisible);
-
-  Eigen::VectorXd qdot = Eigen::VectorXd::Zero(n);
-  int under = settledError() < o.tolerance_px ? 1 : 0;
-  double best = settledError();
-  int since_best = 0;
-  double control_seconds = 0;
-  for (int step = 0; step < o.max_steps; ++step) {
-    if (under >= o.settle_steps) return finish(StopReason::Converged);
+  }
+  /// Sizes the tables to the world's cameras and features and fills the targets.
+  void sizeTables() {
+    cameras = world.cameras();
+    const int C = static_cast<int>(cameras.size()), M = world.numFeatures();
+    cur.resize(C, M);
+    tgt.resize(C, M);
+    tgt.fill(target);
+    cmd.resize(C, M);
+    cmd.fill(cmd_now);
+  }
+  void observe() {
+    obs = world.observe();
+    cur.fill(obs);
+    err = meanFeatureError(cur, tgt, &matched);
+  }
+  /// One control step: command, move, observe, record, and the stop tests.
+  void stepOnce() {
     qdot.setZero();
     const auto tc = Clock::now();
     const std::string why = controller.step(in, qdot);
     control_seconds += secondsSince(tc);
-    r.steps = step + 1;
+    r.steps = ++step;
     r.control_us_mean = 1e6 * control_seconds / r.steps;
     if (!why.empty()) return finish(StopReason::Controller, why);
     if (qdot.size() != n || !qdot.allFinite()) return finish(StopReason::NanCommand);
@@ -191,9 +168,7 @@ TrialResult runServoTrial(World& world, Controller& controller, const Eigen::Vec
     q += o.dt * qdot;
     if (lim.lower.size() == n && lim.upper.size() == n) q = q.cwiseMax(lim.lower).cwiseMin(lim.upper);
     world.setJoints(q);
-    obs = world.observe();
-    cur.fill(obs);
-    err = meanFeatureError(cur, tgt, &matched);
+    observe();
     record();
     const bool adapting = controller.adapting();
     if (matched < o.min_features && !adapting) return finish(StopReason::FeaturesLost);
@@ -209,8 +184,105 @@ TrialResult runServoTrial(World& world, Controller& controller, const Eigen::Vec
       return finish(StopReason::Stalled);
     }
   }
-  if (under >= o.settle_steps) return finish(StopReason::Converged);
-  return finish(StopReason::StepLimit);
+};
+
+ServoTrial::ServoTrial(World& world, Controller& controller, const Eigen::VectorXd& q_start,
+                       const Eigen::VectorXd& q_target, const std::vector<Observation>& target,
+                       const ServoOptions& o, const std::vector<Observation>* commanded) {
+  if (const std::string e = o.validate(); !e.empty()) throw std::invalid_argument("servo options: " + e);
+  s_ = std::make_unique<State>(world, controller, o);
+  State& s = *s_;
+  s.r.controller = controller.name();
+  s.r.q_start = q_start;
+  s.r.q_target = q_target;
+  s.q_target = q_target;
+  s.n = world.dof();
+  s.lim = world.limits();
+  if (s.lim.max_velocity.size() == s.n) s.vmax = o.velocity_scale * s.lim.max_velocity;
+  s.target = target;
+  s.model_commanded = commanded != nullptr;
+  s.own_target = s.model_commanded;
+  s.cmd_now = commanded ? *commanded : target;
+  s.sizeTables();
+
+  s.q = q_start;
+  world.setJoints(s.q);
+  s.observe();
+  s.record();
+  if (s.tgt.count() < o.min_features) {
+    s.finish(StopReason::TargetNotVisible);
+    return;
+  }
+  if (s.matched < o.min_features) {
+    s.finish(StopReason::StartNotVisible);
+    return;
+  }
+
+  ControlInput& in = s.in;
+  in.q = &s.q;
+  in.current = &s.cur;
+  in.target = &s.cmd;
+  in.current_obs = &s.obs;
+  in.target_obs = &s.cmd_now;
+  in.dt = o.dt;
+  in.target_q = commanded ? &s.q_target : nullptr;
+  in.cameras = &s.cameras;
+  in.limits = &s.lim;
+  controller.reset(in);
+  s.takeRetarget();
+  // A controller that is re-learning may start without a target it can predict yet.
+  if (s.cmd.count() < o.min_features && !controller.adapting()) {
+    s.finish(StopReason::TargetNotVisible);
+    return;
+  }
+
+  s.qdot = Eigen::VectorXd::Zero(s.n);
+  s.under = s.settledError() < o.tolerance_px ? 1 : 0;
+  s.best = s.settledError();
+  if (s.under >= o.settle_steps) s.finish(StopReason::Converged);
+}
+
+ServoTrial::~ServoTrial() = default;
+ServoTrial::ServoTrial(ServoTrial&&) noexcept = default;
+ServoTrial& ServoTrial::operator=(ServoTrial&&) noexcept = default;
+
+void ServoTrial::runUntil(int steps) {
+  State& s = *s_;
+  while (!s.done && s.step < s.o.max_steps && s.step < steps) {
+    s.stepOnce();
+    if (!s.done && s.under >= s.o.settle_steps) s.finish(StopReason::Converged);
+  }
+  if (!s.done && s.step >= s.o.max_steps) s.finish(StopReason::StepLimit);
+}
+
+bool ServoTrial::finished() const { return s_->done; }
+int ServoTrial::steps() const { return s_->step; }
+const TrialResult& ServoTrial::result() const { return s_->r; }
+
+void ServoTrial::worldChanged(const std::vector<Observation>& target) {
+  State& s = *s_;
+  if (s.done) return;
+  s.target = target;
+  if (!s.model_commanded && !s.own_target) s.cmd_now = target;  // a target given as pixels
+  s.sizeTables();
+  s.world.setJoints(s.q);
+  s.observe();
+  s.r.error_px.back() = s.err;
+  s.r.matched.back() = s.matched;
+  const bool adapting = s.controller.adapting();
+  if (s.matched < s.o.min_features && !adapting) return s.finish(StopReason::FeaturesLost);
+  const double e_cmd = s.settledError();
+  s.under = !adapting && e_cmd < s.o.tolerance_px ? s.under : 0;
+  s.best = e_cmd;
+  s.since_best = 0;
+}
+
+TrialResult runServoTrial(World& world, Controller& controller, const Eigen::VectorXd& q_start,
+                          const Eigen::VectorXd& q_target, const std::vector<Observation>& target,
+                          const ServoOptions& o, const std::vector<Observation>* commanded) {
+  ServoTrial t(world, controller, q_start, q_target, target, o, commanded);
+  t.runUntil(o.max_steps);
+  return t.result();
 }
 
 std::vector<Observation> predictedObservations(const Model& m, const Eigen::VectorXd& q,
@@ -263,6 +335,7 @@ class BroydenController final : public Controller {
   std::string name() const override { return "broyden"; }
   void reset(const ControlInput& in) override {
     const FeatureTable& t = *in.target;
+    target_ = t;
     rows_.clear();
     for (int c = 0; c < t.cameras; ++c)
       for (int j = 0; j < t.features; ++j)
@@ -280,6 +353,9 @@ class BroydenController final : public Controller {
     stall_ = 0;
   }
   std::string step(const ControlInput& in, Eigen::VectorXd& qdot) override {
+    // A new target image (the world changed during the trial, and with it the goal's pixels):
+    // start again from probing, as for a new trial.
+    if (changed(*in.target)) reset(in);
     const FeatureTable& cur = *in.current;
     for (std::size_t r = 0; r < rows_.size(); ++r) {
       const std::size_t k = static_cast<std::size_t>(rows_[r]);
@@ -336,8 +412,13 @@ class BroydenController final : public Controller {
   }
 
  private:
+  bool changed(const FeatureTable& t) const {
+    return t.cameras != target_.cameras || t.features != target_.features || t.seen != target_.seen ||
+           t.uv != target_.uv;
+  }
   int n_;
   double gain_, probe_;
+  FeatureTable target_;  ///< the target at reset
   std::vector<int> rows_;
   Eigen::MatrixXd J_;
   Eigen::VectorXd s_, s_prev_, sstar_, mask_, mask_prev_, q_prev_;

@@ -8,6 +8,7 @@
 #include "dvs/model_world.hpp"
 #include "dvs/servo.hpp"
 #include "dvs/synth.hpp"
+#include "dvs/world_change.hpp"
 #include "servo_rig.hpp"
 
 namespace dvs {
@@ -214,6 +215,90 @@ TEST(Servo, LearnedInferenceWithTheTrueModelConverges) {
     // With the true model, the joints end where the target was taken (noise 0.1 px).
     EXPECT_LT((r.q_final - qt).cwiseAbs().maxCoeff(), 0.01);
   }
+}
+
+// A trial paused and resumed is the same trial: the same steps, errors and joints as one run
+// straight through (two worlds of the same seed draw the same pixel noise).
+TEST(ServoTrial, PausedAndResumedIsTheSameTrial) {
+  Rig pick, a, b;
+  std::mt19937_64 rng(2);
+  Eigen::VectorXd q0, qt;
+  std::vector<Observation> start, target;
+  ASSERT_TRUE(sampleVisibleConfiguration(*pick.world, pick.home, 0.15, 12, rng, qt, target));
+  ASSERT_TRUE(sampleVisibleConfiguration(*pick.world, qt, 0.1, 12, rng, q0, start));
+  ServoOptions o;
+  o.record_joints = true;
+  auto ca = makeBroydenController(a.truth.dof(), 3.0), cb = makeBroydenController(b.truth.dof(), 3.0);
+  const TrialResult straight = runServoTrial(*a.world, *ca, q0, qt, target, o);
+  ServoTrial t(*b.world, *cb, q0, qt, target, o);
+  for (int k : {1, 4, 5, 11}) {
+    t.runUntil(k);
+    ASSERT_FALSE(t.finished());
+    EXPECT_EQ(t.steps(), k);
+  }
+  t.runUntil(o.max_steps);
+  ASSERT_TRUE(t.finished());
+  const TrialResult& paused = t.result();
+  EXPECT_TRUE(straight.converged);
+  EXPECT_EQ(paused.stop_reason, straight.stop_reason);
+  EXPECT_EQ(paused.steps, straight.steps);
+  EXPECT_EQ(paused.error_px, straight.error_px);
+  ASSERT_EQ(paused.q_path.size(), straight.q_path.size());
+  EXPECT_EQ(paused.q_final, straight.q_final);
+}
+
+// The world changes during a trial: a camera is bumped at step 6. The frame after the change
+// is seen in the changed world and measured against the goal's pixels there; Broyden, shown
+// the new target image, probes again and reaches it; a controller commanded by a model's
+// prediction of the old pixels, and inferring its joints with the model of the old world,
+// does not reach the goal.
+TEST(ServoTrial, AChangeDuringTheTrialIsMeasuredAgainstTheGoalInTheChangedWorld) {
+  Rig s;
+  std::mt19937_64 rng(2);
+  Eigen::VectorXd q0, qt;
+  std::vector<Observation> start, target;
+  ASSERT_TRUE(sampleVisibleConfiguration(*s.world, s.home, 0.15, 12, rng, qt, target));
+  ASSERT_TRUE(sampleVisibleConfiguration(*s.world, qt, 0.1, 12, rng, q0, start));
+  WorldChange bump;
+  bump.kind = ChangeKind::camera_moved;
+  bump.camera = 0;
+  bump.translation_m = Vec3(0.015, -0.01, 0.005);
+  bump.rotation_rad = Vec3(0.02, -0.025, 0.01);
+  ServoOptions o;
+  auto broyden = makeBroydenController(s.truth.dof(), 3.0);
+  ServoTrial t(*s.world, *broyden, q0, qt, target, o);
+  t.runUntil(6);
+  ASSERT_FALSE(t.finished());
+  s.world->change(bump);
+  s.world->setJoints(qt);
+  const std::vector<Observation> goal = s.world->observe();
+  // the bump moves the goal's pixels in camera 0 by pixels (2 degrees: tens of pixels)
+  FeatureTable old_goal, new_goal;
+  old_goal.resize(2, 12);
+  new_goal.resize(2, 12);
+  old_goal.fill(target);
+  new_goal.fill(goal);
+  ASSERT_GT(meanFeatureError(old_goal, new_goal), 5.0);
+  t.worldChanged(goal);
+  ASSERT_EQ(t.result().error_px.size(), 7u);  // the frame of step 6, observed again
+  t.runUntil(o.max_steps);
+  EXPECT_TRUE(t.result().converged) << toString(t.result().stop_reason, t.result().stop_detail);
+  EXPECT_LT(t.result().final_px, o.tolerance_px);
+  EXPECT_GT(t.result().steps, 6 + s.truth.dof());  // it probed each joint again
+
+  // Commanded by the true model's pixels of the world before the change, and inferring with it.
+  Rig r;
+  const std::vector<Observation> old_pixels = predictedObservations(r.truth, qt, target);
+  auto inference = makeLearnedInferenceController(r.truth, 5.0);
+  ServoTrial c(*r.world, *inference, q0, qt, target, o, &old_pixels);
+  c.runUntil(6);
+  ASSERT_FALSE(c.finished());
+  r.world->change(bump);
+  r.world->setJoints(qt);
+  c.worldChanged(r.world->observe());
+  c.runUntil(o.max_steps);
+  EXPECT_FALSE(c.result().converged) << toString(c.result().stop_reason);
+  EXPECT_GT(c.result().final_px, 2 * o.tolerance_px);
 }
 
 }  // namespace
