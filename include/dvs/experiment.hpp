@@ -56,7 +56,8 @@ enum class TargetSpace {
 enum class EventTime {
   AfterCalibration,  ///< after the baseline is calibrated, before collection and learning
   BeforeServo,       ///< after learning, before the servo trials
-  AtTrial,           ///< during the task: before trial EventSpec::trial (0-based) of every controller
+  AtTrial,           ///< during the task: before trial EventSpec::trial (0-based) of every controller,
+                     ///< or after EventSpec::step control steps of it
 };
 /// What changes in the world (the five kinds; see world_change.hpp for the model world).
 enum class EventKind {
@@ -115,13 +116,16 @@ struct LearnSpec {
 /// One change of the world. In a scenario file:
 ///   events:
 ///     - {at: before_servo, bump_camera: {camera: left, translation_mm: [20, 0, 0], rotation_deg: [0, 2, 0]}}
-///     - {at: {trial: 12}, add_camera: {name: top, position: [..], look_at: [..], fovy: 40}}
+///     - {at: {trial: 12, step: 20}, add_camera: {name: top, position: [..], look_at: [..], fovy: 40}}
 ///     - {at: {trial: 20}, refocus_camera: {camera: right, focal_pct: 5, principal_px: [4, -3]}}
 ///     - {at: {trial: 28}, swap_marker: {ids: [3, 4, 5], tag_size: 0.04, faces: [front, right, up]}}
 ///     - {at: {trial: 36}, change_kinematics: {links: [{link: 2, d_mm: 2, a_mm: -3}], random_mm: 1, tool_mm: 30}}
 struct EventSpec {
   EventTime at = EventTime::AfterCalibration;
-  int trial = 0;                         ///< AtTrial: the trial before which it happens
+  int trial = 0;                         ///< AtTrial: the trial before which (or during which) it happens
+  /// AtTrial: 0 before the trial; K > 0 after K control steps of it, in the trial of every
+  /// controller (one that ended sooner meets the change at its next trial)
+  int step = 0;
   EventKind kind = EventKind::BumpCamera;
   std::string camera;                    ///< bump_camera, refocus_camera: camera name (or index as text)
   Vec3 translation_m = Vec3::Zero();     ///< bump_camera: in the camera frame
@@ -137,7 +141,10 @@ struct EventSpec {
   double tool_m = 0;                     ///< change_kinematics: a tool adapter: the last link's d grows by this
   /// change_kinematics, resolved for a robot (resolveEvent): dof x 4 additions to the DH table.
   Eigen::Matrix<double, Eigen::Dynamic, 4> dh_delta;
+  /// What changes and when ("bump camera 'left' by 18.7 mm, 1.87 deg (trial 5, after step 8)").
   std::string describe() const;
+  /// What changes only.
+  std::string describeChange() const;
 };
 
 /// The event with its random parts drawn (change_kinematics: dh_delta from link_deltas,

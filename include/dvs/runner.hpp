@@ -95,11 +95,13 @@ ControllerStats summarizeTrials(const std::string& name, const std::vector<Trial
 /// first durable controller of the scenario handled it, from the change to the next one.
 struct ChangeResult {
   std::vector<ChangeKind> kinds;  ///< the kind of each event, in the scenario's order
-  std::string description;        ///< EventSpec::describe()
-  int trial = 0;                  ///< the trial before which it happened
+  std::string description;        ///< EventSpec::describeChange() (trial and step say when)
+  int trial = 0;                  ///< the trial before which (step 0) or during which it happened
+  int step = 0;                   ///< 0, or the control steps of that trial before it happened
   /// What changed: expectedModule() of its one kind, Full for several.
   DurableModule expected_module = DurableModule::Full;
   std::string controller;         ///< the durable controller watched (empty when the run has none)
+  long frame = -1;                ///< its first frame after the change (DurableFrame::frame); -1 without one
   int detected_after_frames = -1;  ///< its frames from the change to the detection (1 = the first frame); -1 never
   std::optional<DurableModule> module_first;  ///< the module of its first refit after the change (none: no refit)
   std::optional<DurableModule> module;        ///< the module of its last refit or refinement before the next change

@@ -57,6 +57,7 @@ json variantJson(const VariantResult& v) {
     jchanges.push_back({{"kind", toString(c.kinds)},
                         {"description", c.description},
                         {"trial", c.trial},
+                        {"step", c.step},
                         {"controller", c.controller},
                         {"detected_after_frames", c.detected_after_frames < 0 ? json(nullptr) : json(c.detected_after_frames)},
                         {"expected_module", toString(c.expected_module)},

@@ -124,16 +124,11 @@ std::string plotTimeline(const VariantResult& v, const std::string& dir, const s
   std::ostringstream plot;
   plot << "set terminal pngcairo size 1000,620 font 'sans,10'\nset output '" << dir << "/timeline_" << tag << ".png'\n"
        << "set termoption noenhanced\nset datafile missing 'nan'\nset multiplot layout 2,1\nset logscale y\nset grid ytics\nset key outside right\n";
-  // a dashed line at each change (the first frame of its trial), labelled
+  // a dashed line at each change (the controller's first frame after it), labelled
   int k = 0;
   for (const ChangeResult& c : v.changes) {
-    long at = -1;
-    for (const DurableFrame& fr : log.frames)
-      if (fr.trial >= c.trial) {
-        at = fr.frame;
-        break;
-      }
-    if (at < 0) continue;
+    const long at = c.frame;
+    if (at < 0 || at > log.frames.back().frame) continue;
     ++k;
     plot << "set arrow " << k << " from " << at << ", graph 0 to " << at << ", graph 1 nohead dt 2 lc rgb '#aa3333'\n"
          << "set label " << k << " '" << toString(c.kinds) << "' at " << at
@@ -177,7 +172,8 @@ std::string plotTrialFinals(const VariantResult& v, const std::string& dir, cons
   int k = 0;
   for (const ChangeResult& c : v.changes) {
     ++k;
-    plot << "set arrow " << k << " from " << c.trial - 0.5 << ", graph 0 to " << c.trial - 0.5
+    const double x = c.step > 0 ? c.trial : c.trial - 0.5;  // during a trial: at it
+    plot << "set arrow " << k << " from " << x << ", graph 0 to " << x
          << ", graph 1 nohead dt 2 lc rgb '#aa3333'\n";
   }
   plot << "plot ";
@@ -195,12 +191,14 @@ void changesTable(std::ostringstream& h, const VariantResult& v) {
     << (v.changes.empty() ? 0 : v.changes.front().heldout)
     << " held-out samples of the changed world, drawn at the end of the change's stretch of trials: the true model (the "
        "floor), the learned model without adaptation (on the cameras and features it knows), and the durable controller's "
-       "model, with the ratio its last refit forecast (on the poses the task went to before the change).</p>\n<table><tr><th>before trial</th><th>change</th><th>named after (frames)</th><th>module first</th>"
+       "model, with the ratio its last refit forecast (on the poses the task went to before the change).</p>\n<table><tr><th>at</th><th>change</th><th>named after (frames)</th><th>module first</th>"
        "<th>module held</th><th>refits / escalations</th><th>frames used</th><th>refit time (ms)</th><th>floor px</th>"
        "<th>unadapted px</th><th>durable px</th><th>ratio to floor</th><th>forecast</th><th>durable converged</th><th>outcome</th></tr>\n";
   for (const ChangeResult& c : v.changes) {
     const bool right = c.module_first == c.expected_module;
-    h << "<tr><td>" << c.trial << "</td><td>" << htmlEscape(c.description) << "</td><td>"
+    h << "<tr><td>" << (c.step > 0 ? "trial " + std::to_string(c.trial) + ", step " + std::to_string(c.step)
+                                    : "before trial " + std::to_string(c.trial))
+      << "</td><td>" << htmlEscape(c.description) << "</td><td>"
       << (c.detected_after_frames < 0 ? std::string("never") : std::to_string(c.detected_after_frames)) << "</td><td class='"
       << (right ? "ok" : "bad") << "'>" << (c.module_first ? toString(*c.module_first) : "-") << "</td><td>"
       << (c.module ? toString(*c.module) : "-")

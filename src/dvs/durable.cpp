@@ -202,6 +202,10 @@ class Durable final : public DurableController {
                                                       " frames after the refit");
       verify_until_ = -1;
     }
+    // Only cameras or features the model has never seen (a new marker put on during the
+    // trial, before the detector's window is full): nothing to servo on; hold still while the
+    // detector decides.
+    if (knownDetections(*in.current_obs) < kMinKnownDetections) return "";
     if (inner_fresh_) {
       inner_->reset(in);
       inner_fresh_ = false;
@@ -216,6 +220,13 @@ class Durable final : public DurableController {
     Sample s;
     bool suspect = false;  ///< some camera disagreed with the model, or new cameras / features
   };
+
+  static constexpr int kMinKnownDetections = 4;  ///< a point servo's fewest features (ServoOptions::min_features)
+  int knownDetections(const std::vector<Observation>& obs) const {
+    int n = 0;
+    for (const Observation& o : obs) n += o.camera < model_.numCameras() && o.feature < model_.numFeatures();
+    return n;
+  }
 
   void adopt(const Model& m) {
     model_ = m;

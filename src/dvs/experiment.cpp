@@ -174,6 +174,15 @@ void checkServoFitsWorld(const ServoSpec& s, int features, const std::string& fi
 
 std::string EventSpec::describe() const {
   std::ostringstream os;
+  os << describeChange();
+  if (at == EventTime::AtTrial && step > 0) os << " (trial " << trial << ", after step " << step << ")";
+  else if (at == EventTime::AtTrial) os << " (before trial " << trial << ")";
+  else os << " (" << toString(at) << ")";
+  return os.str();
+}
+
+std::string EventSpec::describeChange() const {
+  std::ostringstream os;
   os.precision(3);
   switch (kind) {
     case EventKind::BumpCamera:
@@ -201,8 +210,6 @@ std::string EventSpec::describe() const {
       os << ")";
       break;
   }
-  if (at == EventTime::AtTrial) os << " (before trial " << trial << ")";
-  else os << " (" << toString(at) << ")";
   return os.str();
 }
 
@@ -240,9 +247,10 @@ std::vector<EventSpec> parseEvents(const YAML::Node& n, const std::string& file)
     yaml::requireMap(ci, e, {"at", "bump_camera", "add_camera", "refocus_camera", "swap_marker", "change_kinematics"});
     EventSpec ev;
     if (const YAML::Node at = e["at"]; at.IsDefined() && at.IsMap()) {
-      yaml::requireMap(ci.key("at"), at, {"trial"});
+      yaml::requireMap(ci.key("at"), at, {"trial", "step"});
       ev.at = EventTime::AtTrial;
       ev.trial = yaml::asInt(ci.key("at").key("trial"), yaml::required(ci.key("at"), at, "trial"), 0, kMaxTrials - 1);
+      ev.step = yaml::optInt(ci.key("at"), at, "step", 0, 0, kMaxServoSteps);
     } else {
       ev.at = optEnum(ci, e, "at", ev.at, {EventTime::AfterCalibration, EventTime::BeforeServo});
     }

@@ -5,6 +5,7 @@
 #include <chrono>
 #include <limits>
 #include <optional>
+#include <set>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -55,9 +56,38 @@ TrialResult failedTrial(const std::string& controller, StopReason reason, const 
   return r;
 }
 
-/// One trial of one controller; never throws (a controller that throws ends its trial only).
-TrialResult runTrial(World& world, Controller& ctl, const ControllerInfo& info, const TrialSetup& t,
-                     const ServoSpec& servo, const ServoOptions& so, const Model* learned, const Model& calibrated) {
+/// One controller's trial as it runs: a ServoTrial, or the result of a trial that could not
+/// run or whose controller threw. Never throws (a controller that throws ends its trial only).
+struct TrialRun {
+  std::string name;
+  std::optional<ServoTrial> t;
+  TrialResult failed;  ///< the result when there is no t
+  bool finished() const { return !t || t->finished(); }
+  void runUntil(int steps) {
+    if (finished()) return;
+    try {
+      t->runUntil(steps);
+    } catch (const std::exception& e) {
+      failed = failedTrial(name, StopReason::Error, e.what());
+      t.reset();
+    }
+  }
+  void worldChanged(const std::vector<Observation>& target) {
+    if (finished()) return;
+    try {
+      t->worldChanged(target);
+    } catch (const std::exception& e) {
+      failed = failedTrial(name, StopReason::Error, e.what());
+      t.reset();
+    }
+  }
+  TrialResult result() const { return t ? t->result() : failed; }
+};
+
+TrialRun startTrial(World& world, Controller& ctl, const ControllerInfo& info, const TrialSetup& t,
+                    const ServoSpec& servo, const ServoOptions& so, const Model* learned, const Model& calibrated) {
+  TrialRun run;
+  run.name = info.name;
   try {
     if (servo.targets.given_as == TargetSpace::Joints && info.model != ControllerModel::None) {
       // The controller's own model turns the target configuration into pixels.
@@ -66,12 +96,15 @@ TrialResult runTrial(World& world, Controller& ctl, const ControllerInfo& info, 
                          : info.model == ControllerModel::Calibrated ? calibrated
                                                                       : *learned;
       const std::vector<Observation> cmd = predictedObservations(own, t.qt, t.target);
-      return runServoTrial(world, ctl, t.q0, t.qt, t.target, so, &cmd);
+      run.t.emplace(world, ctl, t.q0, t.qt, t.target, so, &cmd);
+    } else {
+      run.t.emplace(world, ctl, t.q0, t.qt, t.target, so);
     }
-    return runServoTrial(world, ctl, t.q0, t.qt, t.target, so);
   } catch (const std::exception& e) {
-    return failedTrial(info.name, StopReason::Error, e.what());
+    run.failed = failedTrial(info.name, StopReason::Error, e.what());
+    run.t.reset();
   }
+  return run;
 }
 
 /// Camera-0 views of one trial of the first controller (its first converged one, else its
@@ -304,6 +337,10 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
         throw FormatError(path + ": '" + at + ".at.trial' is " + std::to_string(e.trial) + ", but " +
                           (var.servo.IsMap() ? ctx + ".servo" : std::string("servo")) + ".trials is " +
                           std::to_string(servos.back().trials) + ": the change would never happen");
+      if (e.at == EventTime::AtTrial && e.step >= servos.back().options.max_steps)
+        throw FormatError(path + ": '" + at + ".at.step' is " + std::to_string(e.step) + ", but " +
+                          (var.servo.IsMap() ? ctx + ".servo" : std::string("servo")) + ".max_steps is " +
+                          std::to_string(servos.back().options.max_steps) + ": no trial gets that far");
       if (e.at != EventTime::AtTrial && e.kind != EventKind::BumpCamera)
         throw FormatError(path + ": '" + at + "': " + toString(e.kind) +
                           " happens during the task only (at: {trial: N}); before it, change the world itself");
@@ -510,7 +547,6 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
         }
     }
     std::vector<TrialSetup> setups;
-    std::vector<long> change_frame;  // the durable's first frame after each change
     auto measureStretch = [&](ChangeResult& ch) {
       BabbleOptions hb;
       hb.samples = o.heldout_after_change;
@@ -526,45 +562,73 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
       if (vr.learned_ok) ch.stale_px = meanOf(vr.learned);
       if (durable) ch.after_px = meanOf(*durable->model());
     };
-    for (int k = 0; k < servo.trials; ++k) {
+    // The changes `at: {trial: k, step: K}` (K = 0: before the trial): the events there make
+    // one change of the world.
+    auto change = [&](int k, int K) {
       for (const EventSpec& e : events) {
-        if (e.at != EventTime::AtTrial || e.trial != k) continue;
-        if (!vr.changes.empty() && vr.changes.back().trial != k) measureStretch(vr.changes.back());
+        if (e.at != EventTime::AtTrial || e.trial != k || e.step != K) continue;
+        const bool same = !vr.changes.empty() && vr.changes.back().trial == k && vr.changes.back().step == K;
+        if (!vr.changes.empty() && !same) measureStretch(vr.changes.back());
         const bool names_camera = e.kind == EventKind::BumpCamera || e.kind == EventKind::RefocusCamera;
         applyEvent(e, names_camera ? cameraIndex(sw.truth(), e.camera) : -1);
         vr.events.push_back(e.describe());
         report(o, RunProgress::Phase::Variant, var.name, done, total, "event: " + e.describe());
         const ChangeKind kind = changeKindOf(e.kind);
-        if (!vr.changes.empty() && vr.changes.back().trial == k) {
+        if (same) {
           // two changes at once: one change of the world for the controllers; no single
           // module explains it, a full re-learn does
           ChangeResult& ch = vr.changes.back();
           ch.kinds.push_back(kind);
-          ch.description += "; " + e.describe();
+          ch.description += "; " + e.describeChange();
           ch.expected_module = DurableModule::Full;
           continue;
         }
         ChangeResult ch;
         ch.kinds = {kind};
-        ch.description = e.describe();
+        ch.description = e.describeChange();
         ch.trial = k;
+        ch.step = K;
         ch.expected_module = expectedModule(kind);
         ch.controller = vr.durable_controller;
+        if (durable) ch.frame = static_cast<long>(durable->log().frames.size());
         vr.changes.push_back(ch);
-        change_frame.push_back(durable ? static_cast<long>(durable->log().frames.size()) : 0);
       }
+    };
+    for (int k = 0; k < servo.trials; ++k) {
+      change(k, 0);
       setups.push_back(drawTrials(world, servo.targets, 1, rng).front());
+      const TrialSetup& setup = setups.back();
+      // Changes during this trial: every controller's trial is taken to the same step, the
+      // world changes once, and each goes on from where it was, measured against the goal's
+      // detections in the changed world. (Each trial starts just before it runs, so that the
+      // world's noise is drawn in the same order whether or not a change comes.)
+      std::set<int> during;
+      for (const EventSpec& e : events)
+        if (e.at == EventTime::AtTrial && e.trial == k && e.step > 0) during.insert(e.step);
+      std::vector<TrialRun> runs(slots.size());
       for (std::size_t ci = 0; ci < slots.size(); ++ci) {
         Slot& sl = slots[ci];
         const std::string& cname = servo.controllers[ci];
-        const TrialSetup& setup = setups.back();
-        TrialResult r = setup.failure ? failedTrial(cname, *setup.failure)
-                        : !sl.ctl     ? failedTrial(cname, sl.why)
-                                      : runTrial(world, *sl.ctl, *sl.info, setup, servo, so, cc.learned, calibrated);
-        r.controller = cname;
+        if (setup.failure) runs[ci].failed = failedTrial(cname, *setup.failure);
+        else if (!sl.ctl) runs[ci].failed = failedTrial(cname, sl.why);
+        else runs[ci] = startTrial(world, *sl.ctl, *sl.info, setup, servo, so, cc.learned, calibrated);
+        runs[ci].runUntil(during.empty() ? so.max_steps : *during.begin());
+      }
+      for (int K : during) {
+        for (TrialRun& r : runs) r.runUntil(K);
+        change(k, K);
+        if (setup.failure) continue;
+        world.setJoints(setup.qt);
+        const std::vector<Observation> goal = world.observe();
+        for (TrialRun& r : runs) r.worldChanged(goal);
+      }
+      for (std::size_t ci = 0; ci < slots.size(); ++ci) {
+        runs[ci].runUntil(so.max_steps);
+        TrialResult r = runs[ci].result();
+        r.controller = servo.controllers[ci];
         r.trial = k;
         vr.trials.push_back(std::move(r));
-        report(o, RunProgress::Phase::Trial, var.name, ++done, total, var.name + " " + cname);
+        report(o, RunProgress::Phase::Trial, var.name, ++done, total, var.name + " " + servo.controllers[ci]);
       }
     }
     if (!vr.changes.empty()) measureStretch(vr.changes.back());
@@ -573,8 +637,8 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
       vr.durable_log = durable->log();
       for (std::size_t i = 0; i < vr.changes.size(); ++i) {
         ChangeResult& ch = vr.changes[i];
-        const long from = change_frame[i];
-        const long to = i + 1 < change_frame.size() ? change_frame[i + 1] : std::numeric_limits<long>::max();
+        const long from = ch.frame;
+        const long to = i + 1 < vr.changes.size() ? vr.changes[i + 1].frame : std::numeric_limits<long>::max();
         for (const DurableEvent& ev : vr.durable_log.events) {
           if (ev.frame < from || ev.frame >= to) continue;
           if (ev.what == DurableAction::Detected && ch.detected_after_frames < 0)

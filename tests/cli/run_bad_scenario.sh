@@ -55,6 +55,11 @@ expect_error unreachable "unreachable.yaml: 'servo.targets.min_visible' is 40, m
 expect_error refocus "refocus.yaml: 'events\[0\].refocus_camera.camera': no camera 'middle'"
 { base; printf 'events:\n  - {at: {trial: 5}, swap_marker: {ids: [4, 5, 6]}}\n'; } > late.yaml
 expect_error late "late.yaml: 'events\[0\].at.trial' is 5, but servo.trials is 2"
+{ base; printf 'events:\n  - {at: {trial: 1, step: 150}, swap_marker: {ids: [4, 5, 6]}}\n'; } > deep.yaml
+expect_error deep "deep.yaml: 'events\[0\].at.step' is 150, but servo.max_steps is 150: no trial gets that far"
+{ base; printf 'events:\n  - {at: {trial: 1, stpe: 3}, swap_marker: {ids: [4, 5, 6]}}\n'; } > stpe.yaml
+line=$(grep -n stpe stpe.yaml | cut -d: -f1)
+expect_error stpe "stpe.yaml:$line:" "unknown key 'stpe'"
 { base; printf 'events:\n  - {at: {trial: 1}, add_camera: {name: left, position: [1, 1, 1], look_at: [0, 0, 0.4]}}\n'; } > twice.yaml
 expect_error twice "twice.yaml: 'events\[0\].add_camera.name': the world has a camera 'left' already"
 { base; printf 'events:\n  - {at: before_servo, swap_marker: {ids: [4, 5, 6]}}\n'; } > early.yaml

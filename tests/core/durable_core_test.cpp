@@ -29,8 +29,10 @@ struct ShortRun {
 };
 
 // scenarios/durable.yaml in 12 trials, with the durable controller around learned-inference;
-// `tag_corners` as the runner sets it (true) or not.
-ShortRun runShortDurable(bool tag_corners, int max_excitation_frames = DurableOptions().max_excitation_frames) {
+// `tag_corners` as the runner sets it (true) or not; the changes when the file says, or all
+// after `event_step` control steps of their trials (0: before them).
+ShortRun runShortDurable(bool tag_corners, int max_excitation_frames = DurableOptions().max_excitation_frames,
+                         int event_step = -1) {
   ShortRun out;
   std::ifstream in(std::string(DVS_SOURCE_DIR_FOR_TESTS) + "/scenarios/durable.yaml");
   std::stringstream all;
@@ -43,9 +45,17 @@ ShortRun runShortDurable(bool tag_corners, int max_excitation_frames = DurableOp
   };
   replace("trials: 40", "trials: 12");
   replace("controllers: [durable, learned-jacobian, calibrated-visp, broyden]", "controllers: [durable-inference]");
-  for (const auto& [from, to] : {std::pair<const char*, const char*>{"{trial: 5}", "{trial: 2}"}, {"{trial: 12}", "{trial: 4}"},
-                                 {"{trial: 19}", "{trial: 6}"}, {"{trial: 26}", "{trial: 8}"}, {"{trial: 33}", "{trial: 10}"}})
-    replace(from, to);
+  const std::string step = event_step > 0 ? ", step: " + std::to_string(event_step) : "";
+  for (const auto& [from, to] : {std::pair<int, int>{5, 2}, {12, 4}, {19, 6}, {26, 8}, {33, 10}}) {
+    const std::string at = "{trial: " + std::to_string(from);
+    const std::size_t begin = text.find(at), end = text.find('}', begin);
+    if (begin == std::string::npos || end == std::string::npos) {
+      ADD_FAILURE() << "durable.yaml has no event " << at << "...}";
+      return out;
+    }
+    const std::string was = text.substr(begin, end + 1 - begin);  // with the file's step
+    replace(was, "{trial: " + std::to_string(to) + (event_step < 0 ? was.substr(at.size(), was.size() - at.size() - 1) : step) + "}");
+  }
   // one folder per process and run: ctest runs the tests of this file side by side
   const std::filesystem::path dir = std::filesystem::temp_directory_path() /
                                     ("dvs_durable_core_test_" + std::to_string(::getpid()) + (tag_corners ? "_tags" : "_free"));
@@ -131,7 +141,9 @@ TEST(DurableWithACoreServo, ResumesWhenTheRefitIsForecastNearTheModelsOwnError) 
     if (e.what == DurableAction::Escalated && e.detail.rfind("more frames: ", 0) == 0 &&
         e.detail.find("is forecast at") != std::string::npos) {
       ++more_frames;
-      if (e.module == DurableModule::NewCamera) EXPECT_NE(e.detail.find("from 5 frames"), std::string::npos);
+      if (e.module == DurableModule::NewCamera) {
+        EXPECT_NE(e.detail.find("from 5 frames"), std::string::npos);
+      }
     }
     if (e.what != DurableAction::Refit) {
       if (e.what == DurableAction::Refined && std::isfinite(e.forecast_ratio)) model_ratio = e.forecast_ratio;
@@ -140,8 +152,9 @@ TEST(DurableWithACoreServo, ResumesWhenTheRefitIsForecastNearTheModelsOwnError) 
     ++refits;
     ASSERT_TRUE(std::isfinite(e.forecast_ratio));
     EXPECT_GE(e.forecast_ratio, 1.0);
-    if (e.samples < defaults.max_excitation_frames)
+    if (e.samples < defaults.max_excitation_frames) {
       EXPECT_LE(e.forecast_ratio, defaults.forecast_margin * std::max(1.0, model_ratio) + 1e-9);
+    }
     model_ratio = e.forecast_ratio;
   }
   EXPECT_EQ(refits, 5);
@@ -157,6 +170,40 @@ TEST(DurableWithACoreServo, ResumesWhenTheRefitIsForecastNearTheModelsOwnError) 
       EXPECT_GT(e.forecast_ratio, DurableOptions().forecast_margin) << e.detail;
     }
   EXPECT_GE(said, 1);
+}
+
+// Changes during a trial (`at: {trial: N, step: 6}`): the trial of every controller is paused
+// after 6 control steps, the world changes, and each trial goes on. The durable controller
+// names each change within 3 frames of it, in that trial, with the right module first, and the
+// trial in which the world changed still converges.
+TEST(DurableWithACoreServo, NamesAChangeDuringATrialAndThatTrialConverges) {
+  const ShortRun run = runShortDurable(true, DurableOptions().max_excitation_frames, 6);
+  const VariantResult& v = run.result.variants.at(0);
+  ASSERT_EQ(v.changes.size(), 5u);
+  for (const ChangeResult& c : v.changes) {
+    SCOPED_TRACE(c.description);
+    EXPECT_EQ(c.step, 6);
+    EXPECT_EQ(std::count_if(v.events.begin(), v.events.end(),
+                            [&](const std::string& e) {
+                              return e == c.description + " (trial " + std::to_string(c.trial) + ", after step 6)";
+                            }),
+              1);
+    EXPECT_GE(c.detected_after_frames, 1);
+    EXPECT_LE(c.detected_after_frames, 3);
+    EXPECT_EQ(c.module_first, c.expected_module);
+    EXPECT_EQ(c.stopped, DurableStop::None) << toString(c.stopped);
+    const auto during = std::find_if(v.trials.begin(), v.trials.end(), [&](const TrialResult& t) { return t.trial == c.trial; });
+    ASSERT_NE(during, v.trials.end());
+    EXPECT_GT(during->steps, 6) << "the trial ended before the change";
+    EXPECT_TRUE(during->converged) << toString(during->stop_reason, during->stop_detail) << ", " << during->final_px << " px";
+    // named in that very trial
+    const auto detected = std::find_if(v.durable_log.events.begin(), v.durable_log.events.end(), [&](const DurableEvent& e) {
+      return e.what == DurableAction::Detected && e.trial >= c.trial;
+    });
+    ASSERT_NE(detected, v.durable_log.events.end());
+    EXPECT_EQ(detected->trial, c.trial);
+    EXPECT_EQ(c.converged_after, c.trials_after);
+  }
 }
 
 // The runner's markers are AprilTags (ControllerContext::tag_corners): the swapped marker's three
