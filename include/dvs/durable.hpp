@@ -68,6 +68,11 @@ struct DurableOptions {
   /// fitted to ~200 residuals lower the mean residual by about 1% when they are not needed:
   /// 5% is well clear of that, and below what a 3-8% refocus leaves (8-40% measured).
   double structure_margin = 1.05;
+  /// Between the two: when the richer module explains the frames better than the simpler by
+  /// more than this factor (more than unneeded parameters would) but less than the margin, the
+  /// frames cannot tell them apart yet; the controller takes twice the frames (up to
+  /// max_excitation_frames) before it chooses.
+  double undecided_margin = 1.02;
   int max_lost_frames = 20;        ///< frames without any known or new feature before stopping (marker_lost)
   int max_frames_kept = 200;       ///< frames kept for re-learning
   /// The learned model's own forecast error over the noise floor (dvs learn's expected_ratio; 1

@@ -80,6 +80,8 @@ std::string DurableOptions::validate() const {
     return "excitation_rad must be in (0, 1) rad";
   if (verify_frames < 1 || refine_frames < 1) return "verify_frames and refine_frames must be at least 1";
   if (!(simpler_margin >= 1) || !(structure_margin >= 1)) return "simpler_margin and structure_margin must be >= 1";
+  if (!(undecided_margin >= 1) || undecided_margin > std::min(simpler_margin, structure_margin))
+    return "undecided_margin must be in [1, min(simpler_margin, structure_margin)]";
   if (new_module_frames < 1) return "new_module_frames must be at least 1";
   if (max_lost_frames < 1) return "max_lost_frames must be at least 1";
   if (max_frames_kept < full_excitation) return "max_frames_kept must hold a full re-learn's frames";
@@ -523,6 +525,9 @@ class Durable final : public DurableController {
   struct Choice {
     std::vector<Fit> fits;
     int chosen = -1;  ///< index into fits, -1 when none fits
+    /// a richer candidate explains the frames better than the chosen one, by more than
+    /// undecided_margin but within the margin: more frames would tell
+    bool undecided = false;
     double seconds = 0;
     std::string why;  ///< each candidate's residual, for a person
   };
@@ -563,6 +568,7 @@ class Durable final : public DurableController {
       if (f.error.empty() && !(f.residual >= best)) best = f.residual;
     for (std::size_t i = 0; i < ch.fits.size() && ch.chosen < 0; ++i)
       if (ch.fits[i].error.empty() && ch.fits[i].residual <= margin * best) ch.chosen = static_cast<int>(i);
+    if (ch.chosen >= 0) ch.undecided = ch.fits[static_cast<std::size_t>(ch.chosen)].residual > o_.undecided_margin * best;
     std::ostringstream why;
     why.precision(3);
     for (const Fit& f : ch.fits) {
@@ -618,9 +624,17 @@ class Durable final : public DurableController {
       plan({next}, cams);
       return excite(in, qdot);
     }
+    const int have = distinctFrames();
+    // Explained, but the frames cannot tell it from a richer module yet: twice the frames.
+    if (ch.undecided && have < o_.max_excitation_frames) {
+      need_ = std::min(o_.max_excitation_frames, 2 * have);
+      event(DurableAction::Escalated, chosen->module, cams_,
+            "more frames: the frames cannot tell the modules apart yet (" + ch.why + "); " + std::to_string(need_) +
+                " frames");
+      return excite(in, qdot);
+    }
     // Explained, but not yet determined: the forecast on where the task goes says how many
     // frames would bring it within the margin (a module's variance falls as 1 / frames).
-    const int have = distinctFrames();
     const double limit = o_.forecast_margin * base_ratio_;
     if (chosen->forecast > limit && have < o_.max_excitation_frames) {
       const double now = chosen->forecast * chosen->forecast - base_ratio_ * base_ratio_;

@@ -302,6 +302,11 @@ TEST(DurableOptions, RefusesSettingsThatCannotWork) {
   o.max_excitation_frames = o.max_frames_kept + 1;  // frames it would not keep
   EXPECT_NE(o.validate(), "");
   o = DurableOptions();
+  o.undecided_margin = 1.1;  // past the margin a richer module needs to be chosen
+  EXPECT_NE(o.validate(), "");
+  o.undecided_margin = 0.99;
+  EXPECT_NE(o.validate(), "");
+  o = DurableOptions();
   o.model_ratio = 0.9;  // below the noise floor
   EXPECT_NE(o.validate(), "");
   Model m;
