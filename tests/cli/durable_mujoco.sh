@@ -19,9 +19,10 @@ bad() { echo "FAIL: $*"; fails=$((fails + 1)); }
 
 sed -e 's/trials: 40/trials: 12/' -e 's/samples: 50, babble/samples: 40, babble/' -e 's/test_samples: 30/test_samples: 20/' \
     -e 's/controllers: \[durable, learned-jacobian, calibrated-visp, broyden\]/controllers: [durable, learned-jacobian]/' \
-    -e 's/{trial: 5}/{trial: 2}/' -e 's/{trial: 12}/{trial: 4}/' -e 's/{trial: 19}/{trial: 6}/' \
-    -e 's/{trial: 26}/{trial: 8}/' -e 's/{trial: 33}/{trial: 10}/' "$SRC/scenarios/durable.yaml" > durable.yaml
-grep -q "trials: 12" durable.yaml && grep -q "{trial: 10}" durable.yaml || { bad "could not shorten durable.yaml"; exit 1; }
+    -e 's/{trial: 5\([,}]\)/{trial: 2\1/' -e 's/{trial: 12\([,}]\)/{trial: 4\1/' -e 's/{trial: 19\([,}]\)/{trial: 6\1/' \
+    -e 's/{trial: 26\([,}]\)/{trial: 8\1/' -e 's/{trial: 33\([,}]\)/{trial: 10\1/' "$SRC/scenarios/durable.yaml" > durable.yaml
+grep -q "trials: 12" durable.yaml && [ "$(grep -c "{trial: \(2\|4\|6\|8\|10\)[,}]" durable.yaml)" = 5 ] ||
+  { bad "could not shorten durable.yaml"; exit 1; }
 timeout 800 "$DVS" run durable.yaml --out out --world mujoco --quiet > run.log 2>&1
 rc=$?
 if [ $rc -ne 0 ] && grep -q "without the MuJoCo plugin\|MuJoCo world is not available" run.log; then
