@@ -191,7 +191,7 @@ void changesTable(std::ostringstream& h, const VariantResult& v) {
     << (v.changes.empty() ? 0 : v.changes.front().heldout)
     << " held-out samples of the changed world, drawn at the end of the change's stretch of trials: the true model (the "
        "floor), the learned model without adaptation (on the cameras and features it knows), and the durable controller's "
-       "model, with the ratio its last refit forecast (on the poses the task went to before the change).</p>\n<table><tr><th>at</th><th>change</th><th>named after (frames)</th><th>module first</th>"
+       "model, with the ratio its last refit forecast (on the poses the task went to before the change).</p>\n<div class='scroll'><table class='compact'><tr><th>at</th><th>change</th><th>named after (frames)</th><th>module first</th>"
        "<th>module held</th><th>refits / escalations</th><th>frames used</th><th>refit time (ms)</th><th>floor px</th>"
        "<th>unadapted px</th><th>durable px</th><th>ratio to floor</th><th>forecast</th><th>durable converged</th><th>outcome</th></tr>\n";
   for (const ChangeResult& c : v.changes) {
@@ -210,7 +210,7 @@ void changesTable(std::ostringstream& h, const VariantResult& v) {
       << (c.outcome.rfind("adapted", 0) == 0 ? "ok" : "bad") << "' style='text-align:left'>" << htmlEscape(c.outcome)
       << "</td></tr>\n";
   }
-  h << "</table>\n";
+  h << "</table></div>\n";
   if (!v.durable_log.events.empty()) {
     h << "<details><summary>Everything the durable controller did (" << v.durable_log.events.size()
       << " events)</summary><table><tr><th>frame</th><th>trial</th><th>what</th><th>module</th><th>cameras</th>"
@@ -348,7 +348,9 @@ std::string renderReportHtml(const RunResult& r, const std::string& dir) {
     << "</title>\n<style>body{font-family:sans-serif;max-width:1000px;margin:2em auto;color:#222}"
        "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:4px 8px;text-align:right}"
        "th{background:#eee}td:first-child{text-align:left}.ok{color:#1a7f1a}.bad{color:#b22}"
-       "img{max-width:100%;border:1px solid #ccc}.views img{width:32%}code{background:#f4f4f4}</style></head><body>\n";
+       "img{max-width:100%;border:1px solid #ccc}.views img{width:32%}code{background:#f4f4f4}"
+       ".scroll{overflow-x:auto}table.compact td,table.compact th{padding:3px 5px;font-size:0.85em}"
+       "table.compact td:nth-child(2){text-align:left;min-width:12em}</style></head><body>\n";
   h << "<h1>DurableVS run: " << htmlEscape(r.scenario) << "</h1>\n";
   if (!r.description.empty()) h << "<p>" << htmlEscape(r.description) << "</p>\n";
   h << "<p>Seed <code>" << r.seed << "</code>, world <code>" << htmlEscape(r.backend) << "</code>, total time "
