@@ -204,6 +204,22 @@ TEST(DurableWithACoreServo, NamesAChangeDuringATrialAndThatTrialConverges) {
     EXPECT_EQ(detected->trial, c.trial);
     EXPECT_EQ(c.converged_after, c.trials_after);
   }
+  // 140 steps into a trial, every trial has converged: the change is met at the next trial
+  const ShortRun late = runShortDurable(true, DurableOptions().max_excitation_frames, 140);
+  const VariantResult& lv = late.result.variants.at(0);
+  ASSERT_EQ(lv.changes.size(), 5u);
+  for (const ChangeResult& c : lv.changes) {
+    SCOPED_TRACE(c.description);
+    EXPECT_EQ(c.step, 140);
+    EXPECT_EQ(c.module_first, c.expected_module);
+    EXPECT_GE(c.detected_after_frames, 1);
+    EXPECT_LE(c.detected_after_frames, 3);
+    const auto detected = std::find_if(lv.durable_log.events.begin(), lv.durable_log.events.end(), [&](const DurableEvent& e) {
+      return e.what == DurableAction::Detected && e.frame >= c.frame;
+    });
+    ASSERT_NE(detected, lv.durable_log.events.end());
+    EXPECT_EQ(detected->trial, c.trial + 1);
+  }
 }
 
 // The runner's markers are AprilTags (ControllerContext::tag_corners): the swapped marker's three
