@@ -64,24 +64,25 @@ struct TrialRun {
   TrialResult failed;  ///< the result when there is no t
   bool finished() const { return !t || t->finished(); }
   void runUntil(int steps) {
-    if (finished()) return;
-    try {
-      t->runUntil(steps);
-    } catch (const std::exception& e) {
-      failed = failedTrial(name, StopReason::Error, e.what());
-      t.reset();
-    }
+    guarded([&] { t->runUntil(steps); });
   }
   void worldChanged(const std::vector<Observation>& target) {
+    guarded([&] { t->worldChanged(target); });
+  }
+  TrialResult result() const { return t ? t->result() : failed; }
+
+ private:
+  /// Runs f on an unfinished trial; a throw ends the trial with StopReason::Error.
+  template <class F>
+  void guarded(F&& f) {
     if (finished()) return;
     try {
-      t->worldChanged(target);
+      f();
     } catch (const std::exception& e) {
       failed = failedTrial(name, StopReason::Error, e.what());
       t.reset();
     }
   }
-  TrialResult result() const { return t ? t->result() : failed; }
 };
 
 TrialRun startTrial(World& world, Controller& ctl, const ControllerInfo& info, const TrialSetup& t,

@@ -172,6 +172,25 @@ TEST(DurableWithACoreServo, ResumesWhenTheRefitIsForecastNearTheModelsOwnError) 
   EXPECT_GE(said, 1);
 }
 
+// The durable controller's first detection at or after frame `from`; null when none.
+const DurableEvent* firstDetection(const VariantResult& v, long from) {
+  for (const DurableEvent& e : v.durable_log.events)
+    if (e.what == DurableAction::Detected && e.frame >= from) return &e;
+  return nullptr;
+}
+
+// Change c, `step` control steps into its trial, was named within 3 frames with the right
+// module first, in trial `named_in`.
+void expectNamed(const VariantResult& v, const ChangeResult& c, int step, int named_in) {
+  EXPECT_EQ(c.step, step);
+  EXPECT_GE(c.detected_after_frames, 1);
+  EXPECT_LE(c.detected_after_frames, 3);
+  EXPECT_EQ(c.module_first, c.expected_module);
+  const DurableEvent* detected = firstDetection(v, c.frame);
+  ASSERT_NE(detected, nullptr);
+  EXPECT_EQ(detected->trial, named_in);
+}
+
 // Changes during a trial (`at: {trial: N, step: 6}`): the trial of every controller is paused
 // after 6 control steps, the world changes, and each trial goes on. The durable controller
 // names each change within 3 frames of it, in that trial, with the right module first, and the
@@ -182,26 +201,17 @@ TEST(DurableWithACoreServo, NamesAChangeDuringATrialAndThatTrialConverges) {
   ASSERT_EQ(v.changes.size(), 5u);
   for (const ChangeResult& c : v.changes) {
     SCOPED_TRACE(c.description);
-    EXPECT_EQ(c.step, 6);
+    expectNamed(v, c, 6, c.trial);  // in that very trial
     EXPECT_EQ(std::count_if(v.events.begin(), v.events.end(),
                             [&](const std::string& e) {
                               return e == c.description + " (trial " + std::to_string(c.trial) + ", after step 6)";
                             }),
               1);
-    EXPECT_GE(c.detected_after_frames, 1);
-    EXPECT_LE(c.detected_after_frames, 3);
-    EXPECT_EQ(c.module_first, c.expected_module);
     EXPECT_EQ(c.stopped, DurableStop::None) << toString(c.stopped);
     const auto during = std::find_if(v.trials.begin(), v.trials.end(), [&](const TrialResult& t) { return t.trial == c.trial; });
     ASSERT_NE(during, v.trials.end());
     EXPECT_GT(during->steps, 6) << "the trial ended before the change";
     EXPECT_TRUE(during->converged) << toString(during->stop_reason, during->stop_detail) << ", " << during->final_px << " px";
-    // named in that very trial
-    const auto detected = std::find_if(v.durable_log.events.begin(), v.durable_log.events.end(), [&](const DurableEvent& e) {
-      return e.what == DurableAction::Detected && e.trial >= c.trial;
-    });
-    ASSERT_NE(detected, v.durable_log.events.end());
-    EXPECT_EQ(detected->trial, c.trial);
     EXPECT_EQ(c.converged_after, c.trials_after);
   }
   // 140 steps into a trial, every trial has converged: the change is met at the next trial
@@ -210,15 +220,7 @@ TEST(DurableWithACoreServo, NamesAChangeDuringATrialAndThatTrialConverges) {
   ASSERT_EQ(lv.changes.size(), 5u);
   for (const ChangeResult& c : lv.changes) {
     SCOPED_TRACE(c.description);
-    EXPECT_EQ(c.step, 140);
-    EXPECT_EQ(c.module_first, c.expected_module);
-    EXPECT_GE(c.detected_after_frames, 1);
-    EXPECT_LE(c.detected_after_frames, 3);
-    const auto detected = std::find_if(lv.durable_log.events.begin(), lv.durable_log.events.end(), [&](const DurableEvent& e) {
-      return e.what == DurableAction::Detected && e.frame >= c.frame;
-    });
-    ASSERT_NE(detected, lv.durable_log.events.end());
-    EXPECT_EQ(detected->trial, c.trial + 1);
+    expectNamed(lv, c, 140, c.trial + 1);
   }
 }
 

@@ -217,15 +217,25 @@ TEST(Servo, LearnedInferenceWithTheTrueModelConverges) {
   }
 }
 
+/// A seeded goal (q_target, its detections) and a start near it, drawn in `w`.
+struct Goal {
+  Eigen::VectorXd q0, qt;
+  std::vector<Observation> target;
+};
+Goal drawGoal(World& w, const Eigen::VectorXd& home) {
+  std::mt19937_64 rng(2);
+  Goal g;
+  std::vector<Observation> start;
+  EXPECT_TRUE(sampleVisibleConfiguration(w, home, 0.15, 12, rng, g.qt, g.target));
+  EXPECT_TRUE(sampleVisibleConfiguration(w, g.qt, 0.1, 12, rng, g.q0, start));
+  return g;
+}
+
 // A trial paused and resumed is the same trial: the same steps, errors and joints as one run
 // straight through (two worlds of the same seed draw the same pixel noise).
 TEST(ServoTrial, PausedAndResumedIsTheSameTrial) {
   Rig pick, a, b;
-  std::mt19937_64 rng(2);
-  Eigen::VectorXd q0, qt;
-  std::vector<Observation> start, target;
-  ASSERT_TRUE(sampleVisibleConfiguration(*pick.world, pick.home, 0.15, 12, rng, qt, target));
-  ASSERT_TRUE(sampleVisibleConfiguration(*pick.world, qt, 0.1, 12, rng, q0, start));
+  const auto [q0, qt, target] = drawGoal(*pick.world, pick.home);
   ServoOptions o;
   o.record_joints = true;
   auto ca = makeBroydenController(a.truth.dof(), 3.0), cb = makeBroydenController(b.truth.dof(), 3.0);
@@ -254,11 +264,7 @@ TEST(ServoTrial, PausedAndResumedIsTheSameTrial) {
 // does not reach the goal.
 TEST(ServoTrial, AChangeDuringTheTrialIsMeasuredAgainstTheGoalInTheChangedWorld) {
   Rig s;
-  std::mt19937_64 rng(2);
-  Eigen::VectorXd q0, qt;
-  std::vector<Observation> start, target;
-  ASSERT_TRUE(sampleVisibleConfiguration(*s.world, s.home, 0.15, 12, rng, qt, target));
-  ASSERT_TRUE(sampleVisibleConfiguration(*s.world, qt, 0.1, 12, rng, q0, start));
+  const auto [q0, qt, target] = drawGoal(*s.world, s.home);
   WorldChange bump;
   bump.kind = ChangeKind::camera_moved;
   bump.camera = 0;
