@@ -90,8 +90,9 @@ struct ControllerStats {
 };
 ControllerStats summarizeTrials(const std::string& name, const std::vector<TrialResult>& trials);
 
-/// One change of the world during the task (an event `at: {trial: N}`; several events before
-/// the same trial make one change of several kinds, whose expected module is Full), and how the
+/// One change of the world during the task (an event `at: {trial: N}` or `at: {trial: N, step:
+/// K}`; several events at the same point make one change of several kinds, whose expected
+/// module is Full), and how the
 /// first durable controller of the scenario handled it, from the change to the next one.
 struct ChangeResult {
   std::vector<ChangeKind> kinds;  ///< the kind of each event, in the scenario's order

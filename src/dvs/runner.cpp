@@ -509,8 +509,9 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
     apply(EventTime::BeforeServo);
 
     // The trials, one at a time for every controller, so that each meets the same world: a
-    // change `at: {trial: k}` happens before trial k of all of them. Start/target pairs are
-    // seeded and the same for every controller.
+    // change `at: {trial: k}` happens before trial k of all of them, `at: {trial: k, step: K}`
+    // after step K of trial k of each. Start/target pairs are seeded and the same for every
+    // controller.
     ServoOptions so = servo.options;
     so.record_joints = o.views;
     const int total = static_cast<int>(servo.controllers.size()) * servo.trials;
