@@ -250,7 +250,12 @@ TEST(DurableController, StopsWithAReasonWhenACameraReturnsOnlyNoise) {
 
 // Bad cases in a run: two changes at once, and a marker never seen again. The run finishes,
 // and each is named with what became of it.
-TEST(DurableScenario, NamesTwoChangesAtOnceAndAMarkerNeverSeenAgain) {
+// The bad cases, before a trial (step 0) or 8 control steps into it.
+class DurableBadCases : public ::testing::TestWithParam<int> {};
+
+TEST_P(DurableBadCases, NamesTwoChangesAtOnceAndAMarkerNeverSeenAgain) {
+  const std::string at3 = GetParam() > 0 ? "{trial: 3, step: " + std::to_string(GetParam()) + "}" : "{trial: 3}";
+  const std::string at8 = GetParam() > 0 ? "{trial: 8, step: " + std::to_string(GetParam()) + "}" : "{trial: 8}";
   std::ifstream in(kDurable);
   std::stringstream all;
   all << in.rdbuf();
@@ -258,10 +263,11 @@ TEST(DurableScenario, NamesTwoChangesAtOnceAndAMarkerNeverSeenAgain) {
   text = text.substr(0, text.find("events:"));
   text.replace(text.find("trials: 40"), 10, "trials: 14");
   text += "events:\n"
-          "  - {at: {trial: 3}, bump_camera: {camera: left, translation_mm: [15, -10, 5], rotation_deg: [1.0, -1.5, 0.5]}}\n"
-          "  - {at: {trial: 3}, refocus_camera: {camera: right, focal_pct: 6, principal_px: [5, -4]}}\n"
-          "  - {at: {trial: 8}, swap_marker: {ids: [3, 4, 5], offset: [0, 0, 5]}}\n";  // 5 m up: out of every view
-  const std::filesystem::path dir = std::filesystem::temp_directory_path() / "dvs_durable_bad";
+          "  - {at: " + at3 + ", bump_camera: {camera: left, translation_mm: [15, -10, 5], rotation_deg: [1.0, -1.5, 0.5]}}\n"
+          "  - {at: " + at3 + ", refocus_camera: {camera: right, focal_pct: 6, principal_px: [5, -4]}}\n"
+          "  - {at: " + at8 + ", swap_marker: {ids: [3, 4, 5], offset: [0, 0, 5]}}\n";  // 5 m up: out of every view
+  const std::filesystem::path dir =
+      std::filesystem::temp_directory_path() / ("dvs_durable_bad_" + std::to_string(GetParam()));
   std::filesystem::create_directories(dir);
   std::ofstream(dir / "durable_bad.yaml") << text;
   RunOptions o;
@@ -283,9 +289,13 @@ TEST(DurableScenario, NamesTwoChangesAtOnceAndAMarkerNeverSeenAgain) {
   EXPECT_EQ(gone.detected_after_frames, -1);
   EXPECT_EQ(gone.converged_after, 0);
   EXPECT_NE(gone.outcome.find("not detected"), std::string::npos) << gone.outcome;
-  EXPECT_NE(gone.outcome.find("target_not_visible x6"), std::string::npos) << gone.outcome;
+  // the marker gone during trial 8 ends that trial at once: too few features to servo on
+  EXPECT_NE(gone.outcome.find(GetParam() > 0 ? "features_lost x1, target_not_visible x5" : "target_not_visible x6"),
+            std::string::npos)
+      << gone.outcome;
   std::filesystem::remove_all(dir);
 }
+INSTANTIATE_TEST_SUITE_P(BeforeOrDuringATrial, DurableBadCases, ::testing::Values(0, 8));
 
 TEST(DurableOptions, RefusesSettingsThatCannotWork) {
   DurableOptions o;
