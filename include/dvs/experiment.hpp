@@ -147,6 +147,9 @@ struct EventSpec {
   std::string describeChange() const;
 };
 
+/// When a change during the task happens, for a person: "before trial 12", "trial 5, after step 8".
+std::string atTrialText(int trial, int step);
+
 /// The event with its random parts drawn (change_kinematics: dh_delta from link_deltas,
 /// random_m and tool_m for a robot of `dof` joints). Throws std::invalid_argument when a link
 /// index is out of range.

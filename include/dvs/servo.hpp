@@ -76,6 +76,10 @@ class Controller {
   /// True while it pauses the task to re-learn (holding still, exciting): the loop does not
   /// count such steps toward stalling or settling, and does not stop for a lost target.
   virtual bool adapting() const { return false; }
+  /// Called by the loop between steps when the pixels it commands change during a trial (a
+  /// target given as pixels, seen again after the world changed): a controller that keeps
+  /// something of its target between steps starts over from it. The default keeps nothing.
+  virtual void targetChanged(const ControlInput& in) {}
 };
 
 /// Options of the servo loop.
@@ -169,8 +173,9 @@ class ServoTrial {
   /// now): the robot is put back where this trial left it and observed again (that frame
   /// replaces the last one recorded), and the error is measured against `target`, the goal's
   /// detections in the changed world, from then on. A target given as pixels is commanded as
-  /// those new pixels; pixels the controller's own model predicted (`commanded`) stay as they
-  /// were until the controller retargets. Stalling is counted afresh.
+  /// those new pixels (Controller::targetChanged is called); pixels the controller's own model
+  /// predicted (`commanded`) stay as they were until the controller retargets. Stalling is
+  /// counted afresh.
   void worldChanged(const std::vector<Observation>& target);
   /// The outcome; complete once finished().
   const TrialResult& result() const;

@@ -196,9 +196,7 @@ void changesTable(std::ostringstream& h, const VariantResult& v) {
        "<th>unadapted px</th><th>durable px</th><th>ratio to floor</th><th>forecast</th><th>durable converged</th><th>outcome</th></tr>\n";
   for (const ChangeResult& c : v.changes) {
     const bool right = c.module_first == c.expected_module;
-    h << "<tr><td>" << (c.step > 0 ? "trial " + std::to_string(c.trial) + ", step " + std::to_string(c.step)
-                                    : "before trial " + std::to_string(c.trial))
-      << "</td><td>" << htmlEscape(c.description) << "</td><td>"
+    h << "<tr><td>" << atTrialText(c.trial, c.step) << "</td><td>" << htmlEscape(c.description) << "</td><td>"
       << (c.detected_after_frames < 0 ? std::string("never") : std::to_string(c.detected_after_frames)) << "</td><td class='"
       << (right ? "ok" : "bad") << "'>" << (c.module_first ? toString(*c.module_first) : "-") << "</td><td>"
       << (c.module ? toString(*c.module) : "-")

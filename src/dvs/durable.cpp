@@ -154,6 +154,10 @@ class Durable final : public DurableController {
     }
   }
 
+  void targetChanged(const ControlInput& in) override {
+    if (!inner_fresh_) inner_->targetChanged(in);  // (a fresh inner servo is reset on its first step)
+  }
+
   std::string step(const ControlInput& in, Eigen::VectorXd& qdot) override {
     ++frame_;
     const Eigen::VectorXd& q = *in.q;

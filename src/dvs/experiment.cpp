@@ -172,13 +172,13 @@ void checkServoFitsWorld(const ServoSpec& s, int features, const std::string& fi
                         std::to_string(features) + " features of the marker: no trial could ever start");
 }
 
+std::string atTrialText(int trial, int step) {
+  return step > 0 ? "trial " + std::to_string(trial) + ", after step " + std::to_string(step)
+                  : "before trial " + std::to_string(trial);
+}
+
 std::string EventSpec::describe() const {
-  std::ostringstream os;
-  os << describeChange();
-  if (at == EventTime::AtTrial && step > 0) os << " (trial " << trial << ", after step " << step << ")";
-  else if (at == EventTime::AtTrial) os << " (before trial " << trial << ")";
-  else os << " (" << toString(at) << ")";
-  return os.str();
+  return describeChange() + " (" + (at == EventTime::AtTrial ? atTrialText(trial, step) : toString(at)) + ")";
 }
 
 std::string EventSpec::describeChange() const {

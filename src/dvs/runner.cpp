@@ -604,9 +604,11 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
       // world changes once, and each goes on from where it was, measured against the goal's
       // detections in the changed world. (Each trial starts just before it runs, so that the
       // world's noise is drawn in the same order whether or not a change comes.)
-      std::set<int> during;
+      std::set<int> during;  // the steps of this trial's changes, in order
       for (const EventSpec& e : events)
         if (e.at == EventTime::AtTrial && e.trial == k && e.step > 0) during.insert(e.step);
+      std::vector<int> stops(during.begin(), during.end());
+      stops.push_back(so.max_steps);
       std::vector<TrialRun> runs(slots.size());
       for (std::size_t ci = 0; ci < slots.size(); ++ci) {
         Slot& sl = slots[ci];
@@ -614,18 +616,18 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
         if (setup.failure) runs[ci].failed = failedTrial(cname, *setup.failure);
         else if (!sl.ctl) runs[ci].failed = failedTrial(cname, sl.why);
         else runs[ci] = startTrial(world, *sl.ctl, *sl.info, setup, servo, so, cc.learned, calibrated);
-        runs[ci].runUntil(during.empty() ? so.max_steps : *during.begin());
+        runs[ci].runUntil(stops.front());
       }
-      for (int K : during) {
-        for (TrialRun& r : runs) r.runUntil(K);
-        change(k, K);
-        if (setup.failure) continue;
-        world.setJoints(setup.qt);
-        const std::vector<Observation> goal = world.observe();
-        for (TrialRun& r : runs) r.worldChanged(goal);
+      for (std::size_t i = 0; i + 1 < stops.size(); ++i) {
+        change(k, stops[i]);
+        if (!setup.failure) {
+          world.setJoints(setup.qt);
+          const std::vector<Observation> goal = world.observe();
+          for (TrialRun& r : runs) r.worldChanged(goal);
+        }
+        for (TrialRun& r : runs) r.runUntil(stops[i + 1]);
       }
       for (std::size_t ci = 0; ci < slots.size(); ++ci) {
-        runs[ci].runUntil(so.max_steps);
         TrialResult r = runs[ci].result();
         r.controller = servo.controllers[ci];
         r.trial = k;

@@ -100,12 +100,11 @@ struct ServoTrial::State {
   bool done = false;
   int n = 0;
   JointLimits lim;
-  Eigen::VectorXd vmax, q, qdot, q_target;
+  Eigen::VectorXd vmax, q, qdot;
   std::vector<CameraInfo> cameras;
   FeatureTable cur, tgt, cmd;
   std::vector<Observation> obs, target, cmd_now;
-  bool model_commanded = false;  ///< the commanded pixels are a model's prediction, not `target`
-  bool own_target = false;       ///< the controller servos to pixels other than `target`
+  bool own_target = false;  ///< the controller servos to pixels other than `target` (a model's prediction)
   int matched = 0, under = 0, since_best = 0, step = 0;
   double err = 0, best = 0, control_seconds = 0;
   ControlInput in;
@@ -195,13 +194,11 @@ ServoTrial::ServoTrial(World& world, Controller& controller, const Eigen::Vector
   s.r.controller = controller.name();
   s.r.q_start = q_start;
   s.r.q_target = q_target;
-  s.q_target = q_target;
   s.n = world.dof();
   s.lim = world.limits();
   if (s.lim.max_velocity.size() == s.n) s.vmax = o.velocity_scale * s.lim.max_velocity;
   s.target = target;
-  s.model_commanded = commanded != nullptr;
-  s.own_target = s.model_commanded;
+  s.own_target = commanded != nullptr;
   s.cmd_now = commanded ? *commanded : target;
   s.sizeTables();
 
@@ -225,7 +222,7 @@ ServoTrial::ServoTrial(World& world, Controller& controller, const Eigen::Vector
   in.current_obs = &s.obs;
   in.target_obs = &s.cmd_now;
   in.dt = o.dt;
-  in.target_q = commanded ? &s.q_target : nullptr;
+  in.target_q = commanded ? &s.r.q_target : nullptr;
   in.cameras = &s.cameras;
   in.limits = &s.lim;
   controller.reset(in);
@@ -263,10 +260,12 @@ void ServoTrial::worldChanged(const std::vector<Observation>& target) {
   State& s = *s_;
   if (s.done) return;
   s.target = target;
-  if (!s.model_commanded && !s.own_target) s.cmd_now = target;  // a target given as pixels
+  const bool pixels = !s.own_target;  // a target given as pixels: commanded as the new ones
+  if (pixels) s.cmd_now = target;
   s.sizeTables();
   s.world.setJoints(s.q);
   s.observe();
+  if (pixels) s.controller.targetChanged(s.in);
   s.r.error_px.back() = s.err;
   s.r.matched.back() = s.matched;
   const bool adapting = s.controller.adapting();
@@ -333,9 +332,10 @@ class BroydenController final : public Controller {
  public:
   BroydenController(int dof, double gain, double probe) : n_(dof), gain_(gain), probe_(probe) {}
   std::string name() const override { return "broyden"; }
+  /// A new target image: start again from probing, as for a new trial.
+  void targetChanged(const ControlInput& in) override { reset(in); }
   void reset(const ControlInput& in) override {
     const FeatureTable& t = *in.target;
-    target_ = t;
     rows_.clear();
     for (int c = 0; c < t.cameras; ++c)
       for (int j = 0; j < t.features; ++j)
@@ -353,9 +353,6 @@ class BroydenController final : public Controller {
     stall_ = 0;
   }
   std::string step(const ControlInput& in, Eigen::VectorXd& qdot) override {
-    // A new target image (the world changed during the trial, and with it the goal's pixels):
-    // start again from probing, as for a new trial.
-    if (changed(*in.target)) reset(in);
     const FeatureTable& cur = *in.current;
     for (std::size_t r = 0; r < rows_.size(); ++r) {
       const std::size_t k = static_cast<std::size_t>(rows_[r]);
@@ -412,13 +409,8 @@ class BroydenController final : public Controller {
   }
 
  private:
-  bool changed(const FeatureTable& t) const {
-    return t.cameras != target_.cameras || t.features != target_.features || t.seen != target_.seen ||
-           t.uv != target_.uv;
-  }
   int n_;
   double gain_, probe_;
-  FeatureTable target_;  ///< the target at reset
   std::vector<int> rows_;
   Eigen::MatrixXd J_;
   Eigen::VectorXd s_, s_prev_, sstar_, mask_, mask_prev_, q_prev_;

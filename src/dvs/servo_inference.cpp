@@ -15,10 +15,10 @@ class LearnedInferenceController final : public Controller {
     q_current_ = *in.q;
     first_ = true;
   }
+  /// A new target: infer its joints again.
+  void targetChanged(const ControlInput&) override { first_ = true; }
   std::string step(const ControlInput& in, Eigen::VectorXd& qdot) override {
     InferOptions io;
-    // A new target (the world changed during the trial, and with it the goal's pixels): infer again.
-    if (!first_ && !sameTarget(*in.target_obs)) first_ = true;
     io.max_iterations = first_ ? 60 : 20;
     // The target is fixed: infer its joints once. The current pixels are inferred at every step
     // from the measured joints, and the command is the difference of the two inferences, so a
@@ -28,7 +28,6 @@ class LearnedInferenceController final : public Controller {
       jointsFromImage(model_, *in.target_obs, *in.q, ws_, result_, io);
       if (!result_.ok || !result_.q.allFinite()) return "inference_failed_target";
       q_target_ = result_.q;
-      target_ = *in.target_obs;
       first_ = false;
     }
     jointsFromImage(model_, *in.current_obs, *in.q, ws_, result_, io);
@@ -40,17 +39,8 @@ class LearnedInferenceController final : public Controller {
   }
 
  private:
-  bool sameTarget(const std::vector<Observation>& t) const {
-    if (t.size() != target_.size()) return false;
-    for (std::size_t i = 0; i < t.size(); ++i)
-      if (t[i].camera != target_[i].camera || t[i].feature != target_[i].feature || t[i].u != target_[i].u ||
-          t[i].v != target_[i].v)
-        return false;
-    return true;
-  }
   Model model_;
   double gain_;
-  std::vector<Observation> target_;  ///< the pixels q_target_ was inferred from
   Eigen::VectorXd q_target_, q_current_;
   InferWorkspace ws_;
   InferResult result_;
