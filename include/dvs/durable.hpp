@@ -55,10 +55,22 @@ struct DurableOptions {
   int full_excitation = 40;        ///< frames for a full re-learn
   double excitation_rad = 0.06;    ///< std of the excitation waypoints around the hold pose, per joint
   double full_excitation_rad = 0.2;
+  /// Towards an excitation waypoint the command is excite_gain (w - q) / dt. 1 reaches it in one
+  /// period where the joints follow the command at once (a simulated world); a real arm, whose
+  /// joints lag a period behind, needs less (0.5 settles; 1 would oscillate).
+  double excite_gain = 1.0;
+  double waypoint_rad = 1e-3;      ///< a waypoint is reached when |w - q| is below this
   /// Each excitation waypoint is the most informative for the module (plan.hpp, with the frames
   /// already seen) of this many drawn around the hold pose; 1: the first drawn (random).
   int excitation_candidates = 12;
   int refine_frames = 20;          ///< between trials, fit the chosen module again when this many new frames came
+  /// Also during the task, once the frames after a refit were verified (a live loop is one long
+  /// task, with no trials to refine between).
+  bool refine_while_servoing = false;
+  /// A frame at the joints of the one before (within 1 mrad: the same view) is kept as another
+  /// frame; false: it takes that one's place, so that an arm at rest for hours keeps the frames
+  /// that tell the modules apart (the max_frames_kept cap would push them out).
+  bool keep_still_frames = true;
   int verify_frames = 10;          ///< frames after resuming during which a detection escalates
   int new_module_frames = 5;       ///< frames since the change before a new camera or new features are learned
   /// The simpler of two modules wins when its residual on the frames since the change is within
@@ -75,6 +87,9 @@ struct DurableOptions {
   double undecided_margin = 1.02;
   int max_lost_frames = 20;        ///< frames without any known or new feature before stopping (marker_lost)
   int max_frames_kept = 200;       ///< frames kept for re-learning
+  /// Log every frame (DurableLog::frames, the report's timeline); a live loop that runs for
+  /// hours keeps only the events.
+  bool log_frames = true;
   /// The learned model's own forecast error over the noise floor (dvs learn's expected_ratio; 1
   /// when not known): what a refit's forecast adds to.
   double model_ratio = 1;

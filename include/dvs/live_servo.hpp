@@ -2,10 +2,16 @@
 // joint-velocity command out, with the safety a real arm needs. `dvs servo` wraps it in a
 // JSON Lines stream on standard input and output.
 //
-// Control law (image-based, the learned model's feature Jacobian; no ViSP needed):
+// Control law: a Controller (servo.hpp). By default the image-based law with the learned
+// model's feature Jacobian (makeDlsController; no ViSP needed):
 //   e = s - s*  over the (camera, feature) pairs detected now and present in the target (2k rows),
 //   J = d s / d q of the model at the current joints (2k x n, projectWithJointJacobian),
 //   qdot = -gain * (J^T J + damping^2 I)^-1 J^T e   (damped least squares; rad/s).
+// Or a re-learning controller (the durable one, durable.hpp, around that law): it watches
+// every frame for a change of the world, holds the robot still, moves it through a few
+// excitation waypoints near where it stopped when the frames do not yet determine the changed
+// module, re-learns that module, and servos on; detections of cameras and features the model
+// lacks (LiveServoOptions::new_cameras, new_features) are then part of the frames.
 // Then, in this order: the whole vector is scaled so that |qdot_i| <= max_speed_i, and the
 // change from the previous command is scaled so that |qdot_i - qdot_prev_i| <= max_accel_i * dt,
 // dt being the time since the previous frame (the first frame: `period`). Both keep the
@@ -16,18 +22,24 @@
 //   "bad_frame"     wrong joint count, or a camera / feature index out of range;
 //   "out_of_order"  its time stamp is not after the previous frame's;
 //   "stale"         it is older than max_age seconds at `now` (when max_age > 0);
-//   "features_lost" fewer than min_features pairs match the target;
+//   "features_lost" fewer than min_features pairs match the target (a re-learning controller
+//                   sees the frame first, and is not stopped while it re-learns);
 //   "nan_command"   the law produced a non-finite velocity (singular Jacobian, bad model);
+//   or the controller's own reason. A re-learning controller's own stops (other than the two
+//   above: "unexplained_change", "marker_lost", durable.hpp) hold: every later frame is refused
+//   with the same reason.
 // and "timeout" (or any reason the caller gives) through stop(). After a stop the previous
 // command counts as zero, so the next command obeys the acceleration limit from rest.
 //
 // Every accepted frame is also given to a ChangeDetector (adapt.hpp); `change_event` says when
 // a change is first seen (and again when it has cleared and comes back).
 //
-// step() allocates nothing once the object is built (the reason strings are fixed literals;
-// ChangeDetector::add is the exception, off the control path when watch_changes is false).
+// step() with the default law allocates nothing once the object is built (the reason strings
+// are fixed literals; ChangeDetector::add is the exception, off the control path when
+// watch_changes is false). A re-learning controller allocates as it keeps frames and refits.
 #pragma once
 
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -49,6 +61,12 @@ struct LiveServoOptions {
   double tolerance_px = 1.0;   ///< the command says "converged" when the mean error is below this
   bool watch_changes = true;   ///< run the change detector on every frame
   ChangeDetectorOptions change;
+  /// For a re-learning controller: cameras that may join, in index order after the model's
+  /// (detections of camera model.numCameras() + k are new_cameras[k]'s; their names and image
+  /// sizes are what a refit needs), and how many feature indices after the model's a frame may
+  /// hold (a new marker's). Other controllers take neither.
+  std::vector<CameraInfo> new_cameras;
+  int new_features = 0;
   /// Empty when valid, else what is wrong (dof: the model's).
   std::string validate(int dof) const;
 };
@@ -76,10 +94,14 @@ struct LiveCommand {
 
 class LiveServo {
  public:
-  /// `target`: the detections to reach (camera and feature indices of `model`). Throws
-  /// std::invalid_argument for invalid options, an invalid model, or a target with fewer than
-  /// min_features valid entries.
-  LiveServo(const Model& model, const std::vector<Observation>& target, const LiveServoOptions& options);
+  /// `target`: the detections to reach (camera and feature indices of `model`); `target_q`: the
+  /// joints they were predicted at, when the target was given as joints (a re-learning
+  /// controller predicts them again with its new model), else empty. `law`: the controller
+  /// (null: makeDlsController(model, gain, damping, min_features)). Throws
+  /// std::invalid_argument for invalid options, an invalid model, a target with fewer than
+  /// min_features valid entries, or new cameras or features without a re-learning controller.
+  LiveServo(const Model& model, const std::vector<Observation>& target, const LiveServoOptions& options,
+            std::unique_ptr<Controller> law = nullptr, const Eigen::VectorXd& target_q = {});
 
   /// Checks and servos one frame; `now` is the current time on the frame's clock (used for
   /// staleness only). The returned reference is valid until the next call.
@@ -88,30 +110,36 @@ class LiveServo {
   const LiveCommand& stop(double t, const char* reason);
 
   const ChangeDetector& changeDetector() const { return detector_; }
+  /// The control law (a re-learning controller's model() is the model it has now).
+  const Controller& controller() const { return *law_; }
   const LiveServoOptions& options() const { return o_; }
   /// The last command (zero before the first frame).
   const LiveCommand& last() const { return cmd_; }
 
  private:
   const LiveCommand& refuse(const char* reason);
+  /// Sizes the tables (and the cameras given to the law) to the frame's highest camera and
+  /// feature indices when they pass the present ones (a re-learning controller's new ones).
+  void grow(const std::vector<Observation>& obs);
   Model model_;
   LiveServoOptions o_;
-  Workspace ws_;
+  std::unique_ptr<Controller> law_;
+  bool learns_ = false;     // law_->model() != null: it re-learns, and sees every frame
+  std::string halted_;      // a re-learning controller's own stop, held for every later frame
+  std::string reason_;      // a law's reason that is not one of the fixed ones
   FeatureTable target_, current_;
+  std::vector<Observation> target_obs_;
+  Eigen::VectorXd target_q_;
+  std::vector<CameraInfo> cameras_;
   ChangeDetector detector_;
+  ControlInput in_;
   bool was_changed_ = false;
   bool have_prev_ = false;
+  bool started_ = false;
   long next_frame_ = 0;
   double prev_t_ = 0;
   Eigen::VectorXd prev_qdot_;
   LiveCommand cmd_;
-  // scratch
-  Eigen::MatrixXd J_;       // 2 * cameras * features x dof
-  Eigen::VectorXd e_;
-  Eigen::MatrixXd JtJ_;
-  Eigen::VectorXd Jte_;
-  Eigen::LDLT<Eigen::MatrixXd> ldlt_;
-  Eigen::Matrix<double, 2, Eigen::Dynamic> Jpix_;
 };
 
 }  // namespace dvs

@@ -203,6 +203,15 @@ bool sampleVisibleConfiguration(World& world, const Eigen::VectorXd& center, dou
 /// qdot = gain * (q*_target - q*_current) each step.
 std::unique_ptr<Controller> makeLearnedInferenceController(const Model& learned, double gain);
 
+/// Image-based servoing with the model's feature Jacobian by damped least squares (the law of
+/// dvs servo, live_servo.hpp): over the (camera, feature) pairs of the model detected now and in
+/// the target, qdot = -gain (J^T J + damping^2 I)^-1 J^T (s - s*), J = d s / d q at the current
+/// joints. Returns "features_lost" when fewer than min_features pairs match (and the model puts
+/// them in front of their camera), "nan_command" for a non-finite command. A step allocates
+/// nothing.
+std::unique_ptr<Controller> makeDlsController(const Model& learned, double gain, double damping = 1e-2,
+                                              int min_features = 4);
+
 /// Uncalibrated IBVS with a Jacobian estimated online by Broyden's rank-one updates
 /// (Jagersand 1997): J is initialised by one small exploratory move per joint (probe_rad), then
 /// qdot = -gain * pinv(J) (s - s*) and after each move J += ((ds - J dq) dq^T) / (dq^T dq)

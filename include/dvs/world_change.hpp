@@ -7,6 +7,7 @@
 // others.
 #pragma once
 
+#include <cstdint>
 #include <random>
 #include <string>
 #include <vector>
@@ -54,5 +55,9 @@ Model applyChange(const Model& truth, const WorldChange& c, std::vector<char>& p
 /// tool adapter of 2-4 cm on the last link (its d). Lengths in metres: `truth` must be a true
 /// model in metres.
 WorldChange randomChange(ChangeKind k, const Model& truth, const Eigen::VectorXd& home, std::mt19937_64& rng);
+
+/// The seed of change k's own random stream in a world drawn with `seed` (dvs adapt, dvs synth
+/// --change): adding a kind does not change the others' draws.
+std::uint64_t changeSeed(std::uint64_t seed, ChangeKind k);
 
 }  // namespace dvs

@@ -219,7 +219,7 @@ AdaptationResult runAdaptation(const AdaptationOptions& o, const std::function<v
       }
       for (ChangeKind k : o.changes) {
         // every change draws from its own stream: adding a kind does not change the others
-        std::mt19937_64 crng(so.seed * 1000003 + static_cast<std::uint64_t>(k) * 7919 + 11);
+        std::mt19937_64 crng(changeSeed(so.seed, k));
         const WorldChange change = randomChange(k, truth, home, crng);
         std::vector<char> present;
         const Model changed = applyChange(truth, change, present);

@@ -82,6 +82,8 @@ std::string DurableOptions::validate() const {
   if (!(simpler_margin >= 1) || !(structure_margin >= 1)) return "simpler_margin and structure_margin must be >= 1";
   if (!(undecided_margin >= 1) || undecided_margin > std::min(simpler_margin, structure_margin))
     return "undecided_margin must be in [1, min(simpler_margin, structure_margin)]";
+  if (!(excite_gain > 0 && excite_gain <= 1)) return "excite_gain must be in (0, 1]";
+  if (!(waypoint_rad > 0)) return "waypoint_rad must be > 0";
   if (new_module_frames < 1) return "new_module_frames must be at least 1";
   if (max_lost_frames < 1) return "max_lost_frames must be at least 1";
   if (max_frames_kept < full_excitation) return "max_frames_kept must hold a full re-learn's frames";
@@ -171,7 +173,8 @@ class Durable final : public DurableController {
     const bool fired = det_->add(q, fr.s.obs);
     fr.suspect = det_->frameNewCamera() || det_->frameNewFeatures();
     for (double e : det_->frameErrors()) fr.suspect = fr.suspect || (std::isfinite(e) && e > det_->threshold());
-    frames_.push_back(std::move(fr));
+    if (!o_.keep_still_frames && !frames_.empty() && sameView(frames_.back().s.q, q)) frames_.back() = std::move(fr);
+    else frames_.push_back(std::move(fr));
     while (static_cast<int>(frames_.size()) > o_.max_frames_kept) frames_.pop_front();
     logFrame(in);
     qdot.setZero();
@@ -212,6 +215,7 @@ class Durable final : public DurableController {
     // trial, before the detector's window is full): nothing to servo on; hold still while the
     // detector decides.
     if (knownDetections(*in.current_obs) < kMinKnownDetections) return "";
+    if (o_.refine_while_servoing && framesSinceChange() >= fitted_frames_ + o_.refine_frames) refine();
     if (inner_fresh_) {
       inner_->reset(in);
       inner_fresh_ = false;
@@ -226,6 +230,9 @@ class Durable final : public DurableController {
     Sample s;
     bool suspect = false;  ///< some camera disagreed with the model, or new cameras / features
   };
+
+  /// Joints within 1 mrad of each other: the same view of the marker (a robot held still).
+  static bool sameView(const Eigen::VectorXd& a, const Eigen::VectorXd& b) { return (a - b).norm() <= 1e-3; }
 
   static constexpr int kMinKnownDetections = 4;  ///< a point servo's fewest features (ServoOptions::min_features)
   int knownDetections(const std::vector<Observation>& obs) const {
@@ -243,6 +250,7 @@ class Durable final : public DurableController {
   }
 
   void logFrame(const ControlInput& in) {
+    if (!o_.log_frames) return;
     DurableFrame f;
     f.frame = frame_;
     f.trial = trial_;
@@ -399,6 +407,14 @@ class Durable final : public DurableController {
     return d;
   }
 
+  /// Frames since the change with detections (changeData()'s samples, counted without copying).
+  int framesSinceChange() const {
+    if (!changed_) return 0;
+    int n = 0;
+    for (const Frame& f : frames_) n += f.index >= change_frame_ && !f.s.obs.empty();
+    return n;
+  }
+
   /// Distinct configurations among the frames since the change (a robot held still gives the
   /// same geometry frame after frame).
   int distinctFrames() const {
@@ -406,7 +422,7 @@ class Durable final : public DurableController {
     const Eigen::VectorXd* last = nullptr;
     for (const Frame& f : frames_) {
       if (f.index < change_frame_ || f.s.obs.empty()) continue;
-      if (!last || (f.s.q - *last).norm() > 1e-3) ++n;
+      if (!last || !sameView(f.s.q, *last)) ++n;
       last = &f.s.q;
     }
     return n;
@@ -418,7 +434,7 @@ class Durable final : public DurableController {
     std::vector<Eigen::VectorXd> before, since;
     for (const Frame& f : frames_) {
       std::vector<Eigen::VectorXd>& into = f.index < change_frame_ ? before : since;
-      if (into.empty() || (f.s.q - into.back()).norm() > 1e-3) into.push_back(f.s.q);
+      if (into.empty() || !sameView(f.s.q, into.back())) into.push_back(f.s.q);
     }
     const std::vector<Eigen::VectorXd>& from = before.empty() ? since : before;
     const std::size_t keep = 60;
@@ -435,7 +451,7 @@ class Durable final : public DurableController {
     // saw at the hold pose is abandoned, and the robot heads back.
     const std::size_t seen_now = in.current_obs->size();
     if (!waypoints_.empty() && 2 * seen_now < hold_seen_) waypoints_.assign(1, hold_q_);
-    if (!waypoints_.empty() && (waypoints_.front() - q).norm() < 1e-3) waypoints_.erase(waypoints_.begin());
+    if (!waypoints_.empty() && (waypoints_.front() - q).norm() < o_.waypoint_rad) waypoints_.erase(waypoints_.begin());
     if (waypoints_.empty()) {
       if (hold_q_.size() != q.size()) hold_q_ = q;
       hold_seen_ = std::max<std::size_t>(seen_now, 4);
@@ -452,7 +468,7 @@ class Durable final : public DurableController {
       waypoints_.push_back(drawn[static_cast<std::size_t>(plannedWaypoint(drawn))]);
     }
     // Every frame on the way is a sample too (the loop scales qdot to the velocity limits).
-    qdot = (waypoints_.front() - q) / in.dt;
+    qdot = o_.excite_gain * (waypoints_.front() - q) / in.dt;
     return "";
   }
 

@@ -1,5 +1,6 @@
 #include "dvs/live_servo.hpp"
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -32,33 +33,59 @@ std::string LiveServoOptions::validate(int dof) const {
   if (!(max_age >= 0)) s << "max_age must be >= 0; ";
   if (min_features < 1) s << "min_features must be >= 1; ";
   if (!(tolerance_px > 0)) s << "tolerance_px must be > 0; ";
+  if (new_features < 0) s << "new_features must be >= 0; ";
+  for (const CameraInfo& c : new_cameras)
+    if (c.name.empty() || c.width <= 0 || c.height <= 0) s << "a new camera needs a name and an image size; ";
   std::string r = s.str();
   if (!r.empty()) r.resize(r.size() - 2);
   return r;
 }
 
-LiveServo::LiveServo(const Model& model, const std::vector<Observation>& target, const LiveServoOptions& options)
-    : model_(model), o_(options), ws_(model), detector_(model, options.change) {
+LiveServo::LiveServo(const Model& model, const std::vector<Observation>& target, const LiveServoOptions& options,
+                     std::unique_ptr<Controller> law, const Eigen::VectorXd& target_q)
+    : model_(model), o_(options), law_(std::move(law)), target_obs_(target), target_q_(target_q),
+      detector_(model, options.change) {
   model_.validate();
   const int n = model_.dof(), nc = model_.numCameras(), m = model_.numFeatures();
   if (const std::string err = o_.validate(n); !err.empty()) throw std::invalid_argument("servo options: " + err);
   if (o_.max_speed.size() == 0) o_.max_speed = Eigen::VectorXd::Constant(n, 0.5);
   if (o_.max_accel.size() == 0) o_.max_accel = Eigen::VectorXd::Constant(n, 2.0);
+  if (!law_) law_ = makeDlsController(model_, o_.gain, o_.damping, o_.min_features);
+  learns_ = law_->model() != nullptr;
+  if ((!o_.new_cameras.empty() || o_.new_features > 0) && !learns_)
+    throw std::invalid_argument("servo options: cameras or features the model lacks need a re-learning controller (" +
+                                law_->name() + " is not one)");
+  if (target_q_.size() != 0 && target_q_.size() != n)
+    throw std::invalid_argument("servo target: " + std::to_string(target_q_.size()) + " joints, the model has " +
+                                std::to_string(n));
   target_.resize(nc, m);
   current_.resize(nc, m);
-  target_.fill(target);
+  target_.fill(target_obs_);
   if (target_.count() < o_.min_features)
     throw std::invalid_argument("servo target: " + std::to_string(target_.count()) +
                                 " valid detections, at least " + std::to_string(o_.min_features) + " needed");
-  const int rows = 2 * nc * m;
-  J_.setZero(rows, n);
-  e_.setZero(rows);
-  JtJ_.setZero(n, n);
-  Jte_.setZero(n);
-  ldlt_.compute(Eigen::MatrixXd::Identity(n, n));
-  Jpix_.setZero(2, n);
+  for (const Camera& c : model_.cameras) cameras_.push_back({c.name, c.width, c.height});
   prev_qdot_.setZero(n);
   cmd_.qdot.setZero(n);
+  in_.current = &current_;
+  in_.target = &target_;
+  in_.target_obs = &target_obs_;
+  in_.target_q = target_q_.size() ? &target_q_ : nullptr;
+  in_.cameras = &cameras_;
+}
+
+void LiveServo::grow(const std::vector<Observation>& obs) {
+  int C = current_.cameras, M = current_.features;
+  for (const Observation& o : obs) {
+    C = std::max(C, o.camera + 1);
+    M = std::max(M, o.feature + 1);
+  }
+  if (C == current_.cameras && M == current_.features) return;
+  current_.resize(C, M);
+  target_.resize(C, M);
+  target_.fill(target_obs_);
+  for (int c = static_cast<int>(cameras_.size()); c < C; ++c)
+    cameras_.push_back(o_.new_cameras[static_cast<std::size_t>(c - model_.numCameras())]);
 }
 
 const LiveCommand& LiveServo::refuse(const char* reason) {
@@ -85,7 +112,9 @@ const LiveCommand& LiveServo::step(const LiveFrame& f, double now) {
   cmd_.t = f.t;
   cmd_.error_px = std::numeric_limits<double>::quiet_NaN();
   cmd_.matched = 0;
-  const int n = model_.dof(), nc = model_.numCameras(), m = model_.numFeatures();
+  const int n = model_.dof();
+  const int nc = model_.numCameras() + static_cast<int>(o_.new_cameras.size());
+  const int m = model_.numFeatures() + o_.new_features;
   if (f.q.size() != n) return refuse("bad_frame");
   if (!std::isfinite(f.t) || !f.q.allFinite()) return refuse("nan_input");
   for (const Observation& o : f.obs) {
@@ -97,6 +126,7 @@ const LiveCommand& LiveServo::step(const LiveFrame& f, double now) {
   const double dt = have_prev_ ? f.t - prev_t_ : o_.period;
   have_prev_ = true;
   prev_t_ = f.t;
+  if (!halted_.empty()) return refuse(halted_.c_str());
 
   cmd_.change_event = false;
   if (o_.watch_changes) {
@@ -105,31 +135,42 @@ const LiveCommand& LiveServo::step(const LiveFrame& f, double now) {
     was_changed_ = changed;
   }
 
+  if (learns_) grow(f.obs);
   current_.fill(f.obs);
   cmd_.error_px = meanFeatureError(current_, target_, &cmd_.matched);
-  if (cmd_.matched < o_.min_features) return refuse("features_lost");
+  // a re-learning controller sees every frame (its detector needs them), and holds still itself
+  if (!learns_ && cmd_.matched < o_.min_features) return refuse("features_lost");
 
-  forward(model_, f.q, ws_);
-  int rows = 0;
-  Vec2 uv;
-  for (int c = 0; c < nc; ++c)
-    for (int j = 0; j < m; ++j) {
-      if (!current_.valid(c, j) || !target_.valid(c, j)) continue;
-      if (!projectWithJointJacobian(model_, ws_, c, j, uv, Jpix_)) continue;  // behind the camera in the model
-      J_.middleRows(rows, 2) = Jpix_;
-      e_.segment<2>(rows) = current_.at(c, j) - target_.at(c, j);
-      rows += 2;
+  in_.q = &f.q;
+  in_.current_obs = &f.obs;
+  in_.dt = dt;
+  if (!started_) {
+    law_->reset(in_);
+    started_ = true;
+  }
+  const std::string why = law_->step(in_, cmd_.qdot);
+  if (learns_) {
+    if (const std::vector<Observation>* re = law_->retarget()) {  // the target predicted by a new model
+      target_obs_ = *re;
+      grow(target_obs_);
+      target_.fill(target_obs_);
+      cmd_.error_px = meanFeatureError(current_, target_, &cmd_.matched);
     }
-  if (rows < 2 * o_.min_features) return refuse("features_lost");
-  const auto J = J_.topRows(rows);
-  JtJ_.noalias() = J.transpose() * J;
-  JtJ_.diagonal().array() += o_.damping * o_.damping;
-  Jte_.noalias() = J.transpose() * e_.head(rows);
-  ldlt_.compute(JtJ_);
-  cmd_.qdot.noalias() = ldlt_.solve(Jte_);
-  cmd_.qdot *= -o_.gain;
-  if (!cmd_.qdot.allFinite()) return refuse("nan_command");
-
+  }
+  if (!why.empty()) {
+    // the fixed reasons of the default law as literals (no allocation); others kept
+    const char* r = why == "features_lost" ? "features_lost" : why == "nan_command" ? "nan_command" : nullptr;
+    if (!r) {
+      // a re-learning controller's own stop (a change it cannot explain, the marker gone)
+      // holds; the law's stops of one frame do not
+      std::string& keep = learns_ ? halted_ : reason_;
+      keep = why;
+      r = keep.c_str();
+    }
+    return refuse(r);
+  }
+  if (learns_ && cmd_.matched < o_.min_features && !law_->adapting()) return refuse("features_lost");
+  if (cmd_.qdot.size() != n || !cmd_.qdot.allFinite()) return refuse("nan_command");
   // speed, then acceleration, each scaling its whole vector
   cmd_.limited = false;
   const double s = scaleFor(cmd_.qdot, o_.max_speed, 1.0);

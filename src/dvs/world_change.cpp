@@ -40,6 +40,10 @@ std::string toString(ChangeKind k) {
   return "?";
 }
 
+std::uint64_t changeSeed(std::uint64_t seed, ChangeKind k) {
+  return seed * 1000003 + static_cast<std::uint64_t>(k) * 7919 + 11;
+}
+
 ChangeKind changeKindFromString(const std::string& s) {
   for (ChangeKind k : allChangeKinds())
     if (s == toString(k)) return k;

@@ -1,0 +1,258 @@
+// The live servo loop (live_servo.hpp) around the durable controller (durable.hpp), as
+// `dvs servo --durable` runs it on a real arm: a camera bumped in the middle of the task is
+// named within three frames, re-learned while the robot holds still and moves itself near
+// where it stopped, and the task ends under 1 px in the changed world, within the speed and
+// acceleration limits throughout. The same run without it ends pixels off.
+#include <gtest/gtest.h>
+
+#include <iostream>
+
+#include "dvs/durable.hpp"
+#include "dvs/evaluate.hpp"
+#include "dvs/learn.hpp"
+#include "dvs/live_servo.hpp"
+#include "dvs/world_change.hpp"
+#include "servo_rig.hpp"
+
+namespace dvs::test {
+namespace {
+
+constexpr double kDt = 0.1, kSpeed = 0.3, kAccel = 1.0, kNoisePx = 0.1;
+
+struct LiveDurableRig : ServoRig {
+  Model learned;
+  Eigen::VectorXd q0, qt;
+  std::vector<Observation> seen_at_target;
+  explicit LiveDurableRig(std::uint64_t seed) : ServoRig("ur5", kNoisePx, 21, seed) {
+    SynthOptions so;
+    so.robot = "ur5";
+    so.noise_px = kNoisePx;
+    so.seed = seed;
+    std::mt19937_64 rng(seed);
+    LearnOptions lo;
+    lo.seed = seed;
+    learned = learn(synthDataset(truth, home, so, 50, rng), lo);
+    std::vector<Observation> start;
+    EXPECT_TRUE(sampleVisibleConfiguration(*world, home, 0.2, 12, rng, qt, seen_at_target));
+    EXPECT_TRUE(sampleVisibleConfiguration(*world, home, 0.2, 12, rng, q0, start));
+    world->setJoints(q0);
+  }
+  /// The target as dvs servo --target {"q": ...} makes it: the model's pixels at qt.
+  std::vector<Observation> targetPixels() const { return predictedObservations(learned, qt, seen_at_target); }
+  /// Mean distance, in the world as it is now and without noise, between the features at the
+  /// joints reached and at the target joints: how far off the task ended.
+  double trueErrorPx() const {
+    const Model& w = world->truth();
+    const std::vector<Observation> at = predictedObservations(w, world->joints(), seen_at_target);
+    const std::vector<Observation> want = predictedObservations(w, qt, seen_at_target);
+    double sum = 0;
+    for (std::size_t i = 0; i < at.size(); ++i) sum += std::hypot(at[i].u - want[i].u, at[i].v - want[i].v);
+    return sum / static_cast<double>(at.size());
+  }
+};
+
+LiveServoOptions liveOptions(int dof) {
+  LiveServoOptions o;
+  o.gain = 1.0;
+  o.max_speed = Eigen::VectorXd::Constant(dof, kSpeed);
+  o.max_accel = Eigen::VectorXd::Constant(dof, kAccel);
+  o.change.noise_px = kNoisePx;
+  return o;
+}
+
+std::unique_ptr<Controller> durableLaw(const Model& learned, const LiveServoOptions& o) {
+  DurableOptions d;
+  d.detector.noise_px = kNoisePx;
+  d.excite_gain = 0.5;  // as dvs servo --durable: the joints below lag a period behind
+  d.log_frames = false;
+  d.refine_while_servoing = true;
+  d.keep_still_frames = false;
+  const double gain = o.gain, damping = o.damping;
+  return makeDurableController(
+      learned, [=](const Model& m) { return makeDlsController(m, gain, damping); }, d);
+}
+
+WorldChange bump() {
+  WorldChange c;
+  c.kind = ChangeKind::camera_moved;
+  c.camera = 0;
+  c.translation_m = Vec3(0.015, -0.01, 0.005);
+  c.rotation_rad = Vec3(0.0, 0.03, 0.01);  // 1.8 degrees
+  return c;
+}
+
+struct LiveRun {
+  int bump_frame = -1, detected_frame = -1;
+  std::vector<DurableEvent> events;  // with the live frame at which each came, in .frame
+  int limit_violations = 0, stops = 0, converged_at_end = 0;
+  std::string last_reason;
+  double last_error_px = 0, last_speed = 0;  // the last command's error to its target, |qdot|
+  int excited = 0;  // frames it moved the arm itself to re-learn
+};
+
+/// Runs `frames` frames; the world's joints follow each command one period late (a real arm's
+/// lag); the camera is bumped at frame `bump_at`.
+LiveRun runLive(LiveDurableRig& r, LiveServo& servo, int frames, int bump_at, const WorldChange& change = bump()) {
+  LiveRun run;
+  run.bump_frame = bump_at;
+  const auto* durable = dynamic_cast<const DurableController*>(&servo.controller());
+  Eigen::VectorXd prev = Eigen::VectorXd::Zero(r.learned.dof()), pending = prev;
+  std::size_t seen = 0;
+  for (int k = 0; k < frames; ++k) {
+    if (k == bump_at) r.world->change(change);
+    const double t = k * kDt;
+    const LiveCommand& c = servo.step({t, r.world->joints(), r.world->observe()}, t);
+    if (c.stop) {
+      ++run.stops;
+      run.last_reason = c.reason;
+    } else {
+      run.limit_violations += c.qdot.cwiseAbs().maxCoeff() > kSpeed + 1e-12;
+      run.limit_violations += (c.qdot - prev).cwiseAbs().maxCoeff() > kAccel * kDt + 1e-12;
+    }
+    prev = c.qdot;
+    run.excited += servo.controller().adapting() && c.qdot.norm() > 0;
+    run.last_error_px = c.error_px;
+    run.last_speed = c.qdot.norm();
+    run.converged_at_end = c.converged ? run.converged_at_end + 1 : 0;
+    r.world->setJoints(r.world->joints() + pending * kDt);
+    pending = c.qdot;
+    if (durable)
+      for (; seen < durable->log().events.size(); ++seen) {
+        DurableEvent e = durable->log().events[seen];
+        e.frame = k;
+        if (e.what == DurableAction::Detected && run.detected_frame < 0 && k >= bump_at) run.detected_frame = k;
+        run.events.push_back(e);
+      }
+  }
+  return run;
+}
+
+TEST(LiveDurable, ReLearnsACameraBumpedDuringTheTaskAndEndsOnTheTarget) {
+  // bumped while the arm moves (its own frames re-learn the camera), and after it settled (it
+  // must move itself through excitation waypoints first)
+  for (const auto& [seed, bump_at] : {std::pair<std::uint64_t, int>{3, 30}, {4, 30}, {3, 150}, {5, 150}}) {
+    LiveDurableRig r(seed);
+    const LiveServoOptions o = liveOptions(r.learned.dof());
+    LiveServo servo(r.learned, r.targetPixels(), o, durableLaw(r.learned, o), r.qt);
+    const LiveRun run = runLive(r, servo, bump_at + 370, bump_at);
+    std::cout << "seed " << seed << ", bumped at frame " << bump_at << ":";
+    for (const DurableEvent& e : run.events)
+      std::cout << " [" << e.frame << " " << toString(e.what) << " " << toString(e.module) << "]";
+    std::cout << "; moved itself in " << run.excited << " frames; ended " << r.trueErrorPx()
+              << " px off in the bumped world\n";
+    ASSERT_GE(run.detected_frame, 0) << "seed " << seed << ": the bump was not seen";
+    EXPECT_LE(run.detected_frame - run.bump_frame, 2) << "seed " << seed << ": named within three frames";
+    ASSERT_FALSE(run.events.empty());
+    EXPECT_EQ(run.events.front().what, DurableAction::Detected) << "seed " << seed << ": nothing before the bump";
+    EXPECT_EQ(run.events.front().module, DurableModule::CameraPose) << "seed " << seed;
+    int refits = 0;
+    for (const DurableEvent& e : run.events) {
+      refits += e.what == DurableAction::Refit;
+      EXPECT_NE(e.what, DurableAction::Failed) << "seed " << seed << ": " << e.detail;
+      EXPECT_NE(e.what, DurableAction::Lost) << "seed " << seed << ": " << e.detail;
+    }
+    EXPECT_GE(refits, 1) << "seed " << seed;
+    // at rest, its frames are one view until it moves the arm itself
+    if (bump_at == 150) EXPECT_GE(run.excited, 5) << "seed " << seed;
+    EXPECT_EQ(run.limit_violations, 0) << "seed " << seed << ": a command past the speed or acceleration limit";
+    EXPECT_GE(run.converged_at_end, 10) << "seed " << seed << ": not settled on the target (" << run.last_reason << ")";
+    EXPECT_LT(r.trueErrorPx(), 1.0) << "seed " << seed << ": the task must end under 1 px in the changed world";
+  }
+}
+
+// The other changes: a camera the model lacks (named to dvs servo by --new-camera), a new
+// marker (new feature indices; the target, given as joints, predicted again by the new model),
+// a refocus, longer links.
+TEST(LiveDurable, ReLearnsEveryKindOfChangeAndEndsOnTheTarget) {
+  for (ChangeKind kind : {ChangeKind::camera_added, ChangeKind::marker_swapped, ChangeKind::camera_refocused,
+                          ChangeKind::kinematics_changed}) {
+    LiveDurableRig r(3);
+    std::mt19937_64 rng(changeSeed(3, kind));
+    const WorldChange change = randomChange(kind, r.truth, r.home, rng);
+    LiveServoOptions o = liveOptions(r.learned.dof());
+    if (kind == ChangeKind::camera_added)
+      o.new_cameras = {{change.new_camera.name, change.new_camera.width, change.new_camera.height}};
+    o.new_features = r.learned.numFeatures();
+    LiveServo servo(r.learned, r.targetPixels(), o, durableLaw(r.learned, o), r.qt);
+    const LiveRun run = runLive(r, servo, 500, 30, change);
+    std::cout << toString(kind) << ":";
+    for (const DurableEvent& e : run.events)
+      std::cout << " [" << e.frame << " " << toString(e.what) << " " << toString(e.module) << "]";
+    std::cout << "; ended " << r.trueErrorPx() << " px off\n";
+    ASSERT_GE(run.detected_frame, 0) << toString(kind) << ": not seen";
+    EXPECT_LE(run.detected_frame - run.bump_frame, 2) << toString(kind) << ": named within three frames";
+    const DurableEvent* refit = nullptr;
+    for (const DurableEvent& e : run.events)
+      if (!refit && e.what == DurableAction::Refit) refit = &e;
+    ASSERT_NE(refit, nullptr) << toString(kind);
+    std::cout << "  first refit: " << refit->detail << "\n";
+    // A refocus seen from the few frames of an arm closing in on its target is explained as
+    // well by the camera's pose (focal length against depth, for a marker a few cm across):
+    // either is right while the task's error stays down.
+    if (kind == ChangeKind::camera_refocused)
+      EXPECT_TRUE(refit->module == DurableModule::CameraPose || refit->module == DurableModule::CameraIntrinsics);
+    else
+      EXPECT_EQ(refit->module, expectedModule(kind)) << toString(kind);
+    for (const DurableEvent& e : run.events) {
+      EXPECT_NE(e.what, DurableAction::Failed) << toString(kind) << ": " << e.detail;
+      EXPECT_NE(e.what, DurableAction::Lost) << toString(kind) << ": " << e.detail;
+    }
+    EXPECT_EQ(run.limit_violations, 0) << toString(kind);
+    EXPECT_GE(run.converged_at_end, 10) << toString(kind) << ": not settled (" << run.last_reason << ")";
+    EXPECT_LT(r.trueErrorPx(), 1.0) << toString(kind) << ": the task must end under 1 px in the changed world";
+  }
+}
+
+TEST(LiveDurable, WithoutItTheSameBumpLeavesTheTaskPixelsOff) {
+  LiveDurableRig r(3);
+  const LiveServoOptions o = liveOptions(r.learned.dof());
+  LiveServo servo(r.learned, r.targetPixels(), o);
+  const LiveRun run = runLive(r, servo, 400, 30);
+  std::cout << "ended " << r.trueErrorPx() << " px off in the bumped world, " << run.last_error_px
+            << " px from the stale model's pixels, at " << run.last_speed << " rad/s\n";
+  // it settles (the two cameras pull it to one compromise), in the wrong place
+  EXPECT_LT(run.last_speed, 0.01) << "rad/s (the speed limit is " << kSpeed << ")";
+  EXPECT_GT(r.trueErrorPx(), 5.0);
+}
+
+TEST(LiveDurable, AStopOfItsOwnHoldsForEveryLaterFrame) {
+  LiveDurableRig r(3);
+  const LiveServoOptions o = liveOptions(r.learned.dof());
+  LiveServo servo(r.learned, r.targetPixels(), o, durableLaw(r.learned, o), r.qt);
+  double t = 0;
+  for (int k = 0; k < 5; ++k, t += kDt) ASSERT_FALSE(servo.step({t, r.world->joints(), r.world->observe()}, t).stop);
+  // the marker is gone: the robot holds still (features_lost), and after 20 frames the durable
+  // controller stops for good
+  std::string reason;
+  for (int k = 0; k < 20; ++k, t += kDt) {
+    const LiveCommand& c = servo.step({t, r.world->joints(), {}}, t);
+    EXPECT_TRUE(c.stop) << "frame " << k;
+    reason = c.reason;
+  }
+  EXPECT_EQ(reason, "marker_lost");
+  const LiveCommand& c = servo.step({t, r.world->joints(), r.world->observe()}, t);
+  EXPECT_TRUE(c.stop);
+  EXPECT_EQ(std::string(c.reason), "marker_lost") << "the marker back does not restart the robot";
+  EXPECT_EQ(c.qdot.cwiseAbs().maxCoeff(), 0.0);
+}
+
+TEST(LiveDurable, NewCamerasAndFeaturesNeedARelearningController) {
+  LiveDurableRig r(3);
+  LiveServoOptions o = liveOptions(r.learned.dof());
+  o.new_cameras = {{"cam2", 640, 480}};
+  EXPECT_THROW(LiveServo(r.learned, r.targetPixels(), o), std::invalid_argument);
+  o.new_cameras.clear();
+  o.new_features = 8;
+  EXPECT_THROW(LiveServo(r.learned, r.targetPixels(), o), std::invalid_argument);
+  // with one, a detection of the new camera is a frame like any other, not a bad one
+  o.new_cameras = {{"cam2", 640, 480}};
+  LiveServo servo(r.learned, r.targetPixels(), o, durableLaw(r.learned, o), r.qt);
+  std::vector<Observation> obs = r.world->observe();
+  obs.push_back({2, 13, 320, 240});
+  EXPECT_NE(std::string(servo.step({0, r.world->joints(), obs}, 0).reason), "bad_frame");
+  obs.push_back({3, 0, 320, 240});  // a camera nobody named
+  EXPECT_EQ(std::string(servo.step({0.1, r.world->joints(), obs}, 0.1).reason), "bad_frame");
+}
+
+}  // namespace
+}  // namespace dvs::test
