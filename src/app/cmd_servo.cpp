@@ -1,6 +1,7 @@
 // dvs servo: the live loop for a real robot stack. Frames (JSON Lines) on standard input,
 // one joint-velocity command per frame (JSON Lines) on standard output; dvs::LiveServo does
-// the control and the safety checks, this file only reads, detects and writes.
+// the control and the safety checks (with --durable around dvs::DurableController, which
+// re-learns what changed), this file only reads, detects and writes.
 #include <poll.h>
 #include <unistd.h>
 
@@ -18,6 +19,7 @@
 
 #include "commands.hpp"
 #include "options.hpp"
+#include "dvs/durable.hpp"
 #include "dvs/formats.hpp"
 #include "dvs/live_servo.hpp"
 #include "report.hpp"
@@ -29,18 +31,41 @@ namespace {
 using json = nlohmann::json;
 
 struct ServoArgs {
-  std::string model, target, family = "tag36h11", map;
+  std::string model, target, family = "tag36h11", map, save_model;
   std::vector<int> ids;
+  std::vector<std::string> new_cameras;  ///< NAME:WIDTHxHEIGHT
+  int new_features = 64;
   std::vector<double> max_speed{0.5}, max_accel{2.0};
   double gain = 0.5, period = 0.1, timeout = 1.0, max_age = 0, tolerance = 1.0;
   double noise_px = 0;  ///< 0: the model's forecast error (dvs learn), else 0.3
   int min_features = 4;
-  bool no_change = false, quiet = false;
+  bool no_change = false, quiet = false, durable = false;
 };
 
+/// "NAME:WIDTHxHEIGHT" -> a camera; throws std::invalid_argument naming the bad entry.
+CameraInfo parseNewCamera(const std::string& spec) {
+  const auto colon = spec.rfind(':');
+  const auto x = colon == std::string::npos ? std::string::npos : spec.find('x', colon);
+  CameraInfo c;
+  if (colon != std::string::npos && colon > 0 && x != std::string::npos) {
+    c.name = spec.substr(0, colon);
+    try {
+      std::size_t used_w = 0, used_h = 0;
+      const std::string w = spec.substr(colon + 1, x - colon - 1), h = spec.substr(x + 1);
+      c.width = std::stoi(w, &used_w);
+      c.height = std::stoi(h, &used_h);
+      if (used_w == w.size() && used_h == h.size() && c.width > 0 && c.height > 0 && c.width <= 20000 &&
+          c.height <= 20000)
+        return c;
+    } catch (const std::exception&) {
+    }
+  }
+  throw std::invalid_argument("--new-camera '" + spec + "': expected NAME:WIDTHxHEIGHT, e.g. cam2:640x480");
+}
+
 /// Reads the target: {"obs": [[camera, feature, u, v], ...]} (pixels), or {"q": [...]} (joints:
-/// the model's predicted pixels of every feature inside each image).
-std::vector<Observation> readTarget(const std::string& path, const Model& m) {
+/// the model's predicted pixels of every feature inside each image; `q` receives them).
+std::vector<Observation> readTarget(const std::string& path, const Model& m, Eigen::VectorXd& q_target) {
   std::ifstream in(path);
   if (!in) throw FormatError(path + ": cannot open target file");
   std::stringstream buf;
@@ -75,6 +100,7 @@ std::vector<Observation> readTarget(const std::string& path, const Model& m) {
       if (!q[i].is_number()) throw FormatError(path + ": \"q[" + std::to_string(i) + "]\" must be a number");
       qt[i] = q[i].get<double>();
     }
+    q_target = qt;
     std::vector<Observation> all;
     for (int c = 0; c < m.numCameras(); ++c)
       for (int f = 0; f < m.numFeatures(); ++f) all.push_back({c, f, 0, 0});
@@ -97,8 +123,11 @@ struct Parsed {
 class FrameReader {
  public:
   /// Builds the tag detector when --ids are given (bad tag options throw here, before the loop).
-  FrameReader(const Model& m, const ServoArgs& a) : m_(m), a_(a) {
-    if (!a.ids.empty()) tags_ = std::make_unique<TagFeatures>(a.family, a.ids, a.map, m.numFeatures());
+  /// `names`: every camera a frame may name (the model's, then any that may join); `features`:
+  /// the feature indices a frame may hold.
+  FrameReader(const Model& m, const ServoArgs& a, std::vector<std::string> names, int features)
+      : m_(m), a_(a), names_(std::move(names)), features_(features) {
+    if (!a.ids.empty()) tags_ = std::make_unique<TagFeatures>(a.family, a.ids, a.map, features_);
   }
 
   Parsed parse(const std::string& text, long line, LiveFrame& f) {
@@ -145,14 +174,15 @@ class FrameReader {
         }
         if (!o[2].is_number() || !o[3].is_number()) return fail(p, where + key + ": u and v must be numbers");
         const Observation ob{o[0].get<int>(), o[1].get<int>(), o[2].get<double>(), o[3].get<double>()};
-        if (ob.camera < 0 || ob.camera >= m_.numCameras() || ob.feature < 0 || ob.feature >= m_.numFeatures())
-          return fail(p, where + key + ": camera or feature index outside the model");
+        if (ob.camera < 0 || ob.camera >= static_cast<int>(names_.size()) || ob.feature < 0 || ob.feature >= features_)
+          return fail(p, where + key + ": camera or feature index outside the model" +
+                             (a_.durable ? " (and the --new-camera / --new-features it may learn)" : ""));
         f.obs.push_back(ob);
       }
     } else if (const auto im = j.find("images"); im != j.end()) {
       if (!tags_) return fail(p, where + "\"images\" given but no --ids: which tags are on the marker?");
-      for (int c = 0; c < m_.numCameras(); ++c) {
-        const std::string& name = m_.cameras[c].name;
+      for (int c = 0; c < static_cast<int>(names_.size()); ++c) {
+        const std::string& name = names_[static_cast<std::size_t>(c)];
         const json* path = nullptr;
         if (im->is_object() && im->contains(name)) path = &(*im)[name];
         if (im->is_array() && c < static_cast<int>(im->size())) path = &(*im)[c];
@@ -180,6 +210,8 @@ class FrameReader {
   }
   const Model& m_;
   const ServoArgs& a_;
+  std::vector<std::string> names_;
+  int features_;
   std::unique_ptr<TagFeatures> tags_;
 };
 
@@ -270,9 +302,47 @@ Eigen::VectorXd perJoint(const std::vector<double>& v, int dof, const char* opti
   return Eigen::Map<const Eigen::VectorXd>(v.data(), dof);
 }
 
+/// One event of the durable controller as a JSON line; `frame` and `t` are the live loop's.
+void writeDurableEvent(const DurableEvent& e, const LiveCommand& c) {
+  json j{{"type", "event"}, {"event", toString(e.what)}, {"frame", c.frame}, {"t", c.t}, {"module", toString(e.module)},
+         {"cameras", e.cameras}, {"detail", e.detail}};
+  if (e.what == DurableAction::Refit || e.what == DurableAction::Refined) {
+    j["samples"] = e.samples;
+    j["seconds"] = e.seconds;
+    j["error_before_px"] = jsonNumber(e.before_px);
+    j["error_after_px"] = jsonNumber(e.after_px);
+    j["forecast_ratio"] = jsonNumber(e.forecast_ratio);
+  }
+  std::fputs((j.dump() + "\n").c_str(), stdout);
+  std::fflush(stdout);
+}
+
+/// The durable controller's model after a re-learning, written atomically (the file always
+/// holds a whole model); `learned` carries the refit's forecast as dvs learn's does.
+void saveDurableModel(const std::string& path, const std::string& from, const Model& m, const DurableEvent& e,
+                      const LearnedForecast& had) {
+  json extra;
+  extra["durable"] = {{"from", from}, {"event", toString(e.what)}, {"module", toString(e.module)},
+                      {"samples", e.samples}, {"error_before_px", jsonNumber(e.before_px)},
+                      {"error_after_px", jsonNumber(e.after_px)}};
+  if (std::isfinite(e.forecast_ratio)) {
+    extra["learned"] = {{"expected_ratio", e.forecast_ratio}};
+    if (std::isfinite(had.noise_px)) extra["learned"]["noise_px"] = had.noise_px;
+    if (std::isfinite(e.after_px)) extra["learned"]["train_mean_px"] = e.after_px;
+  }
+  writeModel(path, m, extra.dump());
+}
+
 int runServo(const ServoArgs& a) {
   const Model m = readModel(a.model);
-  const std::vector<Observation> target = readTarget(a.target, m);
+  Eigen::VectorXd target_q;
+  const std::vector<Observation> target = readTarget(a.target, m, target_q);
+  if (!a.durable && (!a.new_cameras.empty() || !a.save_model.empty()))
+    throw std::invalid_argument(std::string(a.save_model.empty() ? "--new-camera" : "--save-model") +
+                                " needs --durable (only the durable controller re-learns the model)");
+  if (!a.save_model.empty()) checkOutputPath(a.save_model, {a.model}, "--save-model");
+  if (a.durable && a.no_change)
+    throw std::invalid_argument("--durable watches for changes of the world: drop --no-change-detector");
   LiveServoOptions o;
   o.gain = a.gain;
   o.max_speed = perJoint(a.max_speed, m.dof(), "--max-speed");
@@ -293,8 +363,40 @@ int runServo(const ServoArgs& a) {
                                                : "its forecast by dvs learn")
                 << ")\n";
   }
-  LiveServo servo(m, target, o);
-  FrameReader reader(m, a);
+  const LearnedForecast had = readLearnedForecast(a.model);
+  std::unique_ptr<Controller> law;
+  std::vector<std::string> names;
+  for (const Camera& c : m.cameras) names.push_back(c.name);
+  int features = m.numFeatures();
+  if (a.durable) {
+    for (const std::string& spec : a.new_cameras) {
+      o.new_cameras.push_back(parseNewCamera(spec));
+      for (const std::string& n : names)
+        if (n == o.new_cameras.back().name)
+          throw std::invalid_argument("--new-camera '" + spec + "': the model already has a camera '" + n + "'");
+      names.push_back(o.new_cameras.back().name);
+    }
+    o.new_features = a.new_features;
+    features += a.new_features;
+    DurableOptions d;
+    d.detector.noise_px = o.change.noise_px;
+    if (had.known() && had.expected_ratio >= 1) d.model_ratio = had.expected_ratio;
+    d.tag_corners = !a.ids.empty() && a.map.empty();  // the default map: tag k's corners are 4k .. 4k+3
+    d.excite_gain = 0.5;    // a real arm's joints lag a period behind the command
+    d.log_frames = false;   // the events are enough, and a live loop runs for hours
+    d.refine_while_servoing = true;  // one long task: no trials to refine between
+    d.keep_still_frames = false;     // an arm at rest keeps one frame of its view, not hundreds
+    const double gain = a.gain, damping = o.damping;
+    const int min_features = a.min_features;
+    law = makeDurableController(
+        m, [=](const Model& mm) { return makeDlsController(mm, gain, damping, min_features); }, d);
+    o.watch_changes = false;  // the durable controller watches with its own detector
+  }
+  LiveServo servo(m, target, o, std::move(law), target_q);
+  const auto* durable = a.durable ? dynamic_cast<const DurableController*>(&servo.controller()) : nullptr;
+  std::size_t events_seen = 0;
+  long refits = 0;
+  FrameReader reader(m, a, names, features);
   LineReader lines;
   LiveFrame frame;
   std::string text;
@@ -345,12 +447,28 @@ int runServo(const ServoArgs& a) {
     }
     writeCommand(c, detail);
     if (c.change_event) writeChangeEvent(c, m, servo.changeDetector());
+    if (durable) {
+      const std::vector<DurableEvent>& ev = durable->log().events;
+      for (; events_seen < ev.size(); ++events_seen) {
+        const DurableEvent& e = ev[events_seen];
+        writeDurableEvent(e, c);
+        if (!a.quiet) std::cerr << "dvs servo: " << toString(e.what) << " (" << toString(e.module) << "): " << e.detail << "\n";
+        if ((e.what == DurableAction::Refit || e.what == DurableAction::Refined) && durable->model()) {
+          ++refits;
+          if (!a.save_model.empty()) saveDurableModel(a.save_model, a.model, *durable->model(), e, had);
+        }
+      }
+    }
   }
   if (!a.quiet) {
     std::cerr << "dvs servo: " << commands << " frames";
     for (const auto& [why, n] : stops) std::cerr << ", " << n << " stopped (" << why << ")";
     const LiveCommand& c = servo.last();
     if (std::isfinite(c.error_px)) std::cerr << "; last error " << c.error_px << " px";
+    if (durable) {
+      std::cerr << "; " << refits << " re-learning(s)";
+      if (refits && !a.save_model.empty()) std::cerr << ", the model now in " << a.save_model;
+    }
     std::cerr << "\n";
   }
   return 0;
@@ -367,7 +485,15 @@ constexpr const char* kServoFooter =
     "Event:   {\"type\":\"event\",\"event\":\"change\",\"cameras\":[..],\"suggestion\":\"dvs refit ...\",...} when the\n"
     "          model's prediction error says the world changed (a bumped camera, a new tool).\n"
     "Control: qdot = -gain (J^T J + damping^2 I)^-1 J^T (s - s*), J the model's feature Jacobian, then limited\n"
-    "to --max-speed and --max-accel. Ends at the end of input (exit 0).";
+    "to --max-speed and --max-accel. Ends at the end of input (exit 0).\n"
+    "--durable: when the world changes (a bumped or refocused camera, a new camera, a new marker, changed\n"
+    "links), the robot holds still, moves by itself through a few waypoints near where it stopped (within\n"
+    "the limits) when it needs new views, re-learns only what changed, and servos on. Its steps are events:\n"
+    "          {\"type\":\"event\",\"event\":\"detected\"|\"refit\"|\"escalated\"|\"verified\"|\"refined\"|\"failed\"|\"lost\",\n"
+    "           \"module\":\"camera_pose\"|..,\"cameras\":[..],\"detail\":..}; a refit adds \"samples\", \"seconds\",\n"
+    "          \"error_before_px\", \"error_after_px\", \"forecast_ratio\". A change it cannot explain stops the\n"
+    "          robot for good (reason unexplained_change; marker_lost when nothing is seen for 20 frames).\n"
+    "          A target given as joints is predicted again by each new model; one given as pixels stays.";
 
 CommandRegistrar servo_command(
     "servo", "The live servo loop for a real robot: frames as JSON Lines on stdin, joint-velocity commands on stdout",
@@ -395,6 +521,17 @@ CommandRegistrar servo_command(
                      "the model, else 0.3)")
           ->check(dvs::app::Finite & CLI::PositiveNumber);
       sub.add_flag("--no-change-detector", a->no_change, "Do not watch for changes of the world");
+      sub.add_flag("--durable", a->durable,
+                   "Re-learn what changed when the world changes, and servo on (see below; the robot moves by itself "
+                   "for a few frames to re-learn)");
+      sub.add_option("--save-model", a->save_model,
+                     "With --durable: write the model here after every re-learning (atomically; the model given stays)");
+      sub.add_option("--new-camera", a->new_cameras,
+                     "With --durable: a camera that may join, NAME:WIDTHxHEIGHT (repeat in index order; its detections "
+                     "are camera <model's cameras> + k)");
+      sub.add_option("--new-features", a->new_features,
+                     "With --durable: feature indices after the model's a new marker may use (default 64)")
+          ->check(CLI::Range(0, 4096));
       sub.add_option("--ids", a->ids, "Tag ids on the marker, for frames with images (as dvs detect)")->delimiter(',');
       sub.add_option("--family", a->family, "Tag family for frames with images (default tag36h11)");
       sub.add_option("--map", a->map, "Corner to feature map for frames with images (as dvs detect)");

@@ -1,17 +1,20 @@
-// dvs synth: a synthetic dataset with its true model (for tests and experiments).
+// dvs synth: a synthetic dataset with its true model (for tests and experiments), of the
+// world as drawn or after one change of it (a moved camera, a new marker, ...).
 #include <iostream>
 #include <random>
+#include <stdexcept>
 
 #include "commands.hpp"
 #include "dvs/evaluate.hpp"
 #include "dvs/synth.hpp"
+#include "dvs/world_change.hpp"
 #include "options.hpp"
 
 namespace {
 
 struct SynthArgs {
   dvs::SynthOptions o;
-  std::string out, truth_out, test_out;
+  std::string out, truth_out, test_out, change;
   int test_samples = 0;
   std::vector<double> lens;
   bool quiet = false;
@@ -49,6 +52,10 @@ dvs::app::CommandRegistrar synth_command("synth", "Write a synthetic dataset (an
                "adds empty ones)");
   app.add_option("--round", a->o.round_px, "round pixels to this step (1 = whole pixels)")->capture_default_str()->check(dvs::app::Finite & CLI::Range(0.0, 100.0));
   dvs::app::addSeedOption(app, "--seed", a->o.seed, UINT64_MAX, "random seed (default 1)");
+  app.add_option("--change", a->change,
+                 "draw the samples after this change of the world: camera_moved, camera_added, camera_refocused, "
+                 "marker_swapped or kinematics_changed (sized as dvs adapt's; the same --seed gives the same world "
+                 "before it, and --truth-out writes the changed one)");
   app.add_flag("--quiet", a->quiet, "print nothing");
   return [a]() {
     dvs::checkOutputPath(a->out, {}, "--out");
@@ -57,21 +64,38 @@ dvs::app::CommandRegistrar synth_command("synth", "Write a synthetic dataset (an
     dvs::checkDistinctOutputs({{"--out", a->out}, {"--truth-out", a->truth_out}, {"--test-out", a->test_out}});
     if (a->lens.size() == 4) a->o.distortion = Eigen::Vector4d(a->lens[0], a->lens[1], a->lens[2], a->lens[3]);
     std::mt19937_64 rng(a->o.seed);
-    const dvs::Model truth = dvs::synthModel(a->o, rng);
+    dvs::Model truth = dvs::synthModel(a->o, rng);
     const Eigen::VectorXd home = dvs::synthHome(truth, a->o);
-    const dvs::Dataset d = dvs::synthDataset(truth, home, a->o, a->o.samples, rng);
+    std::vector<char> present;
+    std::string changed;
+    if (!a->change.empty()) {
+      dvs::ChangeKind k;
+      try {
+        k = dvs::changeKindFromString(a->change);
+      } catch (const std::invalid_argument& e) {
+        throw std::invalid_argument(std::string("--change: ") + e.what());
+      }
+      // its own stream (as in dvs adapt): the samples come from the same stream as without it
+      std::mt19937_64 crng(dvs::changeSeed(a->o.seed, k));
+      const dvs::WorldChange c = dvs::randomChange(k, truth, home, crng);
+      truth = dvs::applyChange(truth, c, present);
+      changed = c.describe();
+    }
+    const dvs::Dataset d = dvs::synthDataset(truth, home, a->o, a->o.samples, rng, present);
     dvs::writeDataset(a->out, d);
     if (!a->truth_out.empty()) dvs::writeModel(a->truth_out, truth, R"({"source":"dvs synth"})");
     if (!a->test_out.empty()) {
       dvs::SynthOptions t = a->o;
       t.outlier_rate = 0;
-      const dvs::Dataset test = dvs::synthDataset(truth, home, t, a->test_samples > 0 ? a->test_samples : 100, rng);
+      const dvs::Dataset test =
+          dvs::synthDataset(truth, home, t, a->test_samples > 0 ? a->test_samples : 100, rng, present);
       dvs::writeDataset(a->test_out, test);
     }
     if (!a->quiet) {
       const auto ev = dvs::evaluate(truth, d);
       std::cerr << "wrote " << a->out << ": " << d.samples.size() << " samples, " << d.numObservations()
                 << " detections; noise floor of the true model " << ev.overall.mean << " px (mean)\n";
+      if (!changed.empty()) std::cerr << "the world changed before them: " << changed << "\n";
     }
     return 0;
   };
