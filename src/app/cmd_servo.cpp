@@ -32,7 +32,7 @@ using json = nlohmann::json;
 
 struct ServoArgs {
   std::string model, target, family = "tag36h11", map, save_model;
-  std::vector<int> ids;
+  std::vector<int> ids, new_ids;
   std::vector<std::string> new_cameras;  ///< NAME:WIDTHxHEIGHT
   int new_features = 64;
   std::vector<double> max_speed{0.5}, max_accel{2.0};
@@ -127,7 +127,9 @@ class FrameReader {
   /// the feature indices a frame may hold.
   FrameReader(const Model& m, const ServoArgs& a, std::vector<std::string> names, int features)
       : m_(m), a_(a), names_(std::move(names)), features_(features) {
-    if (!a.ids.empty()) tags_ = std::make_unique<TagFeatures>(a.family, a.ids, a.map, features_);
+    std::vector<int> ids = a.ids;  // a new marker's tags after the old ones: features after the model's
+    ids.insert(ids.end(), a.new_ids.begin(), a.new_ids.end());
+    if (!ids.empty()) tags_ = std::make_unique<TagFeatures>(a.family, ids, a.map, features_);
   }
 
   Parsed parse(const std::string& text, long line, LiveFrame& f) {
@@ -341,6 +343,19 @@ int runServo(const ServoArgs& a) {
     throw std::invalid_argument(std::string(a.save_model.empty() ? "--new-camera" : "--save-model") +
                                 " needs --durable (only the durable controller re-learns the model)");
   if (!a.save_model.empty()) checkOutputPath(a.save_model, {a.model}, "--save-model");
+  if (!a.new_ids.empty()) {
+    if (!a.durable) throw std::invalid_argument("--new-ids needs --durable (only the durable controller learns a new marker)");
+    if (a.ids.empty() || !a.map.empty())
+      throw std::invalid_argument("--new-ids needs --ids and the default corner map (tag k's corners are features 4k..4k+3)");
+    if (4 * static_cast<int>(a.ids.size()) != m.numFeatures())
+      throw std::invalid_argument("--new-ids: --ids gives " + std::to_string(a.ids.size()) + " tags, " +
+                                  std::to_string(4 * a.ids.size()) + " corners, the model has " +
+                                  std::to_string(m.numFeatures()) + " features: the new tags' corners would not follow them");
+    if (4 * static_cast<int>(a.new_ids.size()) > a.new_features)
+      throw std::invalid_argument("--new-ids: " + std::to_string(a.new_ids.size()) + " tags need " +
+                                  std::to_string(4 * a.new_ids.size()) + " new features, --new-features is " +
+                                  std::to_string(a.new_features));
+  }
   if (a.durable && a.no_change)
     throw std::invalid_argument("--durable watches for changes of the world: drop --no-change-detector");
   LiveServoOptions o;
@@ -529,6 +544,10 @@ CommandRegistrar servo_command(
       sub.add_option("--new-camera", a->new_cameras,
                      "With --durable: a camera that may join, NAME:WIDTHxHEIGHT (repeat in index order; its detections "
                      "are camera <model's cameras> + k)");
+      sub.add_option("--new-ids", a->new_ids,
+                     "With --durable and --ids: tags of a marker that may replace it (or join it), their corners "
+                     "features after the model's")
+          ->delimiter(',');
       sub.add_option("--new-features", a->new_features,
                      "With --durable: feature indices after the model's a new marker may use (default 64)")
           ->check(CLI::Range(0, 4096));

@@ -82,4 +82,10 @@ refused same_name "the model already has a camera 'cam0'" "$DVS" servo --durable
   --new-camera cam0:640x480
 refused no_watch "drop --no-change-detector" "$DVS" servo --durable --no-change-detector --model truth.json --target target.json
 refused save_over_model "--save-model" "$DVS" servo --durable --model truth.json --target target.json --save-model truth.json
+refused newids_alone "--new-ids needs --durable" "$DVS" servo --model truth.json --target target.json --ids 0,1,2 --new-ids 3
+refused newids_noids "--new-ids needs --ids" "$DVS" servo --durable --model truth.json --target target.json --new-ids 3
+refused newids_count "--ids gives 2 tags, 8 corners, the model has 12 features" "$DVS" servo --durable --model truth.json \
+  --target target.json --ids 0,1 --new-ids 3
+refused newids_many "--new-ids: 3 tags need 12 new features, --new-features is 8" "$DVS" servo --durable \
+  --model truth.json --target target.json --ids 0,1,2 --new-ids 3,4,5 --new-features 8
 finish

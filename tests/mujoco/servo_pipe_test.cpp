@@ -9,6 +9,8 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -228,6 +230,127 @@ TEST(ServoPipe, ConvergesOnTheSimulatedUr5AndStopsOnBadFrames) {
   servo.closeInput();
   EXPECT_EQ(servo.readLine(2.0), "") << "output after the end of input";
   EXPECT_EQ(servo.wait(), 0);
+}
+
+// dvs servo --durable in the same loop: a camera bumped (frames of detections), or the marker
+// swapped for one with other tags (frames of image files, the new tags named by --new-ids),
+// while the arm closes in on a target given as joints, is named within three frames,
+// re-learned from the rendered frames, and the task ends under 1 px from the target's
+// detections in the changed world, within the limits.
+void runDurablePipe(std::uint64_t seed, bool swap) {
+  SCOPED_TRACE("seed " + std::to_string(seed) + (swap ? ", marker swapped" : ", camera bumped"));
+  const Scenario sc = loadScenario(std::string(DVS_SOURCE_DIR_FOR_TESTS) + "/scenarios/ur5.yaml");
+  sim::MujocoWorld world(sc.world);
+  const fs::path dir = fs::path(DVS_BINARY_DIR) / "test_scratch" / "servo_pipe_durable";
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  writeModel((dir / "model.json").string(), world.truth());
+  std::mt19937_64 rng(seed);
+  Eigen::VectorXd qt, q0;
+  std::vector<Observation> target, start;
+  ASSERT_TRUE(sampleVisibleConfiguration(world, world.home(), 0.2, 10, rng, qt, target));
+  ASSERT_TRUE(sampleVisibleConfiguration(world, world.home(), 0.2, 10, rng, q0, start));
+  std::ofstream((dir / "target.json").string()) << json{{"q", std::vector<double>(qt.data(), qt.data() + qt.size())}}.dump();
+  const double vmax = 0.4, amax = 1.5, dt = 0.1;
+  const std::string saved = (dir / "now.json").string();
+  Eigen::VectorXd q = q0, prev = Eigen::VectorXd::Zero(q.size());
+  Child servo({DVS_EXE, "servo", "--durable", "--model", (dir / "model.json").string(), "--target",
+               (dir / "target.json").string(), "--max-speed", "0.4", "--max-accel", "1.5", "--gain", "1",
+               "--timeout", "0", "--ids", "0,1,2", "--new-ids", "3,4,5", "--save-model", saved, "-q"});
+  // a frame as the robot stack sends it: detections, or (swap) the cameras' images
+  auto frame = [&](double t) {
+    if (!swap) return frameLine(t, q, world.observe());
+    json im;
+    for (int c = 0; c < static_cast<int>(sc.world.cameras.size()); ++c) {
+      Image img;
+      EXPECT_TRUE(world.image(c, img));
+      const std::string p = (dir / (sc.world.cameras[c].name + ".png")).string();
+      sim::writeAnnotatedPng(p, img, {}, c);
+      im[sc.world.cameras[c].name] = p;
+    }
+    return json{{"t", t}, {"q", std::vector<double>(q.data(), q.data() + q.size())}, {"images", im}}.dump();
+  };
+  const int bump_at = 15;
+  int settled = 0, k = 0, violations = 0, detected = -1;
+  std::vector<json> events;
+  double error = 0;
+  for (; k < 300 && (settled < 5 || k < bump_at + 40); ++k) {
+    if (k == bump_at && swap) {
+      MarkerSpec m;  // as scenarios/durable.yaml swaps it
+      m.cube_size = 0.07;
+      m.ids = {3, 4, 5};
+      m.offset = Vec3(0.01, 0, 0.04);
+      world.swapMarker(m);
+    } else if (k == bump_at) {
+      Iso3 T = Iso3::Identity();
+      T.translation() = Vec3(0.012, -0.008, 0.01);
+      T.linear() = Eigen::AngleAxisd(0.03, Vec3(0.3, 1, 0).normalized()).toRotationMatrix();
+      world.moveCameraBy(0, T);
+    }
+    world.setJoints(q);
+    servo.send(frame(k * dt));
+    const std::size_t had = events.size();
+    const json c = servo.command(&events, 30);
+    ASSERT_TRUE(c.is_object()) << "no command for frame " << k;
+    for (std::size_t i = had; i < events.size(); ++i)
+      if (events[i]["event"] == "detected" && detected < 0 && k >= bump_at) detected = k;
+    const std::vector<double> v = c["qdot"];
+    const Eigen::VectorXd qdot = Eigen::Map<const Eigen::VectorXd>(v.data(), q.size());
+    if (!c["stop"].get<bool>()) {
+      violations += qdot.cwiseAbs().maxCoeff() > vmax + 1e-6;
+      violations += (qdot - prev).cwiseAbs().maxCoeff() > amax * dt + 1e-6;
+    }
+    if (c.contains("error_px")) error = c["error_px"];
+    settled = c["converged"].get<bool>() && k > bump_at ? settled + 1 : 0;
+    prev = qdot;
+    q += qdot * dt;
+  }
+  std::string log;
+  for (const json& e : events) log += " [" + std::to_string(e.value("frame", -1)) + " " + e.value("event", "") + " " + e.value("module", "") + "]";
+  // against the tags' detections at the target joints in the bumped world (each corner within
+  // a few tenths of a pixel of its true place), not against what the model predicts
+  world.setJoints(q);
+  const std::vector<Observation> at = world.observe();
+  world.setJoints(qt);
+  const std::vector<Observation> want = world.observe();
+  double sum = 0;
+  int n = 0;
+  for (const Observation& a : at)
+    for (const Observation& b : want)
+      if (a.camera == b.camera && a.feature == b.feature) sum += std::hypot(a.u - b.u, a.v - b.v), ++n;
+  const double true_px = n ? sum / n : NAN;
+  std::cout << "dvs servo --durable, seed " << seed << (swap ? ", marker swapped" : ", camera bumped") << ":" << log << "; " << k << " frames, " << error << " px to its target, " << true_px
+            << " px from the target's detections in the changed world\n";
+  ASSERT_GE(detected, 0) << "the bump was not seen:" << log;
+  EXPECT_LE(detected - bump_at, 2) << "named within three frames";
+  bool refit = false;
+  for (const json& e : events) {
+    refit = refit || (e["event"] == "refit" &&
+                      (swap ? e["module"] == "new_features"
+                            : e["module"] == "camera_pose" && e["cameras"] == json::array({sc.world.cameras[0].name})));
+    EXPECT_NE(e["event"], "failed") << e.dump();
+    EXPECT_NE(e["event"], "lost") << e.dump();
+  }
+  EXPECT_TRUE(refit) << "no refit of " << (swap ? "the new marker" : "camera 0's pose") << ":" << log;
+  EXPECT_EQ(violations, 0) << "a command past the limits";
+  EXPECT_GE(settled, 5) << "not settled: " << error << " px";
+  EXPECT_GT(n, 8);
+  EXPECT_LT(true_px, 1.0);
+  EXPECT_TRUE(fs::exists(saved)) << "no re-learned model written";
+  servo.closeInput();
+  EXPECT_EQ(servo.wait(), 0);
+}
+
+TEST(ServoPipe, DurableReLearnsABumpedCameraAndEndsOnTheTarget) {
+  const char* seeds = std::getenv("DVS_PIPE_SEEDS");  // more, to look at the spread: "12 13 14 ..."
+  std::istringstream in(seeds ? seeds : "12 13");
+  for (std::uint64_t s; in >> s;) runDurablePipe(s, false);
+}
+
+TEST(ServoPipe, DurableLearnsANewMarkerFromImagesAndEndsOnTheTarget) {
+  const char* seeds = std::getenv("DVS_PIPE_SEEDS");
+  std::istringstream in(seeds ? seeds : "12");
+  for (std::uint64_t s; in >> s;) runDurablePipe(s, true);
 }
 
 }  // namespace
