@@ -32,7 +32,8 @@
 // command counts as zero, so the next command obeys the acceleration limit from rest.
 //
 // Every accepted frame is also given to a ChangeDetector (adapt.hpp); `change_event` says when
-// a change is first seen (and again when it has cleared and comes back).
+// a change is first seen (and again when it has cleared and comes back). Not with a re-learning
+// controller, which watches with its own (and says what it did in its own log).
 //
 // step() with the default law allocates nothing once the object is built (the reason strings
 // are fixed literals; ChangeDetector::add is the exception, off the control path when
@@ -59,7 +60,7 @@ struct LiveServoOptions {
   double max_age = 0;          ///< frames older than this at `now` are stale (s; 0: no check)
   int min_features = 4;        ///< fewer matched (camera, feature) pairs stop the robot
   double tolerance_px = 1.0;   ///< the command says "converged" when the mean error is below this
-  bool watch_changes = true;   ///< run the change detector on every frame
+  bool watch_changes = true;   ///< run the change detector on every frame (not with a re-learning controller)
   ChangeDetectorOptions change;
   /// For a re-learning controller: cameras that may join, in index order after the model's
   /// (detections of camera model.numCameras() + k are new_cameras[k]'s; their names and image

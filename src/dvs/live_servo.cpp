@@ -75,10 +75,12 @@ LiveServo::LiveServo(const Model& model, const std::vector<Observation>& target,
 }
 
 void LiveServo::grow(const std::vector<Observation>& obs) {
+  const int nc = model_.numCameras() + static_cast<int>(o_.new_cameras.size());
+  const int m = model_.numFeatures() + o_.new_features;
   int C = current_.cameras, M = current_.features;
-  for (const Observation& o : obs) {
-    C = std::max(C, o.camera + 1);
-    M = std::max(M, o.feature + 1);
+  for (const Observation& o : obs) {  // (step() refuses a frame beyond nc and m before)
+    C = std::max(C, std::min(o.camera + 1, nc));
+    M = std::max(M, std::min(o.feature + 1, m));
   }
   if (C == current_.cameras && M == current_.features) return;
   current_.resize(C, M);
@@ -129,7 +131,7 @@ const LiveCommand& LiveServo::step(const LiveFrame& f, double now) {
   if (!halted_.empty()) return refuse(halted_.c_str());
 
   cmd_.change_event = false;
-  if (o_.watch_changes) {
+  if (o_.watch_changes && !learns_) {  // a re-learning controller watches with its own detector
     const bool changed = detector_.add(f.q, f.obs);
     cmd_.change_event = changed && !was_changed_;
     was_changed_ = changed;
