@@ -115,13 +115,35 @@ std::string frameLine(double t, const Eigen::VectorXd& q, const std::vector<Obse
   return j.dump();
 }
 
+/// A fresh scratch folder of the test's, holding `m` as model.json.
+fs::path scratchWithModel(const std::string& name, const Model& m) {
+  const fs::path dir = fs::path(DVS_BINARY_DIR) / "test_scratch" / name;
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  writeModel((dir / "model.json").string(), m);
+  return dir;
+}
+
+/// A frame as a robot stack with cameras sends it: the joints and each camera's image, written
+/// to `dir` as CAMERA.png (the world at q). Empty when a camera renders nothing.
+std::string imagesFrameLine(sim::MujocoWorld& world, const Scenario& sc, const fs::path& dir, double t,
+                            const Eigen::VectorXd& q) {
+  world.setJoints(q);
+  json im;
+  for (int c = 0; c < static_cast<int>(sc.world.cameras.size()); ++c) {
+    Image img;
+    if (!world.image(c, img)) return "";
+    const std::string p = (dir / (sc.world.cameras[c].name + ".png")).string();
+    sim::writeAnnotatedPng(p, img, {}, c);
+    im[sc.world.cameras[c].name] = p;
+  }
+  return json{{"t", t}, {"q", std::vector<double>(q.data(), q.data() + q.size())}, {"images", im}}.dump();
+}
+
 TEST(ServoPipe, ConvergesOnTheSimulatedUr5AndStopsOnBadFrames) {
   const Scenario sc = loadScenario(std::string(DVS_SOURCE_DIR_FOR_TESTS) + "/scenarios/ur5.yaml");
   sim::MujocoWorld world(sc.world);
-  const fs::path dir = fs::path(DVS_BINARY_DIR) / "test_scratch" / "servo_pipe";
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  writeModel((dir / "model.json").string(), world.truth());
+  const fs::path dir = scratchWithModel("servo_pipe", world.truth());
 
   std::mt19937_64 rng(11);
   Eigen::VectorXd qt, q0;
@@ -171,16 +193,9 @@ TEST(ServoPipe, ConvergesOnTheSimulatedUr5AndStopsOnBadFrames) {
   // the same frame as image files: the servo detects the tags itself and agrees
   world.setJoints(q);
   const std::vector<Observation> now = world.observe();
-  json im;
-  for (int c = 0; c < static_cast<int>(sc.world.cameras.size()); ++c) {
-    Image img;
-    ASSERT_TRUE(world.image(c, img));
-    const std::string p = (dir / (sc.world.cameras[c].name + ".png")).string();
-    sim::writeAnnotatedPng(p, img, {}, c);
-    im[sc.world.cameras[c].name] = p;
-  }
-  json f{{"t", t}, {"q", std::vector<double>(q.data(), q.data() + q.size())}, {"images", im}};
-  servo.send(f.dump());
+  const std::string f = imagesFrameLine(world, sc, dir, t, q);
+  ASSERT_FALSE(f.empty()) << "a camera rendered nothing";
+  servo.send(f);
   json c = servo.command();
   ASSERT_TRUE(c.is_object());
   EXPECT_FALSE(c["stop"].get<bool>()) << c.dump();
@@ -241,10 +256,7 @@ void runDurablePipe(std::uint64_t seed, bool swap) {
   SCOPED_TRACE("seed " + std::to_string(seed) + (swap ? ", marker swapped" : ", camera bumped"));
   const Scenario sc = loadScenario(std::string(DVS_SOURCE_DIR_FOR_TESTS) + "/scenarios/ur5.yaml");
   sim::MujocoWorld world(sc.world);
-  const fs::path dir = fs::path(DVS_BINARY_DIR) / "test_scratch" / "servo_pipe_durable";
-  fs::remove_all(dir);
-  fs::create_directories(dir);
-  writeModel((dir / "model.json").string(), world.truth());
+  const fs::path dir = scratchWithModel("servo_pipe_durable", world.truth());
   std::mt19937_64 rng(seed);
   Eigen::VectorXd qt, q0;
   std::vector<Observation> target, start;
@@ -258,18 +270,7 @@ void runDurablePipe(std::uint64_t seed, bool swap) {
                (dir / "target.json").string(), "--max-speed", "0.4", "--max-accel", "1.5", "--gain", "1",
                "--timeout", "0", "--ids", "0,1,2", "--new-ids", "3,4,5", "--save-model", saved, "-q"});
   // a frame as the robot stack sends it: detections, or (swap) the cameras' images
-  auto frame = [&](double t) {
-    if (!swap) return frameLine(t, q, world.observe());
-    json im;
-    for (int c = 0; c < static_cast<int>(sc.world.cameras.size()); ++c) {
-      Image img;
-      EXPECT_TRUE(world.image(c, img));
-      const std::string p = (dir / (sc.world.cameras[c].name + ".png")).string();
-      sim::writeAnnotatedPng(p, img, {}, c);
-      im[sc.world.cameras[c].name] = p;
-    }
-    return json{{"t", t}, {"q", std::vector<double>(q.data(), q.data() + q.size())}, {"images", im}}.dump();
-  };
+  auto frame = [&](double t) { return swap ? imagesFrameLine(world, sc, dir, t, q) : frameLine(t, q, world.observe()); };
   const int bump_at = 15;
   int settled = 0, k = 0, violations = 0, detected = -1;
   std::vector<json> events;
@@ -288,7 +289,9 @@ void runDurablePipe(std::uint64_t seed, bool swap) {
       world.moveCameraBy(0, T);
     }
     world.setJoints(q);
-    servo.send(frame(k * dt));
+    const std::string line = frame(k * dt);
+    ASSERT_FALSE(line.empty()) << "a camera rendered nothing at frame " << k;
+    servo.send(line);
     const std::size_t had = events.size();
     const json c = servo.command(&events, 30);
     ASSERT_TRUE(c.is_object()) << "no command for frame " << k;
