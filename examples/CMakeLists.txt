@@ -14,6 +14,9 @@ target_link_libraries(learn_and_evaluate PRIVATE DurableVS::core)
 add_executable(watch_and_refit watch_and_refit.cpp)
 target_link_libraries(watch_and_refit PRIVATE DurableVS::core)
 
+add_executable(durable_live durable_live.cpp)
+target_link_libraries(durable_live PRIVATE DurableVS::core)
+
 if(TARGET DurableVS::visp)
   add_executable(servo_with_visp servo_with_visp.cpp)
   target_link_libraries(servo_with_visp PRIVATE DurableVS::visp)

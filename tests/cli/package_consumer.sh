@@ -3,7 +3,8 @@
 #  - the installed dvs finds its shipped robots and scenarios in PREFIX/share (not the source
 #    tree): synth a UR5 dataset with it, and run a small scenario from the installed copy;
 #  - examples/ is configured and built on its own against find_package(DurableVS), as a user's
-#    project would be, and its programs run: learn_and_evaluate must reach the noise floor.
+#    project would be, and its programs run: learn_and_evaluate must reach the noise floor,
+#    durable_live end its task under 1 px after a bumped camera.
 # usage: package_consumer.sh DVS_EXE SCRATCH_DIR SOURCE_DIR
 source "$(dirname "$0")/lib/setup.bash" "$@"
 needs cmake
@@ -41,6 +42,7 @@ check reaches_floor bash -c "
   echo learned \$learned floor \$floor
   awk -v a=\"\$learned\" -v b=\"\$floor\" 'BEGIN { exit !(a > 0 && b > 0 && a <= 1.15 * b) }'"
 check watch_and_refit "$S/consumer/watch_and_refit"
+check durable_live "$S/consumer/durable_live"
 [ -x "$S/consumer/servo_with_visp" ] && check servo_with_visp "$S/consumer/servo_with_visp"
 echo "$passed passed, $failed failed"
 [ "$failed" -eq 0 ]
