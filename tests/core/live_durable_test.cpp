@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <iostream>
+#include <map>
 
 #include "dvs/durable.hpp"
 #include "dvs/evaluate.hpp"
@@ -29,9 +30,15 @@ struct LiveDurableRig : ServoRig {
     so.noise_px = kNoisePx;
     so.seed = seed;
     std::mt19937_64 rng(seed);
-    LearnOptions lo;
-    lo.seed = seed;
-    learned = learn(synthDataset(truth, home, so, 50, rng), lo);
+    const Dataset train = synthDataset(truth, home, so, 50, rng);
+    // learned once per seed for all the tests here (the same seed draws the same samples)
+    static std::map<std::uint64_t, Model> cache;
+    if (!cache.count(seed)) {
+      LearnOptions lo;
+      lo.seed = seed;
+      cache[seed] = learn(train, lo);
+    }
+    learned = cache[seed];
     std::vector<Observation> start;
     EXPECT_TRUE(sampleVisibleConfiguration(*world, home, 0.2, 12, rng, qt, seen_at_target));
     EXPECT_TRUE(sampleVisibleConfiguration(*world, home, 0.2, 12, rng, q0, start));
