@@ -256,7 +256,9 @@ void runDurablePipe(std::uint64_t seed, bool swap) {
   SCOPED_TRACE("seed " + std::to_string(seed) + (swap ? ", marker swapped" : ", camera bumped"));
   const Scenario sc = loadScenario(std::string(DVS_SOURCE_DIR_FOR_TESTS) + "/scenarios/ur5.yaml");
   sim::MujocoWorld world(sc.world);
-  const fs::path dir = scratchWithModel("servo_pipe_durable", world.truth());
+  // a folder of its own: ctest runs the two cases at once
+  const fs::path dir =
+      scratchWithModel("servo_pipe_durable_" + std::string(swap ? "swap_" : "bump_") + std::to_string(seed), world.truth());
   std::mt19937_64 rng(seed);
   Eigen::VectorXd qt, q0;
   std::vector<Observation> target, start;
