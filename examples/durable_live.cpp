@@ -42,12 +42,8 @@ int main() {
   o.gain = 1.0;
   o.max_speed = Eigen::VectorXd::Constant(learned.dof(), 0.3);  // rad/s
   o.max_accel = Eigen::VectorXd::Constant(learned.dof(), 1.0);  // rad/s^2
-  dvs::DurableOptions d;
+  dvs::DurableOptions d = dvs::liveDurableOptions();  // joints a frame late, one long task
   d.detector.noise_px = so.noise_px;
-  d.excite_gain = 0.5;               // joints a frame late: half the deadbeat gain
-  d.log_frames = false;              // one long task: keep the events only
-  d.refine_while_servoing = true;
-  d.keep_still_frames = false;
   auto law = dvs::makeDurableController(
       learned, [&](const dvs::Model& m) { return dvs::makeDlsController(m, o.gain, o.damping); }, d);
   const auto& durable = *law;

@@ -109,6 +109,12 @@ struct DurableOptions {
   std::string validate() const;
 };
 
+/// The options for a live loop on a real arm (dvs servo --durable, LiveServo): half the
+/// excitation gain (the joints lag a period behind the command), the events without a frame
+/// log (the loop runs for hours), the module fitted again during the task (there are no trials
+/// to refine between), and an arm at rest keeping one frame of its view, not hundreds.
+DurableOptions liveDurableOptions();
+
 /// What the durable controller is doing in a frame.
 enum class DurableState {
   Servo,   ///< the task (or holding still until the marker comes back)

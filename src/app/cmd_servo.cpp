@@ -393,14 +393,10 @@ int runServo(const ServoArgs& a) {
     }
     o.new_features = a.new_features;
     features += a.new_features;
-    DurableOptions d;
+    DurableOptions d = liveDurableOptions();
     d.detector.noise_px = o.change.noise_px;
     if (had.known() && had.expected_ratio >= 1) d.model_ratio = had.expected_ratio;
     d.tag_corners = !a.ids.empty() && a.map.empty();  // the default map: tag k's corners are 4k .. 4k+3
-    d.excite_gain = 0.5;    // a real arm's joints lag a period behind the command
-    d.log_frames = false;   // the events are enough, and a live loop runs for hours
-    d.refine_while_servoing = true;  // one long task: no trials to refine between
-    d.keep_still_frames = false;     // an arm at rest keeps one frame of its view, not hundreds
     const double gain = a.gain, damping = o.damping;
     const int min_features = a.min_features;
     law = makeDurableController(

@@ -96,6 +96,15 @@ std::string DurableOptions::validate() const {
   return learn.validate();
 }
 
+DurableOptions liveDurableOptions() {
+  DurableOptions d;
+  d.excite_gain = 0.5;
+  d.log_frames = false;
+  d.refine_while_servoing = true;
+  d.keep_still_frames = false;
+  return d;
+}
+
 namespace {
 
 /// Mean pixel error of m over the (camera, feature) pairs of d it knows, of the cameras `cams`

@@ -68,12 +68,8 @@ LiveServoOptions liveOptions(int dof) {
 }
 
 std::unique_ptr<Controller> durableLaw(const Model& learned, const LiveServoOptions& o) {
-  DurableOptions d;
+  DurableOptions d = liveDurableOptions();  // as dvs servo --durable: the joints below lag a period behind
   d.detector.noise_px = kNoisePx;
-  d.excite_gain = 0.5;  // as dvs servo --durable: the joints below lag a period behind
-  d.log_frames = false;
-  d.refine_while_servoing = true;
-  d.keep_still_frames = false;
   const double gain = o.gain, damping = o.damping;
   return makeDurableController(
       learned, [=](const Model& m) { return makeDlsController(m, gain, damping); }, d);
