@@ -39,6 +39,10 @@ struct Camera {
 /// The centre of an image of width x height pixels, pixel centres at integer coordinates:
 /// where a camera's principal point usually is.
 inline Vec2 imageCentre(int width, int height) { return Vec2(0.5 * width - 0.5, 0.5 * height - 0.5); }
+/// A pixel within the camera's image: between the first and last pixel centres.
+inline bool insideImage(const Camera& cam, double u, double v) {
+  return u >= 0 && v >= 0 && u <= cam.width - 1 && v <= cam.height - 1;
+}
 
 /// The learned (or true) model. Parameter vector layout (see offset functions):
 ///   base(6) | dh(4n, row-major [theta_offset, d, a, alpha]) | features(3m) |

@@ -189,6 +189,9 @@ class ServoTrial {
 /// (pairs predicted behind a camera are left out).
 std::vector<Observation> predictedObservations(const Model& m, const Eigen::VectorXd& q,
                                                const std::vector<Observation>& like);
+/// The same, keeping only the pixels inside their camera's image (insideImage): a target
+/// given as joints, the features a camera would see there.
+std::vector<Observation> predictedInImage(const Model& m, const Eigen::VectorXd& q, const std::vector<Observation>& like);
 
 /// Draws a random configuration around `center` (Gaussian, std `sigma_rad` per joint, clamped
 /// inside the limits with a 5% margin) at which at least `min_visible` features are detected

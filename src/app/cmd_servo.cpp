@@ -104,11 +104,7 @@ std::vector<Observation> readTarget(const std::string& path, const Model& m, Eig
     std::vector<Observation> all;
     for (int c = 0; c < m.numCameras(); ++c)
       for (int f = 0; f < m.numFeatures(); ++f) all.push_back({c, f, 0, 0});
-    for (const Observation& o : predictedObservations(m, qt, all)) {
-      const Camera& cam = m.cameras[o.camera];
-      if (o.u >= 0 && o.v >= 0 && o.u <= cam.width - 1 && o.v <= cam.height - 1) out.push_back(o);
-    }
-    return out;
+    return predictedInImage(m, qt, all);
   }
   throw FormatError(path + ": expected \"obs\" (target pixels) or \"q\" (target joints)");
 }

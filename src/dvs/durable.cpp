@@ -713,13 +713,7 @@ class Durable final : public DurableController {
       for (const Observation& o : s.obs) pairs.insert({o.camera, o.feature});
     std::vector<Observation> like;
     for (const auto& [c, j] : pairs) like.push_back({c, j, 0, 0});
-    std::vector<Observation> pred = predictedObservations(model_, target_q_, like);
-    std::vector<Observation> inside;
-    for (const Observation& o : pred) {
-      const Camera& cam = model_.cameras[static_cast<std::size_t>(o.camera)];
-      if (o.u >= 0 && o.v >= 0 && o.u <= cam.width - 1 && o.v <= cam.height - 1) inside.push_back(o);
-    }
-    target_ = std::move(inside);
+    target_ = predictedInImage(model_, target_q_, like);
     retargeted_ = true;
   }
 

@@ -282,7 +282,7 @@ Eigen::MatrixXd pixelRows(const Model& m, Workspace& ws, const Eigen::VectorXd& 
       if (!seen[j]) continue;
       Vec2 uv;
       if (!projectWithJacobians(m, ws, c, j, uv, ws.J)) continue;
-      if (uv.x() < 0 || uv.y() < 0 || uv.x() > cam.width - 1 || uv.y() > cam.height - 1) continue;
+      if (!insideImage(cam, uv.x(), uv.y())) continue;
       Eigen::Matrix<double, 2, Eigen::Dynamic> r = Eigen::Matrix<double, 2, Eigen::Dynamic>::Zero(2, pm.free);
       auto put = [&](int full, const Eigen::Ref<const Eigen::Vector2d>& col) {
         if (pm.index[full] >= 0) r.col(pm.index[full]) += col;

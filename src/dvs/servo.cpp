@@ -297,6 +297,14 @@ std::vector<Observation> predictedObservations(const Model& m, const Eigen::Vect
   return out;
 }
 
+std::vector<Observation> predictedInImage(const Model& m, const Eigen::VectorXd& q, const std::vector<Observation>& like) {
+  std::vector<Observation> out = predictedObservations(m, q, like);
+  out.erase(std::remove_if(out.begin(), out.end(),
+                           [&](const Observation& o) { return !insideImage(m.cameras[static_cast<std::size_t>(o.camera)], o.u, o.v); }),
+            out.end());
+  return out;
+}
+
 bool sampleVisibleConfiguration(World& world, const Eigen::VectorXd& center, double sigma_rad, int min_visible,
                                 std::mt19937_64& rng, Eigen::VectorXd& q, std::vector<Observation>& obs,
                                 int attempts) {

@@ -2,6 +2,7 @@
 // learned-inference) converging in a ModelWorld driven by the true model.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -66,6 +67,33 @@ TEST(FeatureTable, MeanErrorOverMatchedFeaturesOnly) {
   b.fill({});
   EXPECT_TRUE(std::isnan(meanFeatureError(a, b, &n)));
   EXPECT_EQ(n, 0);
+}
+
+// A target given as joints keeps the features its camera would see there: the pixels between
+// the first and last pixel centres of each image.
+TEST(Servo, PredictedInImageKeepsThePixelsInsideEachImage) {
+  Rig r;
+  std::vector<Observation> all;
+  for (int c = 0; c < r.truth.numCameras(); ++c)
+    for (int f = 0; f < r.truth.numFeatures(); ++f) all.push_back({c, f, 0, 0});
+  Model m = r.truth;
+  const std::vector<Observation> every = predictedObservations(m, r.home, all);
+  // camera 0 cut to the left of its middle prediction: about half of its features fall outside
+  std::vector<double> us;
+  for (const Observation& o : every)
+    if (o.camera == 0) us.push_back(o.u);
+  ASSERT_GE(us.size(), 6u);
+  std::sort(us.begin(), us.end());
+  m.cameras[0].width = static_cast<int>(std::floor(us[us.size() / 2])) + 1;
+  const std::vector<Observation> kept = predictedInImage(m, r.home, all);
+  std::size_t inside = 0;
+  for (const Observation& o : every) inside += insideImage(m.cameras[static_cast<std::size_t>(o.camera)], o.u, o.v);
+  EXPECT_EQ(kept.size(), inside);
+  EXPECT_LT(kept.size(), every.size());
+  for (const Observation& o : kept) EXPECT_TRUE(insideImage(m.cameras[static_cast<std::size_t>(o.camera)], o.u, o.v));
+  EXPECT_FALSE(insideImage(m.cameras[0], -0.01, 10));
+  EXPECT_TRUE(insideImage(m.cameras[0], m.cameras[0].width - 1, m.cameras[0].height - 1));
+  EXPECT_FALSE(insideImage(m.cameras[0], 10, m.cameras[0].height - 0.99));
 }
 
 TEST(Servo, VelocityScalingKeepsDirection) {
