@@ -10,7 +10,8 @@
 // the next frames: a detection there escalates to the next module (camera pose, + intrinsics,
 // structure, kinematics, a full re-learn). Between trials, the task's own frames since the
 // change are more data: the same choice is fitted again on all of them. A change it cannot explain stops the trial with the
-// reason "unexplained_change"; a marker never seen again with "marker_lost".
+// reason "unexplained_change"; a marker never seen again with "marker_lost"; an arm that does not
+// follow the excitation (a protective stop, a driver that does not listen) with "arm_stalled".
 //
 // The inner servo is made by the caller from a model (plugins/visp registers `durable` with
 // its learned-jacobian), so this file needs no plugin.
@@ -44,8 +45,9 @@ enum class DurableStop {
   None,
   UnexplainedChange,  ///< nothing explains the change (DurableAction::Failed)
   MarkerLost,         ///< no detection for max_lost_frames frames (DurableAction::Lost)
+  ArmStalled,         ///< the arm did not follow the excitation (DurableAction::Stalled)
 };
-/// "", "unexplained_change", "marker_lost"
+/// "", "unexplained_change", "marker_lost", "arm_stalled"
 const char* toString(DurableStop s);
 
 struct DurableOptions {
@@ -86,6 +88,9 @@ struct DurableOptions {
   /// max_excitation_frames) before it chooses.
   double undecided_margin = 1.02;
   int max_lost_frames = 20;        ///< frames without any known or new feature before stopping (marker_lost)
+  /// Excitation frames in which the arm moved less than 1 mrad in all (the same view, as for
+  /// keep_still_frames) before stopping (arm_stalled): the robot was asked to move and did not.
+  int max_stalled_frames = 30;
   int max_frames_kept = 200;       ///< frames kept for re-learning
   /// Log every frame (DurableLog::frames, the report's timeline); a live loop that runs for
   /// hours keeps only the events.
@@ -143,8 +148,9 @@ enum class DurableAction {
   Refined,    ///< the chosen module fitted again on more frames since the change
   Failed,     ///< nothing explains the change: the trial stops (unexplained_change)
   Lost,       ///< no detection for max_lost_frames frames: the trial stops (marker_lost)
+  Stalled,    ///< the arm did not move for max_stalled_frames frames of excitation: the trial stops (arm_stalled)
 };
-/// "detected", "refit", "escalated", "verified", "refined", "failed", "lost" (summary.json, the report)
+/// "detected", "refit", "escalated", "verified", "refined", "failed", "lost", "stalled" (summary.json, the report)
 const char* toString(DurableAction a);
 
 /// Something the durable controller did.

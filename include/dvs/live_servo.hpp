@@ -26,7 +26,7 @@
 //                   sees the frame first, and is not stopped while it re-learns);
 //   "nan_command"   the law produced a non-finite velocity (singular Jacobian, bad model);
 //   or the controller's own reason. A re-learning controller's own stops (other than the two
-//   above: "unexplained_change", "marker_lost", durable.hpp) hold: every later frame is refused
+//   above: "unexplained_change", "marker_lost", "arm_stalled", durable.hpp) hold: every later frame is refused
 //   with the same reason.
 // and "timeout" (or any reason the caller gives) through stop(). After a stop the previous
 // command counts as zero, so the next command obeys the acceleration limit from rest.
@@ -116,6 +116,9 @@ class LiveServo {
   const LiveServoOptions& options() const { return o_; }
   /// The last command (zero before the first frame).
   const LiveCommand& last() const { return cmd_; }
+  /// A re-learning controller's stop for good ("unexplained_change", ...), "" while none: every
+  /// frame since was refused with it.
+  const std::string& halted() const { return halted_; }
 
  private:
   const LiveCommand& refuse(const char* reason);

@@ -478,6 +478,12 @@ int runServo(const ServoArgs& a) {
     }
     std::cerr << "\n";
   }
+  if (!servo.halted().empty()) {  // the robot was stopped for good: a supervising script must know
+    if (!a.quiet)
+      std::cerr << "dvs servo: the durable controller stopped the robot for good (" << servo.halted()
+                << "): check the cell, then start dvs servo again\n";
+    return 3;
+  }
   return 0;
 }
 
@@ -492,14 +498,16 @@ constexpr const char* kServoFooter =
     "Event:   {\"type\":\"event\",\"event\":\"change\",\"cameras\":[..],\"suggestion\":\"dvs refit ...\",...} when the\n"
     "          model's prediction error says the world changed (a bumped camera, a new tool).\n"
     "Control: qdot = -gain (J^T J + damping^2 I)^-1 J^T (s - s*), J the model's feature Jacobian, then limited\n"
-    "to --max-speed and --max-accel. Ends at the end of input (exit 0).\n"
+    "to --max-speed and --max-accel. Ends at the end of input: exit 0, or 3 when --durable stopped the robot\n"
+    "for good (below).\n"
     "--durable: when the world changes (a bumped or refocused camera, a new camera, a new marker, changed\n"
     "links), the robot holds still, moves by itself through a few waypoints near where it stopped (within\n"
     "the limits) when it needs new views, re-learns only what changed, and servos on. Its steps are events:\n"
-    "          {\"type\":\"event\",\"event\":\"detected\"|\"refit\"|\"escalated\"|\"verified\"|\"refined\"|\"failed\"|\"lost\",\n"
+    "          {\"type\":\"event\",\"event\":\"detected\"|\"refit\"|\"escalated\"|\"verified\"|\"refined\"|\"failed\"|\"lost\"|\"stalled\",\n"
     "           \"module\":\"camera_pose\"|..,\"cameras\":[..],\"detail\":..}; a refit adds \"samples\", \"seconds\",\n"
     "          \"error_before_px\", \"error_after_px\", \"forecast_ratio\". A change it cannot explain stops the\n"
-    "          robot for good (reason unexplained_change; marker_lost when nothing is seen for 20 frames).\n"
+    "          robot for good (reason unexplained_change; marker_lost when nothing is seen for 20 frames;\n"
+    "          arm_stalled when the arm, asked to move for a new view, stays put for 30 frames).\n"
     "          A target given as joints is predicted again by each new model; one given as pixels stays.";
 
 CommandRegistrar servo_command(

@@ -46,6 +46,7 @@ const char* toString(DurableStop s) {
     case DurableStop::None: return "";
     case DurableStop::UnexplainedChange: return "unexplained_change";
     case DurableStop::MarkerLost: return "marker_lost";
+    case DurableStop::ArmStalled: return "arm_stalled";
   }
   return "?";
 }
@@ -59,6 +60,7 @@ const char* toString(DurableAction a) {
     case DurableAction::Refined: return "refined";
     case DurableAction::Failed: return "failed";
     case DurableAction::Lost: return "lost";
+    case DurableAction::Stalled: return "stalled";
   }
   return "?";
 }
@@ -86,6 +88,7 @@ std::string DurableOptions::validate() const {
   if (!(waypoint_rad > 0)) return "waypoint_rad must be > 0";
   if (new_module_frames < 1) return "new_module_frames must be at least 1";
   if (max_lost_frames < 1) return "max_lost_frames must be at least 1";
+  if (max_stalled_frames < 1) return "max_stalled_frames must be at least 1";
   if (max_frames_kept < full_excitation) return "max_frames_kept must hold a full re-learn's frames";
   if (excitation_candidates < 1 || excitation_candidates > 1000) return "excitation_candidates must be in 1..1000";
   if (!(model_ratio >= 1)) return "model_ratio must be at least 1 (a forecast over the noise floor)";
@@ -387,6 +390,8 @@ class Durable final : public DurableController {
     state_ = State::Excite;
     hold_q_ = frames_.back().s.q;
     waypoints_.clear();
+    stall_q_ = hold_q_;
+    stalled_ = 0;
   }
 
   int framesFor(DurableModule m) const {
@@ -456,6 +461,19 @@ class Durable final : public DurableController {
   std::string excite(const ControlInput& in, Eigen::VectorXd& qdot) {
     if (distinctFrames() >= need_) return decide(in, qdot);
     const Eigen::VectorXd& q = *in.q;
+    // Asked to move, the arm stays where it is (a protective stop, a driver not listening):
+    // no new view will come, so stop rather than ask for ever.
+    if (!sameView(stall_q_, q)) {
+      stall_q_ = q;
+      stalled_ = 0;
+    } else if (++stalled_ >= o_.max_stalled_frames) {
+      event(DurableAction::Stalled, candidates_.empty() ? module_ : candidates_.front(), cams_,
+            "the arm moved less than 1 mrad in " + std::to_string(stalled_) + " frames of excitation");
+      stalled_ = 0;
+      waypoints_.clear();
+      state_ = State::Servo;
+      return toString(DurableStop::ArmStalled);
+    }
     // Keep the marker in view: a waypoint where the cameras see less than half of what they
     // saw at the hold pose is abandoned, and the robot heads back.
     const std::size_t seen_now = in.current_obs->size();
@@ -738,6 +756,8 @@ class Durable final : public DurableController {
   Eigen::VectorXd hold_q_;
   std::size_t hold_seen_ = 4;
   std::vector<Eigen::VectorXd> waypoints_;
+  Eigen::VectorXd stall_q_;  ///< where the arm was when it last moved during the excitation
+  int stalled_ = 0;          ///< excitation frames since then
   // the last refit
   Model base_;               ///< the model before the change being handled
   double model_ratio_ = 1;   ///< the forecast of the model servoed with (learned, then each refit's)

@@ -650,6 +650,7 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
           if (ev.what == DurableAction::Escalated) ++ch.escalations;
           if (ev.what == DurableAction::Failed) ch.stopped = DurableStop::UnexplainedChange;
           if (ev.what == DurableAction::Lost) ch.stopped = DurableStop::MarkerLost;
+          if (ev.what == DurableAction::Stalled) ch.stopped = DurableStop::ArmStalled;
           if (ev.what == DurableAction::Refit) {
             if (ch.refits++ == 0) ch.module_first = ev.module;
             ch.samples_used += ev.samples;

@@ -71,6 +71,25 @@ echo "added camera: the saved model at ${r}x the floor"
 # a new camera from 5-40 frames: 1.1-1.3x forecast from 5 (dvs adapt), less from more
 python3 -c "import sys; sys.exit(0 if 0.9 < $r <= 1.15 else 1)" && ok || bad "added: saved model ${r}x the floor"
 
+# --- the marker gone for good: 5 frames of the unchanged world, then 25 without a detection. The
+# robot is stopped for good after 20 of them (marker_lost), the frames after get the same stop,
+# and dvs servo exits 3 so that a supervising script knows; without --durable it exits 0.
+awk 'NR > 1 && NR <= 6 { printf "{\"t\":%.1f,%s\n", (NR - 1) * 0.1, substr($0, 2) }' train.jsonl >lost_frames.jsonl
+q=$(sed -n 7p train.jsonl | python3 -c 'import json, sys; print(json.dumps(json.loads(sys.stdin.read())["q"]))')
+for k in $(seq 6 30); do echo "{\"t\":$k.0,\"q\":$q,\"obs\":[]}" >>lost_frames.jsonl; done
+run lost bash -c "'$DVS' servo --durable --model truth.json --target target.json --timeout 0 <lost_frames.jsonl >lost_out.jsonl"
+python3 - lost_out.jsonl <<'PY' && [ "$rc" -eq 3 ] && grep -q "stopped the robot for good (marker_lost)" lost.log && ok ||
+import json, sys
+cmds = [l for l in map(json.loads, open(sys.argv[1])) if l["type"] == "command"]
+reasons = [c.get("reason", "") for c in cmds]
+print(f"{len(cmds)} commands; the last reasons: {reasons[-7:]}")
+# frames 6-24 are features_lost (the robot holds), frame 25 marker_lost, and so every later one
+sys.exit(0 if len(cmds) == 30 and reasons[24:] == ["marker_lost"] * 6 and "marker_lost" not in reasons[:24] else 1)
+PY
+  bad "lost: exit $rc (3 wanted), or the stops are wrong: $(tail -c 300 lost.log)"
+run lost_plain bash -c "'$DVS' servo --model truth.json --target target.json --timeout 0 <lost_frames.jsonl >/dev/null"
+[ "$rc" -eq 0 ] && ok || bad "lost without --durable: exit $rc, not 0"
+
 # --- options that make no sense
 refused save_alone "--save-model needs --durable" "$DVS" servo --model truth.json --target target.json --save-model x.json
 refused new_alone "--new-camera needs --durable" "$DVS" servo --model truth.json --target target.json --new-camera c:640x480

@@ -256,6 +256,7 @@ TEST(DurableModule, ExpectedForEachKindOfChange) {
   EXPECT_STREQ(toString(DurableStop::None), "");
   EXPECT_STREQ(toString(DurableStop::UnexplainedChange), "unexplained_change");
   EXPECT_STREQ(toString(DurableStop::MarkerLost), "marker_lost");
+  EXPECT_STREQ(toString(DurableStop::ArmStalled), "arm_stalled");
 }
 
 // The names summary.json and the report show for what the controller did.
@@ -267,7 +268,23 @@ TEST(DurableAction, NamesOfTheLog) {
   EXPECT_STREQ(toString(DurableAction::Refined), "refined");
   EXPECT_STREQ(toString(DurableAction::Failed), "failed");
   EXPECT_STREQ(toString(DurableAction::Lost), "lost");
+  EXPECT_STREQ(toString(DurableAction::Stalled), "stalled");
   EXPECT_STREQ(toString(DurableState::Excite), "excite");
+}
+
+// A bad option is refused with its name, before any frame.
+TEST(DurableOptions, ABadOptionIsRefusedByName) {
+  EXPECT_EQ(DurableOptions().validate(), "");
+  EXPECT_EQ(liveDurableOptions().validate(), "");
+  DurableOptions o;
+  o.max_stalled_frames = 0;
+  EXPECT_NE(o.validate().find("max_stalled_frames"), std::string::npos) << o.validate();
+  o = DurableOptions();
+  o.max_lost_frames = 0;
+  EXPECT_NE(o.validate().find("max_lost_frames"), std::string::npos) << o.validate();
+  o = DurableOptions();
+  o.excite_gain = 1.5;
+  EXPECT_NE(o.validate().find("excite_gain"), std::string::npos) << o.validate();
 }
 
 }  // namespace

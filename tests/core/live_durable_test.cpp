@@ -94,8 +94,10 @@ struct LiveRun {
 };
 
 /// Runs `frames` frames; the world's joints follow each command one period late (a real arm's
-/// lag); the camera is bumped at frame `bump_at`.
-LiveRun runLive(LiveDurableRig& r, LiveServo& servo, int frames, int bump_at, const WorldChange& change = bump()) {
+/// lag); the camera is bumped at frame `bump_at`; from frame `freeze_at` on the joints follow
+/// no command (a protective stop).
+LiveRun runLive(LiveDurableRig& r, LiveServo& servo, int frames, int bump_at, const WorldChange& change = bump(),
+                int freeze_at = -1) {
   LiveRun run;
   run.bump_frame = bump_at;
   const auto* durable = dynamic_cast<const DurableController*>(&servo.controller());
@@ -117,7 +119,7 @@ LiveRun runLive(LiveDurableRig& r, LiveServo& servo, int frames, int bump_at, co
     run.last_error_px = c.error_px;
     run.last_speed = c.qdot.norm();
     run.converged_at_end = c.converged ? run.converged_at_end + 1 : 0;
-    r.world->setJoints(r.world->joints() + pending * kDt);
+    if (freeze_at < 0 || k < freeze_at) r.world->setJoints(r.world->joints() + pending * kDt);
     pending = c.qdot;
     if (durable)
       for (; seen < durable->log().events.size(); ++seen) {
@@ -153,10 +155,13 @@ TEST(LiveDurable, ReLearnsACameraBumpedDuringTheTaskAndEndsOnTheTarget) {
       refits += e.what == DurableAction::Refit;
       EXPECT_NE(e.what, DurableAction::Failed) << "seed " << seed << ": " << e.detail;
       EXPECT_NE(e.what, DurableAction::Lost) << "seed " << seed << ": " << e.detail;
+      EXPECT_NE(e.what, DurableAction::Stalled) << "seed " << seed << ": " << e.detail;
     }
     EXPECT_GE(refits, 1) << "seed " << seed;
     // at rest, its frames are one view until it moves the arm itself
-    if (bump_at == 150) EXPECT_GE(run.excited, 5) << "seed " << seed;
+    if (bump_at == 150) {
+      EXPECT_GE(run.excited, 5) << "seed " << seed;
+    }
     EXPECT_EQ(run.limit_violations, 0) << "seed " << seed << ": a command past the speed or acceleration limit";
     EXPECT_GE(run.converged_at_end, 10) << "seed " << seed << ": not settled on the target (" << run.last_reason << ")";
     EXPECT_LT(r.trueErrorPx(), 1.0) << "seed " << seed << ": the task must end under 1 px in the changed world";
@@ -199,6 +204,7 @@ TEST(LiveDurable, ReLearnsEveryKindOfChangeAndEndsOnTheTarget) {
     for (const DurableEvent& e : run.events) {
       EXPECT_NE(e.what, DurableAction::Failed) << toString(kind) << ": " << e.detail;
       EXPECT_NE(e.what, DurableAction::Lost) << toString(kind) << ": " << e.detail;
+      EXPECT_NE(e.what, DurableAction::Stalled) << toString(kind) << ": " << e.detail;
     }
     EXPECT_EQ(run.limit_violations, 0) << toString(kind);
     EXPECT_GE(run.converged_at_end, 10) << toString(kind) << ": not settled (" << run.last_reason << ")";
@@ -237,6 +243,34 @@ TEST(LiveDurable, AStopOfItsOwnHoldsForEveryLaterFrame) {
   EXPECT_TRUE(c.stop);
   EXPECT_EQ(std::string(c.reason), "marker_lost") << "the marker back does not restart the robot";
   EXPECT_EQ(c.qdot.cwiseAbs().maxCoeff(), 0.0);
+}
+
+// The arm at rest when the camera is bumped, and in a protective stop: it cannot follow the
+// excitation the controller asks for. The controller stops the robot for good, with a reason,
+// max_stalled_frames frames after it began asking, and never asks past the limits meanwhile.
+TEST(LiveDurable, AnArmThatDoesNotFollowTheExcitationStopsIt) {
+  LiveDurableRig r(3);
+  const LiveServoOptions o = liveOptions(r.learned.dof());
+  LiveServo servo(r.learned, r.targetPixels(), o, durableLaw(r.learned, o), r.qt);
+  const int bump_at = 150;
+  const LiveRun run = runLive(r, servo, 260, bump_at, bump(), bump_at);
+  for (const DurableEvent& e : run.events) std::cout << " [" << e.frame << " " << toString(e.what) << "]";
+  std::cout << "\n";
+  ASSERT_GE(run.detected_frame, 0);
+  EXPECT_LE(run.detected_frame - bump_at, 2);
+  const DurableEvent* stalled = nullptr;
+  for (const DurableEvent& e : run.events) {
+    if (!stalled && e.what == DurableAction::Stalled) stalled = &e;
+    EXPECT_NE(e.what, DurableAction::Refit) << "a frozen arm gives one view: nothing to re-learn from";
+  }
+  ASSERT_NE(stalled, nullptr) << "the excitation was never timed out";
+  EXPECT_EQ(stalled->module, DurableModule::CameraPose) << "the module it was asking to move for";
+  const int asked = liveDurableOptions().max_stalled_frames;
+  EXPECT_GE(stalled->frame - run.detected_frame, asked - 1);
+  EXPECT_LE(stalled->frame - run.detected_frame, asked + 2);
+  EXPECT_EQ(run.last_reason, "arm_stalled") << "the stop holds to the last frame";
+  EXPECT_EQ(run.last_speed, 0.0);
+  EXPECT_EQ(run.limit_violations, 0);
 }
 
 TEST(LiveDurable, NewCamerasAndFeaturesNeedARelearningController) {
