@@ -331,6 +331,30 @@ void saveDurableModel(const std::string& path, const std::string& from, const Mo
   writeModel(path, m, extra.dump());
 }
 
+/// With --new-ids and --map, the map must keep the model's features for the tags on the marker
+/// now, and give a new tag's corners only the features after the model's (the --new-features).
+void checkNewTagMap(const ServoArgs& a, int model_features) {
+  std::vector<int> all = a.ids;
+  all.insert(all.end(), a.new_ids.begin(), a.new_ids.end());
+  const CornerMap cm = parseCornerMap(a.map, all, 0);
+  const int end = model_features + a.new_features;
+  for (std::size_t k = 0; k < all.size(); ++k) {
+    const bool fresh = k >= a.ids.size();
+    for (int c = 0; c < 4; ++c) {
+      const int f = cm.feature[k][static_cast<std::size_t>(c)];
+      if (f < 0) continue;
+      const std::string entry = "--map: '" + std::to_string(all[k]) + ":" + std::to_string(c) + "=" + std::to_string(f) + "': ";
+      if (!fresh && f >= model_features)
+        throw std::invalid_argument(entry + "tag " + std::to_string(all[k]) + " is on the marker now, and the model has " +
+                                    std::to_string(model_features) + " features (0.." + std::to_string(model_features - 1) + ")");
+      if (fresh && (f < model_features || f >= end))
+        throw std::invalid_argument(entry + "a new tag's corners are the features after the model's, " +
+                                    std::to_string(model_features) + ".." + std::to_string(end - 1) + " (--new-features " +
+                                    std::to_string(a.new_features) + ")");
+    }
+  }
+}
+
 int runServo(const ServoArgs& a) {
   const Model m = readModel(a.model);
   Eigen::VectorXd target_q;
@@ -341,16 +365,20 @@ int runServo(const ServoArgs& a) {
   if (!a.save_model.empty()) checkOutputPath(a.save_model, {a.model}, "--save-model");
   if (!a.new_ids.empty()) {
     if (!a.durable) throw std::invalid_argument("--new-ids needs --durable (only the durable controller learns a new marker)");
-    if (a.ids.empty() || !a.map.empty())
-      throw std::invalid_argument("--new-ids needs --ids and the default corner map (tag k's corners are features 4k..4k+3)");
-    if (4 * static_cast<int>(a.ids.size()) != m.numFeatures())
-      throw std::invalid_argument("--new-ids: --ids gives " + std::to_string(a.ids.size()) + " tags, " +
-                                  std::to_string(4 * a.ids.size()) + " corners, the model has " +
-                                  std::to_string(m.numFeatures()) + " features: the new tags' corners would not follow them");
-    if (4 * static_cast<int>(a.new_ids.size()) > a.new_features)
-      throw std::invalid_argument("--new-ids: " + std::to_string(a.new_ids.size()) + " tags need " +
-                                  std::to_string(4 * a.new_ids.size()) + " new features, --new-features is " +
-                                  std::to_string(a.new_features));
+    if (a.ids.empty()) throw std::invalid_argument("--new-ids needs --ids (the tags on the marker now)");
+    if (!a.map.empty()) {
+      checkNewTagMap(a, m.numFeatures());
+    } else {
+      if (4 * static_cast<int>(a.ids.size()) != m.numFeatures())
+        throw std::invalid_argument("--new-ids: --ids gives " + std::to_string(a.ids.size()) + " tags, " +
+                                    std::to_string(4 * a.ids.size()) + " corners, the model has " +
+                                    std::to_string(m.numFeatures()) +
+                                    " features: the new tags' corners would not follow them (give --map)");
+      if (4 * static_cast<int>(a.new_ids.size()) > a.new_features)
+        throw std::invalid_argument("--new-ids: " + std::to_string(a.new_ids.size()) + " tags need " +
+                                    std::to_string(4 * a.new_ids.size()) + " new features, --new-features is " +
+                                    std::to_string(a.new_features));
+    }
   }
   if (a.durable && a.no_change)
     throw std::invalid_argument("--durable watches for changes of the world: drop --no-change-detector");
@@ -546,7 +574,7 @@ CommandRegistrar servo_command(
                      "are camera <model's cameras> + k)");
       sub.add_option("--new-ids", a->new_ids,
                      "With --durable and --ids: tags of a marker that may replace it (or join it), their corners "
-                     "features after the model's")
+                     "features after the model's (with --map, mapped there by it)")
           ->delimiter(',');
       sub.add_option("--new-features", a->new_features,
                      "With --durable: feature indices after the model's a new marker may use (default 64)")

@@ -107,4 +107,14 @@ refused newids_count "--ids gives 2 tags, 8 corners, the model has 12 features" 
   --target target.json --ids 0,1 --new-ids 3
 refused newids_many "--new-ids: 3 tags need 12 new features, --new-features is 8" "$DVS" servo --durable \
   --model truth.json --target target.json --ids 0,1,2 --new-ids 3,4,5 --new-features 8
+# with --map (any corner layout), the tags on the marker now keep the model's features and a new
+# tag's corners get the ones after them (the model has 12: 12..19 with --new-features 8)
+refused map_old_past "--map: '0:1=12': tag 0 is on the marker now, and the model has 12 features" "$DVS" servo \
+  --durable --model truth.json --target target.json --ids 0,1,2 --new-ids 3 --map 0:0=0,0:1=12,3:0=13 --new-features 8
+refused map_new_inside "--map: '3:0=5': a new tag's corners are the features after the model's, 12..19 \(--new-features 8\)" \
+  "$DVS" servo --durable --model truth.json --target target.json --ids 0,1,2 --new-ids 3 --map 0:0=0,3:0=5 --new-features 8
+refused map_new_past "--map: '3:2=20': a new tag's corners are the features after the model's, 12..19" "$DVS" servo \
+  --durable --model truth.json --target target.json --ids 0,1,2 --new-ids 3 --map 0:0=0,3:0=19,3:2=20 --new-features 8
+refused map_unknown_id "tag id 7 is not among --ids" "$DVS" servo --durable --model truth.json --target target.json \
+  --ids 0,1,2 --new-ids 3 --map 0:0=0,7:0=12
 finish

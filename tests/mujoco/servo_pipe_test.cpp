@@ -252,13 +252,17 @@ TEST(ServoPipe, ConvergesOnTheSimulatedUr5AndStopsOnBadFrames) {
 // while the arm closes in on a target given as joints, is named within three frames,
 // re-learned from the rendered frames, and the task ends under 1 px from the target's
 // detections in the changed world, within the limits.
-void runDurablePipe(std::uint64_t seed, bool swap) {
-  SCOPED_TRACE("seed " + std::to_string(seed) + (swap ? ", marker swapped" : ", camera bumped"));
+// With `map`, the tags' corners go through dvs servo's --map (the new tags' in another order):
+// the new marker is learned as free points, without the squares of the default layout.
+void runDurablePipe(std::uint64_t seed, bool swap, const std::string& map = "") {
+  SCOPED_TRACE("seed " + std::to_string(seed) + (swap ? ", marker swapped" : ", camera bumped") +
+               (map.empty() ? "" : ", --map"));
   const Scenario sc = loadScenario(std::string(DVS_SOURCE_DIR_FOR_TESTS) + "/scenarios/ur5.yaml");
   sim::MujocoWorld world(sc.world);
   // a folder of its own: ctest runs the two cases at once
-  const fs::path dir =
-      scratchWithModel("servo_pipe_durable_" + std::string(swap ? "swap_" : "bump_") + std::to_string(seed), world.truth());
+  const fs::path dir = scratchWithModel("servo_pipe_durable_" + std::string(swap ? "swap_" : "bump_") +
+                                            (map.empty() ? "" : "map_") + std::to_string(seed),
+                                        world.truth());
   std::mt19937_64 rng(seed);
   Eigen::VectorXd qt, q0;
   std::vector<Observation> target, start;
@@ -268,9 +272,11 @@ void runDurablePipe(std::uint64_t seed, bool swap) {
   const double vmax = 0.4, amax = 1.5, dt = 0.1;
   const std::string saved = (dir / "now.json").string();
   Eigen::VectorXd q = q0, prev = Eigen::VectorXd::Zero(q.size());
-  Child servo({DVS_EXE, "servo", "--durable", "--model", (dir / "model.json").string(), "--target",
-               (dir / "target.json").string(), "--max-speed", "0.4", "--max-accel", "1.5", "--gain", "1",
-               "--timeout", "0", "--ids", "0,1,2", "--new-ids", "3,4,5", "--save-model", saved, "-q"});
+  std::vector<std::string> args = {DVS_EXE, "servo", "--durable", "--model", (dir / "model.json").string(), "--target",
+                                   (dir / "target.json").string(), "--max-speed", "0.4", "--max-accel", "1.5", "--gain", "1",
+                                   "--timeout", "0", "--ids", "0,1,2", "--new-ids", "3,4,5", "--save-model", saved, "-q"};
+  if (!map.empty()) args.insert(args.end(), {"--map", map});
+  Child servo(args);
   // a frame as the robot stack sends it: detections, or (swap) the cameras' images
   auto frame = [&](double t) { return swap ? imagesFrameLine(world, sc, dir, t, q) : frameLine(t, q, world.observe()); };
   const int bump_at = 15;
@@ -356,6 +362,19 @@ TEST(ServoPipe, DurableLearnsANewMarkerFromImagesAndEndsOnTheTarget) {
   const char* seeds = std::getenv("DVS_PIPE_SEEDS");
   std::istringstream in(seeds ? seeds : "12");
   for (std::uint64_t s; in >> s;) runDurablePipe(s, true);
+}
+
+// The same through a corner map of the user's: the marker's tags 0-2 as the model has them, the
+// new tags 3-5 with each tag's corners in reverse order after them.
+TEST(ServoPipe, DurableLearnsANewMarkerThroughACornerMap) {
+  std::string map;
+  for (int k = 0; k < 6; ++k)
+    for (int c = 0; c < 4; ++c)
+      map += (map.empty() ? "" : ",") + std::to_string(k) + ":" + std::to_string(c) + "=" +
+             std::to_string(k < 3 ? 4 * k + c : 4 * k + 3 - c);
+  const char* seeds = std::getenv("DVS_PIPE_SEEDS");
+  std::istringstream in(seeds ? seeds : "12");
+  for (std::uint64_t s; in >> s;) runDurablePipe(s, true, map);
 }
 
 }  // namespace
