@@ -109,12 +109,16 @@ TrialRun startTrial(World& world, Controller& ctl, const ControllerInfo& info, c
 }
 
 /// Camera-0 views of one trial of the first controller (its first converged one, else its
-/// first that moved): start, goal, end and an animation of about 40 frames.
+/// first that moved): start, goal, end and an animation of about 40 frames. They are rendered
+/// after the run, in the world as it ended, so the trial is one that ran in that world: one
+/// from the last change of the world on (none: no views).
 void captureViews(World& world, const std::vector<TrialSetup>& setups, const std::string& first_controller,
                   VariantResult& vr) {
+  int final_from = 0;  // the first trial that ran in the world as it ended
+  if (!vr.changes.empty()) final_from = vr.changes.back().trial + (vr.changes.back().step > 0 ? 1 : 0);
   const TrialResult* shown = nullptr;
   for (const TrialResult& t : vr.trials) {
-    if (t.controller != first_controller || t.q_path.size() < 2) continue;
+    if (t.controller != first_controller || t.q_path.size() < 2 || t.trial < final_from) continue;
     if (!shown) shown = &t;
     if (t.converged) {
       shown = &t;
@@ -141,7 +145,8 @@ void captureViews(World& world, const std::vector<TrialSetup>& setups, const std
   vr.view_camera = 0;
   vr.view_target = tr.target;
   vr.view_caption = "Camera '" + world.cameras()[0].name + "', controller " + shown->controller + ", trial " +
-                    std::to_string(shown->trial) + " (" + toString(shown->stop_reason, shown->stop_detail) + ").";
+                    std::to_string(shown->trial) + " (" + toString(shown->stop_reason, shown->stop_detail) + ")" +
+                    (vr.changes.empty() ? "" : ", after the last change of the world") + ".";
   vr.view_start = view(shown->q_path.front(), "start");
   vr.view_goal = view(tr.qt, "target");
   vr.view_end = view(shown->q_path.back(), "end: " + px(shown->final_px, 3) + " px");

@@ -30,6 +30,12 @@ if [ $rc -ne 0 ] && grep -q "without the MuJoCo plugin\|MuJoCo world is not avai
 fi
 [ $rc -eq 0 ] || { cat run.log; bad "dvs run failed"; exit 1; }
 J=out/summary.json
+# the report's camera views are rendered after the run, so they show a trial of the world as it
+# ended: one from the last change (before trial 10) on
+cap=$(grep -o "controller durable, trial [0-9]* ([^)]*), after the last change of the world" out/report.html | head -1)
+echo "views: $cap"
+[ -n "$cap" ] && [ "$(echo "$cap" | sed 's/.*trial \([0-9]*\).*/\1/')" -ge 10 ] ||
+  bad "the report's views are not of a trial in the world as it ended: '$cap'"
 [ "$(jq -r '.world' "$J")" = "mujoco" ] || bad "not run in the MuJoCo world"
 [ "$(jq -r '.changes | length' "$J")" = "5" ] || bad "expected 5 changes: $(jq -c '.changes' "$J")"
 jq -r '.changes[] | "\(.kind): named after \(.detected_after_frames) frames, first \(.module_first) (expected \(.expected_module)), held \(.module), \(.samples_used) frames, ratio \(.ratio_after), \(.converged_after)/\(.trials_after) converged"' "$J"
