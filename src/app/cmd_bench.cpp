@@ -39,8 +39,10 @@
 #include "bench.hpp"
 #include "commands.hpp"
 #include "dvs/evaluate.hpp"
+#include "dvs/durable.hpp"
 #include "dvs/infer.hpp"
 #include "dvs/learn.hpp"
+#include "dvs/live_servo.hpp"
 #include "dvs/model.hpp"
 #include "dvs/refit.hpp"
 #include "dvs/synth.hpp"
@@ -119,6 +121,8 @@ const Row kRows[] = {
     {"refit_kinematics_10", "refit kinematics, 10 frames", -1, 0.2},
     {"refit_kinematics_10_forecast", "refit kinematics + forecast", -1, 0.2},
     {"servo_control_step", "servo control step (ViSP)", -1, -1},
+    {"live_servo_step", "live servo frame (dvs servo)", -1, -1},
+    {"live_durable_step", "live servo frame, --durable", -1, -1},
     {"observe_ur5_two_cameras", "render + detect, 2 cameras", -1, -1},
 };
 
@@ -402,6 +406,35 @@ nlohmann::json measureBench(bool quick, std::uint64_t seed, bool talk) {
       std::nth_element(t.begin(), t.begin() + t.size() / 2, t.end());
       record((forecast ? std::string(key) + "_forecast" : std::string(key)).c_str(), t[t.size() / 2]);
     }
+  }
+  // one frame of dvs servo's loop (LiveServo: the frame's checks, the damped least-squares law,
+  // the limits, the change detector), alone and with the durable controller watching (its
+  // detector, its kept frames): frames of the unchanged world, so nothing is re-learned
+  for (const bool durable : {false, true}) {
+    LiveServoOptions lo;
+    lo.max_speed = Eigen::VectorXd::Constant(m.dof(), 1.0);
+    lo.max_accel = Eigen::VectorXd::Constant(m.dof(), 100.0);
+    lo.change.noise_px = o.noise_px;
+    std::unique_ptr<Controller> law;
+    if (durable) {
+      DurableOptions d = liveDurableOptions();
+      d.detector.noise_px = o.noise_px;
+      law = makeDurableController(m, [](const Model& mm) { return makeDlsController(mm, 1.0, 0.05); }, d);
+    }
+    LiveServo servo(m, data.samples[0].obs, lo, std::move(law));
+    long frame = 0, stops = 0;
+    record(durable ? "live_durable_step" : "live_servo_step",
+           medianSecondsPerCall(
+               [&](long i) {
+                 const Sample& smp = data.samples[static_cast<std::size_t>(i % S)];
+                 const double t = 0.01 * static_cast<double>(++frame);
+                 const LiveCommand& c = servo.step({t, smp.q, smp.obs}, t);
+                 stops += c.stop;
+                 sink += c.qdot.size() ? c.qdot[0] : 0.0;
+               },
+               plan));
+    if (stops > 0) throw std::logic_error(std::string("bench: the live servo stopped on frames of the unchanged world") +
+                                          (durable ? " (--durable)" : "") + ": " + servo.last().reason);
   }
 #ifdef DVS_VISP_ENABLED
   record("servo_control_step", dvs::visp::benchControlStepSeconds(m, home, a.quick ? 200 : 2000));
