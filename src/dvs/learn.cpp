@@ -161,10 +161,12 @@ struct Start {
 // The initial models from camera c alone: factorisation, then candidates over both reflection
 // branches (or, for features in one plane, the planar starts) x {the focal length the
 // kinematics give, the hint, a grid over 0.6..4 image widths}; each is refined briefly on this
-// camera's pixels. Appends the cheapest candidate of each branch to `out`, cheapest first.
+// camera's pixels. Appends the cheapest candidate of each branch to `out`, cheapest first, and
+// the branches' other candidates whose focal length stayed within 0.3-10 image widths to
+// `others` (when given). `planar`: the planar starts even when the factorisation succeeds.
 // False (with the reason appended to *why) when camera c cannot start the model.
 bool initialiseFromCamera(const Observations& ob, int c, const LearnOptions& o, double delta, std::vector<Start>& out,
-                          std::string& why) {
+                          std::string& why, std::vector<Start>* others = nullptr, bool planar = false) {
   const Dataset& d = ob.d;
   const int nc = d.numCameras();
   const Vec2 centre = imageCentre(d.cameras[c].width, d.cameras[c].height);
@@ -177,7 +179,7 @@ bool initialiseFromCamera(const Observations& ob, int c, const LearnOptions& o, 
   std::vector<std::pair<init::Factorization, std::vector<double>>> starts;
   std::string w;
   init::Factorization fz[2];
-  if (init::factorizeCamera(d, c, fz, &w)) {
+  if (!planar && init::factorizeCamera(d, c, fz, &w)) {
     for (int b = 0; b < 2; ++b) {
       std::vector<double> focals = grid;
       init::PoeFit free_fit;
@@ -230,6 +232,7 @@ bool initialiseFromCamera(const Observations& ob, int c, const LearnOptions& o, 
     const init::Factorization& fzb = starts[b].first;
     const std::vector<double>& focals = starts[b].second;
     Start best;
+    std::vector<Start> rest;  // the branch's other candidates (for `others`)
     init::PoeFit axes;  // the same for every focal length
     if (!init::fitPoeRotations(d, fzb, axes, &w)) continue;
     for (double f0 : focals) {
@@ -247,11 +250,12 @@ bool initialiseFromCamera(const Observations& ob, int c, const LearnOptions& o, 
       mo.huber_delta = 3.0 * delta;
       mo.max_iterations = 12;
       const MinimizeResult r = minimizeLm(quick, x, mo);
-      if (!(r.cost_after < best.cost)) continue;
-      best.cost = r.cost_after;
-      best.model = quick.modelAt(x);
-      best.g = gc;
-      const Model& model = best.model;
+      if (!std::isfinite(r.cost_after)) continue;
+      Start cur;
+      cur.cost = r.cost_after;
+      cur.model = quick.modelAt(x);
+      cur.g = gc;
+      const Model& model = cur.model;
       char buf[256];
       std::snprintf(buf, sizeof buf,
                     "init: camera %s: %zu samples placed (start error %.3f px), %zu to choose the start; start f "
@@ -259,10 +263,18 @@ bool initialiseFromCamera(const Observations& ob, int c, const LearnOptions& o, 
                     d.cameras[c].name.c_str(), placed[b], fzb.residual_px, fzb.samples.size(), f0, b,
                     r.cost_after / std::max<std::size_t>(1, std::count(mine.begin(), mine.end(), 1)),
                     model.cameras[c].fx);
-      best.line = buf;
+      cur.line = buf;
+      if (cur.cost < best.cost) std::swap(cur, best);
+      if (std::isfinite(cur.cost)) rest.push_back(std::move(cur));
     }
     if (std::isfinite(best.cost)) mine_best.push_back(best);
+    // a candidate whose focal length stayed that of a real lens (0.3..10 image widths)
+    if (others)
+      for (Start& r : rest)
+        if (r.model.cameras[c].fx > 0.3 * W && r.model.cameras[c].fx < 10 * W) others->push_back(std::move(r));
   }
+  if (others)
+    std::stable_sort(others->begin(), others->end(), [](const Start& a, const Start& b) { return a.cost < b.cost; });
   if (mine_best.empty()) {
     why += "camera " + d.cameras[c].name + ": " + w + "; ";
     return false;
@@ -1222,12 +1234,14 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
     return best->verdict.empty();
   };
   bool done = false;
+  std::vector<int> tried_from(d.numCameras(), 0);  // starts of each camera's tried in this first round
   for (int c : order) {
     if (ob.per_camera[c] < 12 || tried >= o.max_starts) break;
     std::vector<Start> starts;
     if (!initialiseFromCamera(ob, c, o, o.huber_px, starts, why)) continue;
     for (const Start& st : starts) {
       if (tried >= o.max_starts) break;
+      ++tried_from[c];
       if ((done = attempt(st))) break;
     }
     if (done) break;
@@ -1255,6 +1269,37 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
         if ((done = attempt(st))) break;
       }
   }
+  // Last, when every start above failed, each camera's other candidates whose focal length after
+  // the short refinement stayed that of a real lens (0.3-10 image widths), cheapest first: those
+  // the starts above left (the cheapest of each branch, up to max_starts), and for a single tag
+  // its planar starts. One tag at 1 px noise can look 3D to the factorisation (a mean affine
+  // residual of 1750 px, UR5 seed 6), whose cheapest candidates then took a 110-150 px focal
+  // length for a 640 px image, and every start failed; its planar start learns it.
+  if (!done && o.method == LearnMethod::Dvs)
+    for (int c : order) {
+      if (done || ob.per_camera[c] < 12) break;
+      const double W = d.cameras[c].width;
+      std::vector<Start> starts, others;
+      std::string unused;
+      if (initialiseFromCamera(ob, c, o, o.huber_px, starts, unused, &others)) {
+        for (std::size_t k = static_cast<std::size_t>(tried_from[c]); k < starts.size(); ++k)
+          if (starts[k].model.cameras[c].fx > 0.3 * W && starts[k].model.cameras[c].fx < 10 * W)
+            others.push_back(starts[k]);
+      }
+      for (Start& st : others) st.line += "; another focal length";
+      if (d.squares.size() == 1) {  // one tag: its planar starts too, when the factorisation took it for 3D
+        std::vector<Start> flat;
+        if (initialiseFromCamera(ob, c, o, o.huber_px, flat, unused, nullptr, true))
+          for (Start& st : flat)
+            if (st.model.cameras[c].fx > 0.3 * W && st.model.cameras[c].fx < 10 * W) {
+              st.line += "; the tag's planar start";
+              others.push_back(st);
+            }
+      }
+      std::stable_sort(others.begin(), others.end(), [](const Start& a, const Start& b) { return a.cost < b.cost; });
+      for (const Start& st : others)
+        if ((done = attempt(st))) break;
+    }
   if (!best) throw std::invalid_argument("could not initialise the model from the data: " + why);
   Attempt& at = *best;
   if (!at.verdict.empty())

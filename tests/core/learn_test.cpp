@@ -350,6 +350,28 @@ TEST(Learn, SingleTagTwoCamerasReachTheFloor) {
   }
 }
 
+// One tag at 1 px noise, two cameras, UR5 seed 6: the factorisation took the noisy corners for
+// a 3D structure (a mean affine residual of 1750 px), every start from it took a 110-150 px or a
+// negative focal length for a 640 px image, and learning was refused after 6 starts. When every
+// start fails, each camera's other candidates with a real lens's focal length are tried, and a
+// single tag's planar starts (here inside the start from one camera's data alone): 1.037x the
+// floor, forecast 1.032x. Over the 72 one-tag two-camera datasets (UR5, xArm 6, Baxter; 0.1,
+// 0.3 and 1 px; seeds 1-8) nothing else changed: every one that learned before learns the same.
+TEST(Learn, OneTagThatLooks3DAtOnePixelIsLearnedFromItsPlanarStart) {
+  SynthOptions o = singleTag(2, 6);
+  o.noise_px = 1.0;
+  const Case c = makeCase(o, 50);
+  LearnSummary sum;
+  const Model m = learn(c.train, quiet(), &sum);
+  EXPECT_LE(ratioToFloor(m, c), 1.10);
+  EXPECT_GT(sum.noise_px, 0.8);
+  EXPECT_LT(sum.noise_px, 1.2);
+  for (const Camera& k : m.cameras) {
+    EXPECT_GT(k.fx, 0.3 * k.width) << k.name;
+    EXPECT_LT(k.fx, 10.0 * k.width) << k.name;
+  }
+}
+
 // The same tag and cameras as `dvs synth --planar --features 4 --cameras 2 --seen-only --seed 1`
 // writes them (pixels to 10 digits). The second start's lens fit ended at 10x the cost of the
 // pinhole fit made from it, and, as that pinhole fit still left a lens pattern, the lens model
