@@ -152,6 +152,8 @@ enum class DurableAction {
 };
 /// "detected", "refit", "escalated", "verified", "refined", "failed", "lost", "stalled" (summary.json, the report)
 const char* toString(DurableAction a);
+/// The stop an action makes: Failed, Lost and Stalled stop the trial; None for the others.
+DurableStop stopOf(DurableAction a);
 
 /// Something the durable controller did.
 struct DurableEvent {

@@ -65,6 +65,20 @@ const char* toString(DurableAction a) {
   return "?";
 }
 
+DurableStop stopOf(DurableAction a) {
+  switch (a) {
+    case DurableAction::Failed: return DurableStop::UnexplainedChange;
+    case DurableAction::Lost: return DurableStop::MarkerLost;
+    case DurableAction::Stalled: return DurableStop::ArmStalled;
+    case DurableAction::Detected:
+    case DurableAction::Refit:
+    case DurableAction::Escalated:
+    case DurableAction::Verified:
+    case DurableAction::Refined: return DurableStop::None;
+  }
+  return DurableStop::None;
+}
+
 const char* toString(DurableState s) {
   switch (s) {
     case DurableState::Servo: return "servo";

@@ -6,6 +6,7 @@
 #include <cstdio>
 #include <limits>
 #include <numeric>
+#include <optional>
 #include <sstream>
 #include <stdexcept>
 
@@ -150,6 +151,10 @@ void checkIdentifiable(Observations& ob, LearnSummary& sum) {
 double defaultFocal(const CameraInfo& ci, const LearnOptions& o) { return o.focal_hint ? *o.focal_hint : 1.2 * ci.width; }
 
 // A start of the full fit: a model from one camera's views, its gauge, what it came from.
+/// A focal length a real lens has, 0.3-10 image widths (a field of view of 5.7-118 degrees): the
+/// fallback starts' test of a candidate after its short refinement.
+bool realLens(const Camera& k) { return k.fx > 0.3 * k.width && k.fx < 10.0 * k.width; }
+
 struct Start {
   Model model;
   Gauge g;
@@ -162,11 +167,13 @@ struct Start {
 // branches (or, for features in one plane, the planar starts) x {the focal length the
 // kinematics give, the hint, a grid over 0.6..4 image widths}; each is refined briefly on this
 // camera's pixels. Appends the cheapest candidate of each branch to `out`, cheapest first, and
-// the branches' other candidates whose focal length stayed within 0.3-10 image widths to
-// `others` (when given). `planar`: the planar starts even when the factorisation succeeds.
-// False (with the reason appended to *why) when camera c cannot start the model.
+// the branches' other candidates with a real lens's focal length (realLens) to `others` (when
+// given). `planar`: the planar starts even when the factorisation succeeds; `*planar_used`
+// (when given) says whether they were made. False (with the reason appended to *why) when
+// camera c cannot start the model.
 bool initialiseFromCamera(const Observations& ob, int c, const LearnOptions& o, double delta, std::vector<Start>& out,
-                          std::string& why, std::vector<Start>* others = nullptr, bool planar = false) {
+                          std::string& why, std::vector<Start>* others = nullptr, bool planar = false,
+                          bool* planar_used = nullptr) {
   const Dataset& d = ob.d;
   const int nc = d.numCameras();
   const Vec2 centre = imageCentre(d.cameras[c].width, d.cameras[c].height);
@@ -179,7 +186,9 @@ bool initialiseFromCamera(const Observations& ob, int c, const LearnOptions& o, 
   std::vector<std::pair<init::Factorization, std::vector<double>>> starts;
   std::string w;
   init::Factorization fz[2];
-  if (!planar && init::factorizeCamera(d, c, fz, &w)) {
+  const bool factorised = !planar && init::factorizeCamera(d, c, fz, &w);
+  if (planar_used) *planar_used = !factorised;
+  if (factorised) {
     for (int b = 0; b < 2; ++b) {
       std::vector<double> focals = grid;
       init::PoeFit free_fit;
@@ -268,10 +277,9 @@ bool initialiseFromCamera(const Observations& ob, int c, const LearnOptions& o, 
       if (std::isfinite(cur.cost)) rest.push_back(std::move(cur));
     }
     if (std::isfinite(best.cost)) mine_best.push_back(best);
-    // a candidate whose focal length stayed that of a real lens (0.3..10 image widths)
     if (others)
       for (Start& r : rest)
-        if (r.model.cameras[c].fx > 0.3 * W && r.model.cameras[c].fx < 10 * W) others->push_back(std::move(r));
+        if (realLens(r.model.cameras[c])) others->push_back(std::move(r));
   }
   if (others)
     std::stable_sort(others->begin(), others->end(), [](const Start& a, const Start& b) { return a.cost < b.cost; });
@@ -1233,15 +1241,29 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
     if (better) best.emplace(std::move(at));
     return best->verdict.empty();
   };
+  // each camera's starts, made once (the retries below take them again)
+  struct CameraStarts {
+    bool ok = false, planar = false;
+    std::vector<Start> starts, others;  // initialiseFromCamera's `out` and `others`
+    std::size_t tried = 0;              // of `starts`, tried in the first round
+  };
+  std::vector<std::optional<CameraStarts>> inits(static_cast<std::size_t>(d.numCameras()));
+  auto startsOf = [&](int c) -> CameraStarts& {
+    std::optional<CameraStarts>& cs = inits[static_cast<std::size_t>(c)];
+    if (!cs) {
+      cs.emplace();
+      cs->ok = initialiseFromCamera(ob, c, o, o.huber_px, cs->starts, why, &cs->others, false, &cs->planar);
+    }
+    return *cs;
+  };
   bool done = false;
-  std::vector<int> tried_from(d.numCameras(), 0);  // starts of each camera's tried in this first round
   for (int c : order) {
     if (ob.per_camera[c] < 12 || tried >= o.max_starts) break;
-    std::vector<Start> starts;
-    if (!initialiseFromCamera(ob, c, o, o.huber_px, starts, why)) continue;
-    for (const Start& st : starts) {
+    CameraStarts& cs = startsOf(c);
+    if (!cs.ok) continue;
+    for (const Start& st : cs.starts) {
       if (tried >= o.max_starts) break;
-      ++tried_from[c];
+      ++cs.tried;
       if ((done = attempt(st))) break;
     }
     if (done) break;
@@ -1260,10 +1282,9 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
   // pixels tell them (pixelWeights): one tag at 1 px, whose views' depths are noisy enough that
   // the unweighted stage B starts stage C some 40 px off.
   if (!done && o.method == LearnMethod::Dvs && !order.empty() && ob.per_camera[order[0]] >= 12) {
-    std::vector<Start> starts;
-    std::string unused;
-    if (initialiseFromCamera(ob, order[0], o, o.huber_px, starts, unused))
-      for (Start& st : starts) {
+    const CameraStarts& cs = startsOf(order[0]);
+    if (cs.ok)
+      for (Start st : cs.starts) {
         st.pixel_weighted_b = true;
         st.line += "; stage B weighed by the pixels";
         if ((done = attempt(st))) break;
@@ -1278,22 +1299,22 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
   if (!done && o.method == LearnMethod::Dvs)
     for (int c : order) {
       if (done || ob.per_camera[c] < 12) break;
-      const double W = d.cameras[c].width;
-      std::vector<Start> starts, others;
-      std::string unused;
-      if (initialiseFromCamera(ob, c, o, o.huber_px, starts, unused, &others)) {
-        for (std::size_t k = static_cast<std::size_t>(tried_from[c]); k < starts.size(); ++k)
-          if (starts[k].model.cameras[c].fx > 0.3 * W && starts[k].model.cameras[c].fx < 10 * W)
-            others.push_back(starts[k]);
+      const CameraStarts& cs = startsOf(c);
+      std::vector<Start> others;
+      if (cs.ok) {
+        others = cs.others;
+        for (std::size_t k = cs.tried; k < cs.starts.size(); ++k)
+          if (realLens(cs.starts[k].model.cameras[c])) others.push_back(cs.starts[k]);
       }
       for (Start& st : others) st.line += "; another focal length";
-      if (d.squares.size() == 1) {  // one tag: its planar starts too, when the factorisation took it for 3D
+      if (d.squares.size() == 1 && !cs.planar) {  // one tag the factorisation took for 3D: its planar starts
         std::vector<Start> flat;
+        std::string unused;
         if (initialiseFromCamera(ob, c, o, o.huber_px, flat, unused, nullptr, true))
           for (Start& st : flat)
-            if (st.model.cameras[c].fx > 0.3 * W && st.model.cameras[c].fx < 10 * W) {
+            if (realLens(st.model.cameras[c])) {
               st.line += "; the tag's planar start";
-              others.push_back(st);
+              others.push_back(std::move(st));
             }
       }
       std::stable_sort(others.begin(), others.end(), [](const Start& a, const Start& b) { return a.cost < b.cost; });

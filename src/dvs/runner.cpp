@@ -653,9 +653,7 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
           if (ev.what == DurableAction::Detected && ch.detected_after_frames < 0)
             ch.detected_after_frames = static_cast<int>(ev.frame - from + 1);
           if (ev.what == DurableAction::Escalated) ++ch.escalations;
-          if (ev.what == DurableAction::Failed) ch.stopped = DurableStop::UnexplainedChange;
-          if (ev.what == DurableAction::Lost) ch.stopped = DurableStop::MarkerLost;
-          if (ev.what == DurableAction::Stalled) ch.stopped = DurableStop::ArmStalled;
+          if (const DurableStop s = stopOf(ev.what); s != DurableStop::None) ch.stopped = s;
           if (ev.what == DurableAction::Refit) {
             if (ch.refits++ == 0) ch.module_first = ev.module;
             ch.samples_used += ev.samples;

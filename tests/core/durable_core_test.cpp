@@ -269,6 +269,10 @@ TEST(DurableAction, NamesOfTheLog) {
   EXPECT_STREQ(toString(DurableAction::Failed), "failed");
   EXPECT_STREQ(toString(DurableAction::Lost), "lost");
   EXPECT_STREQ(toString(DurableAction::Stalled), "stalled");
+  EXPECT_EQ(stopOf(DurableAction::Failed), DurableStop::UnexplainedChange);
+  EXPECT_EQ(stopOf(DurableAction::Lost), DurableStop::MarkerLost);
+  EXPECT_EQ(stopOf(DurableAction::Stalled), DurableStop::ArmStalled);
+  EXPECT_EQ(stopOf(DurableAction::Refit), DurableStop::None);
   EXPECT_STREQ(toString(DurableState::Excite), "excite");
 }
 
