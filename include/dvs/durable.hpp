@@ -20,6 +20,7 @@
 #include <functional>
 #include <limits>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -35,6 +36,8 @@ namespace dvs {
 enum class DurableModule { CameraPose, CameraIntrinsics, NewCamera, NewFeatures, Structure, Kinematics, Full };
 /// "camera_pose", "camera_intrinsics", "new_camera", "new_features", "structure", "kinematics", "full"
 const char* toString(DurableModule m);
+/// toString(*m), or "none" (an event that re-learns nothing: a marker lost while servoing)
+const char* toString(const std::optional<DurableModule>& m);
 /// The module a change of kind `k` calls for: camera_moved -> CameraPose, camera_added ->
 /// NewCamera, camera_refocused -> CameraIntrinsics, marker_swapped -> NewFeatures,
 /// kinematics_changed -> Kinematics.
@@ -160,7 +163,9 @@ struct DurableEvent {
   long frame = 0;
   int trial = 0;
   DurableAction what = DurableAction::Detected;
-  DurableModule module = DurableModule::CameraPose;
+  /// The module detected, re-learned or asked to move for; none for a marker lost while
+  /// nothing was being re-learned.
+  std::optional<DurableModule> module;
   std::vector<std::string> cameras;  ///< cameras of the module (camera modules)
   std::string detail;                ///< for a person
   int samples = 0;                   ///< refit: frames it used

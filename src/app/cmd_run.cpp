@@ -83,7 +83,7 @@ json variantJson(const VariantResult& v) {
     jdurable.push_back({{"frame", e.frame},
                         {"trial", e.trial},
                         {"what", toString(e.what)},
-                        {"module", toString(e.module)},
+                        {"module", jsonModule(e.module)},
                         {"cameras", e.cameras},
                         {"samples", e.samples},
                         {"seconds", e.seconds},

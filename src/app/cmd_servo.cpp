@@ -302,7 +302,7 @@ Eigen::VectorXd perJoint(const std::vector<double>& v, int dof, const char* opti
 
 /// One event of the durable controller as a JSON line; `frame` and `t` are the live loop's.
 void writeDurableEvent(const DurableEvent& e, const LiveCommand& c) {
-  json j{{"type", "event"}, {"event", toString(e.what)}, {"frame", c.frame}, {"t", c.t}, {"module", toString(e.module)},
+  json j{{"type", "event"}, {"event", toString(e.what)}, {"frame", c.frame}, {"t", c.t}, {"module", jsonModule(e.module)},
          {"cameras", e.cameras}, {"detail", e.detail}};
   if (e.what == DurableAction::Refit || e.what == DurableAction::Refined) {
     j["samples"] = e.samples;
@@ -320,7 +320,7 @@ void writeDurableEvent(const DurableEvent& e, const LiveCommand& c) {
 void saveDurableModel(const std::string& path, const std::string& from, const Model& m, const DurableEvent& e,
                       const LearnedForecast& had) {
   json extra;
-  extra["durable"] = {{"from", from}, {"event", toString(e.what)}, {"module", toString(e.module)},
+  extra["durable"] = {{"from", from}, {"event", toString(e.what)}, {"module", jsonModule(e.module)},
                       {"samples", e.samples}, {"error_before_px", jsonNumber(e.before_px)},
                       {"error_after_px", jsonNumber(e.after_px)}};
   if (std::isfinite(e.forecast_ratio)) {

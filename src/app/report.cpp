@@ -275,6 +275,10 @@ std::string fixedText(double x, int digits) {
 
 nlohmann::json jsonNumber(double x) { return std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(nullptr); }
 
+nlohmann::json jsonModule(const std::optional<DurableModule>& m) {
+  return m ? nlohmann::json(toString(*m)) : nlohmann::json(nullptr);
+}
+
 nlohmann::json jsonNumbers(const std::vector<double>& xs) {
   nlohmann::json a = nlohmann::json::array();
   for (const double x : xs) a.push_back(jsonNumber(x));

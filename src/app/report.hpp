@@ -45,6 +45,8 @@ std::string fixedText(double x, int digits = 2);
 
 /// x as a JSON number, or null when it is not finite (JSON has no NaN or infinity).
 nlohmann::json jsonNumber(double x);
+/// A durable event's module as JSON: its name, or null when it has none.
+nlohmann::json jsonModule(const std::optional<DurableModule>& m);
 /// A JSON array of jsonNumber(x) for each x.
 nlohmann::json jsonNumbers(const std::vector<double>& xs);
 

@@ -30,6 +30,8 @@ const char* toString(DurableModule m) {
   return "?";
 }
 
+const char* toString(const std::optional<DurableModule>& m) { return m ? toString(*m) : "none"; }
+
 DurableModule expectedModule(ChangeKind k) {
   switch (k) {
     case ChangeKind::camera_moved: return DurableModule::CameraPose;
@@ -208,7 +210,9 @@ class Durable final : public DurableController {
     // Nothing at all in view for a while: the marker is gone (or every camera is blind).
     if (in.current_obs->empty()) {
       if (++lost_ >= o_.max_lost_frames) {
-        event(DurableAction::Lost, module_, {}, "no detection in " + std::to_string(lost_) + " frames");
+        // the module it was re-learning, if any (a marker lost while servoing re-learns nothing)
+        event(DurableAction::Lost, state_ == State::Excite ? std::optional(excitedModule()) : std::nullopt, {},
+              "no detection in " + std::to_string(lost_) + " frames");
         lost_ = 0;
         state_ = State::Servo;
         return toString(DurableStop::MarkerLost);
@@ -287,7 +291,11 @@ class Durable final : public DurableController {
     log_.frames.push_back(std::move(f));
   }
 
-  DurableEvent& event(DurableAction what, DurableModule m, const std::vector<int>& cams, const std::string& detail) {
+  /// The module an excitation is for: the first candidate still open.
+  DurableModule excitedModule() const { return candidates_.empty() ? module_ : candidates_.front(); }
+
+  DurableEvent& event(DurableAction what, std::optional<DurableModule> m, const std::vector<int>& cams,
+                      const std::string& detail) {
     DurableEvent e;
     e.frame = frame_;
     e.trial = trial_;
@@ -481,7 +489,7 @@ class Durable final : public DurableController {
       stall_q_ = q;
       stalled_ = 0;
     } else if (++stalled_ >= o_.max_stalled_frames) {
-      event(DurableAction::Stalled, candidates_.empty() ? module_ : candidates_.front(), cams_,
+      event(DurableAction::Stalled, excitedModule(), cams_,
             "the arm moved less than 1 mrad in " + std::to_string(stalled_) + " frames of excitation");
       stalled_ = 0;
       waypoints_.clear();

@@ -80,9 +80,14 @@ for k in $(seq 6 30); do echo "{\"t\":$k.0,\"q\":$q,\"obs\":[]}" >>lost_frames.j
 run lost bash -c "'$DVS' servo --durable --model truth.json --target target.json --timeout 0 <lost_frames.jsonl >lost_out.jsonl"
 python3 - lost_out.jsonl <<'PY' && [ "$rc" -eq 3 ] && grep -q "stopped the robot for good (marker_lost)" lost.log && ok ||
 import json, sys
-cmds = [l for l in map(json.loads, open(sys.argv[1])) if l["type"] == "command"]
+lines = list(map(json.loads, open(sys.argv[1])))
+cmds = [l for l in lines if l["type"] == "command"]
+lost = [l for l in lines if l["type"] == "event" and l["event"] == "lost"]
 reasons = [c.get("reason", "") for c in cmds]
-print(f"{len(cmds)} commands; the last reasons: {reasons[-7:]}")
+print(f"{len(cmds)} commands; the last reasons: {reasons[-7:]}; lost events: {lost}")
+# nothing was being re-learned when the marker went: the event names no module
+if len(lost) != 1 or lost[0]["module"] is not None:
+    sys.exit(1)
 # frames 6-24 are features_lost (the robot holds), frame 25 marker_lost, and so every later one
 sys.exit(0 if len(cmds) == 30 and reasons[24:] == ["marker_lost"] * 6 and "marker_lost" not in reasons[:24] else 1)
 PY

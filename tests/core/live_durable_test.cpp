@@ -239,6 +239,10 @@ TEST(LiveDurable, AStopOfItsOwnHoldsForEveryLaterFrame) {
     reason = c.reason;
   }
   EXPECT_EQ(reason, "marker_lost");
+  const DurableController& law = dynamic_cast<const DurableController&>(servo.controller());
+  ASSERT_FALSE(law.log().events.empty());
+  EXPECT_EQ(law.log().events.back().what, DurableAction::Lost);
+  EXPECT_FALSE(law.log().events.back().module.has_value()) << "lost while servoing: nothing was being re-learned";
   const LiveCommand& c = servo.step({t, r.world->joints(), r.world->observe()}, t);
   EXPECT_TRUE(c.stop);
   EXPECT_EQ(std::string(c.reason), "marker_lost") << "the marker back does not restart the robot";
