@@ -44,6 +44,10 @@ int main() {
   o.max_accel = Eigen::VectorXd::Constant(learned.dof(), 1.0);  // rad/s^2
   dvs::DurableOptions d = dvs::liveDurableOptions();  // joints a frame late, one long task
   d.detector.noise_px = so.noise_px;
+  // A real arm's loop keeps the fits in the background (the preset): every frame is answered
+  // while they run, the arm held still. This simulated arm runs faster than any clock, so each
+  // frame waits for its fits instead, and the run is the same on every machine.
+  d.background_fits = false;
   auto law = dvs::makeDurableController(
       learned, [&](const dvs::Model& m) { return dvs::makeDlsController(m, o.gain, o.damping); }, d);
   const auto& durable = *law;

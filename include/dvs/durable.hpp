@@ -18,6 +18,7 @@
 #pragma once
 
 #include <functional>
+#include <future>
 #include <limits>
 #include <memory>
 #include <optional>
@@ -98,6 +99,17 @@ struct DurableOptions {
   /// Log every frame (DurableLog::frames, the report's timeline); a live loop that runs for
   /// hours keeps only the events.
   bool log_frames = true;
+  /// Fit on a thread of its own while the loop goes on answering frames: holding the robot
+  /// still while a decision's fits run (DurableState::Fit), servoing on with the model it has
+  /// while a refinement's run. A real arm's driver keeps the last command it was sent, so a
+  /// frame that waited for a full re-learn (about 0.4 s) would leave the arm moving on it. The
+  /// frames a fit spans then depend on how long it takes; a scenario, a replay or a test that
+  /// counts frames fits inline (false: the frame waits for its fits, with the same numbers).
+  bool background_fits = false;
+  /// Starts a background fit and returns at once; the controller polls the future on each frame
+  /// and takes the fit's result on the first frame after it is ready. Empty: a thread of its own
+  /// (std::async). A test can give a fit as many frames as it likes.
+  std::function<std::future<void>(std::function<void()> fit)> launch_fit;
   /// The learned model's own forecast error over the noise floor (dvs learn's expected_ratio; 1
   /// when not known): what a refit's forecast adds to.
   double model_ratio = 1;
@@ -120,7 +132,8 @@ struct DurableOptions {
 /// The options for a live loop on a real arm (dvs servo --durable, LiveServo): half the
 /// excitation gain (the joints lag a period behind the command), the events without a frame
 /// log (the loop runs for hours), the module fitted again during the task (there are no trials
-/// to refine between), and an arm at rest keeping one frame of its view, not hundreds.
+/// to refine between), an arm at rest keeping one frame of its view, not hundreds, and the fits
+/// in the background (every frame answered while they run).
 DurableOptions liveDurableOptions();
 
 /// What the durable controller is doing in a frame.
@@ -128,8 +141,9 @@ enum class DurableState {
   Servo,   ///< the task (or holding still until the marker comes back)
   Probe,   ///< holding still for a detector window: the target holds features the model cannot predict yet
   Excite,  ///< the planned excitation after a detection, to refit the module
+  Fit,     ///< holding still while the fits of a decision run in the background (background_fits)
 };
-/// "servo", "probe", "excite"
+/// "servo", "probe", "excite", "fit"
 const char* toString(DurableState s);
 
 /// One frame as the durable controller saw it (the report's timeline).
@@ -186,6 +200,9 @@ class DurableController : public Controller {
  public:
   /// Everything it saw and did since it was made.
   virtual const DurableLog& log() const = 0;
+  /// A fit is running in the background (DurableOptions::background_fits). A controller
+  /// destroyed meanwhile waits for it, and drops its result.
+  virtual bool fitting() const = 0;
 };
 
 /// Makes the inner servo of a model (e.g. visp::makeLearnedJacobianController).

@@ -40,6 +40,7 @@ struct ServoArgs {
   double noise_px = 0;  ///< 0: the model's forecast error (dvs learn), else 0.3
   int min_features = 4;
   bool no_change = false, quiet = false, durable = false;
+  bool fit_inline = false;  ///< --durable: each frame waits for its fits (a replay)
 };
 
 /// "NAME:WIDTHxHEIGHT" -> a camera; throws std::invalid_argument naming the bad entry.
@@ -359,8 +360,8 @@ int runServo(const ServoArgs& a) {
   const Model m = readModel(a.model);
   Eigen::VectorXd target_q;
   const std::vector<Observation> target = readTarget(a.target, m, target_q);
-  if (!a.durable && (!a.new_cameras.empty() || !a.save_model.empty()))
-    throw std::invalid_argument(std::string(a.save_model.empty() ? "--new-camera" : "--save-model") +
+  if (!a.durable && (!a.new_cameras.empty() || !a.save_model.empty() || a.fit_inline))
+    throw std::invalid_argument(std::string(a.fit_inline ? "--fit-inline" : a.save_model.empty() ? "--new-camera" : "--save-model") +
                                 " needs --durable (only the durable controller re-learns the model)");
   if (!a.save_model.empty()) checkOutputPath(a.save_model, {a.model}, "--save-model");
   if (!a.new_ids.empty()) {
@@ -418,6 +419,7 @@ int runServo(const ServoArgs& a) {
     o.new_features = a.new_features;
     features += a.new_features;
     DurableOptions d = liveDurableOptions();
+    d.background_fits = !a.fit_inline;
     d.detector.noise_px = o.change.noise_px;
     if (had.known() && had.expected_ratio >= 1) d.model_ratio = had.expected_ratio;
     d.tag_corners = !a.ids.empty() && a.map.empty();  // the default map: tag k's corners are 4k .. 4k+3
@@ -505,6 +507,8 @@ int runServo(const ServoArgs& a) {
       if (refits && !a.save_model.empty()) std::cerr << ", the model now in " << a.save_model;
     }
     std::cerr << "\n";
+    if (durable && durable->fitting())
+      std::cerr << "dvs servo: the input ended while a re-learning fit ran in the background: its result is not used (--fit-inline waits for each fit, as a replay of recorded frames wants)\n";
   }
   if (!servo.halted().empty()) {  // the robot was stopped for good: a supervising script must know
     if (!a.quiet)
@@ -532,11 +536,15 @@ constexpr const char* kServoFooter =
     "links), the robot holds still, moves by itself through a few waypoints near where it stopped (within\n"
     "the limits) when it needs new views, re-learns only what changed, and servos on. Its steps are events:\n"
     "          {\"type\":\"event\",\"event\":\"detected\"|\"refit\"|\"escalated\"|\"verified\"|\"refined\"|\"failed\"|\"lost\"|\"stalled\",\n"
-    "           \"module\":\"camera_pose\"|..,\"cameras\":[..],\"detail\":..}; a refit adds \"samples\", \"seconds\",\n"
+    "           \"module\":\"camera_pose\"|..|null,\"cameras\":[..],\"detail\":..}; a refit adds \"samples\", \"seconds\",\n"
     "          \"error_before_px\", \"error_after_px\", \"forecast_ratio\". A change it cannot explain stops the\n"
     "          robot for good (reason unexplained_change; marker_lost when nothing is seen for 20 frames;\n"
     "          arm_stalled when the arm, asked to move for a new view, stays put for 30 frames).\n"
-    "          A target given as joints is predicted again by each new model; one given as pixels stays.";
+    "          A target given as joints is predicted again by each new model; one given as pixels stays.\n"
+    "          The fits run in the background: every frame is answered meanwhile, the robot held still while\n"
+    "          it decides (a pose refit takes about 1 ms, a full re-learn about 0.4 s), servoing on while it\n"
+    "          refines. --fit-inline makes each frame wait for its fits instead, as a replay of recorded\n"
+    "          frames wants: the same frames then give the same events and models.";
 
 CommandRegistrar servo_command(
     "servo", "The live servo loop for a real robot: frames as JSON Lines on stdin, joint-velocity commands on stdout",
@@ -567,6 +575,9 @@ CommandRegistrar servo_command(
       sub.add_flag("--durable", a->durable,
                    "Re-learn what changed when the world changes, and servo on (see below; the robot moves by itself "
                    "for a few frames to re-learn)");
+      sub.add_flag("--fit-inline", a->fit_inline,
+                   "With --durable: each frame waits for its re-learning fits (a replay: the same frames give the "
+                   "same events; by default the fits run in the background and every frame is answered meanwhile)");
       sub.add_option("--save-model", a->save_model,
                      "With --durable: write the model here after every re-learning (atomically; the model given stays)");
       sub.add_option("--new-camera", a->new_cameras,

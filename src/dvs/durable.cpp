@@ -4,6 +4,9 @@
 #include <chrono>
 #include <cmath>
 #include <deque>
+#include <future>
+#include <memory>
+#include <optional>
 #include <random>
 #include <set>
 #include <sstream>
@@ -86,6 +89,7 @@ const char* toString(DurableState s) {
     case DurableState::Servo: return "servo";
     case DurableState::Probe: return "probe";
     case DurableState::Excite: return "excite";
+    case DurableState::Fit: return "fit";
   }
   return "?";
 }
@@ -121,6 +125,7 @@ DurableOptions liveDurableOptions() {
   d.log_frames = false;
   d.refine_while_servoing = true;
   d.keep_still_frames = false;
+  d.background_fits = true;
   return d;
 }
 
@@ -150,7 +155,11 @@ DurableModule nextRung(DurableModule m) {
 class Durable final : public DurableController {
  public:
   Durable(const Model& learned, ServoFactory inner, const DurableOptions& o)
-      : model_(learned), make_inner_(std::move(inner)), o_(o), rng_(o.learn.seed ^ 0x5eedd0ab1eULL) {
+      : model_(learned),
+        make_inner_(std::move(inner)),
+        o_(o),
+        opts_(std::make_shared<const DurableOptions>(o)),
+        rng_(o.learn.seed ^ 0x5eedd0ab1eULL) {
     if (!make_inner_) throw std::invalid_argument("durable controller: no inner servo factory");
     if (const std::string e = o.validate(); !e.empty()) throw std::invalid_argument("durable controller: " + e);
     adopt(learned);
@@ -161,6 +170,7 @@ class Durable final : public DurableController {
   const Model* model() const override { return &model_; }
   const DurableLog& log() const override { return log_; }
   bool adapting() const override { return state_ != State::Servo; }
+  bool fitting() const override { return pending_.has_value(); }
   const std::vector<Observation>* retarget() override {
     if (!retargeted_) return nullptr;
     retargeted_ = false;
@@ -211,8 +221,10 @@ class Durable final : public DurableController {
     if (in.current_obs->empty()) {
       if (++lost_ >= o_.max_lost_frames) {
         // the module it was re-learning, if any (a marker lost while servoing re-learns nothing)
-        event(DurableAction::Lost, state_ == State::Excite ? std::optional(excitedModule()) : std::nullopt, {},
+        const bool relearning = state_ == State::Excite || state_ == State::Fit;
+        event(DurableAction::Lost, relearning ? std::optional(excitedModule()) : std::nullopt, {},
               "no detection in " + std::to_string(lost_) + " frames");
+        drop();  // a fit running is of a world the robot stopped in
         lost_ = 0;
         state_ = State::Servo;
         return toString(DurableStop::MarkerLost);
@@ -222,7 +234,21 @@ class Durable final : public DurableController {
       lost_ = 0;
     }
 
+    // A refinement running in the background: a change seen meanwhile makes it a fit of the
+    // world before (dropped); a finished one is taken.
+    forgetDropped();
+    if (pending_ && state_ != State::Fit) {
+      if (fired) drop();
+      else if (ready()) {
+        const Pending p = collect();
+        refined(p.job->d, *p.choice);
+      }
+    }
+
     switch (state_) {
+      case State::Fit:
+        if (!ready()) return "";  // hold still while the fits run
+        return fitDone(in, qdot);
       case State::Probe:
         if (fired) return onDetection(in, qdot);
         if (++probe_frames_ > o_.detector.window + 1) {
@@ -353,21 +379,19 @@ class Durable final : public DurableController {
     // and keep it when it explains the frames that fired.
     if (changed_ && !has_failed_ && !det_->newCamera() && !det_->newFeatures() &&
         frame_ - change_frame_ < o_.max_frames_kept && !candidates_.empty()) {
-      const Dataset d = changeData();
-      const Choice ch = fitCandidates(d);
-      if (ch.chosen >= 0) {
-        const Fit& f = ch.fits[static_cast<std::size_t>(ch.chosen)];
-        Dataset recent = d;
-        const std::size_t keep = std::min<std::size_t>(recent.samples.size(), static_cast<std::size_t>(o_.detector.window));
-        recent.samples.erase(recent.samples.begin(), recent.samples.end() - static_cast<std::ptrdiff_t>(keep));
-        const double now = knownError(f.model, recent, changed);
-        if (f.residual <= 0.5 * det_->threshold() && now <= 0.5 * det_->threshold()) {
-          take(f, ch, d, DurableAction::Refined);
-          verify_until_ = frame_ + o_.verify_frames;
-          return "";
-        }
+      FitJob j = fitJob();
+      if (o_.background_fits) {
+        launch(std::move(j), After::Recheck, changed);
+        state_ = State::Fit;
+        return "";
       }
+      if (rechecked(j.d, fitCandidates(j, o_), changed)) return "";
     }
+    return newChange(changed);
+  }
+
+  /// A change to handle: the candidate modules, and the excitation that tells them apart.
+  std::string newChange(const std::vector<int>& changed) {
     // The change that could not be explained before, still there: stop again, at once.
     if (has_failed_ && changed == failed_cams_ && !det_->newCamera() && !det_->newFeatures())
       return fail(changed, "still unexplained: " + det_->describe());
@@ -398,7 +422,6 @@ class Durable final : public DurableController {
       }
     }
     event(DurableAction::Detected, candidates.front(), changed, det_->describe());
-    (void)in;
     plan(candidates, cams);
     return "";
   }
@@ -528,7 +551,7 @@ class Durable final : public DurableController {
     if (drawn.size() < 2) return 0;
     PlanTarget t;  // every candidate module at once (a full re-learn planned as the kinematics')
     for (DurableModule m : candidates_) {
-      const RefitModules r = modulesOf(m == DurableModule::Full ? DurableModule::Kinematics : m, cams_);
+      const RefitModules r = modulesOf(m == DurableModule::Full ? DurableModule::Kinematics : m, cams_, o_);
       for (int c : r.cameras)
         if (std::find(t.modules.cameras.begin(), t.modules.cameras.end(), c) == t.modules.cameras.end())
           t.modules.cameras.push_back(c);
@@ -550,20 +573,21 @@ class Durable final : public DurableController {
 
   /// The cameras whose observations judge a fit of module m: the module's cameras for a camera
   /// module, the new cameras for a new one, every camera otherwise (empty = all).
-  std::vector<int> judgedCameras(DurableModule m, const Model& fitted) const {
-    if (m == DurableModule::CameraPose || m == DurableModule::CameraIntrinsics) return cams_;
+  static std::vector<int> judgedCameras(DurableModule m, const std::vector<int>& cams, const Model& base,
+                                        const Model& fitted) {
+    if (m == DurableModule::CameraPose || m == DurableModule::CameraIntrinsics) return cams;
     if (m == DurableModule::NewCamera) {
       std::vector<int> c;
-      for (int i = base_.numCameras(); i < fitted.numCameras(); ++i) c.push_back(i);
+      for (int i = base.numCameras(); i < fitted.numCameras(); ++i) c.push_back(i);
       return c;
     }
     return {};
   }
 
-  RefitModules modulesOf(DurableModule m, const std::vector<int>& cams) const {
+  static RefitModules modulesOf(DurableModule m, const std::vector<int>& cams, const DurableOptions& o) {
     RefitModules r;
-    r.prior = o_.prior;
-    r.prior.noise_px = std::max(0.05, o_.detector.noise_px);
+    r.prior = o.prior;
+    r.prior.noise_px = std::max(0.05, o.detector.noise_px);
     switch (m) {
       case DurableModule::CameraPose: r.cameras = cams; break;
       case DurableModule::CameraIntrinsics:
@@ -601,29 +625,46 @@ class Durable final : public DurableController {
     std::string why;  ///< each candidate's residual, for a person
   };
 
-  /// Fits every candidate module to d, from the model as it was before the change, and
-  /// chooses the simplest whose residual is within the margin of the best.
-  Choice fitCandidates(const Dataset& d) const {
+  /// What a fit reads, copied: in the background it runs on a thread of its own.
+  struct FitJob {
+    Dataset d;  ///< the frames since the change
+    std::vector<DurableModule> candidates;
+    std::vector<int> cams;
+    Model base;  ///< the model before the change
+    RefitForecast where;
+  };
+  FitJob fitJob() const {
+    FitJob j;
+    j.d = changeData();
+    j.candidates = candidates_;
+    j.cams = cams_;
+    j.base = base_;
+    j.where.at = taskConfigurations();
+    j.where.model_ratio = base_ratio_;
+    return j;
+  }
+
+  /// Fits every candidate module to the job's frames, from the model as it was before the
+  /// change, and chooses the simplest whose residual is within the margin of the best.
+  static Choice fitCandidates(const FitJob& j, const DurableOptions& o) {
     Choice ch;
     const auto t0 = Clock::now();
-    RefitForecast where;
-    where.at = taskConfigurations();
-    where.model_ratio = base_ratio_;
-    for (DurableModule m : candidates_) {
+    const Dataset& d = j.d;
+    for (DurableModule m : j.candidates) {
       Fit f{m, Model(), kNaN, ""};
       try {
         LearnSummary sum;
         if (m == DurableModule::Full) {
-          f.model = learn(d, o_.learn, &sum);
+          f.model = learn(d, o.learn, &sum);
         } else {
-          std::vector<int> cams = cams_;
+          std::vector<int> cams = j.cams;
           if ((m == DurableModule::CameraPose || m == DurableModule::CameraIntrinsics) && cams.empty())
-            for (int c = 0; c < base_.numCameras(); ++c) cams.push_back(c);
-          f.model = refit(base_, d, modulesOf(m, cams), o_.learn, &sum, where);
+            for (int c = 0; c < j.base.numCameras(); ++c) cams.push_back(c);
+          f.model = refit(j.base, d, modulesOf(m, cams, o), o.learn, &sum, j.where);
         }
         f.forecast = sum.expected_ratio;
         // judged on the cameras it changed (another camera's own error is not this module's)
-        f.residual = knownError(f.model, d, judgedCameras(m, f.model));
+        f.residual = knownError(f.model, d, judgedCameras(m, j.cams, j.base, f.model));
         if (!std::isfinite(f.residual)) f.error = "no prediction";
       } catch (const std::exception& e) {
         f.error = e.what();
@@ -631,13 +672,13 @@ class Durable final : public DurableController {
       ch.fits.push_back(std::move(f));
     }
     ch.seconds = std::chrono::duration<double>(Clock::now() - t0).count();
-    const double margin = candidates_.front() == DurableModule::CameraPose ? o_.simpler_margin : o_.structure_margin;
+    const double margin = j.candidates.front() == DurableModule::CameraPose ? o.simpler_margin : o.structure_margin;
     double best = kNaN;
     for (const Fit& f : ch.fits)
       if (f.error.empty() && !(f.residual >= best)) best = f.residual;
     for (std::size_t i = 0; i < ch.fits.size() && ch.chosen < 0; ++i)
       if (ch.fits[i].error.empty() && ch.fits[i].residual <= margin * best) ch.chosen = static_cast<int>(i);
-    if (ch.chosen >= 0) ch.undecided = ch.fits[static_cast<std::size_t>(ch.chosen)].residual > o_.undecided_margin * best;
+    if (ch.chosen >= 0) ch.undecided = ch.fits[static_cast<std::size_t>(ch.chosen)].residual > o.undecided_margin * best;
     std::ostringstream why;
     why.precision(3);
     for (const Fit& f : ch.fits) {
@@ -658,7 +699,7 @@ class Durable final : public DurableController {
     DurableEvent& e = event(what, module_, module_cameras_, ch.why);
     e.samples = static_cast<int>(d.samples.size());
     e.seconds = ch.seconds;
-    e.before_px = knownError(base_, d, judgedCameras(module_, f.model));
+    e.before_px = knownError(base_, d, judgedCameras(module_, cams_, base_, f.model));
     e.after_px = f.residual;
     e.forecast_ratio = f.forecast;
     if (std::isfinite(f.forecast)) model_ratio_ = std::max(1.0, f.forecast);
@@ -670,9 +711,18 @@ class Durable final : public DurableController {
   /// Fits every candidate to the frames since the change and keeps the simplest that explains
   /// them; escalates (more frames, the next module) when none does.
   std::string decide(const ControlInput& in, Eigen::VectorXd& qdot) {
-    const Dataset d = changeData();
+    FitJob j = fitJob();
+    if (o_.background_fits) {
+      launch(std::move(j), After::Decide);
+      state_ = State::Fit;
+      return "";
+    }
+    return decided(in, qdot, j.d, fitCandidates(j, o_));
+  }
+
+  /// The candidates fitted to d (ch): refit and resume, take more frames, escalate, or fail.
+  std::string decided(const ControlInput& in, Eigen::VectorXd& qdot, const Dataset& d, const Choice& ch) {
     const double accept = 0.5 * det_->threshold();
-    const Choice ch = fitCandidates(d);
     const Fit* chosen = ch.chosen >= 0 ? &ch.fits[static_cast<std::size_t>(ch.chosen)] : nullptr;
     if (!chosen || !(chosen->residual <= accept)) {
       // Not explained yet: more frames for the same modules (a refit that lacked data), then
@@ -733,11 +783,34 @@ class Durable final : public DurableController {
   /// Between trials: the task's own frames since the change are more data for the same
   /// choice; fit again when enough new ones came.
   void refine() {
-    if (!changed_ || has_failed_ || state_ != State::Servo || verify_until_ >= 0) return;
-    const Dataset d = changeData();
-    const int n = static_cast<int>(d.samples.size());
+    if (!changed_ || has_failed_ || state_ != State::Servo || verify_until_ >= 0 || pending_) return;
+    const int n = framesSinceChange();
     if (n < fitted_frames_ + o_.refine_frames || fitted_frames_ >= o_.max_frames_kept) return;
-    const Choice ch = fitCandidates(d);
+    FitJob j = fitJob();
+    if (o_.background_fits) {
+      launch(std::move(j), After::Refine);  // the task goes on with the model it has meanwhile
+      return;
+    }
+    refined(j.d, fitCandidates(j, o_));
+  }
+
+  /// The same module fitted again on every frame since the change (recheck): taken when it
+  /// explains the frames since the change and the latest ones, the cameras that fired.
+  bool rechecked(const Dataset& d, const Choice& ch, const std::vector<int>& changed) {
+    if (ch.chosen < 0) return false;
+    const Fit& f = ch.fits[static_cast<std::size_t>(ch.chosen)];
+    Dataset recent = d;
+    const std::size_t keep = std::min<std::size_t>(recent.samples.size(), static_cast<std::size_t>(o_.detector.window));
+    recent.samples.erase(recent.samples.begin(), recent.samples.end() - static_cast<std::ptrdiff_t>(keep));
+    const double now = knownError(f.model, recent, changed);
+    if (!(f.residual <= 0.5 * det_->threshold() && now <= 0.5 * det_->threshold())) return false;
+    take(f, ch, d, DurableAction::Refined);
+    verify_until_ = frame_ + o_.verify_frames;
+    return true;
+  }
+
+  /// A refinement's fits: the chosen module taken when it explains the frames.
+  void refined(const Dataset& d, const Choice& ch) {
     if (ch.chosen < 0) return;
     const Fit& f = ch.fits[static_cast<std::size_t>(ch.chosen)];
     if (!(f.residual <= 0.5 * det_->threshold())) return;
@@ -757,9 +830,83 @@ class Durable final : public DurableController {
     retargeted_ = true;
   }
 
+  /// What to do with a background fit's result.
+  enum class After {
+    Decide,   ///< the excitation's fits: refit, more frames, escalate or fail (decided)
+    Recheck,  ///< the module fitted again after a detection soon after a change (rechecked)
+    Refine,   ///< a refinement during the task (refined)
+  };
+  struct Pending {
+    std::shared_ptr<const FitJob> job;
+    std::shared_ptr<Choice> choice;  ///< written by the fit
+    std::future<void> done;
+    After after = After::Refine;
+    std::vector<int> changed;  ///< Recheck: the cameras that fired
+  };
+
+  /// Starts the fits of j in the background (one at a time). The fit shares nothing with the
+  /// controller but the copies it holds.
+  void launch(FitJob j, After after, std::vector<int> changed = {}) {
+    if (pending_) throw std::logic_error("durable controller: a background fit is already running");
+    Pending p;
+    p.job = std::make_shared<const FitJob>(std::move(j));
+    p.choice = std::make_shared<Choice>();
+    p.after = after;
+    p.changed = std::move(changed);
+    std::function<void()> fit = [job = p.job, out = p.choice, opts = opts_] { *out = fitCandidates(*job, *opts); };
+    p.done = o_.launch_fit ? o_.launch_fit(std::move(fit)) : std::async(std::launch::async, std::move(fit));
+    if (!p.done.valid()) throw std::logic_error("durable controller: launch_fit returned no future");
+    pending_ = std::move(p);
+  }
+  bool ready() const {
+    return pending_ && pending_->done.wait_for(std::chrono::seconds(0)) == std::future_status::ready;
+  }
+  /// The running fit's world is gone (a change meanwhile, the marker lost): it runs on, unseen,
+  /// and its result is never taken; the next fit need not wait for it.
+  void drop() {
+    if (!pending_) return;
+    dropped_.push_back(std::move(pending_->done));
+    pending_.reset();
+    if (state_ == State::Fit) state_ = State::Servo;
+  }
+  void forgetDropped() {
+    dropped_.erase(std::remove_if(dropped_.begin(), dropped_.end(),
+                                  [](const std::future<void>& f) {
+                                    return f.wait_for(std::chrono::seconds(0)) == std::future_status::ready;
+                                  }),
+                   dropped_.end());
+  }
+  /// The finished fit, no longer pending (rethrows what the fit threw).
+  Pending collect() {
+    Pending p = std::move(*pending_);
+    pending_.reset();
+    p.done.get();
+    return p;
+  }
+  /// A decision's or a recheck's fits are done (State::Fit): carry on as the frame that
+  /// started them would have.
+  std::string fitDone(const ControlInput& in, Eigen::VectorXd& qdot) {
+    const Pending p = collect();
+    switch (p.after) {
+      case After::Decide:
+        state_ = State::Excite;
+        return decided(in, qdot, p.job->d, *p.choice);
+      case After::Recheck:
+        state_ = State::Servo;
+        if (rechecked(p.job->d, *p.choice, p.changed)) return "";
+        return newChange(p.changed);
+      case After::Refine:
+        refined(p.job->d, *p.choice);
+        break;
+    }
+    state_ = State::Servo;
+    return "";
+  }
+
   Model model_;
   ServoFactory make_inner_;
   DurableOptions o_;
+  std::shared_ptr<const DurableOptions> opts_;  ///< o_, for the background fits
   std::mt19937_64 rng_;
   std::unique_ptr<Controller> inner_;
   bool inner_fresh_ = true;
@@ -796,6 +943,10 @@ class Durable final : public DurableController {
   std::vector<Observation> target_;
   bool retargeted_ = false;
   DurableLog log_;
+  /// The fit running in the background (background_fits). Last, so that a controller destroyed
+  /// meanwhile waits for it (a std::async future's end) before anything else goes.
+  std::optional<Pending> pending_;
+  std::vector<std::future<void>> dropped_;  ///< fits dropped, still running
 };
 
 }  // namespace

@@ -19,8 +19,11 @@ for change in camera_moved camera_added; do
   awk 'NR > 1 { printf "{\"t\":%.1f,%s\n", (NR - 1) * 0.1, substr($0, 2) }' $change.jsonl >${change}_frames.jsonl
 done
 
-# --- a bumped camera
-run moved bash -c "'$DVS' servo --durable --model truth.json --target target.json --save-model moved_model.json \
+# --- a bumped camera. The frames are a recording, read as fast as the file gives them: each
+# waits for its fits (--fit-inline), so that the same frames give the same events. (By default
+# the fits run in the background while the frames go on, as a live arm needs:
+# tests/core/live_durable_test.cpp, and tests/mujoco/servo_pipe_test.cpp through a pipe.)
+run moved bash -c "'$DVS' servo --durable --fit-inline --model truth.json --target target.json --save-model moved_model.json \
   --timeout 0 <camera_moved_frames.jsonl >moved_out.jsonl"
 [ "$rc" -eq 0 ] && ok || bad "moved: exit $rc: $(tail -c 300 moved.log)"
 grep -q "re-learning(s), the model now in moved_model.json" moved.log && ok || bad "moved: no summary line: $(tail -c 300 moved.log)"
@@ -62,7 +65,7 @@ run added_unnamed bash -c "'$DVS' servo --durable --model truth.json --target ta
   <camera_added_frames.jsonl >added_unnamed_out.jsonl"
 grep -q '"reason":"bad_frame"' added_unnamed_out.jsonl && grep -q -- "--new-camera" added_unnamed.log && ok ||
   bad "added, unnamed: frames with camera 2 not refused, or the message does not name --new-camera: $(head -c 300 added_unnamed.log)"
-run added bash -c "'$DVS' servo --durable --model truth.json --target target.json --new-camera cam2:640x480 \
+run added bash -c "'$DVS' servo --durable --fit-inline --model truth.json --target target.json --new-camera cam2:640x480 \
   --save-model added_model.json --timeout 0 <camera_added_frames.jsonl >added_out.jsonl"
 [ "$rc" -eq 0 ] && grep -q '"event":"refit"' added_out.jsonl && grep -q '"module":"new_camera"' added_out.jsonl && ok ||
   bad "added: no new camera learned: $(grep event added_out.jsonl | head -c 400) $(tail -c 300 added.log)"
@@ -98,6 +101,7 @@ run lost_plain bash -c "'$DVS' servo --model truth.json --target target.json --t
 # --- options that make no sense
 refused save_alone "--save-model needs --durable" "$DVS" servo --model truth.json --target target.json --save-model x.json
 refused new_alone "--new-camera needs --durable" "$DVS" servo --model truth.json --target target.json --new-camera c:640x480
+refused inline_alone "--fit-inline needs --durable" "$DVS" servo --model truth.json --target target.json --fit-inline
 refused bad_spec "--new-camera 'cam2': expected NAME:WIDTHxHEIGHT" "$DVS" servo --durable --model truth.json \
   --target target.json --new-camera cam2
 refused bad_size "--new-camera 'cam2:640x0': expected" "$DVS" servo --durable --model truth.json --target target.json \

@@ -5,8 +5,13 @@
 // acceleration limits throughout. The same run without it ends pixels off.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <chrono>
+#include <functional>
+#include <future>
 #include <iostream>
 #include <map>
+#include <thread>
 
 #include "dvs/durable.hpp"
 #include "dvs/evaluate.hpp"
@@ -67,9 +72,42 @@ LiveServoOptions liveOptions(int dof) {
   return o;
 }
 
-std::unique_ptr<Controller> durableLaw(const Model& learned, const LiveServoOptions& o) {
+/// Each background fit held for `frames` frames, then run (tick() after every frame): a fit
+/// that takes that long, whatever the machine.
+struct HeldFits {
+  explicit HeldFits(int frames) : frames(frames) {}
+  int frames;
+  int launched = 0;
+  std::vector<std::pair<int, std::packaged_task<void()>>> queue;
+  std::function<std::future<void>(std::function<void()>)> launcher() {
+    return [this](std::function<void()> fit) {
+      std::packaged_task<void()> t(std::move(fit));
+      std::future<void> done = t.get_future();
+      queue.emplace_back(frames, std::move(t));
+      ++launched;
+      return done;
+    };
+  }
+  void tick() {
+    for (auto& [left, t] : queue)
+      if (--left == 0) t();
+    queue.erase(std::remove_if(queue.begin(), queue.end(), [](const auto& e) { return e.first <= 0; }), queue.end());
+  }
+};
+
+/// How the durable controller's fits run: inline (each frame waits for its fits: the frames
+/// below are counted exactly), or in the background as dvs servo --durable runs them, on a
+/// thread of their own (launch empty) or held for frames (HeldFits).
+struct Fits {
+  bool background = false;
+  std::function<std::future<void>(std::function<void()>)> launch;
+};
+
+std::unique_ptr<Controller> durableLaw(const Model& learned, const LiveServoOptions& o, const Fits& fits = {}) {
   DurableOptions d = liveDurableOptions();  // as dvs servo --durable: the joints below lag a period behind
   d.detector.noise_px = kNoisePx;
+  d.background_fits = fits.background;
+  d.launch_fit = fits.launch;
   const double gain = o.gain, damping = o.damping;
   return makeDurableController(
       learned, [=](const Model& m) { return makeDlsController(m, gain, damping); }, d);
@@ -91,19 +129,29 @@ struct LiveRun {
   std::string last_reason;
   double last_error_px = 0, last_speed = 0;  // the last command's error to its target, |qdot|
   int excited = 0;  // frames it moved the arm itself to re-learn
+  // background fits
+  int fit_frames = 0;       // frames it held the arm while a decision's fits ran
+  int holds = 0, holds_stopped = 0;  // such holds, and those that ended with the arm commanded to rest
+  int hold_speedups = 0;    // frames of a hold commanded faster than the frame before
+  int refining_frames = 0;  // frames of the task during which a refinement ran
 };
 
 /// Runs `frames` frames; the world's joints follow each command one period late (a real arm's
 /// lag); the camera is bumped at frame `bump_at`; from frame `freeze_at` on the joints follow
-/// no command (a protective stop).
+/// no command (a protective stop). Frames at whose end a fit is running in the background do
+/// not count towards `frames` (at most 100000 of them), so that the task gets as many frames
+/// however long the fits take; `after_frame` runs after every frame.
 LiveRun runLive(LiveDurableRig& r, LiveServo& servo, int frames, int bump_at, const WorldChange& change = bump(),
-                int freeze_at = -1) {
+                int freeze_at = -1, const std::function<void()>& after_frame = {}) {
   LiveRun run;
   run.bump_frame = bump_at;
   const auto* durable = dynamic_cast<const DurableController*>(&servo.controller());
   Eigen::VectorXd prev = Eigen::VectorXd::Zero(r.learned.dof()), pending = prev;
   std::size_t seen = 0;
-  for (int k = 0; k < frames; ++k) {
+  bool holding = false;
+  double prev_speed = 0;
+  int extra = 0;
+  for (int k = 0; k < frames + extra; ++k) {
     if (k == bump_at) r.world->change(change);
     const double t = k * kDt;
     const LiveCommand& c = servo.step({t, r.world->joints(), r.world->observe()}, t);
@@ -128,6 +176,21 @@ LiveRun runLive(LiveDurableRig& r, LiveServo& servo, int frames, int bump_at, co
         if (e.what == DurableAction::Detected && run.detected_frame < 0 && k >= bump_at) run.detected_frame = k;
         run.events.push_back(e);
       }
+    const bool fitting = durable && durable->fitting();
+    const bool hold = fitting && servo.controller().adapting();  // a decision's fits (the task's refinements do not stop it)
+    const double speed = c.stop ? 0.0 : c.qdot.norm();
+    if (hold) {
+      ++run.fit_frames;
+      if (speed > prev_speed + 1e-12) ++run.hold_speedups;  // (from the frame that began it on)
+    } else if (holding) {
+      ++run.holds;
+      run.holds_stopped += prev_speed == 0.0;
+    }
+    if (fitting && !hold) ++run.refining_frames;
+    holding = hold;
+    prev_speed = speed;
+    if (fitting && extra < 100000) ++extra;
+    if (after_frame) after_frame();
   }
   return run;
 }
@@ -210,6 +273,129 @@ TEST(LiveDurable, ReLearnsEveryKindOfChangeAndEndsOnTheTarget) {
     EXPECT_GE(run.converged_at_end, 10) << toString(kind) << ": not settled (" << run.last_reason << ")";
     EXPECT_LT(r.trueErrorPx(), 1.0) << toString(kind) << ": the task must end under 1 px in the changed world";
   }
+}
+
+// As dvs servo --durable fits: in the background, every frame answered meanwhile. Each fit is
+// held for 15 frames here (a full re-learn's 0.4 s at 30 Hz; a pose refit takes 0.1-1 ms):
+// the arm is brought to rest and kept there while a decision's fits run, the task goes on while
+// a refinement's run, and the task ends on the target as with the fits inline.
+TEST(LiveDurable, FitsInTheBackgroundHoldTheArmStillAndTheTaskEndsOnTheTarget) {
+  for (const auto& [seed, bump_at] : {std::pair<std::uint64_t, int>{3, 30}, {5, 150}}) {
+    LiveDurableRig r(seed);
+    const LiveServoOptions o = liveOptions(r.learned.dof());
+    HeldFits held(15);
+    LiveServo servo(r.learned, r.targetPixels(), o, durableLaw(r.learned, o, {true, held.launcher()}), r.qt);
+    const LiveRun run = runLive(r, servo, bump_at + 370, bump_at, bump(), -1, [&] { held.tick(); });
+    std::cout << "seed " << seed << ", bumped at frame " << bump_at << ":";
+    for (const DurableEvent& e : run.events)
+      std::cout << " [" << e.frame << " " << toString(e.what) << " " << toString(e.module) << "]";
+    std::cout << "; " << held.launched << " fits, held " << run.fit_frames << " frames in " << run.holds
+              << " holds, refined during " << run.refining_frames << " frames of the task; ended " << r.trueErrorPx()
+              << " px off\n";
+    ASSERT_GE(run.detected_frame, 0) << "seed " << seed;
+    EXPECT_LE(run.detected_frame - run.bump_frame, 2) << "seed " << seed;
+    int refits = 0, refined = 0;
+    for (const DurableEvent& e : run.events) {
+      refits += e.what == DurableAction::Refit;
+      refined += e.what == DurableAction::Refined;
+      EXPECT_NE(e.what, DurableAction::Failed) << "seed " << seed << ": " << e.detail;
+      EXPECT_NE(e.what, DurableAction::Lost) << "seed " << seed << ": " << e.detail;
+    }
+    EXPECT_GE(refits, 1) << "seed " << seed;
+    EXPECT_GE(held.launched, 2) << "seed " << seed << ": the decision's fits and a refinement's, through the launcher";
+    EXPECT_TRUE(held.queue.empty() || held.queue.size() == 1u) << "one fit at a time";
+    // every hold brought the arm to rest, never faster than the frame before
+    EXPECT_GE(run.holds, 1) << "seed " << seed;
+    EXPECT_EQ(run.holds_stopped, run.holds) << "seed " << seed;
+    EXPECT_EQ(run.hold_speedups, 0) << "seed " << seed;
+    EXPECT_GE(run.fit_frames, 15 * run.holds - run.holds) << "seed " << seed << ": each hold lasts its fit";
+    // a refinement ran while the task went on, and was taken
+    EXPECT_GT(run.refining_frames, 0) << "seed " << seed;
+    EXPECT_GE(refined, 1) << "seed " << seed;
+    EXPECT_EQ(run.stops, 0) << "seed " << seed << ": " << run.last_reason;
+    EXPECT_EQ(run.limit_violations, 0) << "seed " << seed;
+    EXPECT_GE(run.converged_at_end, 10) << "seed " << seed << ": not settled on the target (" << run.last_reason << ")";
+    EXPECT_LT(r.trueErrorPx(), 1.0) << "seed " << seed << ": the task must end under 1 px in the changed world";
+  }
+}
+
+// A second bump while a refinement of the first runs in the background: that refinement is of
+// the world before, and is dropped (it runs on, unseen); the second bump is re-learned like the
+// first (the same module fitted again on every frame since the first bump explains neither, so
+// it is a new change).
+TEST(LiveDurable, ASecondBumpDuringABackgroundRefinementDropsItAndIsReLearned) {
+  LiveDurableRig r(3);
+  const LiveServoOptions o = liveOptions(r.learned.dof());
+  HeldFits held(15);
+  LiveServo servo(r.learned, r.targetPixels(), o, durableLaw(r.learned, o, {true, held.launcher()}), r.qt);
+  const auto* durable = dynamic_cast<const DurableController*>(&servo.controller());
+  WorldChange second = bump();
+  second.translation_m = Vec3(-0.01, 0.015, 0.0);
+  second.rotation_rad = Vec3(0.02, 0.0, -0.02);
+  int frame = 0, second_at = -1;
+  std::size_t events_before_second = 0;
+  const LiveRun run = runLive(r, servo, 500, 30, bump(), -1, [&] {
+    ++frame;
+    held.tick();
+    // once the first bump was re-learned and a refinement is running while the task goes on
+    if (second_at < 0 && durable->fitting() && !durable->adapting() && !durable->log().events.empty() &&
+        durable->log().events.back().what == DurableAction::Verified) {
+      r.world->change(second);
+      second_at = frame;
+      events_before_second = durable->log().events.size();
+    }
+  });
+  std::cout << "second bump at frame " << second_at << ":";
+  for (const DurableEvent& e : run.events)
+    std::cout << " [" << e.frame << " " << toString(e.what) << " " << toString(e.module) << "]";
+  std::cout << "; " << held.launched << " fits; ended " << r.trueErrorPx() << " px off\n";
+  ASSERT_GE(second_at, 0) << "no refinement ran in the background after the first refit";
+  ASSERT_GT(run.events.size(), events_before_second);
+  // after the second bump: no refinement of the world before is taken, a new change is named
+  // and re-learned
+  const DurableEvent& next = run.events[events_before_second];
+  EXPECT_NE(next.what, DurableAction::Refined) << "the dropped refinement was taken: " << next.detail;
+  int detected = 0, refits = 0;
+  for (std::size_t i = events_before_second; i < run.events.size(); ++i) {
+    // named within three frames, plus the frames of the fit that tells a new change from the
+    // module seen from new poses (15 here; a pose refit takes 0.1-1 ms)
+    if (run.events[i].what == DurableAction::Detected && detected == 0)
+      EXPECT_LE(run.events[i].frame - second_at, 2 + held.frames) << "named late";
+    detected += run.events[i].what == DurableAction::Detected;
+    refits += run.events[i].what == DurableAction::Refit;
+    EXPECT_NE(run.events[i].what, DurableAction::Failed) << run.events[i].detail;
+  }
+  EXPECT_EQ(detected, 1);
+  EXPECT_GE(refits, 1);
+  EXPECT_EQ(run.hold_speedups, 0);
+  EXPECT_EQ(run.holds_stopped, run.holds);
+  EXPECT_EQ(run.limit_violations, 0);
+  EXPECT_GE(run.converged_at_end, 10) << "not settled on the target (" << run.last_reason << ")";
+  EXPECT_LT(r.trueErrorPx(), 1.0) << "the task must end under 1 px in the twice-bumped world";
+}
+
+// The same on a thread of their own (the default launcher), the loop at 1 kHz while a fit runs:
+// how many frames a fit spans depends on the machine, and the outcome must not.
+TEST(LiveDurable, FitsOnAThreadOfTheirOwnEndOnTheTarget) {
+  LiveDurableRig r(3);
+  const LiveServoOptions o = liveOptions(r.learned.dof());
+  LiveServo servo(r.learned, r.targetPixels(), o, durableLaw(r.learned, o, {true, {}}), r.qt);
+  const auto* durable = dynamic_cast<const DurableController*>(&servo.controller());
+  const LiveRun run = runLive(r, servo, 400, 30, bump(), -1, [&] {
+    if (durable->fitting()) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  });
+  std::cout << "held " << run.fit_frames << " frames in " << run.holds << " holds, refined during " << run.refining_frames
+            << " frames of the task; ended " << r.trueErrorPx() << " px off\n";
+  int refits = 0;
+  for (const DurableEvent& e : run.events) {
+    refits += e.what == DurableAction::Refit;
+    EXPECT_NE(e.what, DurableAction::Failed) << e.detail;
+  }
+  EXPECT_GE(refits, 1);
+  EXPECT_EQ(run.hold_speedups, 0);
+  EXPECT_EQ(run.limit_violations, 0);
+  EXPECT_GE(run.converged_at_end, 10) << "not settled on the target (" << run.last_reason << ")";
+  EXPECT_LT(r.trueErrorPx(), 1.0) << "the task must end under 1 px in the changed world";
 }
 
 TEST(LiveDurable, WithoutItTheSameBumpLeavesTheTaskPixelsOff) {

@@ -317,7 +317,8 @@ void runDurablePipe(std::uint64_t seed, bool swap, const std::string& map = "") 
     q += qdot * dt;
   }
   std::string log;
-  for (const json& e : events) log += " [" + std::to_string(e.value("frame", -1)) + " " + e.value("event", "") + " " + e.value("module", "") + "]";
+  for (const json& e : events) log += " [" + std::to_string(e.value("frame", -1)) + " " + e.value("event", "") + " " +
+                                   (e["module"].is_string() ? e["module"].get<std::string>() : "none") + "]";
   // against the tags' detections at the target joints in the bumped world (each corner within
   // a few tenths of a pixel of its true place), not against what the model predicts
   world.setJoints(q);
