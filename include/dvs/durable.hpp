@@ -12,6 +12,8 @@
 // change are more data: the same choice is fitted again on all of them. A change it cannot explain stops the trial with the
 // reason "unexplained_change"; a marker never seen again with "marker_lost"; an arm that does not
 // follow the excitation (a protective stop, a driver that does not listen) with "arm_stalled".
+// In a live loop the fits run in the background (DurableOptions::background_fits): every frame
+// is answered while they run, the robot held still while it decides.
 //
 // The inner servo is made by the caller from a model (plugins/visp registers `durable` with
 // its learned-jacobian), so this file needs no plugin.
