@@ -33,6 +33,11 @@ endif()
 find_package(Threads REQUIRED)
 
 add_compile_options(-Wall -Wextra -Wno-unused-parameter)
+# Paths in the objects relative to the source tree (__FILE__ in the tests' messages, the debug
+# information of the sanitizer build): the same source then compiles to the same object in any
+# clone, and a compiler cache (scripts/build.sh uses ccache when it is installed) serves a fresh
+# clone's build from an earlier one's.
+add_compile_options(-ffile-prefix-map=${PROJECT_SOURCE_DIR}/=)
 
 add_subdirectory(src)
 add_subdirectory(plugins)

@@ -4,9 +4,10 @@
 # AprilTag, ViSP, libtorch) and without the examples, and runs there the core unit tests and
 # the command-line regressions that need no plugin. Any sanitizer report ends the program
 # (abort / halt_on_error) and fails its test. Called by .ci/run after the normal build.
-# Environment: DVS_JOBS (parallel jobs, default nproc).
+# Environment: DVS_JOBS (parallel jobs, default nproc); DVS_CCACHE (default ON), as build.sh.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+source scripts/ccache.bash
 jobs=${DVS_JOBS:-$(nproc)}
 san="-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined"
 # build type "Asan": -O2 with line tables only (-g1: file:line in the reports, a third less
@@ -20,10 +21,11 @@ san="-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=
 cmake -S . -B build-asan -G Ninja -DCMAKE_BUILD_TYPE=Asan -DCMAKE_UNITY_BUILD=ON \
   -DCMAKE_CXX_FLAGS_ASAN="-O2 -g1 $san" \
   -DDVS_WITH_MUJOCO=OFF -DDVS_WITH_APRILTAG=OFF -DDVS_WITH_VISP=OFF -DDVS_WITH_TORCH=OFF \
-  -DDVS_BUILD_EXAMPLES=OFF >/dev/null
+  -DDVS_BUILD_EXAMPLES=OFF "${dvs_launcher[@]}" >/dev/null
 t0=$(date +%s)
 cmake --build build-asan -j "$jobs" --target dvs dvs_core_tests
 t1=$(date +%s)
+dvs_ccache_report
 
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1

@@ -3,8 +3,20 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
+# The paths the tests need (test_paths.hpp), in one small source written here rather than as
+# compile definitions, so that every other test source compiles the same in any clone.
+file(GENERATE OUTPUT ${CMAKE_CURRENT_BINARY_DIR}/test_paths.cpp CONTENT
+"#include \"test_paths.hpp\"
+const char* dvs::test::sourceDirForTests() { return \"${PROJECT_SOURCE_DIR}\"; }
+const char* dvs::test::binaryDir() { return \"${PROJECT_BINARY_DIR}\"; }
+const char* dvs::test::dvsExe() { return \"$<TARGET_FILE:dvs>\"; }
+")
+add_library(dvs_test_paths STATIC ${CMAKE_CURRENT_BINARY_DIR}/test_paths.cpp)
+target_include_directories(dvs_test_paths PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+
 add_library(dvs_test_support INTERFACE)
 target_include_directories(dvs_test_support INTERFACE ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(dvs_test_support INTERFACE dvs_test_paths)
 
 function(dvs_test_folder folder)
   file(GLOB srcs CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*_test.cpp)
@@ -14,8 +26,6 @@ function(dvs_test_folder folder)
   set(exe dvs_${folder}_tests)
   add_executable(${exe} ${srcs})
   target_link_libraries(${exe} PRIVATE dvs_core dvs_test_support GTest::gtest_main ${ARGN})
-  target_compile_definitions(${exe} PRIVATE DVS_BINARY_DIR="${PROJECT_BINARY_DIR}" DVS_EXE="$<TARGET_FILE:dvs>"
-                             DVS_SOURCE_DIR_FOR_TESTS="${PROJECT_SOURCE_DIR}")
   add_dependencies(${exe} dvs)
   gtest_discover_tests(${exe} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 900)
 endfunction()

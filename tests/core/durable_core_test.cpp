@@ -19,6 +19,7 @@
 #include "dvs/formats.hpp"
 #include "dvs/runner.hpp"
 #include "dvs/scenario.hpp"
+#include "test_paths.hpp"
 
 namespace dvs {
 namespace {

@@ -20,6 +20,7 @@
 #include "dvs/robot.hpp"
 #include "dvs/synth.hpp"
 #include "synth_case.hpp"
+#include "test_paths.hpp"
 
 namespace dvs {
 namespace {

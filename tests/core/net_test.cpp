@@ -8,6 +8,7 @@
 
 #include "dvs/net.hpp"
 #include "dvs/synth.hpp"
+#include "test_paths.hpp"
 
 namespace fs = std::filesystem;
 

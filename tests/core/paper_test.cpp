@@ -7,6 +7,7 @@
 
 #include "dvs/paper.hpp"
 #include "dvs/synth.hpp"
+#include "test_paths.hpp"
 
 namespace fs = std::filesystem;
 

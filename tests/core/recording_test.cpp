@@ -6,6 +6,7 @@
 #include <fstream>
 
 #include "dvs/recording.hpp"
+#include "test_paths.hpp"
 
 namespace fs = std::filesystem;
 

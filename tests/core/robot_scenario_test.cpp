@@ -10,6 +10,7 @@
 #include "dvs/model.hpp"
 #include "dvs/robot.hpp"
 #include "dvs/scenario.hpp"
+#include "test_paths.hpp"
 
 namespace dvs {
 namespace {

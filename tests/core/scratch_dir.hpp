@@ -9,6 +9,7 @@
 #include <fstream>
 #include <string>
 #include <vector>
+#include "test_paths.hpp"
 
 namespace dvs::test {
 

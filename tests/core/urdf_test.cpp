@@ -12,6 +12,7 @@
 #include "dvs/robot.hpp"
 #include "dvs/urdf.hpp"
 #include "test_models.hpp"
+#include "test_paths.hpp"
 
 namespace fs = std::filesystem;
 

@@ -24,6 +24,7 @@
 #include "dvs_mujoco/events.hpp"
 #include "dvs_mujoco/mujoco_world.hpp"
 #include "mujoco/sim_residuals.hpp"
+#include "test_paths.hpp"
 
 namespace dvs::sim {
 namespace {

@@ -10,6 +10,7 @@
 #include "dvs/scenario.hpp"
 #include "dvs_mujoco/mujoco_world.hpp"
 #include "mujoco/sim_residuals.hpp"
+#include "test_paths.hpp"
 
 namespace dvs::sim {
 namespace {

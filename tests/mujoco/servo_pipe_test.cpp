@@ -22,6 +22,7 @@
 #include "dvs/servo.hpp"
 #include "dvs_mujoco/draw.hpp"
 #include "dvs_mujoco/mujoco_world.hpp"
+#include "test_paths.hpp"
 
 namespace fs = std::filesystem;
 using json = nlohmann::json;

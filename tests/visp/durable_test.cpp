@@ -19,6 +19,7 @@
 #include "dvs/runner.hpp"
 #include "dvs/scenario.hpp"
 #include "dvs_visp/visp_controllers.hpp"
+#include "test_paths.hpp"
 
 namespace dvs {
 namespace {
