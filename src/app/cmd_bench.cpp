@@ -34,6 +34,7 @@
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <random>
+#include <thread>
 #include <vector>
 
 #include "bench.hpp"
@@ -44,6 +45,7 @@
 #include "dvs/learn.hpp"
 #include "dvs/live_servo.hpp"
 #include "dvs/model.hpp"
+#include "dvs/model_world.hpp"
 #include "dvs/refit.hpp"
 #include "dvs/synth.hpp"
 #include "dvs/world_change.hpp"
@@ -123,6 +125,8 @@ const Row kRows[] = {
     {"servo_control_step", "servo control step (ViSP)", -1, -1},
     {"live_servo_step", "live servo frame (dvs servo)", -1, -1},
     {"live_durable_step", "live servo frame, --durable", -1, -1},
+    {"live_durable_longest_frame_inline", "longest frame, refit inline", -1, -1},
+    {"live_durable_longest_frame_background", "longest frame, refit beside", -1, -1},
     {"observe_ur5_two_cameras", "render + detect, 2 cameras", -1, -1},
 };
 
@@ -435,6 +439,49 @@ nlohmann::json measureBench(bool quick, std::uint64_t seed, bool talk) {
                plan));
     if (stops > 0) throw std::logic_error(std::string("bench: the live servo stopped on frames of the unchanged world") +
                                           (durable ? " (--durable)" : "") + ": " + servo.last().reason);
+  }
+  // The longest frame of that loop around a re-learning: a camera of the model world of m bumped
+  // by 2 cm and 2 degrees, the arm at a sample's joints (its target) following each command a
+  // frame late, until the refit came; the durable controller's fits inline (the frame waits for
+  // them) and in the background (the loop at 1 kHz while a fit runs, as a robot's would be).
+  for (const bool background : {false, true}) {
+    ModelWorldOptions wo;
+    wo.noise_px = o.noise_px;
+    wo.seed = a.seed;
+    ModelWorld world(m, {}, home, wo);
+    world.setJoints(data.samples[0].q);
+    LiveServoOptions lo;
+    lo.max_speed = Eigen::VectorXd::Constant(m.dof(), 0.3);
+    lo.max_accel = Eigen::VectorXd::Constant(m.dof(), 1.0);
+    lo.change.noise_px = o.noise_px;
+    DurableOptions d = liveDurableOptions();
+    d.detector.noise_px = o.noise_px;
+    d.background_fits = background;
+    std::unique_ptr<DurableController> law =
+        makeDurableController(m, [](const Model& mm) { return makeDlsController(mm, 1.0, 0.05); }, d);
+    const DurableController& durable = *law;
+    LiveServo servo(m, world.observe(), lo, std::move(law));
+    WorldChange bump;
+    bump.camera = 0;
+    bump.translation_m = Vec3(0.02, 0, 0);
+    bump.rotation_rad = Vec3(0, 0.035, 0);
+    const double dt = 0.1;
+    Eigen::VectorXd pending = Eigen::VectorXd::Zero(m.dof());
+    double longest = 0;
+    bool refit = false;
+    for (int k = 0; k < 5000 && !refit; ++k) {
+      if (k == 10) world.change(bump);
+      const LiveFrame f{k * dt, world.joints(), world.observe()};
+      const auto s0 = Clock::now();
+      const LiveCommand& c = servo.step(f, f.t);
+      longest = std::max(longest, std::chrono::duration<double>(Clock::now() - s0).count());
+      world.setJoints(world.joints() + pending * dt);
+      pending = c.qdot;
+      for (const DurableEvent& e : durable.log().events) refit = refit || e.what == DurableAction::Refit;
+      if (durable.fitting()) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+    }
+    if (!refit) throw std::logic_error("bench: the bumped camera was not re-learned in the live loop");
+    record(background ? "live_durable_longest_frame_background" : "live_durable_longest_frame_inline", longest);
   }
 #ifdef DVS_VISP_ENABLED
   record("servo_control_step", dvs::visp::benchControlStepSeconds(m, home, a.quick ? 200 : 2000));
