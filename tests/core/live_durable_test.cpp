@@ -359,8 +359,9 @@ TEST(LiveDurable, ASecondBumpDuringABackgroundRefinementDropsItAndIsReLearned) {
   for (std::size_t i = events_before_second; i < run.events.size(); ++i) {
     // named within three frames, plus the frames of the fit that tells a new change from the
     // module seen from new poses (15 here; a pose refit takes 0.1-1 ms)
-    if (run.events[i].what == DurableAction::Detected && detected == 0)
+    if (run.events[i].what == DurableAction::Detected && detected == 0) {
       EXPECT_LE(run.events[i].frame - second_at, 2 + held.frames) << "named late";
+    }
     detected += run.events[i].what == DurableAction::Detected;
     refits += run.events[i].what == DurableAction::Refit;
     EXPECT_NE(run.events[i].what, DurableAction::Failed) << run.events[i].detail;
