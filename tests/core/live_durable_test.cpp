@@ -195,6 +195,14 @@ LiveRun runLive(LiveDurableRig& r, LiveServo& servo, int frames, int bump_at, co
   return run;
 }
 
+/// The task ended on the target within the limits: settled for 10 frames, under 1 px from it in
+/// the world as it is now, no command past the speed or acceleration limit.
+void expectEndedOnTarget(const LiveRun& run, const LiveDurableRig& r, const std::string& what) {
+  EXPECT_EQ(run.limit_violations, 0) << what << ": a command past the speed or acceleration limit";
+  EXPECT_GE(run.converged_at_end, 10) << what << ": not settled on the target (" << run.last_reason << ")";
+  EXPECT_LT(r.trueErrorPx(), 1.0) << what << ": the task must end under 1 px in the changed world";
+}
+
 TEST(LiveDurable, ReLearnsACameraBumpedDuringTheTaskAndEndsOnTheTarget) {
   // bumped while the arm moves (its own frames re-learn the camera), and after it settled (it
   // must move itself through excitation waypoints first)
@@ -225,9 +233,7 @@ TEST(LiveDurable, ReLearnsACameraBumpedDuringTheTaskAndEndsOnTheTarget) {
     if (bump_at == 150) {
       EXPECT_GE(run.excited, 5) << "seed " << seed;
     }
-    EXPECT_EQ(run.limit_violations, 0) << "seed " << seed << ": a command past the speed or acceleration limit";
-    EXPECT_GE(run.converged_at_end, 10) << "seed " << seed << ": not settled on the target (" << run.last_reason << ")";
-    EXPECT_LT(r.trueErrorPx(), 1.0) << "seed " << seed << ": the task must end under 1 px in the changed world";
+    expectEndedOnTarget(run, r, "seed " + std::to_string(seed));
   }
 }
 
@@ -269,9 +275,7 @@ TEST(LiveDurable, ReLearnsEveryKindOfChangeAndEndsOnTheTarget) {
       EXPECT_NE(e.what, DurableAction::Lost) << toString(kind) << ": " << e.detail;
       EXPECT_NE(e.what, DurableAction::Stalled) << toString(kind) << ": " << e.detail;
     }
-    EXPECT_EQ(run.limit_violations, 0) << toString(kind);
-    EXPECT_GE(run.converged_at_end, 10) << toString(kind) << ": not settled (" << run.last_reason << ")";
-    EXPECT_LT(r.trueErrorPx(), 1.0) << toString(kind) << ": the task must end under 1 px in the changed world";
+    expectEndedOnTarget(run, r, toString(kind));
   }
 }
 
@@ -313,9 +317,7 @@ TEST(LiveDurable, FitsInTheBackgroundHoldTheArmStillAndTheTaskEndsOnTheTarget) {
     EXPECT_GT(run.refining_frames, 0) << "seed " << seed;
     EXPECT_GE(refined, 1) << "seed " << seed;
     EXPECT_EQ(run.stops, 0) << "seed " << seed << ": " << run.last_reason;
-    EXPECT_EQ(run.limit_violations, 0) << "seed " << seed;
-    EXPECT_GE(run.converged_at_end, 10) << "seed " << seed << ": not settled on the target (" << run.last_reason << ")";
-    EXPECT_LT(r.trueErrorPx(), 1.0) << "seed " << seed << ": the task must end under 1 px in the changed world";
+    expectEndedOnTarget(run, r, "seed " + std::to_string(seed));
   }
 }
 
@@ -370,9 +372,7 @@ TEST(LiveDurable, ASecondBumpDuringABackgroundRefinementDropsItAndIsReLearned) {
   EXPECT_GE(refits, 1);
   EXPECT_EQ(run.hold_speedups, 0);
   EXPECT_EQ(run.holds_stopped, run.holds);
-  EXPECT_EQ(run.limit_violations, 0);
-  EXPECT_GE(run.converged_at_end, 10) << "not settled on the target (" << run.last_reason << ")";
-  EXPECT_LT(r.trueErrorPx(), 1.0) << "the task must end under 1 px in the twice-bumped world";
+  expectEndedOnTarget(run, r, "twice bumped");
 }
 
 // The same on a thread of their own (the default launcher), the loop at 1 kHz while a fit runs:
@@ -394,9 +394,7 @@ TEST(LiveDurable, FitsOnAThreadOfTheirOwnEndOnTheTarget) {
   }
   EXPECT_GE(refits, 1);
   EXPECT_EQ(run.hold_speedups, 0);
-  EXPECT_EQ(run.limit_violations, 0);
-  EXPECT_GE(run.converged_at_end, 10) << "not settled on the target (" << run.last_reason << ")";
-  EXPECT_LT(r.trueErrorPx(), 1.0) << "the task must end under 1 px in the changed world";
+  expectEndedOnTarget(run, r, "on a thread");
 }
 
 TEST(LiveDurable, WithoutItTheSameBumpLeavesTheTaskPixelsOff) {
