@@ -275,6 +275,13 @@ TEST(DurableAction, NamesOfTheLog) {
   EXPECT_EQ(stopOf(DurableAction::Stalled), DurableStop::ArmStalled);
   EXPECT_EQ(stopOf(DurableAction::Refit), DurableStop::None);
   EXPECT_STREQ(toString(DurableState::Excite), "excite");
+  EXPECT_STREQ(toString(DurableState::Fit), "fit");
+  EXPECT_STREQ(toString(std::optional<DurableModule>()), "none");
+  EXPECT_STREQ(toString(std::optional<DurableModule>(DurableModule::Kinematics)), "kinematics");
+  // the scenarios fit inline (frames counted, the same numbers on any machine); a live loop
+  // fits in the background
+  EXPECT_FALSE(DurableOptions().background_fits);
+  EXPECT_TRUE(liveDurableOptions().background_fits);
 }
 
 // A bad option is refused with its name, before any frame.
