@@ -361,7 +361,9 @@ int runServo(const ServoArgs& a) {
   Eigen::VectorXd target_q;
   const std::vector<Observation> target = readTarget(a.target, m, target_q);
   if (!a.durable && (!a.new_cameras.empty() || !a.save_model.empty() || a.fit_inline))
-    throw std::invalid_argument(std::string(a.fit_inline ? "--fit-inline" : a.save_model.empty() ? "--new-camera" : "--save-model") +
+    throw std::invalid_argument(std::string(a.fit_inline            ? "--fit-inline"
+                                            : a.save_model.empty() ? "--new-camera"
+                                                                   : "--save-model") +
                                 " needs --durable (only the durable controller re-learns the model)");
   if (!a.save_model.empty()) checkOutputPath(a.save_model, {a.model}, "--save-model");
   if (!a.new_ids.empty()) {
@@ -508,7 +510,8 @@ int runServo(const ServoArgs& a) {
     }
     std::cerr << "\n";
     if (durable && durable->fitting())
-      std::cerr << "dvs servo: the input ended while a re-learning fit ran in the background: its result is not used (--fit-inline waits for each fit, as a replay of recorded frames wants)\n";
+      std::cerr << "dvs servo: the input ended while a re-learning fit ran in the background: its result is not "
+                   "used (--fit-inline waits for each fit, as a replay of recorded frames wants)\n";
   }
   if (!servo.halted().empty()) {  // the robot was stopped for good: a supervising script must know
     if (!a.quiet)
