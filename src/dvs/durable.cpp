@@ -379,13 +379,10 @@ class Durable final : public DurableController {
     // and keep it when it explains the frames that fired.
     if (changed_ && !has_failed_ && !det_->newCamera() && !det_->newFeatures() &&
         frame_ - change_frame_ < o_.max_frames_kept && !candidates_.empty()) {
-      FitJob j = fitJob();
-      if (o_.background_fits) {
-        launch(std::move(j), After::Recheck, changed);
-        state_ = State::Fit;
-        return "";
-      }
-      if (rechecked(j.d, fitCandidates(j, o_), changed)) return "";
+      const FitJob j = fitJob();
+      const std::optional<Choice> ch = fitInlineOr(After::Recheck, j, changed);
+      if (!ch) return "";  // in the background: fitDone() carries on
+      if (rechecked(j.d, *ch, changed)) return "";
     }
     return newChange(changed);
   }
@@ -711,13 +708,9 @@ class Durable final : public DurableController {
   /// Fits every candidate to the frames since the change and keeps the simplest that explains
   /// them; escalates (more frames, the next module) when none does.
   std::string decide(const ControlInput& in, Eigen::VectorXd& qdot) {
-    FitJob j = fitJob();
-    if (o_.background_fits) {
-      launch(std::move(j), After::Decide);
-      state_ = State::Fit;
-      return "";
-    }
-    return decided(in, qdot, j.d, fitCandidates(j, o_));
+    const FitJob j = fitJob();
+    const std::optional<Choice> ch = fitInlineOr(After::Decide, j);
+    return ch ? decided(in, qdot, j.d, *ch) : "";
   }
 
   /// The candidates fitted to d (ch): refit and resume, take more frames, escalate, or fail.
@@ -786,12 +779,8 @@ class Durable final : public DurableController {
     if (!changed_ || has_failed_ || state_ != State::Servo || verify_until_ >= 0 || pending_) return;
     const int n = framesSinceChange();
     if (n < fitted_frames_ + o_.refine_frames || fitted_frames_ >= o_.max_frames_kept) return;
-    FitJob j = fitJob();
-    if (o_.background_fits) {
-      launch(std::move(j), After::Refine);  // the task goes on with the model it has meanwhile
-      return;
-    }
-    refined(j.d, fitCandidates(j, o_));
+    const FitJob j = fitJob();
+    if (const std::optional<Choice> ch = fitInlineOr(After::Refine, j)) refined(j.d, *ch);
   }
 
   /// The same module fitted again on every frame since the change (recheck): taken when it
@@ -857,6 +846,15 @@ class Durable final : public DurableController {
     p.done = o_.launch_fit ? o_.launch_fit(std::move(fit)) : std::async(std::launch::async, std::move(fit));
     if (!p.done.valid()) throw std::logic_error("durable controller: launch_fit returned no future");
     pending_ = std::move(p);
+  }
+  /// The fits of j now (inline: their choice), or started in the background (nullopt): a
+  /// decision's or a recheck's hold the robot still until fitDone(); the task goes on during a
+  /// refinement's.
+  std::optional<Choice> fitInlineOr(After after, const FitJob& j, const std::vector<int>& changed = {}) {
+    if (!o_.background_fits) return fitCandidates(j, o_);
+    launch(j, after, changed);
+    if (after != After::Refine) state_ = State::Fit;
+    return std::nullopt;
   }
   bool ready() const {
     return pending_ && pending_->done.wait_for(std::chrono::seconds(0)) == std::future_status::ready;
