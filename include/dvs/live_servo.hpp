@@ -35,9 +35,11 @@
 // a change is first seen (and again when it has cleared and comes back). Not with a re-learning
 // controller, which watches with its own (and says what it did in its own log).
 //
-// step() with the default law allocates nothing once the object is built (the reason strings
-// are fixed literals; ChangeDetector::add is the exception, off the control path when
-// watch_changes is false). A re-learning controller allocates as it keeps frames and refits.
+// step() with the default law allocates nothing once the object is built, its change detector
+// included (the reason strings are fixed literals). The durable controller (the live preset)
+// allocates nothing in a world that does not change once it keeps max_frames_kept frames: each
+// new frame is copied into the storage of the one it forgets. Its events, excitations and
+// refits allocate.
 #pragma once
 
 #include <memory>

@@ -8,13 +8,22 @@
 namespace dvs {
 
 ChangeDetector::ChangeDetector(const Model& m, const ChangeDetectorOptions& o)
-    : model_(m), o_(o), ws_(m), history_(m.numCameras()) {
+    : model_(m), o_(o), ws_(m) {
   if (o.window < 1) throw std::invalid_argument("ChangeDetector: window must be at least 1");
+  const auto w = static_cast<std::size_t>(o.window);
+  const auto cams = static_cast<std::size_t>(m.numCameras());
+  history_.assign(cams, Window<double>{std::vector<double>(w), 0, 0});
+  median_.assign(cams, std::numeric_limits<double>::quiet_NaN());
+  new_camera_.v.assign(w, 0);
+  new_features_.v.assign(w, 0);
+  frame_.resize(cams);
+  for (auto& f : frame_) f.reserve(static_cast<std::size_t>(m.numFeatures()));
+  sorted_.reserve(w);
+  last_.resize(cams);
 }
 
 bool ChangeDetector::add(const Eigen::VectorXd& q, const std::vector<Observation>& obs) {
   forward(model_, q, ws_);
-  frame_.resize(model_.numCameras());
   for (auto& f : frame_) f.clear();
   bool unknown_camera = false, unknown_feature = false;
   for (const Observation& ob : obs) {
@@ -32,43 +41,38 @@ bool ChangeDetector::add(const Eigen::VectorXd& q, const std::vector<Observation
                                     ? std::hypot(uv.x() - ob.u, uv.y() - ob.v)
                                     : 1e3);  // behind the camera: certainly wrong
   }
-  last_.assign(static_cast<std::size_t>(model_.numCameras()), std::numeric_limits<double>::quiet_NaN());
+  std::fill(last_.begin(), last_.end(), std::numeric_limits<double>::quiet_NaN());
   for (int c = 0; c < model_.numCameras(); ++c) {
     std::vector<double>& e = frame_[c];
     if (e.size() < 3) continue;  // a camera that (nearly) saw nothing keeps its history
     std::nth_element(e.begin(), e.begin() + e.size() / 2, e.end());
     last_[c] = e[e.size() / 2];
-    history_[c].push_back(e[e.size() / 2]);
-    while (static_cast<int>(history_[c].size()) > o_.window) history_[c].pop_front();
+    Window<double>& h = history_[c];
+    h.push(last_[c]);
+    sorted_.clear();
+    for (int i = 0; i < h.n; ++i) sorted_.push_back(h[i]);
+    std::nth_element(sorted_.begin(), sorted_.begin() + h.n / 2, sorted_.end());
+    median_[c] = sorted_[static_cast<std::size_t>(h.n / 2)];
   }
-  new_camera_.push_back(unknown_camera);
-  new_features_.push_back(unknown_feature);
-  while (static_cast<int>(new_camera_.size()) > o_.window) new_camera_.pop_front();
-  while (static_cast<int>(new_features_.size()) > o_.window) new_features_.pop_front();
-  return !changedCameras().empty() || newCamera() || newFeatures();
+  new_camera_.push(unknown_camera);
+  new_features_.push(unknown_feature);
+  const double thr = threshold();
+  bool changed = false;
+  for (double e : median_) changed = changed || (std::isfinite(e) && e > thr);
+  return changed || newCamera() || newFeatures();
 }
 
-bool ChangeDetector::newCamera() const {
-  return 2 * std::count(new_camera_.begin(), new_camera_.end(), 1) > o_.window;
+bool ChangeDetector::most(const Window<char>& w) const {
+  int n = 0;
+  for (int i = 0; i < w.n; ++i) n += w[i] != 0;
+  return 2 * n > o_.window;
 }
 
-bool ChangeDetector::newFeatures() const {
-  return 2 * std::count(new_features_.begin(), new_features_.end(), 1) > o_.window;
-}
+bool ChangeDetector::newCamera() const { return most(new_camera_); }
 
-std::vector<double> ChangeDetector::cameraErrors() const {
-  std::vector<double> out;
-  for (const auto& h : history_) {
-    if (h.empty()) {
-      out.push_back(std::numeric_limits<double>::quiet_NaN());
-      continue;
-    }
-    std::vector<double> v(h.begin(), h.end());
-    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
-    out.push_back(v[v.size() / 2]);
-  }
-  return out;
-}
+bool ChangeDetector::newFeatures() const { return most(new_features_); }
+
+std::vector<double> ChangeDetector::cameraErrors() const { return median_; }
 
 double ChangeDetector::threshold() const { return std::max(o_.min_px, o_.factor * o_.noise_px); }
 

@@ -3,7 +3,6 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
-#include <deque>
 #include <future>
 #include <memory>
 #include <optional>
@@ -152,6 +151,50 @@ DurableModule nextRung(DurableModule m) {
   return DurableModule::Full;
 }
 
+/// The last `capacity` items, oldest first, in slots that are reused: pushBack() returns the
+/// oldest item's slot once full, so that an item copied into it reuses its storage (a frame's
+/// joints and detections: no allocation once the slots have grown).
+template <typename T>
+class Ring {
+ public:
+  explicit Ring(int capacity = 0) : slots_(static_cast<std::size_t>(std::max(capacity, 0))) {}
+  bool empty() const { return n_ == 0; }
+  int size() const { return n_; }
+  const T& operator[](int i) const { return slots_[at(i)]; }
+  T& back() { return slots_[at(n_ - 1)]; }
+  const T& back() const { return slots_[at(n_ - 1)]; }
+  /// The slot of a new item at the end (the oldest item's when full, as it was).
+  T& pushBack() {
+    if (n_ < static_cast<int>(slots_.size())) ++n_;
+    else head_ = (head_ + 1) % slots_.size();
+    return back();
+  }
+
+  class const_iterator {
+   public:
+    const_iterator(const Ring* r, int i) : r_(r), i_(i) {}
+    const T& operator*() const { return (*r_)[i_]; }
+    const T* operator->() const { return &(*r_)[i_]; }
+    const_iterator& operator++() {
+      ++i_;
+      return *this;
+    }
+    bool operator!=(const const_iterator& o) const { return i_ != o.i_; }
+
+   private:
+    const Ring* r_;
+    int i_;
+  };
+  const_iterator begin() const { return {this, 0}; }
+  const_iterator end() const { return {this, n_}; }
+
+ private:
+  std::size_t at(int i) const { return (head_ + static_cast<std::size_t>(i)) % slots_.size(); }
+  std::vector<T> slots_;
+  std::size_t head_ = 0;
+  int n_ = 0;
+};
+
 class Durable final : public DurableController {
  public:
   Durable(const Model& learned, ServoFactory inner, const DurableOptions& o)
@@ -162,6 +205,7 @@ class Durable final : public DurableController {
         rng_(o.learn.seed ^ 0x5eedd0ab1eULL) {
     if (!make_inner_) throw std::invalid_argument("durable controller: no inner servo factory");
     if (const std::string e = o.validate(); !e.empty()) throw std::invalid_argument("durable controller: " + e);
+    frames_ = Ring<Frame>(o.max_frames_kept);
     adopt(learned);
     model_ratio_ = o.model_ratio;
   }
@@ -204,16 +248,20 @@ class Durable final : public DurableController {
     // (copied only when the world's cameras change: a step allocates nothing for it otherwise)
     if (in.cameras->size() != cameras_.size()) cameras_ = *in.cameras;
     features_ = in.current->features;
-    Frame fr;
+    // kept in the slot of the frame it replaces (the same view, or the oldest kept): copied into
+    // its storage, so that an unchanged world's frame allocates nothing once the slots are full
+    const bool replace = !o_.keep_still_frames && !frames_.empty() && sameView(frames_.back().s.q, q);
+    Frame& fr = replace ? frames_.back() : frames_.pushBack();
     fr.index = frame_;
     fr.s.q = q;
-    fr.s.obs = *in.current_obs;
+    // (room for every pair of the model's, made once per slot: a view with more detections than
+    // the slot's last one would grow it again)
+    const std::size_t pairs = static_cast<std::size_t>(model_.numCameras()) * static_cast<std::size_t>(model_.numFeatures());
+    if (fr.s.obs.capacity() < pairs) fr.s.obs.reserve(pairs);
+    fr.s.obs.assign(in.current_obs->begin(), in.current_obs->end());
     const bool fired = det_->add(q, fr.s.obs);
     fr.suspect = det_->frameNewCamera() || det_->frameNewFeatures();
     for (double e : det_->frameErrors()) fr.suspect = fr.suspect || (std::isfinite(e) && e > det_->threshold());
-    if (!o_.keep_still_frames && !frames_.empty() && sameView(frames_.back().s.q, q)) frames_.back() = std::move(fr);
-    else frames_.push_back(std::move(fr));
-    while (static_cast<int>(frames_.size()) > o_.max_frames_kept) frames_.pop_front();
     logFrame(in);
     qdot.setZero();
 
@@ -401,7 +449,7 @@ class Durable final : public DurableController {
     changed_ = true;
     fitted_frames_ = 0;
     change_frame_ = frame_;
-    for (auto it = frames_.rbegin(); it != frames_.rend() && it->suspect; ++it) change_frame_ = it->index;
+    for (int i = frames_.size() - 1; i >= 0 && frames_[i].suspect; --i) change_frame_ = frames_[i].index;
     std::vector<DurableModule> candidates;
     std::vector<int> cams;
     if (det_->newCamera()) {
@@ -910,7 +958,7 @@ class Durable final : public DurableController {
   bool inner_fresh_ = true;
   std::unique_ptr<ChangeDetector> det_;
   State state_ = State::Servo;
-  std::deque<Frame> frames_;
+  Ring<Frame> frames_;  ///< the last max_frames_kept frames
   long frame_ = -1;
   int trial_ = -1;
   std::vector<CameraInfo> cameras_;

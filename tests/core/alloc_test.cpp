@@ -14,9 +14,11 @@
 #include <new>
 #include <vector>
 
+#include "dvs/durable.hpp"
 #include "dvs/infer.hpp"
 #include "dvs/live_servo.hpp"
 #include "dvs/model.hpp"
+#include "dvs/model_world.hpp"
 #include "test_models.hpp"
 
 namespace {
@@ -243,33 +245,89 @@ TEST(Allocation, JointsFromImageWithAKeptWorkspaceAllocatesNothing) {
 namespace dvs::test {
 namespace {
 
-// One step of the live servo loop (dvs servo) allocates nothing, limits and stops included.
+// One step of the live servo loop (dvs servo) allocates nothing, limits and stops included,
+// with its change detector on every frame (the default) or off.
 TEST(Allocation, LiveServoStepAllocatesNothing) {
-  std::mt19937_64 rng(5);
-  const Model m = makeModel(ur5Dh(), 2, 12, 4);
-  std::vector<Observation> all;
-  for (int c = 0; c < 2; ++c)
-    for (int j = 0; j < 12; ++j) all.push_back({c, j, 0, 0});
-  const Eigen::VectorXd qt = randomJoints(6, 0.3, rng);
-  LiveServoOptions o;
-  o.watch_changes = false;
-  LiveServo servo(m, predictedObservations(m, qt, all), o);
-  std::vector<LiveFrame> frames;
-  for (int k = 0; k < 20; ++k) {
-    const Eigen::VectorXd q = qt + 0.1 * randomJoints(6, 1.0, rng);
-    frames.push_back({0.1 * k, q, predictedObservations(m, q, all)});
+  for (const bool watch : {false, true}) {
+    std::mt19937_64 rng(5);
+    const Model m = makeModel(ur5Dh(), 2, 12, 4);
+    std::vector<Observation> all;
+    for (int c = 0; c < 2; ++c)
+      for (int j = 0; j < 12; ++j) all.push_back({c, j, 0, 0});
+    const Eigen::VectorXd qt = randomJoints(6, 0.3, rng);
+    LiveServoOptions o;
+    o.watch_changes = watch;
+    LiveServo servo(m, predictedObservations(m, qt, all), o);
+    std::vector<LiveFrame> frames;
+    for (int k = 0; k < 20; ++k) {
+      const Eigen::VectorXd q = qt + 0.1 * randomJoints(6, 1.0, rng);
+      frames.push_back({0.1 * k, q, predictedObservations(m, q, all)});
+    }
+    frames[7].obs.resize(2);  // features_lost
+    frames[9].t = 0.0;        // out of order
+    double sink = 0;
+    const Counts before = counts();
+    for (const LiveFrame& f : frames) sink += servo.step(f, f.t).qdot.sum();
+    sink += servo.stop(3.0, "timeout").qdot.sum();
+    const Counts after = counts();
+    EXPECT_EQ(after.news - before.news, 0) << "operator new calls, watch_changes " << watch;
+    EXPECT_EQ(after.mallocs - before.mallocs, 0) << "malloc calls, watch_changes " << watch;
+    EXPECT_TRUE(std::isfinite(sink));
+    EXPECT_GT(servo.last().frame, 19);
   }
-  frames[7].obs.resize(2);  // features_lost
-  frames[9].t = 0.0;        // out of order
+}
+
+// A frame of the live loop with the durable controller (dvs servo --durable, the live preset)
+// in a world that does not change allocates nothing once its kept frames are full: the
+// controller copies each frame into the storage of the one it forgets, the detector keeps its
+// windows in place. Frames of a moving arm (each kept) and of an arm at rest (the last one
+// replaced), with pixel noise; counted over the calls to step() only.
+TEST(Allocation, LiveDurableStepAllocatesNothingOnceItsFramesAreKept) {
+  std::mt19937_64 rng(6);
+  const Model m = makeModel(ur5Dh(), 2, 12, 6);
+  const Eigen::VectorXd qt = randomJoints(6, 0.3, rng);
+  ModelWorldOptions wo;
+  wo.noise_px = 0.3;
+  wo.seed = 6;
+  ModelWorld world(m, {}, qt, wo);
+  world.setJoints(qt);
+  const std::vector<Observation> target = world.observe();
+  ASSERT_GE(target.size(), 12u);
+  // 24 views around the target, the arm at rest for the last three of each 8
+  std::vector<Eigen::VectorXd> views;
+  for (int k = 0; k < 24; ++k) views.push_back(qt + 0.05 * randomJoints(6, 1.0, rng));
+  for (int k = 0; k < 24; ++k)
+    if (k % 8 >= 5) views[static_cast<std::size_t>(k)] = views[static_cast<std::size_t>(k - 1)];
+  DurableOptions d = liveDurableOptions();
+  d.detector.noise_px = wo.noise_px;
+  std::unique_ptr<DurableController> law =
+      makeDurableController(m, [](const Model& mm) { return makeDlsController(mm, 1.0, 0.05); }, d);
+  const DurableController& durable = *law;
+  LiveServoOptions lo;
+  lo.change.noise_px = wo.noise_px;
+  LiveServo servo(m, target, lo, std::move(law));
+  // (15 of each 24 frames are kept as frames of their own: the kept frames are full after 210)
+  const int warm = 24 * (d.max_frames_kept / 15 + 1), counted = 96;
+  Counts spent{0, 0};
+  long stops = 0;
   double sink = 0;
-  const Counts before = counts();
-  for (const LiveFrame& f : frames) sink += servo.step(f, f.t).qdot.sum();
-  sink += servo.stop(3.0, "timeout").qdot.sum();
-  const Counts after = counts();
-  EXPECT_EQ(after.news - before.news, 0) << "operator new calls";
-  EXPECT_EQ(after.mallocs - before.mallocs, 0) << "malloc calls";
+  for (int k = 0; k < warm + counted; ++k) {
+    world.setJoints(views[static_cast<std::size_t>(k % 24)]);
+    const LiveFrame f{0.01 * (k + 1), world.joints(), world.observe()};
+    const Counts before = counts();
+    const LiveCommand& c = servo.step(f, f.t);
+    const Counts after = counts();
+    if (k >= warm) spent = {spent.news + after.news - before.news, spent.mallocs + after.mallocs - before.mallocs};
+    stops += c.stop;
+    sink += c.qdot.sum();
+  }
+  EXPECT_EQ(spent.news, 0) << "operator new calls in " << counted << " frames";
+  EXPECT_EQ(spent.mallocs, 0) << "malloc calls in " << counted << " frames";
+  // the frames were of the unchanged world, servoed: no event, no stop, commands given
+  EXPECT_TRUE(durable.log().events.empty());
+  EXPECT_EQ(stops, 0);
   EXPECT_TRUE(std::isfinite(sink));
-  EXPECT_GT(servo.last().frame, 19);
+  EXPECT_NE(sink, 0.0);
 }
 
 }  // namespace
