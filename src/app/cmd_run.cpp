@@ -27,9 +27,6 @@ using json = nlohmann::json;
 namespace dvs::app {
 namespace {
 
-/// A module's name, "" for none.
-std::string name(const std::optional<DurableModule>& m) { return m ? toString(*m) : ""; }
-
 json variantJson(const VariantResult& v) {
   json rounds = json::array();  // collect.up_to: the samples of each round, their forecast, what it asked for
   for (const CollectRound& r : v.collect_rounds)
@@ -61,8 +58,8 @@ json variantJson(const VariantResult& v) {
                         {"controller", c.controller},
                         {"detected_after_frames", c.detected_after_frames < 0 ? json(nullptr) : json(c.detected_after_frames)},
                         {"expected_module", toString(c.expected_module)},
-                        {"module_first", name(c.module_first)},
-                        {"module", name(c.module)},
+                        {"module_first", jsonModule(c.module_first)},
+                        {"module", jsonModule(c.module)},
                         {"right_module_first", c.module_first == c.expected_module},
                         {"refits", c.refits},
                         {"escalations", c.escalations},
