@@ -351,7 +351,8 @@ std::string renderReportHtml(const RunResult& r, const std::string& dir) {
        "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:4px 8px;text-align:right}"
        "th{background:#eee}td:first-child{text-align:left}.ok{color:#1a7f1a}.bad{color:#b22}"
        "img{max-width:100%;border:1px solid #ccc}.views img{width:32%}code{background:#f4f4f4}"
-       ".scroll{overflow-x:auto}table.compact td,table.compact th{padding:3px 5px;font-size:0.85em}"
+       ".scroll{overflow-x:auto;width:min(96vw,1400px);margin-left:calc(50% - min(48vw,700px))}"
+       ".scroll table{margin:1em auto}table.compact td,table.compact th{padding:3px 5px;font-size:0.85em}"
        "table.compact td:nth-child(2){text-align:left;min-width:12em}</style></head><body>\n";
   h << "<h1>DurableVS run: " << htmlEscape(r.scenario) << "</h1>\n";
   if (!r.description.empty()) h << "<p>" << htmlEscape(r.description) << "</p>\n";
