@@ -8,6 +8,7 @@
 
 #include "dvs/formats.hpp"
 #include "dvs/refit.hpp"
+#include "dvs/ring.hpp"
 
 namespace dvs {
 
@@ -45,36 +46,22 @@ class ChangeDetector {
   /// The last frame's error per camera (the median over its detections of known features; NaN
   /// when it had fewer than 3), and whether it held detections of an unknown camera or features.
   const std::vector<double>& frameErrors() const { return last_; }
-  bool frameNewCamera() const { return new_camera_.n > 0 && new_camera_.back(); }
-  bool frameNewFeatures() const { return new_features_.n > 0 && new_features_.back(); }
+  bool frameNewCamera() const { return !new_camera_.empty() && new_camera_.back(); }
+  bool frameNewFeatures() const { return !new_features_.empty() && new_features_.back(); }
   /// The error above which a camera counts as changed: max(min_px, factor x noise_px).
   double threshold() const;
   const Model& model() const { return model_; }
 
  private:
-  /// The last `window` values, in fixed storage (a frame allocates nothing once the detector is
-  /// made): newest at back().
-  template <typename T>
-  struct Window {
-    std::vector<T> v;  // slots, size window
-    int head = 0, n = 0;
-    void push(T x) {
-      const int w = static_cast<int>(v.size());
-      v[static_cast<std::size_t>((head + n) % w)] = x;
-      if (n < w) ++n;
-      else head = (head + 1) % w;
-    }
-    T back() const { return v[static_cast<std::size_t>((head + n - 1) % static_cast<int>(v.size()))]; }
-    const T& operator[](int i) const { return v[static_cast<std::size_t>((head + i) % static_cast<int>(v.size()))]; }
-  };
-  /// Whether at least half of the window's frames (more than half) held true.
-  bool most(const Window<char>& w) const;
+  /// Whether more than half of a window's frames held true.
+  bool most(const Ring<char>& w) const;
   Model model_;
   ChangeDetectorOptions o_;
   Workspace ws_;
-  std::vector<Window<double>> history_;     // per camera: its frames' median errors
+  // the last `window` frames, in fixed storage (a frame allocates nothing once the detector is made)
+  std::vector<Ring<double>> history_;       // per camera: its frames' median errors
   std::vector<double> median_;              // per camera: the median of history_ (NaN: empty)
-  Window<char> new_camera_, new_features_;
+  Ring<char> new_camera_, new_features_;
   std::vector<std::vector<double>> frame_;  // scratch: this frame's errors per camera
   std::vector<double> sorted_;              // scratch: a window's values, for its median
   std::vector<double> last_;                // this frame's median per camera

@@ -10,15 +10,14 @@ namespace dvs {
 ChangeDetector::ChangeDetector(const Model& m, const ChangeDetectorOptions& o)
     : model_(m), o_(o), ws_(m) {
   if (o.window < 1) throw std::invalid_argument("ChangeDetector: window must be at least 1");
-  const auto w = static_cast<std::size_t>(o.window);
   const auto cams = static_cast<std::size_t>(m.numCameras());
-  history_.assign(cams, Window<double>{std::vector<double>(w), 0, 0});
+  history_.assign(cams, Ring<double>(o.window));
   median_.assign(cams, std::numeric_limits<double>::quiet_NaN());
-  new_camera_.v.assign(w, 0);
-  new_features_.v.assign(w, 0);
+  new_camera_ = Ring<char>(o.window);
+  new_features_ = Ring<char>(o.window);
   frame_.resize(cams);
   for (auto& f : frame_) f.reserve(static_cast<std::size_t>(m.numFeatures()));
-  sorted_.reserve(w);
+  sorted_.reserve(static_cast<std::size_t>(o.window));
   last_.resize(cams);
 }
 
@@ -47,25 +46,22 @@ bool ChangeDetector::add(const Eigen::VectorXd& q, const std::vector<Observation
     if (e.size() < 3) continue;  // a camera that (nearly) saw nothing keeps its history
     std::nth_element(e.begin(), e.begin() + e.size() / 2, e.end());
     last_[c] = e[e.size() / 2];
-    Window<double>& h = history_[c];
-    h.push(last_[c]);
-    sorted_.clear();
-    for (int i = 0; i < h.n; ++i) sorted_.push_back(h[i]);
-    std::nth_element(sorted_.begin(), sorted_.begin() + h.n / 2, sorted_.end());
-    median_[c] = sorted_[static_cast<std::size_t>(h.n / 2)];
+    Ring<double>& h = history_[c];
+    h.pushBack() = last_[c];
+    sorted_.assign(h.begin(), h.end());
+    std::nth_element(sorted_.begin(), sorted_.begin() + h.size() / 2, sorted_.end());
+    median_[c] = sorted_[static_cast<std::size_t>(h.size() / 2)];
   }
-  new_camera_.push(unknown_camera);
-  new_features_.push(unknown_feature);
+  new_camera_.pushBack() = unknown_camera;
+  new_features_.pushBack() = unknown_feature;
   const double thr = threshold();
   bool changed = false;
   for (double e : median_) changed = changed || (std::isfinite(e) && e > thr);
   return changed || newCamera() || newFeatures();
 }
 
-bool ChangeDetector::most(const Window<char>& w) const {
-  int n = 0;
-  for (int i = 0; i < w.n; ++i) n += w[i] != 0;
-  return 2 * n > o_.window;
+bool ChangeDetector::most(const Ring<char>& w) const {
+  return 2 * std::count(w.begin(), w.end(), 1) > o_.window;
 }
 
 bool ChangeDetector::newCamera() const { return most(new_camera_); }

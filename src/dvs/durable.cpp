@@ -13,6 +13,7 @@
 
 #include "dvs/evaluate.hpp"
 #include "dvs/plan.hpp"
+#include "dvs/ring.hpp"
 #include "util.hpp"
 
 namespace dvs {
@@ -150,50 +151,6 @@ DurableModule nextRung(DurableModule m) {
   }
   return DurableModule::Full;
 }
-
-/// The last `capacity` items, oldest first, in slots that are reused: pushBack() returns the
-/// oldest item's slot once full, so that an item copied into it reuses its storage (a frame's
-/// joints and detections: no allocation once the slots have grown).
-template <typename T>
-class Ring {
- public:
-  explicit Ring(int capacity = 0) : slots_(static_cast<std::size_t>(std::max(capacity, 0))) {}
-  bool empty() const { return n_ == 0; }
-  int size() const { return n_; }
-  const T& operator[](int i) const { return slots_[at(i)]; }
-  T& back() { return slots_[at(n_ - 1)]; }
-  const T& back() const { return slots_[at(n_ - 1)]; }
-  /// The slot of a new item at the end (the oldest item's when full, as it was).
-  T& pushBack() {
-    if (n_ < static_cast<int>(slots_.size())) ++n_;
-    else head_ = (head_ + 1) % slots_.size();
-    return back();
-  }
-
-  class const_iterator {
-   public:
-    const_iterator(const Ring* r, int i) : r_(r), i_(i) {}
-    const T& operator*() const { return (*r_)[i_]; }
-    const T* operator->() const { return &(*r_)[i_]; }
-    const_iterator& operator++() {
-      ++i_;
-      return *this;
-    }
-    bool operator!=(const const_iterator& o) const { return i_ != o.i_; }
-
-   private:
-    const Ring* r_;
-    int i_;
-  };
-  const_iterator begin() const { return {this, 0}; }
-  const_iterator end() const { return {this, n_}; }
-
- private:
-  std::size_t at(int i) const { return (head_ + static_cast<std::size_t>(i)) % slots_.size(); }
-  std::vector<T> slots_;
-  std::size_t head_ = 0;
-  int n_ = 0;
-};
 
 class Durable final : public DurableController {
  public:
