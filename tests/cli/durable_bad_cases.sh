@@ -5,7 +5,8 @@
 # writes every file; summary.json names both changes, the first re-learned in full, the second
 # never detected, with no module (null, as the durable events' module is); the trials after it
 # end with a reason.
-# Skips (77) when this dvs has no durable controller (built without the ViSP plugin).
+# Skips (77) when this dvs has no durable controller (built without the ViSP plugin, as
+# scripts/sanitize.sh builds it).
 # usage: durable_bad_cases.sh DVS_EXE SCRATCH_DIR SOURCE_DIR
 source "$(dirname "$0")/lib/setup.bash" "$@"
 needs jq
@@ -29,7 +30,7 @@ grep -q "trials: 12" bad.yaml && grep -q "controllers: \[durable, broyden\]" bad
 
 timeout 300 "$DVS" run bad.yaml --out out --world model --quiet > run.log 2>&1
 rc=$?
-if [ $rc -ne 0 ] && grep -q "unknown controller 'durable'" run.log; then
+if [ $rc -ne 0 ] && grep -q "needs the ViSP plugin" run.log; then
   echo "no durable controller in this dvs: skipped"; exit 77
 fi
 [ $rc -eq 0 ] || { cat run.log; bad "dvs run exited $rc"; exit 1; }
