@@ -3,6 +3,7 @@
 // refit.hpp).
 #pragma once
 
+#include <cmath>
 #include <string>
 #include <vector>
 
@@ -30,7 +31,7 @@ class ChangeDetector {
   /// Adds a frame (joints and detections); true when a change is seen in it.
   bool add(const Eigen::VectorXd& q, const std::vector<Observation>& obs);
   /// Median over the window of each camera's mean error (NaN: camera saw nothing lately).
-  std::vector<double> cameraErrors() const;
+  const std::vector<double>& cameraErrors() const { return median_; }
   /// Cameras whose error has risen.
   std::vector<int> changedCameras() const;
   /// Detections from a camera the model does not have, in most of the window's frames.
@@ -41,6 +42,9 @@ class ChangeDetector {
   /// structure when every camera with detections changed (a new marker or tool, or a changed
   /// link: then refit the kinematics too if the structure alone does not bring it back).
   RefitModules suggestion() const;
+  /// Every camera with detections lately has changed (none stayed right): the arm or the
+  /// marker, not a camera (suggestion()'s structure).
+  bool everySeeingCameraChanged() const;
   /// One line for a person: which cameras, how many pixels.
   std::string describe() const;
   /// The last frame's error per camera (the median over its detections of known features; NaN
@@ -48,6 +52,9 @@ class ChangeDetector {
   const std::vector<double>& frameErrors() const { return last_; }
   bool frameNewCamera() const { return !new_camera_.empty() && new_camera_.back(); }
   bool frameNewFeatures() const { return !new_features_.empty() && new_features_.back(); }
+  /// The last frame disagreed with the model: some camera's error above the threshold, or
+  /// detections of an unknown camera or features.
+  bool frameSuspect() const;
   /// The error above which a camera counts as changed: max(min_px, factor x noise_px).
   double threshold() const;
   const Model& model() const { return model_; }
@@ -55,6 +62,8 @@ class ChangeDetector {
  private:
   /// Whether more than half of a window's frames held true.
   bool most(const Ring<char>& w) const;
+  /// An error above the threshold (NaN: unseen, not above).
+  bool above(double e) const { return std::isfinite(e) && e > threshold(); }
   Model model_;
   ChangeDetectorOptions o_;
   Workspace ws_;

@@ -54,10 +54,17 @@ bool ChangeDetector::add(const Eigen::VectorXd& q, const std::vector<Observation
   }
   new_camera_.pushBack() = unknown_camera;
   new_features_.pushBack() = unknown_feature;
-  const double thr = threshold();
-  bool changed = false;
-  for (double e : median_) changed = changed || (std::isfinite(e) && e > thr);
-  return changed || newCamera() || newFeatures();
+  return std::any_of(median_.begin(), median_.end(), [&](double e) { return above(e); }) || newCamera() ||
+         newFeatures();
+}
+
+bool ChangeDetector::frameSuspect() const {
+  return frameNewCamera() || frameNewFeatures() || std::any_of(last_.begin(), last_.end(), [&](double e) { return above(e); });
+}
+
+bool ChangeDetector::everySeeingCameraChanged() const {
+  const auto seeing = std::count_if(median_.begin(), median_.end(), [](double e) { return std::isfinite(e); });
+  return static_cast<long>(changedCameras().size()) >= static_cast<long>(seeing);
 }
 
 bool ChangeDetector::most(const Ring<char>& w) const {
@@ -68,16 +75,12 @@ bool ChangeDetector::newCamera() const { return most(new_camera_); }
 
 bool ChangeDetector::newFeatures() const { return most(new_features_); }
 
-std::vector<double> ChangeDetector::cameraErrors() const { return median_; }
-
 double ChangeDetector::threshold() const { return std::max(o_.min_px, o_.factor * o_.noise_px); }
 
 std::vector<int> ChangeDetector::changedCameras() const {
-  const double thr = threshold();
-  const std::vector<double> e = cameraErrors();
   std::vector<int> out;
-  for (int c = 0; c < static_cast<int>(e.size()); ++c)
-    if (std::isfinite(e[c]) && e[c] > thr) out.push_back(c);
+  for (int c = 0; c < static_cast<int>(median_.size()); ++c)
+    if (above(median_[c])) out.push_back(c);
   return out;
 }
 
@@ -85,20 +88,17 @@ RefitModules ChangeDetector::suggestion() const {
   RefitModules r;
   const std::vector<int> changed = changedCameras();
   if (changed.empty() || newFeatures()) return r;  // new features: refit() learns them from the data
-  int seeing = 0;
-  for (double e : cameraErrors()) seeing += std::isfinite(e);
-  if (static_cast<int>(changed.size()) < seeing) r.cameras = changed;
-  else r.structure = true;
+  if (everySeeingCameraChanged()) r.structure = true;
+  else r.cameras = changed;
   return r;
 }
 
 std::string ChangeDetector::describe() const {
   std::ostringstream s;
   s.precision(3);
-  const std::vector<double> e = cameraErrors();
   const std::vector<int> changed = changedCameras();
   s << (changed.empty() && !newCamera() && !newFeatures() ? "no change" : "changed:");
-  for (int c : changed) s << " " << model_.cameras[c].name << " (" << e[c] << " px)";
+  for (int c : changed) s << " " << model_.cameras[c].name << " (" << median_[c] << " px)";
   const RefitModules r = suggestion();
   if (!r.cameras.empty()) s << "; re-learn the pose of those cameras";
   if (r.structure) s << "; every camera disagrees: re-learn the structure (then the kinematics)";

@@ -217,8 +217,7 @@ class Durable final : public DurableController {
     if (fr.s.obs.capacity() < pairs) fr.s.obs.reserve(pairs);
     fr.s.obs.assign(in.current_obs->begin(), in.current_obs->end());
     const bool fired = det_->add(q, fr.s.obs);
-    fr.suspect = det_->frameNewCamera() || det_->frameNewFeatures();
-    for (double e : det_->frameErrors()) fr.suspect = fr.suspect || (std::isfinite(e) && e > det_->threshold());
+    fr.suspect = det_->frameSuspect();
     logFrame(in);
     qdot.setZero();
 
@@ -414,13 +413,11 @@ class Durable final : public DurableController {
     } else if (det_->newFeatures()) {
       candidates = {DurableModule::NewFeatures};
     } else {
-      int seeing = 0;
-      for (double e : det_->cameraErrors()) seeing += std::isfinite(e);
-      if (static_cast<int>(changed.size()) < seeing) {
+      if (det_->everySeeingCameraChanged()) {
+        candidates = {DurableModule::Structure, DurableModule::Kinematics};
+      } else {
         candidates = {DurableModule::CameraPose, DurableModule::CameraIntrinsics};
         cams = changed;
-      } else {
-        candidates = {DurableModule::Structure, DurableModule::Kinematics};
       }
     }
     event(DurableAction::Detected, candidates.front(), changed, det_->describe());
