@@ -127,6 +127,9 @@ struct LearnSummary {
   /// taken to shrink as A / (samples - c), both from the training data); the sample count when
   /// it is there already.
   int samples_for_105 = 0;
+  /// refit(): the factor on the small-change prior's spreads the samples chose (1, or
+  /// RefitPrior::wide); learn(): 1.
+  double prior_scale = 1;
   /// The forecast as a mean error in px (forecastMeanPx); NaN without a forecast.
   double forecastMeanPx() const { return dvs::forecastMeanPx(noise_px, expected_ratio); }
 };

@@ -9,9 +9,9 @@
 // about where the old one was: plan for the structure), the known cameras, poses and
 // intrinsics, for a new camera (what determines a camera determines another one).
 //
-// Measured (dvs adapt, 20 seeds, UR5 and xArm 6, 40 candidates): from 2 planned samples a moved
-// camera is 1.19-1.31x the floor where 2 random ones give 1.46-1.50x; a new camera 1.28-1.31x
-// (random 1.68-1.93x).
+// Measured (dvs adapt, 20 seeds, UR5 and xArm 6, 40 candidates, 2026-12-24): from 2 planned
+// samples a moved camera is 1.17-1.18x the floor where 2 random ones give 1.33-1.40x; a new
+// camera 1.33-1.34x (random 1.69-1.93x).
 #pragma once
 
 #include <vector>

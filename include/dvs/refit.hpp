@@ -6,7 +6,8 @@
 // the predicted 3-D points), a new camera's pose and intrinsics (DLT on non-coplanar predicted
 // points), a new feature (triangulated by the cameras that see it). From one or two noisy
 // samples a known module is only pinned well with a prior that the change is small: the old
-// model is the prior's mean (MAP), with spreads the size of a bump (RefitPrior).
+// model is the prior's mean (MAP), with spreads the size of a bump, or five times that when the
+// samples make a larger change likelier (RefitPrior).
 #pragma once
 
 #include <vector>
@@ -19,14 +20,16 @@
 namespace dvs {
 
 /// The small-change prior of refit(): each free parameter of a module the model already has is
-/// drawn toward its old value, as if it were Gaussian with these spreads. New cameras and new
+/// drawn toward its old value, as if it were Gaussian with these spreads (or `wide` times
+/// these, below). The camera's are a bump's (1-3 cm and 1-3 degrees in a random direction are
+/// about 1.2 cm and 0.02 rad per axis, under 1% of a camera's 1-2 m). New cameras and new
 /// features have no prior but what cameras and markers usually are (below). Lengths are
 /// relative (the learned model's unit is its own).
 struct RefitPrior {
   bool enabled = true;
   double noise_px = 0.3;         ///< per-axis pixel noise assumed of the detections (weighs the prior)
-  double camera_shift = 0.05;    ///< a camera's centre: fraction of its distance to the features
-  double camera_turn_rad = 0.05; ///< a camera's orientation (about 3 degrees)
+  double camera_shift = 0.01;    ///< a camera's centre: fraction of its distance to the features
+  double camera_turn_rad = 0.02; ///< a camera's orientation (about 1 degree)
   double focal = 0.05;           ///< fx, fy: relative
   double principal_px = 10;      ///< cx, cy: pixels
   double feature_shift = 1.0;    ///< a known feature: fraction of the features' RMS radius
@@ -41,6 +44,14 @@ struct RefitPrior {
   /// this fraction of its diagonal: a printed tag is square to a tenth of a millimetre. Applied
   /// whenever one of its corners is free, with the prior or without it.
   double square_tolerance = kTagSquareTolerance;
+  /// A second, larger size of change: every spread above times `wide` (a camera moved 5-15 cm,
+  /// set up again). Before its final fit refit() keeps the size that the samples make more
+  /// likely (the evidence of each, the fit linearised at its solution), when every free
+  /// parameter has a prior (no new camera or feature). 1: the spreads as given. Measured (dvs
+  /// adapt, 20 seeds, UR5 / xArm 6, a moved camera from 2 planned samples): 1.185 / 1.171x the
+  /// floor after the bumps (the one prior of 5% and 0.05 rad before: 1.270 / 1.227),
+  /// 1.73 / 1.52 after bumps five times larger (the bump's size alone: 2.55 / 2.47).
+  double wide = 5;
   /// Returns an empty string when valid, else what is wrong.
   std::string validate() const;
 };

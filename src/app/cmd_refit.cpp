@@ -14,6 +14,13 @@
 
 namespace {
 
+// A number as a person writes it: 5, 2.5.
+std::string shortNumber(double v) {
+  std::ostringstream o;
+  o << v;
+  return o.str();
+}
+
 // The part of d that model m can predict (its cameras and features).
 dvs::Dataset knownPart(const dvs::Dataset& d, const dvs::Model& m) {
   dvs::Dataset out = d;
@@ -162,6 +169,9 @@ dvs::app::CommandRegistrar refit_command(
                     << (s.unplaced_features.empty() ? std::string()
                                                     : ", " + std::to_string(s.unplaced_features.size()) +
                                                           " new feature(s) seen once (marked unplaced)")
+                    << (s.prior_scale > 1 ? "; the samples make a change larger than a bump likelier: the small-change "
+                                            "prior's spreads " + shortNumber(s.prior_scale) + "x wider"
+                                          : std::string())
                     << "\n";
         if (!a->quiet && forecast) {
           std::ostringstream line;

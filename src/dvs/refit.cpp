@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
 
 #include "dvs/fit.hpp"
@@ -131,6 +132,11 @@ class MapProblem : public LsqProblem {
   int numParams() const override { return pixels_.numParams(); }
   void evaluate(const Eigen::VectorXd& x, Accumulator& acc) const override {
     pixels_.evaluate(x, acc);
+    evaluatePrior(x, acc);
+    evaluateSquares(x, acc);
+  }
+  /// The small-change prior's terms alone (scalars, poses, aspects).
+  void evaluatePrior(const Eigen::VectorXd& x, Accumulator& acc) const {
     for (const ScalarPrior& s : scalars_) {
       const int i = pm_.index[s.full];
       if (i < 0) continue;
@@ -161,6 +167,8 @@ class MapProblem : public LsqProblem {
       const double r = a.w * (fy / fx - 1), J[2] = {-a.w * fy / (fx * fx), a.w / fx};
       acc.add(&r, 1, J, idx, 2, 1.0, false);
     }
+  }
+  void evaluateSquares(const Eigen::VectorXd& x, Accumulator& acc) const {
     if (square_w_ > 0 && !squares_.empty()) {
       const int m = start_.numFeatures();
       Eigen::Matrix3Xd F(3, m);
@@ -185,6 +193,43 @@ class MapProblem : public LsqProblem {
   const std::vector<Square>& squares_;
   double square_w_;
 };
+
+// Which of two sizes of change the samples make more likely (Bayesian model choice): the prior
+// as given (a bump) or every spread `wide` times larger (the camera or link moved further), by
+// the evidence p(pixels | size) of the fit linearised at x. With u the prior's residuals in
+// units of their spreads (N(0, lambda^2 I) under size lambda), B the pixels' Jacobian in u (in
+// units of the noise), y the pixels' pseudo-data, z = B^T y and H = B^T B:
+//   log p = 1/2 lambda^2 z^T (I + lambda^2 H)^-1 z - 1/2 log det(I + lambda^2 H) + const.
+// Returns 1 or `wide`; 1 when the linearisation is degenerate.
+double likelierPriorSize(const StageC& pixels, const MapProblem& P, const Eigen::VectorXd& x, double huber_px,
+                         double noise_px, double wide) {
+  const int n = P.numParams();
+  Accumulator data(n, huber_px, true), prior(n, huber_px, true);
+  pixels.evaluate(x, data);
+  P.evaluatePrior(x, prior);
+  data.finish();
+  prior.finish();
+  const Eigen::LLT<Eigen::MatrixXd> L(prior.normal);
+  if (L.info() != Eigen::Success) return 1.0;
+  const Eigen::MatrixXd Linv = L.matrixL().solve(Eigen::MatrixXd::Identity(n, n));
+  if (!Linv.allFinite()) return 1.0;
+  // in u: H = L^-1 Hd L^-T, u* = L^-1 g_p / s, B^T e* = L^-1 g_d / s (g = J^T r: half the gradient)
+  const Eigen::MatrixXd H = Linv * data.normal * Linv.transpose();
+  const Eigen::VectorXd u = Linv * (0.5 * prior.gradient) / noise_px;
+  const Eigen::VectorXd Be = Linv * (0.5 * data.gradient) / noise_px;
+  const Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd> es(0.5 * (H + H.transpose()));
+  if (es.info() != Eigen::Success) return 1.0;
+  const Eigen::VectorXd d = es.eigenvalues().cwiseMax(0.0);
+  const Eigen::VectorXd w = es.eigenvectors().transpose() * (H * u - Be);
+  auto logp = [&](double lam) {
+    const double l2 = lam * lam;
+    double v = 0;
+    for (int i = 0; i < n; ++i) v += 0.5 * l2 * w[i] * w[i] / (1 + l2 * d[i]) - 0.5 * std::log1p(l2 * d[i]);
+    return v;
+  };
+  const double a = logp(1.0), b = logp(wide);
+  return std::isfinite(a) && std::isfinite(b) && b > a ? wide : 1.0;
+}
 
 // The prior's terms for the chosen modules of the old model m0 (inside the extended model m).
 void priorTerms(const Model& m0, const Model& m, const Dataset& d, const RefitModules& which,
@@ -396,6 +441,7 @@ void forecastRefit(const LsqProblem& P, const Eigen::VectorXd& x, const Observat
 std::string RefitPrior::validate() const {
   if (!enabled) return "";
   if (!(noise_px > 0)) return "prior noise_px must be positive";
+  if (!(wide >= 1)) return "prior wide must be 1 or more";
   for (double v : {camera_shift, camera_turn_rad, focal, principal_px, feature_shift, link_length, link_angle_rad,
                    new_camera_aspect, new_camera_principal, square_tolerance})
     if (!(v > 0)) return "every prior spread must be positive";
@@ -492,6 +538,27 @@ Model refit(const Model& m0, const Dataset& d, const RefitModules& which, const 
     st.iterations += r.iterations;
     double thr, sigma;
     if (rejectOutliers(ob, model, o, &thr, &sigma) == 0) break;
+  }
+  if (rp.enabled && rp.wide > 1 && !anything_new) {
+    StageC C(d, ob.active, ob.off, model, pm, g, false);
+    MapProblem P(C, pm, model, scalars, poses, aspects, d.squares, square_w);
+    Eigen::VectorXd x = pm.gather(model.toParams());
+    const double lam = likelierPriorSize(C, P, x, o.huber_px, rp.noise_px, rp.wide);
+    sum.prior_scale = lam;
+    if (lam != 1.0) {
+      for (ScalarPrior& q : scalars) q.w /= lam;
+      for (PosePrior& q : poses) q.w_t /= lam, q.w_r /= lam;
+      for (AspectPrior& q : aspects) q.w /= lam;
+      StageC C2(d, ob.active, ob.off, model, pm, g, false);
+      MapProblem P2(C2, pm, model, scalars, poses, aspects, d.squares, square_w);
+      MinimizeOptions mo;
+      mo.huber_delta = o.huber_px;
+      mo.max_iterations = 60;
+      const MinimizeResult r = minimizeLm(P2, x, mo);
+      model = C2.modelAt(x);
+      st.cost_after = r.cost_after / std::max<std::size_t>(1, ob.numActive());
+      st.iterations += r.iterations;
+    }
   }
   if (!forecast.at.empty()) {
     StageC C(d, ob.active, ob.off, model, pm, g, false);

@@ -9,7 +9,9 @@
 #include "dvs/adapt.hpp"
 #include "dvs/adaptation.hpp"
 #include "dvs/evaluate.hpp"
+#include "dvs/learn.hpp"
 #include "dvs/model_world.hpp"
+#include "dvs/plan.hpp"
 #include "dvs/refit.hpp"
 #include "dvs/synth.hpp"
 #include "dvs/world_change.hpp"
@@ -75,6 +77,82 @@ TEST(Adaptation, PlannedSamplesReachTheTargetsOnUr5) {
   expectRatio(r, ChangeKind::marker_swapped, 5, 1.15, SampleChoice::Planned);
   expectRatio(r, ChangeKind::kinematics_changed, 10, 1.2, SampleChoice::Planned);
   expectRatio(r, ChangeKind::camera_refocused, 10, 1.1, SampleChoice::Planned);
+}
+
+// A moved camera from 2 planned samples, the bump (1-3 cm, 1-3 degrees), 10 UR5 seeds:
+// the refit's prior is a bump of that size (1% of the distance, 0.02 rad) or one five times
+// larger, whichever the samples make likelier. Measured: 1.127x the floor on these seeds, where
+// one prior between the two sizes (5%, 0.05 rad, the default before) gives 1.189x (20 seeds of
+// scenarios/adaptation.yaml: 1.185 against 1.270). The 1.2x asserted is the target, 2.8
+// standard errors of these 10 seeds' mean above what they give.
+TEST(Adaptation, AMovedCameraFromTwoPlannedSamplesWithinTheTarget) {
+  AdaptationOptions o = small(ChangeKind::camera_moved, {2});
+  o.seeds = 10;
+  o.sampling = {SampleChoice::Planned};
+  const AdaptationResult two_sizes = runAdaptation(o);
+  o.prior.camera_shift = 0.05;
+  o.prior.camera_turn_rad = 0.05;
+  o.prior.wide = 1;
+  const AdaptationResult one_size = runAdaptation(o);
+  expectRatio(two_sizes, ChangeKind::camera_moved, 2, 1.2, SampleChoice::Planned);
+  EXPECT_LT(two_sizes.meanRatio("ur5", ChangeKind::camera_moved, 2, SampleChoice::Planned),
+            one_size.meanRatio("ur5", ChangeKind::camera_moved, 2, SampleChoice::Planned))
+      << two_sizes.csv(SampleChoice::Planned) << one_size.csv(SampleChoice::Planned);
+}
+
+// The choice of size by the evidence: the same refits (2 planned samples of 40 candidates) after
+// the bumps and after bumps five times larger (5-15 cm, 5-15 degrees), 8 UR5 seeds. The
+// samples choose the bump's size for most of the first and the larger size for most of the
+// second (measured: 8 of 8 each); for the larger bumps the two sizes beat the small one alone
+// (1.81x against 2.58x here; 20 other seeds: 1.73x against 2.55x, one wide prior 1.67x).
+TEST(Adaptation, TheSamplesChooseTheSizeOfTheChange) {
+  int small_chosen = 0, wide_chosen = 0;
+  double both = 0, tight = 0;
+  const int seeds = 8;
+  for (int s = 1; s <= seeds; ++s) {
+    SynthOptions so;
+    so.robot = "ur5";
+    so.seed = 300 + s;
+    std::mt19937_64 rng(so.seed);
+    const Model truth = synthModel(so, rng);
+    const Eigen::VectorXd home = synthHome(truth, so);
+    LearnOptions lo;
+    lo.seed = so.seed;
+    const Model learned = learn(synthDataset(truth, home, so, 50, rng), lo);
+    for (double scale : {1.0, 5.0}) {
+      std::mt19937_64 crng(changeSeed(so.seed, ChangeKind::camera_moved));
+      WorldChange ch = randomChange(ChangeKind::camera_moved, truth, home, crng);
+      ch.translation_m *= scale;
+      ch.rotation_rad *= scale;
+      std::vector<char> present;
+      const Model changed = applyChange(truth, ch, present);
+      const Dataset test = synthDataset(changed, home, so, 100, crng, present);
+      const Dataset cand = synthDataset(changed, home, so, 40, crng, present);
+      RefitModules which;
+      which.cameras = {ch.camera};
+      PlanTarget t;
+      t.modules = which;
+      std::vector<Eigen::VectorXd> qs;
+      for (const Sample& c : cand.samples) qs.push_back(c.q);
+      const std::vector<int> order = planSamples(learned, qs, t, 2);
+      Dataset two = cand;
+      two.samples = {cand.samples[order[0]], cand.samples[order[1]]};
+      const double floor = evaluate(changed, test).overall.mean;
+      LearnSummary sum;
+      const double r = evaluate(refit(learned, two, which, lo, &sum), test).overall.mean / floor;
+      if (scale == 1.0) {
+        small_chosen += sum.prior_scale == 1.0;
+        continue;
+      }
+      wide_chosen += sum.prior_scale == which.prior.wide;
+      both += r / seeds;
+      which.prior.wide = 1;
+      tight += evaluate(refit(learned, two, which, lo), test).overall.mean / floor / seeds;
+    }
+  }
+  EXPECT_GE(small_chosen, seeds * 3 / 4);
+  EXPECT_GE(wide_chosen, seeds * 3 / 4);
+  EXPECT_LT(both, tight);
 }
 
 // The detector on the true model: no false alarm in 5000 frames of an unchanged world with
