@@ -3,6 +3,7 @@
 // the control and the safety checks (with --durable around dvs::DurableController, which
 // re-learns what changed), this file only reads, detects and writes.
 #include <poll.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -40,8 +41,15 @@ struct ServoArgs {
   double noise_px = 0;  ///< 0: the model's forecast error (dvs learn), else 0.3
   int min_features = 4;
   bool no_change = false, quiet = false, durable = false;
-  bool fit_inline = false;  ///< --durable: each frame waits for its fits (a replay)
+  bool fit_inline = false;      ///< --durable: each frame waits for its fits (a replay)
+  bool fit_background = false;  ///< --durable: the fits run beside the frames even from a file
 };
+
+/// Standard input is a regular file (`dvs servo < frames.jsonl`): recorded frames, a replay.
+bool stdinIsAFile() {
+  struct stat st {};
+  return ::fstat(STDIN_FILENO, &st) == 0 && S_ISREG(st.st_mode);
+}
 
 /// "NAME:WIDTHxHEIGHT" -> a camera; throws std::invalid_argument naming the bad entry.
 CameraInfo parseNewCamera(const std::string& spec) {
@@ -360,10 +368,11 @@ int runServo(const ServoArgs& a) {
   const Model m = readModel(a.model);
   Eigen::VectorXd target_q;
   const std::vector<Observation> target = readTarget(a.target, m, target_q);
-  if (!a.durable && (!a.new_cameras.empty() || !a.save_model.empty() || a.fit_inline))
-    throw std::invalid_argument(std::string(a.fit_inline            ? "--fit-inline"
-                                            : a.save_model.empty() ? "--new-camera"
-                                                                   : "--save-model") +
+  if (!a.durable && (!a.new_cameras.empty() || !a.save_model.empty() || a.fit_inline || a.fit_background))
+    throw std::invalid_argument(std::string(a.fit_inline             ? "--fit-inline"
+                                            : a.fit_background       ? "--fit-background"
+                                            : a.save_model.empty()   ? "--new-camera"
+                                                                     : "--save-model") +
                                 " needs --durable (only the durable controller re-learns the model)");
   if (!a.save_model.empty()) checkOutputPath(a.save_model, {a.model}, "--save-model");
   if (!a.new_ids.empty()) {
@@ -421,7 +430,13 @@ int runServo(const ServoArgs& a) {
     o.new_features = a.new_features;
     features += a.new_features;
     DurableOptions d = liveDurableOptions();
-    d.background_fits = !a.fit_inline;
+    // A replay (frames from a file) comes faster than the fits: each frame waits for them, so
+    // that the same frames give the same events and models and no fit is lost at the end.
+    const bool replay = !a.fit_inline && !a.fit_background && stdinIsAFile();
+    d.background_fits = !a.fit_inline && !replay;
+    if (replay && !a.quiet)
+      std::cerr << "dvs servo: the frames come from a file (a replay): each frame waits for its re-learning fits, "
+                   "as --fit-inline (--fit-background runs them beside the frames, as live)\n";
     d.detector.noise_px = o.change.noise_px;
     if (had.known() && had.expected_ratio >= 1) d.model_ratio = had.expected_ratio;
     d.tag_corners = !a.ids.empty() && a.map.empty();  // the default map: tag k's corners are 4k .. 4k+3
@@ -511,7 +526,8 @@ int runServo(const ServoArgs& a) {
     std::cerr << "\n";
     if (durable && durable->fitting())
       std::cerr << "dvs servo: the input ended while a re-learning fit ran in the background: its result is not "
-                   "used (--fit-inline waits for each fit, as a replay of recorded frames wants)\n";
+                   "used (--fit-inline waits for each fit, as a replay of recorded frames wants; it is the default "
+                   "when standard input is a file)\n";
   }
   if (!servo.halted().empty()) {  // the robot was stopped for good: a supervising script must know
     if (!a.quiet)
@@ -580,7 +596,11 @@ CommandRegistrar servo_command(
                    "for a few frames to re-learn)");
       sub.add_flag("--fit-inline", a->fit_inline,
                    "With --durable: each frame waits for its re-learning fits (a replay: the same frames give the "
-                   "same events; by default the fits run in the background and every frame is answered meanwhile)");
+                   "same events; the default when standard input is a file; else the fits run in the background and "
+                   "every frame is answered meanwhile)");
+      sub.add_flag("--fit-background", a->fit_background,
+                   "With --durable: the fits run beside the frames even when standard input is a file (as live)")
+          ->excludes("--fit-inline");
       sub.add_option("--save-model", a->save_model,
                      "With --durable: write the model here after every re-learning (atomically; the model given stays)");
       sub.add_option("--new-camera", a->new_cameras,

@@ -20,8 +20,8 @@ for change in camera_moved camera_added; do
 done
 
 # --- a bumped camera. The frames are a recording, read as fast as the file gives them: each
-# waits for its fits (--fit-inline), so that the same frames give the same events. (By default
-# the fits run in the background while the frames go on, as a live arm needs:
+# waits for its fits (--fit-inline), so that the same frames give the same events. (Live, the
+# fits run in the background while the frames go on, as a live arm needs:
 # tests/core/live_durable_test.cpp, and tests/mujoco/servo_pipe_test.cpp through a pipe.)
 run moved bash -c "'$DVS' servo --durable --fit-inline --model truth.json --target target.json --save-model moved_model.json \
   --timeout 0 <camera_moved_frames.jsonl >moved_out.jsonl"
@@ -59,6 +59,31 @@ echo "bumped camera: the old model at ${r0}x"
 python3 -c "import sys; sys.exit(0 if $r0 > 10 else 1)" && ok || bad "moved: the old model only ${r0}x the floor"
 grep -q '"durable"' moved_model.json && grep -q '"expected_ratio"' moved_model.json && ok ||
   bad "moved: the saved model does not say where it came from or its forecast"
+
+# the same frames from the file without --fit-inline: a replay, so each frame waits for its fits
+# all the same (said on stderr), and the commands and events are the --fit-inline run's (but the
+# fits' wall-clock seconds); --fit-background keeps the fits beside the frames (no such line)
+run moved_file bash -c "'$DVS' servo --durable --model truth.json --target target.json --timeout 0 \
+  <camera_moved_frames.jsonl >moved_file_out.jsonl"
+[ "$rc" -eq 0 ] && grep -q "the frames come from a file (a replay): each frame waits for its re-learning fits" \
+  moved_file.log && ok || bad "moved, file: exit $rc, or no note of the replay: $(tail -c 300 moved_file.log)"
+python3 - moved_out.jsonl moved_file_out.jsonl <<'PY' && ok || bad "moved, file: the output differs from --fit-inline's"
+import json, sys
+def lines(path):
+    out = []
+    for l in open(path):
+        d = json.loads(l)
+        d.pop("seconds", None)
+        out.append(d)
+    return out
+a, b = lines(sys.argv[1]), lines(sys.argv[2])
+print(f"{len(a)} and {len(b)} lines; {sum(x != y for x, y in zip(a, b))} differ")
+sys.exit(0 if a == b else 1)
+PY
+run moved_background bash -c "'$DVS' servo --durable --fit-background --model truth.json --target target.json \
+  --timeout 0 <camera_moved_frames.jsonl >/dev/null"
+[ "$rc" -eq 0 ] && ! grep -q "the frames come from a file" moved_background.log && ok ||
+  bad "moved, --fit-background: exit $rc, or taken as a replay: $(tail -c 300 moved_background.log)"
 
 # --- a camera the model lacks: refused as a bad frame unless named by --new-camera
 run added_unnamed bash -c "'$DVS' servo --durable --model truth.json --target target.json --timeout 0 \
@@ -102,6 +127,10 @@ run lost_plain bash -c "'$DVS' servo --model truth.json --target target.json --t
 refused save_alone "--save-model needs --durable" "$DVS" servo --model truth.json --target target.json --save-model x.json
 refused new_alone "--new-camera needs --durable" "$DVS" servo --model truth.json --target target.json --new-camera c:640x480
 refused inline_alone "--fit-inline needs --durable" "$DVS" servo --model truth.json --target target.json --fit-inline
+refused background_alone "--fit-background needs --durable" "$DVS" servo --model truth.json --target target.json \
+  --fit-background
+refused inline_and_background "excludes" "$DVS" servo --durable --model truth.json --target target.json --fit-inline \
+  --fit-background
 refused bad_spec "--new-camera 'cam2': expected NAME:WIDTHxHEIGHT" "$DVS" servo --durable --model truth.json \
   --target target.json --new-camera cam2
 refused bad_size "--new-camera 'cam2:640x0': expected" "$DVS" servo --durable --model truth.json --target target.json \
