@@ -44,6 +44,9 @@ Dataset withoutFeatures(const Dataset& d, const std::vector<int>& features, Data
 /// Statistics of a list of distances.
 ErrorStats summarize(std::vector<double> errors);
 
+/// The median of v (the mean of the middle two when their count is even); NaN when v is empty.
+double median(std::vector<double> v);
+
 /// The residuals of one camera against the distance from its principal point: what a lens the
 /// model lacks leaves (a barrel lens pulls the detections inward, the more the farther out; a
 /// pinhole fit then bends the inner ones outward to compensate). The bins hold equal shares of

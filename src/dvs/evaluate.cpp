@@ -4,6 +4,7 @@
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include <utility>
 
 #include "dvs/model.hpp"
 
@@ -21,11 +22,16 @@ ErrorStats summarize(std::vector<double> e) {
   }
   s.mean = sum / e.size();
   s.rms = std::sqrt(sq / e.size());
-  const std::size_t mid = e.size() / 2;
-  std::nth_element(e.begin(), e.begin() + mid, e.end());
-  s.median = e[mid];
-  if (e.size() % 2 == 0) s.median = 0.5 * (s.median + *std::max_element(e.begin(), e.begin() + mid));
+  s.median = median(std::move(e));
   return s;
+}
+
+double median(std::vector<double> v) {
+  if (v.empty()) return std::nan("");
+  const std::size_t mid = v.size() / 2;
+  std::nth_element(v.begin(), v.begin() + mid, v.end());
+  const double upper = v[mid];
+  return v.size() % 2 ? upper : 0.5 * (upper + *std::max_element(v.begin(), v.begin() + mid));
 }
 
 std::vector<double> observationErrors(const Model& m, const Dataset& d) {

@@ -52,6 +52,25 @@ bool isImageName(const std::string& name) {
   return endsWith(name, ".png") || endsWith(name, ".jpg") || endsWith(name, ".jpeg");
 }
 
+/// Calls row(line, fields) for each row of a CSV stream: blank lines and '#' comments skipped,
+/// carriage returns dropped, the first row skipped when is_header(fields) says it is a header.
+template <class IsHeader, class Row>
+void forEachCsvRow(std::istream& in, IsHeader is_header, Row row) {
+  std::string text;
+  int line = 0;
+  bool first_row = true;
+  while (std::getline(in, text)) {
+    ++line;
+    if (!text.empty() && text.back() == '\r') text.pop_back();
+    const std::string trimmed = trim(text);
+    if (trimmed.empty() || trimmed[0] == '#') continue;
+    const std::vector<std::string> f = splitCsv(trimmed);
+    const bool header = first_row && is_header(f);
+    first_row = false;
+    if (!header) row(line, f);
+  }
+}
+
 std::string fieldName(int column) { return column == 0 ? "t" : "q" + std::to_string(column - 1); }
 
 /// Appends one entry after the checks every log format shares.
@@ -83,21 +102,12 @@ void addEntry(JointLog& log, const JointLogOptions& o, int line, double t, Eigen
 }
 
 void readCsvLog(std::istream& in, JointLog& log, const JointLogOptions& o) {
-  std::string text;
-  int line = 0;
-  bool first_row = true;
-  while (std::getline(in, text)) {
-    ++line;
-    if (!text.empty() && text.back() == '\r') text.pop_back();
-    const std::string row = trim(text);
-    if (row.empty() || row[0] == '#') continue;
-    const std::vector<std::string> f = splitCsv(row);
+  const auto header = [](const std::vector<std::string>& f) {  // "t,q0,...": its first field is no number
     double x;
-    if (first_row && !f.empty() && !parseNumber(f[0], x) && !f[0].empty()) {  // a header
-      first_row = false;
-      continue;
-    }
-    first_row = false;
+    return !f.empty() && !f[0].empty() && !parseNumber(f[0], x);
+  };
+  forEachCsvRow(in, header, [&](int line, const std::vector<std::string>& f) {
+    double x;
     if (f.size() < 2) failAt(log.path, line, "expected 't,q0,q1,...' (a time stamp and the joint angles)");
     Eigen::VectorXd q(static_cast<int>(f.size()) - 1);
     double t = 0;
@@ -115,7 +125,7 @@ void readCsvLog(std::istream& in, JointLog& log, const JointLogOptions& o) {
         q[static_cast<int>(k) - 1] = x;
     }
     addEntry(log, o, line, t, std::move(q));
-  }
+  });
 }
 
 void readJsonLinesLog(std::istream& in, JointLog& log, const JointLogOptions& o) {
@@ -197,28 +207,19 @@ std::vector<StampedImage> readImageStamps(const std::string& folder) {
     const std::string sp = stamps.string();
     std::ifstream in(sp);
     if (!in) throw FormatError(sp + ": cannot open");
-    std::string text;
-    int line = 0;
-    bool first_row = true;
-    while (std::getline(in, text)) {
-      ++line;
-      if (!text.empty() && text.back() == '\r') text.pop_back();
-      const std::string row = trim(text);
-      if (row.empty() || row[0] == '#') continue;
-      const std::vector<std::string> f = splitCsv(row);
+    const auto header = [](const std::vector<std::string>& f) {  // "file,t": its second field is no number
+      double t;
+      return !(f.size() == 2 && parseNumber(f[1], t));
+    };
+    forEachCsvRow(in, header, [&](int line, const std::vector<std::string>& f) {
       double t;
       const bool numeric = f.size() == 2 && parseNumber(f[1], t);
-      if (first_row && !numeric) {  // header "file,t"
-        first_row = false;
-        continue;
-      }
-      first_row = false;
       if (f.size() != 2) failAt(sp, line, "expected 'file,t' (an image file and its time in seconds)");
       if (!numeric) failAt(sp, line, "'" + f[1] + "' is not a finite number of seconds");
       const std::string p = (fs::path(folder) / f[0]).string();
       if (!fs::is_regular_file(p, ec)) failAt(sp, line, "image '" + f[0] + "' does not exist in " + folder);
       out.push_back({p, t});
-    }
+    });
   } else {
     for (const auto& e : fs::directory_iterator(folder, ec)) {
       if (!e.is_regular_file() || !isImageName(e.path().filename().string())) continue;

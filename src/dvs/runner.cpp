@@ -20,14 +20,6 @@ using detail::Clock;
 using detail::secondsSince;
 namespace {
 
-
-double median(std::vector<double> v) {
-  if (v.empty()) return std::nan("");
-  std::sort(v.begin(), v.end());
-  const std::size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
 /// A seeded start/target pair, the same for every controller.
 struct TrialSetup {
   Eigen::VectorXd q0, qt;

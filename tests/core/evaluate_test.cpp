@@ -23,6 +23,13 @@ TEST(Evaluate, SummaryOfKnownDistances) {
   EXPECT_EQ(summarize({}).count, 0u);
 }
 
+TEST(Evaluate, MedianOfOddAndEvenCountsAndOfNothing) {
+  EXPECT_DOUBLE_EQ(median({5.0, 1.0, 3.0}), 3.0);
+  EXPECT_DOUBLE_EQ(median({4.0, 1.0, 3.0, 2.0}), 2.5);
+  EXPECT_DOUBLE_EQ(median({7.0}), 7.0);
+  EXPECT_TRUE(std::isnan(median({})));
+}
+
 TEST(Evaluate, NoiseFreeDataUnderItsTrueModelIsExactAndNoiseIsMeasured) {
   SynthOptions o;
   o.seed = 2;
