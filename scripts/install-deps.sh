@@ -14,6 +14,7 @@ pkgs=(
   libapriltag-dev
   gnuplot-nox ffmpeg
   jq python3
+  chromium  # headless, to look at the HTML reports as a person would (tests/cli/report_width.sh)
   libtorch-dev libopenblas0-serial
 )
 missing=()

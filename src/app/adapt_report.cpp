@@ -183,7 +183,7 @@ std::string adaptationHtml(const AdaptationResult& r, const AdaptationOptions& o
   } else if (!gnuplot) {
     h << "<p><em>gnuplot is not installed: no figure (install gnuplot-nox); the numbers are below.</em></p>\n";
   }
-  h << "<table><tr><th>robot</th><th>change</th><th>samples</th>";
+  h << "<div class='wide'><table><tr><th>robot</th><th>change</th><th>samples</th>";
   for (int n : ns) h << "<th>" << n << "</th>";
   h << "</tr>\n";
   for (const std::string& rb : robots)
@@ -203,7 +203,7 @@ std::string adaptationHtml(const AdaptationResult& r, const AdaptationOptions& o
       }
       h << "</tr>\n";
     }
-  h << "</table>\n<p><small>forecast: what the refits forecast of their ratio, from their samples' information "
+  h << "</table></div>\n<p><small>forecast: what the refits forecast of their ratio, from their samples' information "
        "and the small-change prior, at the candidates' configurations (first order; the seeds' mean). "
        "&dagger;k: in k seeds some new features were seen only once in the n samples; the "
        "refit marks them unplaced and, as <code>dvs eval</code> does, they are judged apart (left out of the ratio, "

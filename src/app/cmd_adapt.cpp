@@ -52,7 +52,8 @@ dvs::app::CommandRegistrar adapt_command(
         std::filesystem::create_directories(scratch);
         std::ostringstream h;
         h << "<!DOCTYPE html>\n<html><head><meta charset='utf-8'><title>DurableVS adaptation</title><style>"
-             "body{font-family:sans-serif;max-width:1250px;margin:2em auto}table{border-collapse:collapse}"
+          << dvs::app::kPageCss
+          << "body{font-family:sans-serif;max-width:1250px;margin:2em auto}table{border-collapse:collapse}"
              "td,th{border:1px solid #bbb;padding:3px 6px;text-align:right}th{background:#eee}"
              "td:first-child,td:nth-child(2){text-align:left}</style></head><body>\n<h1>Online adaptation (Fig. 3a-c): "
           << dvs::app::htmlEscape(a->scenario) << "</h1>\n"

@@ -348,8 +348,8 @@ int runPaper(const std::string& path, const std::string& out_dir, const std::str
   // The report.
   const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_run).count();
   std::ostringstream h;
-  h << "<!doctype html><html><head><meta charset='utf-8'><title>" << htmlEscape(spec.name) << "</title><style>"
-    << "body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}table{border-collapse:collapse;margin:1em 0}"
+  h << "<!doctype html><html><head><meta charset='utf-8'><title>" << htmlEscape(spec.name) << "</title><style>" << kPageCss
+    << "body{font-family:sans-serif;max-width:1100px;margin:2em auto}table{border-collapse:collapse;margin:1em 0}"
     << "td,th{border:1px solid #ccc;padding:4px 8px;text-align:right}th{background:#f4f4f4}td:first-child{text-align:left}"
     << "small{color:#666}</style></head><body>\n<h1>" << htmlEscape(spec.name) << ": the paper's evaluation</h1>\n<p>"
     << htmlEscape(spec.description) << "</p>\n<p>Scenario <code>" << htmlEscape(spec.path) << "</code>, seed " << spec.seed << " ("

@@ -342,10 +342,10 @@ std::string renderReportHtml(const RunResult& r, const std::string& dir) {
   const bool have_gnuplot = std::system("command -v gnuplot > /dev/null 2>&1") == 0;
   std::ostringstream h;
   h << "<!DOCTYPE html>\n<html><head><meta charset='utf-8'><title>DurableVS run: " << htmlEscape(r.scenario)
-    << "</title>\n<style>body{font-family:sans-serif;max-width:1000px;margin:2em auto;color:#222}"
+    << "</title>\n<style>" << kPageCss << "body{font-family:sans-serif;max-width:1000px;margin:2em auto;color:#222}"
        "table{border-collapse:collapse;margin:1em 0}td,th{border:1px solid #bbb;padding:4px 8px;text-align:right}"
        "th{background:#eee}td:first-child{text-align:left}.ok{color:#1a7f1a}.bad{color:#b22}"
-       "img{max-width:100%;border:1px solid #ccc}.views img{width:32%}code{background:#f4f4f4}"
+       "img{border:1px solid #ccc}.views img{width:32%}code{background:#f4f4f4}"
        ".scroll{overflow-x:auto;width:min(96vw,1400px);margin-left:calc(50% - min(48vw,700px))}"
        ".scroll table{margin:1em auto}table.compact td,table.compact th{padding:3px 5px;font-size:0.85em}"
        "table.compact td:nth-child(2){text-align:left;min-width:12em}</style></head><body>\n";

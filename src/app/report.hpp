@@ -40,6 +40,13 @@ std::string readFile(const std::string& path);
 /// Text made safe for HTML (&, <, >, and ' for attribute values).
 std::string htmlEscape(const std::string& s);
 
+/// The CSS every report page starts with (dvs run, dvs adapt, dvs paper): the text keeps a margin
+/// in a narrow window, an image is never wider than the page, and a table wider than the page
+/// scrolls in its box (<div class='wide'>), so that the page itself never scrolls sideways
+/// (looked at in headless chromium at 800 px).
+inline constexpr const char* kPageCss =
+    "body{padding:0 1em}img{max-width:100%;height:auto;box-sizing:border-box}div.wide{overflow-x:auto}";
+
 /// x for a person, with `digits` digits after the point: "n/a" when x is NaN, "inf" or "-inf".
 std::string fixedText(double x, int digits = 2);
 
