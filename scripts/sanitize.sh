@@ -55,8 +55,10 @@ export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 #   Learn.CamerasDrawnToHowCamerasAreMadePredictNewSamplesBetter (17 single-tag learning runs;
 #   every default learning run draws the cameras, and the CLI regressions check it).
 #   bench_json (177 s): a speed measurement, whose timings mean nothing under the sanitizers.
+#   report_width: the reports' layout, looked at in chromium; its dvs adapt is adapt_small's
+#     (included), and its durable run needs ViSP.
 # The normal build's ctest runs every one of them.
-exclude='^(cli\.(collect_basic|collect_learn_ur5|detect_collected|urdf_robot|run_mujoco|durable_mujoco|lens_mujoco|learn_nn|paper_quick|run_small|package_consumer|bench_json)'
+exclude='^(cli\.(collect_basic|collect_learn_ur5|detect_collected|urdf_robot|run_mujoco|durable_mujoco|lens_mujoco|learn_nn|paper_quick|run_small|package_consumer|bench_json|report_width)'
 exclude+='|Learn\.(RefusesAModelFarAboveTheNoiseLevel|UrArmsReachTheFloorInEverySeed|AblationsRunAndTheFullMethodIsAtLeastAsGood|SingleTagOneCameraReachesTheFloor|SingleTagTwoCamerasReachTheFloor|ForecastsTheErrorOnNewSamples|ForecastsEachCamerasErrorOnNewSamples|AxesDrawnToTheArmsDesignPredictNewSamplesBetter|CamerasDrawnToHowCamerasAreMadePredictNewSamplesBetter)'
 exclude+='|Paper\.RecordedEnvironmentGivesEveryCellWithItsFloor|Adaptation\.(Fig3TargetsOnUr5|PlannedSamplesReachTheTargetsOnUr5))$'
 ctest --test-dir build-asan --output-on-failure -j "$jobs" -E "$exclude"
