@@ -14,13 +14,6 @@
 
 namespace {
 
-// A number as a person writes it: 5, 2.5.
-std::string shortNumber(double v) {
-  std::ostringstream o;
-  o << v;
-  return o.str();
-}
-
 // The part of d that model m can predict (its cameras and features).
 dvs::Dataset knownPart(const dvs::Dataset& d, const dvs::Model& m) {
   dvs::Dataset out = d;
@@ -163,16 +156,17 @@ dvs::app::CommandRegistrar refit_command(
           if (std::isfinite(had.noise_px)) extra["learned"]["noise_px"] = had.noise_px;
         }
         dvs::writeModel(a->out, out, extra.dump());
-        if (!a->quiet)
+        if (!a->quiet) {
           std::cerr << "refit " << a->out << " from " << d.samples.size() << " samples: error on them " << before
                     << " -> " << s.train_mean_px << " px (mean), " << s.rejected << " detections set aside"
                     << (s.unplaced_features.empty() ? std::string()
                                                     : ", " + std::to_string(s.unplaced_features.size()) +
-                                                          " new feature(s) seen once (marked unplaced)")
-                    << (s.prior_scale > 1 ? "; the samples make a change larger than a bump likelier: the small-change "
-                                            "prior's spreads " + shortNumber(s.prior_scale) + "x wider"
-                                          : std::string())
-                    << "\n";
+                                                          " new feature(s) seen once (marked unplaced)");
+          if (s.prior_scale > 1)
+            std::cerr << "; the samples make a change larger than a bump likelier: the small-change prior's spreads "
+                      << s.prior_scale << "x wider";
+          std::cerr << "\n";
+        }
         if (!a->quiet && forecast) {
           std::ostringstream line;
           line.precision(4);

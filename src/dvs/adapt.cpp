@@ -59,12 +59,12 @@ bool ChangeDetector::add(const Eigen::VectorXd& q, const std::vector<Observation
 }
 
 bool ChangeDetector::frameSuspect() const {
-  return frameNewCamera() || frameNewFeatures() || std::any_of(last_.begin(), last_.end(), [&](double e) { return above(e); });
+  return frameNewCamera() || frameNewFeatures() ||
+         std::any_of(last_.begin(), last_.end(), [&](double e) { return above(e); });
 }
 
-bool ChangeDetector::everySeeingCameraChanged() const {
-  const auto seeing = std::count_if(median_.begin(), median_.end(), [](double e) { return std::isfinite(e); });
-  return static_cast<long>(changedCameras().size()) >= static_cast<long>(seeing);
+bool ChangeDetector::everySeeingCameraChanged() const {  // no camera sees and stayed right
+  return std::none_of(median_.begin(), median_.end(), [&](double e) { return std::isfinite(e) && !above(e); });
 }
 
 bool ChangeDetector::most(const Ring<char>& w) const {

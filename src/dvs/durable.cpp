@@ -412,13 +412,11 @@ class Durable final : public DurableController {
       candidates = {DurableModule::NewCamera};
     } else if (det_->newFeatures()) {
       candidates = {DurableModule::NewFeatures};
+    } else if (det_->everySeeingCameraChanged()) {
+      candidates = {DurableModule::Structure, DurableModule::Kinematics};
     } else {
-      if (det_->everySeeingCameraChanged()) {
-        candidates = {DurableModule::Structure, DurableModule::Kinematics};
-      } else {
-        candidates = {DurableModule::CameraPose, DurableModule::CameraIntrinsics};
-        cams = changed;
-      }
+      candidates = {DurableModule::CameraPose, DurableModule::CameraIntrinsics};
+      cams = changed;
     }
     event(DurableAction::Detected, candidates.front(), changed, det_->describe());
     plan(candidates, cams);

@@ -114,12 +114,13 @@ struct AspectPrior {
   double w = 0;
 };
 
-// MAP problem: the pixels of StageC plus the small-change prior (not robust: a Gaussian).
+// MAP problem: the pixels of StageC plus the small-change prior (not robust: a Gaussian), its
+// spreads `prior_scale` times those of the terms given (RefitPrior::wide: a larger change).
 class MapProblem : public LsqProblem {
  public:
   MapProblem(const StageC& pixels, const ParamMap& pm, const Model& start, std::vector<ScalarPrior> scalars,
              std::vector<PosePrior> poses, std::vector<AspectPrior> aspects, const std::vector<Square>& squares,
-             double square_w)
+             double square_w, double prior_scale = 1)
       : pixels_(pixels),
         pm_(pm),
         start_(start),
@@ -128,7 +129,11 @@ class MapProblem : public LsqProblem {
         poses_(std::move(poses)),
         aspects_(std::move(aspects)),
         squares_(squares),
-        square_w_(square_w) {}
+        square_w_(square_w) {
+    for (ScalarPrior& q : scalars_) q.w /= prior_scale;
+    for (PosePrior& q : poses_) q.w_t /= prior_scale, q.w_r /= prior_scale;
+    for (AspectPrior& q : aspects_) q.w /= prior_scale;
+  }
   int numParams() const override { return pixels_.numParams(); }
   void evaluate(const Eigen::VectorXd& x, Accumulator& acc) const override {
     pixels_.evaluate(x, acc);
@@ -509,60 +514,45 @@ Model refit(const Model& m0, const Dataset& d, const RefitModules& which, const 
   Gauge g;  // no scale residual: the fixed modules hold the gauge
   StageSummary st;
   st.name = "refit";
+  double prior_scale = 1;  // the prior's spreads' factor: RefitPrior::wide when the samples chose it
+  // one MAP fit of the parameters `free` from the model as it stands, which it then holds
+  auto mapFit = [&](const ParamMap& free, int iterations) {
+    StageC C(d, ob.active, ob.off, model, free, g, false);
+    MapProblem P(C, free, model, scalars, poses, aspects, d.squares, square_w, prior_scale);
+    Eigen::VectorXd x = free.gather(model.toParams());
+    MinimizeOptions mo;
+    mo.huber_delta = o.huber_px;
+    mo.max_iterations = iterations;
+    const MinimizeResult r = minimizeLm(P, x, mo);
+    model = C.modelAt(x);
+    st.iterations += r.iterations;
+    st.cost_after = r.cost_after / std::max<std::size_t>(1, ob.numActive());
+    return r;
+  };
   if (which.kinematics && which.structure) {
     // a changed last link (a tool adapter) moves the features rigidly: the structure alone
     // takes it up first, so that the kinematics start near their own change
     ParamMap ps;
     ps.index.assign(model.numParams(), -1);
     for (int j = 0; j < d.features; ++j) ps.freeFeature(model, j);
-    StageC C(d, ob.active, ob.off, model, ps, g, false);
-    MapProblem P(C, ps, model, scalars, poses, aspects, d.squares, square_w);
-    Eigen::VectorXd x = ps.gather(model.toParams());
-    MinimizeOptions mo;
-    mo.huber_delta = o.huber_px;
-    mo.max_iterations = 30;
-    st.iterations += minimizeLm(P, x, mo).iterations;
-    model = C.modelAt(x);
+    mapFit(ps, 30);
   }
   for (int round = 0; round < 3; ++round) {
-    StageC C(d, ob.active, ob.off, model, pm, g, false);
-    MapProblem P(C, pm, model, scalars, poses, aspects, d.squares, square_w);
-    Eigen::VectorXd x = pm.gather(model.toParams());
-    MinimizeOptions mo;
-    mo.huber_delta = o.huber_px;
-    mo.max_iterations = 60;
-    const MinimizeResult r = minimizeLm(P, x, mo);
-    model = C.modelAt(x);
+    const MinimizeResult r = mapFit(pm, 60);
     if (round == 0) st.cost_before = r.cost_before / std::max<std::size_t>(1, ob.numActive());
-    st.cost_after = r.cost_after / std::max<std::size_t>(1, ob.numActive());
-    st.iterations += r.iterations;
     double thr, sigma;
     if (rejectOutliers(ob, model, o, &thr, &sigma) == 0) break;
   }
   if (rp.enabled && rp.wide > 1 && !anything_new) {
     StageC C(d, ob.active, ob.off, model, pm, g, false);
     MapProblem P(C, pm, model, scalars, poses, aspects, d.squares, square_w);
-    Eigen::VectorXd x = pm.gather(model.toParams());
-    const double lam = likelierPriorSize(C, P, x, o.huber_px, rp.noise_px, rp.wide);
-    sum.prior_scale = lam;
-    if (lam != 1.0) {
-      for (ScalarPrior& q : scalars) q.w /= lam;
-      for (PosePrior& q : poses) q.w_t /= lam, q.w_r /= lam;
-      for (AspectPrior& q : aspects) q.w /= lam;
-      StageC C2(d, ob.active, ob.off, model, pm, g, false);
-      MapProblem P2(C2, pm, model, scalars, poses, aspects, d.squares, square_w);
-      MinimizeOptions mo;
-      mo.huber_delta = o.huber_px;
-      mo.max_iterations = 60;
-      const MinimizeResult r = minimizeLm(P2, x, mo);
-      model = C2.modelAt(x);
-      st.cost_after = r.cost_after / std::max<std::size_t>(1, ob.numActive());
-      st.iterations += r.iterations;
-    }
+    prior_scale = likelierPriorSize(C, P, pm.gather(model.toParams()), o.huber_px, rp.noise_px, rp.wide);
+    if (prior_scale != 1.0) mapFit(pm, 60);
   }
+  sum.prior_scale = prior_scale;
   if (!forecast.at.empty()) {
     StageC C(d, ob.active, ob.off, model, pm, g, false);
-    MapProblem P(C, pm, model, scalars, poses, aspects, d.squares, square_w);
+    MapProblem P(C, pm, model, scalars, poses, aspects, d.squares, square_w, prior_scale);
     forecastRefit(P, pm.gather(model.toParams()), ob, model, pm, sum.unplaced_features, forecast, o.huber_px, sum);
   }
   st.seconds = secondsSince(t0);
