@@ -148,7 +148,7 @@ void StageC::evaluate(const Eigen::VectorXd& x, Accumulator& acc) const {
 }
 
 std::size_t rejectOutliers(Observations& ob, const Model& model, const LearnOptions& o, double* threshold,
-                           double* sigma) {
+                           double* sigma, const std::vector<char>& held) {
   const Dataset& d = ob.d;
   const std::vector<double> err = ob.errors(model);
   std::vector<double> res;
@@ -168,8 +168,9 @@ std::size_t rejectOutliers(Observations& ob, const Model& model, const LearnOpti
     for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
       const std::size_t i = ob.off[k] + a;
       const int j = d.samples[k].obs[a].feature;
-      if (ob.per_feature[j] < 2) continue;  // unidentifiable: stays out
-      const char in = err[i] <= thr || beyond[j] > 0.4 * ob.per_feature[j];
+      const bool fixed = !held.empty() && held[j];
+      if (!fixed && ob.per_feature[j] < 2) continue;  // unidentifiable: stays out
+      const char in = err[i] <= thr || (!fixed && beyond[j] > 0.4 * ob.per_feature[j]);
       if (ob.active[i] != in) {
         ob.active[i] = in;
         ++changed;

@@ -190,10 +190,11 @@ struct Observations {
 // Sets aside the observations beyond 4.5 median residuals (at least o.outlier_px): for
 // Gaussian pixel noise a radius that large has probability ~1e-6. A feature most of whose
 // detections look wrong is misplaced, not mistaken: its detections stay in and the refit
-// moves it. Returns how many observations changed side; *threshold and *sigma (the robust
-// noise estimate) are set.
+// moves it. A feature the fit holds (held[j], a refit's known structure) cannot move: each of
+// its detections is judged alone, even when it has only one or two. Returns how many
+// observations changed side; *threshold and *sigma (the robust noise estimate) are set.
 std::size_t rejectOutliers(Observations& ob, const Model& model, const LearnOptions& o, double* threshold,
-                           double* sigma);
+                           double* sigma, const std::vector<char>& held = {});
 
 /// Places camera c of `model` by DLT resection (init::resectCamera) on the world points the
 /// model predicts for c's active observations of the features with placed[j] (all when empty),

@@ -537,17 +537,28 @@ Model refit(const Model& m0, const Dataset& d, const RefitModules& which, const 
     for (int j = 0; j < d.features; ++j) ps.freeFeature(model, j);
     mapFit(ps, 30);
   }
-  for (int round = 0; round < 3; ++round) {
-    const MinimizeResult r = mapFit(pm, 60);
-    if (round == 0) st.cost_before = r.cost_before / std::max<std::size_t>(1, ob.numActive());
-    double thr, sigma;
-    if (rejectOutliers(ob, model, o, &thr, &sigma) == 0) break;
-  }
+  // the MAP fit, with the detections beyond its residuals' spread set aside and fitted again
+  // the features the fit holds: a detection of one far from its prediction is a false one
+  std::vector<char> held(d.features);
+  for (int j = 0; j < d.features; ++j) held[j] = pm.index[model.offsetFeature(j)] < 0;
+  bool first_fit = true;
+  auto fitWithoutOutliers = [&] {
+    for (int round = 0; round < 3; ++round) {
+      const MinimizeResult r = mapFit(pm, 60);
+      if (first_fit) st.cost_before = r.cost_before / std::max<std::size_t>(1, ob.numActive());
+      first_fit = false;
+      double thr, sigma;
+      if (rejectOutliers(ob, model, o, &thr, &sigma, held) == 0) break;
+    }
+  };
+  fitWithoutOutliers();
   if (rp.enabled && rp.wide > 1 && !anything_new) {
     StageC C(d, ob.active, ob.off, model, pm, g, false);
     MapProblem P(C, pm, model, scalars, poses, aspects, d.squares, square_w);
     prior_scale = likelierPriorSize(C, P, pm.gather(model.toParams()), o.huber_px, rp.noise_px, rp.wide);
-    if (prior_scale != 1.0) mapFit(pm, 60);
+    // the wide fit's residuals are smaller: a false detection hidden in the first fit's spread
+    // now stands out, so the outliers are judged again
+    if (prior_scale != 1.0) fitWithoutOutliers();
   }
   sum.prior_scale = prior_scale;
   if (!forecast.at.empty()) {

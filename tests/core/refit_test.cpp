@@ -47,6 +47,48 @@ TEST(Refit, BumpedCameraIsRecoveredFromFiveSamples) {
   EXPECT_EQ(after.features, learned.features);
 }
 
+// A false detection among the 2 frames a bumped camera is refitted from (20 px off; the noise
+// is 0.3 px) is set aside, though its feature is seen only once or twice in them: the structure
+// is held, so the detection cannot be explained by moving its feature. The refit is then the
+// refit of the same frames without that detection. Over 8 seeds of the true model with camera 1
+// bumped 1.5 cm and 1.5 degrees. Before 2026-12-24 a detection of a feature seen twice or less
+// was never set aside: 2 of these 8 seeds kept it, 2.3 and 2.5x the floor against 1.3 without.
+TEST(Refit, AFalseDetectionInTwoFramesIsSetAside) {
+  int checked = 0;
+  for (int seed = 61; seed < 69; ++seed) {
+    SynthOptions o;
+    o.seed = seed;
+    Model truth;
+    test::synthTraining(o, 0, truth);
+    Model bumped = truth;
+    Iso3 bump = Iso3::Identity();
+    bump.linear() = rotationFromVector(Vec3(1.5 * M_PI / 180, 0, 0));
+    bump.translation() = Vec3(0, 0.015, 0);
+    bumped.cameras[1].extrinsics = isoToPose(bump * poseToIso(bumped.cameras[1].extrinsics));
+    std::mt19937_64 rng(seed + 100);
+    const Eigen::VectorXd home = synthHome(bumped, o);
+    const Dataset two = synthDataset(bumped, home, o, 2, rng);
+    const Dataset test = synthDataset(bumped, home, o, 100, rng);
+    // the first detection of camera 1 made false, and the same frames without it
+    Dataset bad = two, without = two;
+    std::size_t at = 0;
+    while (at < two.samples[0].obs.size() && two.samples[0].obs[at].camera != 1) ++at;
+    if (at == two.samples[0].obs.size()) continue;
+    bad.samples[0].obs[at].u += 20;
+    without.samples[0].obs.erase(without.samples[0].obs.begin() + static_cast<std::ptrdiff_t>(at));
+    ++checked;
+    RefitModules which;
+    which.cameras = {1};
+    LearnSummary sum;
+    const double floor = evaluate(bumped, test).overall.mean;
+    const double r_bad = evaluate(refit(truth, bad, which, LearnOptions(), &sum), test).overall.mean / floor;
+    const double r_without = evaluate(refit(truth, without, which, LearnOptions()), test).overall.mean / floor;
+    EXPECT_EQ(sum.rejected, 1u) << "seed " << seed;
+    EXPECT_NEAR(r_bad, r_without, 1e-3 * r_without) << "seed " << seed;
+  }
+  EXPECT_GE(checked, 6);
+}
+
 // A new marker of three square tags (a marker cube's faces), refitted from 5 samples in which
 // one corner is never detected: its square places it (the other three fix the fourth), its
 // predictions are as good as its tag-mates', and every tag stays square. Without the squares
