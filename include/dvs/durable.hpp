@@ -191,6 +191,10 @@ struct DurableEvent {
   /// refit: the new model's forecast mean error over the noise floor at the configurations the
   /// task went to (refit()'s RefitForecast; a full re-learn's own forecast); NaN: none
   double forecast_ratio = std::numeric_limits<double>::quiet_NaN();
+  /// refit: the size of change its frames made likelier (LearnSummary::prior_scale): 1 for a
+  /// bump, RefitPrior::wide for a module that moved further; 1 when nothing had a prior (a new
+  /// camera or marker, a full re-learn)
+  double prior_scale = 1;
 };
 
 struct DurableLog {

@@ -123,6 +123,7 @@ struct ChangeResult {
   /// What the last refit or refinement of the stretch forecast of ratioAfter() (at the
   /// configurations the task went to before the change; DurableEvent::forecast_ratio)
   double forecast_ratio = std::nan("");
+  double prior_scale = 1;  ///< that refit's size of change (DurableEvent::prior_scale)
 };
 /// The kinds joined by "+" ("camera_moved", "camera_moved+camera_refocused"): summary.json's `kind`.
 std::string toString(const std::vector<ChangeKind>& kinds);

@@ -74,7 +74,8 @@ json variantJson(const VariantResult& v) {
                         {"stale_px", jsonNumber(c.stale_px)},
                         {"after_px", jsonNumber(c.after_px)},
                         {"ratio_after", jsonNumber(c.ratioAfter())},
-                        {"forecast_ratio", jsonNumber(c.forecast_ratio)}});
+                        {"forecast_ratio", jsonNumber(c.forecast_ratio)},
+                        {"prior_scale", c.prior_scale}});
   json jdurable = json::array();
   for (const DurableEvent& e : v.durable_log.events)
     jdurable.push_back({{"frame", e.frame},
@@ -87,6 +88,7 @@ json variantJson(const VariantResult& v) {
                         {"before_px", jsonNumber(e.before_px)},
                         {"after_px", jsonNumber(e.after_px)},
                         {"forecast_ratio", jsonNumber(e.forecast_ratio)},
+                        {"prior_scale", e.prior_scale},
                         {"detail", e.detail}});
   return {{"name", v.name},
           {"robot", v.robot},

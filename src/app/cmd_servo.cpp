@@ -319,6 +319,7 @@ void writeDurableEvent(const DurableEvent& e, const LiveCommand& c) {
     j["error_before_px"] = jsonNumber(e.before_px);
     j["error_after_px"] = jsonNumber(e.after_px);
     j["forecast_ratio"] = jsonNumber(e.forecast_ratio);
+    j["prior_scale"] = e.prior_scale;
   }
   std::fputs((j.dump() + "\n").c_str(), stdout);
   std::fflush(stdout);
@@ -556,7 +557,8 @@ constexpr const char* kServoFooter =
     "the limits) when it needs new views, re-learns only what changed, and servos on. Its steps are events:\n"
     "          {\"type\":\"event\",\"event\":\"detected\"|\"refit\"|\"escalated\"|\"verified\"|\"refined\"|\"failed\"|\"lost\"|\"stalled\",\n"
     "           \"module\":\"camera_pose\"|..|null,\"cameras\":[..],\"detail\":..}; a refit adds \"samples\", \"seconds\",\n"
-    "          \"error_before_px\", \"error_after_px\", \"forecast_ratio\". A change it cannot explain stops the\n"
+    "          \"error_before_px\", \"error_after_px\", \"forecast_ratio\", \"prior_scale\" (above 1: the\n"
+    "          frames say the camera or links moved further than a bump). A change it cannot explain stops the\n"
     "          robot for good (reason unexplained_change; marker_lost when nothing is seen for 20 frames;\n"
     "          arm_stalled when the arm, asked to move for a new view, stays put for 30 frames).\n"
     "          A target given as joints is predicted again by each new model; one given as pixels stays.\n"

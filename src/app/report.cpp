@@ -195,6 +195,7 @@ void changesTable(std::ostringstream& h, const VariantResult& v) {
       << (c.detected_after_frames < 0 ? std::string("never") : std::to_string(c.detected_after_frames)) << "</td><td class='"
       << (right ? "ok" : "bad") << "'>" << (c.module_first ? toString(*c.module_first) : "-") << "</td><td>"
       << (c.module ? toString(*c.module) : "-")
+      << (c.prior_scale > 1 ? " (moved further than a bump: prior " + fixedText(c.prior_scale, 0) + "x wider)" : "")
       << (c.stopped == DurableStop::None ? "" : " (stopped: " + std::string(toString(c.stopped)) + ")")
       << "</td><td>" << c.refits << " / " << c.escalations << "</td><td>" << c.samples_used << "</td><td>"
       << fixedText(1000 * c.refit_seconds, 1) << "</td><td>" << fixedText(c.floor_px, 3) << "</td><td>" << fixedText(c.stale_px, 2)

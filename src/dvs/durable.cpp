@@ -611,6 +611,7 @@ class Durable final : public DurableController {
     double residual = kNaN;
     std::string error;
     double forecast = kNaN;  ///< its forecast over the floor at the task's configurations
+    double prior_scale = 1;  ///< the size of change its frames chose (LearnSummary::prior_scale)
   };
   struct Choice {
     std::vector<Fit> fits;
@@ -660,6 +661,7 @@ class Durable final : public DurableController {
           f.model = refit(j.base, d, modulesOf(m, cams, o), o.learn, &sum, j.where);
         }
         f.forecast = sum.expected_ratio;
+        f.prior_scale = sum.prior_scale;
         // judged on the cameras it changed (another camera's own error is not this module's)
         f.residual = knownError(f.model, d, judgedCameras(m, j.cams, j.base, f.model));
         if (!std::isfinite(f.residual)) f.error = "no prediction";
@@ -699,6 +701,7 @@ class Durable final : public DurableController {
     e.before_px = knownError(base_, d, judgedCameras(module_, cams_, base_, f.model));
     e.after_px = f.residual;
     e.forecast_ratio = f.forecast;
+    e.prior_scale = f.prior_scale;
     if (std::isfinite(f.forecast)) model_ratio_ = std::max(1.0, f.forecast);
     adopt(f.model);
     fitted_frames_ = static_cast<int>(d.samples.size());

@@ -654,6 +654,7 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
           if (ev.what == DurableAction::Refit || ev.what == DurableAction::Refined) {
             ch.module = ev.module;
             ch.forecast_ratio = ev.forecast_ratio;
+            ch.prior_scale = ev.prior_scale;
           }
         }
         const int next_trial = i + 1 < vr.changes.size() ? vr.changes[i + 1].trial : servo.trials;

@@ -13,6 +13,9 @@
 #include <iostream>
 #include <filesystem>
 #include <sstream>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "dvs/durable.hpp"
 #include "dvs/fit.hpp"
@@ -31,9 +34,10 @@ struct ShortRun {
 
 // scenarios/durable.yaml in 12 trials, with the durable controller around learned-inference;
 // `tag_corners` as the runner sets it (true) or not; the changes when the file says, or all
-// after `event_step` control steps of their trials (0: before them).
+// after `event_step` control steps of their trials (0: before them); `edits` replace text of the
+// file (a change's size).
 ShortRun runShortDurable(bool tag_corners, int max_excitation_frames = DurableOptions().max_excitation_frames,
-                         int event_step = -1) {
+                         int event_step = -1, const std::vector<std::pair<std::string, std::string>>& edits = {}) {
   ShortRun out;
   std::ifstream in(std::string(DVS_SOURCE_DIR_FOR_TESTS) + "/scenarios/durable.yaml");
   std::stringstream all;
@@ -45,6 +49,7 @@ ShortRun runShortDurable(bool tag_corners, int max_excitation_frames = DurableOp
     text.replace(at, a.size(), b);
   };
   replace("trials: 40", "trials: 12");
+  for (const auto& [a, b] : edits) replace(a, b);
   replace("controllers: [durable, learned-jacobian, calibrated-visp, broyden]", "controllers: [durable-inference]");
   const std::string step = event_step > 0 ? ", step: " + std::to_string(event_step) : "";
   for (const auto& [from, to] : {std::pair<int, int>{5, 2}, {12, 4}, {19, 6}, {26, 8}, {33, 10}}) {
@@ -101,6 +106,8 @@ TEST(DurableWithACoreServo, NamesEveryChangeWithTheRightModule) {
     EXPECT_LE(c.detected_after_frames, 3);
     EXPECT_EQ(c.module_first, c.expected_module);
     EXPECT_EQ(c.stopped, DurableStop::None) << toString(c.stopped);
+    // the camera's bump (1.9 cm, 1.9 degrees) is the size of change the refit's prior expects
+    EXPECT_EQ(c.prior_scale, 1.0);
   }
   // it excites only from a detection to the refit that resumes the task (the frame of the
   // refit included: its state is recorded as the frame began)
@@ -171,6 +178,26 @@ TEST(DurableWithACoreServo, ResumesWhenTheRefitIsForecastNearTheModelsOwnError) 
       EXPECT_GT(e.forecast_ratio, DurableOptions().forecast_margin) << e.detail;
     }
   EXPECT_GE(said, 1);
+}
+
+// A camera knocked three times further than durable.yaml's bump (5.6 cm, 5.6 degrees) is refitted
+// under the prior's wide size (RefitPrior::wide), which summary.json's `prior_scale` and the
+// report then show; the task goes on, every trial after it converging. The bump of the file
+// itself keeps the bump's size (NamesEveryChangeWithTheRightModule).
+TEST(DurableWithACoreServo, AKnockFarLargerThanABumpIsRefittedUnderTheWidePrior) {
+  const ShortRun run = runShortDurable(true, DurableOptions().max_excitation_frames, -1,
+                                       {{"translation_mm: [15, -10, 5], rotation_deg: [1.0, -1.5, 0.5]",
+                                         "translation_mm: [45, -30, 15], rotation_deg: [3.0, -4.5, 1.5]"}});
+  const VariantResult& v = run.result.variants.at(0);
+  ASSERT_FALSE(v.changes.empty());
+  const ChangeResult& c = v.changes.front();
+  EXPECT_LE(c.detected_after_frames, 3);
+  EXPECT_EQ(c.module_first, DurableModule::CameraPose);
+  EXPECT_EQ(c.prior_scale, RefitPrior().wide);
+  EXPECT_EQ(c.stopped, DurableStop::None) << toString(c.stopped);
+  EXPECT_EQ(c.converged_after, c.trials_after);
+  if (::testing::Test::HasFailure())
+    for (const DurableEvent& e : v.durable_log.events) std::cerr << e.frame << " " << toString(e.what) << " " << e.detail << "\n";
 }
 
 // The durable controller's first detection at or after frame `from`; null when none.
