@@ -17,3 +17,5 @@ adaptation:
   world: {cameras: 2, features: 12, noise_px: 0.3, drop_rate: 0.05, babble_rad: 0.3}
   sampling: [random, planned]
   candidates: 40
+  # a moved camera's shift and turn, times this (5: a camera knocked over and set up again)
+  bump_scale: 1

@@ -35,6 +35,9 @@ struct AdaptationOptions {
   SynthOptions synth;            ///< the world (cameras, features, noise); robot and seed are set per run
   LearnOptions learn;            ///< for the first model and the refits
   RefitPrior prior;              ///< the refits' small-change prior
+  /// A moved camera's shift and turn, times this: 1 is the bump (1-3 cm, 1-3 degrees),
+  /// 5 a camera knocked over and set up again (5-15 cm, 5-15 degrees).
+  double bump_scale = 1;
   /// Random, planned or both: each adds a curve; planned samples are picked from
   /// `candidates` babbled configurations of the changed world.
   std::vector<SampleChoice> sampling{SampleChoice::Random};
@@ -65,6 +68,9 @@ struct AdaptationRow {
   /// What the refit forecast of its ratio (refit()'s RefitForecast, at the candidates'
   /// configurations of the changed world, with the learned model's own forecast); NaN without.
   double forecast_ratio = std::numeric_limits<double>::quiet_NaN();
+  /// The size of change the refit's samples chose (LearnSummary::prior_scale): 1 for a bump,
+  /// RefitPrior::wide for a module that moved further.
+  double prior_scale = 1;
   std::string note;
   double ratio() const { return test_mean_px / floor_px; }
 };
@@ -94,6 +100,7 @@ struct AdaptationResult {
 ///     world: {cameras: 2, features: 12, noise_px: 0.3, drop_rate: 0.05, babble_rad: 0.3}
 ///     sampling: [random, planned]   # optional, default [random]
 ///     candidates: 40                # optional: babbled configurations planned samples come from
+///     bump_scale: 1                 # optional: a moved camera's shift and turn, times this
 /// Unknown keys and bad values are FormatErrors "FILE:LINE: ... 'adaptation.key'".
 AdaptationOptions loadAdaptationSpec(const std::string& path);
 

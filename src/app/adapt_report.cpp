@@ -18,6 +18,7 @@ namespace {
 struct Acc {
   double sum = 0, lo = HUGE_VAL, hi = -HUGE_VAL, secs = 0;
   int n = 0, total = 0, unplaced = 0;  // unplaced: seeds with new features seen once (judged apart)
+  int wide = 0;  // seeds whose refit chose the prior's wide size (a larger change than a bump)
   double forecast = 0;  // the refits' forecasts, over the fn seeds that have one and a ratio
   int fn = 0;
 };
@@ -29,6 +30,7 @@ std::map<Key, Acc> accumulate(const AdaptationResult& r) {
     Acc& a = acc[{row.robot, toString(row.change), row.new_samples, row.sampling}];
     ++a.total;
     a.unplaced += row.unplaced > 0;
+    a.wide += row.prior_scale > 1;
     if (!std::isfinite(row.ratio())) continue;
     a.sum += row.ratio();
     a.lo = std::min(a.lo, row.ratio());
@@ -59,7 +61,8 @@ nlohmann::json adaptationCurves(const AdaptationResult& r) {
     nlohmann::json e = {{"robot", std::get<0>(k)},       {"change", std::get<1>(k)},
                         {"new_samples", std::get<2>(k)}, {"sampling", toString(std::get<3>(k))},
                         {"seeds", a.total},              {"seeds_with_a_model", a.n},
-                        {"seeds_with_unplaced_features", a.unplaced}};
+                        {"seeds_with_unplaced_features", a.unplaced},
+                        {"seeds_with_the_wide_prior", a.wide}};
     if (a.n) {
       e["mean_ratio"] = a.sum / a.n;
       e["min_ratio"] = a.lo;
@@ -95,6 +98,8 @@ std::string adaptationHtml(const AdaptationResult& r, const AdaptationOptions& o
     << "ratio of the mean error on " << o.test_samples << " held-out samples of the changed world to the true model's "
     << "on the same samples (1 = the noise floor). Mean over " << o.seeds << " seeds; bars: min to max. Dashed red: "
     << "issue 8's targets. n = 0 (the old model; none for a new camera or marker) is in the table only.";
+  if (o.bump_scale != 1)
+    h << " A moved camera's shift and turn are " << o.bump_scale << " times the issue's bump (1-3 cm, 1-3 degrees).";
   if (samplings.size() > 1 || samplings[0] == SampleChoice::Planned)
     h << " <b>random</b>: the n samples babbled at random (the paper's measure); <b>planned</b>: the n chosen by "
       << "the system, with the old model alone, from " << o.candidates << " babbled configurations of the changed world "
@@ -199,6 +204,7 @@ std::string adaptationHtml(const AdaptationResult& r, const AdaptationOptions& o
             << fixedText(it->second.hi, 2) << ")"
             << (it->second.fn ? "<br>forecast " + fixedText(it->second.forecast / it->second.fn, 2) : std::string())
             << (it->second.unplaced ? " &dagger;" + std::to_string(it->second.unplaced) : std::string())
+            << (it->second.wide ? "<br>wide " + std::to_string(it->second.wide) : std::string())
             << "</small></td>";
       }
       h << "</tr>\n";
@@ -207,7 +213,8 @@ std::string adaptationHtml(const AdaptationResult& r, const AdaptationOptions& o
        "and the small-change prior, at the candidates' configurations (first order; the seeds' mean). "
        "&dagger;k: in k seeds some new features were seen only once in the n samples; the "
        "refit marks them unplaced and, as <code>dvs eval</code> does, they are judged apart (left out of the ratio, "
-       "the floor on the same detections).</small></p>\n";
+       "the floor on the same detections). wide k: in k seeds the samples made a change larger than a bump likelier, "
+       "and the refit took the small-change prior " << o.prior.wide << " times wider.</small></p>\n";
   return h.str();
 }
 

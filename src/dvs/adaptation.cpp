@@ -61,6 +61,7 @@ std::string AdaptationOptions::validate() const {
   if (const std::string e = prior.validate(); !e.empty()) return e;
   if (sampling.empty()) return "no sampling";
   if (candidates < 1) return "candidates must be at least 1";
+  if (!(bump_scale > 0 && bump_scale <= 100)) return "bump_scale must be above 0 and at most 100";
   for (SampleChoice c : sampling)
     if (c == SampleChoice::Planned)
       for (int n : new_samples)
@@ -109,7 +110,7 @@ AdaptationOptions loadAdaptationSpec(const std::string& path) {
   const Ctx c{path, "adaptation"};
   const YAML::Node n = yaml::required(root, top, "adaptation");
   yaml::requireMap(c, n, {"robots", "changes", "new_samples", "seeds", "train_samples", "test_samples", "world",
-                          "sampling", "candidates"});
+                          "sampling", "candidates", "bump_scale"});
   auto strings = [&](const char* key, std::vector<std::string>& out) {
     const YAML::Node v = n[key];
     if (!v.IsDefined()) return;
@@ -142,6 +143,9 @@ AdaptationOptions loadAdaptationSpec(const std::string& path) {
     }
   }
   o.candidates = yaml::optInt(c, n, "candidates", o.candidates, 1, kMaxRunSamples);
+  o.bump_scale = yaml::optDouble(c, n, "bump_scale", o.bump_scale);
+  if (!(o.bump_scale > 0 && o.bump_scale <= 100))
+    yaml::fail(c.key("bump_scale"), n["bump_scale"], "'adaptation.bump_scale' must be above 0 and at most 100");
   if (n["new_samples"].IsDefined()) {
     const Eigen::VectorXd v = yaml::asVector(c.key("new_samples"), n["new_samples"], -1);
     o.new_samples.clear();
@@ -220,7 +224,9 @@ AdaptationResult runAdaptation(const AdaptationOptions& o, const std::function<v
       for (ChangeKind k : o.changes) {
         // every change draws from its own stream: adding a kind does not change the others
         std::mt19937_64 crng(changeSeed(so.seed, k));
-        const WorldChange change = randomChange(k, truth, home, crng);
+        WorldChange change = randomChange(k, truth, home, crng);
+        change.translation_m *= o.bump_scale;
+        change.rotation_rad *= o.bump_scale;
         std::vector<char> present;
         const Model changed = applyChange(truth, change, present);
         const Dataset fresh = synthDataset(changed, home, so, std::max(1, max_new), crng, present);
@@ -260,6 +266,7 @@ AdaptationResult runAdaptation(const AdaptationOptions& o, const std::function<v
                 const Model m = refit(learned, d, which, lo, &sum, where);
                 row.refit_seconds = sum.seconds;
                 row.forecast_ratio = sum.expected_ratio;
+                row.prior_scale = sum.prior_scale;
                 row.unplaced = static_cast<int>(sum.unplaced_features.size());
                 if (row.unplaced == 0) {
                   row.test_mean_px = evaluate(m, test).overall.mean;

@@ -40,6 +40,16 @@ grep -q "sampling.yaml:3:.*unknown sampling 'clever'" sampling.log || bad "unkno
 printf 'adaptation:\n  robots: [ur5]\n  world: {marker: ball}\n' > marker.yaml
 "$DVS" adapt marker.yaml --out out4 > marker.log 2>&1 && bad "an unknown marker was accepted"
 grep -q "marker.yaml:3:.*unknown marker 'ball' (known: cloud, cube)" marker.log || bad "unknown marker not named with its line: $(cat marker.log)"
+# a camera knocked 5x further than the issue's bump: the refit takes the prior's wide size,
+# and summary.json says in how many seeds (the bump's own size in 8 of 8 seeds at 1x, the wide
+# one in 8 of 8 at 5x: tests/core/adaptation_test.cpp)
+printf 'seed: 301\nadaptation:\n  robots: [ur5]\n  changes: [camera_moved]\n  new_samples: [2]\n  seeds: 2\n  sampling: [planned]\n  bump_scale: 5\n' > knock.yaml
+"$DVS" adapt knock.yaml --out knock --quiet > knock.log 2>&1 || { cat knock.log; bad "dvs adapt with bump_scale failed"; }
+[ "$(jq '.curves[0].seeds_with_the_wide_prior' knock/summary.json)" = 2 ] || bad "a 5x knock without the wide prior: $(jq -c '.curves[0]' knock/summary.json)"
+grep -q 'times the issue' knock/report.html || bad "the report does not say the bumps are scaled"
+printf 'adaptation:\n  robots: [ur5]\n  bump_scale: 0\n' > bump.yaml
+"$DVS" adapt bump.yaml --out out5 > bump.log 2>&1 && bad "a bump of size 0 was accepted"
+grep -q "bump.yaml:3: 'adaptation.bump_scale' must be above 0" bump.log || bad "bad bump_scale not named with its line: $(cat bump.log)"
 
 # a third camera the model has never seen: synth 3 cameras, learn from 2, refit with all 3
 "$DVS" synth --robot ur5 --cameras 3 --samples 45 --seed 5 --out all3.jsonl --truth-out truth3.json > synth.log 2>&1 || { cat synth.log; bad "synth failed"; }

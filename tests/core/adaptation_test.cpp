@@ -11,7 +11,6 @@
 #include "dvs/evaluate.hpp"
 #include "dvs/learn.hpp"
 #include "dvs/model_world.hpp"
-#include "dvs/plan.hpp"
 #include "dvs/refit.hpp"
 #include "dvs/synth.hpp"
 #include "dvs/world_change.hpp"
@@ -101,58 +100,30 @@ TEST(Adaptation, AMovedCameraFromTwoPlannedSamplesWithinTheTarget) {
 }
 
 // The choice of size by the evidence: the same refits (2 planned samples of 40 candidates) after
-// the bumps and after bumps five times larger (5-15 cm, 5-15 degrees), 8 UR5 seeds. The
-// samples choose the bump's size for most of the first and the larger size for most of the
-// second (measured: 8 of 8 each); for the larger bumps the two sizes beat the small one alone
-// (1.81x against 2.58x here; 20 other seeds: 1.73x against 2.55x, one wide prior 1.67x).
+// the bumps and after bumps five times larger (AdaptationOptions::bump_scale 5: 5-15 cm,
+// 5-15 degrees), 8 UR5 seeds. The samples choose the bump's size for most of the first and the
+// larger size for most of the second (measured: 8 of 8 each); for the larger bumps the two sizes
+// beat the bump's size alone (measured: 1.78x against 2.80x; the bumps 1.18x).
 TEST(Adaptation, TheSamplesChooseTheSizeOfTheChange) {
-  int small_chosen = 0, wide_chosen = 0;
-  double both = 0, tight = 0;
-  const int seeds = 8;
-  for (int s = 1; s <= seeds; ++s) {
-    SynthOptions so;
-    so.robot = "ur5";
-    so.seed = 300 + s;
-    std::mt19937_64 rng(so.seed);
-    const Model truth = synthModel(so, rng);
-    const Eigen::VectorXd home = synthHome(truth, so);
-    LearnOptions lo;
-    lo.seed = so.seed;
-    const Model learned = learn(synthDataset(truth, home, so, 50, rng), lo);
-    for (double scale : {1.0, 5.0}) {
-      std::mt19937_64 crng(changeSeed(so.seed, ChangeKind::camera_moved));
-      WorldChange ch = randomChange(ChangeKind::camera_moved, truth, home, crng);
-      ch.translation_m *= scale;
-      ch.rotation_rad *= scale;
-      std::vector<char> present;
-      const Model changed = applyChange(truth, ch, present);
-      const Dataset test = synthDataset(changed, home, so, 100, crng, present);
-      const Dataset cand = synthDataset(changed, home, so, 40, crng, present);
-      RefitModules which;
-      which.cameras = {ch.camera};
-      PlanTarget t;
-      t.modules = which;
-      std::vector<Eigen::VectorXd> qs;
-      for (const Sample& c : cand.samples) qs.push_back(c.q);
-      const std::vector<int> order = planSamples(learned, qs, t, 2);
-      Dataset two = cand;
-      two.samples = {cand.samples[order[0]], cand.samples[order[1]]};
-      const double floor = evaluate(changed, test).overall.mean;
-      LearnSummary sum;
-      const double r = evaluate(refit(learned, two, which, lo, &sum), test).overall.mean / floor;
-      if (scale == 1.0) {
-        small_chosen += sum.prior_scale == 1.0;
-        continue;
-      }
-      wide_chosen += sum.prior_scale == which.prior.wide;
-      both += r / seeds;
-      which.prior.wide = 1;
-      tight += evaluate(refit(learned, two, which, lo), test).overall.mean / floor / seeds;
-    }
-  }
-  EXPECT_GE(small_chosen, seeds * 3 / 4);
-  EXPECT_GE(wide_chosen, seeds * 3 / 4);
-  EXPECT_LT(both, tight);
+  AdaptationOptions o = small(ChangeKind::camera_moved, {2});
+  o.seeds = 8;
+  o.seed = 301;
+  o.sampling = {SampleChoice::Planned};
+  auto chose = [](const AdaptationResult& r, double scale) {
+    int n = 0;
+    for (const AdaptationRow& row : r.rows) n += row.prior_scale == scale;
+    return n;
+  };
+  const AdaptationResult bumps = runAdaptation(o);
+  o.bump_scale = 5;
+  const AdaptationResult knocks = runAdaptation(o);
+  o.prior.wide = 1;
+  const AdaptationResult tight = runAdaptation(o);
+  EXPECT_GE(chose(bumps, 1.0), o.seeds * 3 / 4) << bumps.csv(SampleChoice::Planned);
+  EXPECT_GE(chose(knocks, RefitPrior().wide), o.seeds * 3 / 4) << knocks.csv(SampleChoice::Planned);
+  EXPECT_LT(knocks.meanRatio("ur5", ChangeKind::camera_moved, 2, SampleChoice::Planned),
+            tight.meanRatio("ur5", ChangeKind::camera_moved, 2, SampleChoice::Planned))
+      << knocks.csv(SampleChoice::Planned) << tight.csv(SampleChoice::Planned);
 }
 
 // The detector on the true model: no false alarm in 5000 frames of an unchanged world with
