@@ -469,6 +469,7 @@ nlohmann::json measureBench(bool quick, std::uint64_t seed, bool talk) {
     Eigen::VectorXd pending = Eigen::VectorXd::Zero(m.dof());
     double longest = 0;
     bool refit = false;
+    std::size_t seen = 0;  // the log's events looked at
     for (int k = 0; k < 5000 && !refit; ++k) {
       if (k == 10) world.change(bump);
       const LiveFrame f{k * dt, world.joints(), world.observe()};
@@ -477,7 +478,8 @@ nlohmann::json measureBench(bool quick, std::uint64_t seed, bool talk) {
       longest = std::max(longest, std::chrono::duration<double>(Clock::now() - s0).count());
       world.setJoints(world.joints() + pending * dt);
       pending = c.qdot;
-      for (const DurableEvent& e : durable.log().events) refit = refit || e.what == DurableAction::Refit;
+      const std::vector<DurableEvent>& events = durable.log().events;
+      for (; seen < events.size(); ++seen) refit = refit || events[seen].what == DurableAction::Refit;
       if (durable.fitting()) std::this_thread::sleep_for(std::chrono::milliseconds(1));
     }
     if (!refit) throw std::logic_error("bench: the bumped camera was not re-learned in the live loop");
