@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The HTML reports of `dvs run` (the durable scenario: its wide table of changes, plots, camera
-# views) and `dvs adapt` (its wide table of curves) never make the page scroll sideways in an
-# 800 px window: images fit the page and a table wider than it scrolls in its own box. Looked at
+# views), `dvs adapt` (its wide table of curves) and `dvs sweep` (its tables and plot) never
+# make the page scroll sideways in an 800 px window: images fit the page and a table wider than
+# it scrolls in its own box. Looked at
 # as a person would, in headless chromium: a script added to a copy of each page lists what
 # reaches past the window's right edge.
 # usage: report_width.sh DVS_EXE SCRATCH_DIR SOURCE_DIR
@@ -30,6 +31,16 @@ adaptation:
 YAML
 run adapt "$DVS" adapt adapt.yaml --out adapt --quiet
 [ "$rc" -eq 0 ] && pages+=(adapt/report.html) || bad "dvs adapt: exit $rc: $(tail -c 300 adapt.log)"
+cat >sweep.yaml <<'YAML'
+seed: 1
+sweep:
+  robots: [ur5, xarm6]
+  setups: [{marker: tag, cameras: 1}, {marker: cube, cameras: 2}, {marker: cloud, cameras: 2}]
+  noise_px: [0.3]
+  seeds: 1
+YAML
+run sweep "$DVS" sweep sweep.yaml --out sweep --quiet
+[ "$rc" -eq 0 ] && pages+=(sweep/report.html) || bad "dvs sweep: exit $rc: $(tail -c 300 sweep.log)"
 
 for page in "${pages[@]}"; do
   python3 - "$page" probe.html <<'PY'

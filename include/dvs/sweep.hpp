@@ -1,0 +1,100 @@
+// The learner over many synthetic datasets (issue 7's measure): arms x markers x cameras x noise
+// levels x seeds, each learned from its training samples and judged on held-out samples of the
+// same world, as a ratio to the true model's error there (1 = the noise floor). It is how a
+// change to the learner is checked against every kind of dataset at once, not one lucky seed.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <limits>
+#include <string>
+#include <vector>
+
+#include "dvs/learn.hpp"
+#include "dvs/synth.hpp"
+
+namespace dvs {
+
+/// What is on the end effector, and how many cameras look at it.
+struct SweepSetup {
+  /// "tag": the 4 corners of one square tag (coplanar), in the samples that see it, as dvs
+  /// collect keeps them; "cube": three tags on the faces of a cube (12 corners); "cloud":
+  /// SweepOptions::features points scattered in a 4 cm cube.
+  std::string marker = "cloud";
+  int cameras = 2;  ///< 1..4
+  /// "tag, 1 camera"
+  std::string name() const;
+};
+
+struct SweepOptions {
+  std::vector<std::string> robots{"ur5", "xarm6", "baxter"};
+  std::vector<SweepSetup> setups{{"tag", 1}, {"tag", 2}, {"cube", 2}, {"cloud", 2}};
+  std::vector<double> noise_px{0.1, 0.3, 1.0};
+  int seeds = 8;            ///< datasets per (robot, setup, noise); dataset s uses seed + s
+  std::uint64_t seed = 1;
+  int train_samples = 50;
+  int test_samples = 100;   ///< held out, without outliers
+  int features = 12;        ///< of a cloud
+  double drop_rate = 0.05;  ///< detections dropped at random
+  double babble_rad = 0.3;  ///< joint babbling around home
+  LearnOptions learn;       ///< its seed is set per dataset
+  int jobs = 1;             ///< datasets learned side by side (threads); the rows do not depend on it
+  /// Returns an empty string when valid, else what is wrong.
+  std::string validate() const;
+  /// The datasets it makes: robots x setups x noise levels x seeds.
+  std::size_t count() const;
+};
+
+/// One dataset and its learned model.
+struct SweepRow {
+  std::string robot;
+  SweepSetup setup;
+  double noise_px = 0;
+  std::uint64_t seed = 0;
+  bool learned = false;
+  std::string refused;  ///< why learn() refused (empty when learned)
+  double test_mean_px = std::numeric_limits<double>::quiet_NaN();  ///< the learned model's on the held-out samples
+  double floor_px = std::numeric_limits<double>::quiet_NaN();      ///< the true model's on the same detections
+  /// LearnSummary::expected_ratio: what the learner forecast of ratio()
+  double forecast_ratio = std::numeric_limits<double>::quiet_NaN();
+  double train_mean_px = std::numeric_limits<double>::quiet_NaN();
+  std::size_t rejected = 0;  ///< training detections set aside as outliers
+  int starts = 0;            ///< full fits tried (LearnSummary::starts_tried)
+  int unplaced = 0;          ///< features training could not place: judged apart, as dvs eval does
+  double seconds = 0;        ///< learn()'s wall time
+  double ratio() const { return test_mean_px / floor_px; }
+};
+
+struct SweepResult {
+  std::vector<SweepRow> rows;  ///< in the order robots x setups x noise levels x seeds
+  /// CSV with the header
+  /// robot,marker,cameras,noise_px,seed,learned,ratio,forecast_ratio,train_mean_px,test_mean_px,floor_px,rejected,starts,seconds
+  /// ("nan" for a refused dataset's numbers).
+  std::string csv() const;
+};
+
+/// Reads a sweep file (scenarios/learner.yaml):
+///   name: learner                # optional
+///   description: "..."           # optional
+///   seed: 1
+///   sweep:
+///     robots: [ur5, xarm6, baxter]
+///     setups: [{marker: tag, cameras: 1}, {marker: tag, cameras: 2}, {marker: cube, cameras: 2}, {marker: cloud, cameras: 2}]
+///     noise_px: [0.1, 0.3, 1.0]
+///     seeds: 8
+///     train_samples: 50          # optional
+///     test_samples: 100          # optional
+///     world: {features: 12, drop_rate: 0.05, babble_rad: 0.3}   # optional
+/// Unknown keys and bad values are FormatErrors "FILE:LINE: ... 'sweep.key'".
+SweepOptions loadSweepSpec(const std::string& path);
+
+/// The synthetic world of one dataset (synth.hpp): the setup's marker and cameras.
+SynthOptions sweepSynthOptions(const SweepOptions& o, const std::string& robot, const SweepSetup& s, double noise_px,
+                               std::uint64_t seed);
+
+/// Learns every dataset. `progress` (may be empty) receives one line per dataset, as it ends
+/// (with jobs > 1 not in the rows' order). A refusal of learn() is a row, not an error.
+/// Throws std::invalid_argument for invalid options.
+SweepResult runSweep(const SweepOptions& o, const std::function<void(const std::string&)>& progress = {});
+
+}  // namespace dvs

@@ -1,0 +1,210 @@
+#include "sweep_report.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <map>
+#include <sstream>
+#include <tuple>
+
+#include "report.hpp"
+
+namespace dvs::app {
+namespace {
+
+constexpr double kTarget = 1.10;  // issue 7: every dataset within 1.10x the noise floor
+
+// The datasets of one group and what they gave.
+struct Group {
+  int datasets = 0, learned = 0, above = 0, forecasts = 0;
+  double sum = 0, max = -HUGE_VAL, forecast = 0, seconds = 0;
+  const SweepRow* worst = nullptr;
+  void add(const SweepRow& r) {
+    ++datasets;
+    seconds += r.seconds;
+    if (!r.learned || !std::isfinite(r.ratio())) return;
+    ++learned;
+    sum += r.ratio();
+    above += r.ratio() > kTarget;
+    if (r.ratio() > max) {
+      max = r.ratio();
+      worst = &r;
+    }
+    if (std::isfinite(r.forecast_ratio)) {
+      forecast += r.forecast_ratio;
+      ++forecasts;
+    }
+  }
+  double mean() const { return learned ? sum / learned : std::nan(""); }
+  nlohmann::json json() const {
+    nlohmann::json j = {{"datasets", datasets}, {"learned", learned}, {"refused", datasets - learned},
+                        {"above_1_10", above}, {"mean_seconds", datasets ? seconds / datasets : 0.0}};
+    j["mean_ratio"] = jsonNumber(mean());
+    j["max_ratio"] = jsonNumber(learned ? max : std::nan(""));
+    j["mean_forecast_ratio"] = jsonNumber(forecasts ? forecast / forecasts : std::nan(""));
+    if (worst) j["worst"] = {{"robot", worst->robot}, {"noise_px", worst->noise_px}, {"seed", worst->seed}};
+    return j;
+  }
+};
+
+// "1.172 (baxter, 0.1 px, seed 8)" from a group's summary
+std::string worstText(const nlohmann::json& j) {
+  if (!j.contains("worst")) return "-";
+  std::ostringstream s;
+  s << fixedText(j["max_ratio"].get<double>(), 3) << " <small>(" << htmlEscape(j["worst"]["robot"].get<std::string>())
+    << ", " << j["worst"]["noise_px"].get<double>() << " px, seed " << j["worst"]["seed"].get<std::uint64_t>()
+    << ")</small>";
+  return s.str();
+}
+
+}  // namespace
+
+nlohmann::json sweepSummary(const SweepResult& r, const SweepOptions& o) {
+  Group all;
+  std::vector<Group> per_setup(o.setups.size());
+  std::map<std::tuple<std::size_t, std::size_t, std::size_t>, Group> per_group;  // setup, robot, noise
+  nlohmann::json refusals = nlohmann::json::array();
+  for (const SweepRow& row : r.rows) {
+    const auto si = static_cast<std::size_t>(std::find_if(o.setups.begin(), o.setups.end(), [&](const SweepSetup& s) {
+                                                return s.marker == row.setup.marker && s.cameras == row.setup.cameras;
+                                              }) - o.setups.begin());
+    const auto ri = static_cast<std::size_t>(std::find(o.robots.begin(), o.robots.end(), row.robot) - o.robots.begin());
+    const auto ni =
+        static_cast<std::size_t>(std::find(o.noise_px.begin(), o.noise_px.end(), row.noise_px) - o.noise_px.begin());
+    all.add(row);
+    if (si < per_setup.size()) per_setup[si].add(row);
+    per_group[{si, ri, ni}].add(row);
+    if (!row.learned)
+      refusals.push_back({{"robot", row.robot}, {"marker", row.setup.marker}, {"cameras", row.setup.cameras},
+                          {"noise_px", row.noise_px}, {"seed", row.seed}, {"reason", row.refused}});
+  }
+  nlohmann::json setups = nlohmann::json::array(), groups = nlohmann::json::array();
+  for (std::size_t s = 0; s < o.setups.size(); ++s) {
+    nlohmann::json j = per_setup[s].json();
+    j["marker"] = o.setups[s].marker;
+    j["cameras"] = o.setups[s].cameras;
+    setups.push_back(j);
+  }
+  for (const auto& [k, g] : per_group) {
+    const auto& [s, rb, n] = k;
+    if (s >= o.setups.size() || rb >= o.robots.size() || n >= o.noise_px.size()) continue;
+    nlohmann::json j = g.json();
+    j["marker"] = o.setups[s].marker;
+    j["cameras"] = o.setups[s].cameras;
+    j["robot"] = o.robots[rb];
+    j["noise_px"] = o.noise_px[n];
+    groups.push_back(j);
+  }
+  nlohmann::json out = all.json();
+  out["target_ratio"] = kTarget;
+  out["setups"] = setups;
+  out["groups"] = groups;
+  out["refusals"] = refusals;
+  return out;
+}
+
+std::string sweepHtml(const SweepResult& r, const SweepOptions& o, const std::string& dir) {
+  std::ostringstream h;
+  h << "<p>Each dataset: a synthetic world from its seed (the arm, the cameras looking at the marker, pixel noise, "
+    << o.drop_rate * 100 << "% of the detections dropped), " << o.train_samples << " babbled samples to learn from and "
+    << o.test_samples << " held out. The ratio is the learned model's mean error on the held-out samples over the "
+    << "true model's on the same detections (1 = the noise floor); issue 7 asks for " << fixedText(kTarget, 2)
+    << "x or less in every dataset. A refusal (<code>dvs learn</code> says why and writes no model) is a dataset "
+    << "too.</p>\n";
+  // every dataset a point: x the setup (robots side by side, noise levels within), y its ratio
+  const bool gnuplot = std::system("command -v gnuplot > /dev/null 2>&1") == 0;
+  if (gnuplot && !r.rows.empty()) {
+    // the y axis up to the worst ratio (at least 1.3, at most 3); a ratio beyond it and a
+    // refusal are drawn at the top
+    double top = 1.3;
+    for (const SweepRow& row : r.rows)
+      if (row.learned && std::isfinite(row.ratio())) top = std::max(top, std::min(3.0, 1.05 * row.ratio()));
+    const double at_top = top / 1.01;
+    const std::string data = dir + "/sweep.dat";
+    {
+      std::ofstream f(data);
+      // one block per robot of its learned datasets, then one of every refusal
+      for (std::size_t ri = 0; ri <= o.robots.size(); ++ri) {
+        for (const SweepRow& row : r.rows) {
+          if (ri < o.robots.size() ? (row.robot != o.robots[ri] || !row.learned) : row.learned) continue;
+          const auto si = std::find_if(o.setups.begin(), o.setups.end(), [&](const SweepSetup& x) {
+                            return x.marker == row.setup.marker && x.cameras == row.setup.cameras;
+                          }) - o.setups.begin();
+          const auto rb = std::find(o.robots.begin(), o.robots.end(), row.robot) - o.robots.begin();
+          const auto ni = std::find(o.noise_px.begin(), o.noise_px.end(), row.noise_px) - o.noise_px.begin();
+          const double width = 0.7, slot = width / static_cast<double>(o.robots.size() * o.noise_px.size());
+          const double x = static_cast<double>(si) - width / 2 +
+                           slot * (static_cast<double>(rb) * static_cast<double>(o.noise_px.size()) +
+                                   static_cast<double>(ni) + 0.5);
+          f << x << " " << (row.learned ? std::min(row.ratio(), at_top) : at_top) << "\n";
+        }
+        f << "0 -1\n\n\n";  // never empty (gnuplot refuses an empty block); below the axis
+      }
+    }
+    std::ostringstream g;
+    g << "set terminal pngcairo size 900,420 font 'sans,9'\nset output '" << dir << "/sweep.png'\n"
+      << "set termoption noenhanced\nset logscale y\nset yrange [0.97:" << top << "]\n"
+      << "set ytics (1, 1.05, 1.1, 1.2, 1.3, 1.5, 2, 3)\nset grid ytics\nset xrange [-0.5:"
+      << static_cast<double>(o.setups.size()) - 0.5 << "]\nset xtics (";
+    for (std::size_t k = 0; k < o.setups.size(); ++k) g << (k ? ", " : "") << "'" << o.setups[k].name() << "' " << k;
+    g << ")\nset ylabel 'ratio to the noise floor'\nset key top left\n"
+      << "plot " << kTarget << " with lines dt 2 lw 2 lc rgb '#cc2222' title '" << fixedText(kTarget, 2) << "x'";
+    for (std::size_t ri = 0; ri < o.robots.size(); ++ri)
+      g << ", '" << data << "' index " << ri << " using 1:2 with points pt 7 ps 0.6 lc " << ri + 1 << " title '"
+        << o.robots[ri] << "'";
+    g << ", '" << data << "' index " << o.robots.size() << " using 1:2 with points pt 2 ps 1.2 lw 2 lc rgb '#cc2222' "
+      << "title 'refused'\n";
+    const std::string png = runGnuplot(g.str(), dir, "sweep");
+    if (!png.empty()) {
+      h << "<img alt='every dataset&#39;s ratio to the floor' src='data:image/png;base64," << base64(png) << "'>\n"
+        << "<p><small>Every dataset a point: within a setup, the robots side by side, the noise levels (";
+      for (std::size_t i = 0; i < o.noise_px.size(); ++i) h << (i ? ", " : "") << o.noise_px[i];
+      h << " px) from left to right in each. A refusal, and a ratio above " << fixedText(top, 2)
+        << ", are drawn at the top.</small></p>\n";
+    }
+  } else if (!gnuplot) {
+    h << "<p>(gnuplot is not installed: no plot.)</p>\n";
+  }
+  const nlohmann::json s = sweepSummary(r, o);
+  // a group's cells: datasets, refused, mean and max ratio, above the target, forecast, time
+  auto number = [](const nlohmann::json& x, int digits) {
+    return x.is_number() ? fixedText(x.get<double>(), digits) : std::string("-");
+  };
+  auto row = [&](const nlohmann::json& j) {
+    const int learned = j["learned"], datasets = j["datasets"], above = j["above_1_10"];
+    std::ostringstream t;
+    t << "<td>" << datasets << "</td><td class='" << (learned == datasets ? "ok" : "bad") << "'>" << datasets - learned
+      << "</td><td>" << number(j["mean_ratio"], 3) << "</td><td>" << number(j["max_ratio"], 3) << "</td><td class='"
+      << (above == 0 ? "ok" : "bad") << "'>" << above << "</td><td>" << number(j["mean_forecast_ratio"], 3)
+      << "</td><td>" << number(j["mean_seconds"], 2) << "</td>";
+    return t.str();
+  };
+  const char* head =
+      "<th>datasets</th><th>refused</th><th>mean ratio</th><th>max ratio</th><th>above 1.10x</th><th>mean forecast</th>"
+      "<th>learn (s)</th>";
+  h << "<h2>Per setup</h2>\n<div class='wide'><table><tr><th>setup</th>" << head << "<th>worst dataset</th></tr>\n";
+  for (std::size_t k = 0; k < o.setups.size(); ++k)
+    h << "<tr><td>" << htmlEscape(o.setups[k].name()) << "</td>" << row(s["setups"][k]) << "<td>"
+      << worstText(s["setups"][k]) << "</td></tr>\n";
+  h << "<tr><td><b>all</b></td>" << row(s) << "<td>" << worstText(s) << "</td></tr>\n</table></div>\n";
+  h << "<h2>Per setup, robot and noise level</h2>\n<div class='wide'><table><tr><th>setup</th><th>robot</th>"
+       "<th>noise (px)</th>"
+    << head << "</tr>\n";
+  for (const nlohmann::json& j : s["groups"])
+    h << "<tr><td>" << htmlEscape(SweepSetup{j["marker"], j["cameras"]}.name()) << "</td><td>"
+      << htmlEscape(j["robot"].get<std::string>()) << "</td><td>" << j["noise_px"].get<double>() << "</td>" << row(j)
+      << "</tr>\n";
+  h << "</table></div>\n";
+  if (!s["refusals"].empty()) {
+    h << "<h2>Refused</h2>\n<ul>\n";
+    for (const nlohmann::json& j : s["refusals"])
+      h << "<li>" << htmlEscape(j["robot"].get<std::string>()) << ", "
+        << htmlEscape(SweepSetup{j["marker"], j["cameras"]}.name()) << ", " << j["noise_px"].get<double>() << " px, seed "
+        << j["seed"].get<std::uint64_t>() << ": " << htmlEscape(j["reason"].get<std::string>()) << "</li>\n";
+    h << "</ul>\n";
+  }
+  return h.str();
+}
+
+}  // namespace dvs::app

@@ -1,0 +1,20 @@
+// dvs sweep's outputs beside sweep.csv: summary.json's groups and the HTML report (tables and a
+// strip plot of every dataset's ratio to the noise floor).
+#pragma once
+
+#include <nlohmann/json.hpp>
+#include <string>
+
+#include "dvs/sweep.hpp"
+
+namespace dvs::app {
+
+/// summary.json: the counts, one entry per setup (over robots and noise levels) and per
+/// (setup, robot, noise level), with mean and max ratio, how many are above 1.10x, the worst
+/// dataset, and every refusal with its reason.
+nlohmann::json sweepSummary(const SweepResult& r, const SweepOptions& o);
+
+/// The report's body; `dir` (must exist) is gnuplot's scratch folder.
+std::string sweepHtml(const SweepResult& r, const SweepOptions& o, const std::string& dir);
+
+}  // namespace dvs::app

@@ -1,0 +1,261 @@
+#include "dvs/sweep.hpp"
+
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <mutex>
+#include <random>
+#include <sstream>
+#include <stdexcept>
+#include <thread>
+
+#include "dvs/evaluate.hpp"
+#include "dvs/scenario.hpp"
+#include "dvs/yaml_util.hpp"
+
+namespace dvs {
+
+std::string SweepSetup::name() const {
+  return marker + ", " + std::to_string(cameras) + (cameras == 1 ? " camera" : " cameras");
+}
+
+std::string SweepOptions::validate() const {
+  if (robots.empty()) return "no robot";
+  for (const std::string& r : robots) {
+    if (r == "random") continue;
+    try {
+      namedRobotDh(r);
+    } catch (const std::exception&) {
+      return "unknown robot '" + r + "' (known: ur5, xarm6, baxter, random)";
+    }
+  }
+  if (setups.empty()) return "no setup";
+  for (const SweepSetup& s : setups) {
+    if (s.marker != "tag" && s.marker != "cube" && s.marker != "cloud")
+      return "unknown marker '" + s.marker + "' (known: tag, cube, cloud)";
+    if (s.cameras < 1 || s.cameras > 4) return "cameras must be 1 to 4";
+  }
+  if (noise_px.empty()) return "no noise level";
+  for (double n : noise_px)
+    if (!(n >= 0 && n <= 100)) return "noise_px must be in [0, 100]";
+  if (seeds < 1) return "seeds must be at least 1";
+  if (train_samples < 1 || test_samples < 1) return "train_samples and test_samples must be at least 1";
+  if (features < 1 || features > 64) return "features must be 1 to 64";
+  if (!(drop_rate >= 0 && drop_rate < 1)) return "drop_rate must be in [0, 1)";
+  if (!(babble_rad > 0 && babble_rad <= 3)) return "babble_rad must be in (0, 3] rad";
+  if (jobs < 1 || jobs > 64) return "jobs must be 1 to 64";
+  if (const std::string e = learn.validate(); !e.empty()) return "learn: " + e;
+  return "";
+}
+
+std::size_t SweepOptions::count() const {
+  return robots.size() * setups.size() * noise_px.size() * static_cast<std::size_t>(std::max(0, seeds));
+}
+
+std::string SweepResult::csv() const {
+  std::ostringstream s;
+  s.precision(6);
+  s << "robot,marker,cameras,noise_px,seed,learned,ratio,forecast_ratio,train_mean_px,test_mean_px,floor_px,rejected,"
+       "starts,seconds\n";
+  auto num = [&](double x) {
+    if (std::isfinite(x)) s << x;
+    else s << "nan";
+  };
+  for (const SweepRow& r : rows) {
+    s << r.robot << ',' << r.setup.marker << ',' << r.setup.cameras << ',' << r.noise_px << ',' << r.seed << ','
+      << (r.learned ? 1 : 0) << ',';
+    num(r.learned ? r.ratio() : std::nan(""));
+    s << ',';
+    num(r.forecast_ratio);
+    s << ',';
+    num(r.train_mean_px);
+    s << ',';
+    num(r.test_mean_px);
+    s << ',';
+    num(r.floor_px);
+    s << ',' << r.rejected << ',' << r.starts << ',' << r.seconds << '\n';
+  }
+  return s.str();
+}
+
+SweepOptions loadSweepSpec(const std::string& path) {
+  using yaml::Ctx;
+  const YAML::Node top = yaml::loadFile(path);
+  const Ctx root{path, ""};
+  yaml::requireMap(root, top, {"name", "description", "seed", "sweep"});
+  SweepOptions o;
+  o.seed = static_cast<std::uint64_t>(yaml::optInt(root, top, "seed", 1, 0, 2147483647));
+  const Ctx c{path, "sweep"};
+  const YAML::Node n = yaml::required(root, top, "sweep");
+  yaml::requireMap(c, n, {"robots", "setups", "noise_px", "seeds", "train_samples", "test_samples", "world"});
+  auto list = [&](const char* key) {
+    const YAML::Node v = n[key];
+    if (v.IsDefined() && (!v.IsSequence() || v.size() == 0))
+      yaml::fail(c.key(key), v, "expected a non-empty list for '" + c.key(key).path + "'");
+    return v;
+  };
+  if (const YAML::Node v = list("robots"); v.IsDefined()) {
+    o.robots.clear();
+    for (std::size_t i = 0; i < v.size(); ++i) {
+      const Ctx ci = c.key("robots").index(i);
+      o.robots.push_back(yaml::asString(ci, v[i]));
+      SweepOptions one;
+      one.robots = {o.robots.back()};
+      if (const std::string e = one.validate(); !e.empty()) yaml::fail(ci, v[i], "'" + ci.path + "': " + e);
+    }
+  }
+  if (const YAML::Node v = list("setups"); v.IsDefined()) {
+    o.setups.clear();
+    for (std::size_t i = 0; i < v.size(); ++i) {
+      const Ctx ci = c.key("setups").index(i);
+      yaml::requireMap(ci, v[i], {"marker", "cameras"});
+      SweepSetup s;
+      s.marker = yaml::asString(ci.key("marker"), yaml::required(ci, v[i], "marker"));
+      if (s.marker != "tag" && s.marker != "cube" && s.marker != "cloud")
+        yaml::fail(ci.key("marker"), v[i]["marker"],
+                   "'" + ci.key("marker").path + "': unknown marker '" + s.marker + "' (known: tag, cube, cloud)");
+      s.cameras = yaml::optInt(ci, v[i], "cameras", s.cameras, 1, 4);
+      o.setups.push_back(s);
+    }
+  }
+  if (const YAML::Node v = list("noise_px"); v.IsDefined()) {
+    const Eigen::VectorXd x = yaml::asVector(c.key("noise_px"), v, -1);
+    o.noise_px.assign(x.data(), x.data() + x.size());
+    for (std::size_t i = 0; i < o.noise_px.size(); ++i)
+      if (!(o.noise_px[i] >= 0 && o.noise_px[i] <= 100))
+        yaml::fail(c.key("noise_px").index(i), v[i], "'" + c.key("noise_px").index(i).path + "' must be in [0, 100] px");
+  }
+  o.seeds = yaml::optInt(c, n, "seeds", o.seeds, 1, 1000);
+  o.train_samples = yaml::optInt(c, n, "train_samples", o.train_samples, 1, kMaxRunSamples);
+  o.test_samples = yaml::optInt(c, n, "test_samples", o.test_samples, 1, kMaxRunSamples);
+  if (const YAML::Node w = n["world"]; w.IsDefined()) {
+    const Ctx cw = c.key("world");
+    yaml::requireMap(cw, w, {"features", "drop_rate", "babble_rad"});
+    o.features = yaml::optInt(cw, w, "features", o.features, 1, 64);
+    o.drop_rate = yaml::optDouble(cw, w, "drop_rate", o.drop_rate);
+    if (!(o.drop_rate >= 0 && o.drop_rate < 1))
+      yaml::fail(cw.key("drop_rate"), w["drop_rate"], "'sweep.world.drop_rate' must be in [0, 1)");
+    o.babble_rad = yaml::optDouble(cw, w, "babble_rad", o.babble_rad);
+    if (!(o.babble_rad > 0 && o.babble_rad <= 3))
+      yaml::fail(cw.key("babble_rad"), w["babble_rad"], "'sweep.world.babble_rad' must be in (0, 3] rad");
+  }
+  if (const std::string e = o.validate(); !e.empty()) yaml::fail(c, n, "sweep: " + e);
+  return o;
+}
+
+SynthOptions sweepSynthOptions(const SweepOptions& o, const std::string& robot, const SweepSetup& s, double noise_px,
+                               std::uint64_t seed) {
+  SynthOptions so;
+  so.robot = robot;
+  so.cameras = s.cameras;
+  so.noise_px = noise_px;
+  so.drop_rate = o.drop_rate;
+  so.babble_rad = o.babble_rad;
+  so.seed = seed;
+  if (s.marker == "tag") {
+    so.features = 4;
+    so.planar = true;
+    so.seen_only = true;  // a tag that faces one way: the samples that see it, as dvs collect keeps
+  } else if (s.marker == "cube") {
+    so.features = 12;
+    so.marker_cube = true;
+  } else {
+    so.features = o.features;
+  }
+  return so;
+}
+
+namespace {
+
+// One dataset: its world, training and held-out samples from its seed, learned and judged.
+SweepRow learnOne(const SweepOptions& o, const std::string& robot, const SweepSetup& setup, double noise,
+                  std::uint64_t seed) {
+  SweepRow row;
+  row.robot = robot;
+  row.setup = setup;
+  row.noise_px = noise;
+  row.seed = seed;
+  const SynthOptions so = sweepSynthOptions(o, robot, setup, noise, seed);
+  std::mt19937_64 rng(seed);
+  const Model truth = synthModel(so, rng);
+  const Eigen::VectorXd home = synthHome(truth, so);
+  const Dataset train = synthDataset(truth, home, so, o.train_samples, rng);
+  const Dataset test = synthDataset(truth, home, so, o.test_samples, rng);
+  LearnOptions lo = o.learn;
+  lo.seed = seed;
+  lo.progress = nullptr;
+  const auto t0 = std::chrono::steady_clock::now();
+  try {
+    LearnSummary sum;
+    const Model m = learn(train, lo, &sum);
+    row.learned = true;
+    row.forecast_ratio = sum.expected_ratio;
+    row.train_mean_px = sum.train_mean_px;
+    row.rejected = sum.rejected;
+    row.starts = sum.starts_tried;
+    row.unplaced = static_cast<int>(sum.unplaced_features.size());
+    // as dvs eval does: features training could not place are judged apart
+    const Dataset judged = sum.unplaced_features.empty() ? test : withoutFeatures(test, sum.unplaced_features);
+    row.test_mean_px = evaluate(m, judged).overall.mean;
+    row.floor_px = evaluate(truth, judged).overall.mean;
+  } catch (const std::invalid_argument& e) {
+    row.refused = e.what();
+  }
+  row.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return row;
+}
+
+}  // namespace
+
+SweepResult runSweep(const SweepOptions& o, const std::function<void(const std::string&)>& progress) {
+  if (const std::string e = o.validate(); !e.empty()) throw std::invalid_argument("sweep: " + e);
+  struct Job {
+    const std::string* robot;
+    const SweepSetup* setup;
+    double noise;
+    std::uint64_t seed;
+  };
+  std::vector<Job> jobs;
+  for (const std::string& r : o.robots)
+    for (const SweepSetup& s : o.setups)
+      for (double noise : o.noise_px)
+        for (int k = 0; k < o.seeds; ++k) jobs.push_back({&r, &s, noise, o.seed + static_cast<std::uint64_t>(k)});
+  SweepResult res;
+  res.rows.resize(jobs.size());
+  std::atomic<std::size_t> next{0};
+  std::size_t done = 0;
+  std::mutex m;
+  std::exception_ptr failure;
+  auto work = [&] {
+    for (std::size_t i; (i = next++) < jobs.size();) {
+      try {
+        const Job& j = jobs[i];
+        SweepRow row = learnOne(o, *j.robot, *j.setup, j.noise, j.seed);
+        std::ostringstream line;
+        line.precision(4);
+        line << *j.robot << ", " << j.setup->name() << ", " << j.noise << " px, seed " << j.seed << ": ";
+        if (row.learned) line << row.ratio() << "x the floor (forecast " << row.forecast_ratio << "x)";
+        else line << "refused: " << row.refused;
+        line.precision(3);
+        line << ", " << row.seconds << " s";
+        const std::lock_guard<std::mutex> lock(m);
+        res.rows[i] = std::move(row);
+        ++done;
+        if (progress) progress("[" + std::to_string(done) + "/" + std::to_string(jobs.size()) + "] " + line.str());
+      } catch (...) {
+        const std::lock_guard<std::mutex> lock(m);
+        if (!failure) failure = std::current_exception();
+        next = jobs.size();  // the others stop after their dataset
+      }
+    }
+  };
+  const int n = std::min<int>(o.jobs, static_cast<int>(jobs.size()));
+  std::vector<std::thread> threads;
+  for (int t = 1; t < n; ++t) threads.emplace_back(work);
+  work();
+  for (std::thread& t : threads) t.join();
+  if (failure) std::rethrow_exception(failure);
+  return res;
+}
+
+}  // namespace dvs

@@ -1,0 +1,42 @@
+#!/usr/bin/env bash
+# `dvs sweep` on a small sweep file: sweep.csv has its header and one row per dataset,
+# summary.json counts them per setup, the report is written, and a bad file is refused by line
+# and key with nothing written.
+# usage: sweep_small.sh DVS_EXE SCRATCH_DIR SOURCE_DIR
+source "$(dirname "$0")/lib/setup.bash" "$@"
+source "$(dirname "$0")/lib/expect.bash"
+needs jq
+
+cat >small.yaml <<'YAML'
+seed: 3
+sweep:
+  robots: [ur5]
+  setups: [{marker: tag, cameras: 1}, {marker: cloud, cameras: 2}]
+  noise_px: [0.3]
+  seeds: 2
+  train_samples: 40
+  test_samples: 40
+YAML
+run sweep "$DVS" sweep small.yaml --out out --jobs 2
+if [ "$rc" -ne 0 ]; then
+  bad "dvs sweep: exit $rc: $(tail -c 300 sweep.log)"
+else
+  ok
+  head -1 out/sweep.csv | grep -qx 'robot,marker,cameras,noise_px,seed,learned,ratio,forecast_ratio,train_mean_px,test_mean_px,floor_px,rejected,starts,seconds' \
+    && ok || bad "csv header: $(head -1 out/sweep.csv)"
+  [ "$(($(wc -l <out/sweep.csv) - 1))" -eq 4 ] && ok || bad "expected 4 rows: $(cat out/sweep.csv)"
+  [ "$(jq '.datasets' out/summary.json)" = 4 ] && ok || bad "summary.json datasets: $(jq -c . out/summary.json | head -c 300)"
+  [ "$(jq '[.setups[].datasets] | add' out/summary.json)" = 4 ] && ok || bad "summary.json setups do not add up"
+  # 40 samples of a tag or a cloud learn near the floor (forecast about 1.05-1.08x): 1.3x is far out
+  worst=$(jq '.max_ratio' out/summary.json)
+  awk -v r="$worst" 'BEGIN { exit !(r > 0.95 && r < 1.3) }' && ok || bad "worst ratio $worst"
+  grep -q "<h2>Per setup</h2>" out/report.html && ok || bad "the report has no table of setups"
+  grep -q "\[4/4\]" sweep.log && ok || bad "no progress line per dataset: $(head -c 300 sweep.log)"
+fi
+
+printf 'sweep:\n  robots: [ur5]\n  setups:\n    - {marker: ball, cameras: 1}\n' >ball.yaml
+refused ball "ball.yaml:4: 'sweep.setups\[0\].marker': unknown marker 'ball' \(known: tag, cube, cloud\)" \
+  "$DVS" sweep ball.yaml --out out2
+[ -e out2/sweep.csv ] && bad "a refused sweep wrote sweep.csv" || ok
+refused jobs "--jobs" "$DVS" sweep small.yaml --out out3 --jobs 0
+finish
