@@ -102,19 +102,17 @@ double AdaptationResult::meanRatio(const std::string& robot, ChangeKind change, 
 
 AdaptationOptions loadAdaptationSpec(const std::string& path) {
   using yaml::Ctx;
-  const YAML::Node top = yaml::loadFile(path);
-  const Ctx root{path, ""};
-  yaml::requireMap(root, top, {"name", "description", "seed", "adaptation"});
+  const yaml::Experiment e =
+      yaml::loadExperiment(path, "adaptation",
+                           {"robots", "changes", "new_samples", "seeds", "train_samples", "test_samples", "world",
+                            "sampling", "candidates", "bump_scale"});
+  const Ctx& c = e.ctx;
+  const YAML::Node& n = e.section;
   AdaptationOptions o;
-  o.seed = static_cast<std::uint64_t>(yaml::optInt(root, top, "seed", 1, 0, 2147483647));
-  const Ctx c{path, "adaptation"};
-  const YAML::Node n = yaml::required(root, top, "adaptation");
-  yaml::requireMap(c, n, {"robots", "changes", "new_samples", "seeds", "train_samples", "test_samples", "world",
-                          "sampling", "candidates", "bump_scale"});
+  o.seed = e.seed;
   auto strings = [&](const char* key, std::vector<std::string>& out) {
-    const YAML::Node v = n[key];
+    const YAML::Node v = yaml::optList(c, n, key);
     if (!v.IsDefined()) return;
-    if (!v.IsSequence() || v.size() == 0) yaml::fail(c.key(key), v, "expected a non-empty list for '" + c.key(key).path + "'");
     out.clear();
     for (std::size_t i = 0; i < v.size(); ++i) out.push_back(yaml::asString(c.key(key).index(i), v[i]));
   };

@@ -80,20 +80,13 @@ std::string SweepResult::csv() const {
 
 SweepOptions loadSweepSpec(const std::string& path) {
   using yaml::Ctx;
-  const YAML::Node top = yaml::loadFile(path);
-  const Ctx root{path, ""};
-  yaml::requireMap(root, top, {"name", "description", "seed", "sweep"});
+  const yaml::Experiment e = yaml::loadExperiment(
+      path, "sweep", {"robots", "setups", "noise_px", "seeds", "train_samples", "test_samples", "world"});
+  const Ctx& c = e.ctx;
+  const YAML::Node& n = e.section;
   SweepOptions o;
-  o.seed = static_cast<std::uint64_t>(yaml::optInt(root, top, "seed", 1, 0, 2147483647));
-  const Ctx c{path, "sweep"};
-  const YAML::Node n = yaml::required(root, top, "sweep");
-  yaml::requireMap(c, n, {"robots", "setups", "noise_px", "seeds", "train_samples", "test_samples", "world"});
-  auto list = [&](const char* key) {
-    const YAML::Node v = n[key];
-    if (v.IsDefined() && (!v.IsSequence() || v.size() == 0))
-      yaml::fail(c.key(key), v, "expected a non-empty list for '" + c.key(key).path + "'");
-    return v;
-  };
+  o.seed = e.seed;
+  auto list = [&](const char* key) { return yaml::optList(c, n, key); };
   if (const YAML::Node v = list("robots"); v.IsDefined()) {
     o.robots.clear();
     for (std::size_t i = 0; i < v.size(); ++i) {

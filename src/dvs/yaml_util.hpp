@@ -10,6 +10,7 @@
 #include <sys/stat.h>
 
 #include <cmath>
+#include <cstdint>
 #include <initializer_list>
 #include <map>
 #include <set>
@@ -171,6 +172,37 @@ inline int optInt(const Ctx& c, const YAML::Node& n, const std::string& k, int d
 inline std::string optString(const Ctx& c, const YAML::Node& n, const std::string& k, const std::string& def) {
   const YAML::Node v = n[k];
   return v.IsDefined() ? asString(c.key(k), v) : def;
+}
+
+/// Optional list child: the node when `k` is a non-empty sequence, an undefined node when the key
+/// is absent; anything else fails "expected a non-empty list for 'path.k'".
+inline YAML::Node optList(const Ctx& c, const YAML::Node& n, const std::string& k) {
+  const YAML::Node v = n[k];
+  if (v.IsDefined() && (!v.IsSequence() || v.size() == 0))
+    fail(c.key(k), v, "expected a non-empty list for '" + c.key(k).path + "'");
+  return v;
+}
+
+/// An experiment file (dvs adapt, dvs sweep): a map of an optional name and description, an
+/// optional seed (an integer in [0, 2^31), default 1) and the map `section`, whose keys must be
+/// among `allowed`.
+struct Experiment {
+  YAML::Node file;     ///< the whole file (keeps the section's nodes alive)
+  Ctx ctx;             ///< the section's
+  YAML::Node section;
+  std::uint64_t seed = 1;
+};
+inline Experiment loadExperiment(const std::string& path, const std::string& section,
+                                 std::initializer_list<const char*> allowed) {
+  Experiment e;
+  e.file = loadFile(path);
+  const Ctx root{path, ""};
+  requireMap(root, e.file, {"name", "description", "seed", section.c_str()});
+  e.seed = static_cast<std::uint64_t>(optInt(root, e.file, "seed", 1, 0, 2147483647));
+  e.ctx = root.key(section);
+  e.section = required(root, e.file, section);
+  requireMap(e.ctx, e.section, allowed);
+  return e;
 }
 
 }  // namespace dvs::yaml
