@@ -73,6 +73,33 @@ struct SweepResult {
   std::string csv() const;
 };
 
+/// Reads a sweep.csv that dvs sweep wrote (a baseline to compare a sweep with): every column is
+/// read, `seconds` too. FormatError "FILE:LINE: ..." for a header or row it cannot read.
+std::vector<SweepRow> readSweepCsv(const std::string& path);
+
+/// One setup's datasets (or all of them) against the same datasets of a baseline, paired by
+/// robot, setup, noise level and seed: what a change to the learner did to each.
+struct SweepDelta {
+  std::string setup;      ///< SweepSetup::name(), or "all"
+  int paired = 0;         ///< datasets in both
+  int changed = 0;        ///< of those, with another ratio or learned / refused
+  int both_learned = 0;   ///< learned in both: mean_delta and se_delta are over these
+  double mean_delta = std::numeric_limits<double>::quiet_NaN();  ///< mean of ratio now - ratio before
+  double se_delta = std::numeric_limits<double>::quiet_NaN();    ///< its standard error
+  double worst_rise = std::numeric_limits<double>::quiet_NaN();  ///< the largest ratio now - before
+  std::string worst;       ///< which dataset: "ur5, 1 px, seed 5"
+  int newly_refused = 0;   ///< learned before, refused now
+  int newly_learned = 0;   ///< refused before, learned now
+  int newly_above = 0;     ///< within 1.10x before, above now
+  int newly_within = 0;    ///< above 1.10x before, within now
+};
+struct SweepComparison {
+  std::vector<SweepDelta> setups;  ///< in the sweep's order of setups
+  SweepDelta all;
+  int unpaired = 0;  ///< datasets of the sweep the baseline does not have
+};
+SweepComparison compareSweeps(const SweepResult& now, const std::vector<SweepRow>& before, const SweepOptions& o);
+
 /// Reads a sweep file (scenarios/learner.yaml):
 ///   name: learner                # optional
 ///   description: "..."           # optional

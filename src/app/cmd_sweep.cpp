@@ -5,6 +5,7 @@
 #include <filesystem>
 #include <iomanip>
 #include <iostream>
+#include <optional>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <thread>
@@ -18,7 +19,7 @@
 namespace {
 
 struct SweepArgs {
-  std::string spec, out;
+  std::string spec, out, baseline;
   int seeds = 0;
   int jobs = 0;
   bool quiet = false;
@@ -42,10 +43,16 @@ dvs::app::CommandRegistrar sweep_command(
           ->check(CLI::Range(1, 1000));
       app.add_option("--jobs", a->jobs, "datasets learned at once (default: the machine's cores, at most 8)")
           ->check(CLI::Range(1, 64));
+      app.add_option("--baseline", a->baseline,
+                     "a sweep.csv of an earlier run (before a change to the learner): each dataset is compared with "
+                     "its own there, in summary.json, the report and on stderr");
       app.add_flag("--quiet", a->quiet, "print nothing");
       return [a]() {
         dvs::SweepOptions o = dvs::loadSweepSpec(a->spec);
         if (a->seeds > 0) o.seeds = a->seeds;
+        // read first: a baseline that cannot be read costs no sweep
+        const std::vector<dvs::SweepRow> before = a->baseline.empty() ? std::vector<dvs::SweepRow>{}
+                                                                      : dvs::readSweepCsv(a->baseline);
         o.jobs = a->jobs > 0 ? a->jobs : static_cast<int>(std::clamp(std::thread::hardware_concurrency(), 1u, 8u));
         std::filesystem::create_directories(a->out);
         if (!a->quiet)
@@ -60,6 +67,11 @@ dvs::app::CommandRegistrar sweep_command(
                             {"train_samples", o.train_samples},
                             {"test_samples", o.test_samples}};
         s.update(summary);
+        std::optional<dvs::SweepComparison> cmp;
+        if (!a->baseline.empty()) {
+          cmp = dvs::compareSweeps(r, before, o);
+          s["baseline"] = dvs::app::comparisonJson(*cmp, a->baseline);
+        }
         const std::string scratch = a->out + "/.work";
         std::filesystem::create_directories(scratch);
         std::ostringstream h;
@@ -70,7 +82,7 @@ dvs::app::CommandRegistrar sweep_command(
              "td:first-child{text-align:left}.ok{background:#dfd}.bad{background:#fdd}</style></head><body>\n"
              "<h1>The learner over many datasets: "
           << dvs::app::htmlEscape(a->spec) << "</h1>\n"
-          << dvs::app::sweepHtml(r, o, scratch)
+          << dvs::app::sweepHtml(r, o, scratch) << (cmp ? dvs::app::comparisonHtml(*cmp, a->baseline) : std::string())
           << "<p style='color:#777'>Written by <code>dvs sweep</code>; every dataset is a row of sweep.csv.</p>"
              "</body></html>\n";
         std::error_code ec;
@@ -89,6 +101,12 @@ dvs::app::CommandRegistrar sweep_command(
                       << ", max "
                       << dvs::app::fixedText(j["max_ratio"].is_number() ? j["max_ratio"].get<double>() : NAN, 3)
                       << ", " << j["above_1_10"].get<int>() << " above 1.10x\n";
+          }
+          if (cmp) {
+            std::cerr << "  against " << a->baseline << " (ratio now - before, over the datasets learned in both):\n";
+            for (const dvs::SweepDelta& d : cmp->setups) std::cerr << "    " << dvs::app::deltaText(d) << "\n";
+            std::cerr << "    " << dvs::app::deltaText(cmp->all) << "\n";
+            if (cmp->unpaired) std::cerr << "    " << cmp->unpaired << " datasets are not in the baseline\n";
           }
           std::cerr << "wrote " << a->out << "/{sweep.csv,summary.json,report.html} (" << r.rows.size()
                     << " datasets)\n";

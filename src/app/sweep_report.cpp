@@ -207,4 +207,68 @@ std::string sweepHtml(const SweepResult& r, const SweepOptions& o, const std::st
   return h.str();
 }
 
+nlohmann::json comparisonJson(const SweepComparison& c, const std::string& baseline) {
+  auto one = [](const SweepDelta& d) {
+    return nlohmann::json{{"setup", d.setup},
+                          {"paired", d.paired},
+                          {"changed", d.changed},
+                          {"both_learned", d.both_learned},
+                          {"mean_delta", jsonNumber(d.mean_delta)},
+                          {"se_delta", jsonNumber(d.se_delta)},
+                          {"worst_rise", jsonNumber(d.worst_rise)},
+                          {"worst", d.worst},
+                          {"newly_refused", d.newly_refused},
+                          {"newly_learned", d.newly_learned},
+                          {"newly_above_1_10", d.newly_above},
+                          {"newly_within_1_10", d.newly_within}};
+  };
+  nlohmann::json setups = nlohmann::json::array();
+  for (const SweepDelta& d : c.setups) setups.push_back(one(d));
+  return {{"file", baseline}, {"setups", setups}, {"all", one(c.all)}, {"unpaired", c.unpaired}};
+}
+
+std::string deltaText(const SweepDelta& d) {
+  std::ostringstream s;
+  s << d.setup << ": " << d.changed << " of " << d.paired << " changed";
+  if (d.both_learned > 0 && d.changed > 0) {
+    s << ", mean " << (d.mean_delta >= 0 ? "+" : "") << fixedText(d.mean_delta, 4);
+    if (std::isfinite(d.se_delta)) s << " +- " << fixedText(d.se_delta, 4);
+    s << ", worst rise " << (d.worst_rise >= 0 ? "+" : "") << fixedText(d.worst_rise, 4) << " (" << d.worst << ")";
+  }
+  if (d.newly_refused) s << ", " << d.newly_refused << " newly refused";
+  if (d.newly_learned) s << ", " << d.newly_learned << " newly learned";
+  if (d.newly_above) s << ", " << d.newly_above << " newly above 1.10x";
+  if (d.newly_within) s << ", " << d.newly_within << " newly within 1.10x";
+  return s.str();
+}
+
+std::string comparisonHtml(const SweepComparison& c, const std::string& baseline) {
+  std::ostringstream h;
+  h << "<h2>Against the baseline</h2>\n<p>Each dataset against the same dataset of <code>" << htmlEscape(baseline)
+    << "</code> (same robot, setup, noise level and seed): the ratio now less the ratio there, over the datasets "
+       "learned in both; its mean with its standard error, and the largest rise.";
+  if (c.unpaired) h << " " << c.unpaired << " datasets of this sweep are not in the baseline.";
+  h << "</p>\n<div class='wide'><table><tr><th>setup</th><th>paired</th><th>changed</th><th>mean change</th>"
+       "<th>largest rise</th><th>newly refused</th><th>newly learned</th><th>newly above 1.10x</th>"
+       "<th>newly within</th></tr>\n";
+  auto row = [&](const SweepDelta& d) {
+    h << "<tr><td>" << htmlEscape(d.setup) << "</td><td>" << d.paired << "</td><td>" << d.changed << "</td><td>";
+    if (d.both_learned) {
+      h << (d.mean_delta >= 0 ? "+" : "") << fixedText(d.mean_delta, 4);
+      if (std::isfinite(d.se_delta)) h << " &plusmn; " << fixedText(d.se_delta, 4);
+      h << "</td><td class='" << (d.worst_rise > 0.01 ? "bad" : "ok") << "'>" << (d.worst_rise >= 0 ? "+" : "")
+        << fixedText(d.worst_rise, 4) << " <small>(" << htmlEscape(d.worst) << ")</small>";
+    } else {
+      h << "-</td><td>-";
+    }
+    h << "</td><td class='" << (d.newly_refused ? "bad" : "ok") << "'>" << d.newly_refused << "</td><td>"
+      << d.newly_learned << "</td><td class='" << (d.newly_above ? "bad" : "ok") << "'>" << d.newly_above
+      << "</td><td>" << d.newly_within << "</td></tr>\n";
+  };
+  for (const SweepDelta& d : c.setups) row(d);
+  row(c.all);
+  h << "</table></div>\n";
+  return h.str();
+}
+
 }  // namespace dvs::app

@@ -17,4 +17,10 @@ nlohmann::json sweepSummary(const SweepResult& r, const SweepOptions& o);
 /// The report's body; `dir` (must exist) is gnuplot's scratch folder.
 std::string sweepHtml(const SweepResult& r, const SweepOptions& o, const std::string& dir);
 
+/// A sweep against a baseline (dvs::compareSweeps): summary.json's "baseline", the report's
+/// section, and one line per setup for a person ("tag, 1 camera: 17 of 72 changed, ...").
+nlohmann::json comparisonJson(const SweepComparison& c, const std::string& baseline);
+std::string comparisonHtml(const SweepComparison& c, const std::string& baseline);
+std::string deltaText(const SweepDelta& d);
+
 }  // namespace dvs::app

@@ -1,7 +1,12 @@
 #include "dvs/sweep.hpp"
 
 #include <atomic>
+#include <cerrno>
 #include <chrono>
+#include <cstring>
+#include <fstream>
+#include <map>
+#include <tuple>
 #include <cmath>
 #include <mutex>
 #include <random>
@@ -54,7 +59,7 @@ std::size_t SweepOptions::count() const {
 
 std::string SweepResult::csv() const {
   std::ostringstream s;
-  s.precision(6);
+  s.precision(10);  // a baseline read back compares to 1e-7 (compareSweeps)
   s << "robot,marker,cameras,noise_px,seed,learned,ratio,forecast_ratio,train_mean_px,test_mean_px,floor_px,rejected,"
        "starts,seconds\n";
   auto num = [&](double x) {
@@ -76,6 +81,117 @@ std::string SweepResult::csv() const {
     s << ',' << r.rejected << ',' << r.starts << ',' << r.seconds << '\n';
   }
   return s.str();
+}
+
+std::vector<SweepRow> readSweepCsv(const std::string& path) {
+  std::ifstream in(path);
+  if (!in) throw FormatError(path + ": cannot read (" + std::strerror(errno) + ")");
+  const std::string header =
+      "robot,marker,cameras,noise_px,seed,learned,ratio,forecast_ratio,train_mean_px,test_mean_px,floor_px,rejected,"
+      "starts,seconds";
+  std::vector<SweepRow> rows;
+  std::string text;
+  int line = 0;
+  while (std::getline(in, text)) {
+    ++line;
+    if (!text.empty() && text.back() == '\r') text.pop_back();
+    if (line == 1) {
+      if (text != header) throw FormatError(path + ":1: not a sweep.csv of dvs sweep (its header is '" + header + "')");
+      continue;
+    }
+    if (text.empty()) continue;
+    std::vector<std::string> f;
+    std::stringstream ss(text);
+    for (std::string x; std::getline(ss, x, ',');) f.push_back(x);
+    if (f.size() != 14)
+      throw FormatError(path + ":" + std::to_string(line) + ": " + std::to_string(f.size()) + " columns, expected 14");
+    auto number = [&](std::size_t k) {
+      if (f[k] == "nan") return std::nan("");
+      char* end = nullptr;
+      const double v = std::strtod(f[k].c_str(), &end);
+      if (f[k].empty() || *end != '\0' || !std::isfinite(v))
+        throw FormatError(path + ":" + std::to_string(line) + ": column " + std::to_string(k + 1) + ": '" + f[k] +
+                          "' is not a number");
+      return v;
+    };
+    SweepRow r;
+    r.robot = f[0];
+    r.setup.marker = f[1];
+    r.setup.cameras = static_cast<int>(number(2));
+    r.noise_px = number(3);
+    r.seed = static_cast<std::uint64_t>(number(4));
+    r.learned = number(5) != 0;
+    number(6);  // the ratio: test_mean_px / floor_px, read from those two
+    r.forecast_ratio = number(7);
+    r.train_mean_px = number(8);
+    r.test_mean_px = number(9);
+    r.floor_px = number(10);
+    r.rejected = static_cast<std::size_t>(number(11));
+    r.starts = static_cast<int>(number(12));
+    r.seconds = number(13);
+    rows.push_back(r);
+  }
+  return rows;
+}
+
+SweepComparison compareSweeps(const SweepResult& now, const std::vector<SweepRow>& before, const SweepOptions& o) {
+  auto key = [](const SweepRow& r) { return std::make_tuple(r.robot, r.setup.marker, r.setup.cameras, r.noise_px, r.seed); };
+  std::map<decltype(key(now.rows.front())), const SweepRow*> was;
+  for (const SweepRow& r : before) was[key(r)] = &r;
+  SweepComparison out;
+  for (const SweepSetup& s : o.setups) {
+    out.setups.emplace_back();
+    out.setups.back().setup = s.name();
+  }
+  out.all.setup = "all";
+  // sums of the deltas and their squares, per setup and for all
+  std::vector<std::pair<double, double>> sums(out.setups.size() + 1, {0.0, 0.0});
+  constexpr double kTarget = 1.10;
+  for (const SweepRow& r : now.rows) {
+    const auto it = was.find(key(r));
+    if (it == was.end()) {
+      ++out.unpaired;
+      continue;
+    }
+    const SweepRow& b = *it->second;
+    std::size_t si = 0;
+    while (si < o.setups.size() && !(o.setups[si].marker == r.setup.marker && o.setups[si].cameras == r.setup.cameras)) ++si;
+    std::ostringstream where;
+    where << r.robot << ", " << r.noise_px << " px, seed " << r.seed;
+    std::vector<std::size_t> groups{out.setups.size()};  // all, and the setup's own
+    if (si < out.setups.size()) groups.push_back(si);
+    for (std::size_t g : groups) {
+      SweepDelta& d = g < out.setups.size() ? out.setups[g] : out.all;
+      ++d.paired;
+      const double rn = r.learned ? r.ratio() : std::nan(""), rb = b.learned ? b.ratio() : std::nan("");
+      // changed beyond the CSV's 10 digits of the two errors a baseline's ratio is read from
+      d.changed += r.learned != b.learned || (r.learned && !(std::abs(rn - rb) <= 1e-7 * rb));
+      d.newly_refused += b.learned && !r.learned;
+      d.newly_learned += !b.learned && r.learned;
+      if (!(r.learned && b.learned)) continue;
+      ++d.both_learned;
+      d.newly_above += rb <= kTarget && rn > kTarget;
+      d.newly_within += rb > kTarget && rn <= kTarget;
+      const double delta = rn - rb;
+      sums[g].first += delta;
+      sums[g].second += delta * delta;
+      if (!(delta <= d.worst_rise)) {
+        d.worst_rise = delta;
+        d.worst = (g == out.setups.size() ? r.setup.name() + ", " : std::string()) + where.str();
+      }
+    }
+  }
+  for (std::size_t g = 0; g <= out.setups.size(); ++g) {
+    SweepDelta& d = g < out.setups.size() ? out.setups[g] : out.all;
+    const int n = d.both_learned;
+    if (n == 0) continue;
+    d.mean_delta = sums[g].first / n;
+    if (n > 1) {
+      const double var = (sums[g].second - n * d.mean_delta * d.mean_delta) / (n - 1);
+      d.se_delta = std::sqrt(std::max(0.0, var) / n);
+    }
+  }
+  return out;
 }
 
 SweepOptions loadSweepSpec(const std::string& path) {

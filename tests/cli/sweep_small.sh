@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # `dvs sweep` on a small sweep file: sweep.csv has its header and one row per dataset,
-# summary.json counts them per setup, the report is written, and a bad file is refused by line
-# and key with nothing written.
+# summary.json counts them per setup, the report is written; the same sweep against the first as
+# its baseline changed nothing; a bad file or baseline is refused by line and key with nothing
+# written.
 # usage: sweep_small.sh DVS_EXE SCRATCH_DIR SOURCE_DIR
 source "$(dirname "$0")/lib/setup.bash" "$@"
 source "$(dirname "$0")/lib/expect.bash"
@@ -33,6 +34,21 @@ else
   grep -q "<h2>Per setup</h2>" out/report.html && ok || bad "the report has no table of setups"
   grep -q "\[4/4\]" sweep.log && ok || bad "no progress line per dataset: $(head -c 300 sweep.log)"
 fi
+
+# the same sweep against the first as its baseline, with one job: nothing changed
+run again "$DVS" sweep small.yaml --out out_again --jobs 1 --baseline out/sweep.csv
+if [ "$rc" -ne 0 ]; then
+  bad "dvs sweep --baseline: exit $rc: $(tail -c 300 again.log)"
+else
+  [ "$(jq '.baseline.all.paired' out_again/summary.json)" = 4 ] && ok || bad "baseline not paired: $(jq -c .baseline out_again/summary.json)"
+  [ "$(jq '.baseline.all.changed' out_again/summary.json)" = 0 ] && ok || bad "the same sweep changed: $(jq -c .baseline out_again/summary.json)"
+  grep -q "all: 0 of 4 changed" again.log && ok || bad "no comparison on stderr: $(tail -c 300 again.log)"
+  grep -q "<h2>Against the baseline</h2>" out_again/report.html && ok || bad "the report has no comparison"
+fi
+# a baseline that is not a sweep.csv is refused before any dataset is learned
+refused baseline "small.yaml:1: not a sweep.csv of dvs sweep" "$DVS" sweep small.yaml --out out4 --baseline small.yaml
+[ -e out4/sweep.csv ] && bad "a refused baseline wrote sweep.csv" || ok
+grep -q "\[1/4\]" baseline.log && bad "the sweep ran before the baseline was read" || ok
 
 printf 'sweep:\n  robots: [ur5]\n  setups:\n    - {marker: ball, cameras: 1}\n' >ball.yaml
 refused ball "ball.yaml:4: 'sweep.setups\[0\].marker': unknown marker 'ball' \(known: tag, cube, cloud\)" \

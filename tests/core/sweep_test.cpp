@@ -82,6 +82,52 @@ TEST(Sweep, ARefusalIsARowWithItsReason) {
   EXPECT_NE(r.csv().find("ur5,cloud,2,0.3,5,0,nan,"), std::string::npos) << r.csv();
 }
 
+// A sweep against a baseline, on rows made by hand: datasets paired by robot, setup, noise and
+// seed; the mean change and its standard error over those learned in both, the largest rise and
+// where, and the datasets that crossed 1.10x or between learned and refused.
+TEST(Sweep, AComparisonPairsEachDatasetWithItsBaseline) {
+  SweepOptions o = tiny();
+  auto row = [](const char* marker, int cameras, std::uint64_t seed, double ratio) {
+    SweepRow r;
+    r.robot = "ur5";
+    r.setup = {marker, cameras};
+    r.noise_px = 0.3;
+    r.seed = seed;
+    r.learned = std::isfinite(ratio);
+    r.floor_px = 0.4;
+    r.test_mean_px = 0.4 * ratio;
+    return r;
+  };
+  const double kNo = std::nan("");
+  SweepResult before, now;
+  before.rows = {row("tag", 1, 5, 1.05), row("tag", 1, 6, 1.12), row("cloud", 2, 5, 1.03), row("cloud", 2, 6, kNo)};
+  now.rows = {row("tag", 1, 5, 1.08), row("tag", 1, 6, 1.06), row("cloud", 2, 5, 1.03), row("cloud", 2, 6, 1.04),
+              row("cloud", 2, 7, 1.02)};
+  const SweepComparison c = compareSweeps(now, before.rows, o);
+  ASSERT_EQ(c.setups.size(), 2u);
+  const SweepDelta& tag = c.setups[0];
+  EXPECT_EQ(tag.setup, "tag, 1 camera");
+  EXPECT_EQ(tag.paired, 2);
+  EXPECT_EQ(tag.changed, 2);
+  EXPECT_NEAR(tag.mean_delta, (0.03 - 0.06) / 2, 1e-12);
+  EXPECT_NEAR(tag.se_delta, 0.045, 1e-12);  // the sd of {0.03, -0.06}, 0.0636, over sqrt(2)
+  EXPECT_NEAR(tag.worst_rise, 0.03, 1e-12);
+  EXPECT_EQ(tag.worst, "ur5, 0.3 px, seed 5");
+  EXPECT_EQ(tag.newly_within, 1);
+  EXPECT_EQ(tag.newly_above, 0);
+  const SweepDelta& cloud = c.setups[1];
+  EXPECT_EQ(cloud.paired, 2);
+  EXPECT_EQ(cloud.changed, 1);  // seed 6, learned now
+  EXPECT_EQ(cloud.newly_learned, 1);
+  EXPECT_EQ(cloud.both_learned, 1);
+  EXPECT_NEAR(cloud.mean_delta, 0.0, 1e-12);
+  EXPECT_TRUE(std::isnan(cloud.se_delta));  // one pair: no spread
+  EXPECT_EQ(c.all.paired, 4);
+  EXPECT_EQ(c.all.changed, 3);
+  EXPECT_EQ(c.all.worst, "tag, 1 camera, ur5, 0.3 px, seed 5");
+  EXPECT_EQ(c.unpaired, 1);  // seed 7 is not in the baseline
+}
+
 class SweepSpec : public test::ScratchDir {
  protected:
   SweepSpec() : ScratchDir("SweepSpec") {}
@@ -95,6 +141,48 @@ class SweepSpec : public test::ScratchDir {
     return "";
   }
 };
+
+// sweep.csv read back as a baseline: every column as written (10 digits), and a file that is
+// not one refused by line.
+TEST_F(SweepSpec, ASweepCsvReadsBackAsWritten) {
+  SweepResult r;
+  SweepRow a;
+  a.robot = "xarm6";
+  a.setup = {"cube", 2};
+  a.noise_px = 0.1;
+  a.seed = 12;
+  a.learned = true;
+  a.test_mean_px = 0.123456789012;
+  a.floor_px = 0.11;
+  a.forecast_ratio = 1.0625;
+  a.train_mean_px = 0.1;
+  a.rejected = 3;
+  a.starts = 2;
+  a.seconds = 0.25;
+  SweepRow b = a;
+  b.seed = 13;
+  b.learned = false;
+  b.test_mean_px = b.floor_px = b.forecast_ratio = b.train_mean_px = std::nan("");
+  r.rows = {a, b};
+  const std::vector<SweepRow> back = readSweepCsv(write("sweep.csv", r.csv()));
+  ASSERT_EQ(back.size(), 2u);
+  EXPECT_EQ(back[0].robot, "xarm6");
+  EXPECT_EQ(back[0].setup.name(), "cube, 2 cameras");
+  EXPECT_EQ(back[0].seed, 12u);
+  EXPECT_TRUE(back[0].learned);
+  EXPECT_NEAR(back[0].test_mean_px, a.test_mean_px, 1e-10);
+  EXPECT_EQ(back[0].rejected, 3u);
+  EXPECT_EQ(back[0].starts, 2);
+  EXPECT_FALSE(back[1].learned);
+  EXPECT_TRUE(std::isnan(back[1].ratio()));
+  const std::string bad = write("bad.csv", r.csv() + "ur5,tag,1,0.3,1,1,x,1,1,1,1,0,1,1\n");
+  try {
+    readSweepCsv(bad);
+    ADD_FAILURE() << "a bad row was read";
+  } catch (const FormatError& e) {
+    EXPECT_EQ(std::string(e.what()), bad + ":4: column 7: 'x' is not a number");
+  }
+}
 
 TEST_F(SweepSpec, ReadsTheShippedFileAndNamesEveryBadKey) {
   const SweepOptions o = loadSweepSpec(std::string(DVS_SOURCE_DIR_FOR_TESTS) + "/scenarios/learner.yaml");
