@@ -233,7 +233,8 @@ std::string deltaText(const SweepDelta& d) {
   if (d.both_learned > 0 && d.changed > 0) {
     s << ", mean " << (d.mean_delta >= 0 ? "+" : "") << fixedText(d.mean_delta, 4);
     if (std::isfinite(d.se_delta)) s << " +- " << fixedText(d.se_delta, 4);
-    s << ", worst rise " << (d.worst_rise >= 0 ? "+" : "") << fixedText(d.worst_rise, 4) << " (" << d.worst << ")";
+    if (d.worst_rise > 0) s << ", worst rise +" << fixedText(d.worst_rise, 4) << " (" << d.worst << ")";
+    else s << ", no rise";
   }
   if (d.newly_refused) s << ", " << d.newly_refused << " newly refused";
   if (d.newly_learned) s << ", " << d.newly_learned << " newly learned";
@@ -256,8 +257,9 @@ std::string comparisonHtml(const SweepComparison& c, const std::string& baseline
     if (d.both_learned) {
       h << (d.mean_delta >= 0 ? "+" : "") << fixedText(d.mean_delta, 4);
       if (std::isfinite(d.se_delta)) h << " &plusmn; " << fixedText(d.se_delta, 4);
-      h << "</td><td class='" << (d.worst_rise > 0.01 ? "bad" : "ok") << "'>" << (d.worst_rise >= 0 ? "+" : "")
-        << fixedText(d.worst_rise, 4) << " <small>(" << htmlEscape(d.worst) << ")</small>";
+      h << "</td><td class='" << (d.worst_rise > 0.01 ? "bad" : "ok") << "'>";
+      if (d.worst_rise > 0) h << "+" << fixedText(d.worst_rise, 4) << " <small>(" << htmlEscape(d.worst) << ")</small>";
+      else h << "none";
     } else {
       h << "-</td><td>-";
     }
