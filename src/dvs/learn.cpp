@@ -334,6 +334,9 @@ struct Attempt {
   double score = HUGE_VAL;        // mean of min(error, 10 px) over every observation: lower is better
   std::size_t clean_rejected = 0; // set aside, yet explained by stage A
   std::string verdict;            // empty: fits as well as the noise allows; else what is wrong (judge())
+  /// passed, but not as a fit at the noise level would (judge()): the next starts are tried too,
+  /// and the best of them kept; never a reason to refuse
+  std::string doubt;
   std::vector<double> errA;       // stage-A error per observation (empty: no stage A)
   std::vector<int> countA;        // active observations per sample in stage A
   // the last stage C's problem (when stage C ran): what the forecast of the held-out error reads
@@ -1019,6 +1022,7 @@ void judge(Attempt& at, const LearnOptions& o, double noise_px) {
   const Observations& ob = at.ob;
   const Dataset& d = ob.d;
   at.verdict.clear();
+  at.doubt.clear();
   at.clean_rejected = 0;
   const double thrA = std::max(o.outlier_px, 4.5 * 1.1774 * noise_px);
   if (!at.errA.empty())
@@ -1072,6 +1076,11 @@ void judge(Attempt& at, const LearnOptions& o, double noise_px) {
                     "%zu observations that the free poses of stage A explain were set aside as outliers",
                     at.clean_rejected);
       at.verdict = buf;
+    } else if (at.clean_rejected > 0 && at.train_mean_px > 1.1 * expect) {
+      std::snprintf(buf, sizeof buf,
+                    "%zu observation(s) that stage A explains set aside, and a training error %.2fx the noise level's",
+                    at.clean_rejected, at.train_mean_px / expect);
+      at.doubt = buf;
     }
   }
 }
@@ -1238,8 +1247,10 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
     if (!at.verdict.empty()) rep.line("start " + std::to_string(tried) + " failed: " + at.verdict);
     const bool better = !best || (at.verdict.empty() && !best->verdict.empty()) ||
                         (at.verdict.empty() == best->verdict.empty() && at.score < best->score);
+    if (at.verdict.empty() && !at.doubt.empty())
+      rep.line("start " + std::to_string(tried) + " passed, in doubt: " + at.doubt + "; trying the next starts too");
     if (better) best.emplace(std::move(at));
-    return best->verdict.empty();
+    return best->verdict.empty() && best->doubt.empty();
   };
   // each camera's starts, made once (the retries below take them again)
   struct CameraStarts {

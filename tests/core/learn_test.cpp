@@ -465,6 +465,22 @@ TEST(Learn, AStuckStageADoesNotLetAPoorModelPass) {
                                                  << "x, written without a warning";
 }
 
+// A start that passes the judge but sets aside detections that stage A explains, and fits the
+// rest worse than the noise level, is in doubt: the other starts are tried too, and the best
+// kept. One tag, two cameras, UR5, 1 px, seed 15 (dvs sweep of seeds 9-16): its second start set
+// 7 clean detections aside with a training error 1.25x the floor's, and that model passed, 1.33x
+// the floor on new samples, forecast at 1.06x. Trying the others learns it to 1.03x; no other of
+// the 576 datasets of seeds 1-16 (scenarios/learner.yaml) changed.
+TEST(Learn, AFitThatSetsCleanDetectionsAsideTriesTheOtherStarts) {
+  SynthOptions o = singleTag(2, 15);
+  o.noise_px = 1.0;
+  const Case c = makeCase(o, 50);
+  LearnSummary sum;
+  const double r = ratioToFloor(learn(c.train, quiet(), &sum), c);
+  EXPECT_LE(r, 1.10) << "forecast " << sum.expected_ratio << ", " << sum.rejected << " set aside";
+  EXPECT_EQ(sum.rejected, 0u);
+}
+
 // A start whose camera loses the perspective of its views (the focal length runs off to tens of
 // image widths: nearly parallel rays, which a single tag's views allow) is a failed start. One
 // tag, two cameras, an xArm 6, seen in 45-49 of 50 samples: such starts read the noise 7-27x
