@@ -86,7 +86,8 @@ struct SweepDelta {
   int both_learned = 0;   ///< learned in both: mean_delta and se_delta are over these
   double mean_delta = std::numeric_limits<double>::quiet_NaN();  ///< mean of ratio now - ratio before
   double se_delta = std::numeric_limits<double>::quiet_NaN();    ///< its standard error
-  double worst_rise = std::numeric_limits<double>::quiet_NaN();  ///< the largest ratio now - before
+  /// the largest ratio now - before among the changed datasets learned in both (NaN: none)
+  double worst_rise = std::numeric_limits<double>::quiet_NaN();
   std::string worst;       ///< which dataset: "ur5, 1 px, seed 5"
   int newly_refused = 0;   ///< learned before, refused now
   int newly_learned = 0;   ///< refused before, learned now
@@ -115,7 +116,9 @@ SweepComparison compareSweeps(const SweepResult& now, const std::vector<SweepRow
 /// Unknown keys and bad values are FormatErrors "FILE:LINE: ... 'sweep.key'".
 SweepOptions loadSweepSpec(const std::string& path);
 
-/// The synthetic world of one dataset (synth.hpp): the setup's marker and cameras.
+/// The synthetic world of one dataset (synth.hpp): the setup's marker and cameras. Its samples
+/// are those `dvs synth` writes for the same options and seed (pixels to 10 digits), so a row can
+/// be looked into with dvs synth, learn and eval.
 SynthOptions sweepSynthOptions(const SweepOptions& o, const std::string& robot, const SweepSetup& s, double noise_px,
                                std::uint64_t seed);
 

@@ -35,7 +35,7 @@ dvs::app::CommandRegistrar sweep_command(
           "Each dataset is a synthetic world from its seed, learned as dvs learn would and judged on held-out samples:\n"
           "its ratio is the learned model's mean error over the true model's on the same detections (1 = the noise\n"
           "floor). Datasets are learned side by side (--jobs); the numbers do not depend on it.\n"
-          "Example: dvs sweep scenarios/learner.yaml --out out/learner   (288 datasets, about 3 minutes on 2 cores)");
+          "Example: dvs sweep scenarios/learner.yaml --out out/learner   (288 datasets, about 1.5 minutes on 2 cores)");
       app.add_option("spec", a->spec, "sweep file, e.g. scenarios/learner.yaml")->required();
       app.add_option("--out", a->out, "folder for sweep.csv (one row per dataset), summary.json and report.html")
           ->required();

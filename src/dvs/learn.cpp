@@ -1014,6 +1014,26 @@ int implausibleFocal(const Model& m) {
   return -1;
 }
 
+// A fit's camera whose pixels are far from square (fy / fx off 1 by more than 20 times the
+// camera prior's tolerance, 20% by default) or whose principal point lies outside its image is
+// not a camera either, when cameras are taken to be made as cameras are (the camera prior on):
+// one tag seen by two cameras, xArm 6, 1 px, seed 9 (as dvs synth writes it) passed with
+// fy / fx = 0.21 and a principal point 384 px above the image, its stage A stuck, and the camera
+// prior's final fit then bent it to a training error of 5.1 px, 4.8x the floor, written with
+// no word. The first such camera of m, -1 when none.
+int unlikeACamera(const Model& m, const LearnOptions& o) {
+  if (!(o.camera_aspect_tolerance > 0) && !(o.camera_principal_tolerance > 0)) return -1;
+  for (int c = 0; c < m.numCameras(); ++c) {
+    const Camera& k = m.cameras[c];
+    const bool aspect = o.camera_aspect_tolerance > 0 && k.fx > 0 &&
+                        std::abs(k.fy / k.fx - 1) > 20 * o.camera_aspect_tolerance;
+    const bool principal = o.camera_principal_tolerance > 0 && k.width > 0 && k.height > 0 &&
+                           !insideImage(k, k.cx, k.cy);
+    if (aspect || principal) return c;
+  }
+  return -1;
+}
+
 // The verdict on an attempt against `noise_px`, the lowest noise level that stage A of any
 // start reached (a stage A stuck in a poor minimum reads the noise too high, and would let its
 // own poor fit pass): empty when the attempt fits its training data as well as that noise
@@ -1075,6 +1095,12 @@ void judge(Attempt& at, const LearnOptions& o, double noise_px) {
       std::snprintf(buf, sizeof buf,
                     "%zu observations that the free poses of stage A explain were set aside as outliers",
                     at.clean_rejected);
+      at.verdict = buf;
+    } else if (const int c = unlikeACamera(at.model, o); c >= 0) {  // a fit that explains the data otherwise
+      const Camera& k = at.model.cameras[c];
+      std::snprintf(buf, sizeof buf,
+                    "camera %s is not a camera: fy / fx = %.2f, principal point (%.0f, %.0f) px for a %dx%d image",
+                    d.cameras[c].name.c_str(), k.fy / k.fx, k.cx, k.cy, k.width, k.height);
       at.verdict = buf;
     } else if (at.clean_rejected > 0 && at.train_mean_px > 1.1 * expect) {
       std::snprintf(buf, sizeof buf,

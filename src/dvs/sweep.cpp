@@ -3,6 +3,8 @@
 #include <atomic>
 #include <cerrno>
 #include <chrono>
+#include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <map>
@@ -165,7 +167,8 @@ SweepComparison compareSweeps(const SweepResult& now, const std::vector<SweepRow
       ++d.paired;
       const double rn = r.learned ? r.ratio() : std::nan(""), rb = b.learned ? b.ratio() : std::nan("");
       // changed beyond the CSV's 10 digits of the two errors a baseline's ratio is read from
-      d.changed += r.learned != b.learned || (r.learned && !(std::abs(rn - rb) <= 1e-7 * rb));
+      const bool changed = r.learned != b.learned || (r.learned && !(std::abs(rn - rb) <= 1e-7 * rb));
+      d.changed += changed;
       d.newly_refused += b.learned && !r.learned;
       d.newly_learned += !b.learned && r.learned;
       if (!(r.learned && b.learned)) continue;
@@ -175,7 +178,7 @@ SweepComparison compareSweeps(const SweepResult& now, const std::vector<SweepRow
       const double delta = rn - rb;
       sums[g].first += delta;
       sums[g].second += delta * delta;
-      if (!(delta <= d.worst_rise)) {
+      if (changed && !(delta <= d.worst_rise)) {
         d.worst_rise = delta;
         d.worst = (g == out.setups.size() ? r.setup.name() + ", " : std::string()) + where.str();
       }
@@ -276,6 +279,25 @@ SynthOptions sweepSynthOptions(const SweepOptions& o, const std::string& robot, 
 
 namespace {
 
+// d as dvs synth writes it and dvs learn reads it back: every pixel to 10 significant digits
+// (writeDataset; the joints keep all 17), so that a row can be looked into with those commands. (On
+// the hardest datasets the learner's path can turn on the last digits: one tag, two cameras, UR5,
+// 1 px, seed 15 was 1.33x the floor in full precision and 1.03x as written, before the learner
+// doubted such fits.)
+Dataset asWritten(Dataset d) {
+  auto ten = [](double x) {
+    char buf[32];
+    std::snprintf(buf, sizeof buf, "%.10g", x);
+    return std::strtod(buf, nullptr);
+  };
+  for (Sample& smp : d.samples)
+    for (Observation& ob : smp.obs) {
+      ob.u = ten(ob.u);
+      ob.v = ten(ob.v);
+    }
+  return d;
+}
+
 // One dataset: its world, training and held-out samples from its seed, learned and judged.
 SweepRow learnOne(const SweepOptions& o, const std::string& robot, const SweepSetup& setup, double noise,
                   std::uint64_t seed) {
@@ -288,8 +310,8 @@ SweepRow learnOne(const SweepOptions& o, const std::string& robot, const SweepSe
   std::mt19937_64 rng(seed);
   const Model truth = synthModel(so, rng);
   const Eigen::VectorXd home = synthHome(truth, so);
-  const Dataset train = synthDataset(truth, home, so, o.train_samples, rng);
-  const Dataset test = synthDataset(truth, home, so, o.test_samples, rng);
+  const Dataset train = asWritten(synthDataset(truth, home, so, o.train_samples, rng));
+  const Dataset test = asWritten(synthDataset(truth, home, so, o.test_samples, rng));
   LearnOptions lo = o.learn;
   lo.seed = seed;
   lo.progress = nullptr;

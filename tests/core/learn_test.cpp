@@ -467,10 +467,10 @@ TEST(Learn, AStuckStageADoesNotLetAPoorModelPass) {
 
 // A start that passes the judge but sets aside detections that stage A explains, and fits the
 // rest worse than the noise level, is in doubt: the other starts are tried too, and the best
-// kept. One tag, two cameras, UR5, 1 px, seed 15 (dvs sweep of seeds 9-16): its second start set
-// 7 clean detections aside with a training error 1.25x the floor's, and that model passed, 1.33x
-// the floor on new samples, forecast at 1.06x. Trying the others learns it to 1.03x; no other of
-// the 576 datasets of seeds 1-16 (scenarios/learner.yaml) changed.
+// kept. One tag, two cameras, UR5, 1 px, seed 15, in full precision (dvs sweep of seeds 9-16):
+// its second start set 7 clean detections aside with a training error 1.25x the floor's, and that
+// model passed, 1.33x the floor on new samples, forecast at 1.06x. Trying the others learns it to
+// 1.03x; no other of the 576 datasets of seeds 1-16 (scenarios/learner.yaml) changed.
 TEST(Learn, AFitThatSetsCleanDetectionsAsideTriesTheOtherStarts) {
   SynthOptions o = singleTag(2, 15);
   o.noise_px = 1.0;
@@ -479,6 +479,26 @@ TEST(Learn, AFitThatSetsCleanDetectionsAsideTriesTheOtherStarts) {
   const double r = ratioToFloor(learn(c.train, quiet(), &sum), c);
   EXPECT_LE(r, 1.10) << "forecast " << sum.expected_ratio << ", " << sum.rejected << " set aside";
   EXPECT_EQ(sum.rejected, 0u);
+}
+
+// A fit whose camera is not a camera (pixels far from square, the principal point outside the
+// image) is a failed start. One tag, two cameras, xArm 6, 1 px, seed 9, as `dvs synth --robot
+// xarm6 --planar --features 4 --seen-only --cameras 2 --noise 1 --seed 9` writes it: its first
+// start's stage A stuck at twice the noise, the fit passed with fy / fx = 0.21 and a principal
+// point 384 px above a 480 px image, the camera prior's final fit bent it to 5.1 px, and the
+// model was written 4.8x the floor, forecast 1.04x, with no word. Its other starts learn it.
+TEST(Learn, AFitWhoseCameraIsNotACameraIsAFailedStart) {
+  SynthOptions o = singleTag(2, 9);
+  o.robot = "xarm6";
+  o.noise_px = 1.0;
+  const Case c = makeCase(o, 50);
+  const Dataset written = test::asWritten(c.train, "not_a_camera");
+  const Model m = learn(written, quiet());
+  EXPECT_LE(ratioToFloor(m, c), 1.10);
+  for (const Camera& k : m.cameras) {
+    EXPECT_NEAR(k.fy / k.fx, 1.0, 0.05) << k.name;
+    EXPECT_TRUE(insideImage(k, k.cx, k.cy)) << k.name;
+  }
 }
 
 // A start whose camera loses the perspective of its views (the focal length runs off to tens of

@@ -11,6 +11,7 @@
 #include "dvs/formats.hpp"
 #include "dvs/sweep.hpp"
 #include "scratch_dir.hpp"
+#include "synth_case.hpp"
 
 namespace dvs {
 namespace {
@@ -28,7 +29,8 @@ SweepOptions tiny() {
 }
 
 // Two jobs give the rows one job gives, in the order robots x setups x noise x seeds; each row is
-// the dataset its options and seed draw (learned here again, alone), near the floor.
+// the dataset its options and seed draw, as dvs synth writes it (learned here again, alone),
+// near the floor.
 TEST(Sweep, RowsDoNotDependOnTheJobsAndAreTheDatasetsTheirSeedsDraw) {
   SweepOptions o = tiny();
   const SweepResult one = runSweep(o);
@@ -48,14 +50,14 @@ TEST(Sweep, RowsDoNotDependOnTheJobsAndAreTheDatasetsTheirSeedsDraw) {
     EXPECT_GT(one.rows[i].ratio(), 0.95);
     EXPECT_LT(one.rows[i].ratio(), 1.25);
   }
-  // the last row by hand: the same world, samples and learner
+  // the last row by hand: the same world, samples (as dvs synth writes them) and learner
   const SweepRow& last = one.rows[3];
   const SynthOptions so = sweepSynthOptions(o, "ur5", {"cloud", 2}, 0.3, last.seed);
   std::mt19937_64 rng(last.seed);
   const Model truth = synthModel(so, rng);
   const Eigen::VectorXd home = synthHome(truth, so);
-  const Dataset train = synthDataset(truth, home, so, o.train_samples, rng);
-  const Dataset test = synthDataset(truth, home, so, o.test_samples, rng);
+  const Dataset train = test::asWritten(synthDataset(truth, home, so, o.train_samples, rng), "sweep_train");
+  const Dataset test = test::asWritten(synthDataset(truth, home, so, o.test_samples, rng), "sweep_test");
   LearnOptions lo;
   lo.seed = last.seed;
   EXPECT_EQ(evaluate(learn(train, lo), test).overall.mean, last.test_mean_px);
