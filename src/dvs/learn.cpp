@@ -1274,7 +1274,7 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
     const bool better = !best || (at.verdict.empty() && !best->verdict.empty()) ||
                         (at.verdict.empty() == best->verdict.empty() && at.score < best->score);
     if (at.verdict.empty() && !at.doubt.empty())
-      rep.line("start " + std::to_string(tried) + " passed, in doubt: " + at.doubt + "; trying the next starts too");
+      rep.line("start " + std::to_string(tried) + " passed, in doubt: " + at.doubt + "; the other starts are tried too");
     if (better) best.emplace(std::move(at));
     return best->verdict.empty() && best->doubt.empty();
   };

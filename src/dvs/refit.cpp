@@ -537,10 +537,10 @@ Model refit(const Model& m0, const Dataset& d, const RefitModules& which, const 
     for (int j = 0; j < d.features; ++j) ps.freeFeature(model, j);
     mapFit(ps, 30);
   }
-  // the MAP fit, with the detections beyond its residuals' spread set aside and fitted again
   // the features the fit holds: a detection of one far from its prediction is a false one
   std::vector<char> held(d.features);
   for (int j = 0; j < d.features; ++j) held[j] = pm.index[model.offsetFeature(j)] < 0;
+  // the MAP fit, with the detections beyond its residuals' spread set aside and fitted again
   bool first_fit = true;
   auto fitWithoutOutliers = [&] {
     for (int round = 0; round < 3; ++round) {

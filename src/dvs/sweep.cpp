@@ -44,7 +44,7 @@ std::string SweepOptions::validate() const {
   }
   if (noise_px.empty()) return "no noise level";
   for (double n : noise_px)
-    if (!(n >= 0 && n <= 100)) return "noise_px must be in [0, 100]";
+    if (!(n > 0 && n <= 100)) return "noise_px must be in (0, 100] (a ratio to the noise floor needs noise)";
   if (seeds < 1) return "seeds must be at least 1";
   if (train_samples < 1 || test_samples < 1) return "train_samples and test_samples must be at least 1";
   if (features < 1 || features > 64) return "features must be 1 to 64";
@@ -213,7 +213,7 @@ SweepOptions loadSweepSpec(const std::string& path) {
       o.robots.push_back(yaml::asString(ci, v[i]));
       SweepOptions one;
       one.robots = {o.robots.back()};
-      if (const std::string e = one.validate(); !e.empty()) yaml::fail(ci, v[i], "'" + ci.path + "': " + e);
+      if (const std::string err = one.validate(); !err.empty()) yaml::fail(ci, v[i], "'" + ci.path + "': " + err);
     }
   }
   if (const YAML::Node v = list("setups"); v.IsDefined()) {
@@ -234,8 +234,9 @@ SweepOptions loadSweepSpec(const std::string& path) {
     const Eigen::VectorXd x = yaml::asVector(c.key("noise_px"), v, -1);
     o.noise_px.assign(x.data(), x.data() + x.size());
     for (std::size_t i = 0; i < o.noise_px.size(); ++i)
-      if (!(o.noise_px[i] >= 0 && o.noise_px[i] <= 100))
-        yaml::fail(c.key("noise_px").index(i), v[i], "'" + c.key("noise_px").index(i).path + "' must be in [0, 100] px");
+      if (!(o.noise_px[i] > 0 && o.noise_px[i] <= 100))
+        yaml::fail(c.key("noise_px").index(i), v[i],
+                   "'" + c.key("noise_px").index(i).path + "' must be in (0, 100] px (a ratio to the noise floor needs noise)");
   }
   o.seeds = yaml::optInt(c, n, "seeds", o.seeds, 1, 1000);
   o.train_samples = yaml::optInt(c, n, "train_samples", o.train_samples, 1, kMaxRunSamples);
@@ -251,7 +252,7 @@ SweepOptions loadSweepSpec(const std::string& path) {
     if (!(o.babble_rad > 0 && o.babble_rad <= 3))
       yaml::fail(cw.key("babble_rad"), w["babble_rad"], "'sweep.world.babble_rad' must be in (0, 3] rad");
   }
-  if (const std::string e = o.validate(); !e.empty()) yaml::fail(c, n, "sweep: " + e);
+  if (const std::string err = o.validate(); !err.empty()) yaml::fail(c, n, "sweep: " + err);
   return o;
 }
 

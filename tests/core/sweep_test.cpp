@@ -195,7 +195,8 @@ TEST_F(SweepSpec, ReadsTheShippedFileAndNamesEveryBadKey) {
   EXPECT_EQ(error("sweep:\n  robots: [ur5, puma]\n"), ":2: 'sweep.robots[1]': unknown robot 'puma' (known: ur5, xarm6, baxter, random)");
   EXPECT_EQ(error("sweep:\n  setups:\n    - {marker: ball}\n"),
             ":3: 'sweep.setups[0].marker': unknown marker 'ball' (known: tag, cube, cloud)");
-  EXPECT_EQ(error("sweep:\n  noise_px: [0.3, -1]\n"), ":2: 'sweep.noise_px[1]' must be in [0, 100] px");
+  EXPECT_EQ(error("sweep:\n  noise_px: [0.3, 0]\n"),
+            ":2: 'sweep.noise_px[1]' must be in (0, 100] px (a ratio to the noise floor needs noise)");
   EXPECT_EQ(error("sweep:\n  world: {drop_rate: 1}\n"), ":2: 'sweep.world.drop_rate' must be in [0, 1)");
 }
 
