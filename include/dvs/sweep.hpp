@@ -15,6 +15,9 @@
 
 namespace dvs {
 
+/// Issue 7's bound: every dataset learned within this ratio to the noise floor.
+inline constexpr double kSweepTargetRatio = 1.10;
+
 /// What is on the end effector, and how many cameras look at it.
 struct SweepSetup {
   /// "tag": the 4 corners of one square tag (coplanar), in the samples that see it, as dvs
@@ -24,6 +27,7 @@ struct SweepSetup {
   int cameras = 2;  ///< 1..4
   /// "tag, 1 camera"
   std::string name() const;
+  bool operator==(const SweepSetup& o) const { return marker == o.marker && cameras == o.cameras; }
 };
 
 struct SweepOptions {
@@ -43,6 +47,8 @@ struct SweepOptions {
   std::string validate() const;
   /// The datasets it makes: robots x setups x noise levels x seeds.
   std::size_t count() const;
+  /// The index of s in `setups`; setups.size() when it is not there.
+  std::size_t setupIndex(const SweepSetup& s) const;
 };
 
 /// One dataset and its learned model.

@@ -82,7 +82,7 @@ dvs::app::CommandRegistrar sweep_command(
              "td:first-child{text-align:left}.ok{background:#dfd}.bad{background:#fdd}</style></head><body>\n"
              "<h1>The learner over many datasets: "
           << dvs::app::htmlEscape(a->spec) << "</h1>\n"
-          << dvs::app::sweepHtml(r, o, scratch) << (cmp ? dvs::app::comparisonHtml(*cmp, a->baseline) : std::string())
+          << dvs::app::sweepHtml(r, o, summary, scratch) << (cmp ? dvs::app::comparisonHtml(*cmp, a->baseline) : std::string())
           << "<p style='color:#777'>Written by <code>dvs sweep</code>; every dataset is a row of sweep.csv.</p>"
              "</body></html>\n";
         std::error_code ec;

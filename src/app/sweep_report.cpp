@@ -13,7 +13,7 @@
 namespace dvs::app {
 namespace {
 
-constexpr double kTarget = 1.10;  // issue 7: every dataset within 1.10x the noise floor
+constexpr double kTarget = kSweepTargetRatio;
 
 // The datasets of one group and what they gave.
 struct Group {
@@ -66,9 +66,7 @@ nlohmann::json sweepSummary(const SweepResult& r, const SweepOptions& o) {
   std::map<std::tuple<std::size_t, std::size_t, std::size_t>, Group> per_group;  // setup, robot, noise
   nlohmann::json refusals = nlohmann::json::array();
   for (const SweepRow& row : r.rows) {
-    const auto si = static_cast<std::size_t>(std::find_if(o.setups.begin(), o.setups.end(), [&](const SweepSetup& s) {
-                                                return s.marker == row.setup.marker && s.cameras == row.setup.cameras;
-                                              }) - o.setups.begin());
+    const std::size_t si = o.setupIndex(row.setup);
     const auto ri = static_cast<std::size_t>(std::find(o.robots.begin(), o.robots.end(), row.robot) - o.robots.begin());
     const auto ni =
         static_cast<std::size_t>(std::find(o.noise_px.begin(), o.noise_px.end(), row.noise_px) - o.noise_px.begin());
@@ -104,7 +102,7 @@ nlohmann::json sweepSummary(const SweepResult& r, const SweepOptions& o) {
   return out;
 }
 
-std::string sweepHtml(const SweepResult& r, const SweepOptions& o, const std::string& dir) {
+std::string sweepHtml(const SweepResult& r, const SweepOptions& o, const nlohmann::json& s, const std::string& dir) {
   std::ostringstream h;
   h << "<p>Each dataset: a synthetic world from its seed (the arm, the cameras looking at the marker, pixel noise, "
     << o.drop_rate * 100 << "% of the detections dropped), " << o.train_samples << " babbled samples to learn from and "
@@ -128,9 +126,7 @@ std::string sweepHtml(const SweepResult& r, const SweepOptions& o, const std::st
       for (std::size_t ri = 0; ri <= o.robots.size(); ++ri) {
         for (const SweepRow& row : r.rows) {
           if (ri < o.robots.size() ? (row.robot != o.robots[ri] || !row.learned) : row.learned) continue;
-          const auto si = std::find_if(o.setups.begin(), o.setups.end(), [&](const SweepSetup& x) {
-                            return x.marker == row.setup.marker && x.cameras == row.setup.cameras;
-                          }) - o.setups.begin();
+          const std::size_t si = o.setupIndex(row.setup);
           const auto rb = std::find(o.robots.begin(), o.robots.end(), row.robot) - o.robots.begin();
           const auto ni = std::find(o.noise_px.begin(), o.noise_px.end(), row.noise_px) - o.noise_px.begin();
           const double width = 0.7, slot = width / static_cast<double>(o.robots.size() * o.noise_px.size());
@@ -166,7 +162,6 @@ std::string sweepHtml(const SweepResult& r, const SweepOptions& o, const std::st
   } else if (!gnuplot) {
     h << "<p>(gnuplot is not installed: no plot.)</p>\n";
   }
-  const nlohmann::json s = sweepSummary(r, o);
   // a group's cells: datasets, refused, mean and max ratio, above the target, forecast, time
   auto number = [](const nlohmann::json& x, int digits) {
     return x.is_number() ? fixedText(x.get<double>(), digits) : std::string("-");

@@ -14,8 +14,10 @@ namespace dvs::app {
 /// dataset, and every refusal with its reason.
 nlohmann::json sweepSummary(const SweepResult& r, const SweepOptions& o);
 
-/// The report's body; `dir` (must exist) is gnuplot's scratch folder.
-std::string sweepHtml(const SweepResult& r, const SweepOptions& o, const std::string& dir);
+/// The report's body from the rows and their sweepSummary(); `dir` (must exist) is gnuplot's
+/// scratch folder.
+std::string sweepHtml(const SweepResult& r, const SweepOptions& o, const nlohmann::json& summary,
+                      const std::string& dir);
 
 /// A sweep against a baseline (dvs::compareSweeps): summary.json's "baseline", the report's
 /// section, and one line per setup for a person ("tag, 1 camera: 17 of 72 changed, ...").

@@ -41,6 +41,9 @@ std::vector<int> plannedOrder(const Model& old, const Dataset& cand, const Refit
   return planSamples(old, qs, t, count);
 }
 
+// the range validate() and the file's reader both hold a moved camera's bump_scale to
+bool bumpScaleOk(double k) { return k > 0 && k <= 100; }
+
 }  // namespace
 
 std::string toString(SampleChoice c) { return c == SampleChoice::Planned ? "planned" : "random"; }
@@ -61,7 +64,7 @@ std::string AdaptationOptions::validate() const {
   if (const std::string e = prior.validate(); !e.empty()) return e;
   if (sampling.empty()) return "no sampling";
   if (candidates < 1) return "candidates must be at least 1";
-  if (!(bump_scale > 0 && bump_scale <= 100)) return "bump_scale must be above 0 and at most 100";
+  if (!bumpScaleOk(bump_scale)) return "bump_scale must be above 0 and at most 100";
   for (SampleChoice c : sampling)
     if (c == SampleChoice::Planned)
       for (int n : new_samples)
@@ -142,7 +145,7 @@ AdaptationOptions loadAdaptationSpec(const std::string& path) {
   }
   o.candidates = yaml::optInt(c, n, "candidates", o.candidates, 1, kMaxRunSamples);
   o.bump_scale = yaml::optDouble(c, n, "bump_scale", o.bump_scale);
-  if (!(o.bump_scale > 0 && o.bump_scale <= 100))
+  if (!bumpScaleOk(o.bump_scale))
     yaml::fail(c.key("bump_scale"), n["bump_scale"], "'adaptation.bump_scale' must be above 0 and at most 100");
   if (n["new_samples"].IsDefined()) {
     const Eigen::VectorXd v = yaml::asVector(c.key("new_samples"), n["new_samples"], -1);

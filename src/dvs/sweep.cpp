@@ -1,26 +1,38 @@
 #include "dvs/sweep.hpp"
 
+#include <algorithm>
 #include <atomic>
 #include <cerrno>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
 #include <fstream>
 #include <map>
-#include <tuple>
-#include <cmath>
 #include <mutex>
 #include <random>
 #include <sstream>
 #include <stdexcept>
 #include <thread>
+#include <tuple>
 
 #include "dvs/evaluate.hpp"
 #include "dvs/scenario.hpp"
+#include "csv.hpp"
 #include "dvs/yaml_util.hpp"
 
 namespace dvs {
+
+namespace {
+// the ranges validate() and the file's reader both hold the options to
+bool noiseOk(double n) { return n > 0 && n <= 100; }  // a ratio to the noise floor needs noise
+bool dropOk(double r) { return r >= 0 && r < 1; }
+bool babbleOk(double rad) { return rad > 0 && rad <= 3; }
+const std::string kSweepCsvHeader =
+    "robot,marker,cameras,noise_px,seed,learned,ratio,forecast_ratio,train_mean_px,test_mean_px,floor_px,rejected,"
+    "starts,seconds";
+}  // namespace
 
 std::string SweepSetup::name() const {
   return marker + ", " + std::to_string(cameras) + (cameras == 1 ? " camera" : " cameras");
@@ -44,12 +56,12 @@ std::string SweepOptions::validate() const {
   }
   if (noise_px.empty()) return "no noise level";
   for (double n : noise_px)
-    if (!(n > 0 && n <= 100)) return "noise_px must be in (0, 100] (a ratio to the noise floor needs noise)";
+    if (!noiseOk(n)) return "noise_px must be in (0, 100] (a ratio to the noise floor needs noise)";
   if (seeds < 1) return "seeds must be at least 1";
   if (train_samples < 1 || test_samples < 1) return "train_samples and test_samples must be at least 1";
   if (features < 1 || features > 64) return "features must be 1 to 64";
-  if (!(drop_rate >= 0 && drop_rate < 1)) return "drop_rate must be in [0, 1)";
-  if (!(babble_rad > 0 && babble_rad <= 3)) return "babble_rad must be in (0, 3] rad";
+  if (!dropOk(drop_rate)) return "drop_rate must be in [0, 1)";
+  if (!babbleOk(babble_rad)) return "babble_rad must be in (0, 3] rad";
   if (jobs < 1 || jobs > 64) return "jobs must be 1 to 64";
   if (const std::string e = learn.validate(); !e.empty()) return "learn: " + e;
   return "";
@@ -59,11 +71,14 @@ std::size_t SweepOptions::count() const {
   return robots.size() * setups.size() * noise_px.size() * static_cast<std::size_t>(std::max(0, seeds));
 }
 
+std::size_t SweepOptions::setupIndex(const SweepSetup& s) const {
+  return static_cast<std::size_t>(std::find(setups.begin(), setups.end(), s) - setups.begin());
+}
+
 std::string SweepResult::csv() const {
   std::ostringstream s;
   s.precision(10);  // a baseline read back compares to 1e-7 (compareSweeps)
-  s << "robot,marker,cameras,noise_px,seed,learned,ratio,forecast_ratio,train_mean_px,test_mean_px,floor_px,rejected,"
-       "starts,seconds\n";
+  s << kSweepCsvHeader << "\n";
   auto num = [&](double x) {
     if (std::isfinite(x)) s << x;
     else s << "nan";
@@ -88,51 +103,43 @@ std::string SweepResult::csv() const {
 std::vector<SweepRow> readSweepCsv(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw FormatError(path + ": cannot read (" + std::strerror(errno) + ")");
-  const std::string header =
-      "robot,marker,cameras,noise_px,seed,learned,ratio,forecast_ratio,train_mean_px,test_mean_px,floor_px,rejected,"
-      "starts,seconds";
+  const std::vector<std::string> header = detail::splitCsv(kSweepCsvHeader);
   std::vector<SweepRow> rows;
-  std::string text;
-  int line = 0;
-  while (std::getline(in, text)) {
-    ++line;
-    if (!text.empty() && text.back() == '\r') text.pop_back();
-    if (line == 1) {
-      if (text != header) throw FormatError(path + ":1: not a sweep.csv of dvs sweep (its header is '" + header + "')");
-      continue;
-    }
-    if (text.empty()) continue;
-    std::vector<std::string> f;
-    std::stringstream ss(text);
-    for (std::string x; std::getline(ss, x, ',');) f.push_back(x);
-    if (f.size() != 14)
-      throw FormatError(path + ":" + std::to_string(line) + ": " + std::to_string(f.size()) + " columns, expected 14");
-    auto number = [&](std::size_t k) {
-      if (f[k] == "nan") return std::nan("");
-      char* end = nullptr;
-      const double v = std::strtod(f[k].c_str(), &end);
-      if (f[k].empty() || *end != '\0' || !std::isfinite(v))
-        throw FormatError(path + ":" + std::to_string(line) + ": column " + std::to_string(k + 1) + ": '" + f[k] +
-                          "' is not a number");
-      return v;
-    };
-    SweepRow r;
-    r.robot = f[0];
-    r.setup.marker = f[1];
-    r.setup.cameras = static_cast<int>(number(2));
-    r.noise_px = number(3);
-    r.seed = static_cast<std::uint64_t>(number(4));
-    r.learned = number(5) != 0;
-    number(6);  // the ratio: test_mean_px / floor_px, read from those two
-    r.forecast_ratio = number(7);
-    r.train_mean_px = number(8);
-    r.test_mean_px = number(9);
-    r.floor_px = number(10);
-    r.rejected = static_cast<std::size_t>(number(11));
-    r.starts = static_cast<int>(number(12));
-    r.seconds = number(13);
-    rows.push_back(r);
-  }
+  detail::forEachCsvRow(
+      in,
+      [&](const std::vector<std::string>& f) {
+        if (f != header)
+          throw FormatError(path + ":1: not a sweep.csv of dvs sweep (its header is '" + kSweepCsvHeader + "')");
+        return true;
+      },
+      [&](int line, const std::vector<std::string>& f) {
+        if (f.size() != header.size())
+          throw FormatError(path + ":" + std::to_string(line) + ": " + std::to_string(f.size()) + " columns, expected " +
+                            std::to_string(header.size()));
+        auto number = [&](std::size_t k) {
+          double v = std::nan("");
+          if (f[k] != "nan" && !detail::parseNumber(f[k], v))
+            throw FormatError(path + ":" + std::to_string(line) + ": column " + std::to_string(k + 1) + ": '" + f[k] +
+                              "' is not a number");
+          return v;
+        };
+        SweepRow r;
+        r.robot = f[0];
+        r.setup.marker = f[1];
+        r.setup.cameras = static_cast<int>(number(2));
+        r.noise_px = number(3);
+        r.seed = static_cast<std::uint64_t>(number(4));
+        r.learned = number(5) != 0;
+        number(6);  // the ratio: test_mean_px / floor_px, read from those two
+        r.forecast_ratio = number(7);
+        r.train_mean_px = number(8);
+        r.test_mean_px = number(9);
+        r.floor_px = number(10);
+        r.rejected = static_cast<std::size_t>(number(11));
+        r.starts = static_cast<int>(number(12));
+        r.seconds = number(13);
+        rows.push_back(r);
+      });
   return rows;
 }
 
@@ -148,7 +155,6 @@ SweepComparison compareSweeps(const SweepResult& now, const std::vector<SweepRow
   out.all.setup = "all";
   // sums of the deltas and their squares, per setup and for all
   std::vector<std::pair<double, double>> sums(out.setups.size() + 1, {0.0, 0.0});
-  constexpr double kTarget = 1.10;
   for (const SweepRow& r : now.rows) {
     const auto it = was.find(key(r));
     if (it == was.end()) {
@@ -156,8 +162,7 @@ SweepComparison compareSweeps(const SweepResult& now, const std::vector<SweepRow
       continue;
     }
     const SweepRow& b = *it->second;
-    std::size_t si = 0;
-    while (si < o.setups.size() && !(o.setups[si].marker == r.setup.marker && o.setups[si].cameras == r.setup.cameras)) ++si;
+    const std::size_t si = o.setupIndex(r.setup);
     std::ostringstream where;
     where << r.robot << ", " << r.noise_px << " px, seed " << r.seed;
     std::vector<std::size_t> groups{out.setups.size()};  // all, and the setup's own
@@ -173,8 +178,8 @@ SweepComparison compareSweeps(const SweepResult& now, const std::vector<SweepRow
       d.newly_learned += !b.learned && r.learned;
       if (!(r.learned && b.learned)) continue;
       ++d.both_learned;
-      d.newly_above += rb <= kTarget && rn > kTarget;
-      d.newly_within += rb > kTarget && rn <= kTarget;
+      d.newly_above += rb <= kSweepTargetRatio && rn > kSweepTargetRatio;
+      d.newly_within += rb > kSweepTargetRatio && rn <= kSweepTargetRatio;
       const double delta = rn - rb;
       sums[g].first += delta;
       sums[g].second += delta * delta;
@@ -234,7 +239,7 @@ SweepOptions loadSweepSpec(const std::string& path) {
     const Eigen::VectorXd x = yaml::asVector(c.key("noise_px"), v, -1);
     o.noise_px.assign(x.data(), x.data() + x.size());
     for (std::size_t i = 0; i < o.noise_px.size(); ++i)
-      if (!(o.noise_px[i] > 0 && o.noise_px[i] <= 100))
+      if (!noiseOk(o.noise_px[i]))
         yaml::fail(c.key("noise_px").index(i), v[i],
                    "'" + c.key("noise_px").index(i).path + "' must be in (0, 100] px (a ratio to the noise floor needs noise)");
   }
@@ -246,10 +251,10 @@ SweepOptions loadSweepSpec(const std::string& path) {
     yaml::requireMap(cw, w, {"features", "drop_rate", "babble_rad"});
     o.features = yaml::optInt(cw, w, "features", o.features, 1, 64);
     o.drop_rate = yaml::optDouble(cw, w, "drop_rate", o.drop_rate);
-    if (!(o.drop_rate >= 0 && o.drop_rate < 1))
+    if (!dropOk(o.drop_rate))
       yaml::fail(cw.key("drop_rate"), w["drop_rate"], "'sweep.world.drop_rate' must be in [0, 1)");
     o.babble_rad = yaml::optDouble(cw, w, "babble_rad", o.babble_rad);
-    if (!(o.babble_rad > 0 && o.babble_rad <= 3))
+    if (!babbleOk(o.babble_rad))
       yaml::fail(cw.key("babble_rad"), w["babble_rad"], "'sweep.world.babble_rad' must be in (0, 3] rad");
   }
   if (const std::string err = o.validate(); !err.empty()) yaml::fail(c, n, "sweep: " + err);
