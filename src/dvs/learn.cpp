@@ -1145,7 +1145,8 @@ std::vector<ChainProblem::Free::AxisPrior> axesNearDesign(const Attempt& at, con
 }
 
 // The fit made again with the arm's axes drawn to its design (above) and every camera drawn to
-// how cameras are made (LearnOptions::camera_aspect_tolerance and the two after it).
+// how cameras are made (LearnOptions::camera_aspect_tolerance and the two after it). Each start
+// that passes the judge is drawn so, and judged again (learn()'s attempt).
 void drawToDesign(Attempt& at, const LearnOptions& o, const Reporter& rep) {
   if (!at.fitted_c || !(at.noise_px > 0)) return;
   const auto t0 = Clock::now();
@@ -1270,12 +1271,31 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
       if (best) judge(*best, o, noise_px);  // a lower noise level may show the best so far is poor
     }
     judge(at, o, noise_px);
-    if (!at.verdict.empty()) rep.line("start " + std::to_string(tried) + " failed: " + at.verdict);
-    const bool better = !best || (at.verdict.empty() && !best->verdict.empty()) ||
-                        (at.verdict.empty() == best->verdict.empty() && at.score < best->score);
-    if (at.verdict.empty() && !at.doubt.empty())
-      rep.line("start " + std::to_string(tried) + " passed, in doubt: " + at.doubt + "; the other starts are tried too");
-    if (better) best.emplace(std::move(at));
+    // A fit that passes is drawn to the design (drawToDesign), and judged again as drawn: the
+    // judge looks at the data's own fit first, since the draw can make a start that is not a
+    // camera look like one. When the drawn fit fails, the data contradict the design's
+    // tolerances, and the data's own fit is kept.
+    std::optional<Attempt> drawn;
+    if (at.verdict.empty()) {
+      drawn.emplace(at);
+      drawToDesign(*drawn, o, rep);
+      judge(*drawn, o, noise_px);
+      if (drawn->verdict.empty()) {
+        if (drawn->doubt.empty()) drawn->doubt = at.doubt;
+      } else {
+        at.warnings.push_back("drawn to the arm's design and to how cameras are made, the fit failed (" +
+                              drawn->verdict + "): the data's own fit is kept");
+        rep.line("the data's own fit is kept: drawn to the design, " + drawn->verdict);
+        drawn.reset();
+      }
+    }
+    Attempt& kept = drawn ? *drawn : at;
+    if (!kept.verdict.empty()) rep.line("start " + std::to_string(tried) + " failed: " + kept.verdict);
+    const bool better = !best || (kept.verdict.empty() && !best->verdict.empty()) ||
+                        (kept.verdict.empty() == best->verdict.empty() && kept.score < best->score);
+    if (kept.verdict.empty() && !kept.doubt.empty())
+      rep.line("start " + std::to_string(tried) + " passed, in doubt: " + kept.doubt + "; the other starts are tried too");
+    if (better) best.emplace(std::move(kept));
     return best->verdict.empty() && best->doubt.empty();
   };
   // each camera's starts, made once (the retries below take them again)
@@ -1365,7 +1385,6 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
                                 std::to_string(tried) +
                                 " start(s); collect more samples, or features seen together from more directions "
                                 "(a marker with tags on several faces)");
-  drawToDesign(at, o, rep);
   for (const ChainProblem::Free::AxisPrior& p : at.free.axis_priors) sum.axes.push_back(chain::toString(p.geometry));
   // A feature seen less than twice has no position of its own. A corner whose three tag-mates
   // have one is placed by its square: the parallelogram where stage C's square terms drew it.

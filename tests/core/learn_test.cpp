@@ -525,6 +525,39 @@ TEST(Learn, AStartThatLostThePerspectiveIsAFailedStart) {
   }
 }
 
+// The model is written as drawn to the design (the arm's axes, how cameras are made), so it is
+// judged as drawn; when the draw makes the fit fail, the data contradict the design and their
+// own fit is kept, with a warning. A camera whose principal point is 20% of the width off the
+// centre (a sensor read through a window), learned with a principal-point tolerance of 0.01% of
+// the width: the drawn fit put it at the centre, 0.6 px of training error for 0.38 px of noise,
+// and was written at 1.99x and 2.07x the floor with no word.
+TEST(Learn, AFitTheDesignBendsFromTheDataIsNotWritten) {
+  for (std::uint64_t seed : {1, 2}) {
+    SynthOptions o;
+    o.robot = "ur5";
+    o.features = 12;
+    o.marker_cube = true;
+    o.cameras = 2;
+    o.noise_px = 0.3;
+    o.seed = seed;
+    std::mt19937_64 rng(o.seed);
+    Case c;
+    c.truth = synthModel(o, rng);
+    c.truth.cameras[0].cx += 0.2 * c.truth.cameras[0].width;
+    const Eigen::VectorXd home = synthHome(c.truth, o);
+    c.train = synthDataset(c.truth, home, o, 50, rng);
+    c.test = synthDataset(c.truth, home, o, 100, rng);
+    LearnOptions lo = quiet();
+    lo.camera_principal_tolerance = 1e-4;
+    LearnSummary sum;
+    const Model m = learn(c.train, lo, &sum);
+    EXPECT_LE(ratioToFloor(m, c), 1.10) << "seed " << seed;
+    EXPECT_TRUE(std::any_of(sum.warnings.begin(), sum.warnings.end(),
+                            [](const std::string& w) { return w.find("the data's own fit is kept") != std::string::npos; }))
+        << "seed " << seed;
+  }
+}
+
 TEST(Learn, AblationsRunAndTheFullMethodIsAtLeastAsGood) {
   SynthOptions o;
   o.seed = 31;
