@@ -142,6 +142,17 @@ struct LearnSummary {
 /// (too few samples: says how many are needed; no start found; every start failed: says why).
 Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary = nullptr);
 
+/// learn()'s fit from `start` alone instead of the starts learn() makes from the detections:
+/// stage A (its free poses read the noise level), then stage C from `start` itself (no stage B:
+/// the kinematics are given), the outlier rounds, the draw to the design, the judge and the
+/// forecast. For a model of the same arm, cameras and features learned before (a warm start), or
+/// the true model of a synthetic dataset (the optimum nearest the truth: how far the data alone
+/// take the learner, dvs sweep's truth_start). The gauge is start's: its first camera holds the
+/// world frame, its features the scale. Throws std::invalid_argument as learn() does, when `start` has
+/// another number of joints, cameras or features than d, or when the fit from it fails the judge
+/// (no other start is tried).
+Model learnFrom(const Model& start, const Dataset& d, const LearnOptions& o, LearnSummary* summary = nullptr);
+
 /// Smallest number of usable samples the learner accepts for this dataset's shape.
 int minimumSamples(const Dataset& d);
 

@@ -1,6 +1,7 @@
 // dvs learn: the staged learning of section III from a dataset file.
 #include <cstdio>
 #include <iostream>
+#include <optional>
 #include <nlohmann/json.hpp>
 
 #include "commands.hpp"
@@ -76,7 +77,7 @@ int learnNet(const dvs::Dataset& d, const std::string& data_path, const std::str
 }
 
 struct LearnArgs {
-  std::string data, out, method = "dvs";
+  std::string data, out, method = "dvs", start;
   dvs::LearnOptions o;
   double focal = 0;
   std::string lens = "auto";
@@ -119,20 +120,36 @@ dvs::app::CommandRegistrar learn_command("learn", "Learn a model (kinematics, st
                "toward how cameras are made (square pixels to 1%, the principal point at the image centre to 3% of "
                "the width, a lens's tangential distortion to 0.01): leave that out for a camera that is not so, e.g. "
                "an image cropped off its centre");
+  app.add_option("--start", a->start,
+                 "a model of the same arm, cameras and features to fit from, instead of the starts made from the "
+                 "detections: a model learned before (a warm start), or a synthetic dataset's true model (dvs synth "
+                 "--truth-out: how far the data alone take the fit). The model keeps its gauge; no other start is "
+                 "tried");
   app.add_flag("--quiet", a->quiet, "no progress or summaries");
   return [a]() {
     dvs::parseLens(a->lens, &a->o.lens);  // checked by CLI11 above
     a->o.axis_tolerance_rad = dvs::degToRad(a->axis_tolerance_deg);
     if (a->no_camera_prior)
       a->o.camera_aspect_tolerance = a->o.camera_principal_tolerance = a->o.lens_tangential_tolerance = 0;
-    dvs::checkOutputPath(a->out, {a->data});
+    dvs::checkOutputPath(a->out, a->start.empty() ? std::vector<std::string>{a->data}
+                                                  : std::vector<std::string>{a->data, a->start});
+    if (!a->start.empty() && dvs::isNetMethod(a->method))
+      throw std::invalid_argument("--start is a model to fit from: --method " + a->method + " trains a network");
     const dvs::Dataset d = dvs::readDataset(a->data);
     if (dvs::isNetMethod(a->method)) return learnNet(d, a->data, a->out, a->method, a->o.seed, a->quiet);
+    const std::optional<dvs::Model> start =
+        a->start.empty() ? std::nullopt : std::optional<dvs::Model>(dvs::readModel(a->start));
     dvs::parseLearnMethod(a->method, &a->o.method);  // checked by CLI11 above
     if (a->focal > 0) a->o.focal_hint = a->focal;
     if (!a->quiet) a->o.progress = dvs::app::learnProgressOnStderr();
     dvs::LearnSummary s;
-    const dvs::Model m = dvs::learn(d, a->o, &s);
+    dvs::Model m;
+    try {
+      m = start ? dvs::learnFrom(*start, d, a->o, &s) : dvs::learn(d, a->o, &s);
+    } catch (const std::invalid_argument& e) {
+      if (!start) throw;
+      throw std::invalid_argument("--start " + a->start + ": " + e.what());
+    }
     nlohmann::json extra;
     extra["learned"] = {{"method", dvs::toString(a->o.method)},
                         {"seed", a->o.seed},
@@ -157,8 +174,10 @@ dvs::app::CommandRegistrar learn_command("learn", "Learn a model (kinematics, st
       extra["learned"]["camera_expected_ratio"] = dvs::app::jsonNumbers(s.camera_expected_ratio);
     // features training could not place: dvs eval reports them apart
     if (!s.unplaced_features.empty()) extra["unplaced_features"] = s.unplaced_features;
-    extra["gauge"] = "world = frame of the reference camera; features have unit RMS radius; joint 1 theta/d and the "
-                     "last DH link are zero";
+    if (start) extra["learned"]["start"] = a->start;
+    extra["gauge"] = start ? "that of the start model, " + a->start
+                           : "world = frame of the reference camera; features have unit RMS radius; joint 1 theta/d "
+                             "and the last DH link are zero";
     for (const auto& st : s.stages)
       extra["learned"]["stages"].push_back({{"name", st.name},
                                             {"cost_before", st.cost_before},

@@ -161,6 +161,8 @@ struct Start {
   std::string line;
   double cost = HUGE_VAL;  // after the brief refinement on the camera's pixels
   bool pixel_weighted_b = false;  // stage B weighs each view's target errors as its pixels tell them
+  // a whole model (learnFrom): stage A reads the noise, stage C starts from it (no stage B)
+  bool whole = false;
 };
 
 // The initial models from camera c alone: factorisation, then candidates over both reflection
@@ -863,6 +865,7 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
   const Gauge& g = st.g;
   double delta = o.huber_px;
   placeOtherCameras(ob, g, delta, model, rep);
+  const Model given = model;
   const std::size_t nobs = ob.numActive();
   std::vector<double> errA;  // stage-A error per observation
   std::vector<int> countA;   // active observations per sample in stage A
@@ -895,12 +898,13 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
       at.stages.push_back(runStage(name, B, xb, o, 1e9, samples.size() * d.features, rep, {0, o.max_iterations / 4, -1}));
       return B.modelAt(xb);
     };
-    Model kin = stageB("B");
+    Model kin = given;
+    if (!st.whole) kin = stageB("B");
     // A view of few features (one face of a marker: four coplanar corners) has two pose
     // solutions, and stage A may hold the wrong one: re-pose every sample from the kinematics'
     // prediction (the solution the kinematics agree with), polish stage A from there, and fit
     // the kinematics again.
-    for (int round = 0; round < 2; ++round) {
+    for (int round = 0; round < 2 && !st.whole; ++round) {
       Workspace wk(kin);
       std::vector<Iso3> cTw(model.numCameras());
       for (int c = 0; c < model.numCameras(); ++c) cTw[c] = poseToIso(model.cameras[c].extrinsics);
@@ -1244,7 +1248,10 @@ bool startFromCameraAlone(const Dataset& d, int c, const LearnOptions& o, Start&
 
 }  // namespace
 
-Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
+namespace {
+
+// learn() (from == nullptr) and learnFrom(): the starts differ, the rest is one.
+Model learnImpl(const Dataset& d, const LearnOptions& o, LearnSummary* summary, const Model* from) {
   const auto t0 = Clock::now();
   if (const std::string e = o.validate(); !e.empty()) throw std::invalid_argument(e);
   LearnSummary sum;
@@ -1314,8 +1321,18 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
     return *cs;
   };
   bool done = false;
+  if (from) {
+    Start st;
+    st.model = *from;
+    for (int c = 0; c < d.numCameras(); ++c) st.model.cameras[c].name = d.cameras[c].name;
+    st.g = startGauge(st.model, 0, ob.numActive());
+    st.line = "init: the given model (stage A reads the noise; stage C starts from the model)";
+    st.whole = true;
+    attempt(st);
+    done = true;  // no other start
+  }
   for (int c : order) {
-    if (ob.per_camera[c] < 12 || tried >= o.max_starts) break;
+    if (done || ob.per_camera[c] < 12 || tried >= o.max_starts) break;
     CameraStarts& cs = startsOf(c);
     if (!cs.ok) continue;
     for (const Start& st : cs.starts) {
@@ -1380,6 +1397,8 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
     }
   if (!best) throw std::invalid_argument("could not initialise the model from the data: " + why);
   Attempt& at = *best;
+  if (!at.verdict.empty() && from)
+    throw std::invalid_argument("the fit from the given model failed: " + at.verdict);
   if (!at.verdict.empty())
     throw std::invalid_argument("the data did not determine the model: " + at.verdict + " after " +
                                 std::to_string(tried) +
@@ -1458,6 +1477,30 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
   for (const std::string& w : sum.warnings) rep.line("warning: " + w);
   if (summary) *summary = sum;
   return at.model;
+}
+
+}  // namespace
+
+Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
+  return learnImpl(d, o, summary, nullptr);
+}
+
+Model learnFrom(const Model& start, const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
+  start.validate();
+  if (start.dof() != d.dof || start.numCameras() != d.numCameras() || start.numFeatures() != d.features)
+    throw std::invalid_argument("the start model has " + std::to_string(start.dof()) + " joints, " +
+                                std::to_string(start.numCameras()) + " camera(s) and " +
+                                std::to_string(start.numFeatures()) + " features; the dataset " +
+                                std::to_string(d.dof) + ", " + std::to_string(d.numCameras()) + " and " +
+                                std::to_string(d.features));
+  for (int c = 0; c < d.numCameras(); ++c)
+    if (start.cameras[c].width != d.cameras[c].width || start.cameras[c].height != d.cameras[c].height)
+      throw std::invalid_argument("the start model's camera " + std::to_string(c) + " is " +
+                                  std::to_string(start.cameras[c].width) + "x" +
+                                  std::to_string(start.cameras[c].height) + " px, the dataset's " +
+                                  d.cameras[c].name + " " + std::to_string(d.cameras[c].width) + "x" +
+                                  std::to_string(d.cameras[c].height));
+  return learnImpl(d, o, summary, &start);
 }
 
 }  // namespace dvs

@@ -71,6 +71,25 @@ run learn_tag "$DVS" learn --data tag.jsonl --out tag_model.json
   bad "learn, one tag: exit $rc, no warning about camera cam0: $(grep -E 'forecast|warning' learn_tag.log)"
 python3 -c 'import json, sys; r = json.load(open("tag_model.json"))["learned"]["camera_expected_ratio"]; print(r); sys.exit(0 if len(r) == 2 and r[0] > 1.25 > r[1] else 1)' &&
   ok || bad "tag_model.json: no learned.camera_expected_ratio with camera 0 above 1.25"
+# --start: the fit from a model learned before stays where it is (one start, the same training
+# error to 1e-4 px), from the true model too; the start model's gauge is named; a start of
+# another shape is refused by its file, and no model is written
+run learn_warm "$DVS" learn --data train.jsonl --out warm.json --start model.json
+[ "$rc" -eq 0 ] && grep -q "init: the given model" learn_warm.log && ok || bad "learn --start: exit $rc: $(tail -c 300 learn_warm.log)"
+python3 - model.json warm.json <<'PY' && ok || bad "learn --start moved the model"
+import json, sys
+a, b = (json.load(open(f))["learned"] for f in sys.argv[1:])
+print(a["train_mean_px"], b["train_mean_px"], b["starts_tried"], b.get("start"))
+sys.exit(0 if abs(a["train_mean_px"] - b["train_mean_px"]) < 1e-4 and b["starts_tried"] == 1 and b["start"] == "model.json" else 1)
+PY
+python3 -c 'import json, sys; g = json.load(open("warm.json"))["gauge"]; print(g); sys.exit(0 if g == "that of the start model, model.json" else 1)' &&
+  ok || bad "warm.json does not name its gauge"
+run learn_truth "$DVS" learn --data train.jsonl --out from_truth.json --start truth.json
+[ "$rc" -eq 0 ] && ok || bad "learn --start truth.json: exit $rc: $(tail -c 300 learn_truth.log)"
+refused learn_start_tag "--start tag_model.json: the start model has 6 joints, 2 camera\(s\) and 4 features; the dataset 6, 2 and [0-9]+" \
+  "$DVS" learn --data train.jsonl --out never.json --start tag_model.json
+[ -e never.json ] && bad "a refused --start wrote its model" || ok
+
 # another world (other cameras): far above the forecast, and said so
 run eval_other "$DVS" eval --model model.json --data other_test.jsonl
 [ "$rc" -eq 0 ] && grep -q "not like the training data" eval_other.log && ok ||

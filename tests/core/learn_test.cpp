@@ -558,6 +558,47 @@ TEST(Learn, AFitTheDesignBendsFromTheDataIsNotWritten) {
   }
 }
 
+// learnFrom(): a learned model is where the fit from it stays (its pixels move by a
+// thousandth of the noise), the fit from the true model reaches the floor as learn() does, and
+// a start of another shape is refused by what differs.
+TEST(Learn, TheFitFromAGivenModel) {
+  SynthOptions o;
+  o.robot = "ur5";
+  o.marker_cube = true;
+  o.features = 12;
+  o.cameras = 2;
+  o.noise_px = 0.3;
+  o.seed = 4;
+  const Case c = makeCase(o, 50);
+  const Model m = learn(c.train, quiet());
+  LearnSummary sum;
+  const Model again = learnFrom(m, c.train, quiet(), &sum);
+  EXPECT_EQ(sum.starts_tried, 1);
+  // the pixels `m` predicts over the held-out joints, against those `again` predicts
+  SynthOptions exact = o;
+  exact.noise_px = 0;
+  exact.drop_rate = 0;
+  exact.outlier_rate = 0;
+  std::mt19937_64 rng(5);
+  const Dataset predicted = synthDataset(m, synthHome(c.truth, o), exact, 100, rng);
+  const std::vector<double> moved = observationErrors(again, predicted);
+  ASSERT_FALSE(moved.empty());
+  EXPECT_LT(*std::max_element(moved.begin(), moved.end()), 1e-3 * o.noise_px);
+  const double learned = ratioToFloor(m, c);
+  const double from_truth = ratioToFloor(learnFrom(c.truth, c.train, quiet()), c);
+  EXPECT_LE(from_truth, 1.10);
+  EXPECT_NEAR(from_truth, learned, 0.01);  // the same optimum: a ratio's spread over seeds is 0.02-0.03
+  Model fewer = c.truth;
+  fewer.cameras.pop_back();
+  try {
+    learnFrom(fewer, c.train, quiet());
+    ADD_FAILURE() << "a start with one camera less was taken";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("1 camera(s) and 12 features; the dataset 6, 2 and 12"), std::string::npos)
+        << e.what();
+  }
+}
+
 TEST(Learn, AblationsRunAndTheFullMethodIsAtLeastAsGood) {
   SynthOptions o;
   o.seed = 31;
