@@ -19,3 +19,6 @@ sweep:
   train_samples: 50
   test_samples: 100
   world: {drop_rate: 0.05, babble_rad: 0.3}
+  # each dataset learned from its true model too: above 1.10x from there as well means that its
+  # samples do not determine the model better, whatever the learner's starts (about doubles the time)
+  truth_start: true

@@ -42,6 +42,11 @@ struct SweepOptions {
   double drop_rate = 0.05;  ///< detections dropped at random
   double babble_rad = 0.3;  ///< joint babbling around home
   LearnOptions learn;       ///< its seed is set per dataset
+  /// Also learn each dataset from its true model (learnFrom): the optimum of the same fit nearest
+  /// the truth. A dataset above 1.10x whose fit from the truth is above too is one whose 50
+  /// samples do not determine the model better, whatever the starts; one whose fit from the
+  /// truth is within is one the learner's own starts missed. About doubles the time.
+  bool truth_start = false;
   int jobs = 1;             ///< datasets learned side by side (threads); the rows do not depend on it
   /// Returns an empty string when valid, else what is wrong.
   std::string validate() const;
@@ -68,19 +73,22 @@ struct SweepRow {
   int starts = 0;            ///< full fits tried (LearnSummary::starts_tried)
   int unplaced = 0;          ///< features training could not place: judged apart, as dvs eval does
   double seconds = 0;        ///< learn()'s wall time
+  /// SweepOptions::truth_start: the model learned from the true model (learnFrom), its mean error
+  /// on the held-out samples over the floor (NaN: not asked, or its fit failed the judge)
+  double truth_start_ratio = std::numeric_limits<double>::quiet_NaN();
   double ratio() const { return test_mean_px / floor_px; }
 };
 
 struct SweepResult {
   std::vector<SweepRow> rows;  ///< in the order robots x setups x noise levels x seeds
   /// CSV with the header
-  /// robot,marker,cameras,noise_px,seed,learned,ratio,forecast_ratio,train_mean_px,test_mean_px,floor_px,rejected,starts,seconds
-  /// ("nan" for a refused dataset's numbers).
+  /// robot,marker,cameras,noise_px,seed,learned,ratio,forecast_ratio,train_mean_px,test_mean_px,floor_px,rejected,starts,seconds,truth_start_ratio
+  /// ("nan" for a refused dataset's numbers, and for truth_start_ratio when not asked).
   std::string csv() const;
 };
 
 /// Reads a sweep.csv that dvs sweep wrote (a baseline to compare a sweep with): every column is
-/// read, `seconds` too. FormatError "FILE:LINE: ..." for a header or row it cannot read.
+/// read, `seconds` too; a file of before truth_start_ratio (14 columns) is read as without it. FormatError "FILE:LINE: ..." for a header or row it cannot read.
 std::vector<SweepRow> readSweepCsv(const std::string& path);
 
 /// One setup's datasets (or all of them) against the same datasets of a baseline, paired by
@@ -119,6 +127,7 @@ SweepComparison compareSweeps(const SweepResult& now, const std::vector<SweepRow
 ///     train_samples: 50          # optional
 ///     test_samples: 100          # optional
 ///     world: {features: 12, drop_rate: 0.05, babble_rad: 0.3}   # optional
+///     truth_start: true          # optional (false): also learn each dataset from its true model
 /// Unknown keys and bad values are FormatErrors "FILE:LINE: ... 'sweep.key'".
 SweepOptions loadSweepSpec(const std::string& path);
 

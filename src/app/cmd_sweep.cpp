@@ -22,7 +22,7 @@ struct SweepArgs {
   std::string spec, out, baseline;
   int seeds = 0;
   int jobs = 0;
-  bool quiet = false;
+  bool quiet = false, truth_start = false;
 };
 
 dvs::app::CommandRegistrar sweep_command(
@@ -35,7 +35,7 @@ dvs::app::CommandRegistrar sweep_command(
           "Each dataset is a synthetic world from its seed, learned as dvs learn would and judged on held-out samples:\n"
           "its ratio is the learned model's mean error over the true model's on the same detections (1 = the noise\n"
           "floor). Datasets are learned side by side (--jobs); the numbers do not depend on it.\n"
-          "Example: dvs sweep scenarios/learner.yaml --out out/learner   (288 datasets, about 1.5 minutes on 2 cores)");
+          "Example: dvs sweep scenarios/learner.yaml --out out/learner   (288 datasets, about 2 minutes on 2 cores)");
       app.add_option("spec", a->spec, "sweep file, e.g. scenarios/learner.yaml")->required();
       app.add_option("--out", a->out, "folder for sweep.csv (one row per dataset), summary.json and report.html")
           ->required();
@@ -46,10 +46,14 @@ dvs::app::CommandRegistrar sweep_command(
       app.add_option("--baseline", a->baseline,
                      "a sweep.csv of an earlier run (before a change to the learner): each dataset is compared with "
                      "its own there, in summary.json, the report and on stderr");
+      app.add_flag("--truth-start", a->truth_start,
+                   "also learn each dataset from its true model (sweep.truth_start): a dataset above 1.10x whose fit "
+                   "from the truth is above too is one its samples do not determine better, whatever the start");
       app.add_flag("--quiet", a->quiet, "print nothing");
       return [a]() {
         dvs::SweepOptions o = dvs::loadSweepSpec(a->spec);
         if (a->seeds > 0) o.seeds = a->seeds;
+        if (a->truth_start) o.truth_start = true;
         // read first: a baseline that cannot be read costs no sweep
         const std::vector<dvs::SweepRow> before = a->baseline.empty() ? std::vector<dvs::SweepRow>{}
                                                                       : dvs::readSweepCsv(a->baseline);
@@ -100,7 +104,11 @@ dvs::app::CommandRegistrar sweep_command(
                       << dvs::app::fixedText(j["mean_ratio"].is_number() ? j["mean_ratio"].get<double>() : NAN, 3)
                       << ", max "
                       << dvs::app::fixedText(j["max_ratio"].is_number() ? j["max_ratio"].get<double>() : NAN, 3)
-                      << ", " << j["above_1_10"].get<int>() << " above 1.10x\n";
+                      << ", " << j["above_1_10"].get<int>() << " above 1.10x";
+            if (j.contains("from_the_true_model"))
+              std::cerr << " (" << j["from_the_true_model"]["above_1_10_learned_and_from_the_true_model"].get<int>()
+                        << " of them from the true model too)";
+            std::cerr << "\n";
           }
           if (cmp) {
             std::cerr << "  against " << a->baseline << " (ratio now - before, over the datasets learned in both):\n";

@@ -20,13 +20,23 @@ struct Group {
   int datasets = 0, learned = 0, above = 0, forecasts = 0;
   double sum = 0, max = -HUGE_VAL, forecast = 0, seconds = 0;
   const SweepRow* worst = nullptr;
+  // SweepOptions::truth_start: the fits from the true model, their sum, those above the target,
+  // and the datasets above it whose fit from the truth is above it too
+  int truth_fits = 0, truth_above = 0, above_from_truth = 0;
+  double truth_sum = 0;
   void add(const SweepRow& r) {
     ++datasets;
     seconds += r.seconds;
+    if (std::isfinite(r.truth_start_ratio)) {
+      ++truth_fits;
+      truth_sum += r.truth_start_ratio;
+      truth_above += r.truth_start_ratio > kTarget;
+    }
     if (!r.learned || !std::isfinite(r.ratio())) return;
     ++learned;
     sum += r.ratio();
     above += r.ratio() > kTarget;
+    above_from_truth += r.ratio() > kTarget && r.truth_start_ratio > kTarget;
     if (r.ratio() > max) {
       max = r.ratio();
       worst = &r;
@@ -44,6 +54,11 @@ struct Group {
     j["max_ratio"] = jsonNumber(learned ? max : std::nan(""));
     j["mean_forecast_ratio"] = jsonNumber(forecasts ? forecast / forecasts : std::nan(""));
     if (worst) j["worst"] = {{"robot", worst->robot}, {"noise_px", worst->noise_px}, {"seed", worst->seed}};
+    if (truth_fits > 0)
+      j["from_the_true_model"] = {{"fitted", truth_fits},
+                                  {"mean_ratio", jsonNumber(truth_sum / truth_fits)},
+                                  {"above_1_10", truth_above},
+                                  {"above_1_10_learned_and_from_the_true_model", above_from_truth}};
     return j;
   }
 };
@@ -110,6 +125,11 @@ std::string sweepHtml(const SweepResult& r, const SweepOptions& o, const nlohman
     << "true model's on the same detections (1 = the noise floor); issue 7 asks for " << fixedText(kTarget, 2)
     << "x or less in every dataset. A refusal (<code>dvs learn</code> says why and writes no model) is a dataset "
     << "too.</p>\n";
+  if (o.truth_start)
+    h << "<p>Each dataset is also learned from its true model (the same fit, started at the truth): a dataset "
+      << "above " << fixedText(kTarget, 2) << "x whose fit from the true model is above too is one whose samples do "
+      << "not determine the model better, whatever the start; one whose fit from the truth is within is one the "
+      << "learner's own starts missed.</p>\n";
   // every dataset a point: x the setup (robots side by side, noise levels within), y its ratio
   const bool gnuplot = std::system("command -v gnuplot > /dev/null 2>&1") == 0;
   if (gnuplot && !r.rows.empty()) {
@@ -171,13 +191,19 @@ std::string sweepHtml(const SweepResult& r, const SweepOptions& o, const nlohman
     std::ostringstream t;
     t << "<td>" << datasets << "</td><td class='" << (learned == datasets ? "ok" : "bad") << "'>" << datasets - learned
       << "</td><td>" << number(j["mean_ratio"], 3) << "</td><td>" << number(j["max_ratio"], 3) << "</td><td class='"
-      << (above == 0 ? "ok" : "bad") << "'>" << above << "</td><td>" << number(j["mean_forecast_ratio"], 3)
-      << "</td><td>" << number(j["mean_seconds"], 2) << "</td>";
+      << (above == 0 ? "ok" : "bad") << "'>" << above << "</td>";
+    if (o.truth_start) {
+      const nlohmann::json t0 = j.value("from_the_true_model", nlohmann::json::object());
+      t << "<td>" << number(t0.value("mean_ratio", nlohmann::json()), 3) << "</td><td>"
+        << t0.value("above_1_10_learned_and_from_the_true_model", 0) << "</td>";
+    }
+    t << "<td>" << number(j["mean_forecast_ratio"], 3) << "</td><td>" << number(j["mean_seconds"], 2) << "</td>";
     return t.str();
   };
-  const char* head =
-      "<th>datasets</th><th>refused</th><th>mean ratio</th><th>max ratio</th><th>above 1.10x</th><th>mean forecast</th>"
-      "<th>learn (s)</th>";
+  const std::string head =
+      std::string("<th>datasets</th><th>refused</th><th>mean ratio</th><th>max ratio</th><th>above 1.10x</th>") +
+      (o.truth_start ? "<th>mean ratio from the true model</th><th>above 1.10x from it too</th>" : "") +
+      "<th>mean forecast</th><th>learn (s)</th>";
   h << "<h2>Per setup</h2>\n<div class='wide'><table><tr><th>setup</th>" << head << "<th>worst dataset</th></tr>\n";
   for (std::size_t k = 0; k < o.setups.size(); ++k)
     h << "<tr><td>" << htmlEscape(o.setups[k].name()) << "</td>" << row(s["setups"][k]) << "<td>"

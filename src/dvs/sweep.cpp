@@ -31,7 +31,9 @@ bool dropOk(double r) { return r >= 0 && r < 1; }
 bool babbleOk(double rad) { return rad > 0 && rad <= 3; }
 const std::string kSweepCsvHeader =
     "robot,marker,cameras,noise_px,seed,learned,ratio,forecast_ratio,train_mean_px,test_mean_px,floor_px,rejected,"
-    "starts,seconds";
+    "starts,seconds,truth_start_ratio";
+// the header before truth_start_ratio (a baseline written then)
+const std::string kSweepCsvHeader14 = kSweepCsvHeader.substr(0, kSweepCsvHeader.rfind(','));
 }  // namespace
 
 std::string SweepSetup::name() const {
@@ -95,7 +97,9 @@ std::string SweepResult::csv() const {
     num(r.test_mean_px);
     s << ',';
     num(r.floor_px);
-    s << ',' << r.rejected << ',' << r.starts << ',' << r.seconds << '\n';
+    s << ',' << r.rejected << ',' << r.starts << ',' << r.seconds << ',';
+    num(r.truth_start_ratio);
+    s << '\n';
   }
   return s.str();
 }
@@ -103,12 +107,13 @@ std::string SweepResult::csv() const {
 std::vector<SweepRow> readSweepCsv(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw FormatError(path + ": cannot read (" + std::strerror(errno) + ")");
-  const std::vector<std::string> header = detail::splitCsv(kSweepCsvHeader);
+  std::vector<std::string> header = detail::splitCsv(kSweepCsvHeader);
   std::vector<SweepRow> rows;
   detail::forEachCsvRow(
       in,
       [&](const std::vector<std::string>& f) {
-        if (f != header)
+        if (f == detail::splitCsv(kSweepCsvHeader14)) header.pop_back();
+        else if (f != header)
           throw FormatError(path + ":1: not a sweep.csv of dvs sweep (its header is '" + kSweepCsvHeader + "')");
         return true;
       },
@@ -138,6 +143,7 @@ std::vector<SweepRow> readSweepCsv(const std::string& path) {
         r.rejected = static_cast<std::size_t>(number(11));
         r.starts = static_cast<int>(number(12));
         r.seconds = number(13);
+        if (header.size() > 14) r.truth_start_ratio = number(14);
         rows.push_back(r);
       });
   return rows;
@@ -205,7 +211,7 @@ SweepComparison compareSweeps(const SweepResult& now, const std::vector<SweepRow
 SweepOptions loadSweepSpec(const std::string& path) {
   using yaml::Ctx;
   const yaml::Experiment e = yaml::loadExperiment(
-      path, "sweep", {"robots", "setups", "noise_px", "seeds", "train_samples", "test_samples", "world"});
+      path, "sweep", {"robots", "setups", "noise_px", "seeds", "train_samples", "test_samples", "world", "truth_start"});
   const Ctx& c = e.ctx;
   const YAML::Node& n = e.section;
   SweepOptions o;
@@ -244,6 +250,7 @@ SweepOptions loadSweepSpec(const std::string& path) {
                    "'" + c.key("noise_px").index(i).path + "' must be in (0, 100] px (a ratio to the noise floor needs noise)");
   }
   o.seeds = yaml::optInt(c, n, "seeds", o.seeds, 1, 1000);
+  o.truth_start = yaml::optBool(c, n, "truth_start", o.truth_start);
   o.train_samples = yaml::optInt(c, n, "train_samples", o.train_samples, 1, kMaxRunSamples);
   o.test_samples = yaml::optInt(c, n, "test_samples", o.test_samples, 1, kMaxRunSamples);
   if (const YAML::Node w = n["world"]; w.IsDefined()) {
@@ -339,6 +346,16 @@ SweepRow learnOne(const SweepOptions& o, const std::string& robot, const SweepSe
     row.refused = e.what();
   }
   row.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  if (o.truth_start) {
+    try {
+      LearnSummary sum;
+      const Model m = learnFrom(truth, train, lo, &sum);
+      const Dataset judged = sum.unplaced_features.empty() ? test : withoutFeatures(test, sum.unplaced_features);
+      row.truth_start_ratio = evaluate(m, judged).overall.mean / evaluate(truth, judged).overall.mean;
+    } catch (const std::invalid_argument&) {
+      // its fit failed the judge: NaN
+    }
+  }
   return row;
 }
 
@@ -373,6 +390,7 @@ SweepResult runSweep(const SweepOptions& o, const std::function<void(const std::
         line << *j.robot << ", " << j.setup->name() << ", " << j.noise << " px, seed " << j.seed << ": ";
         if (row.learned) line << row.ratio() << "x the floor (forecast " << row.forecast_ratio << "x)";
         else line << "refused: " << row.refused;
+        if (o.truth_start) line << "; from the true model " << row.truth_start_ratio << "x";
         line.precision(3);
         line << ", " << row.seconds << " s";
         const std::lock_guard<std::mutex> lock(m);

@@ -169,6 +169,10 @@ inline int optInt(const Ctx& c, const YAML::Node& n, const std::string& k, int d
   const YAML::Node v = n[k];
   return v.IsDefined() ? asInt(c.key(k), v, lo, hi) : def;
 }
+inline bool optBool(const Ctx& c, const YAML::Node& n, const std::string& k, bool def) {
+  const YAML::Node v = n[k];
+  return v.IsDefined() ? as<bool>(c.key(k), v, "true or false") : def;
+}
 inline std::string optString(const Ctx& c, const YAML::Node& n, const std::string& k, const std::string& def) {
   const YAML::Node v = n[k];
   return v.IsDefined() ? asString(c.key(k), v) : def;

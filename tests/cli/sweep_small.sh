@@ -18,12 +18,12 @@ sweep:
   train_samples: 40
   test_samples: 40
 YAML
-run sweep "$DVS" sweep small.yaml --out out --jobs 2
+run sweep "$DVS" sweep small.yaml --out out --jobs 2 --truth-start
 if [ "$rc" -ne 0 ]; then
   bad "dvs sweep: exit $rc: $(tail -c 300 sweep.log)"
 else
   ok
-  head -1 out/sweep.csv | grep -qx 'robot,marker,cameras,noise_px,seed,learned,ratio,forecast_ratio,train_mean_px,test_mean_px,floor_px,rejected,starts,seconds' \
+  head -1 out/sweep.csv | grep -qx 'robot,marker,cameras,noise_px,seed,learned,ratio,forecast_ratio,train_mean_px,test_mean_px,floor_px,rejected,starts,seconds,truth_start_ratio' \
     && ok || bad "csv header: $(head -1 out/sweep.csv)"
   [ "$(($(wc -l <out/sweep.csv) - 1))" -eq 4 ] && ok || bad "expected 4 rows: $(cat out/sweep.csv)"
   [ "$(jq '.datasets' out/summary.json)" = 4 ] && ok || bad "summary.json datasets: $(jq -c . out/summary.json | head -c 300)"
@@ -31,6 +31,11 @@ else
   # 40 samples of a tag or a cloud learn near the floor (forecast about 1.05-1.08x): 1.3x is far out
   worst=$(jq '.max_ratio' out/summary.json)
   awk -v r="$worst" 'BEGIN { exit !(r > 0.95 && r < 1.3) }' && ok || bad "worst ratio $worst"
+  # each dataset learned from its true model too: the same data, so near the floor as well
+  [ "$(jq '.from_the_true_model.fitted' out/summary.json)" = 4 ] && ok || bad "not every dataset fitted from the truth: $(jq -c .from_the_true_model out/summary.json)"
+  truth=$(cut -d, -f15 out/sweep.csv | tail -n +2 | sort -g | tail -1)
+  awk -v r="$truth" 'BEGIN { exit !(r > 0.95 && r < 1.3) }' && ok || bad "worst ratio from the true model $truth"
+  grep -q "from the true model" out/report.html && ok || bad "the report does not show the fits from the true model"
   grep -q "<h2>Per setup</h2>" out/report.html && ok || bad "the report has no table of setups"
   grep -q "\[4/4\]" sweep.log && ok || bad "no progress line per dataset: $(head -c 300 sweep.log)"
 fi

@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <random>
+#include <sstream>
 #include <string>
 
 #include "dvs/evaluate.hpp"
@@ -33,6 +34,7 @@ SweepOptions tiny() {
 // near the floor.
 TEST(Sweep, RowsDoNotDependOnTheJobsAndAreTheDatasetsTheirSeedsDraw) {
   SweepOptions o = tiny();
+  o.truth_start = true;
   const SweepResult one = runSweep(o);
   o.jobs = 2;
   const SweepResult two = runSweep(o);
@@ -46,6 +48,7 @@ TEST(Sweep, RowsDoNotDependOnTheJobsAndAreTheDatasetsTheirSeedsDraw) {
     ASSERT_TRUE(one.rows[i].learned) << one.rows[i].refused;
     EXPECT_EQ(one.rows[i].test_mean_px, two.rows[i].test_mean_px);
     EXPECT_EQ(one.rows[i].forecast_ratio, two.rows[i].forecast_ratio);
+    EXPECT_EQ(one.rows[i].truth_start_ratio, two.rows[i].truth_start_ratio);
     // 40 samples of one tag: its forecast is about 1.08x (README), so 1.25x is far out
     EXPECT_GT(one.rows[i].ratio(), 0.95);
     EXPECT_LT(one.rows[i].ratio(), 1.25);
@@ -62,11 +65,12 @@ TEST(Sweep, RowsDoNotDependOnTheJobsAndAreTheDatasetsTheirSeedsDraw) {
   lo.seed = last.seed;
   EXPECT_EQ(evaluate(learn(train, lo), test).overall.mean, last.test_mean_px);
   EXPECT_EQ(evaluate(truth, test).overall.mean, last.floor_px);
+  EXPECT_EQ(evaluate(learnFrom(truth, train, lo), test).overall.mean / last.floor_px, last.truth_start_ratio);
   // the CSV: a header and a row per dataset
   const std::string csv = one.csv();
   EXPECT_EQ(csv.substr(0, csv.find('\n')),
             "robot,marker,cameras,noise_px,seed,learned,ratio,forecast_ratio,train_mean_px,test_mean_px,floor_px,"
-            "rejected,starts,seconds");
+            "rejected,starts,seconds,truth_start_ratio");
   EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 5);
 }
 
@@ -161,10 +165,11 @@ TEST_F(SweepSpec, ASweepCsvReadsBackAsWritten) {
   a.rejected = 3;
   a.starts = 2;
   a.seconds = 0.25;
+  a.truth_start_ratio = 1.0421;
   SweepRow b = a;
   b.seed = 13;
   b.learned = false;
-  b.test_mean_px = b.floor_px = b.forecast_ratio = b.train_mean_px = std::nan("");
+  b.test_mean_px = b.floor_px = b.forecast_ratio = b.train_mean_px = b.truth_start_ratio = std::nan("");
   r.rows = {a, b};
   const std::vector<SweepRow> back = readSweepCsv(write("sweep.csv", r.csv()));
   ASSERT_EQ(back.size(), 2u);
@@ -175,9 +180,22 @@ TEST_F(SweepSpec, ASweepCsvReadsBackAsWritten) {
   EXPECT_NEAR(back[0].test_mean_px, a.test_mean_px, 1e-10);
   EXPECT_EQ(back[0].rejected, 3u);
   EXPECT_EQ(back[0].starts, 2);
+  EXPECT_NEAR(back[0].truth_start_ratio, 1.0421, 1e-12);
   EXPECT_FALSE(back[1].learned);
   EXPECT_TRUE(std::isnan(back[1].ratio()));
-  const std::string bad = write("bad.csv", r.csv() + "ur5,tag,1,0.3,1,1,x,1,1,1,1,0,1,1\n");
+  EXPECT_TRUE(std::isnan(back[1].truth_start_ratio));
+  // a sweep.csv of before truth_start_ratio: 14 columns, read without it
+  std::string old_csv;
+  {
+    std::istringstream in(r.csv());
+    for (std::string line; std::getline(in, line);) old_csv += line.substr(0, line.rfind(',')) + "\n";
+  }
+  const std::vector<SweepRow> old_rows = readSweepCsv(write("old.csv", old_csv));
+  ASSERT_EQ(old_rows.size(), 2u);
+  EXPECT_NEAR(old_rows[0].test_mean_px, a.test_mean_px, 1e-10);
+  EXPECT_NEAR(old_rows[0].seconds, 0.25, 1e-12);
+  EXPECT_TRUE(std::isnan(old_rows[0].truth_start_ratio));
+  const std::string bad = write("bad.csv", r.csv() + "ur5,tag,1,0.3,1,1,x,1,1,1,1,0,1,1,nan\n");
   try {
     readSweepCsv(bad);
     ADD_FAILURE() << "a bad row was read";
@@ -191,7 +209,8 @@ TEST_F(SweepSpec, ReadsTheShippedFileAndNamesEveryBadKey) {
   EXPECT_EQ(o.count(), 288u);
   EXPECT_EQ(o.setups.size(), 4u);
   EXPECT_EQ(o.setups[1].name(), "tag, 2 cameras");
-  EXPECT_EQ(error("sweep:\n  robots: [ur5]\n  seedz: 2\n"), ":3: unknown key 'seedz' in 'sweep' (allowed: robots, setups, noise_px, seeds, train_samples, test_samples, world)");
+  EXPECT_EQ(error("sweep:\n  robots: [ur5]\n  seedz: 2\n"), ":3: unknown key 'seedz' in 'sweep' (allowed: robots, setups, noise_px, seeds, train_samples, test_samples, world, truth_start)");
+  EXPECT_EQ(error("sweep:\n  truth_start: maybe\n"), ":2: expected true or false for 'sweep.truth_start', got 'maybe'");
   EXPECT_EQ(error("sweep:\n  robots: [ur5, puma]\n"), ":2: 'sweep.robots[1]': unknown robot 'puma' (known: ur5, xarm6, baxter, random)");
   EXPECT_EQ(error("sweep:\n  setups:\n    - {marker: ball}\n"),
             ":3: 'sweep.setups[0].marker': unknown marker 'ball' (known: tag, cube, cloud)");
