@@ -1486,6 +1486,8 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
 }
 
 Model learnFrom(const Model& start, const Dataset& d, const LearnOptions& o, LearnSummary* summary) {
+  if (o.method == LearnMethod::NoFull)
+    throw std::invalid_argument("a fit from a given model is stage C's, and the method nofull has none");
   start.validate();
   if (start.dof() != d.dof || start.numCameras() != d.numCameras() || start.numFeatures() != d.features)
     throw std::invalid_argument("the start model has " + std::to_string(start.dof()) + " joints, " +

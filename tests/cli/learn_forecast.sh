@@ -89,6 +89,8 @@ run learn_truth "$DVS" learn --data train.jsonl --out from_truth.json --start tr
 refused learn_start_tag "--start tag_model.json: the start model has 6 joints, 2 camera\(s\) and 4 features; the dataset 6, 2 and [0-9]+" \
   "$DVS" learn --data train.jsonl --out never.json --start tag_model.json
 [ -e never.json ] && bad "a refused --start wrote its model" || ok
+refused learn_start_nofull "--start model.json: a fit from a given model is stage C's, and the method nofull has none" \
+  "$DVS" learn --data train.jsonl --out never.json --start model.json --method nofull
 
 # another world (other cameras): far above the forecast, and said so
 run eval_other "$DVS" eval --model model.json --data other_test.jsonl
