@@ -110,6 +110,10 @@ dvs::app::CommandRegistrar sweep_command(
                         << " of them from the true model too)";
             std::cerr << "\n";
           }
+          if (summary.contains("learner_misses"))
+            std::cerr << "  the learner's misses (refused or above 1.10x, within it from the true model): "
+                      << summary["learner_misses"].size() << (summary["learner_misses"].empty() ? "" : ", in summary.json")
+                      << "\n";
           if (cmp) {
             std::cerr << "  against " << a->baseline << " (ratio now - before, over the datasets learned in both):\n";
             for (const dvs::SweepDelta& d : cmp->setups) std::cerr << "    " << dvs::app::deltaText(d) << "\n";

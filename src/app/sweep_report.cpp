@@ -79,7 +79,7 @@ nlohmann::json sweepSummary(const SweepResult& r, const SweepOptions& o) {
   Group all;
   std::vector<Group> per_setup(o.setups.size());
   std::map<std::tuple<std::size_t, std::size_t, std::size_t>, Group> per_group;  // setup, robot, noise
-  nlohmann::json refusals = nlohmann::json::array();
+  nlohmann::json refusals = nlohmann::json::array(), misses = nlohmann::json::array();
   for (const SweepRow& row : r.rows) {
     const std::size_t si = o.setupIndex(row.setup);
     const auto ri = static_cast<std::size_t>(std::find(o.robots.begin(), o.robots.end(), row.robot) - o.robots.begin());
@@ -88,9 +88,19 @@ nlohmann::json sweepSummary(const SweepResult& r, const SweepOptions& o) {
     all.add(row);
     if (si < per_setup.size()) per_setup[si].add(row);
     per_group[{si, ri, ni}].add(row);
-    if (!row.learned)
-      refusals.push_back({{"robot", row.robot}, {"marker", row.setup.marker}, {"cameras", row.setup.cameras},
-                          {"noise_px", row.noise_px}, {"seed", row.seed}, {"reason", row.refused}});
+    const nlohmann::json where = {{"robot", row.robot}, {"marker", row.setup.marker}, {"cameras", row.setup.cameras},
+                                  {"noise_px", row.noise_px}, {"seed", row.seed}};
+    if (!row.learned) {
+      refusals.push_back(where);
+      refusals.back()["reason"] = row.refused;
+    }
+    // refused or above the target, yet within it from the true model: the learner's starts missed
+    const bool missed = !row.learned || !(row.ratio() <= kTarget);
+    if (missed && row.truth_start_ratio <= kTarget) {
+      misses.push_back(where);
+      misses.back()["ratio"] = row.learned ? jsonNumber(row.ratio()) : nlohmann::json();
+      misses.back()["truth_start_ratio"] = row.truth_start_ratio;
+    }
   }
   nlohmann::json setups = nlohmann::json::array(), groups = nlohmann::json::array();
   for (std::size_t s = 0; s < o.setups.size(); ++s) {
@@ -114,6 +124,7 @@ nlohmann::json sweepSummary(const SweepResult& r, const SweepOptions& o) {
   out["setups"] = setups;
   out["groups"] = groups;
   out["refusals"] = refusals;
+  if (o.truth_start) out["learner_misses"] = misses;
   return out;
 }
 
@@ -224,6 +235,23 @@ std::string sweepHtml(const SweepResult& r, const SweepOptions& o, const nlohman
         << htmlEscape(SweepSetup{j["marker"], j["cameras"]}.name()) << ", " << j["noise_px"].get<double>() << " px, seed "
         << j["seed"].get<std::uint64_t>() << ": " << htmlEscape(j["reason"].get<std::string>()) << "</li>\n";
     h << "</ul>\n";
+  }
+  if (s.contains("learner_misses")) {
+    h << "<h2>The learner's misses</h2>\n";
+    if (s["learner_misses"].empty()) {
+      h << "<p>None: every dataset refused or above " << fixedText(kTarget, 2)
+        << "x is so from its true model too.</p>\n";
+    } else {
+      h << "<p>Refused or above " << fixedText(kTarget, 2) << "x, yet within it from the true model: datasets whose "
+        << "samples determine the model, which the learner's own starts missed.</p>\n<ul>\n";
+      for (const nlohmann::json& j : s["learner_misses"])
+        h << "<li>" << htmlEscape(j["robot"].get<std::string>()) << ", "
+          << htmlEscape(SweepSetup{j["marker"], j["cameras"]}.name()) << ", " << j["noise_px"].get<double>()
+          << " px, seed " << j["seed"].get<std::uint64_t>() << ": "
+          << (j["ratio"].is_number() ? fixedText(j["ratio"].get<double>(), 3) + "x" : std::string("refused"))
+          << ", from the true model " << fixedText(j["truth_start_ratio"].get<double>(), 3) << "x</li>\n";
+      h << "</ul>\n";
+    }
   }
   return h.str();
 }

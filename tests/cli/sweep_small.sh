@@ -36,6 +36,10 @@ else
   truth=$(cut -d, -f15 out/sweep.csv | tail -n +2 | sort -g | tail -1)
   awk -v r="$truth" 'BEGIN { exit !(r > 0.95 && r < 1.3) }' && ok || bad "worst ratio from the true model $truth"
   grep -q "from the true model" out/report.html && ok || bad "the report does not show the fits from the true model"
+  # the learner's misses: listed (none here: each of these 4 is within 1.10x learned)
+  [ "$(jq -c '.learner_misses' out/summary.json)" = "[]" ] && grep -q "<h2>The learner's misses</h2>" out/report.html &&
+    grep -q "the learner's misses (refused or above 1.10x, within it from the true model): 0" sweep.log && ok ||
+    bad "no list of the learner's misses: $(jq -c '.learner_misses' out/summary.json)"
   grep -q "<h2>Per setup</h2>" out/report.html && ok || bad "the report has no table of setups"
   grep -q "\[4/4\]" sweep.log && ok || bad "no progress line per dataset: $(head -c 300 sweep.log)"
 fi
