@@ -19,6 +19,7 @@
 //   infer_joints_from_pose   dvs::jointsFromPose from a start 0.05 rad per joint off
 //   infer_joints_from_image  dvs::jointsFromImage from a start 0.05 rad per joint off
 //   learn_50, learn_200      dvs::learn (method dvs) on 50 and 200 synthesized samples
+//   learn_200_from_50        dvs::learnFrom: the 200 samples from the model of the 50 (a warm start)
 //   refit_camera_pose_2      dvs::refit of a camera moved 1-3 cm, 1-3 deg, from 2 frames
 //   refit_structure_5        dvs::refit of a new marker (12 new features) from 5 frames
 //   refit_kinematics_10      dvs::refit of changed links + a tool adapter (kinematics and
@@ -118,6 +119,7 @@ const Row kRows[] = {
     {"infer_joints_from_image", "infer joints from image", 102e-3, 2e-3},
     {"learn_50", "learn from 50 samples", -1, 0.5},
     {"learn_200", "learn from 200 samples", -1, 1.5},
+    {"learn_200_from_50", "learn 200, warm start", -1, -1},
     {"refit_camera_pose_2", "refit camera pose, 2 frames", -1, 5e-3},
     {"refit_structure_5", "refit new marker, 5 frames", -1, 20e-3},
     {"refit_kinematics_10", "refit kinematics, 10 frames", -1, 0.2},
@@ -354,7 +356,9 @@ nlohmann::json measureBench(bool quick, std::uint64_t seed, bool talk) {
                                         },
                                         plan));
 
-  // learn_50, learn_200: the whole staged learning, on datasets drawn with their own seeds.
+  // learn_50, learn_200: the whole staged learning, on datasets drawn with their own seeds;
+  // learn_200_from_50: the 200 samples learned from the model of the 50 (more samples collected)
+  Model learned_50;
   for (const int count : {50, 200}) {
     SynthOptions lo = o;
     lo.drop_rate = 0.05;
@@ -377,6 +381,20 @@ nlohmann::json measureBench(bool quick, std::uint64_t seed, bool talk) {
     if (talk)
       std::cerr << "  (learned from " << count << " samples: " << learned_px << " px mean test error, true model "
                 << evaluate(m, test).overall.mean << " px)\n";
+    if (count == 50) {
+      learned_50 = learn(train, opts);
+      continue;
+    }
+    std::vector<double> w;
+    for (int r = 0; r < reps; ++r) {
+      const auto s = Clock::now();
+      const Model warm = learnFrom(learned_50, train, opts);
+      w.push_back(std::chrono::duration<double>(Clock::now() - s).count());
+      learned_px = evaluate(warm, test).overall.mean;
+    }
+    std::nth_element(w.begin(), w.begin() + w.size() / 2, w.end());
+    record("learn_200_from_50", w[w.size() / 2]);
+    if (talk) std::cerr << "  (from the 50's model: " << learned_px << " px mean test error)\n";
   }
   // online refits of one module (issue 8), from the true model of the world before the change
   for (const auto& [key, kind, frames] : {std::make_tuple("refit_camera_pose_2", ChangeKind::camera_moved, 2),

@@ -17,7 +17,7 @@ failed=0
   echo "FAIL: not one JSON object on one line: $(head -c 300 bench.json)"
 }
 for key in forward_kinematics forward_camera_feature forward_full gradient_full gradient_kinematics \
-  gradient_camera_feature infer_pose_from_image infer_joints_from_pose infer_joints_from_image learn_50 learn_200 \
+  gradient_camera_feature infer_pose_from_image infer_joints_from_pose infer_joints_from_image learn_50 learn_200 learn_200_from_50 \
   live_servo_step live_durable_step live_durable_longest_frame_inline live_durable_longest_frame_background; do
   v=$(grep -oE "\"$key\":[^,}]*" bench.json | head -1 | cut -d: -f2)
   if awk -v v="$v" 'BEGIN { exit !(v ~ /^[0-9.]+([eE][-+]?[0-9]+)?$/ && v + 0 > 0 && v + 0 < 1000) }'; then
