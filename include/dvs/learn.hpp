@@ -148,9 +148,11 @@ Model learn(const Dataset& d, const LearnOptions& o, LearnSummary* summary = nul
 /// forecast. For a model of the same arm, cameras and features learned before (a warm start), or
 /// the true model of a synthetic dataset (the optimum nearest the truth: how far the data alone
 /// take the learner, dvs sweep's truth_start). The gauge is start's: its first camera holds the
-/// world frame, its features the scale. Throws std::invalid_argument as learn() does, when `start` has
-/// another number of joints, cameras or features than d, for LearnMethod::NoFull (no stage C),
-/// or when the fit from it fails the judge (no other start is tried).
+/// world frame, its features the scale. A lens distortion of the start is held as it is, unless
+/// the lens test (LearnOptions::lens auto) or lens on fits it again. Throws std::invalid_argument
+/// as learn() does, when `start` has another number of joints, cameras or features than d, for
+/// LearnMethod::NoFull (no stage C), or when the fit from it fails the judge (no other start is
+/// tried).
 Model learnFrom(const Model& start, const Dataset& d, const LearnOptions& o, LearnSummary* summary = nullptr);
 
 /// Smallest number of usable samples the learner accepts for this dataset's shape.

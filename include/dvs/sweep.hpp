@@ -88,7 +88,8 @@ struct SweepResult {
 };
 
 /// Reads a sweep.csv that dvs sweep wrote (a baseline to compare a sweep with): every column is
-/// read, `seconds` too; a file of before truth_start_ratio (14 columns) is read as without it. FormatError "FILE:LINE: ..." for a header or row it cannot read.
+/// read, `seconds` too; a file of before truth_start_ratio (14 columns) is read without it.
+/// FormatError "FILE:LINE: ..." for a header or row it cannot read.
 std::vector<SweepRow> readSweepCsv(const std::string& path);
 
 /// One setup's datasets (or all of them) against the same datasets of a baseline, paired by

@@ -233,6 +233,18 @@ SynthOptions singleTag(int cameras, std::uint64_t seed) {
   return o;
 }
 
+// The marker cube (three tags, 12 corners) seen by two cameras.
+SynthOptions markerCube(const char* robot, double noise_px, std::uint64_t seed) {
+  SynthOptions o;
+  o.robot = robot;
+  o.marker_cube = true;
+  o.features = 12;
+  o.cameras = 2;
+  o.noise_px = noise_px;
+  o.seed = seed;
+  return o;
+}
+
 // A single-tag case of `samples` (100 held out): the UR5 of its datasheet, or with `deviated`
 // the true arm of scenarios/robots/ur5.yaml (the datasheet plus each link's deviation).
 Case singleTagCase(int cameras, std::uint64_t seed, int samples, bool deviated) {
@@ -533,13 +545,7 @@ TEST(Learn, AStartThatLostThePerspectiveIsAFailedStart) {
 // and was written at 1.99x and 2.07x the floor with no word.
 TEST(Learn, AFitTheDesignBendsFromTheDataIsNotWritten) {
   for (std::uint64_t seed : {1, 2}) {
-    SynthOptions o;
-    o.robot = "ur5";
-    o.features = 12;
-    o.marker_cube = true;
-    o.cameras = 2;
-    o.noise_px = 0.3;
-    o.seed = seed;
+    const SynthOptions o = markerCube("ur5", 0.3, seed);
     std::mt19937_64 rng(o.seed);
     Case c;
     c.truth = synthModel(o, rng);
@@ -562,13 +568,7 @@ TEST(Learn, AFitTheDesignBendsFromTheDataIsNotWritten) {
 // thousandth of the noise), the fit from the true model reaches the floor as learn() does, and
 // a start of another shape is refused by what differs.
 TEST(Learn, TheFitFromAGivenModel) {
-  SynthOptions o;
-  o.robot = "ur5";
-  o.marker_cube = true;
-  o.features = 12;
-  o.cameras = 2;
-  o.noise_px = 0.3;
-  o.seed = 4;
+  const SynthOptions o = markerCube("ur5", 0.3, 4);
   const Case c = makeCase(o, 50);
   const Model m = learn(c.train, quiet());
   LearnSummary sum;
