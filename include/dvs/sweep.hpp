@@ -76,19 +76,23 @@ struct SweepRow {
   /// SweepOptions::truth_start: the model learned from the true model (learnFrom), its mean error
   /// on the held-out samples over the floor (NaN: not asked, or its fit failed the judge)
   double truth_start_ratio = std::numeric_limits<double>::quiet_NaN();
+  /// LearnSummary::noise_px: the per-axis noise level stage A read, which the judge holds the
+  /// fit to (noise_px is the truth's; NaN: refused)
+  double noise_read_px = std::numeric_limits<double>::quiet_NaN();
   double ratio() const { return test_mean_px / floor_px; }
 };
 
 struct SweepResult {
   std::vector<SweepRow> rows;  ///< in the order robots x setups x noise levels x seeds
   /// CSV with the header
-  /// robot,marker,cameras,noise_px,seed,learned,ratio,forecast_ratio,train_mean_px,test_mean_px,floor_px,rejected,starts,seconds,truth_start_ratio
+  /// robot,marker,cameras,noise_px,seed,learned,ratio,forecast_ratio,train_mean_px,test_mean_px,floor_px,rejected,starts,seconds,truth_start_ratio,noise_read_px
   /// ("nan" for a refused dataset's numbers, and for truth_start_ratio when not asked).
   std::string csv() const;
 };
 
 /// Reads a sweep.csv that dvs sweep wrote (a baseline to compare a sweep with): every column is
-/// read, `seconds` too; a file of before truth_start_ratio (14 columns) is read without it.
+/// read, `seconds` too; a file written before the last columns (its header the first 14 or 15)
+/// is read without them.
 /// FormatError "FILE:LINE: ..." for a header or row it cannot read.
 std::vector<SweepRow> readSweepCsv(const std::string& path);
 

@@ -24,6 +24,9 @@ struct Group {
   // and the datasets above it whose fit from the truth is above it too
   int truth_fits = 0, truth_above = 0, above_from_truth = 0;
   double truth_sum = 0;
+  // the noise level stage A read over the truth's (the judge's reference)
+  int reads = 0;
+  double read_sum = 0, read_min = HUGE_VAL, read_max = -HUGE_VAL;
   void add(const SweepRow& r) {
     ++datasets;
     seconds += r.seconds;
@@ -33,6 +36,13 @@ struct Group {
       truth_above += r.truth_start_ratio > kTarget;
     }
     if (!r.learned || !std::isfinite(r.ratio())) return;
+    if (std::isfinite(r.noise_read_px) && r.noise_px > 0) {
+      const double q = r.noise_read_px / r.noise_px;
+      ++reads;
+      read_sum += q;
+      read_min = std::min(read_min, q);
+      read_max = std::max(read_max, q);
+    }
     ++learned;
     sum += r.ratio();
     above += r.ratio() > kTarget;
@@ -54,6 +64,8 @@ struct Group {
     j["max_ratio"] = jsonNumber(learned ? max : std::nan(""));
     j["mean_forecast_ratio"] = jsonNumber(forecasts ? forecast / forecasts : std::nan(""));
     if (worst) j["worst"] = {{"robot", worst->robot}, {"noise_px", worst->noise_px}, {"seed", worst->seed}};
+    if (reads > 0)
+      j["noise_read"] = {{"mean_ratio", read_sum / reads}, {"min_ratio", read_min}, {"max_ratio", read_max}};
     if (truth_fits > 0)
       j["from_the_true_model"] = {{"fitted", truth_fits},
                                   {"mean_ratio", jsonNumber(truth_sum / truth_fits)},
@@ -228,6 +240,19 @@ std::string sweepHtml(const SweepResult& r, const SweepOptions& o, const nlohman
       << htmlEscape(j["robot"].get<std::string>()) << "</td><td>" << j["noise_px"].get<double>() << "</td>" << row(j)
       << "</tr>\n";
   h << "</table></div>\n";
+  // the judge's reference: the noise level stage A read, against the truth's
+  h << "<h2>The noise level the learner read</h2>\n<p>Stage A's free poses read the detections' noise, and the judge "
+    << "holds each fit to it: a level read high lets a poor fit pass. Per setup, the level read over the true one "
+    << "(learned datasets):</p>\n<table><tr><th>setup</th><th>mean</th><th>lowest</th><th>highest</th></tr>\n";
+  for (std::size_t k = 0; k <= o.setups.size(); ++k) {
+    const nlohmann::json& j = k < o.setups.size() ? s["setups"][k] : s;
+    if (!j.contains("noise_read")) continue;
+    const nlohmann::json& q = j["noise_read"];
+    h << "<tr><td>" << (k < o.setups.size() ? htmlEscape(o.setups[k].name()) : std::string("<b>all</b>")) << "</td><td>"
+      << fixedText(q["mean_ratio"].get<double>(), 3) << "</td><td>" << fixedText(q["min_ratio"].get<double>(), 3)
+      << "</td><td>" << fixedText(q["max_ratio"].get<double>(), 3) << "</td></tr>\n";
+  }
+  h << "</table>\n";
   if (!s["refusals"].empty()) {
     h << "<h2>Refused</h2>\n<ul>\n";
     for (const nlohmann::json& j : s["refusals"])

@@ -31,9 +31,9 @@ bool dropOk(double r) { return r >= 0 && r < 1; }
 bool babbleOk(double rad) { return rad > 0 && rad <= 3; }
 const std::string kSweepCsvHeader =
     "robot,marker,cameras,noise_px,seed,learned,ratio,forecast_ratio,train_mean_px,test_mean_px,floor_px,rejected,"
-    "starts,seconds,truth_start_ratio";
-// the header before truth_start_ratio (a baseline written then)
-const std::string kSweepCsvHeader14 = kSweepCsvHeader.substr(0, kSweepCsvHeader.rfind(','));
+    "starts,seconds,truth_start_ratio,noise_read_px";
+// the columns every sweep.csv has had; a baseline written before the later ones has fewer
+constexpr std::size_t kSweepCsvFirstColumns = 14;
 }  // namespace
 
 std::string SweepSetup::name() const {
@@ -99,6 +99,8 @@ std::string SweepResult::csv() const {
     num(r.floor_px);
     s << ',' << r.rejected << ',' << r.starts << ',' << r.seconds << ',';
     num(r.truth_start_ratio);
+    s << ',';
+    num(r.noise_read_px);
     s << '\n';
   }
   return s.str();
@@ -112,9 +114,11 @@ std::vector<SweepRow> readSweepCsv(const std::string& path) {
   detail::forEachCsvRow(
       in,
       [&](const std::vector<std::string>& f) {
-        if (f == detail::splitCsv(kSweepCsvHeader14)) header.pop_back();
-        else if (f != header)
+        // the whole header, or the first of its columns (a sweep.csv written before the others)
+        if (f.size() < kSweepCsvFirstColumns || f.size() > header.size() ||
+            !std::equal(f.begin(), f.end(), header.begin()))
           throw FormatError(path + ":1: not a sweep.csv of dvs sweep (its header is '" + kSweepCsvHeader + "')");
+        header.resize(f.size());
         return true;
       },
       [&](int line, const std::vector<std::string>& f) {
@@ -144,6 +148,7 @@ std::vector<SweepRow> readSweepCsv(const std::string& path) {
         r.starts = static_cast<int>(number(12));
         r.seconds = number(13);
         if (header.size() > 14) r.truth_start_ratio = number(14);
+        if (header.size() > 15) r.noise_read_px = number(15);
         rows.push_back(r);
       });
   return rows;
@@ -336,6 +341,7 @@ SweepRow learnOne(const SweepOptions& o, const std::string& robot, const SweepSe
     row.forecast_ratio = sum.expected_ratio;
     row.train_mean_px = sum.train_mean_px;
     row.rejected = sum.rejected;
+    row.noise_read_px = sum.noise_px;
     row.starts = sum.starts_tried;
     row.unplaced = static_cast<int>(sum.unplaced_features.size());
     // as dvs eval does: features training could not place are judged apart

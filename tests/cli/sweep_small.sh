@@ -23,7 +23,7 @@ if [ "$rc" -ne 0 ]; then
   bad "dvs sweep: exit $rc: $(tail -c 300 sweep.log)"
 else
   ok
-  head -1 out/sweep.csv | grep -qx 'robot,marker,cameras,noise_px,seed,learned,ratio,forecast_ratio,train_mean_px,test_mean_px,floor_px,rejected,starts,seconds,truth_start_ratio' \
+  head -1 out/sweep.csv | grep -qx 'robot,marker,cameras,noise_px,seed,learned,ratio,forecast_ratio,train_mean_px,test_mean_px,floor_px,rejected,starts,seconds,truth_start_ratio,noise_read_px' \
     && ok || bad "csv header: $(head -1 out/sweep.csv)"
   [ "$(($(wc -l <out/sweep.csv) - 1))" -eq 4 ] && ok || bad "expected 4 rows: $(cat out/sweep.csv)"
   [ "$(jq '.datasets' out/summary.json)" = 4 ] && ok || bad "summary.json datasets: $(jq -c . out/summary.json | head -c 300)"
@@ -40,6 +40,10 @@ else
   [ "$(jq -c '.learner_misses' out/summary.json)" = "[]" ] && grep -q "<h2>The learner's misses</h2>" out/report.html &&
     grep -q "the learner's misses (refused or above 1.10x, within it from the true model): 0" sweep.log && ok ||
     bad "no list of the learner's misses: $(jq -c '.learner_misses' out/summary.json)"
+  # the noise level stage A read, over the true 0.3 px: to the spread of 40 samples' estimate
+  read=$(jq '.noise_read.mean_ratio' out/summary.json)
+  awk -v r="$read" 'BEGIN { exit !(r > 0.7 && r < 1.4) }' && grep -q "<h2>The noise level the learner read</h2>" out/report.html &&
+    ok || bad "noise level read: $read"
   grep -q "<h2>Per setup</h2>" out/report.html && ok || bad "the report has no table of setups"
   grep -q "\[4/4\]" sweep.log && ok || bad "no progress line per dataset: $(head -c 300 sweep.log)"
 fi

@@ -49,6 +49,10 @@ TEST(Sweep, RowsDoNotDependOnTheJobsAndAreTheDatasetsTheirSeedsDraw) {
     EXPECT_EQ(one.rows[i].test_mean_px, two.rows[i].test_mean_px);
     EXPECT_EQ(one.rows[i].forecast_ratio, two.rows[i].forecast_ratio);
     EXPECT_EQ(one.rows[i].truth_start_ratio, two.rows[i].truth_start_ratio);
+    // stage A's noise level: 0.3 px, to the spread of an estimate from 40 samples' residuals
+    // (2 degrees of freedom per sample of one tag: about 8%; 4 of them either way)
+    EXPECT_GT(one.rows[i].noise_read_px / 0.3, 0.7);
+    EXPECT_LT(one.rows[i].noise_read_px / 0.3, 1.4);
     // 40 samples of one tag: its forecast is about 1.08x (README), so 1.25x is far out
     EXPECT_GT(one.rows[i].ratio(), 0.95);
     EXPECT_LT(one.rows[i].ratio(), 1.25);
@@ -70,7 +74,7 @@ TEST(Sweep, RowsDoNotDependOnTheJobsAndAreTheDatasetsTheirSeedsDraw) {
   const std::string csv = one.csv();
   EXPECT_EQ(csv.substr(0, csv.find('\n')),
             "robot,marker,cameras,noise_px,seed,learned,ratio,forecast_ratio,train_mean_px,test_mean_px,floor_px,"
-            "rejected,starts,seconds,truth_start_ratio");
+            "rejected,starts,seconds,truth_start_ratio,noise_read_px");
   EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 5);
 }
 
@@ -166,10 +170,12 @@ TEST_F(SweepSpec, ASweepCsvReadsBackAsWritten) {
   a.starts = 2;
   a.seconds = 0.25;
   a.truth_start_ratio = 1.0421;
+  a.noise_read_px = 0.1043;
   SweepRow b = a;
   b.seed = 13;
   b.learned = false;
-  b.test_mean_px = b.floor_px = b.forecast_ratio = b.train_mean_px = b.truth_start_ratio = std::nan("");
+  b.test_mean_px = b.floor_px = b.forecast_ratio = b.train_mean_px = b.truth_start_ratio = b.noise_read_px =
+      std::nan("");
   r.rows = {a, b};
   const std::vector<SweepRow> back = readSweepCsv(write("sweep.csv", r.csv()));
   ASSERT_EQ(back.size(), 2u);
@@ -181,21 +187,28 @@ TEST_F(SweepSpec, ASweepCsvReadsBackAsWritten) {
   EXPECT_EQ(back[0].rejected, 3u);
   EXPECT_EQ(back[0].starts, 2);
   EXPECT_NEAR(back[0].truth_start_ratio, 1.0421, 1e-12);
+  EXPECT_NEAR(back[0].noise_read_px, 0.1043, 1e-12);
   EXPECT_FALSE(back[1].learned);
   EXPECT_TRUE(std::isnan(back[1].ratio()));
   EXPECT_TRUE(std::isnan(back[1].truth_start_ratio));
-  // a sweep.csv of before truth_start_ratio: 14 columns, read without it
-  std::string old_csv;
-  {
+  // a sweep.csv written before the last columns (14 of them, before truth_start_ratio; 15,
+  // before noise_read_px): read without them
+  for (int dropped : {1, 2}) {
+    SCOPED_TRACE(dropped);
+    std::string old_csv;
     std::istringstream in(r.csv());
-    for (std::string line; std::getline(in, line);) old_csv += line.substr(0, line.rfind(',')) + "\n";
+    for (std::string line; std::getline(in, line);) {
+      for (int k = 0; k < dropped; ++k) line.erase(line.rfind(','));
+      old_csv += line + "\n";
+    }
+    const std::vector<SweepRow> old_rows = readSweepCsv(write("old.csv", old_csv));
+    ASSERT_EQ(old_rows.size(), 2u);
+    EXPECT_NEAR(old_rows[0].test_mean_px, a.test_mean_px, 1e-10);
+    EXPECT_NEAR(old_rows[0].seconds, 0.25, 1e-12);
+    EXPECT_EQ(std::isnan(old_rows[0].truth_start_ratio), dropped == 2);
+    EXPECT_TRUE(std::isnan(old_rows[0].noise_read_px));
   }
-  const std::vector<SweepRow> old_rows = readSweepCsv(write("old.csv", old_csv));
-  ASSERT_EQ(old_rows.size(), 2u);
-  EXPECT_NEAR(old_rows[0].test_mean_px, a.test_mean_px, 1e-10);
-  EXPECT_NEAR(old_rows[0].seconds, 0.25, 1e-12);
-  EXPECT_TRUE(std::isnan(old_rows[0].truth_start_ratio));
-  const std::string bad = write("bad.csv", r.csv() + "ur5,tag,1,0.3,1,1,x,1,1,1,1,0,1,1,nan\n");
+  const std::string bad = write("bad.csv", r.csv() + "ur5,tag,1,0.3,1,1,x,1,1,1,1,0,1,1,nan,nan\n");
   try {
     readSweepCsv(bad);
     ADD_FAILURE() << "a bad row was read";
