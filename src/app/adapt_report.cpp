@@ -94,6 +94,9 @@ std::string adaptationHtml(const AdaptationResult& r, const AdaptationOptions& o
   };
   std::sort(changes.begin(), changes.end(), [&](const std::string& a, const std::string& b) { return order(a) < order(b); });
   std::ostringstream h;
+  if (o.from_true_model)
+    h << "<p><b>Refitted from the true first model</b> (<code>from_true_model</code>), not one learned from the "
+      << "training samples: what the new samples alone allow, without the learned model's own error.</p>\n";
   h << "<p>Learned from " << o.train_samples << " samples, the world changed, one module re-learned from n new samples; "
     << "ratio of the mean error on " << o.test_samples << " held-out samples of the changed world to the true model's "
     << "on the same samples (1 = the noise floor). Mean over " << o.seeds << " seeds; bars: min to max. Dashed red: "

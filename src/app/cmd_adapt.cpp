@@ -18,7 +18,7 @@ namespace {
 struct AdaptArgs {
   std::string scenario, out;
   int seeds = 0;
-  bool quiet = false;
+  bool quiet = false, from_true_model = false;
 };
 
 dvs::app::CommandRegistrar adapt_command(
@@ -33,10 +33,15 @@ dvs::app::CommandRegistrar adapt_command(
                      "summary.json and report.html")
           ->required();
       app.add_option("--seeds", a->seeds, "override the number of seeds per robot");
+      app.add_flag("--from-true-model", a->from_true_model,
+                   "refit the true first model instead of one learned from the training samples "
+                   "(adaptation.from_true_model): what the new samples alone allow, without the learned model's "
+                   "own error");
       app.add_flag("--quiet", a->quiet, "print nothing");
       return [a]() {
         dvs::AdaptationOptions o = dvs::loadAdaptationSpec(a->scenario);
         if (a->seeds > 0) o.seeds = a->seeds;
+        if (a->from_true_model) o.from_true_model = true;
         std::filesystem::create_directories(a->out);
         const dvs::AdaptationResult r =
             dvs::runAdaptation(o, [&](const std::string& line) { if (!a->quiet) std::cerr << line << "\n"; });
@@ -45,6 +50,7 @@ dvs::app::CommandRegistrar adapt_command(
         if (planned) dvs::writeFileAtomic(a->out + "/adaptation_planned.csv", r.csv(dvs::SampleChoice::Planned));
         nlohmann::json s = {{"scenario", a->scenario}, {"seed", o.seed}, {"seeds", o.seeds},
                             {"train_samples", o.train_samples}, {"test_samples", o.test_samples},
+                            {"from_true_model", o.from_true_model},
                             {"curves", dvs::app::adaptationCurves(r)}};
         dvs::writeFileAtomic(a->out + "/summary.json", s.dump(2) + "\n");
         // the report: the curves with their spread over seeds

@@ -108,7 +108,7 @@ AdaptationOptions loadAdaptationSpec(const std::string& path) {
   const yaml::Experiment e =
       yaml::loadExperiment(path, "adaptation",
                            {"robots", "changes", "new_samples", "seeds", "train_samples", "test_samples", "world",
-                            "sampling", "candidates", "bump_scale"});
+                            "sampling", "candidates", "bump_scale", "from_true_model"});
   const Ctx& c = e.ctx;
   const YAML::Node& n = e.section;
   AdaptationOptions o;
@@ -144,6 +144,7 @@ AdaptationOptions loadAdaptationSpec(const std::string& path) {
     }
   }
   o.candidates = yaml::optInt(c, n, "candidates", o.candidates, 1, kMaxRunSamples);
+  o.from_true_model = yaml::optBool(c, n, "from_true_model", o.from_true_model);
   o.bump_scale = yaml::optDouble(c, n, "bump_scale", o.bump_scale);
   if (!bumpScaleOk(o.bump_scale))
     yaml::fail(c.key("bump_scale"), n["bump_scale"], "'adaptation.bump_scale' must be above 0 and at most 100");

@@ -30,6 +30,21 @@ head -1 out/adaptation_planned.csv | grep -qx 'robot,change,seed,new_samples,tes
 r=$(jq '[.curves[] | select(.new_samples == 5) | .mean_ratio] | max' out/summary.json)
 awk -v r="$r" 'BEGIN { exit !(r > 0.8 && r < 1.2) }' || bad "refit from 5 samples: ratio $r to the floor"
 
+# the same experiment refitting the true first model: other numbers (the learned model's own
+# error gone), said so in summary.json and the report; a value that is not true or false refused
+timeout 300 "$DVS" adapt small.yaml --out out_true --from-true-model --quiet > adapt_true.log 2>&1 ||
+  { cat adapt_true.log; bad "dvs adapt --from-true-model failed"; }
+[ "$(jq '.from_true_model' out_true/summary.json)" = true ] && [ "$(jq '.from_true_model' out/summary.json)" = false ] ||
+  bad "summary.json does not say which first model was refitted"
+cmp -s out/adaptation.csv out_true/adaptation.csv && bad "--from-true-model changed no refit"
+grep -q "Refitted from the true first model" out_true/report.html || bad "the report does not say it refitted the true model"
+r=$(jq '[.curves[] | select(.new_samples == 5) | .mean_ratio] | max' out_true/summary.json)
+awk -v r="$r" 'BEGIN { exit !(r > 0.8 && r < 1.2) }' || bad "refit of the true model from 5 samples: ratio $r to the floor"
+printf 'adaptation:\n  robots: [ur5]\n  from_true_model: maybe\n' > truth.yaml
+"$DVS" adapt truth.yaml --out out5 > truth.log 2>&1 && bad "from_true_model: maybe was accepted"
+grep -q "truth.yaml:3: expected true or false for 'adaptation.from_true_model', got 'maybe'" truth.log ||
+  bad "a bad from_true_model not named with its line: $(cat truth.log)"
+
 printf 'adaptation:\n  robots: [ur5]\n  sedes: 2\n' > typo.yaml
 "$DVS" adapt typo.yaml --out out2 > typo.log 2>&1 && bad "a misspelt key was accepted"
 grep -q "typo.yaml:3: unknown key 'sedes'" typo.log || bad "misspelt key not named with its line: $(cat typo.log)"
