@@ -85,6 +85,14 @@ std::string worstText(const nlohmann::json& j) {
   return s.str();
 }
 
+// "ur5, tag, 2 cameras, 1 px, seed 10" from a dataset's entry in summary.json (escaped)
+std::string datasetText(const nlohmann::json& j) {
+  std::ostringstream t;
+  t << htmlEscape(j["robot"].get<std::string>()) << ", " << htmlEscape(SweepSetup{j["marker"], j["cameras"]}.name())
+    << ", " << j["noise_px"].get<double>() << " px, seed " << j["seed"].get<std::uint64_t>();
+  return t.str();
+}
+
 }  // namespace
 
 nlohmann::json sweepSummary(const SweepResult& r, const SweepOptions& o) {
@@ -256,9 +264,7 @@ std::string sweepHtml(const SweepResult& r, const SweepOptions& o, const nlohman
   if (!s["refusals"].empty()) {
     h << "<h2>Refused</h2>\n<ul>\n";
     for (const nlohmann::json& j : s["refusals"])
-      h << "<li>" << htmlEscape(j["robot"].get<std::string>()) << ", "
-        << htmlEscape(SweepSetup{j["marker"], j["cameras"]}.name()) << ", " << j["noise_px"].get<double>() << " px, seed "
-        << j["seed"].get<std::uint64_t>() << ": " << htmlEscape(j["reason"].get<std::string>()) << "</li>\n";
+      h << "<li>" << datasetText(j) << ": " << htmlEscape(j["reason"].get<std::string>()) << "</li>\n";
     h << "</ul>\n";
   }
   if (s.contains("learner_misses")) {
@@ -270,10 +276,7 @@ std::string sweepHtml(const SweepResult& r, const SweepOptions& o, const nlohman
       h << "<p>Refused or above " << fixedText(kTarget, 2) << "x, yet within it from the true model: datasets whose "
         << "samples determine the model, which the learner's own starts missed.</p>\n<ul>\n";
       for (const nlohmann::json& j : s["learner_misses"])
-        h << "<li>" << htmlEscape(j["robot"].get<std::string>()) << ", "
-          << htmlEscape(SweepSetup{j["marker"], j["cameras"]}.name()) << ", " << j["noise_px"].get<double>()
-          << " px, seed " << j["seed"].get<std::uint64_t>() << ": "
-          << (j["ratio"].is_number() ? fixedText(j["ratio"].get<double>(), 3) + "x" : std::string("refused"))
+        h << "<li>" << datasetText(j) << ": " << (j["ratio"].is_number() ? fixedText(j["ratio"].get<double>(), 3) + "x" : std::string("refused"))
           << ", from the true model " << fixedText(j["truth_start_ratio"].get<double>(), 3) << "x</li>\n";
       h << "</ul>\n";
     }

@@ -333,6 +333,12 @@ SweepRow learnOne(const SweepOptions& o, const std::string& robot, const SweepSe
   LearnOptions lo = o.learn;
   lo.seed = seed;
   lo.progress = nullptr;
+  // a model's mean error on the held-out samples and the true model's there, as dvs eval
+  // judges them: the features training could not place apart
+  auto judged = [&](const Model& m, const LearnSummary& sum) {
+    const Dataset t = sum.unplaced_features.empty() ? test : withoutFeatures(test, sum.unplaced_features);
+    return std::make_pair(evaluate(m, t).overall.mean, evaluate(truth, t).overall.mean);
+  };
   const auto t0 = std::chrono::steady_clock::now();
   try {
     LearnSummary sum;
@@ -344,10 +350,7 @@ SweepRow learnOne(const SweepOptions& o, const std::string& robot, const SweepSe
     row.noise_read_px = sum.noise_px;
     row.starts = sum.starts_tried;
     row.unplaced = static_cast<int>(sum.unplaced_features.size());
-    // as dvs eval does: features training could not place are judged apart
-    const Dataset judged = sum.unplaced_features.empty() ? test : withoutFeatures(test, sum.unplaced_features);
-    row.test_mean_px = evaluate(m, judged).overall.mean;
-    row.floor_px = evaluate(truth, judged).overall.mean;
+    std::tie(row.test_mean_px, row.floor_px) = judged(m, sum);
   } catch (const std::invalid_argument& e) {
     row.refused = e.what();
   }
@@ -355,9 +358,8 @@ SweepRow learnOne(const SweepOptions& o, const std::string& robot, const SweepSe
   if (o.truth_start) {
     try {
       LearnSummary sum;
-      const Model m = learnFrom(truth, train, lo, &sum);
-      const Dataset judged = sum.unplaced_features.empty() ? test : withoutFeatures(test, sum.unplaced_features);
-      row.truth_start_ratio = evaluate(m, judged).overall.mean / evaluate(truth, judged).overall.mean;
+      const auto [mean, floor] = judged(learnFrom(truth, train, lo, &sum), sum);
+      row.truth_start_ratio = mean / floor;
     } catch (const std::invalid_argument&) {
       // its fit failed the judge: NaN
     }
