@@ -764,17 +764,31 @@ std::vector<Vec6> kinematicPoses(const Model& model, const Dataset& d, const std
 }
 
 // The per-axis noise level that stage A's errors `errA` (over the observations `active`) show:
-// their median radius (1.1774 sigma for Gaussian pixels), corrected for the residual degrees
-// of freedom that stage A's `params` take (gauge: 7). 0 when no error applies.
+// the root mean square of the errors over stage A's residual degrees of freedom (its `params`
+// less the gauge's 7), left to the errors within 4 times the level their median radius reads
+// (1.1774 sigma for Gaussian pixels): a false detection does not count. 0 when no error applies.
+// The median alone read 0.75-1.33x the true level over one tag's datasets, where a view of 4
+// corners leaves 2 of its 8 coordinates to the noise and the errors' radii are far from a
+// Gaussian's; the sum of squares is the chi-square's, whatever their leverage (dvs sweep
+// scenarios/learner.yaml, seeds 1-8, one tag and one camera: 0.83-1.27x, sd 0.086, the spread
+// of about 70 degrees of freedom; two cameras 0.94-1.08x, where the median read 0.82-1.08x).
 double stageANoise(const std::vector<double>& errA, const std::vector<char>& active, int params) {
   std::vector<double> res;
   for (std::size_t i = 0; i < errA.size(); ++i)
     if (active[i] && std::isfinite(errA[i])) res.push_back(errA[i]);
   if (res.empty()) return 0;
   std::nth_element(res.begin(), res.begin() + res.size() / 2, res.end());
-  const double dofs = 2.0 * res.size();
-  const double left = std::max(1.0, dofs - params + 7);
-  return res[res.size() / 2] / 1.1774 * std::sqrt(dofs / left);
+  const auto level = [&](double n, double ss) { return std::sqrt(ss / std::max(1.0, 2.0 * n - params + 7)); };
+  const double median = res[res.size() / 2];
+  const double rough = median / 1.1774 * std::sqrt(2.0 * res.size()) * level(res.size(), 1);
+  double ss = 0;
+  int n = 0;
+  for (double r : res)
+    if (r <= 4 * rough) {
+      ss += r * r;
+      ++n;
+    }
+  return level(n, ss);
 }
 
 // A fit can end with a camera upside down (both focal lengths negative) when its start did:

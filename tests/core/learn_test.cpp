@@ -421,6 +421,25 @@ TEST(Learn, RefusesAModelFarAboveTheNoiseLevel) {
   }
 }
 
+// The noise level stage A reads from one tag seen by two cameras, over 8 seeds (not chosen):
+// a view of 4 corners leaves its pose 2 of 8 coordinates, and about 200 residual degrees of
+// freedom in all read the level to sd 1/sqrt(2 x 200) = 5%. Each within 3 sd, their mean within
+// 3 sd of a mean of 8. The median error radius read these 0.82-1.05x, 0.93x on average.
+TEST(Learn, ReadsTheNoiseLevelOfOneTagWithoutBias) {
+  double sum_ratio = 0;
+  for (std::uint64_t seed = 1; seed <= 8; ++seed) {
+    SynthOptions o = singleTag(2, seed);
+    o.noise_px = 0.3;
+    const Case c = makeCase(o, 50);
+    LearnSummary sum;
+    learn(c.train, quiet(), &sum);
+    const double ratio = sum.noise_px / o.noise_px;
+    EXPECT_NEAR(ratio, 1.0, 3 * 0.05) << "seed " << seed;
+    sum_ratio += ratio;
+  }
+  EXPECT_NEAR(sum_ratio / 8, 1.0, 3 * 0.05 / std::sqrt(8.0));
+}
+
 // The noise level the learner reads from its stage A is the detections' noise, even where the
 // first stage A ends in a poorer minimum. These datasets (marker cubes of 50 samples) read it
 // 1.3-1.9x too high from the first stage A alone, which judged the full fit against a lenient
