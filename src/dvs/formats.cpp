@@ -501,6 +501,17 @@ void checkCompatible(const Model& m, const Dataset& d, const std::string& model_
   if (m.numCameras() != d.numCameras())
     throw FormatError(data_path + ": " + std::to_string(d.numCameras()) + " cameras, the model " + model_path +
                       " has " + std::to_string(m.numCameras()));
+  // pixels of another image size are not the model's pixels (its focal lengths and principal
+  // points are in the image it learned from)
+  for (int c = 0; c < m.numCameras(); ++c) {
+    const CameraInfo& dc = d.cameras[c];
+    const Camera& mc = m.cameras[c];
+    if (dc.width != mc.width || dc.height != mc.height)
+      throw FormatError(data_path + ": camera " + std::to_string(c) + " ('" + dc.name + "') has " +
+                        std::to_string(dc.width) + "x" + std::to_string(dc.height) + " images, the model " +
+                        model_path + "'s camera " + std::to_string(c) + " ('" + mc.name + "') " +
+                        std::to_string(mc.width) + "x" + std::to_string(mc.height));
+  }
 }
 
 }  // namespace dvs

@@ -421,14 +421,24 @@ TEST(FormatsCompatible, ShapesMustAgree) {
   d.features = 4;
   EXPECT_THROW(checkCompatible(m, d, "m.json", "d.jsonl"), FormatError);
   d.features = 3;
+  // what checkCompatible says of d (empty: accepted)
+  const auto refusal = [&]() -> std::string {
+    try {
+      checkCompatible(m, d, "m.json", "d.jsonl");
+    } catch (const FormatError& e) {
+      return e.what();
+    }
+    return "";
+  };
   d.cameras.pop_back();
-  try {
-    checkCompatible(m, d, "m.json", "d.jsonl");
-    ADD_FAILURE() << "camera count mismatch accepted";
-  } catch (const FormatError& e) {
-    EXPECT_NE(std::string(e.what()).find("d.jsonl"), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find("m.json"), std::string::npos) << e.what();
-  }
+  const std::string cameras = refusal();
+  EXPECT_NE(cameras.find("d.jsonl"), std::string::npos) << "camera count mismatch: " << cameras;
+  EXPECT_NE(cameras.find("m.json"), std::string::npos) << cameras;
+  // the same shapes, another image size: the model's pixels are not the data's
+  d.cameras = {{"a", 640, 480}, {"b", 800, 600}};
+  const std::string size = refusal();
+  EXPECT_NE(size.find("camera 1 ('b') has 800x600 images"), std::string::npos) << "image size mismatch: " << size;
+  EXPECT_NE(size.find("640x480"), std::string::npos) << size;
 }
 
 }  // namespace
