@@ -163,6 +163,9 @@ struct Start {
   bool pixel_weighted_b = false;  // stage B weighs each view's target errors as its pixels tell them
   // a whole model (learnFrom): stage A reads the noise, stage C starts from it (no stage B)
   bool whole = false;
+  // the cameras' focal lengths held at the start's through the short refinement and stage A
+  // (StageA::holdFocalLengths); stages B and C free them
+  bool hold_focal = false;
 };
 
 // The initial models from camera c alone: factorisation, then candidates over both reflection
@@ -171,11 +174,12 @@ struct Start {
 // camera's pixels. Appends the cheapest candidate of each branch to `out`, cheapest first, and
 // the branches' other candidates with a real lens's focal length (realLens) to `others` (when
 // given). `planar`: the planar starts even when the factorisation succeeds; `*planar_used`
-// (when given) says whether they were made. False (with the reason appended to *why) when
-// camera c cannot start the model.
+// (when given) says whether they were made. `hold_focal`: each candidate keeps its focal length
+// through the short refinement (Start::hold_focal). False (with the reason appended to *why)
+// when camera c cannot start the model.
 bool initialiseFromCamera(const Observations& ob, int c, const LearnOptions& o, double delta, std::vector<Start>& out,
                           std::string& why, std::vector<Start>* others = nullptr, bool planar = false,
-                          bool* planar_used = nullptr) {
+                          bool* planar_used = nullptr, bool hold_focal = false) {
   const Dataset& d = ob.d;
   const int nc = d.numCameras();
   const Vec2 centre = imageCentre(d.cameras[c].width, d.cameras[c].height);
@@ -254,7 +258,7 @@ bool initialiseFromCamera(const Observations& ob, int c, const LearnOptions& o, 
         cand.cameras.push_back(guessCamera(d.cameras[k], k == c ? f0 : defaultFocal(d.cameras[k], o)));
       const Gauge gc = startGauge(cand, c, ob.off.back());
       ParamMap pm = ParamMap::make(cand, gc, true, true, false);
-      for (int a = 0; a < 4; ++a) pm.index[cand.offsetCamera(c) + a] = pm.free++;
+      for (int a = hold_focal ? 2 : 0; a < 4; ++a) pm.index[cand.offsetCamera(c) + a] = pm.free++;
       StageC quick(d, mine, ob.off, cand, pm, gc, true);
       Eigen::VectorXd x = pm.gather(cand.toParams());
       MinimizeOptions mo;
@@ -263,6 +267,7 @@ bool initialiseFromCamera(const Observations& ob, int c, const LearnOptions& o, 
       const MinimizeResult r = minimizeLm(quick, x, mo);
       if (!std::isfinite(r.cost_after)) continue;
       Start cur;
+      cur.hold_focal = hold_focal;
       cur.cost = r.cost_after;
       cur.model = quick.modelAt(x);
       cur.g = gc;
@@ -897,6 +902,7 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
     }
     std::vector<Vec6> poses = kinematicPoses(model, d, samples);
     StageA A(d, ob.active, ob.off, samples, g, model);
+    if (st.hold_focal) A.holdFocalLengths();
     Eigen::VectorXd xa = A.pack(model, poses);
     // Levenberg-Marquardt with the poses eliminated (Schur complement): each pose is its own block
     at.stages.push_back(runStage("A", A, xa, o, delta, nobs, rep, {o.max_iterations, o.max_iterations / 4, A.posesOffset()}));
@@ -954,7 +960,7 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
       kin = stageB("B-repose");
     }
     errA = stageAErrors(ob, model, samples, poses);
-    at.noise_px = stageANoise(errA, ob.active, A.numParams());
+    at.noise_px = stageANoise(errA, ob.active, A.fittedParams());
     model = kin;
     samplesA = std::move(samples);
     activeA = ob.active;
@@ -1408,6 +1414,26 @@ Model learnImpl(const Dataset& d, const LearnOptions& o, LearnSummary* summary, 
       std::stable_sort(others.begin(), others.end(), [](const Start& a, const Start& b) { return a.cost < b.cost; });
       for (const Start& st : others)
         if ((done = attempt(st))) break;
+    }
+  // Last, for a single tag, each camera's starts with every focal length held through the short
+  // refinement and stage A (Start::hold_focal), the cheapest of each branch over the grid of
+  // focal lengths, its planar starts too. One tag's views hardly tell a focal length: UR5,
+  // one tag, two cameras, 1 px, seed 10 (dvs sweep scenarios/learner.yaml), whose camera 1 sees
+  // the tag in 45 samples and camera 0 in 6, ended every start above with a focal length of
+  // 220-4200 px for a 954 px lens, or negative, and was refused. With these starts camera 1's
+  // data alone learn it (startFromCameraAlone), and the fit is 1.064x the floor.
+  if (!done && o.method == LearnMethod::Dvs && d.squares.size() == 1)
+    for (int c : order) {
+      if (done || ob.per_camera[c] < 12) break;
+      std::vector<Start> held;
+      std::string unused;
+      initialiseFromCamera(ob, c, o, o.huber_px, held, unused, nullptr, false, nullptr, true);
+      initialiseFromCamera(ob, c, o, o.huber_px, held, unused, nullptr, true, nullptr, true);
+      std::stable_sort(held.begin(), held.end(), [](const Start& a, const Start& b) { return a.cost < b.cost; });
+      for (Start& st : held) {
+        st.line += "; the focal length held through stage A";
+        if ((done = attempt(st))) break;
+      }
     }
   if (!best) throw std::invalid_argument("could not initialise the model from the data: " + why);
   Attempt& at = *best;

@@ -81,6 +81,16 @@ void StageA::evaluate(const Eigen::VectorXd& x, Accumulator& acc) const {
       acc.add(r, 2, J, idx, 19);
     }
   }
+  if (hold_focal_)  // 1 px of cost per 0.01 px of focal length: held, and the problem stays regular
+    for (int c = 0; c < nc_; ++c)
+      for (int a = 0; a < 2; ++a) {
+        constexpr double kHold = 100;
+        const Camera& k = shape_.cameras[c];
+        const double r[1] = {kHold * (x[10 * c + a] - (a == 0 ? k.fx : k.fy))};
+        const double Jh[1] = {kHold};
+        const int ih[1] = {10 * c + a};
+        acc.add(r, 1, Jh, ih, 1, 1.0, false);
+      }
   Eigen::Matrix3Xd F(3, m_);
   for (int j = 0; j < m_; ++j) F.col(j) = x.segment<3>(offF_ + 3 * j);
   addScaleGauge(F, offF_, g_, acc, jbuf_, ibuf_);

@@ -49,6 +49,12 @@ class StageA : public LsqProblem {
     offP_ = offF_ + 3 * m_;
   }
   int numParams() const override { return offP_ + 6 * static_cast<int>(samples_.size()); }
+  /// Holds every camera's focal lengths (fx, fy) at the shape's, by a stiff prior: the rest of
+  /// the cameras, the structure and the poses fit to them. One tag's views hardly tell a focal
+  /// length (their perspective is slight), and a free one wanders off with the noise.
+  void holdFocalLengths() { hold_focal_ = true; }
+  /// The parameters the pixels fit: numParams() less the held focal lengths.
+  int fittedParams() const { return numParams() - (hold_focal_ ? 2 * nc_ : 0); }
   /// Index of the first pose parameter (the poses are independent blocks of 6 from there).
   int posesOffset() const { return offP_; }
   Eigen::VectorXd pack(const Model& m, const std::vector<Vec6>& poses) const {
@@ -85,6 +91,7 @@ class StageA : public LsqProblem {
   Gauge g_;
   const Model& shape_;
   int nc_, m_, offF_, offP_;
+  bool hold_focal_ = false;
   mutable std::vector<double> jbuf_;
   mutable std::vector<int> ibuf_;
 };

@@ -421,6 +421,20 @@ TEST(Learn, RefusesAModelFarAboveTheNoiseLevel) {
   }
 }
 
+// One tag whose views hardly tell the focal length (UR5, two cameras, 1 px, seed 10: camera 1
+// sees the tag in 45 samples, camera 0 in 6). Every start whose focal length the pixels move
+// ended with a focal length of 220-4200 px for a 954 px lens, or a negative one, and the learner
+// refused; from the true model (learnFrom) the sweep's fit is 1.08x the floor. The starts that
+// hold the focal length through stage A learn it (1.064x).
+TEST(Learn, OneTagThatDoesNotTellTheFocalLengthIsLearnedWithTheFocalLengthHeld) {
+  SynthOptions o = singleTag(2, 10);
+  o.noise_px = 1.0;
+  const Case c = makeCase(o, 50);
+  LearnSummary sum;
+  const Model m = learn(c.train, quiet(), &sum);
+  EXPECT_LE(ratioToFloor(m, c), 1.10);
+}
+
 // The noise level stage A reads from one tag seen by two cameras, over 8 seeds (not chosen):
 // a view of 4 corners leaves its pose 2 of 8 coordinates, and about 200 residual degrees of
 // freedom in all read the level to sd 1/sqrt(2 x 200) = 5%. Each within 3 sd, their mean within
