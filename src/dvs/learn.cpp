@@ -768,22 +768,28 @@ std::vector<Vec6> kinematicPoses(const Model& model, const Dataset& d, const std
   return poses;
 }
 
+// Stage A's parameters that the pixels do not fit: the reference camera's pose (held), the
+// structure's frame (a rigid motion of the structure that every pose undoes) and the scale (held
+// by the gauge's residual).
+constexpr int kStageAGauge = 6 + 6 + 1;
+
 // The per-axis noise level that stage A's errors `errA` (over the observations `active`) show:
 // the root mean square of the errors over stage A's residual degrees of freedom (its `params`
-// less the gauge's 7), left to the errors within 4 times the level their median radius reads
+// less kStageAGauge), left to the errors within 4 times the level their median radius reads
 // (1.1774 sigma for Gaussian pixels): a false detection does not count. 0 when no error applies.
 // The median alone read 0.75-1.33x the true level over one tag's datasets, where a view of 4
 // corners leaves 2 of its 8 coordinates to the noise and the errors' radii are far from a
 // Gaussian's; the sum of squares is the chi-square's, whatever their leverage (dvs sweep
-// scenarios/learner.yaml, seeds 1-8, one tag and one camera: 0.83-1.27x, sd 0.086, the spread
-// of about 70 degrees of freedom; two cameras 0.94-1.08x, where the median read 0.82-1.08x).
+// scenarios/learner.yaml, seeds 1-24: one tag and one camera 0.80-1.22x, mean 0.997, sd 0.071,
+// the spread of about 76 degrees of freedom; two cameras 0.91-1.10x, where the median read
+// 0.77-1.17x over seeds 1-16, 0.96 on average).
 double stageANoise(const std::vector<double>& errA, const std::vector<char>& active, int params) {
   std::vector<double> res;
   for (std::size_t i = 0; i < errA.size(); ++i)
     if (active[i] && std::isfinite(errA[i])) res.push_back(errA[i]);
   if (res.empty()) return 0;
   std::nth_element(res.begin(), res.begin() + res.size() / 2, res.end());
-  const auto level = [&](double n, double ss) { return std::sqrt(ss / std::max(1.0, 2.0 * n - params + 7)); };
+  const auto level = [&](double n, double ss) { return std::sqrt(ss / std::max(1.0, 2.0 * n - params + kStageAGauge)); };
   const double median = res[res.size() / 2];
   const double rough = median / 1.1774 * std::sqrt(2.0 * res.size()) * level(res.size(), 1);
   double ss = 0;
@@ -1421,7 +1427,7 @@ Model learnImpl(const Dataset& d, const LearnOptions& o, LearnSummary* summary, 
   // one tag, two cameras, 1 px, seed 10 (dvs sweep scenarios/learner.yaml), whose camera 1 sees
   // the tag in 45 samples and camera 0 in 6, ended every start above with a focal length of
   // 220-4200 px for a 954 px lens, or negative, and was refused. With these starts camera 1's
-  // data alone learn it (startFromCameraAlone), and the fit is 1.064x the floor.
+  // data alone learn it (startFromCameraAlone), and the fit is 1.065x the floor.
   if (!done && o.method == LearnMethod::Dvs && d.squares.size() == 1)
     for (int c : order) {
       if (done || ob.per_camera[c] < 12) break;

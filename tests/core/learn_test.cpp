@@ -425,7 +425,7 @@ TEST(Learn, RefusesAModelFarAboveTheNoiseLevel) {
 // sees the tag in 45 samples, camera 0 in 6). Every start whose focal length the pixels move
 // ended with a focal length of 220-4200 px for a 954 px lens, or a negative one, and the learner
 // refused; from the true model (learnFrom) the sweep's fit is 1.08x the floor. The starts that
-// hold the focal length through stage A learn it (1.064x).
+// hold the focal length through stage A learn it (1.065x).
 TEST(Learn, OneTagThatDoesNotTellTheFocalLengthIsLearnedWithTheFocalLengthHeld) {
   SynthOptions o = singleTag(2, 10);
   o.noise_px = 1.0;
@@ -438,7 +438,8 @@ TEST(Learn, OneTagThatDoesNotTellTheFocalLengthIsLearnedWithTheFocalLengthHeld) 
 // The noise level stage A reads from one tag seen by two cameras, over 8 seeds (not chosen):
 // a view of 4 corners leaves its pose 2 of 8 coordinates, and about 200 residual degrees of
 // freedom in all read the level to sd 1/sqrt(2 x 200) = 5%. Each within 3 sd, their mean within
-// 3 sd of a mean of 8. The median error radius read these 0.82-1.05x, 0.93x on average.
+// 3 sd of a mean of 8 (read 0.93-1.05x, 0.98 on average). The median error radius read these
+// 0.82-1.05x, 0.93x on average.
 TEST(Learn, ReadsTheNoiseLevelOfOneTagWithoutBias) {
   double sum_ratio = 0;
   for (std::uint64_t seed = 1; seed <= 8; ++seed) {
