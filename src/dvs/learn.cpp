@@ -789,7 +789,9 @@ double stageANoise(const std::vector<double>& errA, const std::vector<char>& act
     if (active[i] && std::isfinite(errA[i])) res.push_back(errA[i]);
   if (res.empty()) return 0;
   std::nth_element(res.begin(), res.begin() + res.size() / 2, res.end());
-  const auto level = [&](double n, double ss) { return std::sqrt(ss / std::max(1.0, 2.0 * n - params + kStageAGauge)); };
+  const auto level = [&](double n, double ss) {
+    return std::sqrt(ss / std::max(1.0, 2.0 * n - params + kStageAGauge));
+  };
   const double median = res[res.size() / 2];
   const double rough = median / 1.1774 * std::sqrt(2.0 * res.size()) * level(res.size(), 1);
   double ss = 0;

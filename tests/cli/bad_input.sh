@@ -94,7 +94,8 @@ done
 "$DVS" synth --out seven.jsonl --truth-out seven.json --robot baxter --cameras 2 --features 12 --samples 12 --seed 4 --quiet
 expect_error eval_mismatch good.jsonl - - "$DVS" eval --model seven.json --data good.jsonl
 # the same arm, cameras and features in images of another size: the model's pixels are not these
-"$DVS" synth --out wide.jsonl --robot ur5 --cameras 2 --features 12 --samples 12 --width 800 --height 600 --seed 4 --quiet
+"$DVS" synth --out wide.jsonl --robot ur5 --cameras 2 --features 12 --samples 12 --width 800 --height 600 \
+  --seed 4 --quiet
 expect_error eval_image_size wide.jsonl - - "$DVS" eval --model truth.json --data wide.jsonl
 if grep -q "800x600 images" eval_image_size.log && grep -q "640x480" eval_image_size.log; then ok; else
   bad "eval_image_size: the message does not give both image sizes: $(cat eval_image_size.log)"

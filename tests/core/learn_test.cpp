@@ -363,6 +363,22 @@ TEST(Learn, SingleTagTwoCamerasReachTheFloor) {
   }
 }
 
+// One tag seen by two cameras on a UR5, at `noise_px`: 50 samples (100 held out), and what the
+// learner makes of them.
+struct OneTagLearned {
+  Case c;
+  LearnSummary sum;
+  Model m;
+};
+OneTagLearned learnOneTag(std::uint64_t seed, double noise_px) {
+  SynthOptions o = singleTag(2, seed);
+  o.noise_px = noise_px;
+  OneTagLearned r;
+  r.c = makeCase(o, 50);
+  r.m = learn(r.c.train, quiet(), &r.sum);
+  return r;
+}
+
 // One tag at 1 px noise, two cameras, UR5 seed 6: the factorisation took the noisy corners for
 // a 3D structure (a mean affine residual of 1750 px), every start from it took a 110-150 px or a
 // negative focal length for a 640 px image, and learning was refused after 6 starts. When every
@@ -371,15 +387,11 @@ TEST(Learn, SingleTagTwoCamerasReachTheFloor) {
 // floor, forecast 1.032x. Over the 72 one-tag two-camera datasets (UR5, xArm 6, Baxter; 0.1,
 // 0.3 and 1 px; seeds 1-8) nothing else changed: every one that learned before learns the same.
 TEST(Learn, OneTagThatLooks3DAtOnePixelIsLearnedFromItsPlanarStart) {
-  SynthOptions o = singleTag(2, 6);
-  o.noise_px = 1.0;
-  const Case c = makeCase(o, 50);
-  LearnSummary sum;
-  const Model m = learn(c.train, quiet(), &sum);
-  EXPECT_LE(ratioToFloor(m, c), 1.10);
-  EXPECT_GT(sum.noise_px, 0.8);
-  EXPECT_LT(sum.noise_px, 1.2);
-  for (const Camera& k : m.cameras) {
+  const OneTagLearned r = learnOneTag(6, 1.0);
+  EXPECT_LE(ratioToFloor(r.m, r.c), 1.10);
+  EXPECT_GT(r.sum.noise_px, 0.8);
+  EXPECT_LT(r.sum.noise_px, 1.2);
+  for (const Camera& k : r.m.cameras) {
     EXPECT_GT(k.fx, 0.3 * k.width) << k.name;
     EXPECT_LT(k.fx, 10.0 * k.width) << k.name;
   }
@@ -427,12 +439,8 @@ TEST(Learn, RefusesAModelFarAboveTheNoiseLevel) {
 // refused; from the true model (learnFrom) the sweep's fit is 1.08x the floor. The starts that
 // hold the focal length through stage A learn it (1.065x).
 TEST(Learn, OneTagThatDoesNotTellTheFocalLengthIsLearnedWithTheFocalLengthHeld) {
-  SynthOptions o = singleTag(2, 10);
-  o.noise_px = 1.0;
-  const Case c = makeCase(o, 50);
-  LearnSummary sum;
-  const Model m = learn(c.train, quiet(), &sum);
-  EXPECT_LE(ratioToFloor(m, c), 1.10);
+  const OneTagLearned r = learnOneTag(10, 1.0);
+  EXPECT_LE(ratioToFloor(r.m, r.c), 1.10);
 }
 
 // The noise level stage A reads from one tag seen by two cameras, over 8 seeds (not chosen):
@@ -443,12 +451,7 @@ TEST(Learn, OneTagThatDoesNotTellTheFocalLengthIsLearnedWithTheFocalLengthHeld) 
 TEST(Learn, ReadsTheNoiseLevelOfOneTagWithoutBias) {
   double sum_ratio = 0;
   for (std::uint64_t seed = 1; seed <= 8; ++seed) {
-    SynthOptions o = singleTag(2, seed);
-    o.noise_px = 0.3;
-    const Case c = makeCase(o, 50);
-    LearnSummary sum;
-    learn(c.train, quiet(), &sum);
-    const double ratio = sum.noise_px / o.noise_px;
+    const double ratio = learnOneTag(seed, 0.3).sum.noise_px / 0.3;
     EXPECT_NEAR(ratio, 1.0, 3 * 0.05) << "seed " << seed;
     sum_ratio += ratio;
   }
