@@ -1423,14 +1423,16 @@ Model learnImpl(const Dataset& d, const LearnOptions& o, LearnSummary* summary, 
       for (const Start& st : others)
         if ((done = attempt(st))) break;
     }
-  // Last, for a single tag, each camera's starts with every focal length held through the short
-  // refinement and stage A (Start::hold_focal), the cheapest of each branch over the grid of
-  // focal lengths, its planar starts too. One tag's views hardly tell a focal length: UR5,
-  // one tag, two cameras, 1 px, seed 10 (dvs sweep scenarios/learner.yaml), whose camera 1 sees
-  // the tag in 45 samples and camera 0 in 6, ended every start above with a focal length of
-  // 220-4200 px for a 954 px lens, or negative, and was refused. With these starts camera 1's
-  // data alone learn it (startFromCameraAlone), and the fit is 1.065x the floor.
-  if (!done && o.method == LearnMethod::Dvs && d.squares.size() == 1)
+  // Last, for tags (Dataset::squares), each camera's starts with every focal length held
+  // through the short refinement and stage A (Start::hold_focal), the cheapest of each branch
+  // over the grid of focal lengths, and the planar starts too. A tag's views hardly tell a
+  // focal length: UR5, one tag, two cameras, 1 px, seed 10 (dvs sweep scenarios/learner.yaml),
+  // whose camera 1 sees the tag in 45 samples and camera 0 in 6, ended every start above with
+  // a focal length of 220-4200 px for a 954 px lens, or negative, and was refused. With these
+  // starts camera 1's data alone learn it (startFromCameraAlone), and the fit is 1.065x the
+  // floor. Baxter, the marker cube, 0.3 px, seed 22, refused as camera 1's focal length went
+  // negative after every start, is learned to 1.034x (1.035x from the true model).
+  if (!done && o.method == LearnMethod::Dvs && !d.squares.empty())
     for (int c : order) {
       if (done || ob.per_camera[c] < 12) break;
       std::vector<Start> held;

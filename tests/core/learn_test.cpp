@@ -364,7 +364,7 @@ TEST(Learn, SingleTagTwoCamerasReachTheFloor) {
 }
 
 // One tag seen by two cameras on a UR5, at `noise_px`: 50 samples (100 held out), and what the
-// learner makes of them.
+// learner makes of them, with the seed of its own random choices the dataset's (as dvs sweep).
 struct OneTagLearned {
   Case c;
   LearnSummary sum;
@@ -375,7 +375,9 @@ OneTagLearned learnOneTag(std::uint64_t seed, double noise_px) {
   o.noise_px = noise_px;
   OneTagLearned r;
   r.c = makeCase(o, 50);
-  r.m = learn(r.c.train, quiet(), &r.sum);
+  LearnOptions lo = quiet();
+  lo.seed = seed;
+  r.m = learn(r.c.train, lo, &r.sum);
   return r;
 }
 
@@ -441,6 +443,18 @@ TEST(Learn, RefusesAModelFarAboveTheNoiseLevel) {
 TEST(Learn, OneTagThatDoesNotTellTheFocalLengthIsLearnedWithTheFocalLengthHeld) {
   const OneTagLearned r = learnOneTag(10, 1.0);
   EXPECT_LE(ratioToFloor(r.m, r.c), 1.10);
+}
+
+// The marker cube on a Baxter, 0.3 px, seed 22 (dvs sweep, seeds 17-24): camera 1's focal length
+// went negative after every start, and the learner refused; from the true model the fit is
+// 1.035x the floor. The starts that hold the focal length through stage A learn it (1.034x).
+TEST(Learn, ACubeWhoseStartsLoseTheFocalLengthIsLearnedWithTheFocalLengthHeld) {
+  const Case c = makeCase(markerCube("baxter", 0.3, 22), 50);
+  // as dvs sweep learns it: the samples as a file holds them, the learner's random choices
+  // seeded by the dataset's seed (the samples in full precision, or seed 1, learn it anyway)
+  LearnOptions lo = quiet();
+  lo.seed = 22;
+  EXPECT_LE(ratioToFloor(learn(test::asWritten(c.train, "cube_held_focal"), lo), c), 1.10);
 }
 
 // The noise level stage A reads from one tag seen by two cameras, over 8 seeds (not chosen):
