@@ -276,7 +276,8 @@ std::string sweepHtml(const SweepResult& r, const SweepOptions& o, const nlohman
       h << "<p>Refused or above " << fixedText(kTarget, 2) << "x, yet within it from the true model: datasets whose "
         << "samples determine the model, which the learner's own starts missed.</p>\n<ul>\n";
       for (const nlohmann::json& j : s["learner_misses"])
-        h << "<li>" << datasetText(j) << ": " << (j["ratio"].is_number() ? fixedText(j["ratio"].get<double>(), 3) + "x" : std::string("refused"))
+        h << "<li>" << datasetText(j) << ": "
+          << (j["ratio"].is_number() ? fixedText(j["ratio"].get<double>(), 3) + "x" : std::string("refused"))
           << ", from the true model " << fixedText(j["truth_start_ratio"].get<double>(), 3) << "x</li>\n";
       h << "</ul>\n";
     }
