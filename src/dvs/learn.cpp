@@ -341,6 +341,7 @@ struct Attempt {
   double score = HUGE_VAL;        // mean of min(error, 10 px) over every observation: lower is better
   std::size_t clean_rejected = 0; // set aside, yet explained by stage A
   std::string verdict;            // empty: fits as well as the noise allows; else what is wrong (judge())
+  bool invalid_model = false;     // the verdict is that the model is not one (a focal length <= 0)
   /// passed, but not as a fit at the noise level would (judge()): the next starts are tried too,
   /// and the best of them kept; never a reason to refuse
   std::string doubt;
@@ -1074,6 +1075,7 @@ void judge(Attempt& at, const LearnOptions& o, double noise_px) {
   const Observations& ob = at.ob;
   const Dataset& d = ob.d;
   at.verdict.clear();
+  at.invalid_model = false;
   at.doubt.clear();
   at.clean_rejected = 0;
   const double thrA = std::max(o.outlier_px, 4.5 * 1.1774 * noise_px);
@@ -1093,7 +1095,8 @@ void judge(Attempt& at, const LearnOptions& o, double noise_px) {
   } catch (const std::exception& e) {
     invalid = e.what();
   }
-  if (!invalid.empty()) {
+  at.invalid_model = !invalid.empty();
+  if (at.invalid_model) {
     at.verdict = "the fit left an invalid model (" + invalid + ")";
   } else if (const int c = implausibleFocal(at.model); c >= 0) {
     const Camera& k = at.model.cameras[c];
@@ -1326,8 +1329,11 @@ Model learnImpl(const Dataset& d, const LearnOptions& o, LearnSummary* summary, 
     }
     Attempt& kept = drawn ? *drawn : at;
     if (!kept.verdict.empty()) rep.line("start " + std::to_string(tried) + " failed: " + kept.verdict);
+    // of two failed starts, one that left a model tells why the data do not fit (the refusal's
+    // reason) better than one that left none, whatever their scores
     const bool better = !best || (kept.verdict.empty() && !best->verdict.empty()) ||
-                        (kept.verdict.empty() == best->verdict.empty() && kept.score < best->score);
+                        (kept.verdict.empty() == best->verdict.empty() &&
+                         (kept.invalid_model != best->invalid_model ? !kept.invalid_model : kept.score < best->score));
     if (kept.verdict.empty() && !kept.doubt.empty())
       rep.line("start " + std::to_string(tried) + " passed, in doubt: " + kept.doubt + "; the other starts are tried too");
     if (better) best.emplace(std::move(kept));
