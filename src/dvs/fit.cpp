@@ -34,17 +34,20 @@ Camera guessCamera(const CameraInfo& ci, double focal) {
   return cam;
 }
 
-// Adds the scale gauge residual w (ms(F) - ms0), F at x[off + 3j].
+// Adds the scale gauge residual w (ms(F) / ms0 - 1), F at x[off + 3j]. Relative, so that it
+// holds the scale as firmly whatever the model's units: a start in metres (learnFrom's, whose
+// features span a few centimetres) as one whose features have unit RMS radius.
 void addScaleGauge(const Eigen::Matrix3Xd& F, int off, const Gauge& g, Accumulator& acc, std::vector<double>& Jbuf,
                    std::vector<int>& idx) {
   const int m = static_cast<int>(F.cols());
   const Vec3 c = F.rowwise().mean();
-  const double r = g.weight * (featureMs(F) - g.feature_ms);
+  const double ms0 = std::max(g.feature_ms, 1e-300);
+  const double r = g.weight * (featureMs(F) / ms0 - 1);
   Jbuf.resize(3 * m);
   idx.resize(3 * m);
   for (int j = 0; j < m; ++j)
     for (int a = 0; a < 3; ++a) {
-      Jbuf[3 * j + a] = g.weight * 2.0 * (F(a, j) - c[a]) / m;
+      Jbuf[3 * j + a] = g.weight * 2.0 * (F(a, j) - c[a]) / (m * ms0);
       idx[3 * j + a] = off < 0 ? -1 : off + 3 * j + a;
     }
   acc.add(&r, 1, Jbuf.data(), idx.data(), 3 * m, 1.0, false);

@@ -52,7 +52,8 @@ inline void addPixelCost(Accumulator& acc, bool seen, const Vec2& uv, const Obse
   acc.add(r, 2, nullptr, nullptr, 0);
 }
 
-/// Adds the scale gauge residual w (ms(F) - ms0), F at x[off + 3j] (off < 0: F is fixed).
+/// Adds the scale gauge residual w (ms(F) / ms0 - 1), F at x[off + 3j] (off < 0: F is fixed):
+/// as firm in any units.
 void addScaleGauge(const Eigen::Matrix3Xd& F, int off, const Gauge& g, Accumulator& acc, std::vector<double>& Jbuf,
                    std::vector<int>& idx);
 

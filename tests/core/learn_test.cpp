@@ -650,6 +650,46 @@ TEST(Learn, TheFitFromAGivenModel) {
   }
 }
 
+// The same model in other units: every length times s (the base's and the cameras'
+// translations, the DH table's d and a, the features). It predicts the same pixels.
+Model inUnits(Model m, double s) {
+  m.base.head<3>() *= s;
+  m.dh.col(1) *= s;
+  m.dh.col(2) *= s;
+  m.features *= s;
+  for (Camera& k : m.cameras) k.extrinsics.head<3>() *= s;
+  return m;
+}
+
+// The fit from a given model does not depend on the model's units. The scale gauge held the
+// features' mean squared radius by its difference from the start's, so a start in metres (a
+// tag 8 cm wide) had its scale almost free. The draw to the design then shrank the model 8
+// times, which shrinks the distances between axes that its priors hold in the start's units:
+// Baxter, one tag, one camera, 0.3 px, seed 18 (dvs sweep, seeds 17-24) was 1.155x from the
+// true model in metres and 1.174x from the same model with features of unit RMS radius, whose
+// draw keeps every prior; learn() 1.174x. Now both are 1.174x, and the two fits predict the
+// same pixels to a thousandth of the noise.
+TEST(Learn, TheFitFromAGivenModelDoesNotDependOnItsUnits) {
+  SynthOptions o = singleTag(1, 18);
+  o.robot = "baxter";
+  const Case c = makeCase(o, 50);
+  const double rms = std::sqrt((c.truth.features.colwise() - c.truth.features.rowwise().mean()).squaredNorm() /
+                               c.truth.numFeatures());
+  const Model metres = learnFrom(c.truth, c.train, quiet());
+  const Model unit = learnFrom(inUnits(c.truth, 1 / rms), c.train, quiet());
+  SynthOptions exact = o;
+  exact.noise_px = 0;
+  exact.drop_rate = 0;
+  std::mt19937_64 rng(5);
+  const Dataset predicted = synthDataset(metres, synthHome(c.truth, o), exact, 100, rng);
+  const std::vector<double> moved = observationErrors(unit, predicted);
+  ASSERT_FALSE(moved.empty());
+  double mean = 0;
+  for (double e : moved) mean += e / moved.size();
+  EXPECT_LT(mean, 1e-3 * o.noise_px) << "ratio to the floor " << ratioToFloor(metres, c) << " in metres, "
+                                     << ratioToFloor(unit, c) << " in units of the features' radius";
+}
+
 TEST(Learn, AblationsRunAndTheFullMethodIsAtLeastAsGood) {
   SynthOptions o;
   o.seed = 31;
