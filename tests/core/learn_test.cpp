@@ -618,6 +618,18 @@ TEST(Learn, AFitTheDesignBendsFromTheDataIsNotWritten) {
 // learnFrom(): a learned model is where the fit from it stays (its pixels move by a
 // thousandth of the noise), the fit from the true model reaches the floor as learn() does, and
 // a start of another shape is refused by what differs.
+// How far apart the pixels of `a` and `b` are (px, per detection) over 100 new joint
+// configurations of o's world (c's home), every feature `a` predicts in view detected exactly.
+std::vector<double> pixelsApart(const Model& a, const Model& b, const Case& c, const SynthOptions& o) {
+  SynthOptions exact = o;
+  exact.noise_px = 0;
+  exact.drop_rate = 0;
+  exact.outlier_rate = 0;
+  std::mt19937_64 rng(5);
+  const Dataset predicted = synthDataset(a, synthHome(c.truth, o), exact, 100, rng);
+  return observationErrors(b, predicted);
+}
+
 TEST(Learn, TheFitFromAGivenModel) {
   const SynthOptions o = markerCube("ur5", 0.3, 4);
   const Case c = makeCase(o, 50);
@@ -625,14 +637,7 @@ TEST(Learn, TheFitFromAGivenModel) {
   LearnSummary sum;
   const Model again = learnFrom(m, c.train, quiet(), &sum);
   EXPECT_EQ(sum.starts_tried, 1);
-  // the pixels `m` predicts over the held-out joints, against those `again` predicts
-  SynthOptions exact = o;
-  exact.noise_px = 0;
-  exact.drop_rate = 0;
-  exact.outlier_rate = 0;
-  std::mt19937_64 rng(5);
-  const Dataset predicted = synthDataset(m, synthHome(c.truth, o), exact, 100, rng);
-  const std::vector<double> moved = observationErrors(again, predicted);
+  const std::vector<double> moved = pixelsApart(m, again, c, o);
   ASSERT_FALSE(moved.empty());
   EXPECT_LT(*std::max_element(moved.begin(), moved.end()), 1e-3 * o.noise_px);
   const double learned = ratioToFloor(m, c);
@@ -677,12 +682,7 @@ TEST(Learn, TheFitFromAGivenModelDoesNotDependOnItsUnits) {
                                c.truth.numFeatures());
   const Model metres = learnFrom(c.truth, c.train, quiet());
   const Model unit = learnFrom(inUnits(c.truth, 1 / rms), c.train, quiet());
-  SynthOptions exact = o;
-  exact.noise_px = 0;
-  exact.drop_rate = 0;
-  std::mt19937_64 rng(5);
-  const Dataset predicted = synthDataset(metres, synthHome(c.truth, o), exact, 100, rng);
-  const std::vector<double> moved = observationErrors(unit, predicted);
+  const std::vector<double> moved = pixelsApart(metres, unit, c, o);
   ASSERT_FALSE(moved.empty());
   double mean = 0;
   for (double e : moved) mean += e / moved.size();
