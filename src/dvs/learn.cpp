@@ -1078,15 +1078,16 @@ void judge(Attempt& at, const LearnOptions& o, double noise_px) {
   at.invalid_model = false;
   at.doubt.clear();
   at.clean_rejected = 0;
+  std::size_t untold_rejected = 0;
   const double thrA = std::max(o.outlier_px, 4.5 * 1.1774 * noise_px);
   if (!at.errA.empty())
     for (std::size_t k = 0; k < d.samples.size(); ++k)
       for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
         const std::size_t i = ob.off[k] + a;
+        if (ob.active[i] || ob.per_feature[d.samples[k].obs[a].feature] < 2) continue;
         // a sample with few detections lets its free pose absorb a wrong one: not evidence
-        if (!ob.active[i] && ob.per_feature[d.samples[k].obs[a].feature] >= 2 && at.countA[k] >= 6 &&
-            at.errA[i] <= thrA)
-          ++at.clean_rejected;
+        if (at.countA[k] < 6) ++untold_rejected;
+        else if (at.errA[i] <= thrA) ++at.clean_rejected;
       }
   char buf[300];
   std::string invalid;
@@ -1141,6 +1142,16 @@ void judge(Attempt& at, const LearnOptions& o, double noise_px) {
       std::snprintf(buf, sizeof buf,
                     "%zu observation(s) that stage A explains set aside, and a training error %.2fx the noise level's",
                     at.clean_rejected, at.train_mean_px / expect);
+      at.doubt = buf;
+    } else if (untold_rejected > allowed) {
+      // Views of fewer than 6 detections (one tag's 4 corners) cannot tell stage A a false
+      // detection from a clean one, so the rule above never sees them; a start that sets many
+      // of them aside may have fitted them poorly. UR5, one tag, one camera, 1 px, seed 14 (dvs
+      // sweep seeds 9-16): the first start set 11 clean corners aside at 20 px and passed at
+      // 1.079x; the planar start, tried now, sets none aside and is kept: 1.062x.
+      std::snprintf(buf, sizeof buf,
+                    "%zu observation(s) set aside in views too small for stage A to tell a false detection",
+                    untold_rejected);
       at.doubt = buf;
     }
   }

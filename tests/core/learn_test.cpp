@@ -435,6 +435,27 @@ TEST(Learn, RefusesAModelFarAboveTheNoiseLevel) {
   }
 }
 
+// One tag's views have 4 detections, too few for stage A's free pose to tell a false one from a
+// clean one. UR5, one tag, one camera, 1 px, seed 14 (dvs sweep seeds 9-16; no false
+// detections): the first start ended its stage C at 27 px^2 per observation, set 11 corners
+// aside at 20 px (20 times the noise) and passed at 1.079x the floor, the fit from the true
+// model being 1.062x. A start that sets many such detections aside is now in doubt, the other
+// starts are tried, and the planar one, which sets none aside, is kept.
+TEST(Learn, OneTagWhoseFirstStartSetsCleanCornersAsideTriesTheOthers) {
+  SynthOptions o = singleTag(1, 14);
+  o.noise_px = 1.0;
+  const Case c = makeCase(o, 50);
+  const Dataset written = test::asWritten(c.train, "untold_rejected");  // as dvs sweep reads it
+  LearnOptions lo = quiet();
+  lo.seed = 14;
+  LearnSummary sum;
+  const Model m = learn(written, lo, &sum);
+  EXPECT_EQ(sum.rejected, 0u);
+  EXPECT_GT(sum.starts_tried, 1);
+  // within 0.01 of the fit from the true model (a ratio's spread over seeds is 0.02-0.03)
+  EXPECT_NEAR(ratioToFloor(m, c), ratioToFloor(learnFrom(c.truth, written, lo), c), 0.01);
+}
+
 // One tag whose views hardly tell the focal length (UR5, two cameras, 1 px, seed 10: camera 1
 // sees the tag in 45 samples, camera 0 in 6). Every start whose focal length the pixels move
 // ended with a focal length of 220-4200 px for a 954 px lens, or a negative one, and the learner
