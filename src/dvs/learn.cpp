@@ -9,6 +9,7 @@
 #include <optional>
 #include <sstream>
 #include <stdexcept>
+#include <tuple>
 
 #include <Eigen/Cholesky>
 #include <Eigen/Eigenvalues>
@@ -1340,11 +1341,10 @@ Model learnImpl(const Dataset& d, const LearnOptions& o, LearnSummary* summary, 
     }
     Attempt& kept = drawn ? *drawn : at;
     if (!kept.verdict.empty()) rep.line("start " + std::to_string(tried) + " failed: " + kept.verdict);
-    // of two failed starts, one that left a model tells why the data do not fit (the refusal's
-    // reason) better than one that left none, whatever their scores
-    const bool better = !best || (kept.verdict.empty() && !best->verdict.empty()) ||
-                        (kept.verdict.empty() == best->verdict.empty() &&
-                         (kept.invalid_model != best->invalid_model ? !kept.invalid_model : kept.score < best->score));
+    // a passing start before a failed one; of two failed ones, one that left a model tells why
+    // the data do not fit (the refusal's reason) better than one that left none; then the score
+    const auto rank = [](const Attempt& a) { return std::make_tuple(!a.verdict.empty(), a.invalid_model, a.score); };
+    const bool better = !best || rank(kept) < rank(*best);
     if (kept.verdict.empty() && !kept.doubt.empty())
       rep.line("start " + std::to_string(tried) + " passed, in doubt: " + kept.doubt + "; the other starts are tried too");
     if (better) best.emplace(std::move(kept));

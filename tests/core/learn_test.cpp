@@ -13,6 +13,7 @@
 
 #include "dvs/adapt.hpp"
 #include "dvs/evaluate.hpp"
+#include "dvs/fit.hpp"
 #include "dvs/init.hpp"
 #include "dvs/formats.hpp"
 #include "dvs/learn.hpp"
@@ -636,9 +637,6 @@ TEST(Learn, AFitTheDesignBendsFromTheDataIsNotWritten) {
   }
 }
 
-// learnFrom(): a learned model is where the fit from it stays (its pixels move by a
-// thousandth of the noise), the fit from the true model reaches the floor as learn() does, and
-// a start of another shape is refused by what differs.
 // How far apart the pixels of `a` and `b` are (px, per detection) over 100 new joint
 // configurations of o's world (c's home), every feature `a` predicts in view detected exactly.
 std::vector<double> pixelsApart(const Model& a, const Model& b, const Case& c, const SynthOptions& o) {
@@ -651,6 +649,9 @@ std::vector<double> pixelsApart(const Model& a, const Model& b, const Case& c, c
   return observationErrors(b, predicted);
 }
 
+// learnFrom(): a learned model is where the fit from it stays (its pixels move by a
+// thousandth of the noise), the fit from the true model reaches the floor as learn() does, and
+// a start of another shape is refused by what differs.
 TEST(Learn, TheFitFromAGivenModel) {
   const SynthOptions o = markerCube("ur5", 0.3, 4);
   const Case c = makeCase(o, 50);
@@ -699,10 +700,8 @@ TEST(Learn, TheFitFromAGivenModelDoesNotDependOnItsUnits) {
   SynthOptions o = singleTag(1, 18);
   o.robot = "baxter";
   const Case c = makeCase(o, 50);
-  const double rms = std::sqrt((c.truth.features.colwise() - c.truth.features.rowwise().mean()).squaredNorm() /
-                               c.truth.numFeatures());
   const Model metres = learnFrom(c.truth, c.train, quiet());
-  const Model unit = learnFrom(inUnits(c.truth, 1 / rms), c.train, quiet());
+  const Model unit = learnFrom(inUnits(c.truth, 1 / std::sqrt(detail::featureMs(c.truth.features))), c.train, quiet());
   const std::vector<double> moved = pixelsApart(metres, unit, c, o);
   ASSERT_FALSE(moved.empty());
   double mean = 0;
