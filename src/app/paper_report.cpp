@@ -183,7 +183,7 @@ std::string plotEfficiency(const std::vector<CellStats>& st, const std::vector<s
 
 std::string tableHtml(const std::vector<CellStats>& st, const PaperSpec& spec, bool with_paper) {
   std::ostringstream h;
-  h << "<table><tr><th>environment</th><th>samples</th><th>noise floor (px)</th>";
+  h << "<div class='wide'><table><tr><th>environment</th><th>samples</th><th>noise floor (px)</th>";
   for (const std::string& m : spec.methods) h << "<th>" << htmlEscape(m) << "</th>";
   h << "</tr>\n";
   std::vector<std::pair<std::string, int>> keys;
@@ -218,7 +218,7 @@ std::string tableHtml(const std::vector<CellStats>& st, const PaperSpec& spec, b
     }
     h << "</tr>\n";
   }
-  h << "</table>\n";
+  h << "</table></div>\n";
   return h.str();
 }
 
@@ -273,7 +273,7 @@ int runPaper(const std::string& path, const std::string& out_dir, const std::str
     const json b = measureBench(false, spec.seed, false);
     std::ostringstream csv, h;
     csv << "query,dvs_seconds,paper_seconds\n";
-    h << "<table><tr><th>query</th><th>dvs (median)</th><th>paper (PyTorch)</th></tr>\n";
+    h << "<div class='wide'><table><tr><th>query</th><th>dvs (median)</th><th>paper (PyTorch)</th></tr>\n";
     json rows = json::array();
     for (const BenchRow& r : benchRows()) {
       if (!b.contains(r.key)) continue;
@@ -286,7 +286,7 @@ int runPaper(const std::string& path, const std::string& out_dir, const std::str
       h << "<tr><td>" << htmlEscape(r.label) << "</td><td>" << humanSeconds(s) << "</td><td>"
         << (r.paper_seconds > 0 ? humanSeconds(r.paper_seconds) : std::string()) << "</td></tr>\n";
     }
-    h << "</table>\n";
+    h << "</table></div>\n";
     j3 = {{"rows", rows}, {"paper_source", "Gothoskar et al., DURableVS, ICRA 2022, Table III (PyTorch)"}};
     writeFileAtomic((fs::path(out_dir) / "table3.csv").string(), csv.str());
     writeFileAtomic((fs::path(out_dir) / "table3.json").string(), j3.dump(1) + "\n");
@@ -302,7 +302,7 @@ int runPaper(const std::string& path, const std::string& out_dir, const std::str
     std::ostringstream csv, h;
     csv << "variant,controller,trials,converged,success_rate,median_final_px\n";
     h << "<p>From <code>" << htmlEscape(spec.fig3d) << "</code>; full report: <a href='fig3d/report.html'>fig3d/report.html</a>.</p>\n"
-      << "<table><tr><th>variant</th><th>controller</th><th>converged</th><th>median final error (px)</th></tr>\n";
+      << "<div class='wide'><table><tr><th>variant</th><th>controller</th><th>converged</th><th>median final error (px)</th></tr>\n";
     json rows = json::array();
     if (rc == 0 && fs::exists(dir + "/summary.json")) {
       const json s = json::parse(readFile(dir + "/summary.json"));
@@ -323,7 +323,7 @@ int runPaper(const std::string& path, const std::string& out_dir, const std::str
     } else {
       h << "<tr><td colspan='4'>the servo scenario failed (exit " << rc << ")</td></tr>\n";
     }
-    h << "</table>\n";
+    h << "</table></div>\n";
     writeFileAtomic((fs::path(out_dir) / "fig3d.csv").string(), csv.str());
     writeFileAtomic((fs::path(out_dir) / "fig3d.json").string(),
                     json({{"scenario", spec.fig3d}, {"exit_code", rc}, {"rows", rows}}).dump(1) + "\n");

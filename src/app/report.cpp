@@ -207,7 +207,7 @@ void changesTable(std::ostringstream& h, const VariantResult& v) {
   h << "</table></div>\n";
   if (!v.durable_log.events.empty()) {
     h << "<details><summary>Everything the durable controller did (" << v.durable_log.events.size()
-      << " events)</summary><table><tr><th>frame</th><th>trial</th><th>what</th><th>module</th><th>cameras</th>"
+      << " events)</summary><div class='wide'><table><tr><th>frame</th><th>trial</th><th>what</th><th>module</th><th>cameras</th>"
          "<th>frames</th><th>before px</th><th>after px</th><th>detail</th></tr>\n";
     for (const DurableEvent& e : v.durable_log.events) {
       std::string cams;
@@ -216,7 +216,7 @@ void changesTable(std::ostringstream& h, const VariantResult& v) {
         << "</td><td>" << htmlEscape(cams) << "</td><td>" << e.samples << "</td><td>" << fixedText(e.before_px, 3) << "</td><td>"
         << fixedText(e.after_px, 3) << "</td><td style='text-align:left'>" << htmlEscape(e.detail) << "</td></tr>\n";
     }
-    h << "</table></details>\n";
+    h << "</table></div></details>\n";
   }
 }
 
@@ -364,7 +364,7 @@ std::string renderReportHtml(const RunResult& r, const std::string& dir) {
       h << "</ul>\n";
     }
     if (!v.calibration.empty()) h << "<p>Calibrated baseline: " << htmlEscape(v.calibration) << "</p>\n";
-    h << "<h3>Servo results</h3>\n<table><tr><th>controller</th><th>trials</th><th>converged</th><th>success rate</th>"
+    h << "<h3>Servo results</h3>\n<div class='wide'><table><tr><th>controller</th><th>trials</th><th>converged</th><th>success rate</th>"
          "<th>median final px</th><th>mean final px</th><th>median steps</th><th>control step (us)</th><th>stop reasons</th></tr>\n";
     for (const ControllerStats& s : v.stats) {
       std::map<std::string, int> named;  // in the order of their names
@@ -376,7 +376,7 @@ std::string renderReportHtml(const RunResult& r, const std::string& dir) {
         << fixedText(s.median_final_px, 3) << "</td><td>" << fixedText(s.mean_final_px, 3) << "</td><td>" << fixedText(s.median_steps, 0)
         << "</td><td>" << fixedText(s.control_us_mean, 0) << "</td><td>" << htmlEscape(reasons) << "</td></tr>\n";
     }
-    h << "</table>\n";
+    h << "</table></div>\n";
     if (!v.changes.empty()) {
       changesTable(h, v);
       if (have_gnuplot) {

@@ -251,7 +251,7 @@ std::string sweepHtml(const SweepResult& r, const SweepOptions& o, const nlohman
   // the judge's reference: the noise level stage A read, against the truth's
   h << "<h2>The noise level the learner read</h2>\n<p>Stage A's free poses read the detections' noise, and the judge "
     << "holds each fit to it: a level read high lets a poor fit pass. Per setup, the level read over the true one "
-    << "(learned datasets):</p>\n<table><tr><th>setup</th><th>mean</th><th>lowest</th><th>highest</th></tr>\n";
+    << "(learned datasets):</p>\n<div class='wide'><table><tr><th>setup</th><th>mean</th><th>lowest</th><th>highest</th></tr>\n";
   for (std::size_t k = 0; k <= o.setups.size(); ++k) {
     const nlohmann::json& j = k < o.setups.size() ? s["setups"][k] : s;
     if (!j.contains("noise_read")) continue;
@@ -260,7 +260,7 @@ std::string sweepHtml(const SweepResult& r, const SweepOptions& o, const nlohman
       << fixedText(q["mean_ratio"].get<double>(), 3) << "</td><td>" << fixedText(q["min_ratio"].get<double>(), 3)
       << "</td><td>" << fixedText(q["max_ratio"].get<double>(), 3) << "</td></tr>\n";
   }
-  h << "</table>\n";
+  h << "</table></div>\n";
   if (!s["refusals"].empty()) {
     h << "<h2>Refused</h2>\n<ul>\n";
     for (const nlohmann::json& j : s["refusals"])

@@ -1,10 +1,12 @@
 #!/usr/bin/env bash
 # The HTML reports of `dvs run` (the durable scenario: its wide table of changes, plots, camera
-# views), `dvs adapt` (its wide table of curves) and `dvs sweep` (its tables and plot) never
-# make the page scroll sideways in an 800 px window: images fit the page and a table wider than
-# it scrolls in its own box. Looked at
-# as a person would, in headless chromium: a script added to a copy of each page lists what
-# reaches past the window's right edge.
+# views), `dvs adapt` (its wide table of curves), `dvs sweep` (its tables and plot) and the
+# paper's Table II (scenarios/paper_quick.yaml: a column per method) never make the page scroll
+# sideways in an 800 px window: images fit the page and every table scrolls in its own box, so
+# that a table wider than the page (in a wider font: with only DejaVu Sans installed, the servo
+# results are 849 px wide) does not widen it. Looked at as a person would, in headless
+# chromium: a script added to a copy of each page lists what reaches past the window's right
+# edge.
 # usage: report_width.sh DVS_EXE SCRATCH_DIR SOURCE_DIR
 source "$(dirname "$0")/lib/expect.bash"
 source "$(dirname "$0")/lib/setup.bash" "$@"
@@ -41,6 +43,13 @@ sweep:
 YAML
 run sweep "$DVS" sweep sweep.yaml --out sweep --quiet
 [ "$rc" -eq 0 ] && pages+=(sweep/report.html) || bad "dvs sweep: exit $rc: $(tail -c 300 sweep.log)"
+cp "$SRC/scenarios/ur5.yaml" "$SRC/scenarios/paper_quick.yaml" .
+run paper "$DVS" run paper_quick.yaml --world model --out paper --quiet
+if [ "$rc" -eq 0 ]; then
+  pages+=(paper/report.html)
+else
+  bad "dvs run paper_quick.yaml: exit $rc: $(tail -c 300 paper.log)"
+fi
 
 for page in "${pages[@]}"; do
   python3 - "$page" probe.html <<'PY'
