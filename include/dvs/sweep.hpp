@@ -40,6 +40,9 @@ struct SweepOptions {
   int test_samples = 100;   ///< held out, without outliers
   int features = 12;        ///< of a cloud
   double drop_rate = 0.05;  ///< detections dropped at random
+  /// Training detections replaced by a wrong pixel (8-68 px off on each axis, as dvs synth
+  /// --outliers makes them); the held-out samples have none.
+  double outlier_rate = 0;
   double babble_rad = 0.3;  ///< joint babbling around home
   LearnOptions learn;       ///< its seed is set per dataset
   /// Also learn each dataset from its true model (learnFrom): the optimum of the same fit nearest

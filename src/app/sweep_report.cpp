@@ -151,7 +151,9 @@ nlohmann::json sweepSummary(const SweepResult& r, const SweepOptions& o) {
 std::string sweepHtml(const SweepResult& r, const SweepOptions& o, const nlohmann::json& s, const std::string& dir) {
   std::ostringstream h;
   h << "<p>Each dataset: a synthetic world from its seed (the arm, the cameras looking at the marker, pixel noise, "
-    << o.drop_rate * 100 << "% of the detections dropped), " << o.train_samples << " babbled samples to learn from and "
+    << o.drop_rate * 100 << "% of the detections dropped"
+    << (o.outlier_rate > 0 ? ", " + fixedText(100 * o.outlier_rate, 1) + "% of the training detections wrong" : std::string())
+    << "), " << o.train_samples << " babbled samples to learn from and "
     << o.test_samples << " held out. The ratio is the learned model's mean error on the held-out samples over the "
     << "true model's on the same detections (1 = the noise floor); issue 7 asks for " << fixedText(kTarget, 2)
     << "x or less in every dataset. A refusal (<code>dvs learn</code> says why and writes no model) is a dataset "

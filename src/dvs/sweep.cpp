@@ -28,6 +28,7 @@ namespace {
 // the ranges validate() and the file's reader both hold the options to
 bool noiseOk(double n) { return n > 0 && n <= 100; }  // a ratio to the noise floor needs noise
 bool dropOk(double r) { return r >= 0 && r < 1; }
+bool outliersOk(double r) { return r >= 0 && r <= 0.5; }  // more than half wrong is not a detector
 bool babbleOk(double rad) { return rad > 0 && rad <= 3; }
 const std::string kSweepCsvHeader =
     "robot,marker,cameras,noise_px,seed,learned,ratio,forecast_ratio,train_mean_px,test_mean_px,floor_px,rejected,"
@@ -63,6 +64,7 @@ std::string SweepOptions::validate() const {
   if (train_samples < 1 || test_samples < 1) return "train_samples and test_samples must be at least 1";
   if (features < 1 || features > 64) return "features must be 1 to 64";
   if (!dropOk(drop_rate)) return "drop_rate must be in [0, 1)";
+  if (!outliersOk(outlier_rate)) return "outliers must be in [0, 0.5]";
   if (!babbleOk(babble_rad)) return "babble_rad must be in (0, 3] rad";
   if (jobs < 1 || jobs > 64) return "jobs must be 1 to 64";
   if (const std::string e = learn.validate(); !e.empty()) return "learn: " + e;
@@ -260,7 +262,7 @@ SweepOptions loadSweepSpec(const std::string& path) {
   o.test_samples = yaml::optInt(c, n, "test_samples", o.test_samples, 1, kMaxRunSamples);
   if (const YAML::Node w = n["world"]; w.IsDefined()) {
     const Ctx cw = c.key("world");
-    yaml::requireMap(cw, w, {"features", "drop_rate", "babble_rad"});
+    yaml::requireMap(cw, w, {"features", "drop_rate", "babble_rad", "outliers"});
     o.features = yaml::optInt(cw, w, "features", o.features, 1, 64);
     o.drop_rate = yaml::optDouble(cw, w, "drop_rate", o.drop_rate);
     if (!dropOk(o.drop_rate))
@@ -268,6 +270,9 @@ SweepOptions loadSweepSpec(const std::string& path) {
     o.babble_rad = yaml::optDouble(cw, w, "babble_rad", o.babble_rad);
     if (!babbleOk(o.babble_rad))
       yaml::fail(cw.key("babble_rad"), w["babble_rad"], "'sweep.world.babble_rad' must be in (0, 3] rad");
+    o.outlier_rate = yaml::optDouble(cw, w, "outliers", o.outlier_rate);
+    if (!outliersOk(o.outlier_rate))
+      yaml::fail(cw.key("outliers"), w["outliers"], "'sweep.world.outliers' must be in [0, 0.5]");
   }
   if (const std::string err = o.validate(); !err.empty()) yaml::fail(c, n, "sweep: " + err);
   return o;
@@ -328,7 +333,9 @@ SweepRow learnOne(const SweepOptions& o, const std::string& robot, const SweepSe
   std::mt19937_64 rng(seed);
   const Model truth = synthModel(so, rng);
   const Eigen::VectorXd home = synthHome(truth, so);
-  const Dataset train = asWritten(synthDataset(truth, home, so, o.train_samples, rng));
+  SynthOptions train_so = so;
+  train_so.outlier_rate = o.outlier_rate;  // the held-out samples are judged clean
+  const Dataset train = asWritten(synthDataset(truth, home, train_so, o.train_samples, rng));
   const Dataset test = asWritten(synthDataset(truth, home, so, o.test_samples, rng));
   LearnOptions lo = o.learn;
   lo.seed = seed;

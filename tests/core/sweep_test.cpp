@@ -3,6 +3,7 @@
 // file's errors named by file, line and key.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <sstream>
@@ -76,6 +77,44 @@ TEST(Sweep, RowsDoNotDependOnTheJobsAndAreTheDatasetsTheirSeedsDraw) {
             "robot,marker,cameras,noise_px,seed,learned,ratio,forecast_ratio,train_mean_px,test_mean_px,floor_px,"
             "rejected,starts,seconds,truth_start_ratio,noise_read_px");
   EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 5);
+}
+
+// world.outliers: wrong training detections (8-68 px off on each axis, against 0.3 px of noise) are
+// set aside, each of them and few clean ones, and the model is as near the floor as without
+// them; the held-out samples are clean, so the floor is the noise's.
+TEST(Sweep, WrongTrainingDetectionsAreSetAsideAndTheHeldOutSamplesAreClean) {
+  SweepOptions o = tiny();
+  o.setups = {{"cloud", 2}};
+  o.outlier_rate = 0.02;
+  const SweepResult r = runSweep(o);
+  ASSERT_EQ(r.rows.size(), 2u);
+  for (const SweepRow& row : r.rows) {
+    SCOPED_TRACE(row.seed);
+    ASSERT_TRUE(row.learned) << row.refused;
+    // the same datasets by hand, to count the wrong detections: more than 5 px from the truth
+    // (17 sd of the noise) is wrong, and a wrong one is at least 8 px off on each axis
+    SynthOptions so = sweepSynthOptions(o, "ur5", {"cloud", 2}, 0.3, row.seed);
+    std::mt19937_64 rng(row.seed);
+    const Model truth = synthModel(so, rng);
+    const Eigen::VectorXd home = synthHome(truth, so);
+    so.outlier_rate = o.outlier_rate;
+    const Dataset train = synthDataset(truth, home, so, o.train_samples, rng);
+    so.outlier_rate = 0;
+    const Dataset test = synthDataset(truth, home, so, o.test_samples, rng);
+    auto wrong = [&](const Dataset& d) {
+      const std::vector<double> e = observationErrors(truth, d);
+      return std::make_pair(static_cast<std::size_t>(std::count_if(e.begin(), e.end(), [](double x) { return x > 5; })),
+                            e.size());
+    };
+    const auto [bad, all] = wrong(train);
+    EXPECT_GT(bad, all / 100);  // about 2% of them
+    EXPECT_EQ(wrong(test).first, 0u);
+    EXPECT_NEAR(row.floor_px, evaluate(truth, test).overall.mean, 1e-6);
+    EXPECT_GE(row.rejected, bad);
+    EXPECT_LE(row.rejected, bad + all / 100);
+    EXPECT_GT(row.ratio(), 0.95);
+    EXPECT_LT(row.ratio(), 1.25);  // the bound of the clean sweep's test above
+  }
 }
 
 // Too few samples for a model: learn() refuses, and the sweep keeps the row with the reason.
@@ -230,6 +269,7 @@ TEST_F(SweepSpec, ReadsTheShippedFileAndNamesEveryBadKey) {
   EXPECT_EQ(error("sweep:\n  noise_px: [0.3, 0]\n"),
             ":2: 'sweep.noise_px[1]' must be in (0, 100] px (a ratio to the noise floor needs noise)");
   EXPECT_EQ(error("sweep:\n  world: {drop_rate: 1}\n"), ":2: 'sweep.world.drop_rate' must be in [0, 1)");
+  EXPECT_EQ(error("sweep:\n  world: {outliers: 0.7}\n"), ":2: 'sweep.world.outliers' must be in [0, 0.5]");
 }
 
 }  // namespace
