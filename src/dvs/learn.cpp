@@ -1082,14 +1082,21 @@ void judge(Attempt& at, const LearnOptions& o, double noise_px) {
   std::size_t untold_rejected = 0;
   const double thrA = std::max(o.outlier_px, 4.5 * 1.1774 * noise_px);
   if (!at.errA.empty())
-    for (std::size_t k = 0; k < d.samples.size(); ++k)
+    for (std::size_t k = 0; k < d.samples.size(); ++k) {
+      std::size_t untold_here = 0;
       for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
         const std::size_t i = ob.off[k] + a;
         if (ob.active[i] || ob.per_feature[d.samples[k].obs[a].feature] < 2) continue;
         // a sample with few detections lets its free pose absorb a wrong one: not evidence
-        if (at.countA[k] < 6) ++untold_rejected;
+        if (at.countA[k] < 6) ++untold_here;
         else if (at.errA[i] <= thrA) ++at.clean_rejected;
       }
+      // A false detection comes alone: two of a view's 4 corners false is rare (6 p^2 for a rate
+      // p, 6e-4 at 1%), while a fit that misses a view sets two or more of its corners aside.
+      // Counted alone, 1% false corners put every start of one tag in doubt (2.7x the time, for
+      // the same ratios, dvs sweep with world.outliers 0.01).
+      if (untold_here >= 2) untold_rejected += untold_here;
+    }
   char buf[300];
   std::string invalid;
   try {
@@ -1148,10 +1155,12 @@ void judge(Attempt& at, const LearnOptions& o, double noise_px) {
       // Views of fewer than 6 detections (one tag's 4 corners) cannot tell stage A a false
       // detection from a clean one, so the rule above never sees them; a start that sets many
       // of them aside may have fitted them poorly. UR5, one tag, one camera, 1 px, seed 14 (dvs
-      // sweep seeds 9-16): the first start set 11 clean corners aside at 20 px and passed at
-      // 1.079x; the planar start, tried now, sets none aside and is kept: 1.062x.
+      // sweep seeds 9-16): the first start set 11 clean corners aside at 20 px (6 of them two in
+      // a view) and passed at 1.079x; the planar start, tried now, sets none aside and is kept:
+      // 1.062x.
       std::snprintf(buf, sizeof buf,
-                    "%zu observation(s) set aside in views too small for stage A to tell a false detection",
+                    "%zu observation(s) set aside two or more in a view, in views too small for stage A to tell a "
+                    "false detection",
                     untold_rejected);
       at.doubt = buf;
     }

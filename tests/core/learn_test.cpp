@@ -457,6 +457,32 @@ TEST(Learn, OneTagWhoseFirstStartSetsCleanCornersAsideTriesTheOthers) {
   EXPECT_NEAR(ratioToFloor(m, c), ratioToFloor(learnFrom(c.truth, written, lo), c), 0.01);
 }
 
+// One tag with 1% false corners (UR5, one camera, 0.3 px, seeds 1 and 8, as dvs sweep with
+// world.outliers 0.01 makes them): each false corner comes alone in its view, and the first start
+// sets them aside (with at most the 3 clean ones the doubt allows: seed 1 sets 3 aside) and is
+// kept. While the doubt counted lone corners too, these put 16 and 20 starts to work for as good
+// a model (the 72 datasets of one camera took 2.7x the time, for the same mean ratio).
+TEST(Learn, OneTagsFalseCornersAloneInTheirViewsLeaveTheFirstStartInNoDoubt) {
+  for (const std::uint64_t seed : {1, 8}) {
+    SCOPED_TRACE(seed);
+    SynthOptions o = singleTag(1, seed);
+    o.outlier_rate = 0.01;
+    const Case c = makeCase(o, 50);
+    const Dataset written = test::asWritten(c.train, "lone_false_corners");
+    const std::vector<double> e = observationErrors(c.truth, written);
+    const auto wrong = static_cast<std::size_t>(std::count_if(e.begin(), e.end(), [](double x) { return x > 5; }));
+    ASSERT_GE(wrong, 2u);  // 8-68 px off on each axis, against 0.3 px of noise
+    LearnOptions lo = quiet();
+    lo.seed = seed;
+    LearnSummary sum;
+    const Model m = learn(written, lo, &sum);
+    EXPECT_EQ(sum.starts_tried, 1);
+    EXPECT_GE(sum.rejected, wrong);
+    EXPECT_LE(sum.rejected, wrong + 3);
+    EXPECT_LE(ratioToFloor(m, c), 1.10);
+  }
+}
+
 // One tag whose views hardly tell the focal length (UR5, two cameras, 1 px, seed 10: camera 1
 // sees the tag in 45 samples, camera 0 in 6). Every start whose focal length the pixels move
 // ended with a focal length of 220-4200 px for a 954 px lens, or a negative one, and the learner
