@@ -302,7 +302,8 @@ int runPaper(const std::string& path, const std::string& out_dir, const std::str
     std::ostringstream csv, h;
     csv << "variant,controller,trials,converged,success_rate,median_final_px\n";
     h << "<p>From <code>" << htmlEscape(spec.fig3d) << "</code>; full report: <a href='fig3d/report.html'>fig3d/report.html</a>.</p>\n"
-      << "<div class='wide'><table><tr><th>variant</th><th>controller</th><th>converged</th><th>median final error (px)</th></tr>\n";
+      << "<div class='wide'><table><tr><th>variant</th><th>controller</th><th>converged</th>"
+         "<th>median final error (px)</th></tr>\n";
     json rows = json::array();
     if (rc == 0 && fs::exists(dir + "/summary.json")) {
       const json s = json::parse(readFile(dir + "/summary.json"));

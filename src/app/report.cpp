@@ -207,8 +207,8 @@ void changesTable(std::ostringstream& h, const VariantResult& v) {
   h << "</table></div>\n";
   if (!v.durable_log.events.empty()) {
     h << "<details><summary>Everything the durable controller did (" << v.durable_log.events.size()
-      << " events)</summary><div class='wide'><table><tr><th>frame</th><th>trial</th><th>what</th><th>module</th><th>cameras</th>"
-         "<th>frames</th><th>before px</th><th>after px</th><th>detail</th></tr>\n";
+      << " events)</summary><div class='wide'><table><tr><th>frame</th><th>trial</th><th>what</th><th>module</th>"
+         "<th>cameras</th><th>frames</th><th>before px</th><th>after px</th><th>detail</th></tr>\n";
     for (const DurableEvent& e : v.durable_log.events) {
       std::string cams;
       for (const std::string& c : e.cameras) cams += (cams.empty() ? "" : ", ") + c;
@@ -364,8 +364,9 @@ std::string renderReportHtml(const RunResult& r, const std::string& dir) {
       h << "</ul>\n";
     }
     if (!v.calibration.empty()) h << "<p>Calibrated baseline: " << htmlEscape(v.calibration) << "</p>\n";
-    h << "<h3>Servo results</h3>\n<div class='wide'><table><tr><th>controller</th><th>trials</th><th>converged</th><th>success rate</th>"
-         "<th>median final px</th><th>mean final px</th><th>median steps</th><th>control step (us)</th><th>stop reasons</th></tr>\n";
+    h << "<h3>Servo results</h3>\n<div class='wide'><table><tr><th>controller</th><th>trials</th><th>converged</th>"
+         "<th>success rate</th><th>median final px</th><th>mean final px</th><th>median steps</th>"
+         "<th>control step (us)</th><th>stop reasons</th></tr>\n";
     for (const ControllerStats& s : v.stats) {
       std::map<std::string, int> named;  // in the order of their names
       for (const auto& [why, n] : s.reasons) named[toString(why.first, why.second)] = n;

@@ -152,7 +152,8 @@ std::string sweepHtml(const SweepResult& r, const SweepOptions& o, const nlohman
   std::ostringstream h;
   h << "<p>Each dataset: a synthetic world from its seed (the arm, the cameras looking at the marker, pixel noise, "
     << o.drop_rate * 100 << "% of the detections dropped"
-    << (o.outlier_rate > 0 ? ", " + fixedText(100 * o.outlier_rate, 1) + "% of the training detections wrong" : std::string())
+    << (o.outlier_rate > 0 ? ", " + fixedText(100 * o.outlier_rate, 1) + "% of the training detections wrong"
+                           : std::string())
     << "), " << o.train_samples << " babbled samples to learn from and "
     << o.test_samples << " held out. The ratio is the learned model's mean error on the held-out samples over the "
     << "true model's on the same detections (1 = the noise floor); issue 7 asks for " << fixedText(kTarget, 2)
@@ -253,7 +254,8 @@ std::string sweepHtml(const SweepResult& r, const SweepOptions& o, const nlohman
   // the judge's reference: the noise level stage A read, against the truth's
   h << "<h2>The noise level the learner read</h2>\n<p>Stage A's free poses read the detections' noise, and the judge "
     << "holds each fit to it: a level read high lets a poor fit pass. Per setup, the level read over the true one "
-    << "(learned datasets):</p>\n<div class='wide'><table><tr><th>setup</th><th>mean</th><th>lowest</th><th>highest</th></tr>\n";
+    << "(learned datasets):</p>\n<div class='wide'><table><tr><th>setup</th><th>mean</th><th>lowest</th>"
+       "<th>highest</th></tr>\n";
   for (std::size_t k = 0; k <= o.setups.size(); ++k) {
     const nlohmann::json& j = k < o.setups.size() ? s["setups"][k] : s;
     if (!j.contains("noise_read")) continue;
