@@ -139,9 +139,10 @@ SweepComparison compareSweeps(const SweepResult& now, const std::vector<SweepRow
 /// Unknown keys and bad values are FormatErrors "FILE:LINE: ... 'sweep.key'".
 SweepOptions loadSweepSpec(const std::string& path);
 
-/// The synthetic world of one dataset (synth.hpp): the setup's marker and cameras. Its samples
-/// are those `dvs synth` writes for the same options and seed (pixels to 10 digits), so a row can
-/// be looked into with dvs synth, learn and eval.
+/// The synthetic world of one dataset (synth.hpp): the setup's marker and cameras, and the
+/// training detections' outlier rate. Its samples are those `dvs synth` writes for the same
+/// options and seed (pixels to 10 digits; its --test-out without outliers, as the held-out
+/// samples), so a row can be looked into with dvs synth, learn and eval.
 SynthOptions sweepSynthOptions(const SweepOptions& o, const std::string& robot, const SweepSetup& s, double noise_px,
                                std::uint64_t seed);
 

@@ -285,6 +285,7 @@ SynthOptions sweepSynthOptions(const SweepOptions& o, const std::string& robot, 
   so.cameras = s.cameras;
   so.noise_px = noise_px;
   so.drop_rate = o.drop_rate;
+  so.outlier_rate = o.outlier_rate;
   so.babble_rad = o.babble_rad;
   so.seed = seed;
   if (s.marker == "tag") {
@@ -333,10 +334,10 @@ SweepRow learnOne(const SweepOptions& o, const std::string& robot, const SweepSe
   std::mt19937_64 rng(seed);
   const Model truth = synthModel(so, rng);
   const Eigen::VectorXd home = synthHome(truth, so);
-  SynthOptions train_so = so;
-  train_so.outlier_rate = o.outlier_rate;  // the held-out samples are judged clean
-  const Dataset train = asWritten(synthDataset(truth, home, train_so, o.train_samples, rng));
-  const Dataset test = asWritten(synthDataset(truth, home, so, o.test_samples, rng));
+  const Dataset train = asWritten(synthDataset(truth, home, so, o.train_samples, rng));
+  SynthOptions clean = so;  // the held-out samples are judged clean, as dvs synth --test-out writes them
+  clean.outlier_rate = 0;
+  const Dataset test = asWritten(synthDataset(truth, home, clean, o.test_samples, rng));
   LearnOptions lo = o.learn;
   lo.seed = seed;
   lo.progress = nullptr;

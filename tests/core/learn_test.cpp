@@ -469,8 +469,7 @@ TEST(Learn, OneTagsFalseCornersAloneInTheirViewsLeaveTheFirstStartInNoDoubt) {
     o.outlier_rate = 0.01;
     const Case c = makeCase(o, 50);
     const Dataset written = test::asWritten(c.train, "lone_false_corners");
-    const std::vector<double> e = observationErrors(c.truth, written);
-    const auto wrong = static_cast<std::size_t>(std::count_if(e.begin(), e.end(), [](double x) { return x > 5; }));
+    const std::size_t wrong = test::wrongDetections(c.truth, written);
     ASSERT_GE(wrong, 2u);  // 8-68 px off on each axis, against 0.3 px of noise
     LearnOptions lo = quiet();
     lo.seed = seed;

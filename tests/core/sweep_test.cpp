@@ -97,18 +97,12 @@ TEST(Sweep, WrongTrainingDetectionsAreSetAsideAndTheHeldOutSamplesAreClean) {
     std::mt19937_64 rng(row.seed);
     const Model truth = synthModel(so, rng);
     const Eigen::VectorXd home = synthHome(truth, so);
-    so.outlier_rate = o.outlier_rate;
     const Dataset train = synthDataset(truth, home, so, o.train_samples, rng);
     so.outlier_rate = 0;
     const Dataset test = synthDataset(truth, home, so, o.test_samples, rng);
-    auto wrong = [&](const Dataset& d) {
-      const std::vector<double> e = observationErrors(truth, d);
-      return std::make_pair(static_cast<std::size_t>(std::count_if(e.begin(), e.end(), [](double x) { return x > 5; })),
-                            e.size());
-    };
-    const auto [bad, all] = wrong(train);
+    const std::size_t bad = test::wrongDetections(truth, train), all = train.numObservations();
     EXPECT_GT(bad, all / 100);  // about 2% of them
-    EXPECT_EQ(wrong(test).first, 0u);
+    EXPECT_EQ(test::wrongDetections(truth, test), 0u);
     EXPECT_NEAR(row.floor_px, evaluate(truth, test).overall.mean, 1e-6);
     EXPECT_GE(row.rejected, bad);
     EXPECT_LE(row.rejected, bad + all / 100);

@@ -32,6 +32,14 @@ inline Dataset asWritten(const Dataset& d, const std::string& name) {
   return back;
 }
 
+/// The detections of d more than `px` from where the true model puts them: with pixel noise well
+/// below `px`, the wrong ones synthDataset's outlier_rate made (at least 8 px off on each axis).
+inline std::size_t wrongDetections(const Model& truth, const Dataset& d, double px = 5) {
+  std::size_t n = 0;
+  for (double e : observationErrors(truth, d)) n += e > px;
+  return n;
+}
+
 struct Case {
   Model truth;
   Dataset train, test;
