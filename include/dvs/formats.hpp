@@ -19,7 +19,7 @@
 
 namespace dvs {
 
-/// Limits the readers enforce before they allocate anything (README, "Limits"). A count or
+/// Limits the readers enforce before they allocate anything (docs/limits.md). A count or
 /// index outside its range, or one that is not an exact integer, is a FormatError.
 inline constexpr int kMaxDof = 64;                ///< joints
 inline constexpr int kMaxFeatures = 1024;         ///< features on the end effector

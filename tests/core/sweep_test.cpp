@@ -54,7 +54,8 @@ TEST(Sweep, RowsDoNotDependOnTheJobsAndAreTheDatasetsTheirSeedsDraw) {
     // (2 degrees of freedom per sample of one tag: about 8%; 4 of them either way)
     EXPECT_GT(one.rows[i].noise_read_px / 0.3, 0.7);
     EXPECT_LT(one.rows[i].noise_read_px / 0.3, 1.4);
-    // 40 samples of one tag: its forecast is about 1.08x (README), so 1.25x is far out
+    // 40 samples of one tag: its forecast is about 1.08x (docs/results.md: 1.11x from 33,
+    // 1.06x from 50), so 1.25x is far out
     EXPECT_GT(one.rows[i].ratio(), 0.95);
     EXPECT_LT(one.rows[i].ratio(), 1.25);
   }
