@@ -40,7 +40,7 @@ std::string nearestOption(const CLI::App& cmd, const std::string& arg) {
   for (const CLI::Option* o : cmd.get_options())
     for (const std::string& name : o->get_lnames()) {
       const std::size_t d = editDistance(word, "--" + name);
-      if (d < best_d && 2 * d < word.size() - 2) best = "--" + name, best_d = d;
+      if (d < best_d && 2 * d + 2 < word.size()) best = "--" + name, best_d = d;
     }
   return best;
 }
@@ -98,7 +98,7 @@ int main(int argc, char** argv) {
     return 2;
   }
   // the first word that is not an option must be a command
-  if (argc > 1 && argv[1][0] != '-' &&
+  if (argv[1][0] != '-' &&
       std::none_of(reg.begin(), reg.end(), [&](const Command& c) { return c.name == argv[1]; })) {
     std::string names;
     for (const Command& c : reg) names += (names.empty() ? "" : ", ") + c.name;

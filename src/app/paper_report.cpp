@@ -256,12 +256,17 @@ int runPaper(const std::string& path, const std::string& out_dir, const std::str
   j2["ordering"] = orderings;
   j2["seconds"] = t.seconds;
   j2["world"] = t.backend;
-  writeFileAtomic((fs::path(out_dir) / "table2.csv").string(), cellsCsv(t.table2));
-  writeFileAtomic((fs::path(out_dir) / "table2.json").string(), j2.dump(1) + "\n");
+  std::vector<std::string> written;  // what the run wrote, said at the end
+  const auto write = [&](const std::string& name, const std::string& text) {
+    writeFileAtomic((fs::path(out_dir) / name).string(), text);
+    written.push_back(name);
+  };
+  write("table2.csv", cellsCsv(t.table2));
+  write("table2.json", j2.dump(1) + "\n");
   std::string eff_png;
   if (!t.efficiency.empty()) {
-    writeFileAtomic((fs::path(out_dir) / "efficiency.csv").string(), cellsCsv(t.efficiency));
-    writeFileAtomic((fs::path(out_dir) / "efficiency.json").string(), cellsJson(t.efficiency, ste).dump(1) + "\n");
+    write("efficiency.csv", cellsCsv(t.efficiency));
+    write("efficiency.json", cellsJson(t.efficiency, ste).dump(1) + "\n");
     eff_png = plotEfficiency(ste, spec.methods, scratch);
   }
 
@@ -288,8 +293,8 @@ int runPaper(const std::string& path, const std::string& out_dir, const std::str
     }
     h << "</table></div>\n";
     j3 = {{"rows", rows}, {"paper_source", "Gothoskar et al., DURableVS, ICRA 2022, Table III (PyTorch)"}};
-    writeFileAtomic((fs::path(out_dir) / "table3.csv").string(), csv.str());
-    writeFileAtomic((fs::path(out_dir) / "table3.json").string(), j3.dump(1) + "\n");
+    write("table3.csv", csv.str());
+    write("table3.json", j3.dump(1) + "\n");
     table3_html = h.str();
   }
 
@@ -325,8 +330,8 @@ int runPaper(const std::string& path, const std::string& out_dir, const std::str
       h << "<tr><td colspan='4'>the servo scenario failed (exit " << rc << ")</td></tr>\n";
     }
     h << "</table></div>\n";
-    writeFileAtomic((fs::path(out_dir) / "fig3d.csv").string(), csv.str());
-    writeFileAtomic((fs::path(out_dir) / "fig3d.json").string(),
+    write("fig3d.csv", csv.str());
+    write("fig3d.json",
                     json({{"scenario", spec.fig3d}, {"exit_code", rc}, {"rows", rows}}).dump(1) + "\n");
     fig3d_html = h.str();
   }
@@ -335,10 +340,10 @@ int runPaper(const std::string& path, const std::string& out_dir, const std::str
     say("Fig. 3a-c: " + spec.adaptation);
     const AdaptationOptions& ao = adapt_options;
     const AdaptationResult ar = runAdaptation(ao, [&](const std::string& line) { say("  " + line); });
-    writeFileAtomic((fs::path(out_dir) / "fig3abc.csv").string(), ar.csv(SampleChoice::Random));
+    write("fig3abc.csv", ar.csv(SampleChoice::Random));
     if (ao.plans())
-      writeFileAtomic((fs::path(out_dir) / "fig3abc_planned.csv").string(), ar.csv(SampleChoice::Planned));
-    writeFileAtomic((fs::path(out_dir) / "fig3abc.json").string(),
+      write("fig3abc_planned.csv", ar.csv(SampleChoice::Planned));
+    write("fig3abc.json",
                     json({{"scenario", spec.adaptation}, {"seeds", ao.seeds}, {"curves", adaptationCurves(ar)}}).dump(1) + "\n");
     adapt_html = "<p>From <code>" + htmlEscape(spec.adaptation) + "</code>; every refit is a row of fig3abc.csv "
                  "(robot,change,seed,new_samples,test_mean_px,floor_px). The paper: a moved or added camera and a new "
@@ -379,12 +384,14 @@ int runPaper(const std::string& path, const std::string& out_dir, const std::str
   h << "<h2>Fig. 3d: servoing, learned model vs calibrated ViSP</h2>\n"
     << (fig3d_html.empty() ? "<p><em>Not run: the paper scenario names no servo scenario.</em></p>\n" : fig3d_html);
   h << "</body></html>\n";
-  writeFileAtomic((fs::path(out_dir) / "report.html").string(), h.str());
+  write("report.html", h.str());
   std::error_code ec;
   fs::remove_all(scratch, ec);
-  if (!quiet)
-    std::cerr << "dvs run: wrote " << out_dir << "/{table2,efficiency,table3,fig3abc,fig3d}.{csv,json} and report.html in "
-              << fixedText(seconds, 0) << " s\n";
+  if (!quiet) {
+    std::cerr << "dvs run: wrote in " << out_dir << ":";
+    for (const std::string& name : written) std::cerr << " " << name;
+    std::cerr << " (" << fixedText(seconds, 0) << " s)\n";
+  }
   return 0;
 }
 

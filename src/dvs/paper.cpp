@@ -96,6 +96,7 @@ PaperSpec loadPaperSpec(const std::string& path) {
   using namespace yaml;
   const YAML::Node root = loadFile(path);
   const Ctx top{path, ""};
+  requireFileKind(top, root, "paper");
   requireMap(top, root, {"name", "description", "seed", "paper"});
   PaperSpec s;
   s.path = path;

@@ -219,7 +219,9 @@ Scenario loadScenario(const std::string& path) {
   using namespace yaml;
   const YAML::Node root = loadFile(path);
   const Ctx top{path, ""};
-  requireMap(top, root, {"name", "description", "seed", "world", "collect", "learn", "servo", "events", "variants"});
+  requireFileKind(top, root, "scenario");
+  requireMap(top, root, {"name", "description", "seed", "world", "collect", "learn", "servo", "events", "variants"},
+             "; or 'paper', for the paper's evaluation");
   Scenario s;
   s.path = path;
   s.name = optString(top, root, "name", stem(path));

@@ -88,7 +88,8 @@ inline YAML::Node loadFile(const std::string& path) {
 
 /// Requires `n` to be a map whose keys are all in `allowed`; the error names the first
 /// unknown key and the map it is in: "FILE:LINE: unknown key 'k' in 'world.cameras[1]'".
-inline void requireMap(const Ctx& c, const YAML::Node& n, std::initializer_list<const char*> allowed) {
+inline void requireMap(const Ctx& c, const YAML::Node& n, std::initializer_list<const char*> allowed,
+                       const std::string& also = "") {
   if (!n.IsMap()) fail(c, n, "expected a map for '" + (c.path.empty() ? std::string("<top level>") : c.path) + "'");
   for (const auto& kv : n) {
     const std::string k = kv.first.Scalar();
@@ -98,9 +99,40 @@ inline void requireMap(const Ctx& c, const YAML::Node& n, std::initializer_list<
       std::string list;
       for (const char* a : allowed) list += (list.empty() ? "" : ", ") + std::string(a);
       fail(c, kv.first, "unknown key '" + k + "' in '" + (c.path.empty() ? std::string("<top level>") : c.path) +
-                            "' (allowed: " + list + ")");
+                            "' (allowed: " + list + also + ")");
     }
   }
+}
+
+/// A scenario file is for one command, told by its top-level sections: `adaptation` for
+/// `dvs adapt`, `sweep` for `dvs sweep`, `paper` for `dvs run` (the paper's evaluation), and
+/// `world`, `collect`, `learn`, `servo`, `events` or `variants` for `dvs run` (and `dvs
+/// collect`), the kind called "scenario" here. A file of another kind given to this one fails
+/// at its first section, saying which command it is for, rather than listing this kind's keys.
+inline void requireFileKind(const Ctx& c, const YAML::Node& root, const std::string& kind) {
+  if (!root.IsMap()) return;  // requireMap says so
+  struct Section {
+    const char* key;
+    const char* kind;
+    const char* command;
+  };
+  static const Section sections[] = {
+      {"adaptation", "adaptation", "dvs adapt"}, {"sweep", "sweep", "dvs sweep"}, {"paper", "paper", "dvs run"},
+      {"world", "scenario", "dvs run"},          {"collect", "scenario", "dvs run"}, {"learn", "scenario", "dvs run"},
+      {"servo", "scenario", "dvs run"},          {"events", "scenario", "dvs run"},  {"variants", "scenario", "dvs run"}};
+  const Section* other = nullptr;
+  YAML::Node other_key;
+  for (const auto& kv : root) {
+    for (const Section& s : sections)
+      if (kv.first.Scalar() == s.key) {
+        if (s.kind == kind) return;  // one of its own: the keys are judged as they are
+        if (!other) other = &s, other_key = kv.first;
+      }
+  }
+  if (!other) return;
+  fail(c.key(other->key), other_key,
+       "'" + std::string(other->key) + "' makes this a file for '" + other->command + "': run '" + other->command +
+           " " + c.file + "'");
 }
 
 /// Child `k` of map `n` that must exist.
@@ -201,6 +233,7 @@ inline Experiment loadExperiment(const std::string& path, const std::string& sec
   Experiment e;
   e.file = loadFile(path);
   const Ctx root{path, ""};
+  requireFileKind(root, e.file, section);
   requireMap(root, e.file, {"name", "description", "seed", section.c_str()});
   e.seed = static_cast<std::uint64_t>(optInt(root, e.file, "seed", 1, 0, 2147483647));
   e.ctx = root.key(section);

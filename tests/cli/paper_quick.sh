@@ -28,10 +28,15 @@ if [ "$rc" -ne 0 ]; then
   cat run.log; echo "0 passed, 1 failed"; exit 1
 fi
 grep -q "built without the torch plugin" run.log && { echo "SKIP: no torch plugin"; exit 77; }
-python3 - out <<'PY'
-import csv, json, math, sys
+python3 - out run.log <<'PY'
+import csv, json, math, os, sys
 out = sys.argv[1]
 fails = []
+# the files it says it wrote are the files in the folder
+said = [l for l in open(sys.argv[2]) if l.startswith("dvs run: wrote in ")]
+named = said[-1].split(":", 2)[2].rsplit(" (", 1)[0].split() if said else []
+if sorted(named) != sorted(os.listdir(out)):
+    fails.append(f"it says it wrote {sorted(named)}, the folder has {sorted(os.listdir(out))}")
 rows = list(csv.DictReader(open(f"{out}/table2.csv")))
 head = open(f"{out}/table2.csv").readline().strip()
 if head != "environment,samples,method,seed,test_mean_px,floor_px":
