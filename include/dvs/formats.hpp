@@ -88,6 +88,13 @@ inline constexpr double kTagSquareTolerance = 1e-3;
 /// features 4k .. 4k+3, for every whole tag among `features`.
 std::vector<Square> tagCornerSquares(int features);
 
+/// A JSON syntax error as an error message names it, after its own "FILE:LINE: ": nlohmann's
+/// "[json.exception.parse_error.101] parse error at line 1, column 41: syntax error ..." becomes
+/// "malformed JSON at column 41: syntax error ...". `text` is what was parsed and `byte` the
+/// error's position in it (nlohmann's parse_error::byte); `line` receives the line of `text`
+/// it is on, counted from 1 (always 1 for one line of JSON Lines).
+std::string jsonSyntaxError(const std::string& text, std::size_t byte, const std::string& what, std::size_t& line);
+
 /// Reads a dataset; every sample is checked (finite numbers, |q| <= kMaxJointRad, joint count,
 /// index ranges); the header's counts are bounded (kMax*), camera names are unique.
 Dataset readDataset(const std::string& path);

@@ -79,11 +79,16 @@ std::vector<Observation> readTarget(const std::string& path, const Model& m, Eig
   if (!in) throw FormatError(path + ": cannot open target file");
   std::stringstream buf;
   buf << in.rdbuf();
+  const std::string text = buf.str();
   json j;
   try {
-    j = json::parse(buf.str());
-  } catch (const json::exception& e) {
-    throw FormatError(path + ": malformed JSON: " + e.what());
+    j = json::parse(text);
+  } catch (const json::parse_error& e) {
+    std::size_t line = 1;
+    const std::string message = jsonSyntaxError(text, e.byte, e.what(), line);
+    throw FormatError(path + ":" + std::to_string(line) + ": " + message);
+  } catch (const json::exception& e) {  // e.g. a number too large for a double (1e999)
+    throw FormatError(path + ": bad JSON value (not a finite number?): " + e.what());
   }
   std::vector<Observation> out;
   if (j.contains("obs")) {
@@ -146,7 +151,11 @@ class FrameReader {
     } catch (const json::exception& e) {
       const bool nan = text.find("NaN") != std::string::npos || text.find("Infinity") != std::string::npos;
       if (nan) p.reason = "nan_input";
-      p.detail = where + (nan ? "a number is NaN or infinite" : std::string("malformed JSON: ") + e.what());
+      const auto* syntax = dynamic_cast<const json::parse_error*>(&e);
+      std::size_t in_text = 1;
+      p.detail = where + (nan      ? std::string("a number is NaN or infinite")
+                          : syntax ? jsonSyntaxError(text, syntax->byte, e.what(), in_text)
+                                   : std::string("bad JSON value (not a finite number?): ") + e.what());
       return p;
     }
     if (!j.is_object()) return fail(p, where + "expected an object {\"t\":..,\"q\":[..],\"obs\":[..] or \"images\":..}");

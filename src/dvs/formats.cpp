@@ -99,7 +99,9 @@ json parseJson(const std::string& text, const std::string& path, std::size_t lin
   try {
     return json::parse(text);
   } catch (const json::parse_error& e) {
-    fail(path, line, std::string("malformed JSON: ") + e.what());
+    std::size_t in_text = 1;
+    const std::string message = jsonSyntaxError(text, e.byte, e.what(), in_text);
+    fail(path, line, message);
   } catch (const json::exception& e) {  // e.g. a number too large for a double (1e999)
     fail(path, line, std::string("bad JSON value (not a finite number?): ") + e.what());
   }
@@ -163,6 +165,22 @@ std::size_t lineOfByte(const std::string& text, std::size_t byte) {
   for (std::size_t i = 0; i < std::min<std::size_t>(byte, text.size()); ++i) line += text[i] == '\n';
   return line;
 }
+}  // namespace
+
+std::string jsonSyntaxError(const std::string& text, std::size_t byte, const std::string& what, std::size_t& line) {
+  // byte counts the characters read, the one in error the last: at index byte - 1
+  const std::size_t at = std::min<std::size_t>(byte > 0 ? byte - 1 : 0, text.size());
+  line = lineOfByte(text, at);
+  const std::size_t newline = at == 0 ? std::string::npos : text.rfind('\n', at - 1);
+  const std::size_t column = newline == std::string::npos ? at + 1 : at - newline;
+  // nlohmann's own position is "at line L, column C: " (in the text it was given), or absent
+  const std::size_t pos = what.find(", column ");
+  const std::size_t colon = pos == std::string::npos ? pos : what.find(": ", pos);
+  const std::string reason = colon == std::string::npos ? what : what.substr(colon + 2);
+  return "malformed JSON at column " + std::to_string(column) + ": " + reason;
+}
+
+namespace {
 
 std::string jsonNumberArray(const double* x, int n) {
   std::ostringstream s;
@@ -359,8 +377,9 @@ Model readModel(const std::string& path) {
   try {
     j = json::parse(text);
   } catch (const json::parse_error& e) {
-    // nlohmann reports a byte position; turn it into a line number.
-    fail(path, lineOfByte(text, e.byte), std::string("malformed JSON: ") + e.what());
+    std::size_t line = 1;
+    const std::string message = jsonSyntaxError(text, e.byte, e.what(), line);
+    fail(path, line, message);
   } catch (const json::exception& e) {  // e.g. a number too large for a double (1e999)
     JsonLocator at;
     json::sax_parse(text, &at);

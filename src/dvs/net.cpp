@@ -25,8 +25,8 @@ json loadJson(const std::string& path) {
     return json::parse(text);
   } catch (const json::parse_error& e) {
     std::size_t line = 1;
-    for (std::size_t i = 0; i < std::min<std::size_t>(e.byte, text.size()); ++i) line += text[i] == '\n';
-    throw FormatError(path + ":" + std::to_string(line) + ": malformed JSON: " + e.what());
+    const std::string message = jsonSyntaxError(text, e.byte, e.what(), line);
+    throw FormatError(path + ":" + std::to_string(line) + ": " + message);
   } catch (const json::exception& e) {
     throw FormatError(path + ": bad JSON value: " + std::string(e.what()));
   }

@@ -99,8 +99,11 @@ void readJsonLinesLog(std::istream& in, JointLog& log, const JointLogOptions& o)
     json j;
     try {
       j = json::parse(text);
-    } catch (const json::exception& e) {
-      failAt(log.path, line, std::string("malformed JSON: ") + e.what());
+    } catch (const json::parse_error& e) {
+      std::size_t in_text = 1;
+      failAt(log.path, line, jsonSyntaxError(text, e.byte, e.what(), in_text));
+    } catch (const json::exception& e) {  // e.g. a number too large for a double (1e999)
+      failAt(log.path, line, std::string("bad JSON value (not a finite number?): ") + e.what());
     }
     if (!j.is_object()) failAt(log.path, line, "expected an object {\"t\": seconds, \"q\": [radians, ...]}");
     const auto t = j.find("t");

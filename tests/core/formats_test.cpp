@@ -12,6 +12,8 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <nlohmann/json.hpp>
+
 #include "dvs/formats.hpp"
 #include "scratch_dir.hpp"
 #include "test_models.hpp"
@@ -186,6 +188,31 @@ TEST_F(Formats, DatasetMalformedJson) {
   // Lines are counted in the file as it is, blank lines included.
   const std::string b = write("b.jsonl", std::string(kHeader) + "\n\n{\"q\":[0,0],\"obs\":[]}\n{\"q\":[0,0]\n");
   EXPECT_TRUE(datasetFails(b, 4, "malformed JSON"));
+}
+
+TEST(JsonSyntaxError, NamesTheColumnInItsLineAndNotNlohmannsPosition) {
+  // a file: the error on its third line, at the 3rd character ("oops")
+  const std::string text = "{\"a\": [1,\n  2,\n  oops]}";
+  std::size_t line = 0;
+  std::string message;
+  try {
+    (void)nlohmann::json::parse(text);
+  } catch (const nlohmann::json::parse_error& e) {
+    message = dvs::jsonSyntaxError(text, e.byte, e.what(), line);
+  }
+  EXPECT_EQ(line, 3u);
+  EXPECT_EQ(message.rfind("malformed JSON at column 3: syntax error", 0), 0u) << message;
+  EXPECT_EQ(message.find("line"), std::string::npos) << message;
+  EXPECT_EQ(message.find("json.exception"), std::string::npos) << message;
+  // one line of JSON Lines, cut short: the column after its last character
+  const std::string cut = "{\"q\":[0,0";
+  try {
+    (void)nlohmann::json::parse(cut);
+  } catch (const nlohmann::json::parse_error& e) {
+    message = dvs::jsonSyntaxError(cut, e.byte, e.what(), line);
+  }
+  EXPECT_EQ(line, 1u);
+  EXPECT_EQ(message.rfind("malformed JSON at column " + std::to_string(cut.size() + 1) + ": ", 0), 0u) << message;
 }
 
 TEST_F(Formats, DatasetWrongFormatTag) {
