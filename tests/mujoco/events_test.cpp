@@ -201,7 +201,11 @@ TEST(MujocoEvents, SwapMarkerNumbersTheNewFeaturesAfterTheOld) {
   ASSERT_EQ(truth.numFeatures(), n_old + 8);
   EXPECT_EQ(w.nominal().numFeatures(), n_old + 8);
   EXPECT_TRUE(truth.features.leftCols(n_old) == old.features);  // the old ones stay where they were
-  EXPECT_TRUE(truth.features.rightCols(8) == markerCorners(e.new_marker));
+  // the new tags where the texture draws them: 0.085 m on a 0.1 m face of 256 texels is 109
+  // texels either side of its centre, 0.08516 m
+  MarkerSpec drawn = e.new_marker;
+  drawn.tag_size = 2 * 109 * 0.1 / 256;
+  EXPECT_TRUE(truth.features.rightCols(8).isApprox(markerCorners(drawn), 1e-12));
   const Recording data = babble(w, kSamples, 42);
   int old_seen = 0, new_seen = 0;
   for (const auto& [q, obs] : data)

@@ -1,6 +1,7 @@
 // The simulated world against its own truth: the MJCF reproduces the true DH chain, the true
-// model predicts the detected corners to the detector's accuracy without bias, collisions are
-// seen, and every change to the world is followed by truth().
+// model predicts the detected corners to the detector's accuracy without bias (the tags as the
+// texture draws them), collisions are seen, and every change to the world is followed by
+// truth().
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -36,13 +37,19 @@ TEST_P(ShippedWorld, TrueModelPredictsDetectionsToDetectorAccuracy) {
   const auto data = babble(w, 25, 5);
   ASSERT_EQ(data.size(), 25u);
   const Residuals t = residuals(w.truth(), data);
-  std::printf("[ info ] %s: %d corners, true model mean %.3f median %.3f px, signed u %+.4f v %+.4f px\n", GetParam(),
-              t.count, t.mean, t.median, t.signed_u, t.signed_v);
+  std::printf("[ info ] %s: %d corners, true model mean %.3f median %.3f px, signed u %+.4f v %+.4f px, "
+              "outward %+.4f px\n",
+              GetParam(), t.count, t.mean, t.median, t.signed_u, t.signed_v, t.outward);
   EXPECT_GE(t.count, 25 * 8);          // babbling keeps the marker mostly in view
   EXPECT_LT(t.mean, 0.3);              // DESIGN: detector noise floor mean ~0.2, median ~0.1
   EXPECT_LT(t.median, 0.2);
   EXPECT_LT(std::abs(t.signed_u), 0.05);  // no half-pixel convention error
   EXPECT_LT(std::abs(t.signed_v), 0.05);
+  // the tags are where the texture draws them: a model of the nominal 0.075 m tags, which the
+  // 256-texel faces draw 0.31% larger, read +0.106 to +0.112 px outward here (the corners
+  // 25-40 px from their tags' centres); as drawn, +0.030 to +0.038 (the rest is grazing views);
+  // the radial errors' spread (0.27 px rms) over about 400 corners leaves 0.013 px of chance
+  EXPECT_LT(std::abs(t.outward), 0.07);
 
   // the datasheet model is measurably wrong
   const Residuals nom = residuals(w.nominal(), data);

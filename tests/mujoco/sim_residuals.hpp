@@ -18,6 +18,11 @@ using Recording = std::vector<std::pair<Eigen::VectorXd, std::vector<Observation
 struct Residuals {
   int count = 0;
   double mean = 0, median = 0, signed_u = 0, signed_v = 0;
+  /// the mean error outward from the predicted centre of the corner's tag (features 4k..4k+3
+  /// are tag k's corners), over the corners whose tag's 4 corners m projects: a tag drawn
+  /// larger or smaller than the model's reads here, and not in signed_u / signed_v
+  double outward = 0;
+  int outward_count = 0;
 };
 
 /// Pixel distances between each observation and m's prediction (1000 px when m cannot
@@ -29,6 +34,16 @@ inline Residuals residuals(const Model& m, const Recording& data, int camera = -
   for (const auto& [q, obs] : data) {
     forward(m, q, ws);
     for (const Observation& o : obs) {
+      if (o.camera < m.numCameras() && 4 * (o.feature / 4) + 3 < m.numFeatures()) {
+        Vec2 centre = Vec2::Zero(), uv, corner;
+        bool all = project(m, ws, o.camera, o.feature, corner);
+        for (int k = 4 * (o.feature / 4); all && k < 4 * (o.feature / 4) + 4; ++k)
+          if ((all = project(m, ws, o.camera, k, uv))) centre += uv / 4;
+        if (all && (corner - centre).norm() > 0) {
+          r.outward += (Vec2(o.u, o.v) - corner).dot((corner - centre).normalized());
+          ++r.outward_count;
+        }
+      }
       if (camera >= 0 && o.camera != camera) continue;
       Vec2 uv;
       if (o.feature >= m.numFeatures() || o.camera >= m.numCameras() || !project(m, ws, o.camera, o.feature, uv)) {
@@ -48,6 +63,7 @@ inline Residuals residuals(const Model& m, const Recording& data, int camera = -
   r.median = e[e.size() / 2];
   r.signed_u /= r.count;
   r.signed_v /= r.count;
+  if (r.outward_count > 0) r.outward /= r.outward_count;
   return r;
 }
 

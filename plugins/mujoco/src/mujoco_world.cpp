@@ -605,6 +605,9 @@ bool MujocoWorld::image(int camera, Image& out) {
 Model MujocoWorld::truth() const {
   const Impl& I = *impl_;
   Model mdl = modelFromWorldSpec(I.spec, ModelSource::True);
+  MarkerSpec drawn = I.spec.marker;  // the tags as the texture draws them
+  drawn.tag_size = drawnTagSize(I.spec.marker, kTextureSize);
+  mdl.features = markerCorners(drawn);
   for (std::size_t i = 0; i < I.spec.cameras.size(); ++i) {
     Camera& c = mdl.cameras[i];
     c.extrinsics = isoToPose(I.wTc[i].inverse());

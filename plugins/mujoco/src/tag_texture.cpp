@@ -62,4 +62,12 @@ void drawMarkerTexture(const MarkerSpec& marker, int size, std::uint8_t* rgb) {
   }
 }
 
+double drawnTagSize(const MarkerSpec& marker, int size) {
+  // texel centres at (j + 1/2) t from the face's centre; the black ones are those within
+  // tag_size / 2 of it (drawMarkerTexture), and the edge is the outer boundary of the last
+  const double t = marker.cube_size / size, h = marker.tag_size / 2;
+  const double black = std::ceil(h / t - 0.5);
+  return 2 * black * t;
+}
+
 }  // namespace dvs::sim

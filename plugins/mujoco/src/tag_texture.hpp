@@ -14,4 +14,10 @@ namespace dvs::sim {
 /// border square tag_size wide on a face cube_size wide. rgb has 6 * size * size * 3 bytes.
 void drawMarkerTexture(const MarkerSpec& marker, int size, std::uint8_t* rgb);
 
+/// The black square's width as drawMarkerTexture draws it on faces of `size` texels: a texel is
+/// black or white by its centre, so the square's edge falls on the texel boundary nearest
+/// tag_size / 2 from the face's centre (0.075 m on a 0.09 m cube of 256 texels is drawn
+/// 0.0752 m wide, 0.31% larger). The world's true model places the corners there.
+double drawnTagSize(const MarkerSpec& marker, int size);
+
 }  // namespace dvs::sim
