@@ -186,7 +186,7 @@ void changesTable(std::ostringstream& h, const VariantResult& v) {
     << (v.changes.empty() ? 0 : v.changes.front().heldout)
     << " held-out samples of the changed world, drawn at the end of the change's stretch of trials: the true model (the "
        "floor), the learned model without adaptation (on the cameras and features it knows), and the durable controller's "
-       "model, with the ratio its last refit forecast (on the poses the task went to before the change).</p>\n<div class='scroll'><table class='compact'><tr><th>at</th><th>change</th><th>named after (frames)</th><th>module first</th>"
+       "model, with the ratio its last refit forecast (on the poses the task went to before the change).</p>\n<div class='scroll'><table class='compact'><tr><th>at</th><th>change</th><th>named after (frames)</th><th>re-learned first</th>"
        "<th>module held</th><th>refits / escalations</th><th>frames used</th><th>refit time (ms)</th><th>floor px</th>"
        "<th>unadapted px</th><th>durable px</th><th>ratio to floor</th><th>forecast</th><th>durable converged</th><th>outcome</th></tr>\n";
   for (const ChangeResult& c : v.changes) {

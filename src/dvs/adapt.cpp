@@ -97,14 +97,22 @@ std::string ChangeDetector::describe() const {
   std::ostringstream s;
   s.precision(3);
   const std::vector<int> changed = changedCameras();
-  s << (changed.empty() && !newCamera() && !newFeatures() ? "no change" : "changed:");
-  for (int c : changed) s << " " << model_.cameras[c].name << " (" << median_[c] << " px)";
+  std::vector<std::string> parts;
+  if (!changed.empty()) {
+    s << "changed:";
+    for (int c : changed) s << " " << model_.cameras[c].name << " (" << median_[c] << " px)";
+    parts.push_back(s.str());
+  }
   const RefitModules r = suggestion();
-  if (!r.cameras.empty()) s << "; re-learn the pose of those cameras";
-  if (r.structure) s << "; every camera disagrees: re-learn the structure (then the kinematics)";
-  if (newCamera()) s << "; a new camera: learn it";
-  if (newFeatures()) s << "; new features (a new marker): learn them";
-  return s.str();
+  // what the frames tell so far; which of the candidates it is, the refit's fits tell
+  if (!r.cameras.empty()) parts.push_back("re-learn those cameras (their pose, or pose and intrinsics)");
+  if (r.structure) parts.push_back("every camera disagrees: re-learn the structure or the kinematics");
+  if (newCamera()) parts.push_back("a new camera: learn it");
+  if (newFeatures()) parts.push_back("new features (a new marker): learn them");
+  if (parts.empty()) return "no change";
+  std::string text;
+  for (const std::string& p : parts) text += (text.empty() ? "" : "; ") + p;
+  return text;
 }
 
 }  // namespace dvs

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <future>
+#include <iomanip>
 #include <memory>
 #include <optional>
 #include <random>
@@ -681,9 +682,10 @@ class Durable final : public DurableController {
     std::ostringstream why;
     why.precision(3);
     for (const Fit& f : ch.fits) {
+      if (&f != &ch.fits.front()) why << "; ";
       why << toString(f.module) << ": ";
-      if (f.error.empty()) why << f.residual << " px; ";
-      else why << f.error << "; ";
+      if (f.error.empty()) why << f.residual << " px";
+      else why << f.error;
     }
     ch.why = why.str();
     return ch;
@@ -757,7 +759,7 @@ class Durable final : public DurableController {
       const int more = static_cast<int>(std::ceil(have * now / want)) - have;
       need_ = std::min(o_.max_excitation_frames, have + std::max(1, more));
       std::ostringstream os;
-      os.precision(3);
+      os << std::fixed << std::setprecision(3);
       os << "more frames: " << toString(chosen->module) << " from " << have << " frames is forecast at " << chosen->forecast
          << "x the floor on the task's poses, above " << limit << "x; " << need_ << " frames";
       event(DurableAction::Escalated, chosen->module, cams_, os.str());
@@ -766,7 +768,7 @@ class Durable final : public DurableController {
     take(*chosen, ch, d, DurableAction::Refit);
     if (chosen->forecast > limit) {  // at the frame cap: it resumes, and says how well it knows the module
       std::ostringstream os;
-      os.precision(3);
+      os << std::fixed << std::setprecision(3);  // digits enough to tell the forecast from the limit
       os << "; resumed at the cap of " << o_.max_excitation_frames << " frames with a forecast of " << chosen->forecast
          << "x the floor, above " << limit << "x: the refinements between trials take it further";
       log_.events.back().detail += os.str();
