@@ -45,6 +45,12 @@ Eigen::VectorXd synthHome(const Model& truth, const SynthOptions& o);
 Dataset synthDataset(const Model& truth, const Eigen::VectorXd& home, const SynthOptions& o, int samples,
                      std::mt19937_64& rng, const std::vector<char>& present = {});
 
+/// Held-out samples of the same world: synthDataset's, without wrong detections, so that a
+/// test set's floor is the noise's (the rule of dvs synth --test-out, dvs sweep and the tests).
+/// Drawn from `rng` where it stands: after the training samples, for the same seed's numbers.
+Dataset synthHeldOut(const Model& truth, const Eigen::VectorXd& home, const SynthOptions& o, int samples,
+                     std::mt19937_64& rng, const std::vector<char>& present = {});
+
 /// Extrinsics cTw (ViSP convention: x right, y down, z forward) of a camera at `eye` looking
 /// at `target`: z toward the target, x = z x up_hint, y = z x x.
 Vec6 lookAtExtrinsics(const Vec3& eye, const Vec3& target, const Vec3& up_hint);

@@ -85,10 +85,8 @@ dvs::app::CommandRegistrar synth_command("synth", "Write a synthetic dataset (an
     dvs::writeDataset(a->out, d);
     if (!a->truth_out.empty()) dvs::writeModel(a->truth_out, truth, R"({"source":"dvs synth"})");
     if (!a->test_out.empty()) {
-      dvs::SynthOptions t = a->o;
-      t.outlier_rate = 0;
       const dvs::Dataset test =
-          dvs::synthDataset(truth, home, t, a->test_samples > 0 ? a->test_samples : 100, rng, present);
+          dvs::synthHeldOut(truth, home, a->o, a->test_samples > 0 ? a->test_samples : 100, rng, present);
       dvs::writeDataset(a->test_out, test);
     }
     if (!a->quiet) {

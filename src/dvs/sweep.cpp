@@ -335,9 +335,7 @@ SweepRow learnOne(const SweepOptions& o, const std::string& robot, const SweepSe
   const Model truth = synthModel(so, rng);
   const Eigen::VectorXd home = synthHome(truth, so);
   const Dataset train = asWritten(synthDataset(truth, home, so, o.train_samples, rng));
-  SynthOptions clean = so;  // the held-out samples are judged clean, as dvs synth --test-out writes them
-  clean.outlier_rate = 0;
-  const Dataset test = asWritten(synthDataset(truth, home, clean, o.test_samples, rng));
+  const Dataset test = asWritten(synthHeldOut(truth, home, so, o.test_samples, rng));
   LearnOptions lo = o.learn;
   lo.seed = seed;
   lo.progress = nullptr;

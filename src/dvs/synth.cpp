@@ -142,6 +142,13 @@ Model synthModel(const SynthOptions& o, std::mt19937_64& rng) {
   return m;
 }
 
+Dataset synthHeldOut(const Model& truth, const Eigen::VectorXd& home, const SynthOptions& o, int samples,
+                     std::mt19937_64& rng, const std::vector<char>& present) {
+  SynthOptions clean = o;
+  clean.outlier_rate = 0;
+  return synthDataset(truth, home, clean, samples, rng, present);
+}
+
 Dataset synthDataset(const Model& truth, const Eigen::VectorXd& home, const SynthOptions& o, int samples,
                      std::mt19937_64& rng, const std::vector<char>& present) {
   if (!present.empty() && static_cast<int>(present.size()) != truth.numFeatures())

@@ -152,9 +152,7 @@ Case parallelWristCase(SynthOptions o, int train_samples) {
     cam.extrinsics = isoToPose(T.inverse());
   }
   c.train = synthDataset(c.truth, home, o, train_samples, rng);
-  SynthOptions t = o;
-  t.outlier_rate = 0;
-  c.test = synthDataset(c.truth, home, t, 100, rng);
+  c.test = synthHeldOut(c.truth, home, o, 100, rng);
   return c;
 }
 

@@ -53,9 +53,7 @@ inline Case makeCase(SynthOptions o, int train_samples) {
   c.truth = synthModel(o, rng);
   const Eigen::VectorXd home = synthHome(c.truth, o);
   c.train = synthDataset(c.truth, home, o, train_samples, rng);
-  SynthOptions t = o;
-  t.outlier_rate = 0;
-  c.test = synthDataset(c.truth, home, t, 100, rng);
+  c.test = synthHeldOut(c.truth, home, o, 100, rng);
   return c;
 }
 
