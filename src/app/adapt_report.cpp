@@ -99,8 +99,8 @@ std::string adaptationHtml(const AdaptationResult& r, const AdaptationOptions& o
       << "training samples: what the new samples alone allow, without the learned model's own error.</p>\n";
   h << "<p>Learned from " << o.train_samples << " samples, the world changed, one module re-learned from n new samples; "
     << "ratio of the mean error on " << o.test_samples << " held-out samples of the changed world to the true model's "
-    << "on the same samples (1 = the noise floor). Mean over " << o.seeds << " seeds; bars: min to max. Dashed red: "
-    << "issue 8's targets. n = 0 (the old model; none for a new camera or marker) is in the table only.";
+    << "on the same samples (1 = the noise floor). Mean over " << o.seeds << " seeds; bars: min to max. Red ticks: "
+    << "the targets. n = 0 (the old model; none for a new camera or marker) is in the table only.";
   if (o.bump_scale != 1)
     h << " A moved camera's shift and turn are " << o.bump_scale << " times the issue's bump (1-3 cm, 1-3 degrees).";
   if (samplings.size() > 1 || samplings[0] == SampleChoice::Planned)
@@ -191,8 +191,10 @@ std::string adaptationHtml(const AdaptationResult& r, const AdaptationOptions& o
   } else if (!gnuplot) {
     h << "<p><em>gnuplot is not installed: no figure (install gnuplot-nox); the numbers are below.</em></p>\n";
   }
-  h << "<div class='wide'><table><tr><th>robot</th><th>change</th><th>samples</th>";
-  for (int n : ns) h << "<th>" << n << "</th>";
+  h << "<div class='wide'><table><tr><th rowspan='2'>robot</th><th rowspan='2'>change</th><th rowspan='2'>new "
+       "samples</th><th colspan='"
+    << ns.size() << "' style='text-align:center'>ratio to the floor from n new samples</th></tr>\n<tr>";
+  for (int n : ns) h << "<th>n = " << n << "</th>";
   h << "</tr>\n";
   for (const std::string& rb : robots)
     for (const std::string& c : changes)

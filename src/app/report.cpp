@@ -27,6 +27,14 @@ double quantile(std::vector<double> v, double p) {
 }
 
 /// Error-vs-step curves of one variant: per controller median and quartile band (trials
+/// A controller's colour and dash in every plot of a run, by its place in the scenario: the same
+/// controller is the same line throughout, and one whose line lies on another's (two controllers
+/// converging alike) still shows through its dashes.
+std::string controllerLine(std::size_t i) {
+  static const char* colors[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e"};
+  return "lc rgb '" + std::string(colors[i % 5]) + "' dt " + std::to_string(i % 5 + 1);
+}
+
 /// padded with their last finite error). Returns PNG bytes or "".
 std::string plotCurves(const VariantResult& v, const std::string& dir, const std::string& tag) {
   std::ostringstream plot;
@@ -34,9 +42,9 @@ std::string plotCurves(const VariantResult& v, const std::string& dir, const std
        << "set logscale y\nset xlabel 'control step'\nset ylabel 'mean feature error (px)'\nset grid\n"
        << "set key top right\nset title 'Feature error vs step: median and quartile band (" << v.name << ")'\n";
   std::vector<std::string> parts;
-  const char* colors[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e"};
   int ci = 0;
-  for (const ControllerStats& st : v.stats) {
+  for (std::size_t si = 0; si < v.stats.size(); ++si) {
+    const ControllerStats& st = v.stats[si];
     std::vector<const TrialResult*> ts;
     std::size_t len = 0;
     for (const TrialResult& t : v.trials)
@@ -58,14 +66,16 @@ std::string plotCurves(const VariantResult& v, const std::string& dir, const std
       if (e.empty()) continue;
       f << k << " " << median(e) << " " << quantile(e, 0.25) << " " << quantile(e, 0.75) << "\n";
     }
-    const char* col = colors[ci % 5];
+    const std::string line = controllerLine(si);
+    const std::string col = line.substr(line.find('\'') + 1, 7);
     parts.push_back("'" + data + "' using 1:3:4 with filledcurves fc rgb '" + col +
-                    "' fs transparent solid 0.2 notitle");
-    parts.push_back("'" + data + "' using 1:2 with lines lw 2 lc rgb '" + col + "' title '" + st.name + "'");
+                    "' fs transparent solid 0.12 notitle");
+    parts.push_back("'" + data + "' using 1:2 with lines lw 2 " + line + " title '" + st.name + "'");
     ++ci;
   }
   if (parts.empty()) return {};
-  plot << "set arrow from graph 0, first 1 to graph 1, first 1 nohead dt 2 lc rgb '#555555'\nplot ";
+  parts.push_back("1 with lines lw 1 dt 3 lc rgb '#555555' title 'converged (1 px)'");
+  plot << "plot ";
   for (std::size_t i = 0; i < parts.size(); ++i) plot << (i ? ", \\\n  " : "") << parts[i];
   plot << "\n";
   return runGnuplot(plot.str(), dir, "curves_" + tag);
@@ -139,12 +149,25 @@ std::string plotTimeline(const VariantResult& v, const std::string& dir, const s
   }
   plot << "set title 'durable: median error per camera and frame, under the model it had (" << v.name << ")'\n"
        << "set ylabel 'px'\nset yrange [0.02:300]\nplot '" << data << "' using 1:2 with lines dt 3 lw 2 lc rgb '#555555' title 'threshold'";
-  for (std::size_t c = 0; c < cams; ++c) plot << ", '' using 1:" << 4 + c << " with lines lw 1 title 'camera " << c << "'";
-  plot << ", '" << marks << "' using 1:(0.03):($2==0 ? 7 : $2==1 ? 9 : 5) with points pt variable ps 1.2 lc rgb '#000000' "
-          "title 'detected / refit / escalated'\n";
+  // the cameras by name: the learned model's, then those the controller learned on the way
+  std::vector<std::string> names;
+  for (const Camera& c : v.learned.cameras) names.push_back(c.name);
+  for (const DurableEvent& e : log.events)
+    if (e.module == DurableModule::NewCamera)
+      for (const std::string& n : e.cameras)
+        if (std::find(names.begin(), names.end(), n) == names.end()) names.push_back(n);
+  for (std::size_t c = 0; c < cams; ++c)
+    plot << ", '' using 1:" << 4 + c << " with lines lw 1 title '"
+         << (c < names.size() ? names[c] : "camera " + std::to_string(c)) << "'";
+  const char* kinds[] = {"detected", "refit", "escalated or failed"};
+  const int symbols[] = {7, 9, 5};
+  for (int a = 0; a < 3; ++a)
+    plot << ", '" << marks << "' using 1:($2==" << a << " ? 0.03 : 1/0) with points pt " << symbols[a]
+         << " ps 1.2 lc rgb '#000000' title '" << kinds[a] << "'";
+  plot << "\n";
   plot << "unset label\nset title 'durable: error to the target it servoed to (trials one after another)'\nset xlabel 'frame'\n"
        << "set yrange [0.05:1000]\nplot '" << data << "' using 1:3 with lines lw 1 lc rgb '#1f5fa8' title 'task error', "
-       << "1 with lines dt 2 lc rgb '#555555' title 'tolerance'\nunset multiplot\n";
+       << "1 with lines dt 2 lc rgb '#555555' title 'converged (1 px)'\nunset multiplot\n";
   return runGnuplot(plot.str(), dir, "timeline_" + tag);
 }
 
@@ -173,8 +196,9 @@ std::string plotTrialFinals(const VariantResult& v, const std::string& dir, cons
   }
   plot << "plot ";
   for (std::size_t i = 0; i < v.stats.size(); ++i)
-    plot << (i ? ", " : "") << "'" << data << "' index " << i << " using 1:2 with linespoints pt 7 ps 0.6 title '" << v.stats[i].name << "'";
-  plot << ", 1 with lines dt 2 lc rgb '#555555' title 'tolerance'\n";
+    plot << (i ? ", " : "") << "'" << data << "' index " << i << " using 1:2 with linespoints pt 7 ps 0.6 "
+         << controllerLine(i) << " title '" << v.stats[i].name << "'";
+  plot << ", 1 with lines dt 3 lc rgb '#555555' title 'converged (1 px)'\n";
   return runGnuplot(plot.str(), dir, "trialfinals_" + tag);
 }
 

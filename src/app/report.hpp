@@ -45,7 +45,8 @@ std::string htmlEscape(const std::string& s);
 /// scrolls in its box (<div class='wide'>), so that the page itself never scrolls sideways
 /// (looked at in headless chromium at 800 px).
 inline constexpr const char* kPageCss =
-    "body{padding:0 1em}img{max-width:100%;height:auto;box-sizing:border-box}div.wide{overflow-x:auto}";
+    "body{padding:0 1em}img{max-width:100%;height:auto;box-sizing:border-box}div.wide{overflow-x:auto}"
+    "td:first-child,th:first-child{text-align:left}";
 
 /// x for a person, with `digits` digits after the point: "n/a" when x is NaN, "inf" or "-inf".
 std::string fixedText(double x, int digits = 2);

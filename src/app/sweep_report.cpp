@@ -156,7 +156,7 @@ std::string sweepHtml(const SweepResult& r, const SweepOptions& o, const nlohman
                            : std::string())
     << "), " << o.train_samples << " babbled samples to learn from and "
     << o.test_samples << " held out. The ratio is the learned model's mean error on the held-out samples over the "
-    << "true model's on the same detections (1 = the noise floor); issue 7 asks for " << fixedText(kTarget, 2)
+    << "true model's on the same detections (1 = the noise floor); the target is " << fixedText(kTarget, 2)
     << "x or less in every dataset. A refusal (<code>dvs learn</code> says why and writes no model) is a dataset "
     << "too.</p>\n";
   if (o.truth_start)
