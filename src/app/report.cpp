@@ -422,7 +422,7 @@ std::string renderReportHtml(const RunResult& r, const std::string& dir) {
       << fixedText(v.test_median_px, 3) << " px";
     if (std::isfinite(v.learn.forecastMeanPx())) {
       h << " (forecast from the training data alone: " << fixedText(v.learn.expected_ratio, 3)
-        << "x the detection noise's mean of " << fixedText(forecastMeanPx(v.learn.noise_px, 1.0), 3) << " px, "
+        << "x the detection noise's mean of " << fixedText(forecastMeanPx(v.learn.noise_px, 1.0), 3) << " px, that is "
         << fixedText(v.learn.forecastMeanPx(), 3) << " px";
       // per camera: the whole can hide a camera that sees the marker in few samples
       const std::vector<double>& cr = v.learn.camera_expected_ratio;

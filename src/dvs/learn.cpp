@@ -920,7 +920,7 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
     // ---- stage B: kinematics to the stage-A poses (targets: the features they place)
     std::vector<Eigen::Matrix3Xd> targets(samples.size());
     std::vector<Mat3> weights;
-    auto stageB = [&](const char* name) {
+    auto stageB = [&](const std::string& name) {
       for (std::size_t s = 0; s < samples.size(); ++s) targets[s] = poseToIso(poses[s]) * model.features;
       if (st.pixel_weighted_b) weights = pixelWeights(ob, samples, poses, model);
       ChainProblem B(d, samples, targets, model, st.pixel_weighted_b ? &weights : nullptr);
@@ -965,9 +965,11 @@ void fitFromStart(Attempt& at, const Start& st, const LearnOptions& o, const Rep
       model.features = kin.features;
       if (moved == 0 && round > 0) break;
       xa = A.pack(model, poses);
-      at.stages.push_back(runStage("A-repose", A, xa, o, delta, nobs, rep, {0, o.max_iterations / 16, A.posesOffset()}));
+      const std::string r = std::to_string(round + 1);  // each round's stages apart in the log
+      at.stages.push_back(
+          runStage("A-repose " + r, A, xa, o, delta, nobs, rep, {0, o.max_iterations / 16, A.posesOffset()}));
       A.unpack(xa, model, poses);
-      kin = stageB("B-repose");
+      kin = stageB("B-repose " + r);
     }
     errA = stageAErrors(ob, model, samples, poses);
     at.noise_px = stageANoise(errA, ob.active, A.fittedParams());

@@ -116,10 +116,15 @@ inline void requireFileKind(const Ctx& c, const YAML::Node& root, const std::str
     const char* kind;
     const char* command;
   };
-  static const Section sections[] = {
-      {"adaptation", "adaptation", "dvs adapt"}, {"sweep", "sweep", "dvs sweep"}, {"paper", "paper", "dvs run"},
-      {"world", "scenario", "dvs run"},          {"collect", "scenario", "dvs run"}, {"learn", "scenario", "dvs run"},
-      {"servo", "scenario", "dvs run"},          {"events", "scenario", "dvs run"},  {"variants", "scenario", "dvs run"}};
+  static const Section sections[] = {{"adaptation", "adaptation", "dvs adapt"},
+                                     {"sweep", "sweep", "dvs sweep"},
+                                     {"paper", "paper", "dvs run"},
+                                     {"world", "scenario", "dvs run"},
+                                     {"collect", "scenario", "dvs run"},
+                                     {"learn", "scenario", "dvs run"},
+                                     {"servo", "scenario", "dvs run"},
+                                     {"events", "scenario", "dvs run"},
+                                     {"variants", "scenario", "dvs run"}};
   const Section* other = nullptr;
   YAML::Node other_key;
   for (const auto& kv : root) {

@@ -38,7 +38,8 @@ status help 0 "--data" "$DVS" learn --help
 # each kind of scenario file to another command
 cp "$SRC/scenarios/quickstart.yaml" "$SRC/scenarios/adaptation.yaml" "$SRC/scenarios/learner.yaml" \
   "$SRC/scenarios/paper_quick.yaml" .
-status run_to_adapt 2 "^dvs: error: quickstart.yaml:[0-9]+: 'world' makes this a file for 'dvs run': run 'dvs run quickstart.yaml'" \
+status run_to_adapt 2 \
+  "^dvs: error: quickstart.yaml:[0-9]+: 'world' makes this a file for 'dvs run': run 'dvs run quickstart.yaml'" \
   "$DVS" adapt quickstart.yaml --out out
 status adapt_to_sweep 2 "adaptation.yaml:[0-9]+: 'adaptation' makes this a file for 'dvs adapt'" \
   "$DVS" sweep adaptation.yaml --out out
@@ -46,7 +47,8 @@ status sweep_to_run 2 "learner.yaml:[0-9]+: 'sweep' makes this a file for 'dvs s
 status paper_to_adapt 2 "paper_quick.yaml:[0-9]+: 'paper' makes this a file for 'dvs run'" \
   "$DVS" adapt paper_quick.yaml --out out
 sed 's/^paper:/papr:/' paper_quick.yaml >papr.yaml
-status misspelled_paper 2 "papr.yaml:[0-9]+: unknown key 'papr' in '<top level>' \(allowed: .*; or 'paper', for the paper's" \
+status misspelled_paper 2 \
+  "papr.yaml:[0-9]+: unknown key 'papr' in '<top level>' \(allowed: .*; or 'paper', for the paper's" \
   "$DVS" run papr.yaml --out out
 [ -e out ] && bad "a refused scenario wrote its folder" || ok
 [ -e m.json ] || [ -e x.jsonl ] && bad "a refused command line wrote an output" || ok
