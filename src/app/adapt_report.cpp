@@ -100,7 +100,7 @@ std::string adaptationHtml(const AdaptationResult& r, const AdaptationOptions& o
   h << "<p>Learned from " << o.train_samples << " samples, the world changed, one module re-learned from n new samples; "
     << "ratio of the mean error on " << o.test_samples << " held-out samples of the changed world to the true model's "
     << "on the same samples (1 = the noise floor). Mean over " << o.seeds << " seeds; bars: min to max. Red ticks: "
-    << "the targets. n = 0 (the old model; none for a new camera or marker) is in the table only.";
+    << "the targets. A mean above the frame is an open triangle at its top, with its value. n = 0 (the old model; none for a new camera or marker) is in the table only.";
   if (o.bump_scale != 1)
     h << " A moved camera's shift and turn are " << o.bump_scale << " times the issue's bump (1-3 cm, 1-3 degrees).";
   if (samplings.size() > 1 || samplings[0] == SampleChoice::Planned)
@@ -144,9 +144,12 @@ std::string adaptationHtml(const AdaptationResult& r, const AdaptationOptions& o
       g << "set title '" << changes[ci] << "'\nplot 1 with lines dt 2 lc rgb '#555555' notitle";
       for (std::size_t ri = 0; ri < robots.size(); ++ri)
         for (std::size_t si = 0; si < samplings.size(); ++si, ++block)
-          g << ", '" << data << "' index " << block << " using 1:2:3:4 with yerrorlines pt " << (si ? 6 : 7)
-            << " ps 0.7 lc " << ri + 1 << (si ? " dt 2" : "") << " title '" << robots[ri]
-            << (samplings.size() > 1 ? " " + toString(samplings[si]) : std::string()) << "'";
+          g << ", '" << data << "' index " << block << " using 1:($2 > 3.2 ? 1/0 : $2):3:4 with yerrorlines pt "
+            << (si ? 6 : 7) << " ps 0.7 lc " << ri + 1 << (si ? " dt 2" : "") << " title '" << robots[ri]
+            << (samplings.size() > 1 ? " " + toString(samplings[si]) : std::string()) << "'"
+            // a mean above the frame: an open triangle at its top edge, with the mean written
+            << ", '' index " << block << " using 1:($2 > 3.2 ? 2.95 : 1/0):(sprintf('%.3g', $2)) with labels point "
+            << "pt 8 ps 0.9 lc " << ri + 1 << " tc lt " << ri + 1 << " offset 0,-0.9 font ',8' notitle";
       g << "\n";
     }
     g << "unset multiplot\n";
