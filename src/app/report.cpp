@@ -101,7 +101,8 @@ std::string plotFinals(const VariantResult& v, const std::string& dir, const std
   f.close();
   std::ostringstream plot;
   plot << "set terminal pngcairo size 900,360 font 'sans,10'\nset output '" << dir << "/finals_" << tag << ".png'\n"
-       << "set logscale y\nset ylabel 'final error (px)'\nset grid ytics\nset boxwidth 0.4\nset xrange [-0.6:"
+       << "set logscale y\nset ylabel 'final error (px)'\nset grid ytics\n"
+       << "set ytics (0.05, 0.1, 0.2, 0.3, 0.5, 1, 2, 3, 5, 10, 20, 50, 100, 200, 500)\nset boxwidth 0.4\nset xrange [-0.6:"
        << (static_cast<int>(v.stats.size()) - 0.4) << "]\nset title 'Final feature error per trial: min, quartiles, max ("
        << v.name << ")'\nplot '" << data
        << "' using 1:3:2:6:5:xticlabels(7) with candlesticks whiskerbars lw 1.5 notitle, '' using 1:4:4:4:4 with "
