@@ -304,6 +304,7 @@ int runPaper(const std::string& path, const std::string& out_dir, const std::str
     if (!quiet) std::cerr << "  Fig. 3d: " << spec.fig3d << "\n";
     const std::string dir = (fs::path(out_dir) / "fig3d").string();
     const int rc = run_scenario(spec.fig3d, dir);
+    if (fs::exists(dir)) written.push_back("fig3d/");
     std::ostringstream csv, h;
     csv << "variant,controller,trials,converged,success_rate,median_final_px\n";
     h << "<p>From <code>" << htmlEscape(spec.fig3d) << "</code>; full report: <a href='fig3d/report.html'>fig3d/report.html</a>.</p>\n"
@@ -331,8 +332,7 @@ int runPaper(const std::string& path, const std::string& out_dir, const std::str
     }
     h << "</table></div>\n";
     write("fig3d.csv", csv.str());
-    write("fig3d.json",
-                    json({{"scenario", spec.fig3d}, {"exit_code", rc}, {"rows", rows}}).dump(1) + "\n");
+    write("fig3d.json", json({{"scenario", spec.fig3d}, {"exit_code", rc}, {"rows", rows}}).dump(1) + "\n");
     fig3d_html = h.str();
   }
   if (!spec.adaptation.empty()) {
@@ -344,7 +344,7 @@ int runPaper(const std::string& path, const std::string& out_dir, const std::str
     if (ao.plans())
       write("fig3abc_planned.csv", ar.csv(SampleChoice::Planned));
     write("fig3abc.json",
-                    json({{"scenario", spec.adaptation}, {"seeds", ao.seeds}, {"curves", adaptationCurves(ar)}}).dump(1) + "\n");
+          json({{"scenario", spec.adaptation}, {"seeds", ao.seeds}, {"curves", adaptationCurves(ar)}}).dump(1) + "\n");
     adapt_html = "<p>From <code>" + htmlEscape(spec.adaptation) + "</code>; every refit is a row of fig3abc.csv "
                  "(robot,change,seed,new_samples,test_mean_px,floor_px). The paper: a moved or added camera and a new "
                  "marker served again from 2 new samples, changed links from about 25.</p>\n" +

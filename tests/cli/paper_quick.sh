@@ -34,7 +34,7 @@ out = sys.argv[1]
 fails = []
 # the files it says it wrote are the files in the folder
 said = [l for l in open(sys.argv[2]) if l.startswith("dvs run: wrote in ")]
-named = said[-1].split(":", 2)[2].rsplit(" (", 1)[0].split() if said else []
+named = [n.rstrip("/") for n in said[-1].split(":", 2)[2].rsplit(" (", 1)[0].split()] if said else []
 if sorted(named) != sorted(os.listdir(out)):
     fails.append(f"it says it wrote {sorted(named)}, the folder has {sorted(os.listdir(out))}")
 rows = list(csv.DictReader(open(f"{out}/table2.csv")))
