@@ -128,6 +128,9 @@ struct Parsed {
   bool ok = false;
   const char* reason = "bad_frame";
   std::string detail;
+  /// The frame's own time stamp when it has a readable one (NaN otherwise): a refused frame's
+  /// stop command carries it, so that the robot can tell which frame was refused.
+  double t = std::numeric_limits<double>::quiet_NaN();
 };
 
 class FrameReader {
@@ -162,6 +165,7 @@ class FrameReader {
     const auto t = j.find("t");
     if (t == j.end() || !t->is_number()) return fail(p, where + "missing \"t\" (the frame's time in seconds)");
     f.t = t->get<double>();
+    p.t = f.t;
     const auto q = j.find("q");
     if (q == j.end() || !q->is_array()) return fail(p, where + "missing \"q\" (the joint angles)");
     f.q.resize(static_cast<int>(q->size()));
@@ -488,7 +492,7 @@ int runServo(const ServoArgs& a) {
     ++commands;
     if (!p.ok) {
       if (!a.quiet) std::cerr << "dvs servo: " << p.detail << "\n";
-      writeCommand(servo.stop(servo.last().t, p.reason), p.detail);
+      writeCommand(servo.stop(std::isfinite(p.t) ? p.t : servo.last().t, p.reason), p.detail);
       ++stops[p.reason];
       continue;
     }
@@ -555,7 +559,8 @@ constexpr const char* kServoFooter =
     "     or  {\"t\": ..., \"q\": [...], \"images\": {\"CAMERA\": \"file.png\", ...}} (tags detected here; needs --ids)\n"
     "Command: {\"type\":\"command\",\"frame\":N,\"t\":..,\"qdot\":[rad/s, ...],\"stop\":false,\"error_px\":..,\"matched\":..,\n"
     "          \"converged\":..,\"limited\":..}; on a stop, qdot is zero and \"reason\" is one of nan_input,\n"
-    "          bad_frame, out_of_order, stale, features_lost, nan_command, timeout (\"detail\" says more).\n"
+    "          bad_frame, out_of_order, stale, features_lost, nan_command, timeout (\"detail\" says more);\n"
+    "          a refused frame's \"t\" is its own when it has one, else the last frame's.\n"
     "Event:   {\"type\":\"event\",\"event\":\"change\",\"cameras\":[..],\"suggestion\":\"dvs refit ...\",...} when the\n"
     "          model's prediction error says the world changed (a bumped camera, a new tool).\n"
     "Control: qdot = -gain (J^T J + damping^2 I)^-1 J^T (s - s*), J the model's feature Jacobian, then limited\n"

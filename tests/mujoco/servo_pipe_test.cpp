@@ -218,6 +218,13 @@ TEST(ServoPipe, ConvergesOnTheSimulatedUr5AndStopsOnBadFrames) {
   nan.replace(nan.find("\"q\":[") + 5, 0, "NaN,");  // what Python's json.dumps writes for float('nan')
   expectStop(nan, "nan_input", "stdin:");
   expectStop("hello robot", "bad_frame", "malformed JSON");
+  {  // a refused frame with a readable time stamp is answered with that stamp, not the last frame's
+    servo.send("{\"t\":" + std::to_string(t + 0.5) + ",\"q\":[0,0],\"obs\":[]}");
+    const json s = servo.command();
+    ASSERT_TRUE(s.is_object());
+    EXPECT_EQ(s.value("reason", ""), "bad_frame") << s.dump();
+    EXPECT_NEAR(s["t"].get<double>(), t + 0.5, 1e-6) << s.dump();
+  }
   expectStop(frameLine(t - 1.0, q, now), "out_of_order", "is not after the previous frame's");
   expectStop(frameLine(t, q, {now.begin(), now.begin() + 2}), "features_lost", "2 features match the target");
   // a bumped camera: the change detector's event comes on the same stream, naming it
