@@ -94,8 +94,9 @@ std::string plotFinals(const VariantResult& v, const std::string& dir, const std
       ++i;
       continue;
     }
+    const std::string line = controllerLine(static_cast<std::size_t>(i));  // its colour in the other plots
     f << i << " " << quantile(e, 0) << " " << quantile(e, 0.25) << " " << median(e) << " " << quantile(e, 0.75) << " "
-      << quantile(e, 1) << " \"" << st.name << "\"\n";
+      << quantile(e, 1) << " \"" << st.name << "\" " << std::stol(line.substr(line.find('#') + 1, 6), nullptr, 16) << "\n";
     ++i;
   }
   f.close();
@@ -105,7 +106,7 @@ std::string plotFinals(const VariantResult& v, const std::string& dir, const std
        << "set ytics (0.05, 0.1, 0.2, 0.3, 0.5, 1, 2, 3, 5, 10, 20, 50, 100, 200, 500)\nset boxwidth 0.4\nset xrange [-0.6:"
        << (static_cast<int>(v.stats.size()) - 0.4) << "]\nset title 'Final feature error per trial: min, quartiles, max ("
        << v.name << ")'\nplot '" << data
-       << "' using 1:3:2:6:5:xticlabels(7) with candlesticks whiskerbars lw 1.5 notitle, '' using 1:4:4:4:4 with "
+       << "' using 1:3:2:6:5:8:xticlabels(7) with candlesticks whiskerbars lw 1.5 lc rgb variable notitle, '' using 1:4:4:4:4 with "
           "candlesticks lt -1 lw 2 notitle\n";
   return runGnuplot(plot.str(), dir, "finals_" + tag);
 }
@@ -337,12 +338,29 @@ std::string drawViewPng(const Image& img, const std::vector<Observation>& curren
   cv::Mat rgb(img.height, img.width, CV_8UC3, const_cast<std::uint8_t*>(img.rgb.data()));
   cv::Mat bgr;
   cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
+  // Sized for the report, which shows a 640-pixel view a third of the page wide (about half
+  // size) and the animation at 3/4: the caption reads like the page's small print there.
+  const double s = img.width / 640.0;
+  const int thick = std::max(1, static_cast<int>(std::lround(2 * s)));
   for (const Observation& o : target)
-    if (o.camera == camera) cv::drawMarker(bgr, cv::Point2d(o.u, o.v), cv::Scalar(40, 40, 230), cv::MARKER_CROSS, 14, 2);
+    if (o.camera == camera)
+      cv::drawMarker(bgr, cv::Point2d(o.u, o.v), cv::Scalar(40, 40, 230), cv::MARKER_CROSS,
+                     std::max(8, static_cast<int>(std::lround(20 * s))), thick);
   for (const Observation& o : current)
-    if (o.camera == camera) cv::circle(bgr, cv::Point2d(o.u, o.v), 4, cv::Scalar(60, 200, 60), 2);
-  cv::rectangle(bgr, cv::Point(0, 0), cv::Point(img.width, 22), cv::Scalar(0, 0, 0), cv::FILLED);
-  cv::putText(bgr, caption, cv::Point(6, 16), cv::FONT_HERSHEY_SIMPLEX, 0.5, cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
+    if (o.camera == camera)
+      cv::circle(bgr, cv::Point2d(o.u, o.v), std::max(3, static_cast<int>(std::lround(6 * s))), cv::Scalar(60, 200, 60), thick);
+  // A long caption (dvs detect's overlays name the file and the joint log's line) is made
+  // smaller until it fits the width.
+  const int margin = static_cast<int>(std::lround(8 * s));
+  double font = 0.85 * s;
+  int baseline = 0;
+  const int wide = cv::getTextSize(caption, cv::FONT_HERSHEY_SIMPLEX, font, thick, &baseline).width;
+  if (wide > img.width - 2 * margin) font *= static_cast<double>(img.width - 2 * margin) / wide;
+  font = std::max(font, 0.35);
+  const int bar = std::max(16, static_cast<int>(std::lround(34 * s * std::min(1.0, font / (0.85 * s)))));
+  cv::rectangle(bgr, cv::Point(0, 0), cv::Point(img.width, bar), cv::Scalar(0, 0, 0), cv::FILLED);
+  cv::putText(bgr, caption, cv::Point(margin, bar * 3 / 4), cv::FONT_HERSHEY_SIMPLEX, font, cv::Scalar(255, 255, 255),
+              font < 0.6 ? 1 : thick, cv::LINE_AA);
   std::vector<unsigned char> buf;
   cv::imencode(".png", bgr, buf);
   return std::string(buf.begin(), buf.end());
