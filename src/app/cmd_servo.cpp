@@ -22,6 +22,7 @@
 #include "options.hpp"
 #include "dvs/durable.hpp"
 #include "dvs/formats.hpp"
+#include "dvs/json_file.hpp"
 #include "dvs/live_servo.hpp"
 #include "report.hpp"
 #include "tag_input.hpp"
@@ -75,21 +76,7 @@ CameraInfo parseNewCamera(const std::string& spec) {
 /// Reads the target: {"obs": [[camera, feature, u, v], ...]} (pixels), or {"q": [...]} (joints:
 /// the model's predicted pixels of every feature inside each image; `q` receives them).
 std::vector<Observation> readTarget(const std::string& path, const Model& m, Eigen::VectorXd& q_target) {
-  std::ifstream in(path);
-  if (!in) throw FormatError(path + ": cannot open target file");
-  std::stringstream buf;
-  buf << in.rdbuf();
-  const std::string text = buf.str();
-  json j;
-  try {
-    j = json::parse(text);
-  } catch (const json::parse_error& e) {
-    std::size_t line = 1;
-    const std::string message = jsonSyntaxError(text, e.byte, e.what(), line);
-    throw FormatError(path + ":" + std::to_string(line) + ": " + message);
-  } catch (const json::exception& e) {  // e.g. a number too large for a double (1e999)
-    throw FormatError(path + ": bad JSON value (not a finite number?): " + e.what());
-  }
+  const json j = readJsonFile(path, "target");
   std::vector<Observation> out;
   if (j.contains("obs")) {
     int k = 0;

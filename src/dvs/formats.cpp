@@ -10,6 +10,7 @@
 #include <unistd.h>
 #include <vector>
 
+#include "dvs/json_file.hpp"
 #include "util.hpp"
 
 namespace dvs {
@@ -95,18 +96,6 @@ double focalLength(const json& cam, const char* name, const std::string& path, c
   return f;
 }
 
-json parseJson(const std::string& text, const std::string& path, std::size_t line) {
-  try {
-    return json::parse(text);
-  } catch (const json::parse_error& e) {
-    std::size_t in_text = 1;
-    const std::string message = jsonSyntaxError(text, e.byte, e.what(), in_text);
-    fail(path, line, message);
-  } catch (const json::exception& e) {  // e.g. a number too large for a double (1e999)
-    fail(path, line, std::string("bad JSON value (not a finite number?): ") + e.what());
-  }
-}
-
 // Where nlohmann stopped reading a text that is valid JSON syntax but holds a value it refuses
 // (a number beyond a double, 1e999): the byte offset and the key path of that value
 // ("cameras[1].fx"), so that the message can name the key and not only the file.
@@ -180,6 +169,33 @@ std::string jsonSyntaxError(const std::string& text, std::size_t byte, const std
   return "malformed JSON at column " + std::to_string(column) + ": " + reason;
 }
 
+json parseJsonText(const std::string& text, const std::string& path, std::size_t line) {
+  try {
+    return json::parse(text);
+  } catch (const json::parse_error& e) {
+    std::size_t in_text = 1;
+    const std::string message = jsonSyntaxError(text, e.byte, e.what(), in_text);
+    fail(path, line > 0 ? line : in_text, message);
+  } catch (const json::exception& e) {  // valid syntax, a value refused: e.g. a number beyond a double (1e999)
+    JsonLocator at;
+    json::sax_parse(text, &at);
+    fail(path, line > 0 ? line : lineOfByte(text, at.byte),
+         (at.where.empty() ? "" : "\"" + at.where + "\": ") + "bad JSON value (not a finite number?): " + e.what());
+  }
+}
+
+std::string readWholeFile(const std::string& path, const std::string& kind) {
+  std::ifstream in(path);
+  if (!in) fail(path, 0, "cannot open " + kind + " file");
+  std::stringstream buf;
+  buf << in.rdbuf();
+  return buf.str();
+}
+
+json readJsonFile(const std::string& path, const std::string& kind) {
+  return parseJsonText(readWholeFile(path, kind), path);
+}
+
 namespace {
 
 std::string jsonNumberArray(const double* x, int n) {
@@ -248,7 +264,7 @@ Dataset readDataset(const std::string& path) {
   while (std::getline(in, text)) {
     ++line;
     if (text.find_first_not_of(" \t\r") == std::string::npos) continue;  // blank line
-    const json j = parseJson(text, path, line);
+    const json j = parseJsonText(text, path, line);
     if (!j.is_object()) fail(path, line, "expected a JSON object");
     if (!header) {
       const json& f = member(j, "format", path, line);
@@ -367,25 +383,9 @@ void writeDataset(const std::string& path, const Dataset& d) {
 }
 
 Model readModel(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw FormatError(path + ": cannot open model file");
-  std::stringstream buf;
-  buf << in.rdbuf();
-  const std::string text = buf.str();
+  const std::string text = readWholeFile(path, "model");
   if (text.find_first_not_of(" \t\r\n") == std::string::npos) throw FormatError(path + ": empty model file");
-  json j;
-  try {
-    j = json::parse(text);
-  } catch (const json::parse_error& e) {
-    std::size_t line = 1;
-    const std::string message = jsonSyntaxError(text, e.byte, e.what(), line);
-    fail(path, line, message);
-  } catch (const json::exception& e) {  // e.g. a number too large for a double (1e999)
-    JsonLocator at;
-    json::sax_parse(text, &at);
-    fail(path, lineOfByte(text, at.byte),
-         (at.where.empty() ? "" : "\"" + at.where + "\": ") + "bad JSON value (not a finite number?): " + e.what());
-  }
+  const json j = parseJsonText(text, path);
   if (!j.is_object()) fail(path, 0, "expected a JSON object");
   const json& f = member(j, "format", path, 0);
   // format 2 is format 1 with an optional lens distortion per camera; a reader of format 1

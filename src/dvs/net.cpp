@@ -6,6 +6,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "dvs/json_file.hpp"
+
 namespace dvs {
 namespace {
 
@@ -13,23 +15,6 @@ using json = nlohmann::json;
 
 [[noreturn]] void bad(const std::string& path, const std::string& key, const std::string& msg) {
   throw FormatError(path + ": " + key + ": " + msg);
-}
-
-json loadJson(const std::string& path) {
-  std::ifstream in(path);
-  if (!in) throw FormatError(path + ": cannot open file");
-  std::stringstream buf;
-  buf << in.rdbuf();
-  const std::string text = buf.str();
-  try {
-    return json::parse(text);
-  } catch (const json::parse_error& e) {
-    std::size_t line = 1;
-    const std::string message = jsonSyntaxError(text, e.byte, e.what(), line);
-    throw FormatError(path + ":" + std::to_string(line) + ": " + message);
-  } catch (const json::exception& e) {
-    throw FormatError(path + ": bad JSON value: " + std::string(e.what()));
-  }
 }
 
 const json& need(const json& o, const std::string& key, const std::string& path, const std::string& ctx) {
@@ -137,14 +122,14 @@ void checkCompatible(const PixelNet& net, const Dataset& d, const std::string& n
 }
 
 std::string jsonFileFormat(const std::string& path) {
-  const json j = loadJson(path);
+  const json j = readJsonFile(path, "model");
   if (!j.is_object() || !j.contains("format") || !j["format"].is_string())
     throw FormatError(path + ": format: missing (expected a JSON object with a \"format\" string)");
   return j["format"].get<std::string>();
 }
 
 PixelNet readNet(const std::string& path) {
-  const json j = loadJson(path);
+  const json j = readJsonFile(path, "network");
   if (!j.is_object()) bad(path, "<top level>", "expected a JSON object");
   const json& f = need(j, "format", path, "");
   if (!f.is_string() || f.get<std::string>() != "durablevs-net/1")

@@ -15,6 +15,7 @@
 #include <nlohmann/json.hpp>
 
 #include "dvs/formats.hpp"
+#include "dvs/json_file.hpp"
 #include "scratch_dir.hpp"
 #include "test_models.hpp"
 
@@ -213,6 +214,30 @@ TEST(JsonSyntaxError, NamesTheColumnInItsLineAndNotNlohmannsPosition) {
   }
   EXPECT_EQ(line, 1u);
   EXPECT_EQ(message.rfind("malformed JSON at column " + std::to_string(cut.size() + 1) + ": ", 0), 0u) << message;
+}
+
+// A JSON file (a target, a network, a model) says where it is wrong: the line of a syntax error,
+// and the line and key of a value nlohmann refuses in valid syntax; a JSON Lines line keeps its
+// own line number.
+TEST_F(Formats, AJsonFileNamesTheLineAndKeyOfWhatItRefuses) {
+  auto message = [](auto&& f) {
+    try {
+      f();
+    } catch (const dvs::FormatError& e) {
+      return std::string(e.what());
+    }
+    return std::string("(no error)");
+  };
+  const std::string big = write("big.json", "{\"obs\": [\n  [0, 1, 3.5, 4],\n  [0, 2, 1e999, 4]\n]}\n");
+  const std::string m = message([&] { (void)dvs::readJsonFile(big, "target"); });
+  EXPECT_EQ(m.rfind(big + ":3: \"obs[1][2]\": bad JSON value", 0), 0u) << m;
+  const std::string cut = write("cut.json", "{\"obs\": [\n  [0, 1, 3.5, 4],\n  [0, 2,\n");
+  const std::string c = message([&] { (void)dvs::readJsonFile(cut, "target"); });
+  EXPECT_EQ(c.rfind(cut + ":4: malformed JSON at column 1", 0), 0u) << c;
+  const std::string none = path("absent.json");
+  EXPECT_EQ(message([&] { (void)dvs::readJsonFile(none, "target"); }), none + ": cannot open target file");
+  const std::string l = message([&] { (void)dvs::parseJsonText("{\"q\":[0,-1e999]}", "d.jsonl", 7); });
+  EXPECT_EQ(l.rfind("d.jsonl:7: \"q[1]\": bad JSON value", 0), 0u) << l;
 }
 
 TEST_F(Formats, DatasetWrongFormatTag) {
