@@ -37,7 +37,7 @@ dvs::app::CommandRegistrar adapt_command(
                    "refit the true first model instead of one learned from the training samples "
                    "(adaptation.from_true_model): what the new samples alone allow, without the learned model's "
                    "own error");
-      app.add_flag("--quiet", a->quiet, "print nothing");
+      app.add_flag("--quiet,-q", a->quiet, "print nothing");
       return [a]() {
         dvs::AdaptationOptions o = dvs::loadAdaptationSpec(a->scenario);
         if (a->seeds > 0) o.seeds = a->seeds;

@@ -125,7 +125,7 @@ dvs::app::CommandRegistrar learn_command("learn", "Learn a model (kinematics, st
                  "detections: a model learned before (a warm start), or a synthetic dataset's true model (dvs synth "
                  "--truth-out: how far the data alone take the fit). The model keeps its gauge; no other start is "
                  "tried");
-  app.add_flag("--quiet", a->quiet, "no progress or summaries");
+  app.add_flag("--quiet,-q", a->quiet, "no progress or summaries");
   return [a]() {
     dvs::parseLens(a->lens, &a->o.lens);  // checked by CLI11 above
     a->o.axis_tolerance_rad = dvs::degToRad(a->axis_tolerance_deg);

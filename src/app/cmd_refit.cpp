@@ -73,7 +73,7 @@ dvs::app::CommandRegistrar refit_command(
                      "samples): forecast the updated model's error on new samples there, print it, and keep it in "
                      "the model (learned.expected_ratio, as dvs learn does) for dvs servo and dvs eval. Default: "
                      "the samples the model was learned from (its learned.dataset), when that file is found");
-      app.add_flag("--quiet", a->quiet, "print nothing");
+      app.add_flag("--quiet,-q", a->quiet, "print nothing");
       return [a]() {
         // where the forecast is made: as asked, else the model's training samples when found
         std::string forecast_at = a->forecast_at, forecast_why;

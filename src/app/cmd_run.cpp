@@ -221,7 +221,7 @@ CommandRegistrar run_command("run",
                        sub.add_option("--out", *out, "output folder (default: runs/<scenario name>)");
                        sub.add_option("--world", *backend, "world: auto (MuJoCo if built), mujoco, model")
                            ->check(CLI::IsMember({"auto", "mujoco", "model"}));
-                       sub.add_flag("--quiet", *quiet, "no progress output");
+                       sub.add_flag("--quiet,-q", *quiet, "no progress output");
                        return [=]() {
                          std::string dir = *out;
                          if (dir.empty()) dir = (fs::path("runs") / fs::path(*path).stem()).string();

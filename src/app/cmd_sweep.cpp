@@ -49,7 +49,7 @@ dvs::app::CommandRegistrar sweep_command(
       app.add_flag("--truth-start", a->truth_start,
                    "also learn each dataset from its true model (sweep.truth_start): a dataset above 1.10x whose fit "
                    "from the truth is above too is one its samples do not determine better, whatever the start");
-      app.add_flag("--quiet", a->quiet, "print nothing");
+      app.add_flag("--quiet,-q", a->quiet, "print nothing");
       return [a]() {
         dvs::SweepOptions o = dvs::loadSweepSpec(a->spec);
         if (a->seeds > 0) o.seeds = a->seeds;

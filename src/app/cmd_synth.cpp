@@ -56,7 +56,7 @@ dvs::app::CommandRegistrar synth_command("synth", "Write a synthetic dataset (an
                  "draw the samples after this change of the world: camera_moved, camera_added, camera_refocused, "
                  "marker_swapped or kinematics_changed (sized as dvs adapt's; the same --seed gives the same world "
                  "before it, and --truth-out writes the changed one)");
-  app.add_flag("--quiet", a->quiet, "print nothing");
+  app.add_flag("--quiet,-q", a->quiet, "print nothing");
   return [a]() {
     dvs::checkOutputPath(a->out, {}, "--out");
     if (!a->truth_out.empty()) dvs::checkOutputPath(a->truth_out, {}, "--truth-out");
