@@ -197,7 +197,7 @@ TEST(JsonSyntaxError, NamesTheColumnInItsLineAndNotNlohmannsPosition) {
   std::size_t line = 0;
   std::string message;
   try {
-    (void)nlohmann::json::parse(text);
+    [[maybe_unused]] const auto parsed = nlohmann::json::parse(text);
   } catch (const nlohmann::json::parse_error& e) {
     message = dvs::jsonSyntaxError(text, e.byte, e.what(), line);
   }
@@ -208,7 +208,7 @@ TEST(JsonSyntaxError, NamesTheColumnInItsLineAndNotNlohmannsPosition) {
   // one line of JSON Lines, cut short: the column after its last character
   const std::string cut = "{\"q\":[0,0";
   try {
-    (void)nlohmann::json::parse(cut);
+    [[maybe_unused]] const auto parsed = nlohmann::json::parse(cut);
   } catch (const nlohmann::json::parse_error& e) {
     message = dvs::jsonSyntaxError(cut, e.byte, e.what(), line);
   }

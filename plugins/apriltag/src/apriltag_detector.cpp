@@ -62,7 +62,9 @@ const std::vector<std::string>& tagFamilies() {
 }
 
 struct AprilTagDetector::Impl {
-  const FamilyEntry* entry = nullptr;
+  // the family's name and destructor (FamilyEntry's own, which is file-local)
+  const char* family_name = "";
+  void (*destroy_family)(apriltag_family_t*) = nullptr;
   apriltag_family_t* family = nullptr;
   apriltag_detector_t* detector = nullptr;
   std::map<int, int> index_of_id;
@@ -72,16 +74,18 @@ struct AprilTagDetector::Impl {
 
   ~Impl() {
     if (detector) apriltag_detector_destroy(detector);
-    if (family) entry->destroy(family);
+    if (family) destroy_family(family);
   }
 };
 
 AprilTagDetector::AprilTagDetector(std::vector<int> ids, const DetectorOptions& options) : impl_(new Impl) {
-  impl_->entry = &findFamily(options.family);
-  impl_->family = impl_->entry->create();
+  const FamilyEntry& entry = findFamily(options.family);
+  impl_->family_name = entry.name;
+  impl_->destroy_family = entry.destroy;
+  impl_->family = entry.create();
   impl_->detector = apriltag_detector_create();
   if (!impl_->family || !impl_->detector)
-    throw std::runtime_error(std::string("apriltag: cannot create the ") + impl_->entry->name + " detector");
+    throw std::runtime_error(std::string("apriltag: cannot create the ") + impl_->family_name + " detector");
   apriltag_detector_add_family_bits(impl_->detector, impl_->family, 2);
   impl_->detector->quad_decimate = options.quad_decimate;
   impl_->detector->refine_edges = options.refine_edges;
@@ -95,7 +99,7 @@ AprilTagDetector::AprilTagDetector(std::vector<int> ids, const DetectorOptions& 
 AprilTagDetector::~AprilTagDetector() = default;
 
 void AprilTagDetector::setIds(std::vector<int> ids) {
-  checkIds(ids, impl_->family->ncodes, impl_->entry->name);
+  checkIds(ids, impl_->family->ncodes, impl_->family_name);
   ids_ = std::move(ids);
   impl_->index_of_id.clear();
   for (std::size_t k = 0; k < ids_.size(); ++k) impl_->index_of_id[ids_[k]] = static_cast<int>(k);
