@@ -54,6 +54,11 @@ TEST_P(ShippedWorld, TrueModelPredictsDetectionsToDetectorAccuracy) {
   // the datasheet model is measurably wrong
   const Residuals nom = residuals(w.nominal(), data);
   EXPECT_GT(nom.mean, 3 * t.mean);
+  // and its marker is the designed one: the true model's with the nominal kinematics reads
+  // the nominal tags' outward offset again (0.106-0.112 px against 0.030-0.038 as drawn)
+  Model designed = w.truth();
+  designed.features = w.nominal().features;
+  EXPECT_GT(residuals(designed, data).outward, t.outward + 0.05);
 }
 
 TEST_P(ShippedWorld, FlangeFollowsTheTrueDhChain) {

@@ -628,6 +628,10 @@ Model MujocoWorld::truth() const {
 Model MujocoWorld::nominal() const {
   Model mdl = truth();
   mdl.dh = impl_->spec.robot.dh_nominal;
+  // the current marker as designed (its spec's tag size), where truth() has the tags as the
+  // texture draws them; the retired markers' features before it stay as they are
+  const Eigen::Matrix3Xd designed = markerCorners(impl_->spec.marker);
+  mdl.features.rightCols(designed.cols()) = designed;
   return mdl;
 }
 

@@ -69,8 +69,9 @@ class MujocoWorld : public World {
   /// marker's, tag k corner c at (retired + 4k + c), detector corner order. Follows every
   /// change below.
   Model truth() const;
-  /// The datasheet model: nominal DH, nominal marker corners and the same cameras as truth()
-  /// (what a calibrated baseline would use).
+  /// The datasheet model: nominal DH, the current marker's corners as designed (its spec's
+  /// tag size; truth() has them as the texture draws them, 0.3% larger for the shipped cubes)
+  /// and the same cameras as truth() (what a calibrated baseline would use).
   Model nominal() const;
   /// MuJoCo's own pose of the flange body wTe at the current joints (should equal the true
   /// model's forward kinematics; exposed to test the DH-to-MJCF conversion).
