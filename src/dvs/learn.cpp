@@ -1308,6 +1308,8 @@ namespace {
 Model learnImpl(const Dataset& d, const LearnOptions& o, LearnSummary* summary, const Model* from) {
   const auto t0 = Clock::now();
   if (const std::string e = o.validate(); !e.empty()) throw std::invalid_argument(e);
+  if (const std::string e = checkSquares(d.squares, d.features); !e.empty())  // as readDataset checks a file's
+    throw std::invalid_argument("the dataset's " + e);
   LearnSummary sum;
   Reporter rep(o);
   Observations ob(d);

@@ -458,6 +458,8 @@ Model refit(const Model& m0, const Dataset& d, const RefitModules& which, const 
   const auto t0 = Clock::now();
   if (const std::string e = o.validate(); !e.empty()) throw std::invalid_argument(e);
   if (const std::string e = which.prior.validate(); !e.empty()) throw std::invalid_argument("refit: " + e);
+  if (const std::string e = checkSquares(d.squares, d.features); !e.empty())
+    throw std::invalid_argument("refit: the dataset's " + e);
   for (const Eigen::VectorXd& q : forecast.at)
     if (q.size() != m0.dof())
       throw std::invalid_argument("refit: a forecast configuration has " + std::to_string(q.size()) +

@@ -432,7 +432,7 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
     BabbleOptions bo;
     bo.samples = sc.collect.samples;
     bo.sigma_rad = sc.collect.babble_rad;
-    bo.squares = markerSquares(sc.world.marker);
+    bo.squares = markerSquares(spec.marker);  // this variant's marker
     Dataset train = collectBabble(world, bo, rng);
     vr.collect_seconds = secondsSince(t0);
     LearnOptions lo = learn_spec.options;
@@ -550,7 +550,7 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
       BabbleOptions hb;
       hb.samples = o.heldout_after_change;
       hb.sigma_rad = sc.collect.babble_rad;
-      hb.squares = markerSquares(sc.world.marker);
+      hb.squares = tagCornerSquares(sw.truth().numFeatures());  // a swapped marker's after the old ones
       const Dataset held = collectBabble(world, hb, rng);
       ch.heldout = static_cast<int>(held.samples.size());
       auto meanOf = [&](const Model& m) {

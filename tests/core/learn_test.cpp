@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <functional>
 
 #include <random>
 #include <utility>
@@ -1182,6 +1183,30 @@ TEST(Learn, InvalidOptionsAreRefused) {
   EXPECT_EQ(m, LearnMethod::OnlyFull);
   Dataset d;
   EXPECT_THROW(learn(d, o), std::invalid_argument);
+}
+
+// A dataset built in memory whose squares name features it does not have (a scenario's squares
+// of another marker did) is refused by name, as readDataset refuses such a file, instead of
+// failing inside the fit.
+TEST(Learn, SquaresOutsideTheFeaturesAreRefused) {
+  SynthOptions so;
+  std::mt19937_64 rng(5);
+  const Model truth = synthModel(so, rng);
+  Dataset d = synthDataset(truth, synthHome(truth, so), so, 20, rng);
+  d.squares = tagCornerSquares(d.features + 4);
+  for (auto run : {std::function<void()>([&] { (void)learn(d, quiet()); }), std::function<void()>([&] {
+         RefitModules which;
+         which.structure = true;
+         (void)refit(truth, d, which, quiet());
+       })}) {
+    try {
+      run();
+      ADD_FAILURE() << "squares beyond the features were accepted";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("dataset's squares[" + std::to_string(d.features / 4) + "]"), std::string::npos)
+          << e.what();
+    }
+  }
 }
 
 // The change detector stays quiet on the world it learned, names the bumped camera within the

@@ -92,6 +92,24 @@ TEST(RunScenario, LearnsAndServosInTheModelWorldTheSameWayTwice) {
   for (std::size_t k = 0; k < v.trials.size(); ++k) EXPECT_EQ(again.variants[0].trials[k].error_px, v.trials[k].error_px);
 }
 
+// A variant's own marker gives its samples their squares: a two-tag marker where the
+// scenario's has three (its squares named features the two tags do not have, and learning failed
+// inside the fit), and a four-tag one.
+TEST(RunScenario, AVariantsMarkerGivesItsSamplesTheirSquares) {
+  const std::string path = writeScenario("variant_markers", "[learned-inference]");
+  std::ofstream(path, std::ios::app)
+      << "variants:\n"
+      << "  - {name: two, world: {marker: {cube_size: 0.07, tag_size: 0.058, ids: [0, 1], faces: [front, up]}}}\n"
+      << "  - {name: four, world: {marker: {cube_size: 0.07, tag_size: 0.058, ids: [0, 1, 2, 3], "
+         "faces: [front, right, up, left]}}}\n";
+  const RunResult r = runScenario(loadScenario(path), coreOptions());
+  ASSERT_EQ(r.variants.size(), 2u);
+  for (const VariantResult& v : r.variants) {
+    ASSERT_TRUE(v.learned_ok) << v.name << ": " << v.learn_error;
+    EXPECT_LT(v.test_mean_px, 2.0 * 0.15 * std::sqrt(M_PI / 2)) << v.name;  // as in the test above
+  }
+}
+
 // collect.up_to: learn from collect.samples, then collect what the forecast asks for (1.05x the
 // noise floor), up to up_to in all. From 15 samples of this world the forecast is 1.091x and
 // asks for 22, from those 1.054x and 23, and from 23 1.048x: a model learned from the samples
