@@ -1,7 +1,8 @@
 // The scenario runner's own sections (dvs run): learn, servo, events, variants. Parsed
 // strictly with dvs/yaml_util.hpp: errors are FormatErrors "FILE:LINE: ..." naming the key.
+// docs/scenarios.md is the reference for every key of a scenario file; the defaults:
 //
-//   learn:  {method: dvs, max_iterations: 400, huber_px: 2, outlier_px: 6, test_samples: 20, lens: auto}
+//   learn:  {method: dvs, max_iterations: 400, huber_px: 2, outlier_px: 1.5, test_samples: 20, lens: auto}
 //   servo:
 //     trials: 10
 //     controllers: [learned-jacobian, calibrated-visp, learned-inference, broyden]
@@ -19,8 +20,8 @@
 //     calibration: {kind: errors, focal_pct: 1, principal_px: 3, extrinsic_mm: 5,
 //                   extrinsic_deg: 0.5, kinematics: nominal, marker: nominal}
 //                  # kind: exact (the true model) | errors (true model perturbed as given);
-//                  # kinematics/marker: nominal (datasheet) | true
-//   events:       # world changes; `at`: after_calibration (default) | before_servo
+//                  # kinematics/marker: nominal (datasheet, the marker as designed) | true
+//   events:       # world changes; `at`: after_calibration (default) | before_servo | {trial: N[, step: K]}
 //     - {at: after_calibration, bump_camera: {camera: left, translation_mm: [12, 8, 0], rotation_deg: [0, 1.5, 0]}}
 //   variants:     # run everything again per entry, each overriding keys of `world` and `servo`
 //     - {name: ur5, world: {robot: ur5}}

@@ -218,7 +218,7 @@ CommandRegistrar run_command("run",
                        auto backend = std::make_shared<std::string>("auto");
                        auto quiet = std::make_shared<bool>(false);
                        sub.add_option("scenario", *path, "scenario file (scenarios/*.yaml)")->required();
-                       sub.add_option("--out", *out, "output folder (default: runs/<scenario name>)");
+                       sub.add_option("--out", *out, "output folder (default: runs/ and the scenario file's name without .yaml)");
                        sub.add_option("--world", *backend, "world: auto (MuJoCo if built), mujoco, model")
                            ->check(CLI::IsMember({"auto", "mujoco", "model"}));
                        sub.add_flag("--quiet,-q", *quiet, "no progress output");
