@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <fstream>
 #include <set>
+#include <sstream>
 
 #include "dvs/controllers.hpp"
 #include "dvs/formats.hpp"
@@ -188,6 +189,38 @@ TEST(RunScenario, RefusesAControllerThatIsNotRegisteredNamingTheLine) {
     EXPECT_NE(m.find("unknown.yaml:"), std::string::npos) << m;
     EXPECT_NE(m.find("warp-drive"), std::string::npos) << m;
   }
+}
+
+// Without servo.controllers the default list runs; a controller of it that this dvs was built
+// without (as the sanitizer build has no ViSP) is refused before anything runs, and says so.
+TEST(RunScenario, RefusesADefaultControllerThatWasNotBuilt) {
+  const std::string path = writeScenario("defaults", "[broyden]");
+  std::string text;
+  {
+    std::ifstream in(path);
+    std::stringstream b;
+    b << in.rdbuf();
+    text = b.str();
+  }
+  const std::string line = "  controllers: [broyden]\n";
+  ASSERT_NE(text.find(line), std::string::npos);
+  text.erase(text.find(line), line.size());
+  std::ofstream(path) << text;
+  RunOptions o = coreOptions();
+  addUnavailableControllers(o.controllers, {"learned-jacobian", "calibrated-visp"}, "needs the ViSP plugin",
+                            ControllerModel::Learned);
+  int phases = 0;
+  o.progress = [&](const RunProgress&) { ++phases; };
+  try {
+    runScenario(loadScenario(path), o);
+    ADD_FAILURE() << "the default list ran without its controllers";
+  } catch (const FormatError& e) {
+    const std::string m = e.what();
+    EXPECT_NE(m.find("defaults.yaml: controller 'learned-jacobian' of the default servo.controllers"), std::string::npos)
+        << m;
+    EXPECT_NE(m.find("needs the ViSP plugin"), std::string::npos) << m;
+  }
+  EXPECT_EQ(phases, 0) << "something ran before the refusal";
 }
 
 TEST(ModelFromWorldSpec, NominalAndTrueDifferOnlyInTheDhTable) {
