@@ -137,15 +137,11 @@ class FrameReader {
     const std::string where = "stdin:" + std::to_string(line) + ": ";
     json j;
     try {
-      j = json::parse(text);
-    } catch (const json::exception& e) {
+      j = parseJsonText(text, "stdin", static_cast<std::size_t>(line));  // its errors begin with `where`
+    } catch (const FormatError& e) {
       const bool nan = text.find("NaN") != std::string::npos || text.find("Infinity") != std::string::npos;
       if (nan) p.reason = "nan_input";
-      const auto* syntax = dynamic_cast<const json::parse_error*>(&e);
-      std::size_t in_text = 1;
-      p.detail = where + (nan      ? std::string("a number is NaN or infinite")
-                          : syntax ? jsonSyntaxError(text, syntax->byte, e.what(), in_text)
-                                   : std::string("bad JSON value (not a finite number?): ") + e.what());
+      p.detail = nan ? where + "a number is NaN or infinite" : std::string(e.what());
       return p;
     }
     if (!j.is_object()) return fail(p, where + "expected an object {\"t\":..,\"q\":[..],\"obs\":[..] or \"images\":..}");

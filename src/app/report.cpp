@@ -26,15 +26,18 @@ double quantile(std::vector<double> v, double p) {
   return v[i] + (x - i) * (v[j] - v[i]);
 }
 
-/// Error-vs-step curves of one variant: per controller median and quartile band (trials
-/// A controller's colour and dash in every plot of a run, by its place in the scenario: the same
-/// controller is the same line throughout, and one whose line lies on another's (two controllers
-/// converging alike) still shows through its dashes.
-std::string controllerLine(std::size_t i) {
+/// A controller's colour ("#rrggbb") and its line (colour and dash) in every plot of a run, by
+/// its place in the scenario: the same controller is the same line throughout, and one whose
+/// line lies on another's (two controllers converging alike) still shows through its dashes.
+const char* controllerColor(std::size_t i) {
   static const char* colors[] = {"#1f77b4", "#d62728", "#2ca02c", "#9467bd", "#ff7f0e"};
-  return "lc rgb '" + std::string(colors[i % 5]) + "' dt " + std::to_string(i % 5 + 1);
+  return colors[i % 5];
+}
+std::string controllerLine(std::size_t i) {
+  return "lc rgb '" + std::string(controllerColor(i)) + "' dt " + std::to_string(i % 5 + 1);
 }
 
+/// Error-vs-step curves of one variant: per controller median and quartile band (trials
 /// padded with their last finite error). Returns PNG bytes or "".
 std::string plotCurves(const VariantResult& v, const std::string& dir, const std::string& tag) {
   std::ostringstream plot;
@@ -42,7 +45,6 @@ std::string plotCurves(const VariantResult& v, const std::string& dir, const std
        << "set logscale y\nset xlabel 'control step'\nset ylabel 'mean feature error (px)'\nset grid\n"
        << "set key top right\nset title 'Feature error vs step: median and quartile band (" << v.name << ")'\n";
   std::vector<std::string> parts;
-  int ci = 0;
   for (std::size_t si = 0; si < v.stats.size(); ++si) {
     const ControllerStats& st = v.stats[si];
     std::vector<const TrialResult*> ts;
@@ -53,7 +55,7 @@ std::string plotCurves(const VariantResult& v, const std::string& dir, const std
         len = std::max(len, t.error_px.size());
       }
     if (ts.empty()) continue;
-    const std::string data = dir + "/curve_" + tag + "_" + std::to_string(ci) + ".dat";
+    const std::string data = dir + "/curve_" + tag + "_" + std::to_string(si) + ".dat";
     std::ofstream f(data);
     for (std::size_t k = 0; k < len; ++k) {
       std::vector<double> e;
@@ -66,12 +68,9 @@ std::string plotCurves(const VariantResult& v, const std::string& dir, const std
       if (e.empty()) continue;
       f << k << " " << median(e) << " " << quantile(e, 0.25) << " " << quantile(e, 0.75) << "\n";
     }
-    const std::string line = controllerLine(si);
-    const std::string col = line.substr(line.find('\'') + 1, 7);
-    parts.push_back("'" + data + "' using 1:3:4 with filledcurves fc rgb '" + col +
+    parts.push_back("'" + data + "' using 1:3:4 with filledcurves fc rgb '" + controllerColor(si) +
                     "' fs transparent solid 0.12 notitle");
-    parts.push_back("'" + data + "' using 1:2 with lines lw 2 " + line + " title '" + st.name + "'");
-    ++ci;
+    parts.push_back("'" + data + "' using 1:2 with lines lw 2 " + controllerLine(si) + " title '" + st.name + "'");
   }
   if (parts.empty()) return {};
   parts.push_back("1 with lines lw 1 dt 3 lc rgb '#555555' title 'converged (1 px)'");
@@ -94,9 +93,10 @@ std::string plotFinals(const VariantResult& v, const std::string& dir, const std
       ++i;
       continue;
     }
-    const std::string line = controllerLine(static_cast<std::size_t>(i));  // its colour in the other plots
+    // its colour in the other plots, as gnuplot's "rgb variable" takes it: 0xRRGGBB
+    const long rgb = std::strtol(controllerColor(static_cast<std::size_t>(i)) + 1, nullptr, 16);
     f << i << " " << quantile(e, 0) << " " << quantile(e, 0.25) << " " << median(e) << " " << quantile(e, 0.75) << " "
-      << quantile(e, 1) << " \"" << st.name << "\" " << std::stol(line.substr(line.find('#') + 1, 6), nullptr, 16) << "\n";
+      << quantile(e, 1) << " \"" << st.name << "\" " << rgb << "\n";
     ++i;
   }
   f.close();
@@ -357,7 +357,7 @@ std::string drawViewPng(const Image& img, const std::vector<Observation>& curren
   const int wide = cv::getTextSize(caption, cv::FONT_HERSHEY_SIMPLEX, font, thick, &baseline).width;
   if (wide > img.width - 2 * margin) font *= static_cast<double>(img.width - 2 * margin) / wide;
   font = std::max(font, 0.35);
-  const int bar = std::max(16, static_cast<int>(std::lround(34 * s * std::min(1.0, font / (0.85 * s)))));
+  const int bar = std::max(16, static_cast<int>(std::lround(40 * font)));  // 34 px at 640 px wide
   cv::rectangle(bgr, cv::Point(0, 0), cv::Point(img.width, bar), cv::Scalar(0, 0, 0), cv::FILLED);
   cv::putText(bgr, caption, cv::Point(margin, bar * 3 / 4), cv::FONT_HERSHEY_SIMPLEX, font, cv::Scalar(255, 255, 255),
               font < 0.6 ? 1 : thick, cv::LINE_AA);

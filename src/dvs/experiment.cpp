@@ -115,7 +115,19 @@ CalibrationSpec parseCalibration(const Ctx& c, const YAML::Node& n) {
 ServoSpec parseServoSpec(const YAML::Node& n, const std::string& file, const ServoSpec& defaults,
                          const std::string& ctx_path, const ControllerRegistry* controllers) {
   ServoSpec s = defaults;
-  if (!n.IsDefined() || n.IsNull()) return s;
+  // a controller of the default list (the file names none) that this dvs was built without,
+  // refused before anything runs as the file's own are below (no learned-jacobian without ViSP)
+  const auto checkDefaultControllers = [&] {
+    if (!controllers) return;
+    for (const std::string& name : s.controllers)
+      if (const ControllerInfo* info = controllers->find(name); info && !info->make)
+        throw FormatError(file + ": controller '" + name + "' of the default servo.controllers (the file names none) " +
+                          info->unavailable + ": give servo.controllers");
+  };
+  if (!n.IsDefined() || n.IsNull()) {
+    checkDefaultControllers();
+    return s;
+  }
   const Ctx c{file, ctx_path};
   yaml::requireMap(c, n, {"trials", "controllers", "tolerance_px", "settle_steps", "max_steps", "dt", "gain",
                           "min_features", "velocity_scale", "stall_steps", "targets", "calibration"});
@@ -135,6 +147,8 @@ ServoSpec parseServoSpec(const YAML::Node& n, const std::string& file, const Ser
       }
       s.controllers.push_back(name);
     }
+  } else {
+    checkDefaultControllers();
   }
   ServoOptions& o = s.options;
   o.tolerance_px = yaml::optDouble(c, n, "tolerance_px", o.tolerance_px);

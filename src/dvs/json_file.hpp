@@ -23,7 +23,7 @@ nlohmann::json parseJsonText(const std::string& text, const std::string& path, s
 /// be opened ("PATH: cannot open KIND file").
 nlohmann::json readJsonFile(const std::string& path, const std::string& kind);
 
-/// The whole contents of a file already opened (as readJsonFile reads it).
+/// The whole contents of the file `path`; "PATH: cannot open KIND file" when it cannot be opened.
 std::string readWholeFile(const std::string& path, const std::string& kind);
 
 }  // namespace dvs

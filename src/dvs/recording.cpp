@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "csv.hpp"
+#include "dvs/json_file.hpp"
 
 namespace dvs {
 namespace {
@@ -96,15 +97,7 @@ void readJsonLinesLog(std::istream& in, JointLog& log, const JointLogOptions& o)
   while (std::getline(in, text)) {
     ++line;
     if (trim(text).empty()) continue;
-    json j;
-    try {
-      j = json::parse(text);
-    } catch (const json::parse_error& e) {
-      std::size_t in_text = 1;
-      failAt(log.path, line, jsonSyntaxError(text, e.byte, e.what(), in_text));
-    } catch (const json::exception& e) {  // e.g. a number too large for a double (1e999)
-      failAt(log.path, line, std::string("bad JSON value (not a finite number?): ") + e.what());
-    }
+    const json j = parseJsonText(text, log.path, static_cast<std::size_t>(line));
     if (!j.is_object()) failAt(log.path, line, "expected an object {\"t\": seconds, \"q\": [radians, ...]}");
     const auto t = j.find("t");
     if (t == j.end() || t->is_null()) failAt(log.path, line, "missing \"t\" (a gap in the log?)");

@@ -328,12 +328,6 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
                                        : base_servo);
     checkServoFitsWorld(servos.back(), specs.back().marker.numFeatures(), path,
                         var.servo.IsMap() ? ctx + ".servo" : "servo");
-    // the file's controllers are checked where they are read; the default list here, before
-    // anything runs (a dvs without the ViSP plugin has no learned-jacobian)
-    for (const std::string& name : servos.back().controllers)
-      if (const ControllerInfo* info = o.controllers.find(name); info && !info->make)
-        throw FormatError(path + ": controller '" + name + "' of the default servo.controllers (the file names none) " +
-                          info->unavailable + ": give servo.controllers");
     for (std::size_t ei = 0; ei < events.size(); ++ei) {
       const EventSpec& e = events[ei];
       const std::string at = "events[" + std::to_string(ei) + "]";
