@@ -486,16 +486,33 @@ Model refit(const Model& m0, const Dataset& d, const RefitModules& which, const 
   Observations ob(d);
   // observations that inform the free parameters: every one for structure or kinematics,
   // those of the chosen or new cameras and of new features otherwise
+  // A new feature seen at most once cannot be placed (unless it is the fourth corner of a square
+  // tag whose other three are seen): it gets a guess and is marked unplaced (placeNewModules),
+  // so neither its unknowns nor its detection count here.
+  std::vector<char> guessed(d.features, 0);
+  for (int j = f0; j < d.features; ++j) guessed[j] = ob.per_feature[j] <= 1;
+  for (const Square& q : d.squares) {
+    const long thin = std::count_if(q.begin(), q.end(), [&](int j) { return j >= f0 && ob.per_feature[j] <= 1; });
+    if (thin == 1)
+      for (int j : q) guessed[j] = 0;  // completeSquares places it
+  }
+  if (d.features > f0 && std::all_of(guessed.begin() + f0, guessed.end(), [](char g) { return g != 0; }))
+    throw std::invalid_argument("refit: none of the " + std::to_string(d.features - f0) +
+                                " new features is detected twice; a new feature is placed from two views or more");
   std::size_t useful = 0;
   for (const Sample& s : d.samples)
     for (const Observation& x : s.obs)
-      useful += which.structure || which.kinematics || x.camera >= c0 || x.feature >= f0 ||
-                std::find(which.cameras.begin(), which.cameras.end(), x.camera) != which.cameras.end();
+      useful += !guessed[x.feature] &&
+                (which.structure || which.kinematics || x.camera >= c0 || x.feature >= f0 ||
+                 std::find(which.cameras.begin(), which.cameras.end(), x.camera) != which.cameras.end());
   // two residuals each: 1.5 times determined (a new feature seen twice has 4 for its 3); a
   // square tag whose corners are all free has 7 unknowns (pose and size), not 12
   int unknowns = pm.free;
+  for (int j = f0; j < d.features; ++j) unknowns -= 3 * guessed[j];
   for (const Square& q : d.squares)
-    unknowns -= 5 * std::all_of(q.begin(), q.end(), [&](int j) { return pm.index[model.offsetFeature(j)] >= 0; });
+    unknowns -= 5 * std::all_of(q.begin(), q.end(), [&](int j) {
+                  return pm.index[model.offsetFeature(j)] >= 0 && !guessed[j];
+                });
   const std::size_t need = static_cast<std::size_t>(std::ceil(0.75 * unknowns));
   if (useful < need)
     throw std::invalid_argument("refit: " + std::to_string(useful) + " useful detections for " +

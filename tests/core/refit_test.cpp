@@ -148,6 +148,75 @@ TEST(Refit, ACornerNeverSeenIsPlacedByItsSquare) {
               sum2.unplaced_features.end());
 }
 
+// A new marker refitted from 2 samples in which half of its features are never detected (on the
+// far side, say): those are marked unplaced and judged apart, and the others are placed as well
+// as 2 samples allow (the target for a new marker from 2 samples: 1.5x the floor). The
+// features that cannot be placed do not count against the data: before 2026-12-25 their unknowns
+// did, and every one of these refits was refused ("24 useful detections for 36 unknowns").
+TEST(Refit, NewFeaturesNeverSeenDoNotCountAgainstTheOthers) {
+  int checked = 0;
+  double total = 0;
+  for (int seed = 71; seed < 77; ++seed) {
+    SynthOptions o;
+    o.seed = seed;
+    Model truth;
+    test::synthTraining(o, 0, truth);
+    std::mt19937_64 rng(seed + 100);
+    const Eigen::VectorXd home = synthHome(truth, o);
+    const WorldChange change = randomChange(ChangeKind::marker_swapped, truth, home, rng);
+    std::vector<char> present;
+    const Model changed = applyChange(truth, change, present);
+    Dataset two = synthDataset(changed, home, o, 2, rng, present);
+    const Dataset test = synthDataset(changed, home, o, 100, rng, present);
+    const int f0 = truth.numFeatures();
+    std::vector<int> hidden;
+    for (int j = f0; j < changed.numFeatures(); j += 2) hidden.push_back(j);
+    for (Sample& smp : two.samples)
+      smp.obs.erase(std::remove_if(smp.obs.begin(), smp.obs.end(),
+                                   [&](const Observation& ob) { return ob.feature >= f0 && (ob.feature - f0) % 2 == 0; }),
+                    smp.obs.end());
+    std::vector<int> views(changed.numFeatures(), 0);
+    for (const Sample& smp : two.samples)
+      for (const Observation& ob : smp.obs) ++views[ob.feature];
+    LearnSummary sum;
+    const Model m = refit(truth, two, RefitModules{}, LearnOptions(), &sum);
+    std::vector<int> expected = hidden;  // and any other new feature seen only once
+    for (int j = f0 + 1; j < changed.numFeatures(); j += 2)
+      if (views[j] <= 1) expected.push_back(j);
+    std::sort(expected.begin(), expected.end());
+    std::vector<int> unplaced = sum.unplaced_features;
+    std::sort(unplaced.begin(), unplaced.end());
+    EXPECT_EQ(unplaced, expected) << "seed " << seed;
+    const Dataset placed = withoutFeatures(test, unplaced);
+    const double ratio = evaluate(m, placed).overall.mean / evaluate(changed, placed).overall.mean;
+    EXPECT_LE(ratio, 2.0) << "seed " << seed;  // one seed's 2 samples: the mean is the target
+    total += ratio;
+    ++checked;
+  }
+  ASSERT_EQ(checked, 6);
+  EXPECT_LE(total / checked, 1.5);
+  // every new feature detected once at most: nothing can be placed, and the refit says so
+  SynthOptions o;
+  o.seed = 71;
+  Model truth;
+  test::synthTraining(o, 0, truth);
+  std::mt19937_64 rng(171);
+  const Eigen::VectorXd home = synthHome(truth, o);
+  std::vector<char> present;
+  const Model changed = applyChange(truth, randomChange(ChangeKind::marker_swapped, truth, home, rng), present);
+  Dataset once = synthDataset(changed, home, o, 2, rng, present);
+  std::vector<char> had(changed.numFeatures(), 0);
+  for (Sample& smp : once.samples)
+    smp.obs.erase(std::remove_if(smp.obs.begin(), smp.obs.end(), [&](const Observation& ob) { return had[ob.feature]++ > 0; }),
+                  smp.obs.end());
+  try {
+    refit(truth, once, RefitModules{}, LearnOptions());
+    FAIL() << "a new marker refitted from one detection of each feature";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("none of the 12 new features is detected twice"), std::string::npos) << e.what();
+  }
+}
+
 TEST(Refit, RefusesTooLittleDataAndEmptyChoices) {
   SynthOptions o;
   o.seed = 53;
