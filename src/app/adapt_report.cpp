@@ -21,6 +21,7 @@ struct Acc {
   int wide = 0;  // seeds whose refit chose the prior's wide size (a larger change than a bump)
   double forecast = 0;  // the refits' forecasts, over the fn seeds that have one and a ratio
   int fn = 0;
+  int failed = 0;  // seeds whose refit gave no model (the rows' notes say why)
 };
 using Key = std::tuple<std::string, std::string, int, SampleChoice>;  // robot, change, new samples, sampling
 
@@ -31,7 +32,10 @@ std::map<Key, Acc> accumulate(const AdaptationResult& r) {
     ++a.total;
     a.unplaced += row.unplaced > 0;
     a.wide += row.prior_scale > 1;
-    if (!std::isfinite(row.ratio())) continue;
+    if (!std::isfinite(row.ratio())) {
+      a.failed += row.new_samples > 0;
+      continue;
+    }
     a.sum += row.ratio();
     a.lo = std::min(a.lo, row.ratio());
     a.hi = std::max(a.hi, row.ratio());
@@ -72,6 +76,19 @@ nlohmann::json adaptationCurves(const AdaptationResult& r) {
     if (a.fn) e["mean_forecast_ratio"] = a.forecast / a.fn;
     out.push_back(e);
   }
+  return out;
+}
+
+nlohmann::json adaptationFailures(const AdaptationResult& r) {
+  nlohmann::json out = nlohmann::json::array();
+  for (const AdaptationRow& row : r.rows)
+    if (row.new_samples > 0 && !std::isfinite(row.ratio()))
+      out.push_back({{"robot", row.robot},
+                     {"change", toString(row.change)},
+                     {"sampling", toString(row.sampling)},
+                     {"new_samples", row.new_samples},
+                     {"seed", row.seed},
+                     {"why", row.note}});
   return out;
 }
 
@@ -206,13 +223,16 @@ std::string adaptationHtml(const AdaptationResult& r, const AdaptationOptions& o
         << toString(sc) << "</td>";
       for (int n : ns) {
         const auto it = acc.find({rb, c, n, sc});
-        if (it == acc.end() || it->second.n == 0) h << "<td>-</td>";
+        if (it == acc.end() || (it->second.n == 0 && it->second.failed == 0)) h << "<td>-</td>";
+        else if (it->second.n == 0)
+          h << "<td><small><b>no model " << it->second.failed << "</b></small></td>";
         else
           h << "<td>" << fixedText(it->second.sum / it->second.n, 2) << " <small>(" << fixedText(it->second.lo, 2) << "&ndash;"
             << fixedText(it->second.hi, 2) << ")"
             << (it->second.fn ? "<br>forecast " + fixedText(it->second.forecast / it->second.fn, 2) : std::string())
             << (it->second.unplaced ? " &dagger;" + std::to_string(it->second.unplaced) : std::string())
             << (it->second.wide ? "<br>wide " + std::to_string(it->second.wide) : std::string())
+            << (it->second.failed ? "<br><b>no model " + std::to_string(it->second.failed) + "</b>" : std::string())
             << "</small></td>";
       }
       h << "</tr>\n";
@@ -222,7 +242,21 @@ std::string adaptationHtml(const AdaptationResult& r, const AdaptationOptions& o
        "&dagger;k: in k seeds some new features were seen only once in the n samples; the "
        "refit marks them unplaced and, as <code>dvs eval</code> does, they are judged apart (left out of the ratio, "
        "the floor on the same detections). wide k: in k seeds the samples made a change larger than a bump likelier, "
-       "and the refit took the small-change prior " << o.prior.wide << " times wider.</small></p>\n";
+       "and the refit took the small-change prior " << o.prior.wide << " times wider. no model k: in k seeds the "
+       "refit gave no model (listed below); the cell's figures are over the other seeds.</small></p>\n";
+  // every refit that gave no model, with its reason: a reader must not take 19 seeds for 20
+  const nlohmann::json failed = adaptationFailures(r);
+  if (!failed.empty()) {
+    h << "<h3>Refits that gave no model (" << failed.size() << ")</h3>\n<div class='wide'><table><tr><th>robot</th>"
+      << "<th>change</th><th>samples</th><th>n</th><th>seed</th><th>why</th></tr>\n";
+    for (const nlohmann::json& f : failed)
+      h << "<tr><td>" << htmlEscape(f["robot"].get<std::string>()) << "</td><td>" << f["change"].get<std::string>()
+        << "</td><td>" << f["sampling"].get<std::string>() << "</td><td>" << f["new_samples"].get<int>() << "</td><td>"
+        << f["seed"].get<std::uint64_t>() << "</td><td style='text-align:left'>"
+        << htmlEscape(f["why"].get<std::string>().empty() ? "(no reason given)" : f["why"].get<std::string>())
+        << "</td></tr>\n";
+    h << "</table></div>\n";
+  }
   return h.str();
 }
 

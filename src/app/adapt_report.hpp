@@ -15,6 +15,10 @@ namespace dvs::app {
 /// seeds that have a model), mean refit time.
 nlohmann::json adaptationCurves(const AdaptationResult& r);
 
+/// Every refit from new samples that gave no model: robot, change, sampling, new_samples, seed
+/// and why (the refit's refusal), in the rows' order. Empty when every refit gave one.
+nlohmann::json adaptationFailures(const AdaptationResult& r);
+
 /// An HTML section: one panel per change (mean ratio against new samples, one curve per robot,
 /// min-max bars over seeds, log y, the floor and the targets dashed) and the table.
 /// `scratch_dir` (must exist) holds gnuplot's files; without gnuplot the table alone.

@@ -51,7 +51,8 @@ dvs::app::CommandRegistrar adapt_command(
         nlohmann::json s = {{"scenario", a->scenario}, {"seed", o.seed}, {"seeds", o.seeds},
                             {"train_samples", o.train_samples}, {"test_samples", o.test_samples},
                             {"from_true_model", o.from_true_model},
-                            {"curves", dvs::app::adaptationCurves(r)}};
+                            {"curves", dvs::app::adaptationCurves(r)},
+                            {"refits_without_a_model", dvs::app::adaptationFailures(r)}};
         dvs::writeFileAtomic(a->out + "/summary.json", s.dump(2) + "\n");
         // the report: the curves with their spread over seeds
         const std::string scratch = a->out + "/.work";
@@ -68,6 +69,9 @@ dvs::app::CommandRegistrar adapt_command(
         dvs::writeFileAtomic(a->out + "/report.html", h.str());
         std::error_code ec;
         std::filesystem::remove_all(scratch, ec);
+        if (const std::size_t nf = s["refits_without_a_model"].size(); nf && !a->quiet)
+          std::cerr << nf << " refit(s) gave no model: listed in report.html and summary.json "
+                    << "(refits_without_a_model)\n";
         if (!a->quiet)
           std::cerr << "wrote " << a->out << "/{adaptation.csv" << (planned ? ",adaptation_planned.csv" : "")
                     << ",summary.json,report.html} (" << r.rows.size() << " rows)\n";

@@ -344,7 +344,8 @@ int runPaper(const std::string& path, const std::string& out_dir, const std::str
     if (ao.plans())
       write("fig3abc_planned.csv", ar.csv(SampleChoice::Planned));
     write("fig3abc.json",
-          json({{"scenario", spec.adaptation}, {"seeds", ao.seeds}, {"curves", adaptationCurves(ar)}}).dump(1) + "\n");
+          json({{"scenario", spec.adaptation}, {"seeds", ao.seeds}, {"curves", adaptationCurves(ar)},
+                {"refits_without_a_model", adaptationFailures(ar)}}).dump(1) + "\n");
     adapt_html = "<p>From <code>" + htmlEscape(spec.adaptation) + "</code>; every refit is a row of fig3abc.csv "
                  "(robot,change,seed,new_samples,test_mean_px,floor_px). The paper: a moved or added camera and a new "
                  "marker served again from 2 new samples, changed links from about 25.</p>\n" +

@@ -62,6 +62,17 @@ printf 'seed: 301\nadaptation:\n  robots: [ur5]\n  changes: [camera_moved]\n  ne
 "$DVS" adapt knock.yaml --out knock --quiet > knock.log 2>&1 || { cat knock.log; bad "dvs adapt with bump_scale failed"; }
 [ "$(jq '.curves[0].seeds_with_the_wide_prior' knock/summary.json)" = 2 ] || bad "a 5x knock without the wide prior: $(jq -c '.curves[0]' knock/summary.json)"
 grep -q 'times the issue' knock/report.html || bad "the report does not say the bumps are scaled"
+# a new marker from 1 sample: no feature is detected twice (two cameras at most, some facing
+# away), the refit refuses, and the report and summary.json list it with its reason (the
+# table's cell says "no model"); the same seed from 2 samples gives a model
+printf 'seed: 3\nadaptation:\n  robots: [ur5]\n  changes: [marker_swapped]\n  new_samples: [1, 2]\n  seeds: 1\n  sampling: [random]\n' > one.yaml
+"$DVS" adapt one.yaml --out one > one.log 2>&1 || { cat one.log; bad "dvs adapt with a refused refit failed"; }
+jq -e '.refits_without_a_model | length == 1 and .[0].new_samples == 1 and (.[0].why | test("refit: "))' one/summary.json > /dev/null ||
+  bad "the refused refit is not listed: $(jq -c .refits_without_a_model one/summary.json)"
+jq -e '[.curves[] | select(.new_samples == 2)][0].seeds_with_a_model == 1' one/summary.json > /dev/null || bad "2 samples gave no model"
+grep -q "Refits that gave no model (1)" one/report.html && grep -q "<b>no model 1</b>" one/report.html ||
+  bad "the report does not show the refused refit"
+grep -q "1 refit(s) gave no model" one.log || bad "dvs adapt did not say a refit gave no model: $(cat one.log)"
 printf 'adaptation:\n  robots: [ur5]\n  bump_scale: 0\n' > bump.yaml
 "$DVS" adapt bump.yaml --out out5 > bump.log 2>&1 && bad "a bump of size 0 was accepted"
 grep -q "bump.yaml:3: 'adaptation.bump_scale' must be above 0" bump.log || bad "bad bump_scale not named with its line: $(cat bump.log)"
