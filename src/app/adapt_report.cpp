@@ -244,17 +244,33 @@ std::string adaptationHtml(const AdaptationResult& r, const AdaptationOptions& o
        "the floor on the same detections). wide k: in k seeds the samples made a change larger than a bump likelier, "
        "and the refit took the small-change prior " << o.prior.wide << " times wider. no model k: in k seeds the "
        "refit gave no model (listed below); the cell's figures are over the other seeds.</small></p>\n";
-  // every refit that gave no model, with its reason: a reader must not take 19 seeds for 20
+  // the refits that gave no model, with their reasons (a reader must not take 19 seeds for 20):
+  // one row per cell, its seeds and the first seed's reason (the others differ in their counts)
   const nlohmann::json failed = adaptationFailures(r);
   if (!failed.empty()) {
     h << "<h3>Refits that gave no model (" << failed.size() << ")</h3>\n<div class='wide'><table><tr><th>robot</th>"
-      << "<th>change</th><th>samples</th><th>n</th><th>seed</th><th>why</th></tr>\n";
-    for (const nlohmann::json& f : failed)
+      << "<th>change</th><th>samples</th><th>n</th><th>seeds</th><th>why (the first of them)</th></tr>\n";
+    // the cells in the order they first fail (robots, then seeds, then changes)
+    std::vector<std::vector<std::size_t>> cells;
+    auto same = [&](const nlohmann::json& f, const nlohmann::json& g) {
+      return g["robot"] == f["robot"] && g["change"] == f["change"] && g["sampling"] == f["sampling"] &&
+             g["new_samples"] == f["new_samples"];
+    };
+    for (std::size_t i = 0; i < failed.size(); ++i) {
+      auto it = std::find_if(cells.begin(), cells.end(), [&](const auto& c) { return same(failed[c[0]], failed[i]); });
+      if (it == cells.end()) cells.push_back({i});
+      else it->push_back(i);
+    }
+    for (const std::vector<std::size_t>& c : cells) {
+      const nlohmann::json& f = failed[c[0]];
+      std::ostringstream seeds;
+      for (std::size_t i : c) seeds << (i == c[0] ? "" : " ") << failed[i]["seed"].get<std::uint64_t>();
+      const std::string why = f["why"].get<std::string>();
       h << "<tr><td>" << htmlEscape(f["robot"].get<std::string>()) << "</td><td>" << f["change"].get<std::string>()
-        << "</td><td>" << f["sampling"].get<std::string>() << "</td><td>" << f["new_samples"].get<int>() << "</td><td>"
-        << f["seed"].get<std::uint64_t>() << "</td><td style='text-align:left'>"
-        << htmlEscape(f["why"].get<std::string>().empty() ? "(no reason given)" : f["why"].get<std::string>())
-        << "</td></tr>\n";
+        << "</td><td>" << f["sampling"].get<std::string>() << "</td><td>" << f["new_samples"].get<int>()
+        << "</td><td style='text-align:left'>" << c.size() << ": " << seeds.str() << "</td><td style='text-align:left'>"
+        << htmlEscape(why.empty() ? "(no reason given)" : why) << "</td></tr>\n";
+    }
     h << "</table></div>\n";
   }
   return h.str();

@@ -336,9 +336,12 @@ void placeNewModules(Observations& ob, Model& model, int old_cameras, int old_fe
           const Observation& o = d.samples[k].obs[a];
           seen += o.camera == c && placed[o.feature] && ob.active[ob.off[k] + a];
         }
-      throw std::invalid_argument("refit: new camera '" + d.cameras[c].name + "' sees " + std::to_string(seen) +
-                                  " detections of features the model can place; at least 6 (not all in one "
-                                  "plane) are needed");
+      throw std::invalid_argument(
+          "refit: new camera '" + d.cameras[c].name + "' sees " + std::to_string(seen) +
+          " detections of features the model can place; " +
+          (seen < 6 ? std::string("at least 6 (not all in one plane) are needed")
+                    : std::string("they do not determine it (too near one plane, or too few views: more samples "
+                                  "are needed)")));
     }
     usable[c] = 1;
   }
