@@ -208,26 +208,36 @@ std::string plotTrialFinals(const VariantResult& v, const std::string& dir, cons
 void changesTable(std::ostringstream& h, const VariantResult& v) {
   h << "<h3>Changes during the task</h3>\n<p>How <code>" << htmlEscape(v.durable_controller.empty() ? "(no durable controller)" : v.durable_controller)
     << "</code> handled each change: frames from the change until it was named, the module it re-learned first (green when "
-       "it is the module that changed) and the one that held, the frames its refits used, their time, and the mean error on "
+       "it is the module that changed) and the one that held (when another), the frames its refits used, their time, and the mean error on "
     << (v.changes.empty() ? 0 : v.changes.front().heldout)
     << " held-out samples of the changed world, drawn at the end of the change's stretch of trials: the true model (the "
        "floor), the learned model without adaptation (on the cameras and features it knows), and the durable controller's "
-       "model, with the ratio its last refit forecast (on the poses the task went to before the change).</p>\n<div class='scroll'><table class='compact'><tr><th>at</th><th>change</th><th>named after (frames)</th><th>re-learned first</th>"
-       "<th>module held</th><th>refits / escalations</th><th>frames used</th><th>refit time (ms)</th><th>floor px</th>"
-       "<th>unadapted px</th><th>durable px</th><th>ratio to floor</th><th>forecast</th><th>durable converged</th><th>outcome</th></tr>\n";
+       "model, with the ratio its last refit forecast (on the poses the task went to before the change).</p>\n"
+       "<div class='scroll'><table class='compact'><tr><th rowspan='2'>change (when)</th>"
+       "<th colspan='2' style='text-align:center'>detection</th><th colspan='4' style='text-align:center'>re-learning</th>"
+       "<th colspan='5' style='text-align:center'>held-out error (px)</th>"
+       "<th colspan='2' style='text-align:center'>trials after it</th></tr>\n<tr><th>named after (frames)</th><th>module first</th>"
+       "<th>module held</th><th>refits / escalations</th><th>frames used</th><th>time (ms)</th><th>floor</th>"
+       "<th>unadapted</th><th>durable</th><th>ratio</th><th>forecast</th><th>converged</th><th>outcome</th></tr>\n";
   for (const ChangeResult& c : v.changes) {
     const bool right = c.module_first == c.expected_module;
-    h << "<tr><td>" << atTrialText(c.trial, c.step) << "</td><td>" << htmlEscape(c.description) << "</td><td>"
+    // "adapted (module)" repeats the module held beside it
+    const std::string outcome =
+        c.module && c.outcome == "adapted (" + std::string(toString(*c.module)) + ")" ? "adapted" : c.outcome;
+    h << "<tr><td>" << htmlEscape(c.description) << "<br><small>"
+      << atTrialText(c.trial, c.step) << "</small></td><td>"
       << (c.detected_after_frames < 0 ? std::string("never") : std::to_string(c.detected_after_frames)) << "</td><td class='"
       << (right ? "ok" : "bad") << "'>" << (c.module_first ? toString(*c.module_first) : "-") << "</td><td>"
-      << (c.module ? toString(*c.module) : "-")
-      << (c.prior_scale > 1 ? " (moved further than a bump: prior " + fixedText(c.prior_scale, 0) + "x wider)" : "")
-      << (c.stopped == DurableStop::None ? "" : " (stopped: " + std::string(toString(c.stopped)) + ")")
+      << (!c.module ? std::string("-")
+                    : c.module == c.module_first ? std::string("<span style='color:#888'>the same</span>")
+                                                 : std::string(toString(*c.module)))
+      << (c.prior_scale > 1 ? "<br><small>moved further than a bump: prior " + fixedText(c.prior_scale, 0) + "x wider</small>" : "")
+      << (c.stopped == DurableStop::None ? "" : "<br><small>stopped: " + std::string(toString(c.stopped)) + "</small>")
       << "</td><td>" << c.refits << " / " << c.escalations << "</td><td>" << c.samples_used << "</td><td>"
       << fixedText(1000 * c.refit_seconds, 1) << "</td><td>" << fixedText(c.floor_px, 3) << "</td><td>" << fixedText(c.stale_px, 2)
       << "</td><td>" << fixedText(c.after_px, 3) << "</td><td class='" << (c.ratioAfter() <= 1.2 ? "ok" : "bad") << "'>"
       << fixedText(c.ratioAfter(), 2) << "</td><td>" << fixedText(c.forecast_ratio, 2) << "</td><td>" << c.converged_after << " / " << c.trials_after << "</td><td class='"
-      << (c.outcome.rfind("adapted", 0) == 0 ? "ok" : "bad") << "' style='text-align:left'>" << htmlEscape(c.outcome)
+      << (c.outcome.rfind("adapted", 0) == 0 ? "ok" : "bad") << "' style='text-align:left'>" << htmlEscape(outcome)
       << "</td></tr>\n";
   }
   h << "</table></div>\n";
@@ -392,7 +402,7 @@ std::string renderReportHtml(const RunResult& r, const std::string& dir) {
        "img{border:1px solid #ccc}.views img{width:32%}code{background:#f4f4f4}"
        ".scroll{overflow-x:auto;width:min(96vw,1400px);margin-left:calc(50% - min(48vw,700px))}"
        ".scroll table{margin:1em auto}table.compact td,table.compact th{padding:3px 5px;font-size:0.85em}"
-       "table.compact td:nth-child(2){text-align:left;min-width:12em}</style></head><body>\n";
+       "table.compact td:first-child{min-width:14em}</style></head><body>\n";
   h << "<h1>DurableVS run: " << htmlEscape(r.scenario) << "</h1>\n";
   if (!r.description.empty()) h << "<p>" << htmlEscape(r.description) << "</p>\n";
   h << "<p>Seed <code>" << r.seed << "</code>, world <code>" << htmlEscape(r.backend) << "</code>, total time "
