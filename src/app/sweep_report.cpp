@@ -198,7 +198,20 @@ std::string sweepHtml(const SweepResult& r, const SweepOptions& o, const nlohman
       << "set ytics (1, 1.05, 1.1, 1.2, 1.3, 1.5, 2, 3)\nset grid ytics\nset xrange [-0.5:"
       << static_cast<double>(o.setups.size()) - 0.5 << "]\nset xtics (";
     for (std::size_t k = 0; k < o.setups.size(); ++k) g << (k ? ", " : "") << "'" << o.setups[k].name() << "' " << k;
-    g << ")\nset ylabel 'ratio to the noise floor'\nset key top left\n"
+    g << ")\n";
+    // the noise level of each column, under the first setup's (the others repeat its order)
+    {
+      const double width = 0.7, slot = width / static_cast<double>(o.robots.size() * o.noise_px.size());
+      int label = 0;
+      for (std::size_t rb = 0; rb < o.robots.size(); ++rb)
+        for (std::size_t ni = 0; ni < o.noise_px.size(); ++ni)
+          g << "set label " << ++label << " '" << o.noise_px[ni] << "' at "
+            << -width / 2 + slot * (static_cast<double>(rb * o.noise_px.size() + ni) + 0.5)
+            << ", graph 0.03 center font ',7' textcolor rgb '#666666'\n";
+      g << "set label " << ++label << " 'noise (px):' at " << -width / 2 - 0.02
+        << ", graph 0.03 right font ',7' textcolor rgb '#666666'\n";
+    }
+    g << "set ylabel 'ratio to the noise floor'\nset key top left\n"
       << "plot " << kTarget << " with lines dt 2 lw 2 lc rgb '#cc2222' title '" << fixedText(kTarget, 2) << "x'";
     for (std::size_t ri = 0; ri < o.robots.size(); ++ri)
       g << ", '" << data << "' index " << ri << " using 1:2 with points pt 7 ps 0.6 lc " << ri + 1 << " title '"
@@ -210,7 +223,7 @@ std::string sweepHtml(const SweepResult& r, const SweepOptions& o, const nlohman
       h << "<img alt='every dataset&#39;s ratio to the floor' src='data:image/png;base64," << base64(png) << "'>\n"
         << "<p><small>Every dataset a point: within a setup, the robots side by side, the noise levels (";
       for (std::size_t i = 0; i < o.noise_px.size(); ++i) h << (i ? ", " : "") << o.noise_px[i];
-      h << " px) from left to right in each. A refusal, and a ratio above " << fixedText(top, 2)
+      h << " px, labelled under the first setup) from left to right in each. A refusal, and a ratio above " << fixedText(top, 2)
         << ", are drawn at the top.</small></p>\n";
     }
   } else if (!gnuplot) {
