@@ -19,6 +19,19 @@ namespace {
 using test::Case;
 using test::makeCase;
 
+// The true model of test::synthTraining for these options (its samples not needed).
+Model trueModel(const SynthOptions& o) {
+  Model truth;
+  test::synthTraining(o, 0, truth);
+  return truth;
+}
+
+// truth with its marker swapped for a random new one (randomChange), `present` its mask.
+Model withMarkerSwapped(const Model& truth, const Eigen::VectorXd& home, std::mt19937_64& rng,
+                        std::vector<char>& present) {
+  return applyChange(truth, randomChange(ChangeKind::marker_swapped, truth, home, rng), present);
+}
+
 // Online re-learning of one module: a camera bumped by 1.5 cm and 1.5 degrees after learning
 // is recovered from 5 new samples, with everything else left as it was.
 TEST(Refit, BumpedCameraIsRecoveredFromFiveSamples) {
@@ -58,8 +71,7 @@ TEST(Refit, AFalseDetectionInTwoFramesIsSetAside) {
   for (int seed = 61; seed < 69; ++seed) {
     SynthOptions o;
     o.seed = seed;
-    Model truth;
-    test::synthTraining(o, 0, truth);
+    const Model truth = trueModel(o);
     Model bumped = truth;
     Iso3 bump = Iso3::Identity();
     bump.linear() = rotationFromVector(Vec3(1.5 * M_PI / 180, 0, 0));
@@ -159,13 +171,11 @@ TEST(Refit, NewFeaturesNeverSeenDoNotCountAgainstTheOthers) {
   for (int seed = 71; seed < 77; ++seed) {
     SynthOptions o;
     o.seed = seed;
-    Model truth;
-    test::synthTraining(o, 0, truth);
+    const Model truth = trueModel(o);
     std::mt19937_64 rng(seed + 100);
     const Eigen::VectorXd home = synthHome(truth, o);
-    const WorldChange change = randomChange(ChangeKind::marker_swapped, truth, home, rng);
     std::vector<char> present;
-    const Model changed = applyChange(truth, change, present);
+    const Model changed = withMarkerSwapped(truth, home, rng, present);
     Dataset two = synthDataset(changed, home, o, 2, rng, present);
     const Dataset test = synthDataset(changed, home, o, 100, rng, present);
     const int f0 = truth.numFeatures();
@@ -198,12 +208,11 @@ TEST(Refit, NewFeaturesNeverSeenDoNotCountAgainstTheOthers) {
   // every new feature detected once at most: nothing can be placed, and the refit says so
   SynthOptions o;
   o.seed = 71;
-  Model truth;
-  test::synthTraining(o, 0, truth);
+  const Model truth = trueModel(o);
   std::mt19937_64 rng(171);
   const Eigen::VectorXd home = synthHome(truth, o);
   std::vector<char> present;
-  const Model changed = applyChange(truth, randomChange(ChangeKind::marker_swapped, truth, home, rng), present);
+  const Model changed = withMarkerSwapped(truth, home, rng, present);
   Dataset once = synthDataset(changed, home, o, 2, rng, present);
   std::vector<char> had(changed.numFeatures(), 0);
   for (Sample& smp : once.samples)
