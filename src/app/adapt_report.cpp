@@ -21,8 +21,12 @@ struct Acc {
   int wide = 0;  // seeds whose refit chose the prior's wide size (a larger change than a bump)
   double forecast = 0;  // the refits' forecasts, over the fn seeds that have one and a ratio
   int fn = 0;
-  int failed = 0;  // seeds whose refit gave no model (the rows' notes say why)
+  std::vector<std::uint64_t> failed;  // seeds whose refit gave no model
+  std::string failed_why;             // the first of them's reason (the others differ in counts)
 };
+
+// A refit from new samples that gave no model (0 samples have none by design for a new module).
+bool noModel(const AdaptationRow& row) { return row.new_samples > 0 && !std::isfinite(row.ratio()); }
 using Key = std::tuple<std::string, std::string, int, SampleChoice>;  // robot, change, new samples, sampling
 
 std::map<Key, Acc> accumulate(const AdaptationResult& r) {
@@ -32,10 +36,11 @@ std::map<Key, Acc> accumulate(const AdaptationResult& r) {
     ++a.total;
     a.unplaced += row.unplaced > 0;
     a.wide += row.prior_scale > 1;
-    if (!std::isfinite(row.ratio())) {
-      a.failed += row.new_samples > 0;
-      continue;
+    if (noModel(row)) {
+      if (a.failed.empty()) a.failed_why = row.note;
+      a.failed.push_back(row.seed);
     }
+    if (!std::isfinite(row.ratio())) continue;
     a.sum += row.ratio();
     a.lo = std::min(a.lo, row.ratio());
     a.hi = std::max(a.hi, row.ratio());
@@ -82,7 +87,7 @@ nlohmann::json adaptationCurves(const AdaptationResult& r) {
 nlohmann::json adaptationFailures(const AdaptationResult& r) {
   nlohmann::json out = nlohmann::json::array();
   for (const AdaptationRow& row : r.rows)
-    if (row.new_samples > 0 && !std::isfinite(row.ratio()))
+    if (noModel(row))
       out.push_back({{"robot", row.robot},
                      {"change", toString(row.change)},
                      {"sampling", toString(row.sampling)},
@@ -223,16 +228,16 @@ std::string adaptationHtml(const AdaptationResult& r, const AdaptationOptions& o
         << toString(sc) << "</td>";
       for (int n : ns) {
         const auto it = acc.find({rb, c, n, sc});
-        if (it == acc.end() || (it->second.n == 0 && it->second.failed == 0)) h << "<td>-</td>";
+        if (it == acc.end() || (it->second.n == 0 && it->second.failed.empty())) h << "<td>-</td>";
         else if (it->second.n == 0)
-          h << "<td><small><b>no model " << it->second.failed << "</b></small></td>";
+          h << "<td><small><b>no model " << it->second.failed.size() << "</b></small></td>";
         else
           h << "<td>" << fixedText(it->second.sum / it->second.n, 2) << " <small>(" << fixedText(it->second.lo, 2) << "&ndash;"
             << fixedText(it->second.hi, 2) << ")"
             << (it->second.fn ? "<br>forecast " + fixedText(it->second.forecast / it->second.fn, 2) : std::string())
             << (it->second.unplaced ? " &dagger;" + std::to_string(it->second.unplaced) : std::string())
             << (it->second.wide ? "<br>wide " + std::to_string(it->second.wide) : std::string())
-            << (it->second.failed ? "<br><b>no model " + std::to_string(it->second.failed) + "</b>" : std::string())
+            << (it->second.failed.empty() ? std::string() : "<br><b>no model " + std::to_string(it->second.failed.size()) + "</b>")
             << "</small></td>";
       }
       h << "</tr>\n";
@@ -244,35 +249,28 @@ std::string adaptationHtml(const AdaptationResult& r, const AdaptationOptions& o
        "the floor on the same detections). wide k: in k seeds the samples made a change larger than a bump likelier, "
        "and the refit took the small-change prior " << o.prior.wide << " times wider. no model k: in k seeds the "
        "refit gave no model (listed below); the cell's figures are over the other seeds.</small></p>\n";
-  // the refits that gave no model, with their reasons (a reader must not take 19 seeds for 20):
-  // one row per cell, its seeds and the first seed's reason (the others differ in their counts)
-  const nlohmann::json failed = adaptationFailures(r);
-  if (!failed.empty()) {
-    h << "<h3>Refits that gave no model (" << failed.size() << ")</h3>\n<div class='wide'><table><tr><th>robot</th>"
-      << "<th>change</th><th>samples</th><th>n</th><th>seeds</th><th>why (the first of them)</th></tr>\n";
-    // the cells in the order they first fail (robots, then seeds, then changes)
-    std::vector<std::vector<std::size_t>> cells;
-    auto same = [&](const nlohmann::json& f, const nlohmann::json& g) {
-      return g["robot"] == f["robot"] && g["change"] == f["change"] && g["sampling"] == f["sampling"] &&
-             g["new_samples"] == f["new_samples"];
-    };
-    for (std::size_t i = 0; i < failed.size(); ++i) {
-      auto it = std::find_if(cells.begin(), cells.end(), [&](const auto& c) { return same(failed[c[0]], failed[i]); });
-      if (it == cells.end()) cells.push_back({i});
-      else it->push_back(i);
-    }
-    for (const std::vector<std::size_t>& c : cells) {
-      const nlohmann::json& f = failed[c[0]];
-      std::ostringstream seeds;
-      for (std::size_t i : c) seeds << (i == c[0] ? "" : " ") << failed[i]["seed"].get<std::uint64_t>();
-      const std::string why = f["why"].get<std::string>();
-      h << "<tr><td>" << htmlEscape(f["robot"].get<std::string>()) << "</td><td>" << f["change"].get<std::string>()
-        << "</td><td>" << f["sampling"].get<std::string>() << "</td><td>" << f["new_samples"].get<int>()
-        << "</td><td style='text-align:left'>" << c.size() << ": " << seeds.str() << "</td><td style='text-align:left'>"
-        << htmlEscape(why.empty() ? "(no reason given)" : why) << "</td></tr>\n";
-    }
-    h << "</table></div>\n";
-  }
+  // the refits that gave no model, cell by cell in the table's order, with their seeds and the
+  // first one's reason (a reader must not take 19 seeds for 20)
+  std::ostringstream failed;
+  std::size_t nfailed = 0;
+  for (const std::string& rb : robots)
+    for (const std::string& c : changes)
+      for (SampleChoice sc : samplings)
+        for (int n : ns) {
+          const auto it = acc.find({rb, c, n, sc});
+          if (it == acc.end() || it->second.failed.empty()) continue;
+          const Acc& a = it->second;
+          nfailed += a.failed.size();
+          failed << "<tr><td>" << htmlEscape(rb) << "</td><td>" << c << "</td><td>" << toString(sc) << "</td><td>" << n
+                 << "</td><td style='text-align:left'>" << a.failed.size() << ":";
+          for (std::uint64_t seed : a.failed) failed << " " << seed;
+          failed << "</td><td style='text-align:left'>"
+                 << htmlEscape(a.failed_why.empty() ? "(no reason given)" : a.failed_why) << "</td></tr>\n";
+        }
+  if (nfailed)
+    h << "<h3>Refits that gave no model (" << nfailed << ")</h3>\n<div class='wide'><table><tr><th>robot</th>"
+      << "<th>change</th><th>samples</th><th>n</th><th>seeds</th><th>why (the first of them)</th></tr>\n"
+      << failed.str() << "</table></div>\n";
   return h.str();
 }
 

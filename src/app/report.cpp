@@ -221,9 +221,9 @@ void changesTable(std::ostringstream& h, const VariantResult& v) {
        "<th>unadapted</th><th>durable</th><th>ratio</th><th>forecast</th><th>converged</th><th>outcome</th></tr>\n";
   for (const ChangeResult& c : v.changes) {
     const bool right = c.module_first == c.expected_module;
-    // "adapted (module)" repeats the module held beside it
-    const std::string outcome =
-        c.module && c.outcome == "adapted (" + std::string(toString(*c.module)) + ")" ? "adapted" : c.outcome;
+    // "adapted (module)" names the module held, which has a column of its own
+    const bool adapted = c.outcome.rfind("adapted", 0) == 0;
+    const std::string outcome = adapted && c.module ? std::string("adapted") : c.outcome;
     h << "<tr><td>" << htmlEscape(c.description) << "<br><small>"
       << atTrialText(c.trial, c.step) << "</small></td><td>"
       << (c.detected_after_frames < 0 ? std::string("never") : std::to_string(c.detected_after_frames)) << "</td><td class='"
@@ -237,7 +237,7 @@ void changesTable(std::ostringstream& h, const VariantResult& v) {
       << fixedText(1000 * c.refit_seconds, 1) << "</td><td>" << fixedText(c.floor_px, 3) << "</td><td>" << fixedText(c.stale_px, 2)
       << "</td><td>" << fixedText(c.after_px, 3) << "</td><td class='" << (c.ratioAfter() <= 1.2 ? "ok" : "bad") << "'>"
       << fixedText(c.ratioAfter(), 2) << "</td><td>" << fixedText(c.forecast_ratio, 2) << "</td><td>" << c.converged_after << " / " << c.trials_after << "</td><td class='"
-      << (c.outcome.rfind("adapted", 0) == 0 ? "ok" : "bad") << "' style='text-align:left'>" << htmlEscape(outcome)
+      << (adapted ? "ok" : "bad") << "' style='text-align:left'>" << htmlEscape(outcome)
       << "</td></tr>\n";
   }
   h << "</table></div>\n";

@@ -173,6 +173,11 @@ std::string sweepHtml(const SweepResult& r, const SweepOptions& o, const nlohman
     for (const SweepRow& row : r.rows)
       if (row.learned && std::isfinite(row.ratio())) top = std::max(top, std::min(3.0, 1.05 * row.ratio()));
     const double at_top = top / 1.01;
+    // the x of a dataset's column: its setup, then its robot, then its noise level within
+    const double width = 0.7, slot = width / static_cast<double>(o.robots.size() * o.noise_px.size());
+    auto columnX = [&](std::size_t si, std::size_t rb, std::size_t ni) {
+      return static_cast<double>(si) - width / 2 + slot * (static_cast<double>(rb * o.noise_px.size() + ni) + 0.5);
+    };
     const std::string data = dir + "/sweep.dat";
     {
       std::ofstream f(data);
@@ -183,10 +188,7 @@ std::string sweepHtml(const SweepResult& r, const SweepOptions& o, const nlohman
           const std::size_t si = o.setupIndex(row.setup);
           const auto rb = std::find(o.robots.begin(), o.robots.end(), row.robot) - o.robots.begin();
           const auto ni = std::find(o.noise_px.begin(), o.noise_px.end(), row.noise_px) - o.noise_px.begin();
-          const double width = 0.7, slot = width / static_cast<double>(o.robots.size() * o.noise_px.size());
-          const double x = static_cast<double>(si) - width / 2 +
-                           slot * (static_cast<double>(rb) * static_cast<double>(o.noise_px.size()) +
-                                   static_cast<double>(ni) + 0.5);
+          const double x = columnX(si, static_cast<std::size_t>(rb), static_cast<std::size_t>(ni));
           f << x << " " << (row.learned ? std::min(row.ratio(), at_top) : at_top) << "\n";
         }
         f << "0 -1\n\n\n";  // never empty (gnuplot refuses an empty block); below the axis
@@ -200,17 +202,13 @@ std::string sweepHtml(const SweepResult& r, const SweepOptions& o, const nlohman
     for (std::size_t k = 0; k < o.setups.size(); ++k) g << (k ? ", " : "") << "'" << o.setups[k].name() << "' " << k;
     g << ")\n";
     // the noise level of each column, under the first setup's (the others repeat its order)
-    {
-      const double width = 0.7, slot = width / static_cast<double>(o.robots.size() * o.noise_px.size());
-      int label = 0;
-      for (std::size_t rb = 0; rb < o.robots.size(); ++rb)
-        for (std::size_t ni = 0; ni < o.noise_px.size(); ++ni)
-          g << "set label " << ++label << " '" << o.noise_px[ni] << "' at "
-            << -width / 2 + slot * (static_cast<double>(rb * o.noise_px.size() + ni) + 0.5)
-            << ", graph 0.03 center font ',7' textcolor rgb '#666666'\n";
-      g << "set label " << ++label << " 'noise (px):' at " << -width / 2 - 0.02
-        << ", graph 0.03 right font ',7' textcolor rgb '#666666'\n";
-    }
+    int label = 0;
+    for (std::size_t rb = 0; rb < o.robots.size(); ++rb)
+      for (std::size_t ni = 0; ni < o.noise_px.size(); ++ni)
+        g << "set label " << ++label << " '" << o.noise_px[ni] << "' at " << columnX(0, rb, ni)
+          << ", graph 0.03 center font ',7' textcolor rgb '#666666'\n";
+    g << "set label " << ++label << " 'noise (px):' at " << -width / 2 - 0.02
+      << ", graph 0.03 right font ',7' textcolor rgb '#666666'\n";
     g << "set ylabel 'ratio to the noise floor'\nset key top left\n"
       << "plot " << kTarget << " with lines dt 2 lw 2 lc rgb '#cc2222' title '" << fixedText(kTarget, 2) << "x'";
     for (std::size_t ri = 0; ri < o.robots.size(); ++ri)

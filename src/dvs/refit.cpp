@@ -487,21 +487,20 @@ Model refit(const Model& m0, const Dataset& d, const RefitModules& which, const 
   }
   for (int c = c0; c < d.numCameras(); ++c) pm.freeCamera(model, c, true, true);
   Observations ob(d);
-  // observations that inform the free parameters: every one for structure or kinematics,
-  // those of the chosen or new cameras and of new features otherwise
   // A new feature seen at most once cannot be placed (unless it is the fourth corner of a square
   // tag whose other three are seen): it gets a guess and is marked unplaced (placeNewModules),
   // so neither its unknowns nor its detection count here.
+  auto seenOnceAtMost = [&](int j) { return j >= f0 && ob.per_feature[j] <= 1; };
   std::vector<char> guessed(d.features, 0);
-  for (int j = f0; j < d.features; ++j) guessed[j] = ob.per_feature[j] <= 1;
-  for (const Square& q : d.squares) {
-    const long thin = std::count_if(q.begin(), q.end(), [&](int j) { return j >= f0 && ob.per_feature[j] <= 1; });
-    if (thin == 1)
+  for (int j = f0; j < d.features; ++j) guessed[j] = seenOnceAtMost(j);
+  for (const Square& q : d.squares)
+    if (std::count_if(q.begin(), q.end(), seenOnceAtMost) == 1)
       for (int j : q) guessed[j] = 0;  // completeSquares places it
-  }
   if (d.features > f0 && std::all_of(guessed.begin() + f0, guessed.end(), [](char g) { return g != 0; }))
     throw std::invalid_argument("refit: none of the " + std::to_string(d.features - f0) +
                                 " new features is detected twice; a new feature is placed from two views or more");
+  // observations that inform the free parameters: every one for structure or kinematics,
+  // those of the chosen or new cameras and of new features otherwise
   std::size_t useful = 0;
   for (const Sample& s : d.samples)
     for (const Observation& x : s.obs)
