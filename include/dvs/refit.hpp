@@ -94,9 +94,11 @@ struct RefitForecast {
 ///
 /// Throws std::invalid_argument when nothing is chosen and nothing is new, everything is (use
 /// learn()), d has fewer cameras or features than m or another dof, a camera's name or size
-/// differs, a new camera sees fewer than 6 placed features, or d has too few observations for
-/// the chosen parameters (the message says how many are needed), or a forecast configuration
-/// has another number of joints than the model.
+/// differs, a new camera sees fewer than 6 placed features, none of d's new features can be
+/// placed, or d has too few observations for the chosen parameters once the new modules are
+/// placed (those it could not place count neither their unknowns nor their detections; the
+/// message says how many are needed), or a forecast configuration has another number of joints
+/// than the model.
 ///
 /// With `forecast.at`, summary->expected_ratio and camera_expected_ratio forecast the refitted
 /// model's mean error at those configurations over the noise floor: the free parameters'

@@ -487,43 +487,45 @@ Model refit(const Model& m0, const Dataset& d, const RefitModules& which, const 
   }
   for (int c = c0; c < d.numCameras(); ++c) pm.freeCamera(model, c, true, true);
   Observations ob(d);
-  // A new feature seen at most once cannot be placed (unless it is the fourth corner of a square
-  // tag whose other three are seen): it gets a guess and is marked unplaced (placeNewModules),
-  // so neither its unknowns nor its detection count here.
-  auto seenOnceAtMost = [&](int j) { return j >= f0 && ob.per_feature[j] <= 1; };
-  std::vector<char> guessed(d.features, 0);
-  for (int j = f0; j < d.features; ++j) guessed[j] = seenOnceAtMost(j);
-  for (const Square& q : d.squares)
-    if (std::count_if(q.begin(), q.end(), seenOnceAtMost) == 1)
-      for (int j : q) guessed[j] = 0;  // completeSquares places it
-  if (d.features > f0 && std::all_of(guessed.begin() + f0, guessed.end(), [](char g) { return g != 0; }))
+  // A new feature is placed from two views or more (or as a square's fourth corner, when the
+  // other three are): with none seen twice, nothing can be.
+  if (d.features > f0 && std::none_of(ob.per_feature.begin() + f0, ob.per_feature.end(), [](int n) { return n >= 2; }))
     throw std::invalid_argument("refit: none of the " + std::to_string(d.features - f0) +
                                 " new features is detected twice; a new feature is placed from two views or more");
+  Reporter rep(o);
+  LearnSummary sum;
+  std::vector<ScalarPrior> weak;
+  if (anything_new) placeNewModules(ob, model, c0, f0, which.prior.noise_px, weak, sum);
+  // What placement could not place (a guess with a weak prior, or left out) informs nothing,
+  // so neither its unknowns nor its detections count in whether the samples determine the rest.
+  std::vector<char> unplaced(d.features, 0);
+  for (int j : sum.unplaced_features) unplaced[j] = 1;
+  if (d.features > f0 && std::all_of(unplaced.begin() + f0, unplaced.end(), [](char u) { return u != 0; }))
+    throw std::invalid_argument("refit: none of the " + std::to_string(d.features - f0) +
+                                " new features could be placed (their rays do not meet in front of the cameras)");
   // observations that inform the free parameters: every one for structure or kinematics,
   // those of the chosen or new cameras and of new features otherwise
   std::size_t useful = 0;
-  for (const Sample& s : d.samples)
-    for (const Observation& x : s.obs)
-      useful += !guessed[x.feature] &&
+  for (std::size_t k = 0; k < d.samples.size(); ++k)
+    for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
+      const Observation& x = d.samples[k].obs[a];
+      useful += ob.active[ob.off[k] + a] && !unplaced[x.feature] &&
                 (which.structure || which.kinematics || x.camera >= c0 || x.feature >= f0 ||
                  std::find(which.cameras.begin(), which.cameras.end(), x.camera) != which.cameras.end());
+    }
   // two residuals each: 1.5 times determined (a new feature seen twice has 4 for its 3); a
   // square tag whose corners are all free has 7 unknowns (pose and size), not 12
   int unknowns = pm.free;
-  for (int j = f0; j < d.features; ++j) unknowns -= 3 * guessed[j];
+  for (int j = f0; j < d.features; ++j) unknowns -= 3 * unplaced[j];
   for (const Square& q : d.squares)
     unknowns -= 5 * std::all_of(q.begin(), q.end(), [&](int j) {
-                  return pm.index[model.offsetFeature(j)] >= 0 && !guessed[j];
+                  return pm.index[model.offsetFeature(j)] >= 0 && !unplaced[j];
                 });
   const std::size_t need = static_cast<std::size_t>(std::ceil(0.75 * unknowns));
   if (useful < need)
     throw std::invalid_argument("refit: " + std::to_string(useful) + " useful detections for " +
                                 std::to_string(unknowns) + " unknowns; at least " + std::to_string(need) +
                                 " are needed");
-  Reporter rep(o);
-  LearnSummary sum;
-  std::vector<ScalarPrior> weak;
-  if (anything_new) placeNewModules(ob, model, c0, f0, which.prior.noise_px, weak, sum);
   std::vector<ScalarPrior> scalars;
   std::vector<PosePrior> poses;
   std::vector<AspectPrior> aspects;
