@@ -90,6 +90,17 @@ struct ControllerStats {
 };
 ControllerStats summarizeTrials(const std::string& name, const std::vector<TrialResult>& trials);
 
+/// What became of a change of the world during the task (ChangeResult::outcome).
+enum class ChangeOutcome {
+  Adapted,       ///< re-learned, no stop, and at least 95% of its trials converged
+  NoTrialAfter,  ///< the task ended before a trial after it
+  NotDetected,   ///< the detector never fired
+  NotExplained,  ///< detected, and no refit was made
+  NotResolved,   ///< refitted, yet it stopped or its trials did not converge
+};
+/// "adapted", "no trial after it", "not detected", "not explained", "not resolved".
+const char* toString(ChangeOutcome o);
+
 /// One change of the world during the task (an event `at: {trial: N}` or `at: {trial: N, step:
 /// K}`; several events at the same point make one change of several kinds, whose expected
 /// module is Full), and how the
@@ -111,9 +122,13 @@ struct ChangeResult {
   double refit_seconds = 0;       ///< wall time of those refits
   DurableStop stopped = DurableStop::None;  ///< a stop it made in this stretch
   int trials_after = 0, converged_after = 0;  ///< its trials in this stretch, and how many converged
-  /// "adapted (module)", or what went wrong: "not detected", "not explained", "not resolved",
-  /// a stop it made, and how the trials ended (e.g. "target_not_visible x6").
-  std::string outcome;
+  ChangeOutcome outcome = ChangeOutcome::NoTrialAfter;
+  /// How its trials that did not converge ended, e.g. "target_not_visible x6" (empty: none).
+  std::string trials_ended;
+  /// The outcome in a few words: "adapted (module)", or what went wrong ("not detected", "not
+  /// explained", "not resolved"), the stop it made and how the trials ended. summary.json's
+  /// `outcome`.
+  std::string outcomeText() const;
   /// Held-out samples of the changed world drawn at the end of the stretch, and the mean error
   /// on them of the true model (the floor), the learned model without adaptation (its known
   /// pairs only) and the durable controller's model then.

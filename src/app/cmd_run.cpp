@@ -66,7 +66,7 @@ json variantJson(const VariantResult& v) {
                         {"samples_used", c.samples_used},
                         {"refit_s", c.refit_seconds},
                         {"stopped", toString(c.stopped)},
-                        {"outcome", c.outcome},
+                        {"outcome", c.outcomeText()},
                         {"trials_after", c.trials_after},
                         {"converged_after", c.converged_after},
                         {"heldout_samples", c.heldout},

@@ -221,9 +221,9 @@ void changesTable(std::ostringstream& h, const VariantResult& v) {
        "<th>unadapted</th><th>durable</th><th>ratio</th><th>forecast</th><th>converged</th><th>outcome</th></tr>\n";
   for (const ChangeResult& c : v.changes) {
     const bool right = c.module_first == c.expected_module;
-    // "adapted (module)" names the module held, which has a column of its own
-    const bool adapted = c.outcome.rfind("adapted", 0) == 0;
-    const std::string outcome = adapted && c.module ? std::string("adapted") : c.outcome;
+    // the module held has a column of its own
+    const bool adapted = c.outcome == ChangeOutcome::Adapted;
+    const std::string outcome = adapted ? std::string(toString(c.outcome)) : c.outcomeText();
     h << "<tr><td>" << htmlEscape(c.description) << "<br><small>"
       << atTrialText(c.trial, c.step) << "</small></td><td>"
       << (c.detected_after_frames < 0 ? std::string("never") : std::to_string(c.detected_after_frames)) << "</td><td class='"

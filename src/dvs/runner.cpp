@@ -185,6 +185,26 @@ std::string toString(const std::vector<ChangeKind>& kinds) {
   return s;
 }
 
+const char* toString(ChangeOutcome o) {
+  switch (o) {
+    case ChangeOutcome::Adapted: return "adapted";
+    case ChangeOutcome::NoTrialAfter: return "no trial after it";
+    case ChangeOutcome::NotDetected: return "not detected";
+    case ChangeOutcome::NotExplained: return "not explained";
+    case ChangeOutcome::NotResolved: return "not resolved";
+  }
+  return "?";
+}
+
+std::string ChangeResult::outcomeText() const {
+  std::string s = toString(outcome);
+  if (outcome == ChangeOutcome::Adapted) return module ? s + " (" + toString(*module) + ")" : s;
+  if (outcome == ChangeOutcome::NoTrialAfter) return s;
+  if (stopped != DurableStop::None) s += ", stopped: " + std::string(toString(stopped));
+  if (!trials_ended.empty()) s += "; trials ended " + trials_ended;
+  return s;
+}
+
 WorldChange worldChangeOf(const EventSpec& e, int camera) {
   WorldChange w;
   w.camera = camera;
@@ -665,18 +685,17 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
             ch.converged_after += t.converged;
             if (!t.converged) ++reasons[toString(t.stop_reason, t.stop_detail)];
           }
-        // what became of it, in a few words for the report
-        if (ch.trials_after == 0) {
-          ch.outcome = "no trial after it";
-        } else if (ch.refits > 0 && ch.stopped == DurableStop::None && ch.converged_after >= 0.95 * ch.trials_after) {
-          ch.outcome = "adapted (" + std::string(toString(*ch.module)) + ")";  // a refit set the module
-        } else {
-          ch.outcome = ch.detected_after_frames < 0 ? "not detected" : ch.refits == 0 ? "not explained" : "not resolved";
-          if (ch.stopped != DurableStop::None) ch.outcome += ", stopped: " + std::string(toString(ch.stopped));
-          std::string rs;
-          for (const auto& [why, n] : reasons) rs += (rs.empty() ? "" : ", ") + why + " x" + std::to_string(n);
-          if (!rs.empty()) ch.outcome += "; trials ended " + rs;
-        }
+        // what became of it
+        if (ch.trials_after == 0)
+          ch.outcome = ChangeOutcome::NoTrialAfter;
+        else if (ch.refits > 0 && ch.stopped == DurableStop::None && ch.converged_after >= 0.95 * ch.trials_after)
+          ch.outcome = ChangeOutcome::Adapted;  // a refit set the module
+        else
+          ch.outcome = ch.detected_after_frames < 0 ? ChangeOutcome::NotDetected
+                       : ch.refits == 0             ? ChangeOutcome::NotExplained
+                                                    : ChangeOutcome::NotResolved;
+        for (const auto& [why, n] : reasons)
+          ch.trials_ended += (ch.trials_ended.empty() ? "" : ", ") + why + " x" + std::to_string(n);
       }
     }
     // trials grouped by controller, in the scenario's order

@@ -284,16 +284,17 @@ TEST_P(DurableBadCases, NamesTwoChangesAtOnceAndAMarkerNeverSeenAgain) {
   EXPECT_EQ(both.expected_module, DurableModule::Full);
   EXPECT_EQ(both.module_first, DurableModule::Full);  // neither camera module nor the arm explains both cameras
   EXPECT_LE(both.ratioAfter(), 1.2);
-  EXPECT_EQ(both.outcome, "adapted (full)");
+  EXPECT_EQ(both.outcome, ChangeOutcome::Adapted);
+  EXPECT_EQ(both.outcomeText(), "adapted (full)");
   EXPECT_EQ(gone.kinds, std::vector<ChangeKind>{ChangeKind::marker_swapped});
   EXPECT_FALSE(gone.module_first.has_value());
   EXPECT_EQ(gone.detected_after_frames, -1);
   EXPECT_EQ(gone.converged_after, 0);
-  EXPECT_NE(gone.outcome.find("not detected"), std::string::npos) << gone.outcome;
+  EXPECT_NE(gone.outcomeText().find("not detected"), std::string::npos) << gone.outcomeText();
   // the marker gone during trial 8 ends that trial at once: too few features to servo on
-  EXPECT_NE(gone.outcome.find(GetParam() > 0 ? "features_lost x1, target_not_visible x5" : "target_not_visible x6"),
+  EXPECT_NE(gone.outcomeText().find(GetParam() > 0 ? "features_lost x1, target_not_visible x5" : "target_not_visible x6"),
             std::string::npos)
-      << gone.outcome;
+      << gone.outcomeText();
   std::filesystem::remove_all(dir);
 }
 INSTANTIATE_TEST_SUITE_P(BeforeOrDuringATrial, DurableBadCases, ::testing::Values(0, 8));
