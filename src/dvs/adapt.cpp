@@ -5,6 +5,8 @@
 #include <limits>
 #include <sstream>
 
+#include "util.hpp"
+
 namespace dvs {
 
 ChangeDetector::ChangeDetector(const Model& m, const ChangeDetectorOptions& o)
@@ -110,9 +112,7 @@ std::string ChangeDetector::describe() const {
   if (newCamera()) parts.push_back("a new camera: learn it");
   if (newFeatures()) parts.push_back("new features (a new marker): learn them");
   if (parts.empty()) return "no change";
-  std::string text;
-  for (const std::string& p : parts) text += (text.empty() ? "" : "; ") + p;
-  return text;
+  return detail::joined(parts, "; ");
 }
 
 }  // namespace dvs

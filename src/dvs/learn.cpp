@@ -1229,8 +1229,8 @@ void drawToDesign(Attempt& at, const LearnOptions& o, const Reporter& rep) {
   at.free = free;
   std::vector<std::string> lines;
   if (!axes.empty()) {
-    std::string list;
-    for (const ChainProblem::Free::AxisPrior& a : axes) list += (list.empty() ? "" : "; ") + chain::toString(a.geometry);
+    const std::string list =
+        joined(axes, "; ", [](const ChainProblem::Free::AxisPrior& a) { return chain::toString(a.geometry); });
     char buf[600];
     std::snprintf(buf, sizeof buf, "axes     drawn to the arm's design (%.2g deg): %s", radToDeg(o.axis_tolerance_rad),
                   list.c_str());

@@ -694,8 +694,7 @@ RunResult runScenario(const Scenario& sc, const RunOptions& o) {
           ch.outcome = ch.detected_after_frames < 0 ? ChangeOutcome::NotDetected
                        : ch.refits == 0             ? ChangeOutcome::NotExplained
                                                     : ChangeOutcome::NotResolved;
-        for (const auto& [why, n] : reasons)
-          ch.trials_ended += (ch.trials_ended.empty() ? "" : ", ") + why + " x" + std::to_string(n);
+        ch.trials_ended = detail::joined(reasons, ", ", [](const auto& r) { return r.first + " x" + std::to_string(r.second); });
       }
     }
     // trials grouped by controller, in the scenario's order
