@@ -10,10 +10,7 @@
 #include "report.hpp"
 #include "dvs/learn.hpp"
 #include "dvs/net.hpp"
-
-#if DVS_TORCH_ENABLED
-#include "dvs_torch/torch_net.hpp"
-#endif
+#include "plugins.hpp"
 
 namespace dvs::app {
 
@@ -44,7 +41,7 @@ int learnNet(const dvs::Dataset& d, const std::string& data_path, const std::str
   no.seed = seed;
   no.verbose = !quiet;
   dvs::NetSummary s;
-  const dvs::PixelNet net = dvs::torchnet::trainNet(d, no, &s);
+  const dvs::PixelNet net = dvs::app::trainNetWithTorch(d, no, &s);
   nlohmann::json search = nlohmann::json::array();
   for (const auto& e : s.search)
     search.push_back({{"learning_rate", e.learning_rate},

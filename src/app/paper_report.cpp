@@ -20,9 +20,6 @@
 #include "plugins.hpp"
 #include "report.hpp"
 
-#if DVS_TORCH_ENABLED
-#include "dvs_torch/torch_net.hpp"
-#endif
 
 namespace fs = std::filesystem;
 using json = nlohmann::json;
@@ -242,7 +239,7 @@ int runPaper(const std::string& path, const std::string& out_dir, const std::str
   PaperHooks hooks;
   hooks.make_world = appWorldFactory(backend, quiet);
 #if DVS_TORCH_ENABLED
-  hooks.train_net = [](const Dataset& d, const NetOptions& o, NetSummary* s) { return torchnet::trainNet(d, o, s); };
+  hooks.train_net = trainNetWithTorch;
 #endif
   hooks.progress = say;
   const PaperTables t = runPaperTables(spec, hooks);

@@ -4,6 +4,7 @@
 
 #include <string>
 
+#include "dvs/net.hpp"
 #include "dvs/runner.hpp"
 
 namespace dvs::app {
@@ -16,5 +17,11 @@ ControllerRegistry appControllers();
 /// cannot start), "model" (the model-only world) or "auto" (MuJoCo when it starts, else the
 /// model world, saying so on stderr unless quiet).
 WorldFactory appWorldFactory(const std::string& backend, bool quiet);
+
+/// The torch plugin's dvs::torchnet::trainNet (one of the paper's networks), from its module
+/// libdurablevs_torch.so, opened on the first call: beside an installed dvs's libraries
+/// (lib/durablevs), else where the build put it. Throws std::runtime_error saying where it looked
+/// when the module cannot be opened, and when this dvs was built without libtorch.
+PixelNet trainNetWithTorch(const Dataset& d, const NetOptions& o, NetSummary* summary);
 
 }  // namespace dvs::app

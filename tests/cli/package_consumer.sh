@@ -30,6 +30,11 @@ check internal_headers_not_installed test ! -e "$P/include/dvs/lsq.hpp" -a ! -e 
 cd /
 check installed_synth env -u DVS_DATA_DIR "$P/bin/dvs" synth --robot ur5 --samples 50 --noise 0.2 --seed 4 \
   --out "$S/train.jsonl" --test-out "$S/test.jsonl" --truth-out "$S/truth.json"
+# the installed dvs trains a network through the torch module installed beside its libraries
+if [ -f "$BUILD/plugins/torch/libdurablevs_torch.so" ]; then
+  check installed_torch_module test -f "$P/lib/durablevs/libdurablevs_torch.so"
+  check installed_nn1 env -u DVS_DATA_DIR "$P/bin/dvs" learn --data "$S/train.jsonl" --method nn1 --out "$S/nn1.json" -q
+fi
 cd "$S"
 check consumer_configure cmake -S "$SRC/examples" -B "$S/consumer" -G Ninja -DCMAKE_BUILD_TYPE=Release \
   -DCMAKE_PREFIX_PATH="$P"

@@ -22,4 +22,8 @@ namespace dvs::torchnet {
 /// when the options are invalid or fewer than 5 samples have observations.
 PixelNet trainNet(const Dataset& d, const NetOptions& o, NetSummary* summary = nullptr);
 
+/// trainNet's type: what the module libdurablevs_torch.so's C entry point
+/// `dvs_torch_train_net()` returns (the dvs tool opens the module on first use).
+using TrainNet = PixelNet (*)(const Dataset&, const NetOptions&, NetSummary*);
+
 }  // namespace dvs::torchnet
