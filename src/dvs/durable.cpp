@@ -19,6 +19,7 @@
 
 namespace dvs {
 using detail::Clock;
+using detail::joined;
 using detail::kNaN;
 
 const char* toString(DurableModule m) {
@@ -679,15 +680,14 @@ class Durable final : public DurableController {
     for (std::size_t i = 0; i < ch.fits.size() && ch.chosen < 0; ++i)
       if (ch.fits[i].error.empty() && ch.fits[i].residual <= margin * best) ch.chosen = static_cast<int>(i);
     if (ch.chosen >= 0) ch.undecided = ch.fits[static_cast<std::size_t>(ch.chosen)].residual > o.undecided_margin * best;
-    std::ostringstream why;
-    why.precision(3);
-    for (const Fit& f : ch.fits) {
-      if (&f != &ch.fits.front()) why << "; ";
+    ch.why = joined(ch.fits, "; ", [](const Fit& f) {
+      std::ostringstream why;
+      why.precision(3);
       why << toString(f.module) << ": ";
       if (f.error.empty()) why << f.residual << " px";
       else why << f.error;
-    }
-    ch.why = why.str();
+      return why.str();
+    });
     return ch;
   }
 
