@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # `dvs learn --method nn2` trains one of the paper's neural baselines into a network file
 # (durablevs-net/1) and `dvs eval` judges it with the model metric, detecting the format; the
-# same seed gives the same file. Skips when dvs was built without the torch plugin.
+# same seed gives the same file; libtorch is loaded only by the training. Skips when dvs was
+# built without the torch plugin.
 # usage: learn_nn.sh DVS_EXE SCRATCH_DIR SOURCE_DIR
 source "$(dirname "$0")/lib/setup.bash" "$@"
 needs jq
@@ -12,7 +13,13 @@ if ! "$DVS" learn --data train.jsonl --out a.json --method nn2 --seed 4 >learn.l
   grep -q "built without" learn.log && { echo "SKIP: no torch plugin"; exit 77; }
   cat learn.log; exit 1
 fi
-"$DVS" learn --data train.jsonl --out b.json --method nn2 --seed 4 --quiet || bad "second training failed"
+# dvs opens libtorch only to train: the training opens the plugin's module, a command that
+# trains nothing starts without it (the dynamic loader's list of the files it opens)
+LD_DEBUG=files "$DVS" learn --data train.jsonl --out b.json --method nn2 --seed 4 --quiet 2>ld_learn.log ||
+  bad "second training failed"
+grep -q "libdurablevs_torch.so" ld_learn.log || bad "the training did not open the torch plugin's module"
+LD_DEBUG=files "$DVS" --help 2>ld_help.log >/dev/null || bad "dvs --help failed"
+grep -q "libtorch" ld_help.log && bad "dvs --help loads libtorch: $(grep -m1 libtorch ld_help.log)"
 [ "$(jq -r .format a.json)" = "durablevs-net/1" ] || bad "format is $(jq -r .format a.json)"
 [ "$(jq -r .method a.json)" = "nn2" ] || bad "method"
 [ "$(jq '.layers | length' a.json)" = "2" ] || bad "nn2 has $(jq '.layers | length' a.json) layers, expected 2"
