@@ -84,9 +84,10 @@ struct RefitForecast {
 /// model's are new: an added camera, a swapped marker). A new camera is placed by DLT resection
 /// on the 3-D points the model predicts, a new feature by linear triangulation from the cameras
 /// the model knows, then both are refined (pose and intrinsics, position) with the chosen
-/// modules. A new feature seen only once is put on its ray at the depth of the marker's other
-/// features and held near them by a prior of the marker's size: a guess, which the summary
-/// lists in unplaced_features (as one that cannot be placed at all). The corners of a square tag
+/// modules. A new feature seen only once, or only from one viewpoint (its rays less than 2
+/// degrees apart in the end-effector frame: the arm held still), is put on its ray at the depth
+/// of the marker's other features and held near them by a prior of the marker's size: a guess,
+/// which the summary lists in unplaced_features (as one that cannot be placed at all). The corners of a square tag
 /// (d.squares) stay a square; a corner whose three tag-mates are placed is placed by its
 /// square, seen or not. The returned model has
 /// d's cameras and features; cameras are matched by index, and the first m.numCameras() of d
@@ -95,7 +96,7 @@ struct RefitForecast {
 /// Throws std::invalid_argument when nothing is chosen and nothing is new, everything is (use
 /// learn()), d has fewer cameras or features than m or another dof, a camera's name or size
 /// differs, a new camera sees fewer than 6 placed features, none of d's new features can be
-/// placed, or d has too few observations for the chosen parameters once the new modules are
+/// placed (the message counts why: seen once, from one viewpoint, rays behind), or d has too few observations for the chosen parameters once the new modules are
 /// placed (those it could not place count neither their unknowns nor their detections; the
 /// message says how many are needed), or a forecast configuration has another number of joints
 /// than the model.

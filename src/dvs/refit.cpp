@@ -43,14 +43,38 @@ Model extendedModel(const Model& m, const Dataset& d) {
   return out;
 }
 
+// Rays closer than this (the widest angle between two detections' rays of a feature, in the
+// end-effector frame) meet anywhere along them: a robot held still, or moved by a few mrad,
+// sees a feature from one viewpoint, and its depth is noise. At 2 degrees a detection's 1 px
+// (at 600 px focal length, 1.7 mrad) moves the depth by 5%; the samples of a refit are 10
+// degrees apart or more (dvs adapt and durable.yaml, 2026-12-25).
+constexpr double kMinParallaxRad = 2.0 * M_PI / 180.0;
+
+enum class Triangulated { Placed, OneView, OneViewpoint, Behind };
+
+// Why a feature seen `views` times was not triangulated, after "new feature J".
+std::string triangulationText(Triangulated t, int views) {
+  switch (t) {
+    case Triangulated::OneViewpoint:
+      return "is seen " + std::to_string(views) + " times from one viewpoint (its rays less than 2 degrees apart)";
+    case Triangulated::Behind: return "has rays that do not meet in front of the cameras";
+    case Triangulated::OneView:
+    case Triangulated::Placed: break;
+  }
+  return "is seen once";
+}
+
 // Linear triangulation of feature j in the end-effector frame from its active observations in
 // the cameras with usable[c]: each gives two rows of A [F; 1] = 0 with P = K cTw wTe(q).
-// False when fewer than two observations or the rays do not cross in front of the cameras.
-bool triangulateFeature(const Observations& ob, const Model& m, int j, const std::vector<char>& usable, Vec3& F) {
+// Placed only when two observations or more see it from viewpoints kMinParallaxRad apart, and
+// the rays cross in front of every camera.
+Triangulated triangulateFeature(const Observations& ob, const Model& m, int j, const std::vector<char>& usable,
+                                Vec3& F) {
   const Dataset& d = ob.d;
   Workspace ws(m);
   std::vector<Eigen::Matrix<double, 3, 4>> P;
   std::vector<Vec2> uv;
+  std::vector<Vec3> rays;  // the detections' directions in the end-effector frame
   for (std::size_t k = 0; k < d.samples.size(); ++k) {
     bool moved = false;
     for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a) {
@@ -64,9 +88,14 @@ bool triangulateFeature(const Observations& ob, const Model& m, int j, const std
       const Iso3 cTe = ws.cTw[o.camera] * endEffector(ws);
       P.push_back(K * cTe.matrix().topRows<3>());
       uv.emplace_back(o.u, o.v);
+      rays.push_back((cTe.linear().transpose() * Vec3((o.u - c.cx) / c.fx, (o.v - c.cy) / c.fy, 1.0)).normalized());
     }
   }
-  if (P.size() < 2) return false;
+  if (P.size() < 2) return Triangulated::OneView;
+  double widest = 1;  // the cosine of the widest angle between two of the rays
+  for (std::size_t i = 0; i < rays.size(); ++i)
+    for (std::size_t k = i + 1; k < rays.size(); ++k) widest = std::min(widest, rays[i].dot(rays[k]));
+  if (widest > std::cos(kMinParallaxRad)) return Triangulated::OneViewpoint;
   Eigen::MatrixXd A(2 * P.size(), 4);
   for (std::size_t i = 0; i < P.size(); ++i) {
     // rows scaled by the depth row's norm so that every observation weighs about the same
@@ -76,11 +105,11 @@ bool triangulateFeature(const Observations& ob, const Model& m, int j, const std
   }
   Eigen::JacobiSVD<Eigen::MatrixXd> svd(A, Eigen::ComputeFullV);
   const Eigen::Vector4d h = svd.matrixV().col(3);
-  if (std::abs(h[3]) < 1e-12) return false;
+  if (std::abs(h[3]) < 1e-12) return Triangulated::Behind;
   F = h.head<3>() / h[3];
   for (const auto& Pi : P)
-    if (Pi.row(2).dot(h / h[3]) <= 0) return false;
-  return F.allFinite();
+    if (Pi.row(2).dot(h / h[3]) <= 0) return Triangulated::Behind;
+  return F.allFinite() ? Triangulated::Placed : Triangulated::Behind;
 }
 
 // Prior of a pose parameter block (6 entries of the model's parameter vector at `off`): a
@@ -308,20 +337,23 @@ void priorTerms(const Model& m0, const Model& m, const Dataset& d, const RefitMo
 // Start values of the new features and cameras: features triangulated by the cameras the
 // model knows, then each new camera resected on the placed features, then the features only
 // a new camera sees, then the corner of a square tag whose three others are placed (the square
-// places it, seen or not); a feature seen once is put at the marker's depth on its ray, with a prior
-// (`weak`) of the marker's size around it. A feature that cannot be placed keeps its
-// observations out of the fit.
+// places it, seen or not); a feature seen once, or from one viewpoint, is put at the marker's
+// depth on its ray, with a prior (`weak`) of the marker's size around it, and marked unplaced. A
+// feature that cannot be placed keeps its observations out of the fit. why[j]: how feature j's
+// triangulation ended.
 void placeNewModules(Observations& ob, Model& model, int old_cameras, int old_features, double weak_noise_px,
-                     std::vector<ScalarPrior>& weak, LearnSummary& sum) {
+                     std::vector<ScalarPrior>& weak, LearnSummary& sum, std::vector<Triangulated>& why) {
   const Dataset& d = ob.d;
   std::vector<char> placed(d.features, 0), usable(d.numCameras(), 0);
   std::fill(placed.begin(), placed.begin() + old_features, 1);
   std::fill(usable.begin(), usable.begin() + old_cameras, 1);
+  why.assign(d.features, Triangulated::Placed);
   auto triangulate = [&]() {
     for (int j = old_features; j < d.features; ++j) {
       if (placed[j]) continue;
       Vec3 F;
-      if (triangulateFeature(ob, model, j, usable, F)) {
+      why[j] = triangulateFeature(ob, model, j, usable, F);
+      if (why[j] == Triangulated::Placed) {
         model.features.col(j) = F;
         placed[j] = 1;
       }
@@ -375,8 +407,8 @@ void placeNewModules(Observations& ob, Model& model, int old_cameras, int old_fe
         placed[j] = 1;
         for (int e = 0; e < 3; ++e)
           weak.push_back({model.offsetFeature(j) + e, model.features(e, j), weak_noise_px / radius});
-        sum.warnings.push_back("new feature " + std::to_string(j) +
-                               " is seen once: placed at the marker's depth as a guess, marked unplaced");
+        sum.warnings.push_back("new feature " + std::to_string(j) + " " + triangulationText(why[j], ob.per_feature[j]) +
+                               ": placed at the marker's depth as a guess, marked unplaced");
         sum.unplaced_features.push_back(j);
         break;
       }
@@ -495,14 +527,33 @@ Model refit(const Model& m0, const Dataset& d, const RefitModules& which, const 
   Reporter rep(o);
   LearnSummary sum;
   std::vector<ScalarPrior> weak;
-  if (anything_new) placeNewModules(ob, model, c0, f0, which.prior.noise_px, weak, sum);
+  std::vector<Triangulated> why;
+  if (anything_new) placeNewModules(ob, model, c0, f0, which.prior.noise_px, weak, sum, why);
   // What placement could not place (a guess with a weak prior, or left out) informs nothing,
   // so neither its unknowns nor its detections count in whether the samples determine the rest.
   std::vector<char> unplaced(d.features, 0);
   for (int j : sum.unplaced_features) unplaced[j] = 1;
-  if (d.features > f0 && std::all_of(unplaced.begin() + f0, unplaced.end(), [](char u) { return u != 0; }))
+  if (d.features > f0 && std::all_of(unplaced.begin() + f0, unplaced.end(), [](char u) { return u != 0; })) {
+    std::vector<int> views(d.features, 0);  // every detection, outliers too
+    for (const Sample& smp : d.samples)
+      for (const Observation& x : smp.obs) ++views[x.feature];
+    int viewpoint = 0, behind = 0, once = 0, never = 0;
+    for (int j = f0; j < d.features; ++j) {
+      viewpoint += why[j] == Triangulated::OneViewpoint;
+      behind += why[j] == Triangulated::Behind;
+      once += why[j] == Triangulated::OneView && views[j] > 0;
+      never += why[j] == Triangulated::OneView && views[j] == 0;
+    }
+    std::vector<std::string> parts;
+    if (viewpoint)
+      parts.push_back(std::to_string(viewpoint) +
+                      " seen from one viewpoint only (rays less than 2 degrees apart: move the arm between samples)");
+    if (behind) parts.push_back(std::to_string(behind) + " with rays that do not meet in front of the cameras");
+    if (once) parts.push_back(std::to_string(once) + " seen once");
+    if (never) parts.push_back(std::to_string(never) + " never seen");
     throw std::invalid_argument("refit: none of the " + std::to_string(d.features - f0) +
-                                " new features could be placed (their rays do not meet in front of the cameras)");
+                                " new features could be placed: " + joined(parts, ", "));
+  }
   // observations that inform the free parameters: every one for structure or kinematics,
   // those of the chosen or new cameras and of new features otherwise
   std::size_t useful = 0;

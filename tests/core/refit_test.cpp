@@ -273,5 +273,102 @@ TEST(Refit, RefusesADatasetWhoseCamerasDoNotMatch) {
   }
 }
 
+// The arm held still while a new marker is watched (4 frames of one pose, one camera): every
+// new feature is seen 4 times, all along one ray, and its depth is noise. Before 2026-12-25 the
+// linear triangulation placed each anywhere on its ray and the refit returned a model 3,700 to
+// 35,000 times the floor on new poses without a word; now it refuses and says why.
+TEST(Refit, ANewMarkerSeenFromOneViewpointIsRefused) {
+  for (int seed = 71; seed < 75; ++seed) {
+    SynthOptions o;
+    o.seed = seed;
+    const Model truth = trueModel(o);
+    std::mt19937_64 rng(seed + 100);
+    const Eigen::VectorXd home = synthHome(truth, o);
+    std::vector<char> present;
+    const Model changed = withMarkerSwapped(truth, home, rng, present);
+    Dataset still = synthDataset(changed, home, o, 1, rng, present);
+    still.samples[0].obs.erase(std::remove_if(still.samples[0].obs.begin(), still.samples[0].obs.end(),
+                                              [](const Observation& ob) { return ob.camera != 0; }),
+                               still.samples[0].obs.end());
+    std::normal_distribution<double> noise(0, o.noise_px);
+    for (int r = 1; r < 4; ++r) {
+      still.samples.push_back(still.samples[0]);
+      for (Observation& ob : still.samples.back().obs) {
+        ob.u += noise(rng);
+        ob.v += noise(rng);
+      }
+    }
+    try {
+      refit(truth, still, RefitModules{}, LearnOptions());
+      ADD_FAILURE() << "seed " << seed << ": a new marker refitted from one viewpoint";
+    } catch (const std::invalid_argument& e) {
+      EXPECT_NE(std::string(e.what()).find("seen from one viewpoint only"), std::string::npos) << e.what();
+    }
+  }
+}
+
+// Half of a new marker's features seen from two poses, the other half only in one camera of one
+// pose and again in a frame of that pose: the second half is marked unplaced (judged apart, left
+// out of servoing) and the first is placed as two samples allow.
+TEST(Refit, NewFeaturesSeenFromOneViewpointAreMarkedUnplaced) {
+  int checked = 0;
+  double total = 0;
+  for (int seed = 71; seed < 77; ++seed) {
+    SynthOptions o;
+    o.seed = seed;
+    const Model truth = trueModel(o);
+    std::mt19937_64 rng(seed + 100);
+    const Eigen::VectorXd home = synthHome(truth, o);
+    std::vector<char> present;
+    const Model changed = withMarkerSwapped(truth, home, rng, present);
+    Dataset two = synthDataset(changed, home, o, 2, rng, present);
+    const Dataset test = synthDataset(changed, home, o, 100, rng, present);
+    const int f0 = truth.numFeatures();
+    auto odd = [&](int j) { return j >= f0 && (j - f0) % 2 == 1; };
+    // the odd new features: only camera 0's detections in the first sample, and a second frame
+    // of that pose with them alone
+    Sample again = two.samples[0];
+    again.obs.erase(std::remove_if(again.obs.begin(), again.obs.end(),
+                                   [&](const Observation& ob) { return !odd(ob.feature) || ob.camera != 0; }),
+                    again.obs.end());
+    std::normal_distribution<double> noise(0, o.noise_px);
+    for (Observation& ob : again.obs) {
+      ob.u += noise(rng);
+      ob.v += noise(rng);
+    }
+    for (std::size_t k = 0; k < two.samples.size(); ++k) {
+      std::vector<Observation>& obs = two.samples[k].obs;
+      obs.erase(std::remove_if(obs.begin(), obs.end(),
+                               [&](const Observation& ob) { return odd(ob.feature) && (k > 0 || ob.camera != 0); }),
+                obs.end());
+    }
+    std::vector<int> twice;  // the odd features seen in both frames of that pose
+    for (const Observation& ob : again.obs) twice.push_back(ob.feature);
+    if (twice.empty()) continue;
+    const Dataset without = two;  // those seen once only
+    two.samples.push_back(again);
+    std::sort(twice.begin(), twice.end());
+    LearnSummary sum;
+    const Model m = refit(truth, two, RefitModules{}, LearnOptions(), &sum);
+    std::vector<int> unplaced = sum.unplaced_features;
+    std::sort(unplaced.begin(), unplaced.end());
+    for (int j : twice)
+      EXPECT_TRUE(std::binary_search(unplaced.begin(), unplaced.end(), j))
+          << "seed " << seed << ": feature " << j << ", seen from one viewpoint, was placed";
+    for (int j : unplaced) EXPECT_TRUE(odd(j)) << "seed " << seed << ": feature " << j << " left unplaced";
+    // the frame from the same viewpoint neither helps nor harms the features placed
+    const Model m1 = refit(truth, without, RefitModules{}, LearnOptions());
+    const Dataset placed = withoutFeatures(test, unplaced);
+    const double floor = evaluate(changed, placed).overall.mean;
+    const double ratio = evaluate(m, placed).overall.mean / floor;
+    EXPECT_NEAR(ratio, evaluate(m1, placed).overall.mean / floor, 0.01) << "seed " << seed;
+    EXPECT_LE(ratio, 3.0) << "seed " << seed;  // one seed's 2 samples (measured 1.21-2.16): the mean is the target
+    total += ratio;
+    ++checked;
+  }
+  ASSERT_GE(checked, 4);
+  EXPECT_LE(total / checked, 1.5);  // measured 1.41
+}
+
 }  // namespace
 }  // namespace dvs
