@@ -21,6 +21,7 @@ namespace dvs {
 using detail::Clock;
 using detail::joined;
 using detail::kNaN;
+using detail::sameView;
 
 const char* toString(DurableModule m) {
   switch (m) {
@@ -292,9 +293,6 @@ class Durable final : public DurableController {
     Sample s;
     bool suspect = false;  ///< some camera disagreed with the model, or new cameras / features
   };
-
-  /// Joints within 1 mrad of each other: the same view of the marker (a robot held still).
-  static bool sameView(const Eigen::VectorXd& a, const Eigen::VectorXd& b) { return (a - b).norm() <= 1e-3; }
 
   static constexpr int kMinKnownDetections = 4;  ///< a point servo's fewest features (ServoOptions::min_features)
   int knownDetections(const std::vector<Observation>& obs) const {

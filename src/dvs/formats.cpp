@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <cstdio>
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
 #include <unistd.h>
@@ -219,6 +220,32 @@ Dataset detail::firstSamples(const Dataset& d, int n) {
   Dataset out = d;
   out.samples.resize(std::min(d.samples.size(), static_cast<std::size_t>(std::max(n, 0))));
   return out;
+}
+
+std::vector<int> detail::sampleViews(const Dataset& d) {
+  // the first samples of each view, by their first joint: a sample is compared only with those
+  // within 1 mrad of it there
+  std::multimap<double, int> firsts;
+  std::vector<int> view(d.samples.size());
+  for (std::size_t k = 0; k < d.samples.size(); ++k) {
+    const Eigen::VectorXd& q = d.samples[k].q;
+    int found = -1;
+    if (q.size() > 0)
+      for (auto it = firsts.lower_bound(q[0] - 1e-3); it != firsts.end() && it->first <= q[0] + 1e-3; ++it)
+        if ((found < 0 || it->second < found) && sameView(d.samples[it->second].q, q)) found = it->second;
+    if (found < 0) {
+      found = static_cast<int>(k);
+      firsts.emplace(q.size() > 0 ? q[0] : 0.0, found);
+    }
+    view[k] = found;
+  }
+  return view;
+}
+
+int detail::countViews(const std::vector<int>& views) {
+  int n = 0;
+  for (std::size_t k = 0; k < views.size(); ++k) n += views[k] == static_cast<int>(k);
+  return n;
 }
 
 bool enoughDetections(const Sample& s, int features) {

@@ -98,13 +98,28 @@ namespace {
 // the observations of unidentifiable features out of the fit.
 void checkIdentifiable(Observations& ob, LearnSummary& sum) {
   const Dataset& d = ob.d;
-  int usable = 0;
-  for (const Sample& s : d.samples) usable += s.obs.size() >= 3;
+  // samples with at least 3 detections, and of those the distinct views: the frames of an arm
+  // held still repeat one view, and tell the joints' axes nothing more
+  const std::vector<int> view = sampleViews(d);
+  std::vector<char> counted(d.samples.size(), 0);
+  int usable = 0, views = 0;
+  for (std::size_t k = 0; k < d.samples.size(); ++k) {
+    if (d.samples[k].obs.size() < 3) continue;
+    ++usable;
+    views += !counted[view[k]];
+    counted[view[k]] = 1;
+  }
   const int need = minimumSamples(d);
   if (usable < need)
     throw std::invalid_argument("too few samples to determine the model: " + std::to_string(usable) +
                                 " samples with at least 3 detections, at least " + std::to_string(need) +
                                 " are needed (50 recommended)");
+  if (views < need)
+    throw std::invalid_argument(
+        "too few distinct arm configurations to determine the model: the " + std::to_string(usable) +
+        " samples with at least 3 detections hold " + std::to_string(views) +
+        " (the others repeat one of them, joints within 1 mrad: an arm held still), at least " +
+        std::to_string(need) + " are needed (50 recommended); move the arm between samples");
   if (d.features < 4)
     throw std::invalid_argument("at least 4 features are needed, the dataset has " + std::to_string(d.features));
   for (int j = 0; j < d.features; ++j)
@@ -397,7 +412,8 @@ constexpr double kPoorCameraForecast = 1.25;
 // on samples it has not seen, over the detection noise's own (a ratio to the noise floor).
 //
 // Each sample's detections are predicted by the fit to the other samples (leave one sample
-// out), to first order at the optimum. With N the Gauss-Newton matrix of the fit and J_s the
+// out), to first order at the optimum; the frames of one view (an arm held still, joints within
+// 1 mrad) are left out together, or each would be predicted by its copies. With N the Gauss-Newton matrix of the fit and J_s the
 // rows of sample s, H = J_s N^+ J_s^T is the sample's block of the hat matrix, and the
 // prediction without the sample errs with covariance sigma^2 H (I - H)^-1 (the Woodbury
 // identity). A detection with noise sigma per axis, predicted with an error of covariance
@@ -435,20 +451,38 @@ class HeldOutForecast {
     C.evaluate(C.start(), acc);
     acc.finish();
     N_ = acc.normal;
-    first_.assign(d.samples.size() + 1, 0);
-    cnt_.assign(d.samples.size(), 0);
-    cameras_ = d.numCameras();
-    seen_.assign(d.samples.size() * cameras_, 0);
-    for (std::size_t k = 0; k < d.samples.size(); ++k) {
-      for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a)
-        if (ob.active[ob.off[k] + a]) {
-          ++cnt_[k];
-          cam_.push_back(d.samples[k].obs[a].camera);
-          seen_[k * cameras_ + d.samples[k].obs[a].camera] = 1;
-        }
-      first_[k + 1] = first_[k] + cnt_[k];
-    }
     ok_ = rows_.size() == ob.numActive();  // else not the layout expected: no forecast
+    if (!ok_) return;
+    // the rows by view: a view's samples are left out together
+    samples_ = d.samples.size();
+    const std::vector<int> view = sampleViews(d);
+    std::vector<std::size_t> row_of(samples_ + 1, 0);  // the first row of each sample
+    for (std::size_t k = 0; k < samples_; ++k)
+      row_of[k + 1] = row_of[k] + std::count(ob.active.begin() + ob.off[k],
+                                             ob.active.begin() + ob.off[k] + d.samples[k].obs.size(), char(1));
+    std::vector<std::vector<int>> members(samples_);
+    for (std::size_t k = 0; k < samples_; ++k) members[view[k]].push_back(static_cast<int>(k));
+    std::vector<Eigen::Matrix<double, 2, Eigen::Dynamic>> by_view;
+    by_view.reserve(rows_.size());
+    cameras_ = d.numCameras();
+    first_.assign(1, 0);
+    for (std::size_t v = 0; v < samples_; ++v) {
+      if (members[v].empty()) continue;
+      cnt_.push_back(0);
+      seen_.resize(seen_.size() + cameras_, 0);
+      for (int k : members[v]) {
+        std::size_t row = row_of[k];
+        for (std::size_t a = 0; a < d.samples[k].obs.size(); ++a)
+          if (ob.active[ob.off[k] + a]) {
+            ++cnt_.back();
+            cam_.push_back(d.samples[k].obs[a].camera);
+            seen_[seen_.size() - cameras_ + d.samples[k].obs[a].camera] = 1;
+            by_view.push_back(std::move(rows_[row++]));
+          }
+      }
+      first_.push_back(first_.back() + cnt_.back());
+    }
+    rows_ = std::move(by_view);
   }
 
   struct Result {
@@ -478,10 +512,11 @@ class HeldOutForecast {
     const LeaveOneOut sub = m >= 3 ? leaveOneOut(part) : LeaveOneOut{};
     const Law law = Law::through(full.excess, n, sub.excess, m);
     res.ratio = 1 + law.excessAt(n);
-    // samples with detections, counted as the dataset's samples (some of which see nothing)
-    const double per = static_cast<double>(S) / n;
+    // views with detections, counted as the dataset's samples (some of which see nothing, some
+    // of which repeat a view)
+    const double per = static_cast<double>(samples_) / n;
     res.samples_for_105 =
-        law.excessAt(n) > 0.05 ? static_cast<int>(std::ceil(per * law.samplesFor105())) : static_cast<int>(S);
+        law.excessAt(n) > 0.05 ? static_cast<int>(std::ceil(per * law.samplesFor105())) : static_cast<int>(samples_);
     // each camera by the same law, over the samples in which it detects something: a camera
     // that sees the marker in few of them gains much from each, which its leave-one-out mean
     // (over one sample fewer of its own) overstates
@@ -625,8 +660,12 @@ class HeldOutForecast {
 
   int p_ = 0, cameras_ = 0;
   bool ok_ = false;
-  std::vector<int> cam_;     // the camera of each row pair
-  std::vector<char> seen_;  // sample k has an active detection of camera c: [k * cameras_ + c]
+  std::size_t samples_ = 0;  // the dataset's
+  // Below, k counts views (the samples of one view, sampleViews, are one unit: each is a
+  // random sample's, except where an arm held still repeats it), in the order of their first
+  // samples; the rows of view k are rows_[first_[k]], ..., rows_[first_[k] + cnt_[k] - 1].
+  std::vector<int> cam_;    // the camera of each row pair
+  std::vector<char> seen_;  // view k has an active detection of camera c: [k * cameras_ + c]
   std::vector<Eigen::Matrix<double, 2, Eigen::Dynamic>> rows_;
   Eigen::MatrixXd N_;
   std::vector<std::size_t> first_;

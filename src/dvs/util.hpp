@@ -1,11 +1,14 @@
 // Small helpers the core's sources share (internal): a monotonic clock with the seconds since a
-// point of it, the quiet NaN that marks "no number", a dataset's first samples, and a list
-// joined into one text.
+// point of it, the quiet NaN that marks "no number", a dataset's first samples, the samples of
+// one view (an arm held still), and a list joined into one text.
 #pragma once
 
 #include <chrono>
 #include <limits>
 #include <string>
+#include <vector>
+
+#include <Eigen/Core>
 
 namespace dvs {
 struct Dataset;
@@ -22,6 +25,20 @@ inline constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 /// A copy of d with its first n samples only (all of them when it has fewer).
 Dataset firstSamples(const Dataset& d, int n);
+
+/// Joints within 1 mrad of each other (Euclidean norm): the same view of the marker, from an arm
+/// held still, whose frames tell no more about the model than one frame's noise does.
+inline bool sameView(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
+  return a.size() == b.size() && (a - b).norm() <= 1e-3;
+}
+
+/// The views of d's samples: view[k] is the index of the first sample in the same view as
+/// sample k (k itself for the first of its view). Samples are taken in order, each joining the
+/// first earlier view it is the same view as (sameView).
+std::vector<int> sampleViews(const Dataset& d);
+
+/// The number of distinct views in `views` (as sampleViews gives them).
+int countViews(const std::vector<int>& views);
 
 /// The texts text(e) of the elements e of `items`, in order, with `sep` between them.
 template <class Items, class Text>

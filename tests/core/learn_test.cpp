@@ -782,6 +782,74 @@ TEST(Learn, ForecastsTheErrorOnNewSamples) {
   EXPECT_GT(forecast, 1.02);  // the case is one where the data limit the model
 }
 
+// Views of an arm held still: `views` clean samples, each as `frames` frames with their own
+// noise (o.noise_px), and 100 held-out samples with that noise.
+Case heldStillCase(SynthOptions o, int views, int frames) {
+  std::mt19937_64 rng(o.seed);
+  Case c;
+  c.truth = synthModel(o, rng);
+  const Eigen::VectorXd home = synthHome(c.truth, o);
+  SynthOptions clean = o;
+  clean.noise_px = 0;
+  const Dataset still = synthDataset(c.truth, home, clean, views, rng);
+  c.test = synthHeldOut(c.truth, home, o, 100, rng);
+  c.train = still;
+  c.train.samples.clear();
+  std::normal_distribution<double> noise(0, o.noise_px);
+  for (const Sample& s : still.samples)
+    for (int f = 0; f < frames; ++f) {
+      Sample frame = s;
+      for (Observation& ob : frame.obs) {
+        ob.u += noise(rng);
+        ob.v += noise(rng);
+      }
+      c.train.samples.push_back(frame);
+    }
+  return c;
+}
+
+// 50 frames of an arm held still at 2 configurations determine no model: learn refuses, and
+// says so. Before 2026-12-25 it learned one 1e9x the floor on new samples and forecast 1.016x.
+TEST(Learn, AnArmHeldStillIsRefused) {
+  SynthOptions o;
+  const Case c = heldStillCase(o, 2, 25);
+  try {
+    learn(c.train, quiet());
+    FAIL() << "learned from 2 configurations";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("too few distinct arm configurations"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("hold 2 "), std::string::npos) << e.what();
+  }
+}
+
+// The forecast counts views, not frames: 12 configurations of an xArm 6, each seen in 4 frames
+// (a robot that stops at each waypoint), determine the model as 12 samples with a quarter of
+// the noise's variance would, and the forecast must say so. Leaving one frame out at a time, its
+// three twins predicted it: the forecast was that of 48 random samples, 1.024x over these seeds
+// where 1.052x was measured (3.9 standard errors off); by views, 1.068x (2026-12-25). Asserted
+// as ForecastsTheErrorOnNewSamples is.
+TEST(Learn, TheForecastCountsTheViewsNotTheFrames) {
+  constexpr int kSeeds = 12;
+  std::vector<double> diff;
+  double forecast = 0, measured = 0;
+  for (int k = 0; k < kSeeds; ++k) {
+    SynthOptions o;
+    o.robot = "xarm6";
+    o.seed = 340 + k;
+    const Case c = heldStillCase(o, 12, 4);
+    LearnSummary sum;
+    const double r = ratioToFloor(learn(c.train, quiet(), &sum), c);
+    ASSERT_TRUE(std::isfinite(sum.expected_ratio)) << "seed " << o.seed;
+    diff.push_back(r - sum.expected_ratio);
+    forecast += sum.expected_ratio / kSeeds;
+    measured += r / kSeeds;
+  }
+  const auto [mean, se] = meanAndStandardError(diff);
+  EXPECT_LT(se, 0.01) << "the seeds disagree too much for the test to tell anything";
+  EXPECT_LE(std::abs(mean), 3 * se) << "forecast " << forecast << ", measured " << measured;
+  EXPECT_GT(measured, 1.04);  // the case is one where the data limit the model
+}
+
 // The arm's design (LearnOptions::axis_tolerance_rad): a UR5's consecutive axes are parallel
 // (2-3-4) or perpendicular and meeting (the others), and one tag seen by one camera determines
 // their tilts poorly. Drawn toward that design within 0.2 degrees, the models of 16 seeds (50
