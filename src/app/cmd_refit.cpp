@@ -136,6 +136,30 @@ dvs::app::CommandRegistrar refit_command(
           throw std::runtime_error("refit: the updated model does not explain the new samples (error " +
                                    std::to_string(before) + " -> " + std::to_string(s.train_mean_px) +
                                    " px, mean); nothing written. Are the samples from this robot and these cameras?");
+        // nor one that explains them far worse than the detections' noise (as learn judges its
+        // fits): the modules chosen are not those that changed, or not all of them
+        const double noise_mean = dvs::forecastMeanPx(had.noise_px, 1.0);
+        if (std::isfinite(noise_mean) && s.train_mean_px > 1.5 * noise_mean + 0.01) {
+          std::vector<std::string> chose, others;
+          for (int c : which.cameras)
+            chose.push_back("camera " + m.cameras[c].name + (which.intrinsics ? "'s pose and intrinsics" : "'s pose"));
+          if (which.structure) chose.push_back("the structure");
+          if (which.kinematics) chose.push_back("the kinematics");
+          if (!which.kinematics) others.push_back("changed links (--kinematics)");
+          if (!which.structure)
+            others.push_back("a tool adapter or a changed last link, which the learned model keeps in the structure "
+                             "(--structure)");
+          if (static_cast<int>(which.cameras.size()) < m.numCameras()) others.push_back("a moved camera (--camera NAME)");
+          std::ostringstream why;
+          why.precision(3);
+          why << "refit: " << (chose.empty() ? std::string("the new modules") : dvs::app::joined(chose, ", "))
+              << " do not explain the new samples: error " << before << " -> " << s.train_mean_px << " px (mean), "
+              << s.train_mean_px / noise_mean << "x the detections' noise (" << noise_mean << " px mean, the model's "
+              << had.noise_px << " px per axis); nothing written. Another module may have changed too";
+          if (!others.empty()) why << ": " << dvs::app::joined(others, "; or ");
+          why << ". Or the detections are noisier than the model's.";
+          throw std::runtime_error(why.str());
+        }
         nlohmann::json extra;
         extra["refit"] = {{"from", a->model}, {"dataset", a->data}, {"samples", d.samples.size()},
                           {"error_before_px", before}, {"new_cameras", out.numCameras() - m.numCameras()},
@@ -161,7 +185,8 @@ dvs::app::CommandRegistrar refit_command(
                     << " -> " << s.train_mean_px << " px (mean), " << s.rejected << " detections set aside"
                     << (s.unplaced_features.empty() ? std::string()
                                                     : ", " + std::to_string(s.unplaced_features.size()) +
-                                                          " new feature(s) seen once (marked unplaced)");
+                                                          " new feature(s) it could not place (seen once or from "
+                                                          "one viewpoint: marked unplaced)");
           if (s.prior_scale > 1)
             std::cerr << "; the samples make a change larger than a bump likelier: the small-change prior's spreads "
                       << s.prior_scale << "x wider";

@@ -36,4 +36,11 @@ bool stderrIsTerminal();
 /// is a terminal (for dvs::LearnOptions::progress).
 std::function<void(const dvs::LearnProgress&)> learnProgressOnStderr();
 
+/// The strings of `items` with `sep` between them (a message's list).
+inline std::string joined(const std::vector<std::string>& items, const std::string& sep) {
+  std::string out;
+  for (std::size_t i = 0; i < items.size(); ++i) out += (i ? sep : std::string()) + items[i];
+  return out;
+}
+
 }  // namespace dvs::app

@@ -54,18 +54,15 @@ int optionError(const CLI::App& app, const CLI::ParseError& e, const std::vector
   for (const CLI::App* s : used)
     if (s->parsed()) cmd = s;
   const std::string who = cmd ? "dvs " + cmd->get_name() : std::string("dvs");
-  std::string unknown;
+  std::vector<std::string> unknowns;
   // CLI11 keeps what it did not know in no stable order: take them in the command line's
   std::vector<std::string> left = app.remaining(true);
-  std::vector<std::string> args;
-  for (const std::string& a : argv)
-    if (std::find(left.begin(), left.end(), a) != left.end()) args.push_back(a);
-  for (const std::string& arg : args) {
-    if (arg.size() < 2 || arg[0] != '-') continue;
-    unknown += (unknown.empty() ? "unknown option '" : ", unknown option '") + arg + "'";
+  for (const std::string& arg : argv) {
+    if (std::find(left.begin(), left.end(), arg) == left.end() || arg.size() < 2 || arg[0] != '-') continue;
     const std::string near = cmd ? nearestOption(*cmd, arg) : std::string();
-    if (!near.empty()) unknown += " (did you mean " + near + "?)";
+    unknowns.push_back("unknown option '" + arg + "'" + (near.empty() ? "" : " (did you mean " + near + "?)"));
   }
+  const std::string unknown = joined(unknowns, ", ");
   const bool extras_only = dynamic_cast<const CLI::ExtrasError*>(&e) != nullptr;
   std::cerr << who << ": error: ";
   if (!unknown.empty()) std::cerr << unknown << (extras_only ? "" : "; ");

@@ -130,5 +130,21 @@ grep -q "no forecast of the updated model's error: .*give --forecast-at" nodata.
 "$DVS" refit --model two.json --data new.jsonl --out bad_fc.json --forecast-at truth3.json > badfc.log 2>&1 && bad "a model file was taken as configurations"
 [ -e bad_fc.json ] && bad "a failed refit wrote its model"
 
+# links changed by a tool adapter (dvs synth --change kinematics_changed: mm-level link errors
+# and a few cm on the last link): the learned model keeps the last link in the structure, so
+# the kinematics alone explain 10 new samples only to about 2x the detections' noise (seed 1:
+# 0.75 px against 0.38, and 3.2 px on new samples, 8.5x the floor). Refused with both modules
+# to choose, nothing written; with --structure too it is written.
+"$DVS" synth --robot ur5 --samples 50 --seed 1 --out base.jsonl > synth_kc.log 2>&1 &&
+  "$DVS" synth --robot ur5 --samples 10 --seed 1 --change kinematics_changed --out links.jsonl >> synth_kc.log 2>&1 &&
+  "$DVS" learn --data base.jsonl --out base.json --quiet || { cat synth_kc.log; bad "synth or learn for the link change failed"; }
+"$DVS" refit --model base.json --data links.jsonl --kinematics --out links_k.json > links_k.log 2>&1 &&
+  bad "a refit of the kinematics alone that does not explain the samples was written"
+grep -q "refit: the kinematics do not explain the new samples: .*x the detections' noise" links_k.log &&
+  grep -q -- "--structure" links_k.log || bad "the refused refit does not say why and what to choose: $(cat links_k.log)"
+[ -e links_k.json ] && bad "a refused refit wrote its model"
+"$DVS" refit --model base.json --data links.jsonl --kinematics --structure --out links_ks.json > links_ks.log 2>&1 ||
+  { cat links_ks.log; bad "the refit of the kinematics and the structure failed"; }
+
 [ $fails -eq 0 ] && echo "adapt_small: all checks passed"
 exit $((fails > 0))
