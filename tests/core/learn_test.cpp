@@ -8,6 +8,7 @@
 #include <cmath>
 #include <filesystem>
 #include <functional>
+#include <tuple>
 
 #include <random>
 #include <utility>
@@ -759,27 +760,36 @@ TEST(Learn, AblationsRunAndTheFullMethodIsAtLeastAsGood) {
 // is 0.003: forecast 1.052, measured 1.055; 1.054 and 1.057 before the axes were drawn to the
 // design). A forecast on N unscaled dropped real directions
 // of the fit, and read 0.019 low here (1.038).
-TEST(Learn, ForecastsTheErrorOnNewSamples) {
-  constexpr int kSeeds = 16;
+// Forecast against measurement over `seeds` xArm 6 cases (make(o) for o.seed = first + k): the
+// mean and standard error of measured - forecast, and the means of both.
+struct ForecastCheck {
+  double mean = 0, se = 0, forecast = 0, measured = 0;
+};
+ForecastCheck forecastAgainstMeasured(int seeds, std::uint64_t first, const std::function<Case(SynthOptions)>& make) {
+  ForecastCheck out;
   std::vector<double> diff;
-  double forecast = 0, measured = 0;
-  for (int k = 0; k < kSeeds; ++k) {
+  for (int k = 0; k < seeds; ++k) {
     SynthOptions o;
     o.robot = "xarm6";
-    o.seed = 300 + k;
-    const Case c = makeCase(o, 30);
+    o.seed = first + k;
+    const Case c = make(o);
     LearnSummary sum;
     const double r = ratioToFloor(learn(c.train, quiet(), &sum), c);
-    ASSERT_TRUE(std::isfinite(sum.expected_ratio)) << "seed " << o.seed;
+    EXPECT_TRUE(std::isfinite(sum.expected_ratio)) << "seed " << o.seed;
     EXPECT_EQ(sum.unpredictable, 0u) << "seed " << o.seed;
     diff.push_back(r - sum.expected_ratio);
-    forecast += sum.expected_ratio / kSeeds;
-    measured += r / kSeeds;
+    out.forecast += sum.expected_ratio / seeds;
+    out.measured += r / seeds;
   }
-  const auto [mean, se] = meanAndStandardError(diff);
-  EXPECT_LT(se, 0.006) << "the seeds disagree too much for the test to tell anything";
-  EXPECT_LE(std::abs(mean), 3 * se) << "forecast " << forecast << ", measured " << measured;
-  EXPECT_GT(forecast, 1.02);  // the case is one where the data limit the model
+  std::tie(out.mean, out.se) = meanAndStandardError(diff);
+  return out;
+}
+
+TEST(Learn, ForecastsTheErrorOnNewSamples) {
+  const ForecastCheck f = forecastAgainstMeasured(16, 300, [](const SynthOptions& o) { return makeCase(o, 30); });
+  EXPECT_LT(f.se, 0.006) << "the seeds disagree too much for the test to tell anything";
+  EXPECT_LE(std::abs(f.mean), 3 * f.se) << "forecast " << f.forecast << ", measured " << f.measured;
+  EXPECT_GT(f.forecast, 1.02);  // the case is one where the data limit the model
 }
 
 // Views of an arm held still: `views` clean samples, each as `frames` frames with their own
@@ -829,25 +839,10 @@ TEST(Learn, AnArmHeldStillIsRefused) {
 // where 1.052x was measured (3.9 standard errors off); by views, 1.068x (2026-12-25). Asserted
 // as ForecastsTheErrorOnNewSamples is.
 TEST(Learn, TheForecastCountsTheViewsNotTheFrames) {
-  constexpr int kSeeds = 12;
-  std::vector<double> diff;
-  double forecast = 0, measured = 0;
-  for (int k = 0; k < kSeeds; ++k) {
-    SynthOptions o;
-    o.robot = "xarm6";
-    o.seed = 340 + k;
-    const Case c = heldStillCase(o, 12, 4);
-    LearnSummary sum;
-    const double r = ratioToFloor(learn(c.train, quiet(), &sum), c);
-    ASSERT_TRUE(std::isfinite(sum.expected_ratio)) << "seed " << o.seed;
-    diff.push_back(r - sum.expected_ratio);
-    forecast += sum.expected_ratio / kSeeds;
-    measured += r / kSeeds;
-  }
-  const auto [mean, se] = meanAndStandardError(diff);
-  EXPECT_LT(se, 0.01) << "the seeds disagree too much for the test to tell anything";
-  EXPECT_LE(std::abs(mean), 3 * se) << "forecast " << forecast << ", measured " << measured;
-  EXPECT_GT(measured, 1.04);  // the case is one where the data limit the model
+  const ForecastCheck f = forecastAgainstMeasured(12, 340, [](const SynthOptions& o) { return heldStillCase(o, 12, 4); });
+  EXPECT_LT(f.se, 0.01) << "the seeds disagree too much for the test to tell anything";
+  EXPECT_LE(std::abs(f.mean), 3 * f.se) << "forecast " << f.forecast << ", measured " << f.measured;
+  EXPECT_GT(f.measured, 1.04);  // the case is one where the data limit the model
 }
 
 // The arm's design (LearnOptions::axis_tolerance_rad): a UR5's consecutive axes are parallel

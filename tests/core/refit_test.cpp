@@ -32,6 +32,28 @@ Model withMarkerSwapped(const Model& truth, const Eigen::VectorXd& home, std::mt
   return applyChange(truth, randomChange(ChangeKind::marker_swapped, truth, home, rng), present);
 }
 
+// A world of seed `seed` (default options) whose marker is swapped, drawn from rng(rng_seed):
+// samples of it are synthDataset(changed, home, o, n, rng, present).
+struct SwappedMarker {
+  SynthOptions o;
+  Model truth, changed;
+  Eigen::VectorXd home;
+  std::mt19937_64 rng;
+  std::vector<char> present;
+  int f0 = 0;  // the first new feature
+  Dataset samples(int n) { return synthDataset(changed, home, o, n, rng, present); }
+};
+SwappedMarker swappedMarker(std::uint64_t seed, std::uint64_t rng_seed) {
+  SwappedMarker w;
+  w.o.seed = seed;
+  w.truth = trueModel(w.o);
+  w.rng.seed(rng_seed);
+  w.home = synthHome(w.truth, w.o);
+  w.changed = withMarkerSwapped(w.truth, w.home, w.rng, w.present);
+  w.f0 = w.truth.numFeatures();
+  return w;
+}
+
 // Online re-learning of one module: a camera bumped by 1.5 cm and 1.5 degrees after learning
 // is recovered from 5 new samples, with everything else left as it was.
 TEST(Refit, BumpedCameraIsRecoveredFromFiveSamples) {
@@ -169,16 +191,12 @@ TEST(Refit, NewFeaturesNeverSeenDoNotCountAgainstTheOthers) {
   int checked = 0;
   double total = 0;
   for (int seed = 71; seed < 77; ++seed) {
-    SynthOptions o;
-    o.seed = seed;
-    const Model truth = trueModel(o);
-    std::mt19937_64 rng(seed + 100);
-    const Eigen::VectorXd home = synthHome(truth, o);
-    std::vector<char> present;
-    const Model changed = withMarkerSwapped(truth, home, rng, present);
-    Dataset two = synthDataset(changed, home, o, 2, rng, present);
-    const Dataset test = synthDataset(changed, home, o, 100, rng, present);
-    const int f0 = truth.numFeatures();
+    SwappedMarker w = swappedMarker(seed, seed + 100);
+    const Model& truth = w.truth;
+    const Model& changed = w.changed;
+    Dataset two = w.samples(2);
+    const Dataset test = w.samples(100);
+    const int f0 = w.f0;
     std::vector<int> hidden;
     for (int j = f0; j < changed.numFeatures(); j += 2) hidden.push_back(j);
     for (Sample& smp : two.samples)
@@ -206,20 +224,14 @@ TEST(Refit, NewFeaturesNeverSeenDoNotCountAgainstTheOthers) {
   ASSERT_EQ(checked, 6);
   EXPECT_LE(total / checked, 1.5);
   // every new feature detected once at most: nothing can be placed, and the refit says so
-  SynthOptions o;
-  o.seed = 71;
-  const Model truth = trueModel(o);
-  std::mt19937_64 rng(171);
-  const Eigen::VectorXd home = synthHome(truth, o);
-  std::vector<char> present;
-  const Model changed = withMarkerSwapped(truth, home, rng, present);
-  Dataset once = synthDataset(changed, home, o, 2, rng, present);
-  std::vector<char> had(changed.numFeatures(), 0);
+  SwappedMarker w = swappedMarker(71, 171);
+  Dataset once = w.samples(2);
+  std::vector<char> had(w.changed.numFeatures(), 0);
   for (Sample& smp : once.samples)
     smp.obs.erase(std::remove_if(smp.obs.begin(), smp.obs.end(), [&](const Observation& ob) { return had[ob.feature]++ > 0; }),
                   smp.obs.end());
   try {
-    refit(truth, once, RefitModules{}, LearnOptions());
+    refit(w.truth, once, RefitModules{}, LearnOptions());
     FAIL() << "a new marker refitted from one detection of each feature";
   } catch (const std::invalid_argument& e) {
     EXPECT_NE(std::string(e.what()).find("none of the 12 new features is detected twice"), std::string::npos) << e.what();
@@ -279,27 +291,21 @@ TEST(Refit, RefusesADatasetWhoseCamerasDoNotMatch) {
 // 35,000 times the floor on new poses without a word; now it refuses and says why.
 TEST(Refit, ANewMarkerSeenFromOneViewpointIsRefused) {
   for (int seed = 71; seed < 75; ++seed) {
-    SynthOptions o;
-    o.seed = seed;
-    const Model truth = trueModel(o);
-    std::mt19937_64 rng(seed + 100);
-    const Eigen::VectorXd home = synthHome(truth, o);
-    std::vector<char> present;
-    const Model changed = withMarkerSwapped(truth, home, rng, present);
-    Dataset still = synthDataset(changed, home, o, 1, rng, present);
+    SwappedMarker w = swappedMarker(seed, seed + 100);
+    Dataset still = w.samples(1);
     still.samples[0].obs.erase(std::remove_if(still.samples[0].obs.begin(), still.samples[0].obs.end(),
                                               [](const Observation& ob) { return ob.camera != 0; }),
                                still.samples[0].obs.end());
-    std::normal_distribution<double> noise(0, o.noise_px);
+    std::normal_distribution<double> noise(0, w.o.noise_px);
     for (int r = 1; r < 4; ++r) {
       still.samples.push_back(still.samples[0]);
       for (Observation& ob : still.samples.back().obs) {
-        ob.u += noise(rng);
-        ob.v += noise(rng);
+        ob.u += noise(w.rng);
+        ob.v += noise(w.rng);
       }
     }
     try {
-      refit(truth, still, RefitModules{}, LearnOptions());
+      refit(w.truth, still, RefitModules{}, LearnOptions());
       ADD_FAILURE() << "seed " << seed << ": a new marker refitted from one viewpoint";
     } catch (const std::invalid_argument& e) {
       EXPECT_NE(std::string(e.what()).find("seen from one viewpoint only"), std::string::npos) << e.what();
@@ -314,16 +320,12 @@ TEST(Refit, NewFeaturesSeenFromOneViewpointAreMarkedUnplaced) {
   int checked = 0;
   double total = 0;
   for (int seed = 71; seed < 77; ++seed) {
-    SynthOptions o;
-    o.seed = seed;
-    const Model truth = trueModel(o);
-    std::mt19937_64 rng(seed + 100);
-    const Eigen::VectorXd home = synthHome(truth, o);
-    std::vector<char> present;
-    const Model changed = withMarkerSwapped(truth, home, rng, present);
-    Dataset two = synthDataset(changed, home, o, 2, rng, present);
-    const Dataset test = synthDataset(changed, home, o, 100, rng, present);
-    const int f0 = truth.numFeatures();
+    SwappedMarker w = swappedMarker(seed, seed + 100);
+    const Model& truth = w.truth;
+    const Model& changed = w.changed;
+    Dataset two = w.samples(2);
+    const Dataset test = w.samples(100);
+    const int f0 = w.f0;
     auto odd = [&](int j) { return j >= f0 && (j - f0) % 2 == 1; };
     // the odd new features: only camera 0's detections in the first sample, and a second frame
     // of that pose with them alone
@@ -331,10 +333,10 @@ TEST(Refit, NewFeaturesSeenFromOneViewpointAreMarkedUnplaced) {
     again.obs.erase(std::remove_if(again.obs.begin(), again.obs.end(),
                                    [&](const Observation& ob) { return !odd(ob.feature) || ob.camera != 0; }),
                     again.obs.end());
-    std::normal_distribution<double> noise(0, o.noise_px);
+    std::normal_distribution<double> noise(0, w.o.noise_px);
     for (Observation& ob : again.obs) {
-      ob.u += noise(rng);
-      ob.v += noise(rng);
+      ob.u += noise(w.rng);
+      ob.v += noise(w.rng);
     }
     for (std::size_t k = 0; k < two.samples.size(); ++k) {
       std::vector<Observation>& obs = two.samples[k].obs;
