@@ -1549,11 +1549,18 @@ Model learnImpl(const Dataset& d, const LearnOptions& o, LearnSummary* summary, 
     sum.samples_for_105 = f.samples_for_105;
     if (std::isfinite(f.ratio)) {
       const int n0 = static_cast<int>(d.samples.size());
+      // repeated views (an arm held still) are counted as such: more frames of them tell little
+      const int views = countViews(sampleViews(d));
+      const std::string repeated =
+          views < n0 ? " (" + std::to_string(views) + " distinct views: the others repeat one, an arm held still)" : "";
       std::string more;
-      if (f.samples_for_105 > n0) more = "; about " + std::to_string(f.samples_for_105) + " samples would give 1.05x";
-      char buf[512];
-      std::snprintf(buf, sizeof buf, "forecast on new samples: %.3fx the noise floor, from the information in these %d samples%s",
-                    f.ratio, n0, more.c_str());
+      if (f.samples_for_105 > n0 && views < n0)
+        more = "; about " + std::to_string((f.samples_for_105 * views + n0 - 1) / n0) + " distinct views would give 1.05x";
+      else if (f.samples_for_105 > n0)
+        more = "; about " + std::to_string(f.samples_for_105) + " samples would give 1.05x";
+      char buf[640];
+      std::snprintf(buf, sizeof buf, "forecast on new samples: %.3fx the noise floor, from the information in these %d samples%s%s",
+                    f.ratio, n0, repeated.c_str(), more.c_str());
       rep.line(buf);
       sum.camera_expected_ratio = f.camera_ratio;
       std::vector<int> seen(d.numCameras(), 0);  // samples in which each camera detected the marker

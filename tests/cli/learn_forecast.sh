@@ -109,4 +109,27 @@ want=$(python3 -c 'import json; print("%g" % json.load(open("eval_same.log"))["f
   bad "servo: exit $rc, not the forecast $want px: $(cat servo.log)"
 run servo_truth "$DVS" servo --model truth.json --target target.json </dev/null
 [ "$rc" -eq 0 ] && grep -q "usual error as 0.3 px (no forecast" servo_truth.log && ok || bad "servo, true model: $(cat servo_truth.log)"
+# an arm held still: the same 30 views, each in 3 frames (the frames' own noise added), are
+# forecast as 30 views, and said so; 2 views in 30 frames are refused
+python3 - <<'PY' || bad "could not write the held-still datasets"
+import json, random
+random.seed(7)
+lines = open("train.jsonl").read().splitlines()
+rows = [json.loads(l) for l in lines[1:]]
+def frames(views, each, out):
+    with open(out, "w") as f:
+        f.write(lines[0] + "\n")
+        for r in views:
+            for _ in range(each):
+                f.write(json.dumps({"q": r["q"], "obs": [[c, j, u + random.gauss(0, 0.3), v + random.gauss(0, 0.3)]
+                                                          for c, j, u, v in r["obs"]]}) + "\n")
+frames(rows, 3, "still3.jsonl")
+frames(rows[:2], 15, "still2.jsonl")
+PY
+run learn_still "$DVS" learn --data still3.jsonl --out still.json
+[ "$rc" -eq 0 ] && grep -q "from the information in these 90 samples (30 distinct views: the others repeat one, an arm held still)" learn_still.log &&
+  ok || bad "learn from repeated views: exit $rc: $(grep -E 'forecast|error' learn_still.log)"
+refused learn_still2 "too few distinct arm configurations to determine the model: the 30 samples with at least 3 detections hold 2 " \
+  "$DVS" learn --data still2.jsonl --out never.json
+[ -e never.json ] && bad "a refused learn wrote its model" || ok
 finish
