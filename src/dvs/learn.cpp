@@ -413,10 +413,10 @@ constexpr double kPoorCameraForecast = 1.25;
 //
 // Each sample's detections are predicted by the fit to the other samples (leave one sample
 // out), to first order at the optimum; the frames of one view (an arm held still, joints within
-// 1 mrad) are left out together, or each would be predicted by its copies. With N the Gauss-Newton matrix of the fit and J_s the
-// rows of sample s, H = J_s N^+ J_s^T is the sample's block of the hat matrix, and the
-// prediction without the sample errs with covariance sigma^2 H (I - H)^-1 (the Woodbury
-// identity). A detection with noise sigma per axis, predicted with an error of covariance
+// 1 mrad) are left out together, or each would be predicted by its copies. With N the
+// Gauss-Newton matrix of the fit and J_s the rows of sample s, H = J_s N^+ J_s^T is the
+// sample's block of the hat matrix, and the prediction without the sample errs with covariance
+// sigma^2 H (I - H)^-1 (the Woodbury identity). A detection with noise sigma per axis, predicted with an error of covariance
 // V = v sigma^2 I, is off by sqrt(1 + v) times the noise's mean radius; v is tr V / 2 sigma^2,
 // so the ratio needs no sigma. Detections the other samples cannot predict (a direction of
 // the model only their sample sees: H's eigenvalue ~1) are counted apart.
