@@ -115,6 +115,10 @@ std::vector<int> readUnplacedFeatures(const std::string& model_path);
 inline double forecastMeanPx(double noise_px, double expected_ratio) {
   return noise_px > 0 ? 1.2533 * noise_px * expected_ratio : std::numeric_limits<double>::quiet_NaN();
 }
+/// A mean training error (px) far above what detections of noise `noise_px` (sigma per axis)
+/// leave: 1.5 times their mean radius, plus 0.01 px. `dvs learn` judges its fits by it, and
+/// `dvs refit` its refits. NaN when noise_px is unknown.
+inline double farAboveNoisePx(double noise_px) { return 1.5 * forecastMeanPx(noise_px, 1.0) + 0.01; }
 /// What `dvs learn` forecast for a model's error on new samples (extra keys
 /// "learned": {"expected_ratio", "noise_px", "train_mean_px"}): absent, or not numbers, leave it
 /// unknown.

@@ -139,7 +139,7 @@ dvs::app::CommandRegistrar refit_command(
         // nor one that explains them far worse than the detections' noise (as learn judges its
         // fits): the modules chosen are not those that changed, or not all of them
         const double noise_mean = dvs::forecastMeanPx(had.noise_px, 1.0);
-        if (std::isfinite(noise_mean) && s.train_mean_px > 1.5 * noise_mean + 0.01) {
+        if (std::isfinite(noise_mean) && s.train_mean_px > dvs::farAboveNoisePx(had.noise_px)) {
           std::vector<std::string> chose, others;
           for (int c : which.cameras)
             chose.push_back("camera " + m.cameras[c].name + (which.intrinsics ? "'s pose and intrinsics" : "'s pose"));

@@ -242,12 +242,6 @@ std::vector<int> detail::sampleViews(const Dataset& d) {
   return view;
 }
 
-int detail::countViews(const std::vector<int>& views) {
-  int n = 0;
-  for (std::size_t k = 0; k < views.size(); ++k) n += views[k] == static_cast<int>(k);
-  return n;
-}
-
 bool enoughDetections(const Sample& s, int features) {
   std::vector<char> seen(static_cast<std::size_t>(std::max(features, 0)), 0);
   int distinct = 0;

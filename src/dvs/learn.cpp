@@ -493,10 +493,12 @@ class HeldOutForecast {
     std::vector<int> camera_seen_for_105;  // per camera, samples it detects in that would give 1.05x (0: not known)
     int samples_for_105 = 0;
     std::size_t unpredictable = 0;
+    int views = 0;  // distinct views among the samples (fewer than the samples: an arm held still)
   };
 
   Result run() const {
     Result res;
+    res.views = static_cast<int>(cnt_.size());
     const std::size_t S = cnt_.size();
     std::vector<char> all(S, 1), part(S, 1);
     int n = 0, m = 0;
@@ -1162,7 +1164,7 @@ void judge(Attempt& at, const LearnOptions& o, double noise_px) {
     at.verdict = buf;
   } else if (noise_px > 0 && o.method == LearnMethod::Dvs) {  // the ablations are worse by design
     const double expect = forecastMeanPx(noise_px, 1.0);  // mean error radius of Gaussian pixels
-    const double far = 1.5 * expect + 0.01;  // far above that noise level
+    const double far = farAboveNoisePx(noise_px);
     const std::size_t allowed = std::max<std::size_t>(3, ob.off.back() / 200);
     if (at.train_mean_px > far) {
       std::snprintf(buf, sizeof buf,
@@ -1550,7 +1552,7 @@ Model learnImpl(const Dataset& d, const LearnOptions& o, LearnSummary* summary, 
     if (std::isfinite(f.ratio)) {
       const int n0 = static_cast<int>(d.samples.size());
       // repeated views (an arm held still) are counted as such: more frames of them tell little
-      const int views = countViews(sampleViews(d));
+      const int views = f.views;
       const std::string repeated =
           views < n0 ? " (" + std::to_string(views) + " distinct views: the others repeat one, an arm held still)" : "";
       std::string more;

@@ -50,7 +50,7 @@ Model extendedModel(const Model& m, const Dataset& d) {
 // degrees apart or more (dvs adapt and durable.yaml, 2026-12-25).
 constexpr double kMinParallaxRad = 2.0 * M_PI / 180.0;
 
-enum class Triangulated { Placed, OneView, OneViewpoint, Behind };
+enum class Triangulated { Placed, Never, Once, OneViewpoint, Behind };
 
 // Why a feature seen `views` times was not triangulated, after "new feature J".
 std::string triangulationText(Triangulated t, int views) {
@@ -58,7 +58,8 @@ std::string triangulationText(Triangulated t, int views) {
     case Triangulated::OneViewpoint:
       return "is seen " + std::to_string(views) + " times from one viewpoint (its rays less than 2 degrees apart)";
     case Triangulated::Behind: return "has rays that do not meet in front of the cameras";
-    case Triangulated::OneView:
+    case Triangulated::Never: return "is never seen";
+    case Triangulated::Once:
     case Triangulated::Placed: break;
   }
   return "is seen once";
@@ -91,7 +92,7 @@ Triangulated triangulateFeature(const Observations& ob, const Model& m, int j, c
       rays.push_back((cTe.linear().transpose() * Vec3((o.u - c.cx) / c.fx, (o.v - c.cy) / c.fy, 1.0)).normalized());
     }
   }
-  if (P.size() < 2) return Triangulated::OneView;
+  if (P.size() < 2) return P.empty() ? Triangulated::Never : Triangulated::Once;
   double widest = 1;  // the cosine of the widest angle between two of the rays
   for (std::size_t i = 0; i < rays.size(); ++i)
     for (std::size_t k = i + 1; k < rays.size(); ++k) widest = std::min(widest, rays[i].dot(rays[k]));
@@ -534,15 +535,12 @@ Model refit(const Model& m0, const Dataset& d, const RefitModules& which, const 
   std::vector<char> unplaced(d.features, 0);
   for (int j : sum.unplaced_features) unplaced[j] = 1;
   if (d.features > f0 && std::all_of(unplaced.begin() + f0, unplaced.end(), [](char u) { return u != 0; })) {
-    std::vector<int> views(d.features, 0);  // every detection, outliers too
-    for (const Sample& smp : d.samples)
-      for (const Observation& x : smp.obs) ++views[x.feature];
     int viewpoint = 0, behind = 0, once = 0, never = 0;
     for (int j = f0; j < d.features; ++j) {
       viewpoint += why[j] == Triangulated::OneViewpoint;
       behind += why[j] == Triangulated::Behind;
-      once += why[j] == Triangulated::OneView && views[j] > 0;
-      never += why[j] == Triangulated::OneView && views[j] == 0;
+      once += why[j] == Triangulated::Once;
+      never += why[j] == Triangulated::Never;
     }
     std::vector<std::string> parts;
     if (viewpoint)

@@ -37,9 +37,6 @@ inline bool sameView(const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
 /// first earlier view it is the same view as (sameView).
 std::vector<int> sampleViews(const Dataset& d);
 
-/// The number of distinct views in `views` (as sampleViews gives them).
-int countViews(const std::vector<int>& views);
-
 /// The texts text(e) of the elements e of `items`, in order, with `sep` between them.
 template <class Items, class Text>
 std::string joined(const Items& items, const std::string& sep, Text text) {
